@@ -1,0 +1,39 @@
+"""pmfc: pinpointed muscle force control.
+
+Choose what a wearable assist device should do so that chosen muscles of its wearer
+carry a chosen load while the task stays the same.
+"""
+
+from __future__ import annotations
+
+from .bundled import list_models, load_model
+from .errors import (
+    CertificationError,
+    InfeasibleTorqueError,
+    ModelFileError,
+    NoDynamicsError,
+    UnknownMuscleError,
+)
+from . import kkt
+from .estimate import Estimate, estimate
+from .model import SPECIFIC_TENSION, Model
+from .response import response, response_forces
+
+__version__ = "0.1.0.dev0"
+
+__all__ = [
+    "Model",
+    "Estimate",
+    "estimate",
+    "response",
+    "response_forces",
+    "kkt",
+    "SPECIFIC_TENSION",
+    "load_model",
+    "list_models",
+    "InfeasibleTorqueError",
+    "CertificationError",
+    "ModelFileError",
+    "NoDynamicsError",
+    "UnknownMuscleError",
+]

@@ -1,0 +1,182 @@
+"""Exception types of pmfc.
+
+Every error carries the data a caller needs to act on it (the muscle, joint, field
+or file, and what was expected), not only a message.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "PmfcError",
+    "UnknownNameError",
+    "UnknownMuscleError",
+    "UnknownCoordinateError",
+    "InfeasibleTorqueError",
+    "CertificationError",
+    "ModelFileError",
+    "NoDynamicsError",
+    "SolverNotFoundError",
+    "close_names",
+]
+
+
+class PmfcError(Exception):
+    """Base class of every error raised by pmfc itself."""
+
+
+def close_names(name: str, names: Iterable[str], n: int = 3) -> list[str]:
+    """Return up to ``n`` entries of ``names`` that look like ``name``.
+
+    Matching is case-insensitive (``difflib`` ratio 0.5 or better) and also accepts
+    names that contain ``name`` as a substring.
+    """
+    names = list(names)
+    lower = {s.lower(): s for s in names}
+    hits = difflib.get_close_matches(name.lower(), list(lower), n=n, cutoff=0.5)
+    out = [lower[h] for h in hits]
+    for s in names:
+        if len(out) >= n:
+            break
+        if name.lower() in s.lower() and s not in out:
+            out.append(s)
+    return out
+
+
+class UnknownNameError(PmfcError, KeyError):
+    """A name (muscle, coordinate, model, ...) that does not exist.
+
+    Attributes
+    ----------
+    kind : str
+        What was looked up (``"muscle"``, ``"coordinate"``, ``"model"``, ...).
+    name : str
+        The name asked for.
+    suggestions : list of str
+        Close names that do exist.
+    known : tuple of str
+        Every valid name.
+    """
+
+    def __init__(self, kind: str, name: str, known: Sequence[str]):
+        self.kind = kind
+        self.name = name
+        self.known = tuple(known)
+        self.suggestions = close_names(name, known)
+        super().__init__(kind, name)
+
+    def __str__(self) -> str:
+        msg = f"unknown {self.kind} {self.name!r}"
+        if self.suggestions:
+            msg += f"; did you mean {', '.join(repr(s) for s in self.suggestions)}?"
+        else:
+            shown = ", ".join(self.known[:12]) + (" ..." if len(self.known) > 12 else "")
+            msg += f"; known {self.kind}s: {shown}"
+        return msg
+
+
+class UnknownMuscleError(UnknownNameError):
+    """A muscle name that the model does not have (lists close names)."""
+
+    def __init__(self, name: str, known: Sequence[str]):
+        super().__init__("muscle", name, known)
+
+
+class UnknownCoordinateError(UnknownNameError):
+    """A coordinate (joint) name that the model does not have (lists close names)."""
+
+    def __init__(self, name: str, known: Sequence[str]):
+        super().__init__("coordinate", name, known)
+
+
+class InfeasibleTorqueError(PmfcError, ValueError):
+    """The muscles cannot produce the requested joint torque within 0 <= f <= fmax.
+
+    The shortfall comes from the capacity linear programme
+    ``min ||s||_1  s.t.  A f + s = tau, 0 <= f <= fmax``: ``shortfall[i]`` is the part
+    of ``tau[i]`` [N·m] that no admissible muscle forces can make.
+
+    Attributes
+    ----------
+    coordinates : tuple of str
+        Joint (coordinate) names, in model order.
+    tau : ndarray, shape (M,) or (T, M)
+        The requested torque [N·m].
+    shortfall : ndarray, shape (M,) or (T, M)
+        Torque missing at each joint [N·m] (``tau - A f`` at the closest admissible
+        ``f``).
+    frames : ndarray of int or None
+        For a batch, the indices of the infeasible frames (``shortfall`` then has one
+        row per infeasible frame).
+    """
+
+    def __init__(
+        self,
+        coordinates: Sequence[str],
+        tau: np.ndarray,
+        shortfall: np.ndarray,
+        frames: np.ndarray | None = None,
+    ):
+        self.coordinates = tuple(coordinates)
+        self.tau = np.asarray(tau, dtype=float)
+        self.shortfall = np.asarray(shortfall, dtype=float)
+        self.frames = None if frames is None else np.asarray(frames, dtype=int)
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        def one(tau: np.ndarray, short: np.ndarray) -> str:
+            parts = []
+            for name, t, s in zip(self.coordinates, tau, short, strict=True):
+                if abs(s) > 1e-9 * max(1.0, abs(t)):
+                    parts.append(f"{name}: asked {t:.6g} N·m, short by {s:.3g} N·m")
+            return "; ".join(parts)
+
+        if self.frames is None:
+            return (
+                "the muscles cannot produce this torque within 0 <= f <= fmax ("
+                + one(self.tau, self.shortfall)
+                + ")"
+            )
+        shown = [
+            f"frame {k}: " + one(t, s)
+            for k, t, s in zip(self.frames[:5], self.tau[:5], self.shortfall[:5], strict=True)
+        ]
+        more = f" (and {len(self.frames) - 5} more)" if len(self.frames) > 5 else ""
+        return (
+            f"the muscles cannot produce the torque of {len(self.frames)} frame(s) within "
+            "0 <= f <= fmax: " + " | ".join(shown) + more
+        )
+
+
+class CertificationError(PmfcError, RuntimeError):
+    """No backend produced an answer that passed its KKT certificate."""
+
+
+class ModelFileError(PmfcError, ValueError):
+    """A model (or device) file is malformed.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    field : str
+        The offending field, as a dotted path (``muscles[3].pcsa``).
+    """
+
+    def __init__(self, path: str, field: str, problem: str):
+        self.path = str(path)
+        self.field = field
+        self.problem = problem
+        super().__init__(f"{self.path}: field {field!r}: {problem}")
+
+
+class NoDynamicsError(PmfcError, RuntimeError):
+    """The model has no skeleton (for example one built with ``Model.from_arrays``)."""
+
+
+class SolverNotFoundError(PmfcError, ValueError):
+    """The requested solver backend is unknown or not installed."""

@@ -1,0 +1,398 @@
+r"""Crowninshield estimation of muscle forces, for one posture or a batch of frames.
+
+.. math::
+
+    \min_f \sum_j \left(\frac{f_j}{\mathrm{PCSA}_j}\right)^r \quad \text{s.t.} \quad
+    A(q) f = \tau,\; 0 \le f \le f_{max}
+
+(DESIGN §3.1; ``r = 2`` by default, Crowninshield & Brand used ``r = 3``). It is solved
+in activations ``a = f / fmax`` (:mod:`pmfc.kkt`), forces are reported in newtons, and
+every answer is certified by its KKT residuals before it is returned: an answer that
+fails is polished by Newton steps from its own multipliers or handed to the next
+backend, and if none passes, :class:`~pmfc.errors.CertificationError` is raised.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linprog
+
+from . import kkt
+from .errors import CertificationError, InfeasibleTorqueError
+from .model import SPECIFIC_TENSION, Model, as_frames
+from .solvers import available_solvers, get_solver
+from .solvers.newton import solve_newton
+from .solvers.qpsolvers_ import QP_SOLVERS
+
+__all__ = ["Estimate", "estimate", "estimate_from_arrays", "capacity_shortfall"]
+
+
+def _ro(x: Any) -> np.ndarray:
+    a = np.array(x)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, repr=False)
+class Estimate:
+    """Estimated muscle forces with their certificate.
+
+    Arrays have a leading frame axis ``T`` when the estimate is a batch.
+
+    Attributes
+    ----------
+    muscles, coordinates : tuple of str
+        Names, in model order.
+    q : ndarray, shape (M,) or (T, M)
+        Posture(s) [rad].
+    tau : ndarray, shape (M,) or (T, M)
+        Joint torques the muscles produce [N·m].
+    moment_arms : ndarray, shape (M, N) or (T, M, N)
+        ``A(q)`` [m].
+    forces : ndarray, shape (N,) or (T, N)
+        Muscle forces [N].
+    activations : ndarray, shape (N,) or (T, N)
+        ``forces / fmax``.
+    eta : ndarray, shape (M,) or (T, M)
+        Joint multipliers of DESIGN §3.2: ``forces == clip(W A^T eta, 0, fmax)`` with
+        ``W = diag(PCSA^2)`` for ``r = 2`` [N/m⁵] (see :func:`pmfc.response.response_forces`
+        for other exponents).
+    active_set : ndarray of int8, shape (N,) or (T, N)
+        Each muscle's state: ``pmfc.kkt.ZERO`` (-1), ``FREE`` (0) or ``SATURATED`` (1).
+    objective : float or ndarray (T,)
+        ``sum_j (f_j / PCSA_j)^r`` [(N/m²)^r].
+    kkt : pmfc.kkt.KKTReport
+        The certificate (residuals per frame).
+    solver : str
+        Backend(s) whose answers passed, e.g. ``"newton"`` or ``"newton (998), daqp (2)"``.
+    exponent : float
+        ``r``.
+    pcsa, fmax : ndarray, shape (N,)
+        [m²], [N].
+    """
+
+    muscles: tuple[str, ...]
+    coordinates: tuple[str, ...]
+    q: np.ndarray
+    tau: np.ndarray
+    moment_arms: np.ndarray
+    forces: np.ndarray
+    activations: np.ndarray
+    eta: np.ndarray
+    active_set: np.ndarray
+    objective: Any
+    kkt: kkt.KKTReport
+    solver: str
+    exponent: float
+    pcsa: np.ndarray
+    fmax: np.ndarray
+
+    @property
+    def is_batch(self) -> bool:
+        """Whether this estimate holds several frames."""
+        return self.forces.ndim == 2
+
+    def __len__(self) -> int:
+        return self.forces.shape[0] if self.is_batch else 1
+
+    def force(self, muscle: str) -> Any:
+        """Force of ``muscle`` [N] (an array over frames for a batch)."""
+        try:
+            j = self.muscles.index(muscle)
+        except ValueError:
+            from .errors import UnknownMuscleError
+
+            raise UnknownMuscleError(muscle, self.muscles) from None
+        return self.forces[..., j]
+
+    def frame(self, t: int) -> Estimate:
+        """Frame ``t`` of a batch, as a single-posture estimate."""
+        if not self.is_batch:
+            raise ValueError("frame() needs a batch estimate")
+        A = self.moment_arms[t] if self.moment_arms.ndim == 3 else self.moment_arms
+        return Estimate(
+            self.muscles, self.coordinates, self.q[t] if self.q.ndim == 2 else self.q,
+            self.tau[t], A, self.forces[t], self.activations[t], self.eta[t],
+            self.active_set[t], float(self.objective[t]), self.kkt.frame(t), self.solver,
+            self.exponent, self.pcsa, self.fmax,
+        )
+
+    def table(self) -> str:
+        """A plain-text table of the forces and activations (single posture)."""
+        if self.is_batch:
+            raise ValueError("table() shows one frame; use est.frame(t).table()")
+        names = {kkt.ZERO: "zero", kkt.FREE: "free", kkt.SATURATED: "saturated"}
+        w = max(len(m) for m in self.muscles)
+        lines = [f"{'muscle':<{w}}  {'force [N]':>10}  {'activation':>10}  state"]
+        for j, m in enumerate(self.muscles):
+            lines.append(
+                f"{m:<{w}}  {self.forces[j]:10.3f}  {self.activations[j]:10.4f}  "
+                f"{names[int(self.active_set[j])]}"
+            )
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        head = f"<pmfc.Estimate {len(self)} frame(s), {len(self.muscles)} muscles, solver {self.solver}>"
+        if self.is_batch:
+            return head + "\n" + str(self.kkt)
+        return head + "\n" + self.table() + "\n" + str(self.kkt)
+
+
+def capacity_shortfall(B: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Torque the muscles cannot make, from the capacity LP, per frame.
+
+    Solves ``min sum_i (s+_i + s-_i) / cap_i  s.t.  B a + s+ - s- = tau, 0 <= a <= 1,
+    s+- >= 0`` with HiGHS and returns ``s+ - s-`` [N·m], shape (T, M): zero where the
+    torque is within capacity.
+    """
+    T, M = tau.shape
+    out = np.zeros((T, M))
+    for t in range(T):
+        Bt = B[t] if B.ndim == 3 else B
+        N = Bt.shape[1]
+        cap = np.abs(Bt).sum(axis=1)
+        cap = np.where(cap > 0, cap, 1.0)
+        cost = np.concatenate([np.zeros(N), 1.0 / cap, 1.0 / cap])
+        A_eq = np.hstack([Bt, np.eye(M), -np.eye(M)])
+        bounds = [(0.0, 1.0)] * N + [(0.0, None)] * (2 * M)
+        res = linprog(cost, A_eq=A_eq, b_eq=tau[t], bounds=bounds, method="highs")
+        if res.status != 0:  # pragma: no cover - the LP is always feasible and bounded
+            raise RuntimeError(f"capacity LP failed: {res.message}")
+        out[t] = res.x[N:N + M] - res.x[N + M:]
+    return out
+
+
+def _fallbacks(first: str, r: float) -> list[str]:
+    chain = [first, "newton"] + ([s for s in ("daqp", "quadprog", "clarabel") if s in QP_SOLVERS] if r == 2.0 else [])
+    chain.append("cvxpy")
+    seen: list[str] = []
+    for s in chain:
+        if s not in seen and s in available_solvers(r):
+            seen.append(s)
+    return seen
+
+
+def estimate(
+    model: Model,
+    q: Any,
+    tau: Any,
+    *,
+    exponent: float = 2.0,
+    solver: str | None = None,
+    tol: float = kkt.DEFAULT_TOL,
+) -> Estimate:
+    r"""Estimate muscle forces by Crowninshield's criterion.
+
+    .. math::
+
+        \min_f \sum_j (f_j/\mathrm{PCSA}_j)^r \;\; \text{s.t.} \;\; A(q) f = \tau,\;
+        0 \le f \le f_{max}
+
+    Parameters
+    ----------
+    model : Model
+        The musculoskeletal model.
+    q : array_like, shape (M,) or (T, M)
+        Posture(s) [rad].
+    tau : array_like, shape (M,) or (T, M)
+        Joint torques the muscles must produce [N·m] (for example
+        ``model.joint_torques(q, hand_force=...)``). One posture with several torques,
+        or several postures with one torque, broadcast.
+    exponent : float
+        ``r > 1``; 2 is the quadratic programme.
+    solver : str, optional
+        First backend to try (:func:`pmfc.solvers.available_solvers`); pmfc's batched
+        Newton method by default. Frames whose answer fails the certificate go on to
+        the next backend.
+    tol : float
+        Certification tolerance of every KKT residual (:mod:`pmfc.kkt`).
+
+    Returns
+    -------
+    Estimate
+        Forces [N], activations, multipliers ``eta``, active set, objective, KKT
+        residuals and the solver used; batched if ``q`` or ``tau`` is.
+
+    Raises
+    ------
+    InfeasibleTorqueError
+        If the muscles cannot produce ``tau`` within ``0 <= f <= fmax``; it names the
+        joints (and frames) and the missing torque [N·m].
+    ValueError
+        For NaN/inf, wrong shapes or an exponent <= 1, naming the argument.
+    CertificationError
+        If no backend's answer passes the certificate (should not happen).
+    """
+    if not isinstance(model, Model):
+        raise TypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
+    Q, q_batch = model.check_posture(q)
+    A = model.paths.moment_arms(Q)  # (1 or T, M, N)
+    return _estimate(
+        A, tau, q=Q, q_batch=q_batch, pcsa=model.pcsa, fmax=model.fmax,
+        specific_tension=model.specific_tension, muscles=model.muscles,
+        coordinates=model.coordinates, exponent=exponent, solver=solver, tol=tol,
+    )
+
+
+def estimate_from_arrays(
+    moment_arms: Any,
+    tau: Any,
+    *,
+    pcsa: Any,
+    fmax: Any = None,
+    specific_tension: float = SPECIFIC_TENSION,
+    muscles: Sequence[str] | None = None,
+    coordinates: Sequence[str] | None = None,
+    exponent: float = 2.0,
+    solver: str | None = None,
+    tol: float = kkt.DEFAULT_TOL,
+) -> Estimate:
+    """Crowninshield estimation with moment arms given per frame (no model needed).
+
+    Same problem, certificate and errors as :func:`estimate`, for users who bring
+    their own moment arms (for example OpenSim's at each frame of a motion).
+
+    Parameters
+    ----------
+    moment_arms : array_like, shape (M, N) or (T, M, N)
+        ``A[i, j] = -dL_j/dq_i`` [m], one matrix or one per frame.
+    tau : array_like, shape (M,) or (T, M)
+        Joint torques [N·m].
+    pcsa : array_like, shape (N,)
+        [m²].
+    fmax : array_like, shape (N,), optional
+        [N]; ``specific_tension * pcsa`` by default.
+    specific_tension : float
+        ``eps`` [N/m²].
+    muscles, coordinates : sequence of str, optional
+        Names for the result.
+    exponent, solver, tol
+        As in :func:`estimate`.
+
+    Returns
+    -------
+    Estimate
+        ``q`` is an empty array (no posture is known).
+    """
+    A = np.asarray(moment_arms, dtype=float)
+    if A.ndim not in (2, 3) or not np.all(np.isfinite(A)):
+        raise ValueError(f"moment_arms must be finite, of shape (M, N) or (T, M, N), got {A.shape}")
+    a_batch = A.ndim == 3
+    A3 = A if a_batch else A[None]
+    M, N = A3.shape[1:]
+    pcsa = np.asarray(pcsa, dtype=float)
+    if pcsa.shape != (N,) or np.any(~np.isfinite(pcsa)) or np.any(pcsa <= 0):
+        raise ValueError(f"pcsa must be {N} positive finite areas [m²], got shape {pcsa.shape}")
+    fmax = specific_tension * pcsa if fmax is None else np.asarray(fmax, dtype=float)
+    if fmax.shape != (N,) or np.any(~np.isfinite(fmax)) or np.any(fmax <= 0):
+        raise ValueError(f"fmax must be {N} positive finite forces [N], got shape {fmax.shape}")
+    return _estimate(
+        A3, tau, q=np.zeros((A3.shape[0], 0)), q_batch=a_batch, pcsa=pcsa, fmax=fmax,
+        specific_tension=specific_tension,
+        muscles=tuple(muscles) if muscles is not None else tuple(f"m{j}" for j in range(N)),
+        coordinates=tuple(coordinates) if coordinates is not None else tuple(f"q{i}" for i in range(M)),
+        exponent=exponent, solver=solver, tol=tol,
+    )
+
+
+def _estimate(
+    A: np.ndarray, tau: Any, *, q: np.ndarray, q_batch: bool, pcsa: np.ndarray, fmax: np.ndarray,
+    specific_tension: float, muscles: tuple[str, ...], coordinates: tuple[str, ...],
+    exponent: float, solver: str | None, tol: float,
+) -> Estimate:
+    """Solve, certify and package; ``A`` has shape (1 or T, M, N)."""
+    r = float(exponent)
+    if not np.isfinite(r) or r <= 1.0:
+        raise ValueError(f"exponent must be a finite number > 1, got {exponent}")
+    M = len(coordinates)
+    Tau, tau_batch = as_frames(tau, M, "tau", coordinates)
+    if q_batch and tau_batch and A.shape[0] != Tau.shape[0]:
+        raise ValueError(f"the posture/moment arms have {A.shape[0]} frames but tau has {Tau.shape[0]}")
+    batch = q_batch or tau_batch
+    T = max(A.shape[0], Tau.shape[0])
+    if Tau.shape[0] == 1 and T > 1:
+        Tau = np.repeat(Tau, T, axis=0)
+    Q = q
+    B = A * fmax  # scaled moment arms [N·m per activation]
+    Bfull = np.broadcast_to(B, (T,) + B.shape[1:])
+    c = (fmax / (specific_tension * pcsa)) ** r
+    N = len(muscles)
+
+    a = np.full((T, N), np.nan)
+    nu = np.full((T, M), np.nan)
+    state = np.zeros((T, N), dtype=np.int8)
+    residuals = np.full((5, T), np.nan)  # primal, bounds, stationarity, dual, complementarity
+    used = np.array([""] * T, dtype=object)
+
+    def B_of(idx: np.ndarray) -> np.ndarray:
+        return B[0] if B.shape[0] == 1 else B[idx]
+
+    def accept(idx: np.ndarray, a_i: np.ndarray, nu_i: np.ndarray | None, label: str) -> np.ndarray:
+        """Certify candidate answers for frames ``idx``; store those that pass."""
+        rep, nu_i, st = kkt.certify(Bfull[idx], Tau[idx], np.nan_to_num(a_i), c, r, nu_i, tol=tol)
+        good = rep.worst() <= tol
+        k = idx[good]
+        a[k], nu[k], state[k], used[k] = a_i[good], nu_i[good], st[good], label
+        residuals[:, k] = np.stack(
+            [rep.primal, rep.bounds, rep.stationarity, rep.dual, rep.complementarity])[:, good]
+        # Polish the rest by Newton steps from their own multipliers.
+        bad = idx[~good]
+        nu_bad = nu_i[~good]
+        if label == "newton" or bad.size == 0:
+            return bad
+        fin = np.all(np.isfinite(nu_bad), axis=1)
+        if fin.any():
+            a_p, nu_p, _, _ = solve_newton(B_of(bad[fin]), Tau[bad[fin]], c, r, nu0=nu_bad[fin])
+            left = accept(bad[fin], a_p, nu_p, "newton")
+            used[np.setdiff1d(bad[fin], left)] = f"{label}+polish"
+            return np.union1d(left, bad[~fin])
+        return bad
+
+    todo = np.arange(T)
+    checked_capacity = False
+    first = solver if solver is not None else "newton"
+    get_solver(first, r)  # unknown names fail before any work
+    for name in _fallbacks(first, r):
+        if todo.size == 0:
+            break
+        a_t, nu_t, _ = get_solver(name, r)(B_of(todo), Tau[todo], c, r)
+        todo = accept(todo, a_t, nu_t, name)
+        if todo.size and not checked_capacity:
+            checked_capacity = True
+            short = capacity_shortfall(B_of(todo), Tau[todo])
+            cap = np.abs(Bfull[todo]).sum(axis=2)
+            infeasible = np.any(np.abs(short) > 1e-9 * np.maximum(cap, 1e-300), axis=1)
+            if infeasible.any():
+                if batch:
+                    raise InfeasibleTorqueError(
+                        coordinates, Tau[todo[infeasible]], short[infeasible], todo[infeasible]
+                    )
+                raise InfeasibleTorqueError(coordinates, Tau[0], short[0])
+    if todo.size:
+        raise CertificationError(
+            f"no backend produced a certified answer for {todo.size} frame(s) (first: "
+            f"{todo[:5].tolist()}); tried {_fallbacks(first, r)}"
+        )
+    report = kkt.KKTReport(*residuals, tol=tol)
+    forces = a * fmax
+    objective = np.sum((forces / pcsa) ** r, axis=1)
+    eta = specific_tension ** r * nu / 2.0
+    counts = Counter(used.tolist())
+    solver_name = next(iter(counts)) if len(counts) == 1 else ", ".join(f"{k} ({v})" for k, v in counts.items())
+    pcsa, fmax = _ro(pcsa), _ro(fmax)
+    if not batch:
+        return Estimate(
+            muscles, coordinates, _ro(Q[0]), _ro(Tau[0]), _ro(A[0]), _ro(forces[0]),
+            _ro(a[0]), _ro(eta[0]), _ro(state[0]), float(objective[0]), report.frame(0),
+            solver_name, r, pcsa, fmax,
+        )
+    return Estimate(
+        muscles, coordinates, _ro(Q if q_batch else Q[0]), _ro(Tau),
+        _ro(A if q_batch else A[0]), _ro(forces), _ro(a), _ro(eta), _ro(state),
+        _ro(objective), report, solver_name, r, pcsa, fmax,
+    )

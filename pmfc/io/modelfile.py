@@ -1,0 +1,305 @@
+"""The pmfc model file: a validated JSON document (format ``pmfc-model``, version 1).
+
+The format is documented field by field in ``data/models/README.md``. Reading checks
+every field and raises :class:`~pmfc.errors.ModelFileError` naming the file and the
+field (``muscles[3].length.coefficients``) with what was expected.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ModelFileError
+from ..paths import ConstantMomentArms, MusclePolynomial, PolynomialPaths
+from ..skeleton import BodySpec, SkeletonSpec
+
+if TYPE_CHECKING:
+    from ..model import Model
+
+__all__ = ["read_model", "write_model", "model_to_dict", "model_from_dict", "FORMAT", "VERSION"]
+
+FORMAT = "pmfc-model"
+VERSION = 1
+
+
+class _Reader:
+    """Field access with errors that name the file and the field."""
+
+    def __init__(self, path: str):
+        self.path = path
+
+    def fail(self, field: str, problem: str) -> ModelFileError:
+        return ModelFileError(self.path, field, problem)
+
+    def get(self, d: Any, key: str, where: str, default: Any = ..., kind: type | tuple = object) -> Any:
+        field = f"{where}.{key}" if where else key
+        if not isinstance(d, dict):
+            raise self.fail(where or "<top>", f"expected an object, got {type(d).__name__}")
+        if key not in d:
+            if default is ...:
+                raise self.fail(field, "is missing")
+            return default
+        v = d[key]
+        if kind is not object and not isinstance(v, kind):
+            names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+            raise self.fail(field, f"expected {names}, got {type(v).__name__}")
+        return v
+
+    def array(
+        self, v: Any, field: str, shape: tuple, *, positive: bool = False, dtype: Any = float,
+        finite: bool = True,
+    ) -> np.ndarray:
+        try:
+            a = np.asarray(v, dtype=dtype)
+        except (TypeError, ValueError):
+            raise self.fail(field, f"expected numbers of shape {shape}, got {v!r:.80}") from None
+        if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape, strict=True)):
+            raise self.fail(field, f"expected shape {shape}, got {a.shape}")
+        if dtype is float and (np.any(np.isnan(a)) or (finite and not np.all(np.isfinite(a)))):
+            raise self.fail(field, "must be finite numbers")
+        if positive and np.any(a <= 0):
+            raise self.fail(field, "must be positive")
+        return a
+
+    def number(self, d: Any, key: str, where: str, *, positive: bool = False, default: Any = ...) -> float:
+        v = self.get(d, key, where, default, (int, float))
+        if v is None:
+            return v
+        if not np.isfinite(v) or (positive and v <= 0):
+            raise self.fail(f"{where}.{key}" if where else key, f"expected a {'positive ' if positive else ''}finite number, got {v}")
+        return float(v)
+
+
+def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
+    """Build a :class:`~pmfc.Model` from a parsed model document (validating it)."""
+    from ..model import SPECIFIC_TENSION, Model
+
+    r = _Reader(str(path))
+    fmt = r.get(doc, "format", "", kind=str)
+    if fmt != FORMAT:
+        raise r.fail("format", f"expected {FORMAT!r}, got {fmt!r}")
+    version = r.get(doc, "version", "", kind=int)
+    if version != VERSION:
+        raise r.fail("version", f"this pmfc reads version {VERSION}, got {version}")
+    name = r.get(doc, "name", "", kind=str)
+
+    coords = r.get(doc, "coordinates", "", kind=list)
+    if not coords:
+        raise r.fail("coordinates", "expected at least one coordinate")
+    cnames, ranges, defaults = [], [], []
+    for i, c in enumerate(coords):
+        w = f"coordinates[{i}]"
+        cnames.append(r.get(c, "name", w, kind=str))
+        rg = r.array(r.get(c, "range", w), f"{w}.range", (2,), finite=False)
+        if rg[0] >= rg[1]:
+            raise r.fail(f"{w}.range", f"expected [lower, upper] with lower < upper [rad], got {rg.tolist()}")
+        ranges.append(rg)
+        defaults.append(r.number(c, "default", w, default=float(np.clip(0.0, *rg))))
+    cindex = {c: i for i, c in enumerate(cnames)}
+
+    eps = r.number(doc, "specific_tension", "", positive=True, default=SPECIFIC_TENSION)
+    muscles = r.get(doc, "muscles", "", kind=list)
+    if not muscles:
+        raise r.fail("muscles", "expected at least one muscle")
+    mnames, pcsa, fmax, polys, const_rows = [], [], [], [], []
+    for j, m in enumerate(muscles):
+        w = f"muscles[{j}]"
+        mnames.append(r.get(m, "name", w, kind=str))
+        pcsa.append(r.number(m, "pcsa", w, positive=True))
+        fmax.append(r.number(m, "fmax", w, positive=True, default=None))
+        ln = r.get(m, "length", w, kind=dict)
+        lw = f"{w}.length"
+        kind = r.get(ln, "type", lw, kind=str)
+        if kind == "polynomial":
+            mc = r.get(ln, "coordinates", lw, kind=list)
+            for k, c in enumerate(mc):
+                if c not in cindex:
+                    raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {cnames}")
+            C = len(mc)
+            center = r.array(r.get(ln, "center", lw), f"{lw}.center", (C,))
+            scale = r.array(r.get(ln, "scale", lw), f"{lw}.scale", (C,), positive=True)
+            exps = r.array(r.get(ln, "exponents", lw), f"{lw}.exponents", (None, C), dtype=int)
+            if np.any(exps < 0):
+                raise r.fail(f"{lw}.exponents", "exponents must be non-negative integers")
+            coef = r.array(r.get(ln, "coefficients", lw), f"{lw}.coefficients", (exps.shape[0],))
+            polys.append(MusclePolynomial(tuple(mc), center, scale, exps, coef))
+        elif kind == "constant":
+            const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (len(cnames),)))
+        else:
+            raise r.fail(f"{lw}.type", f"expected 'polynomial' or 'constant', got {kind!r}")
+    if polys and const_rows:
+        raise r.fail("muscles", "all muscles must use the same length type")
+    if polys:
+        paths: PolynomialPaths | ConstantMomentArms = PolynomialPaths(cnames, polys)
+    else:
+        paths = ConstantMomentArms(np.array(const_rows).T)
+    if any(f is None for f in fmax) and not all(f is None for f in fmax):
+        raise r.fail("muscles", "give fmax for every muscle or for none")
+    fmax_arr = None if fmax[0] is None else np.array(fmax)
+
+    gravity = doc.get("gravity")
+    if gravity is not None:
+        gravity = r.array(gravity, "gravity", (3,))
+    skeleton = None
+    if "skeleton" in doc:
+        skeleton = _read_skeleton(r, doc["skeleton"], cindex)
+        if gravity is None:
+            raise r.fail("gravity", "is missing (a model with a skeleton needs gravity [m/s²])")
+    try:
+        return Model(
+            name, cnames, mnames, np.array(pcsa), paths,
+            ranges=np.array(ranges), default_posture=np.array(defaults), fmax=fmax_arr,
+            specific_tension=eps, gravity=gravity, skeleton=skeleton,
+            metadata=r.get(doc, "metadata", "", {}, dict),
+        )
+    except ValueError as e:
+        raise ModelFileError(str(path), "<model>", str(e)) from e
+
+
+def _read_skeleton(r: _Reader, sk: Any, cindex: dict) -> SkeletonSpec:
+    bodies = []
+    seen = {"ground"}
+    driven: dict[str, str] = {}
+    for b, body in enumerate(r.get(sk, "bodies", "skeleton", kind=list)):
+        w = f"skeleton.bodies[{b}]"
+        name = r.get(body, "name", w, kind=str)
+        parent = r.get(body, "parent", w, kind=str)
+        if parent not in seen:
+            raise r.fail(f"{w}.parent", f"{parent!r} is not 'ground' or a body listed before this one")
+        joint = r.get(body, "joint", w, kind=str)
+        coord, axis = None, np.array([0.0, 0.0, 1.0])
+        if joint == "revolute":
+            coord = r.get(body, "coordinate", w, kind=str)
+            if coord not in cindex:
+                raise r.fail(f"{w}.coordinate", f"unknown coordinate {coord!r}; the model has {list(cindex)}")
+            if coord in driven:
+                raise r.fail(f"{w}.coordinate", f"{coord!r} already drives body {driven[coord]!r}")
+            driven[coord] = name
+            axis = r.array(r.get(body, "axis", w), f"{w}.axis", (3,))
+            if np.linalg.norm(axis) < 1e-12:
+                raise r.fail(f"{w}.axis", "must be a non-zero vector")
+        elif joint != "fixed":
+            raise r.fail(f"{w}.joint", f"expected 'revolute' or 'fixed', got {joint!r}")
+        R = r.array(r.get(body, "rotation", w, np.eye(3).tolist()), f"{w}.rotation", (3, 3))
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise r.fail(f"{w}.rotation", "must be a proper rotation matrix")
+        mass = r.number(body, "mass", w)
+        if mass < 0:
+            raise r.fail(f"{w}.mass", f"must be >= 0 [kg], got {mass}")
+        inertia = r.array(r.get(body, "inertia", w), f"{w}.inertia", (3, 3))
+        if not np.allclose(inertia, inertia.T) or np.linalg.eigvalsh(inertia).min() < -1e-12:
+            raise r.fail(f"{w}.inertia", "must be a symmetric positive semi-definite 3x3 tensor [kg m²]")
+        bodies.append(BodySpec(
+            name=name, parent=parent, joint=joint, coordinate=coord, axis=axis,
+            translation=r.array(r.get(body, "translation", w), f"{w}.translation", (3,)),
+            rotation=R, mass=mass,
+            com=r.array(r.get(body, "com", w), f"{w}.com", (3,)), inertia=inertia,
+        ))
+        seen.add(name)
+    missing = [c for c in cindex if c not in driven]
+    if missing:
+        raise r.fail("skeleton.bodies", f"coordinates {missing} drive no revolute joint")
+    markers = {}
+    for name, mk in r.get(sk, "markers", "skeleton", {}, dict).items():
+        w = f"skeleton.markers.{name}"
+        body = r.get(mk, "body", w, kind=str)
+        if body not in seen:
+            raise r.fail(f"{w}.body", f"unknown body {body!r}")
+        markers[name] = (body, r.array(r.get(mk, "point", w), f"{w}.point", (3,)))
+    hand = r.get(sk, "hand", "skeleton", None, (str, dict))
+    hand_body = hand_point = None
+    if isinstance(hand, str):
+        if hand not in markers:
+            raise r.fail("skeleton.hand", f"unknown marker {hand!r}; markers: {sorted(markers)}")
+        hand_body, hand_point = markers[hand]
+    elif isinstance(hand, dict):
+        hand_body = r.get(hand, "body", "skeleton.hand", kind=str)
+        if hand_body not in seen:
+            raise r.fail("skeleton.hand.body", f"unknown body {hand_body!r}")
+        hand_point = r.array(r.get(hand, "point", "skeleton.hand"), "skeleton.hand.point", (3,))
+    return SkeletonSpec(tuple(bodies), markers, hand_body, hand_point)
+
+
+def read_model(path: str | Path) -> Model:
+    """Read and validate a pmfc model file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A JSON file in the ``pmfc-model`` format.
+
+    Returns
+    -------
+    Model
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelFileError(str(path), "<file>", "no such file") from None
+    except json.JSONDecodeError as e:
+        raise ModelFileError(str(path), "<file>", f"not valid JSON: {e}") from None
+    return model_from_dict(doc, str(path))
+
+
+def _l(x: Any) -> Any:
+    return np.asarray(x).tolist()
+
+
+def model_to_dict(model: Model) -> dict:
+    """The ``pmfc-model`` document of a model (inverse of :func:`model_from_dict`)."""
+    doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "name": model.name}
+    doc["metadata"] = model.metadata
+    doc["specific_tension"] = model.specific_tension
+    if model.gravity is not None:
+        doc["gravity"] = _l(model.gravity)
+    doc["coordinates"] = [
+        {"name": c, "range": _l(model.ranges[i]), "default": float(model.default_posture[i])}
+        for i, c in enumerate(model.coordinates)
+    ]
+    default_fmax = np.allclose(model.fmax, model.specific_tension * model.pcsa, rtol=1e-15, atol=0)
+    paths = model.paths
+    muscles = []
+    for j, m in enumerate(model.muscles):
+        entry: dict[str, Any] = {"name": m, "pcsa": float(model.pcsa[j])}
+        if not default_fmax:
+            entry["fmax"] = float(model.fmax[j])
+        if isinstance(paths, PolynomialPaths):
+            p = paths.polynomials[j]
+            entry["length"] = {
+                "type": "polynomial", "coordinates": list(p.coordinates), "center": _l(p.center),
+                "scale": _l(p.scale), "exponents": _l(p.exponents), "coefficients": _l(p.coefficients),
+            }
+        else:
+            entry["length"] = {"type": "constant", "moment_arms": _l(paths.A[:, j])}
+        muscles.append(entry)
+    doc["muscles"] = muscles
+    sk = model.skeleton_spec
+    if sk is not None:
+        doc["skeleton"] = {
+            "bodies": [
+                {
+                    "name": b.name, "parent": b.parent, "joint": b.joint,
+                    **({"coordinate": b.coordinate, "axis": _l(b.axis)} if b.joint == "revolute" else {}),
+                    "translation": _l(b.translation), "rotation": _l(b.rotation),
+                    "mass": float(b.mass), "com": _l(b.com), "inertia": _l(b.inertia),
+                }
+                for b in sk.bodies
+            ],
+            "markers": {n: {"body": b, "point": _l(p)} for n, (b, p) in sk.markers.items()},
+        }
+        if sk.hand_body is not None:
+            hand_marker = next(
+                (n for n, (b, p) in sk.markers.items()
+                 if b == sk.hand_body and np.array_equal(p, sk.hand_point)), None)
+            doc["skeleton"]["hand"] = hand_marker or {"body": sk.hand_body, "point": _l(sk.hand_point)}
+    return doc
+
+
+def write_model(model: Model, path: str | Path) -> None:
+    """Write ``model`` as a ``pmfc-model`` JSON file (round-trips exactly)."""
+    Path(path).write_text(json.dumps(model_to_dict(model), indent=1) + "\n")

@@ -1,0 +1,177 @@
+r"""KKT certificates for the muscle-force problems pmfc solves.
+
+Every estimate is checked here before it is returned, whichever backend produced it.
+The check is done in scaled variables (activations ``a = f / fmax``), in which the
+Crowninshield problem of DESIGN §3.1 reads
+
+.. math::
+
+    \min_a \sum_j c_j a_j^r \quad \text{s.t.} \quad B a = \tau,\; 0 \le a \le 1,
+    \qquad B = A\,\mathrm{diag}(f_{max}),\;
+    c_j = \left(\frac{f_{max,j}}{\varepsilon\,\mathrm{PCSA}_j}\right)^r,
+
+which is the criterion :math:`\sum_j (f_j/\mathrm{PCSA}_j)^r` divided by the constant
+:math:`\varepsilon^r`. With the joint multipliers :math:`\nu` (any backend's answer is
+re-derived here: :math:`\nu` is recovered by least squares from the free muscles when
+not given), :math:`s = B^T\nu` and :math:`g_j = r c_j a_j^{r-1}`, the certificate holds
+
+* ``primal``: :math:`\max_i |B a - \tau|_i / \mathrm{cap}_i`, with the joint capacity
+  :math:`\mathrm{cap}_i = \sum_j |B_{ij}|` [N·m] (1 where a joint has no muscle);
+* ``bounds``: :math:`\max_j \max(0, -a_j, a_j - 1)`;
+* ``stationarity``: :math:`\max_{j\ \mathrm{free}} |g_j - s_j| / \max(1, \|g\|_\infty)`;
+* ``dual``: the most negative bound multiplier, :math:`\mu^{lo}_j = g_j - s_j` for
+  muscles at zero and :math:`\mu^{up}_j = s_j - g_j` for saturated ones, same scale;
+* ``complementarity``: :math:`\max_j |\mu^{lo}_j| a_j + |\mu^{up}_j| (1 - a_j)`.
+
+A muscle counts as at zero when :math:`a_j \le` ``active_tol`` and as saturated when
+:math:`a_j \ge 1 -` ``active_tol``. The answer is certified when every residual is at
+most ``tol`` (default :data:`DEFAULT_TOL`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["KKTReport", "certify", "DEFAULT_TOL", "ACTIVE_TOL", "ZERO", "FREE", "SATURATED"]
+
+#: Default tolerance of every (dimensionless) residual.
+DEFAULT_TOL = 1e-9
+#: Activation within which a muscle counts as at a bound.
+ACTIVE_TOL = 1e-9
+#: Codes of a muscle's state in ``Estimate.active_set``.
+ZERO, FREE, SATURATED = -1, 0, 1
+
+
+@dataclass(frozen=True)
+class KKTReport:
+    """Residuals of the KKT conditions (see the module docstring for formulas).
+
+    Every field is a float for one frame or an array of shape (T,) for a batch.
+
+    Attributes
+    ----------
+    primal, bounds, stationarity, dual, complementarity : float or ndarray
+        The residuals, dimensionless.
+    tol : float
+        The tolerance the answer was certified against.
+    """
+
+    primal: np.ndarray
+    bounds: np.ndarray
+    stationarity: np.ndarray
+    dual: np.ndarray
+    complementarity: np.ndarray
+    tol: float = DEFAULT_TOL
+
+    def worst(self) -> np.ndarray:
+        """Largest residual (per frame for a batch)."""
+        return np.max(
+            np.stack([np.asarray(x, float) for x in (
+                self.primal, self.bounds, self.stationarity, self.dual, self.complementarity)]),
+            axis=0,
+        )
+
+    @property
+    def ok(self) -> bool:
+        """Whether every residual of every frame is within ``tol``."""
+        return bool(np.all(self.worst() <= self.tol))
+
+    def frame(self, t: int) -> KKTReport:
+        """The report of frame ``t`` of a batch."""
+        return KKTReport(
+            *(np.asarray(x)[t] for x in (
+                self.primal, self.bounds, self.stationarity, self.dual, self.complementarity)),
+            tol=self.tol,
+        )
+
+    def __str__(self) -> str:
+        def f(x: np.ndarray) -> str:
+            return f"{np.max(x) + 0.0:.2e}"
+
+        state = "certified" if self.ok else "NOT certified"
+        return (
+            f"KKT {state} (tol {self.tol:.0e}): primal {f(self.primal)}, bounds {f(self.bounds)}, "
+            f"stationarity {f(self.stationarity)}, dual {f(self.dual)}, "
+            f"complementarity {f(self.complementarity)}"
+        )
+
+
+def gradient(a: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
+    """Gradient ``r c a^(r-1)`` of the scaled objective, shape like ``a``."""
+    if r == 2.0:
+        return 2.0 * c * a
+    return r * c * np.power(np.maximum(a, 0.0), r - 1.0)
+
+
+def recover_multipliers(B: np.ndarray, a: np.ndarray, c: np.ndarray, r: float,
+                        active_tol: float = ACTIVE_TOL) -> np.ndarray:
+    """Joint multipliers ``nu`` (T, M) by least squares on the free muscles.
+
+    Solves ``B_F^T nu = g_F`` for each frame; with no free muscle, on all of them.
+    """
+    T, M, _ = B.shape
+    g = gradient(a, c, r)
+    nu = np.zeros((T, M))
+    free = (a > active_tol) & (a < 1 - active_tol)
+    for t in range(T):
+        F = free[t] if free[t].any() else np.ones_like(free[t])
+        nu[t] = np.linalg.lstsq(B[t][:, F].T, g[t, F], rcond=None)[0]
+    return nu
+
+
+def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: float,
+            nu: np.ndarray | None = None, *, tol: float = DEFAULT_TOL,
+            active_tol: float = ACTIVE_TOL) -> tuple[KKTReport, np.ndarray, np.ndarray]:
+    """Certify activations ``a`` for the scaled problem (module docstring).
+
+    Parameters
+    ----------
+    B : ndarray, shape (T, M, N)
+        Scaled moment arms ``A diag(fmax)`` [N·m per unit activation].
+    tau : ndarray, shape (T, M)
+        Joint torques [N·m].
+    a : ndarray, shape (T, N)
+        Activations to check.
+    c : ndarray, shape (N,)
+        Objective weights.
+    r : float
+        Exponent (> 1).
+    nu : ndarray, shape (T, M), optional
+        Joint multipliers; recovered by least squares when not given.
+    tol, active_tol : float
+        Certification and bound-activity tolerances.
+
+    Returns
+    -------
+    report : KKTReport
+        Per-frame residuals (arrays of shape (T,)).
+    nu : ndarray, shape (T, M)
+        The multipliers used.
+    state : ndarray of int8, shape (T, N)
+        ``ZERO``, ``FREE`` or ``SATURATED`` per muscle.
+    """
+    if nu is None:
+        nu = recover_multipliers(B, a, c, r, active_tol)
+    cap = np.abs(B).sum(axis=2)
+    cap = np.where(cap > 0, cap, 1.0)
+    res = np.einsum("tmn,tn->tm", B, a) - tau
+    primal = np.max(np.abs(res) / cap, axis=1)
+    bounds = np.max(np.maximum(0.0, np.maximum(-a, a - 1.0)), axis=1)
+    g = gradient(a, c, r)
+    s = np.einsum("tmn,tm->tn", B, nu)
+    scale = np.maximum(1.0, np.max(np.abs(g), axis=1, keepdims=True))
+    lo = a <= active_tol
+    up = (a >= 1.0 - active_tol) & ~lo
+    free = ~lo & ~up
+    d = (g - s) / scale
+    stationarity = np.max(np.where(free, np.abs(d), 0.0), axis=1)
+    mu_lo = np.where(lo, d, 0.0)
+    mu_up = np.where(up, -d, 0.0)
+    dual = np.max(np.maximum(0.0, -np.minimum(mu_lo, mu_up)), axis=1)
+    comp = np.max(np.abs(mu_lo) * np.abs(a) + np.abs(mu_up) * np.abs(1.0 - a), axis=1)
+    state = np.zeros(a.shape, dtype=np.int8)
+    state[lo] = ZERO
+    state[up] = SATURATED
+    return KKTReport(primal, bounds, stationarity, dual, comp, tol), nu, state

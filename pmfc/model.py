@@ -1,0 +1,385 @@
+"""Musculoskeletal models: muscles, coordinates, moment arms and inverse dynamics.
+
+Conventions (see the README): SI units; ``q`` is the vector of the model's
+independent coordinates in ``model.coordinates`` order [rad]; the moment arm is
+``A[i, j] = -dL_j/dq_i`` [m], so that muscle forces ``f`` [N] give joint torques
+``A @ f`` [N·m]; gravity and hand forces are in the world frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
+from .paths import ConstantMomentArms, PolynomialPaths
+from .skeleton import Skeleton, SkeletonSpec
+
+__all__ = ["Model", "SPECIFIC_TENSION", "as_frames"]
+
+#: Default specific tension eps [N/m²]: ``fmax = eps * PCSA`` (DESIGN §3.1).
+SPECIFIC_TENSION = 0.7e6
+
+
+def _readonly(x: Any, dtype: Any = float) -> np.ndarray:
+    a = np.array(x, dtype=dtype)
+    a.setflags(write=False)
+    return a
+
+
+def as_frames(x: Any, width: int, name: str, names: Sequence[str] | None = None) -> tuple[np.ndarray, bool]:
+    """Validate an array of one frame ``(width,)`` or a batch ``(T, width)``.
+
+    Returns the array as ``(T, width)`` floats and whether the input was a batch.
+    Raises ``ValueError`` naming ``name`` on a wrong shape, NaN or inf (and the
+    entry, by ``names``, where it can).
+    """
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be an array of numbers, got {type(x).__name__}") from e
+    if a.ndim == 1 and a.shape[0] == width:
+        batch = False
+        a = a[None, :]
+    elif a.ndim == 2 and a.shape[1] == width:
+        batch = True
+    elif a.ndim == 0 and width == 1:
+        batch = False
+        a = a.reshape(1, 1)
+    else:
+        raise ValueError(f"{name} must have shape ({width},) or (T, {width}), got {a.shape}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        t, i = np.argwhere(bad)[0]
+        where = f"entry {i}" if names is None else repr(names[i])
+        frame = f" at frame {t}" if batch else ""
+        raise ValueError(f"{name} must be finite; {where}{frame} is {a[t, i]}")
+    return a, batch
+
+
+class Model:
+    """A musculoskeletal model.
+
+    Most users get one from :func:`pmfc.load_model` (bundled), from
+    :meth:`Model.from_file`, from :func:`pmfc.io.opensim.load` or from
+    :meth:`Model.from_arrays`.
+
+    Parameters
+    ----------
+    name : str
+        Model name.
+    coordinates : sequence of str
+        Independent coordinates (joint angles), in order; ``M`` of them.
+    muscles : sequence of str
+        Muscle names; ``N`` of them.
+    pcsa : array_like, shape (N,)
+        Physiological cross-sectional areas [m²].
+    paths : PolynomialPaths or ConstantMomentArms
+        Muscle lengths and moment arms as functions of ``q``.
+    ranges : array_like, shape (M, 2), optional
+        Range of motion of each coordinate [rad]; unbounded by default.
+    default_posture : array_like, shape (M,), optional
+        A posture inside the ranges [rad]; zeros (clipped into the ranges) by default.
+    fmax : array_like, shape (N,), optional
+        Maximal muscle forces [N]; ``specific_tension * pcsa`` by default.
+    specific_tension : float
+        ``eps`` [N/m²] in ``fmax = eps * PCSA``.
+    gravity : array_like, shape (3,), optional
+        Gravity in the world frame [m/s²].
+    skeleton : SkeletonSpec, optional
+        Rigid bodies for inverse dynamics (Pinocchio). Without it the model has no
+        dynamics and :meth:`joint_torques` raises :class:`~pmfc.errors.NoDynamicsError`.
+    metadata : mapping, optional
+        Provenance: source, licence, credits, fit accuracy.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        coordinates: Sequence[str],
+        muscles: Sequence[str],
+        pcsa: Any,
+        paths: PolynomialPaths | ConstantMomentArms,
+        *,
+        ranges: Any = None,
+        default_posture: Any = None,
+        fmax: Any = None,
+        specific_tension: float = SPECIFIC_TENSION,
+        gravity: Any = None,
+        skeleton: SkeletonSpec | None = None,
+        metadata: Mapping[str, Any] | None = None,
+    ):
+        self.name = str(name)
+        self.coordinates: tuple[str, ...] = tuple(coordinates)
+        self.muscles: tuple[str, ...] = tuple(muscles)
+        M, N = len(self.coordinates), len(self.muscles)
+        for kind, names in (("coordinate", self.coordinates), ("muscle", self.muscles)):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            if dup:
+                raise ValueError(f"duplicate {kind} names: {dup}")
+        self.pcsa = _readonly(pcsa)
+        if self.pcsa.shape != (N,) or not np.all(np.isfinite(self.pcsa)) or np.any(self.pcsa <= 0):
+            raise ValueError(f"pcsa must be {N} positive finite areas [m²], got {self.pcsa!r}")
+        if not (np.isfinite(specific_tension) and specific_tension > 0):
+            raise ValueError(f"specific_tension must be a positive number [N/m²], got {specific_tension}")
+        self.specific_tension = float(specific_tension)
+        self.fmax = _readonly(self.specific_tension * self.pcsa if fmax is None else fmax)
+        if self.fmax.shape != (N,) or not np.all(np.isfinite(self.fmax)) or np.any(self.fmax <= 0):
+            raise ValueError(f"fmax must be {N} positive finite forces [N], got {self.fmax!r}")
+        if ranges is None:
+            ranges = np.tile([-np.inf, np.inf], (M, 1))
+        self.ranges = _readonly(ranges)
+        if self.ranges.shape != (M, 2) or np.any(self.ranges[:, 0] >= self.ranges[:, 1]):
+            raise ValueError(f"ranges must have shape ({M}, 2) with lower < upper [rad]")
+        if default_posture is None:
+            default_posture = np.clip(np.zeros(M), self.ranges[:, 0], self.ranges[:, 1])
+        self.default_posture = _readonly(default_posture)
+        self._paths = paths
+        self.gravity = None if gravity is None else _readonly(gravity)
+        self.skeleton_spec = skeleton
+        self._skeleton: Skeleton | None = None
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        self._muscle_index = {m: j for j, m in enumerate(self.muscles)}
+        self._coord_index = {c: i for i, c in enumerate(self.coordinates)}
+        self.check_posture(self.default_posture, "default_posture")
+
+    # -- construction -------------------------------------------------------------
+    @classmethod
+    def from_arrays(
+        cls,
+        moment_arms: Any,
+        *,
+        pcsa: Any,
+        coordinates: Sequence[str] | None = None,
+        muscles: Sequence[str] | None = None,
+        fmax: Any = None,
+        specific_tension: float = SPECIFIC_TENSION,
+        name: str = "from_arrays",
+    ) -> Model:
+        """Build a model from a constant moment-arm matrix (no dynamics).
+
+        Parameters
+        ----------
+        moment_arms : array_like, shape (M, N)
+            ``A[i, j] = -dL_j/dq_i`` [m].
+        pcsa : array_like, shape (N,)
+            Physiological cross-sectional areas [m²].
+        coordinates, muscles : sequence of str, optional
+            Names; ``q0..`` and ``m0..`` by default.
+        fmax : array_like, shape (N,), optional
+            Maximal forces [N]; ``specific_tension * pcsa`` by default.
+        specific_tension : float
+            ``eps`` [N/m²].
+        name : str
+            Model name.
+
+        Returns
+        -------
+        Model
+            A model whose moment arms do not depend on ``q`` and whose lengths are
+            ``-A^T q`` [m] (relative to ``q = 0``); ``joint_torques`` raises.
+        """
+        A = np.asarray(moment_arms, dtype=float)
+        if A.ndim != 2:
+            raise ValueError(f"moment_arms must have shape (M, N), got {A.shape}")
+        if not np.all(np.isfinite(A)):
+            raise ValueError("moment_arms must be finite")
+        M, N = A.shape
+        coordinates = tuple(coordinates) if coordinates is not None else tuple(f"q{i}" for i in range(M))
+        muscles = tuple(muscles) if muscles is not None else tuple(f"m{j}" for j in range(N))
+        if len(coordinates) != M:
+            raise ValueError(f"coordinates has {len(coordinates)} names but moment_arms has {M} rows")
+        if len(muscles) != N:
+            raise ValueError(f"muscles has {len(muscles)} names but moment_arms has {N} columns")
+        return cls(
+            name, coordinates, muscles, pcsa, ConstantMomentArms(A),
+            fmax=fmax, specific_tension=specific_tension,
+        )
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> Model:
+        """Load a model from a pmfc model file (format: ``data/models/README.md``)."""
+        from .io.modelfile import read_model
+
+        return read_model(path)
+
+    def to_file(self, path: str | Path) -> None:
+        """Write the model to a pmfc model file (JSON)."""
+        from .io.modelfile import write_model
+
+        write_model(self, path)
+
+    # -- names --------------------------------------------------------------------
+    @property
+    def n_coordinates(self) -> int:
+        """Number of coordinates ``M``."""
+        return len(self.coordinates)
+
+    @property
+    def n_muscles(self) -> int:
+        """Number of muscles ``N``."""
+        return len(self.muscles)
+
+    def muscle_index(self, name: str) -> int:
+        """Index of muscle ``name``; unknown names raise with the close matches."""
+        try:
+            return self._muscle_index[name]
+        except KeyError:
+            raise UnknownMuscleError(name, self.muscles) from None
+
+    def coordinate_index(self, name: str) -> int:
+        """Index of coordinate ``name``; unknown names raise with the close matches."""
+        try:
+            return self._coord_index[name]
+        except KeyError:
+            raise UnknownCoordinateError(name, self.coordinates) from None
+
+    @property
+    def has_dynamics(self) -> bool:
+        """Whether the model has a skeleton, so :meth:`joint_torques` works."""
+        return self.skeleton_spec is not None and self.gravity is not None
+
+    @property
+    def paths(self) -> PolynomialPaths | ConstantMomentArms:
+        """The muscle path representation."""
+        return self._paths
+
+    # -- kinematics ---------------------------------------------------------------
+    def check_posture(self, q: Any, name: str = "q", *, tol: float = 1e-9) -> tuple[np.ndarray, bool]:
+        """Validate a posture or a batch of postures.
+
+        Returns ``(Q, batch)`` with ``Q`` of shape (T, M). Raises ``ValueError`` naming
+        the argument and the coordinate for a wrong shape, a non-finite value or an
+        angle outside ``model.ranges`` (beyond ``tol`` [rad]).
+        """
+        Q, batch = as_frames(q, self.n_coordinates, name, self.coordinates)
+        lo, hi = self.ranges[:, 0] - tol, self.ranges[:, 1] + tol
+        out = (Q < lo) | (Q > hi)
+        if out.any():
+            t, i = np.argwhere(out)[0]
+            frame = f" at frame {t}" if batch else ""
+            raise ValueError(
+                f"{name}: coordinate {self.coordinates[i]!r}{frame} is {Q[t, i]:.6g} rad "
+                f"({np.degrees(Q[t, i]):.4g}°), outside its range "
+                f"[{self.ranges[i, 0]:.6g}, {self.ranges[i, 1]:.6g}] rad"
+            )
+        return Q, batch
+
+    def muscle_lengths(self, q: Any) -> np.ndarray:
+        """Muscle-tendon lengths.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad].
+
+        Returns
+        -------
+        ndarray, shape (N,) or (T, N)
+            Lengths [m].
+        """
+        Q, batch = self.check_posture(q)
+        L = self._paths.lengths(Q)
+        return L if batch else L[0]
+
+    def moment_arms(self, q: Any) -> np.ndarray:
+        """Moment arms ``A[i, j] = -dL_j/dq_i``.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad].
+
+        Returns
+        -------
+        ndarray, shape (M, N) or (T, M, N)
+            Moment arms [m]; ``A @ f`` is the joint torque [N·m] of forces ``f`` [N].
+        """
+        Q, batch = self.check_posture(q)
+        A = self._paths.moment_arms(Q)
+        return np.array(A) if batch else np.array(A[0])
+
+    # -- dynamics -----------------------------------------------------------------
+    @property
+    def skeleton(self) -> Skeleton:
+        """The Pinocchio skeleton (built on first use)."""
+        if not self.has_dynamics:
+            raise NoDynamicsError(
+                f"model {self.name!r} has no skeleton (it was built from arrays); pass the "
+                "task torque directly, or load a model with dynamics such as "
+                "pmfc.load_model('arm26')"
+            )
+        if self._skeleton is None:
+            self._skeleton = Skeleton(self.skeleton_spec, self.coordinates, self.gravity)
+        return self._skeleton
+
+    def joint_torques(self, q: Any, qd: Any = None, qdd: Any = None, hand_force: Any = None) -> np.ndarray:
+        """Joint torques the muscles (and a device) must supply: inverse dynamics.
+
+        ``tau = M(q) qdd + C(q, qd) qd + g(q) - J_hand(q)^T F_hand``, computed by
+        Pinocchio's RNEA with ``model.gravity``.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad].
+        qd : array_like, shape like ``q``, optional
+            Coordinate velocities [rad/s]; zero by default.
+        qdd : array_like, shape like ``q``, optional
+            Coordinate accelerations [rad/s²]; zero by default.
+        hand_force : array_like, shape (3,) or (T, 3), optional
+            Force that the environment applies at the hand point [N], world frame. A
+            19.8 N weight held in the hand of a y-up model is ``(0, -19.8, 0)``.
+
+        Returns
+        -------
+        ndarray, shape (M,) or (T, M)
+            Joint torques [N·m], in ``model.coordinates`` order.
+        """
+        skel = self.skeleton
+        Q, batch = self.check_posture(q)
+        T = Q.shape[0]
+
+        def frames(x: Any, width: int, name: str) -> np.ndarray:
+            if x is None:
+                return np.zeros((T, width))
+            X, _ = as_frames(x, width, name)
+            if X.shape[0] == 1 and T > 1:
+                X = np.repeat(X, T, axis=0)
+            if X.shape[0] != T:
+                raise ValueError(f"{name} has {X.shape[0]} frames but q has {T}")
+            return X
+
+        Qd = frames(qd, self.n_coordinates, "qd")
+        Qdd = frames(qdd, self.n_coordinates, "qdd")
+        F = None if hand_force is None else frames(hand_force, 3, "hand_force")
+        if F is not None and skel.hand_frame is None:
+            raise ValueError(f"model {self.name!r} has no hand point, so hand_force cannot be applied")
+        tau = np.empty((T, self.n_coordinates))
+        for t in range(T):
+            tau[t] = skel.inverse_dynamics(Q[t], Qd[t], Qdd[t], None if F is None else F[t])
+        return tau if batch else tau[0]
+
+    def hand_jacobian(self, q: Any) -> np.ndarray:
+        """Linear Jacobian of the hand point, shape (3, M) [m/rad], world frame."""
+        Q, batch = self.check_posture(q)
+        if batch:
+            return np.stack([self.skeleton.hand_jacobian(x) for x in Q])
+        return self.skeleton.hand_jacobian(Q[0])
+
+    def hand_position(self, q: Any) -> np.ndarray:
+        """Position of the hand point [m], world frame, shape (3,) or (T, 3)."""
+        Q, batch = self.check_posture(q)
+        P = np.stack([self.skeleton.hand_position(x) for x in Q])
+        return P if batch else P[0]
+
+    # -- display ------------------------------------------------------------------
+    def __repr__(self) -> str:
+        dyn = "with dynamics" if self.has_dynamics else "no dynamics"
+        return (
+            f"<pmfc.Model {self.name!r}: {self.n_coordinates} coordinates "
+            f"{list(self.coordinates)}, {self.n_muscles} muscles, {dyn}>"
+        )

@@ -1,0 +1,59 @@
+"""Backends for the Crowninshield problem, behind one small interface.
+
+Each backend takes the scaled problem of :mod:`pmfc.kkt` for a batch of frames,
+``solve(B, tau, c, r) -> (a, nu, ok)`` with activations ``a`` (T, N), joint
+multipliers ``nu`` (T, M) or ``None`` when the backend gives none, and a per-frame
+success flag. Nothing here certifies: :func:`pmfc.estimate` certifies every answer.
+
+Backends: ``"newton"`` (pmfc's batched semismooth Newton on the multipliers, any
+exponent), ``"cvxpy"`` (any exponent) and every installed qpsolvers backend by its
+qpsolvers name (``"daqp"``, ``"quadprog"``, ``"osqp"``, ``"clarabel"``, ...; exponent 2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import partial
+
+import numpy as np
+
+from ..errors import SolverNotFoundError
+from .cvxpy_ import solve_cvxpy
+from .newton import solve_newton
+from .qpsolvers_ import QP_SOLVERS, solve_qpsolvers
+
+__all__ = ["available_solvers", "get_solver", "Backend"]
+
+Backend = Callable[[np.ndarray, np.ndarray, np.ndarray, float], tuple]
+
+
+def _newton(B: np.ndarray, tau: np.ndarray, c: np.ndarray, r: float) -> tuple:
+    a, nu, converged, _ = solve_newton(B, tau, c, r)
+    return a, nu, converged
+
+
+_REGISTRY: dict[str, Backend] = {"newton": _newton, "cvxpy": solve_cvxpy}
+for _name in QP_SOLVERS:
+    _REGISTRY[_name] = partial(solve_qpsolvers, solver=_name)
+
+
+def available_solvers(exponent: float = 2.0) -> list[str]:
+    """Names of the backends that can solve problems with this exponent."""
+    if exponent == 2.0:
+        return list(_REGISTRY)
+    return ["newton", "cvxpy"]
+
+
+def get_solver(name: str, exponent: float = 2.0) -> Backend:
+    """The backend called ``name``; unknown or unsuitable names raise with the choices."""
+    names = available_solvers(exponent)
+    if name not in names:
+        hint = ""
+        if name in _REGISTRY:
+            hint = f" ({name!r} solves exponent 2 only)"
+        elif name in ("proxqp", "piqp", "gurobi", "mosek", "ecos", "cvxopt"):
+            hint = f" (install it for qpsolvers, e.g. pip install {name})"
+        raise SolverNotFoundError(
+            f"solver {name!r} is not available for exponent {exponent}{hint}; choose one of {names}"
+        )
+    return _REGISTRY[name]

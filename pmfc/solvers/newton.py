@@ -1,0 +1,209 @@
+r"""Batched semismooth Newton method on the joint multipliers (DESIGN §3.2).
+
+For the scaled problem of :mod:`pmfc.kkt`, the optimal activations for multipliers
+:math:`\nu` are :math:`a_j(\nu) = \mathrm{clip}((s_j / (r c_j))^{1/(r-1)}, 0, 1)` with
+:math:`s = B^T \nu` (for ``r = 2``: :math:`\mathrm{clip}(s_j / (2 c_j), 0, 1)`, the
+response map). The concave dual
+
+.. math::
+
+    D(\nu) = \nu^T \tau - \sum_j \psi_j(s_j), \qquad
+    \psi_j(s) = \max_{0 \le a \le 1} (s a - c_j a^r),
+
+has gradient :math:`\tau - B a(\nu)` and generalised Hessian
+:math:`-B\,\mathrm{diag}(a'(s))\,B^T` (:math:`a'` zero for muscles at a bound). Each
+iteration solves the ``M × M`` system :math:`(B\,\mathrm{diag}(a')\,B^T + \delta I) d =
+\tau - B a(\nu)` for every frame at once and takes the largest step ``2^-k`` that passes
+Armijo's test on ``D``. For ``r = 2`` the dual is piecewise quadratic and the method
+ends, in exact arithmetic, once the active set is right; it then meets ``B a = tau`` to
+rounding. Frames whose dual grows without bound (the torque is beyond the muscles'
+capacity) or that do not converge are reported as not converged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["solve_newton", "response_activations"]
+
+
+def response_activations(s: np.ndarray, c: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Activations ``a(s)`` and their derivative ``da/ds`` (zero at the bounds)."""
+    if r == 2.0:
+        raw = s / (2.0 * c)
+        a = np.clip(raw, 0.0, 1.0)
+        da = np.where((raw > 0.0) & (raw < 1.0), 1.0 / (2.0 * c), 0.0)
+        return a, np.broadcast_to(da, s.shape)
+    p = 1.0 / (r - 1.0)
+    base = np.maximum(s, 0.0) / (r * c)
+    raw = np.power(base, p)
+    a = np.minimum(raw, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        da = np.where((raw > 0.0) & (raw < 1.0), p * raw / np.where(s > 0, s, 1.0), 0.0)
+    return a, da
+
+
+def _dual(nu: np.ndarray, s: np.ndarray, a: np.ndarray, tau: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
+    """Dual value ``nu^T tau - sum_j (s_j a_j - c_j a_j^r)`` per frame."""
+    ar = a * a if r == 2.0 else np.power(a, r)
+    return np.einsum("tm,tm->t", nu, tau) - np.sum(s * a - c * ar, axis=1)
+
+
+def solve_newton(
+    B: np.ndarray,
+    tau: np.ndarray,
+    c: np.ndarray,
+    r: float = 2.0,
+    *,
+    nu0: np.ndarray | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 100,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Solve every frame of the scaled Crowninshield problem at once.
+
+    Parameters
+    ----------
+    B : ndarray, shape (T, M, N) or (M, N)
+        Scaled moment arms [N·m per unit activation] (one matrix for all frames if 2-D).
+    tau : ndarray, shape (T, M)
+        Joint torques [N·m].
+    c : ndarray, shape (N,)
+        Objective weights (:mod:`pmfc.kkt`).
+    r : float
+        Exponent (> 1).
+    nu0 : ndarray, shape (T, M), optional
+        Starting multipliers; the unconstrained least-norm solution by default.
+    tol : float
+        Stop when ``max_i |B a - tau|_i / cap_i <= tol`` (``cap_i = sum_j |B_ij|``).
+    max_iter : int
+        Iteration limit.
+
+    Returns
+    -------
+    a : ndarray, shape (T, N)
+        Activations.
+    nu : ndarray, shape (T, M)
+        Joint multipliers of the scaled problem.
+    converged : ndarray of bool, shape (T,)
+    iterations : ndarray of int, shape (T,)
+    """
+    T, M = tau.shape
+    shared = B.ndim == 2
+    Bt = B if shared else None
+    cap = np.abs(B).sum(axis=-1)
+    cap = np.where(cap > 0, cap, 1.0)
+    if shared:
+        cap = np.broadcast_to(cap, (T, M))
+    inv_w = 1.0 / (2.0 * c) if r == 2.0 else 1.0 / (r * c)
+    eyeM = np.eye(M)
+    # Scale of B diag(1/(r c)) B^T per frame, the floor of the Levenberg term.
+    h0scale = np.broadcast_to(np.sum(B * B * inv_w, axis=(-2, -1)) / M + 1e-300, (T,))
+
+    def Bof(idx: np.ndarray) -> np.ndarray:
+        return Bt if shared else B[idx]
+
+    def s_of(Bi: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        if Bi.ndim == 2:
+            return nu @ Bi
+        return np.einsum("tmn,tm->tn", Bi, nu)
+
+    def Ba(Bi: np.ndarray, a: np.ndarray) -> np.ndarray:
+        if Bi.ndim == 2:
+            return a @ Bi.T
+        return np.einsum("tmn,tn->tm", Bi, a)
+
+    if nu0 is None:
+        # Least-norm start: all muscles free, no bounds.
+        if shared:
+            H0 = (B * inv_w) @ B.T
+            nu = np.linalg.lstsq(H0 + 1e-12 * np.trace(H0) / M * eyeM, tau.T, rcond=None)[0].T
+        else:
+            H0 = (B * inv_w) @ B.transpose(0, 2, 1)
+            reg = 1e-12 * np.trace(H0, axis1=1, axis2=2)[:, None, None] / M + 1e-300
+            nu = np.linalg.solve(H0 + reg * eyeM, tau[..., None])[..., 0]
+    else:
+        nu = np.array(nu0, dtype=float)
+    a = np.empty((T, B.shape[-1]))
+    converged = np.zeros(T, dtype=bool)
+    iterations = np.zeros(T, dtype=int)
+    idx = np.arange(T)
+    for it in range(max_iter + 1):
+        Bi = Bof(idx)
+        s = s_of(Bi, nu[idx])
+        ai, dai = response_activations(s, c, r)
+        a[idx] = ai
+        g = tau[idx] - Ba(Bi, ai)
+        done = np.max(np.abs(g) / cap[idx], axis=1) <= tol
+        converged[idx[done]] = True
+        iterations[idx] = it
+        keep = ~done & np.all(np.isfinite(nu[idx]), axis=1)
+        if it == max_iter or not keep.any():
+            break
+        idx, s, ai, dai, g = idx[keep], s[keep], ai[keep], dai[keep], g[keep]
+        Bi = Bof(idx)
+        if Bi.ndim == 2:
+            H = (dai[:, None, :] * Bi) @ Bi.T
+        else:
+            H = (Bi * dai[:, None, :]) @ Bi.transpose(0, 2, 1)
+        tr = np.trace(H, axis1=1, axis2=2)
+        # Levenberg term: keeps H + delta I positive definite when the free muscles
+        # do not span the joints; vanishes relative to H as the residual does.
+        delta = 1e-10 * tr / M + 1e-14 * h0scale[idx]
+        d = np.linalg.solve(H + delta[:, None, None] * eyeM, g[..., None])[..., 0]
+        D0 = _dual(nu[idx], s, ai, tau[idx], c, r)
+        res0 = np.max(np.abs(g) / cap[idx], axis=1)
+        slope = np.einsum("tm,tm->t", g, d)
+        step = np.ones(len(idx))
+        pending = np.arange(len(idx))
+        nu_new = nu[idx].copy()
+        for _ in range(60):
+            Bp = Bi if Bi.ndim == 2 else Bi[pending]
+            trial = nu[idx[pending]] + step[pending, None] * d[pending]
+            st = s_of(Bp, trial)
+            at, _ = response_activations(st, c, r)
+            Dt = _dual(trial, st, at, tau[idx[pending]], c, r)
+            gain = step[pending] * slope[pending]
+            ok = Dt >= D0[pending] + 1e-4 * gain
+            # Near the solution the gain in D drops below its rounding error; there a
+            # step is judged by the residual it leaves instead.
+            tiny = ~ok & (gain <= 1e-12 * (np.abs(D0[pending]) + 1.0))
+            if tiny.any():
+                Bq = Bp if Bp.ndim == 2 else Bp[tiny]
+                rt = np.max(np.abs(tau[idx[pending[tiny]]] - Ba(Bq, at[tiny])) / cap[idx[pending[tiny]]], axis=1)
+                ok[tiny] = rt < res0[pending[tiny]]
+            nu_new[pending[ok]] = trial[ok]
+            pending = pending[~ok]
+            if pending.size == 0:
+                break
+            step[pending] *= 0.5
+        nu[idx] = nu_new
+    _final_step(B, tau, c, r, nu, a, converged, cap, h0scale, s_of, Ba)
+    return a, nu, converged, iterations
+
+
+def _final_step(B, tau, c, r, nu, a, converged, cap, h0scale, s_of, Ba) -> None:
+    """One undamped Newton step on the converged frames, kept where it lowers the residual.
+
+    The damped iterations stop at a relative residual of ``tol``; when ``B diag(a') B^T``
+    is ill-conditioned the activations can still be off by ``cond * tol``. With the
+    active set found, this step (Levenberg term at rounding level) takes them to
+    rounding.
+    """
+    idx = np.flatnonzero(converged)
+    if idx.size == 0:
+        return
+    M = tau.shape[1]
+    Bi = B if B.ndim == 2 else B[idx]
+    s = s_of(Bi, nu[idx])
+    ai, dai = response_activations(s, c, r)
+    g = tau[idx] - Ba(Bi, ai)
+    H = (dai[:, None, :] * Bi) @ Bi.T if Bi.ndim == 2 else (Bi * dai[:, None, :]) @ Bi.transpose(0, 2, 1)
+    delta = 1e-15 * np.trace(H, axis1=1, axis2=2) / M + 1e-16 * h0scale[idx]
+    d = np.linalg.solve(H + delta[:, None, None] * np.eye(M), g[..., None])[..., 0]
+    trial = nu[idx] + d
+    at, _ = response_activations(s_of(Bi, trial), c, r)
+    before = np.max(np.abs(g) / cap[idx], axis=1)
+    after = np.max(np.abs(tau[idx] - Ba(Bi, at)) / cap[idx], axis=1)
+    better = np.isfinite(after) & (after <= before)
+    nu[idx[better]] = trial[better]
+    a[idx[better]] = at[better]

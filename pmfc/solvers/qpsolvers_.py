@@ -1,0 +1,60 @@
+"""QP backends through qpsolvers (exponent 2 only), one frame at a time.
+
+The scaled problem ``min sum_j c_j a_j^2  s.t.  B a = tau, 0 <= a <= 1`` is passed as
+``P = 2 diag(c)``, ``A = B``, ``b = tau``, ``lb = 0``, ``ub = 1``. With qpsolvers'
+sign convention (``P x + q + A^T y + z_box = 0``) the joint multipliers of
+:mod:`pmfc.kkt` are ``nu = -y``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+__all__ = ["QP_SOLVERS", "solve_qpsolvers"]
+
+#: Options that keep a backend from printing.
+_QUIET: dict[str, dict] = {"highs": {"output_flag": False}, "scs": {"verbose": False}}
+
+#: qpsolvers backends pmfc uses when installed, in order of preference.
+QP_SOLVERS = tuple(
+    s for s in ("daqp", "quadprog", "clarabel", "osqp", "highs", "proxqp", "piqp", "scs")
+    if s in qpsolvers.available_solvers
+)
+
+
+def solve_qpsolvers(
+    B: np.ndarray, tau: np.ndarray, c: np.ndarray, r: float, *, solver: str
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Solve each frame with the qpsolvers backend ``solver``.
+
+    Returns activations (T, N), multipliers ``nu`` (T, M) (NaN rows where the backend
+    gave no duals) and a per-frame flag of whether the backend reported success.
+    """
+    if r != 2.0:
+        raise ValueError(f"qpsolvers backend {solver!r} solves exponent 2 only, got {r}")
+    T, M = tau.shape
+    N = c.shape[0]
+    sparse = solver not in qpsolvers.dense_solvers
+    P = sp.csc_matrix(np.diag(2.0 * c)) if sparse else np.diag(2.0 * c)
+    q = np.zeros(N)
+    lb, ub = np.zeros(N), np.ones(N)
+    a = np.full((T, N), np.nan)
+    nu = np.full((T, M), np.nan)
+    ok = np.zeros(T, dtype=bool)
+    for t in range(T):
+        Bt = B[t] if B.ndim == 3 else B
+        problem = qpsolvers.Problem(P, q, None, None, sp.csc_matrix(Bt) if sparse else Bt, tau[t], lb, ub)
+        try:
+            sol = qpsolvers.solve_problem(problem, solver=solver, **_QUIET.get(solver, {}))
+        except Exception:  # a backend failure is a failed frame, handled by the caller
+            continue
+        if sol.x is None or not np.all(np.isfinite(sol.x)):
+            continue
+        a[t] = sol.x
+        ok[t] = bool(sol.found) if sol.found is not None else True
+        y = None if sol.y is None else np.asarray(sol.y, dtype=float)
+        if y is not None and y.shape == (M,) and np.all(np.isfinite(y)):
+            nu[t] = -y
+    return a, nu, ok

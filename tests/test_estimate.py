@@ -1,0 +1,203 @@
+"""Crowninshield estimation: closed forms, certificates, backends, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pmfc
+from pmfc import kkt
+from pmfc.errors import InfeasibleTorqueError, SolverNotFoundError
+from pmfc.estimate import capacity_shortfall, estimate_from_arrays
+from pmfc.solvers import available_solvers
+
+
+def one_joint(arms, pcsa):
+    return pmfc.Model.from_arrays(np.array([arms], float), pcsa=pcsa)
+
+
+# --- closed forms -------------------------------------------------------------------
+def test_one_joint_unsaturated_closed_form():
+    # f_j = PCSA_j^2 a_j eta for a_j > 0, eta = tau / sum_{a_k > 0} PCSA_k^2 a_k^2.
+    arms = np.array([0.04, 0.02, -0.03, 0.01])
+    pcsa = np.array([4e-4, 9e-4, 5e-4, 2e-4])
+    tau = 3.0
+    pos = arms > 0
+    eta = tau / np.sum(pcsa[pos] ** 2 * arms[pos] ** 2)
+    expected = np.where(pos, pcsa**2 * arms * eta, 0.0)
+    est = pmfc.estimate(one_joint(arms, pcsa), [0.0], [tau])
+    np.testing.assert_allclose(est.forces, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(est.eta, [eta], rtol=1e-10)
+    assert est.active_set.tolist() == [kkt.FREE, kkt.FREE, kkt.ZERO, kkt.FREE]
+    assert est.kkt.ok
+    np.testing.assert_allclose(est.objective, np.sum((expected / pcsa) ** 2), rtol=1e-12)
+
+
+def test_one_joint_saturation_closed_form():
+    # fmax = (70, 700) N. At tau = 5 N·m nothing saturates: f = (20, 400) N.
+    # At tau = 10 N·m muscle 2 would need 800 N: it saturates at 700 N (7 N·m) and
+    # muscle 1 makes the remaining 3 N·m alone: 60 N.
+    model = one_joint([0.05, 0.01], [1e-4, 1e-3])
+    np.testing.assert_allclose(model.fmax, [70.0, 700.0])
+    np.testing.assert_allclose(pmfc.estimate(model, [0.0], [5.0]).forces, [20.0, 400.0], rtol=1e-12)
+    est = pmfc.estimate(model, [0.0], [10.0])
+    np.testing.assert_allclose(est.forces, [60.0, 700.0], rtol=1e-12)
+    assert est.active_set.tolist() == [kkt.FREE, kkt.SATURATED]
+
+
+def test_zero_torque_gives_zero_forces():
+    model = one_joint([0.05, -0.01, 0.02], [1e-4, 1e-3, 5e-4])
+    est = pmfc.estimate(model, [0.0], [0.0])
+    np.testing.assert_array_equal(est.forces, 0.0)
+    assert est.kkt.ok
+
+
+def test_exponent_three_one_joint_closed_form():
+    # r = 3: f_j = PCSA_j^(3/2) (2/3 a_j eta)^(1/2); solve the scalar equation for eta.
+    arms = np.array([0.04, 0.02])
+    pcsa = np.array([4e-4, 9e-4])
+    tau = 2.0
+    # tau = sum a_j PCSA_j^1.5 sqrt(2/3 a_j eta)  =>  sqrt(eta) = tau / sum(...)
+    k = np.sum(arms * pcsa**1.5 * np.sqrt(2.0 / 3.0 * arms))
+    eta = (tau / k) ** 2
+    expected = pcsa**1.5 * np.sqrt(2.0 / 3.0 * arms * eta)
+    est = pmfc.estimate(one_joint(arms, pcsa), [0.0], [tau], exponent=3.0)
+    np.testing.assert_allclose(est.forces, expected, rtol=1e-9)
+    np.testing.assert_allclose(est.eta, [eta], rtol=1e-7)
+
+
+# --- infeasible torques and bad input -----------------------------------------------
+def test_torque_beyond_capacity_names_joint_and_shortfall():
+    model = one_joint([0.05, 0.01], [1e-4, 1e-3])  # capacity 0.05*70 + 0.01*700 = 10.5 N·m
+    with pytest.raises(InfeasibleTorqueError) as info:
+        pmfc.estimate(model, [0.0], [11.5])
+    err = info.value
+    np.testing.assert_allclose(err.shortfall, [1.0], atol=1e-9)
+    assert "q0" in str(err) and "short by 1" in str(err)
+    with pytest.raises(InfeasibleTorqueError, match="q0"):
+        pmfc.estimate(model, [0.0], [-0.1])  # no muscle extends this joint
+
+
+def test_batch_infeasible_lists_frames():
+    model = one_joint([0.05, 0.01], [1e-4, 1e-3])
+    with pytest.raises(InfeasibleTorqueError) as info:
+        pmfc.estimate(model, [0.0], [[1.0], [12.0], [2.0], [-1.0]])
+    assert info.value.frames.tolist() == [1, 3]
+    np.testing.assert_allclose(info.value.shortfall, [[1.5], [-1.0]], atol=1e-9)
+
+
+def test_capacity_shortfall_zero_inside():
+    B = np.array([[3.5, 7.0]])
+    np.testing.assert_allclose(capacity_shortfall(B, np.array([[10.0], [11.0]])), [[0.0], [0.5]], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "q, tau, match",
+    [
+        ([np.nan], [1.0], "q must be finite"),
+        ([0.0], [np.inf], "tau must be finite"),
+        ([0.0, 0.0], [1.0], r"q must have shape \(1,\)"),
+        ([0.0], [[1.0, 2.0]], r"tau must have shape \(1,\) or \(T, 1\)"),
+    ],
+)
+def test_bad_input_names_argument(q, tau, match):
+    with pytest.raises(ValueError, match=match):
+        pmfc.estimate(one_joint([0.05], [1e-4]), q, tau)
+
+
+def test_bad_exponent_and_solver():
+    model = one_joint([0.05], [1e-4])
+    with pytest.raises(ValueError, match="exponent must be"):
+        pmfc.estimate(model, [0.0], [1.0], exponent=1.0)
+    with pytest.raises(SolverNotFoundError, match="choose one of"):
+        pmfc.estimate(model, [0.0], [1.0], solver="nope")
+    if "quadprog" in available_solvers():
+        with pytest.raises(SolverNotFoundError, match="exponent 2 only"):
+            pmfc.estimate(model, [0.0], [1.0], exponent=3.0, solver="quadprog")
+
+
+def test_frame_mismatch():
+    model = one_joint([0.05], [1e-4])
+    with pytest.raises(ValueError, match="frames"):
+        pmfc.estimate(model, [[0.0], [0.0]], [[1.0], [1.0], [1.0]])
+
+
+# --- every backend on one reference problem -----------------------------------------
+REF_A = np.array([[0.03, -0.02, 0.01, 0.04, 0.0], [0.01, 0.02, -0.03, 0.0, 0.02]])
+REF_PCSA = np.array([5e-4, 8e-4, 3e-4, 2e-4, 6e-4])
+
+
+@pytest.mark.parametrize("solver", available_solvers(2.0))
+def test_every_backend_agrees(solver):
+    model = pmfc.Model.from_arrays(REF_A, pcsa=REF_PCSA)
+    taus = np.array([[5.0, 2.0], [-3.0, 4.0], [4.0, -3.0], [0.5, 0.1]])
+    ref = pmfc.estimate(model, [0.0, 0.0], taus, solver="newton")
+    est = pmfc.estimate(model, [0.0, 0.0], taus, solver=solver)
+    assert est.kkt.ok
+    np.testing.assert_allclose(est.forces, ref.forces, atol=1e-9 * model.fmax.max())
+    assert est.solver.startswith(solver)
+
+
+def test_batch_equals_frames_and_broadcasts():
+    model = pmfc.Model.from_arrays(REF_A, pcsa=REF_PCSA)
+    taus = np.array([[5.0, 2.0], [-3.0, 4.0], [4.0, -3.0]])
+    est = pmfc.estimate(model, [0.0, 0.0], taus)
+    assert est.is_batch and len(est) == 3 and est.forces.shape == (3, 5)
+    for t in range(3):
+        one = pmfc.estimate(model, [0.0, 0.0], taus[t])
+        np.testing.assert_allclose(est.forces[t], one.forces, atol=1e-12)
+        np.testing.assert_allclose(est.frame(t).forces, one.forces, atol=1e-12)
+    np.testing.assert_allclose(est.force("m1"), est.forces[:, 1])
+    with pytest.raises(pmfc.UnknownMuscleError, match="m1"):
+        est.force("m11x")
+
+
+def test_results_are_read_only():
+    est = pmfc.estimate(pmfc.Model.from_arrays(REF_A, pcsa=REF_PCSA), [0.0, 0.0], [5.0, 2.0])
+    with pytest.raises(ValueError):
+        est.forces[0] = 1.0
+
+
+def test_estimate_from_arrays_per_frame_moment_arms():
+    rng = np.random.default_rng(3)
+    A = REF_A[None] * rng.uniform(0.8, 1.2, (4, 2, 5))
+    taus = np.array([[5.0, 2.0], [-3.0, 4.0], [2.0, -1.0], [0.5, 0.1]])
+    est = estimate_from_arrays(A, taus, pcsa=REF_PCSA)
+    for t in range(4):
+        one = pmfc.estimate(pmfc.Model.from_arrays(A[t], pcsa=REF_PCSA), [0.0, 0.0], taus[t])
+        np.testing.assert_allclose(est.forces[t], one.forces, atol=1e-9)
+
+
+def test_overridden_fmax_changes_bounds_not_weights():
+    # fmax (70, 500) N is no longer proportional to PCSA; the criterion still weighs by
+    # PCSA. Capacity 0.05*70 + 0.01*500 = 8.5 N·m. At 8 N·m the unbounded optimum
+    # (32, 640) N breaks muscle 2's bound: it saturates at 500 N, muscle 1 makes 3 N·m.
+    model = pmfc.Model.from_arrays(np.array([[0.05, 0.01]]), pcsa=[1e-4, 1e-3], fmax=[70.0, 500.0])
+    with pytest.raises(InfeasibleTorqueError):
+        pmfc.estimate(model, [0.0], [10.0])
+    est = pmfc.estimate(model, [0.0], [8.0])
+    np.testing.assert_allclose(est.forces, [60.0, 500.0], rtol=1e-12)
+    f = pmfc.response_forces(est.moment_arms, est.eta, pcsa=model.pcsa, fmax=model.fmax)
+    np.testing.assert_allclose(f, est.forces, rtol=1e-12)
+
+
+def test_degenerate_dual_converges():
+    # Found by hypothesis: tau lies in the span of two of four muscles' moment arms and
+    # the two others sit exactly at the kink a_j(nu) = 0 (weakly active). The damped
+    # Newton iteration used to stall at a residual of 1e-9 because the dual's gain fell
+    # below its rounding error; steps are now judged by the residual there.
+    from pmfc.solvers.newton import solve_newton
+
+    A = np.array([
+        [-0.00980672129427117, -0.07193471038036364, -0.05752818724969681, 0.0],
+        [-0.00079680124732589, 0.0, -0.04349311801232859, 0.0182346743712432],
+        [-0.02505480942044788, -0.02774430907841677, 0.08361011379918756, 0.0],
+    ])
+    fmax = np.array([231.49444903031596, 945.5326518964648, 1252.5144612370093, 567.5956107106863])
+    B = A * fmax
+    tau = B @ np.array([0.4801710975767137, 0.0, 0.7839832744445179, 0.0])
+    for k in (1.0, 0.7642244719090372):
+        a, _, converged, iterations = solve_newton(B, k * tau[None], np.ones(4))
+        assert converged[0] and iterations[0] < 20
+        np.testing.assert_allclose(a[0], k * np.array([0.4801710975767137, 0, 0.7839832744445179, 0]),
+                                   atol=1e-12)
