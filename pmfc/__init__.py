@@ -6,6 +6,7 @@ carry a chosen load while the task stays the same.
 
 from __future__ import annotations
 
+from . import kkt
 from .bundled import list_models, load_model
 from .errors import (
     CertificationError,
@@ -14,8 +15,7 @@ from .errors import (
     NoDynamicsError,
     UnknownMuscleError,
 )
-from . import kkt
-from .estimate import Estimate, estimate
+from .estimation import Estimate, estimate, estimate_from_arrays
 from .model import SPECIFIC_TENSION, Model
 from .response import response, response_forces
 
@@ -25,6 +25,7 @@ __all__ = [
     "Model",
     "Estimate",
     "estimate",
+    "estimate_from_arrays",
     "response",
     "response_forces",
     "kkt",

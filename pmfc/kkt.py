@@ -123,13 +123,15 @@ def recover_multipliers(B: np.ndarray, a: np.ndarray, c: np.ndarray, r: float,
 
 def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: float,
             nu: np.ndarray | None = None, *, tol: float = DEFAULT_TOL,
-            active_tol: float = ACTIVE_TOL) -> tuple[KKTReport, np.ndarray, np.ndarray]:
+            active_tol: float = ACTIVE_TOL, cap: np.ndarray | None = None,
+            ) -> tuple[KKTReport, np.ndarray, np.ndarray]:
     """Certify activations ``a`` for the scaled problem (module docstring).
 
     Parameters
     ----------
-    B : ndarray, shape (T, M, N)
-        Scaled moment arms ``A diag(fmax)`` [N·m per unit activation].
+    B : ndarray, shape (T, M, N) or (M, N)
+        Scaled moment arms ``A diag(fmax)`` [N·m per unit activation] (one matrix
+        for all frames if 2-D).
     tau : ndarray, shape (T, M)
         Joint torques [N·m].
     a : ndarray, shape (T, N)
@@ -142,6 +144,8 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
         Joint multipliers; recovered by least squares when not given.
     tol, active_tol : float
         Certification and bound-activity tolerances.
+    cap : ndarray, shape (T, M) or (M,), optional
+        Joint capacities ``sum_j |B_ij|`` (1 where zero), if already computed.
 
     Returns
     -------
@@ -152,15 +156,17 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
     state : ndarray of int8, shape (T, N)
         ``ZERO``, ``FREE`` or ``SATURATED`` per muscle.
     """
+    shared = B.ndim == 2
     if nu is None:
-        nu = recover_multipliers(B, a, c, r, active_tol)
-    cap = np.abs(B).sum(axis=2)
-    cap = np.where(cap > 0, cap, 1.0)
-    res = np.einsum("tmn,tn->tm", B, a) - tau
+        nu = recover_multipliers(np.broadcast_to(B, (a.shape[0],) + B.shape[-2:]), a, c, r, active_tol)
+    if cap is None:
+        cap = np.abs(B).sum(axis=-1)
+        cap = np.where(cap > 0, cap, 1.0)
+    res = (a @ B.T if shared else np.einsum("tmn,tn->tm", B, a)) - tau
     primal = np.max(np.abs(res) / cap, axis=1)
     bounds = np.max(np.maximum(0.0, np.maximum(-a, a - 1.0)), axis=1)
     g = gradient(a, c, r)
-    s = np.einsum("tmn,tm->tn", B, nu)
+    s = nu @ B if shared else np.einsum("tmn,tm->tn", B, nu)
     scale = np.maximum(1.0, np.max(np.abs(g), axis=1, keepdims=True))
     lo = a <= active_tol
     up = (a >= 1.0 - active_tol) & ~lo

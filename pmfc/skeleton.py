@@ -103,7 +103,7 @@ class Skeleton:
     @property
     def total_mass(self) -> float:
         """Total mass of the skeleton [kg]."""
-        return float(sum(I.mass for I in self.model.inertias))
+        return float(sum(inertia.mass for inertia in self.model.inertias))
 
     def _pin_vector(self, x: np.ndarray) -> np.ndarray:
         out = np.zeros(self.model.nq)

@@ -8,7 +8,7 @@ import pytest
 import pmfc
 from pmfc import kkt
 from pmfc.errors import InfeasibleTorqueError, SolverNotFoundError
-from pmfc.estimate import capacity_shortfall, estimate_from_arrays
+from pmfc.estimation import capacity_shortfall, estimate_from_arrays
 from pmfc.solvers import available_solvers
 
 

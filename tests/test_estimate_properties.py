@@ -115,3 +115,15 @@ def test_objective_is_minimal_against_feasible_perturbations(r):
         f = est.forces + 1e-3 * model.fmax.max() * d * rng.uniform()
         if np.all(f >= 0) and np.all(f <= model.fmax):
             assert np.sum((f / model.pcsa) ** r) >= est.objective * (1 - 1e-12)
+
+
+@settings(max_examples=15, deadline=None)
+@given(problems(max_joints=3, max_muscles=8))
+def test_every_installed_backend_agrees_on_random_models(problem):
+    model, tau = problem
+    q = np.zeros(model.n_coordinates)
+    ref = pmfc.estimate(model, q, tau)
+    for name in available_solvers(2.0):
+        est = pmfc.estimate(model, q, tau, solver=name)
+        assert est.kkt.ok, name
+        np.testing.assert_allclose(est.forces, ref.forces, atol=1e-8 * model.fmax.max(), err_msg=name)

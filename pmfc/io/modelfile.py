@@ -70,7 +70,8 @@ class _Reader:
         if v is None:
             return v
         if not np.isfinite(v) or (positive and v <= 0):
-            raise self.fail(f"{where}.{key}" if where else key, f"expected a {'positive ' if positive else ''}finite number, got {v}")
+            kind = "positive finite" if positive else "finite"
+            raise self.fail(f"{where}.{key}" if where else key, f"expected a {kind} number, got {v}")
         return float(v)
 
 

@@ -58,6 +58,7 @@ def solve_newton(
     nu0: np.ndarray | None = None,
     tol: float = 1e-12,
     max_iter: int = 100,
+    cap: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Solve every frame of the scaled Crowninshield problem at once.
 
@@ -77,6 +78,8 @@ def solve_newton(
         Stop when ``max_i |B a - tau|_i / cap_i <= tol`` (``cap_i = sum_j |B_ij|``).
     max_iter : int
         Iteration limit.
+    cap : ndarray, shape (T, M) or (M,), optional
+        Joint capacities ``sum_j |B_ij|`` (1 where zero), if already computed.
 
     Returns
     -------
@@ -89,121 +92,140 @@ def solve_newton(
     """
     T, M = tau.shape
     shared = B.ndim == 2
-    Bt = B if shared else None
-    cap = np.abs(B).sum(axis=-1)
-    cap = np.where(cap > 0, cap, 1.0)
-    if shared:
-        cap = np.broadcast_to(cap, (T, M))
+    if cap is None:
+        cap = np.abs(B).sum(axis=-1)
+        cap = np.where(cap > 0, cap, 1.0)
+    cap = np.broadcast_to(cap, (T, M))
     inv_w = 1.0 / (2.0 * c) if r == 2.0 else 1.0 / (r * c)
     eyeM = np.eye(M)
-    # Scale of B diag(1/(r c)) B^T per frame, the floor of the Levenberg term.
-    h0scale = np.broadcast_to(np.sum(B * B * inv_w, axis=(-2, -1)) / M + 1e-300, (T,))
-
-    def Bof(idx: np.ndarray) -> np.ndarray:
-        return Bt if shared else B[idx]
-
-    def s_of(Bi: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        if Bi.ndim == 2:
-            return nu @ Bi
-        return np.einsum("tmn,tm->tn", Bi, nu)
-
-    def Ba(Bi: np.ndarray, a: np.ndarray) -> np.ndarray:
-        if Bi.ndim == 2:
-            return a @ Bi.T
-        return np.einsum("tmn,tn->tm", Bi, a)
-
     if nu0 is None:
         # Least-norm start: all muscles free, no bounds.
+        H0 = (B * inv_w) @ (B.T if shared else B.transpose(0, 2, 1))
+        tr0 = np.trace(H0, axis1=-2, axis2=-1) / M
         if shared:
-            H0 = (B * inv_w) @ B.T
-            nu = np.linalg.lstsq(H0 + 1e-12 * np.trace(H0) / M * eyeM, tau.T, rcond=None)[0].T
+            nu = np.linalg.lstsq(H0 + 1e-12 * tr0 * eyeM, tau.T, rcond=None)[0].T
         else:
-            H0 = (B * inv_w) @ B.transpose(0, 2, 1)
-            reg = 1e-12 * np.trace(H0, axis1=1, axis2=2)[:, None, None] / M + 1e-300
-            nu = np.linalg.solve(H0 + reg * eyeM, tau[..., None])[..., 0]
+            nu = np.linalg.solve(H0 + (1e-12 * tr0 + 1e-300)[:, None, None] * eyeM, tau[..., None])[..., 0]
     else:
+        tr0 = np.sum(B * B * inv_w, axis=(-2, -1)) / M
         nu = np.array(nu0, dtype=float)
+    # Scale of B diag(1/(r c)) B^T per frame, the floor of the Levenberg term.
+    h0scale = np.broadcast_to(tr0 + 1e-300, (T,))
+
+    # One matrix for all frames: H = sum_j a'_j b_j b_j^T as a single product with
+    # the precomputed outer products b_j b_j^T.
+    outer = (B[:, None, :] * B[None, :, :]).reshape(M * M, -1).T.copy() if shared else None
     a = np.empty((T, B.shape[-1]))
+    residual = np.full(T, np.inf)
     converged = np.zeros(T, dtype=bool)
     iterations = np.zeros(T, dtype=int)
+    # Working set: the frames still iterating, with their own copies of the data.
     idx = np.arange(T)
+    Bi, nui, taui, capi, h0i = B, nu.copy(), tau, cap, h0scale
     for it in range(max_iter + 1):
-        Bi = Bof(idx)
-        s = s_of(Bi, nu[idx])
+        s = _s_of(Bi, nui)
         ai, dai = response_activations(s, c, r)
         a[idx] = ai
-        g = tau[idx] - Ba(Bi, ai)
-        done = np.max(np.abs(g) / cap[idx], axis=1) <= tol
+        g = taui - _Ba(Bi, ai)
+        res = np.max(np.abs(g) / capi, axis=1)
+        nu[idx] = nui
+        residual[idx] = res
+        done = res <= tol
         converged[idx[done]] = True
         iterations[idx] = it
-        keep = ~done & np.all(np.isfinite(nu[idx]), axis=1)
+        keep = ~done & np.all(np.isfinite(nui), axis=1)
         if it == max_iter or not keep.any():
             break
-        idx, s, ai, dai, g = idx[keep], s[keep], ai[keep], dai[keep], g[keep]
-        Bi = Bof(idx)
-        if Bi.ndim == 2:
-            H = (dai[:, None, :] * Bi) @ Bi.T
-        else:
-            H = (Bi * dai[:, None, :]) @ Bi.transpose(0, 2, 1)
-        tr = np.trace(H, axis1=1, axis2=2)
+        if not keep.all():
+            idx, nui, taui, capi, h0i = idx[keep], nui[keep], taui[keep], capi[keep], h0i[keep]
+            s, ai, dai, g, res = s[keep], ai[keep], dai[keep], g[keep], res[keep]
+            if not shared:
+                Bi = Bi[keep]
+        H = _hessian(Bi, dai, outer)
         # Levenberg term: keeps H + delta I positive definite when the free muscles
         # do not span the joints; vanishes relative to H as the residual does.
-        delta = 1e-10 * tr / M + 1e-14 * h0scale[idx]
+        delta = 1e-10 * np.trace(H, axis1=1, axis2=2) / M + 1e-14 * h0i
         d = np.linalg.solve(H + delta[:, None, None] * eyeM, g[..., None])[..., 0]
-        D0 = _dual(nu[idx], s, ai, tau[idx], c, r)
-        res0 = np.max(np.abs(g) / cap[idx], axis=1)
+        D0 = _dual(nui, s, ai, taui, c, r)
         slope = np.einsum("tm,tm->t", g, d)
         step = np.ones(len(idx))
         pending = np.arange(len(idx))
-        nu_new = nu[idx].copy()
+        nu_new = nui.copy()
         for _ in range(60):
-            Bp = Bi if Bi.ndim == 2 else Bi[pending]
-            trial = nu[idx[pending]] + step[pending, None] * d[pending]
-            st = s_of(Bp, trial)
+            every = pending.size == len(idx)
+            Bp = Bi if (shared or every) else Bi[pending]
+            tp = taui if every else taui[pending]
+            trial = nui[pending] + step[pending, None] * d[pending]
+            st = _s_of(Bp, trial)
             at, _ = response_activations(st, c, r)
-            Dt = _dual(trial, st, at, tau[idx[pending]], c, r)
+            Dt = _dual(trial, st, at, tp, c, r)
             gain = step[pending] * slope[pending]
             ok = Dt >= D0[pending] + 1e-4 * gain
             # Near the solution the gain in D drops below its rounding error; there a
             # step is judged by the residual it leaves instead.
             tiny = ~ok & (gain <= 1e-12 * (np.abs(D0[pending]) + 1.0))
             if tiny.any():
-                Bq = Bp if Bp.ndim == 2 else Bp[tiny]
-                rt = np.max(np.abs(tau[idx[pending[tiny]]] - Ba(Bq, at[tiny])) / cap[idx[pending[tiny]]], axis=1)
-                ok[tiny] = rt < res0[pending[tiny]]
+                Bq = Bp if shared else Bp[tiny]
+                rt = np.max(np.abs(tp[tiny] - _Ba(Bq, at[tiny])) / capi[pending[tiny]], axis=1)
+                ok[tiny] = rt < res[pending[tiny]]
             nu_new[pending[ok]] = trial[ok]
             pending = pending[~ok]
             if pending.size == 0:
                 break
             step[pending] *= 0.5
-        nu[idx] = nu_new
-    _final_step(B, tau, c, r, nu, a, converged, cap, h0scale, s_of, Ba)
+        nui = nu_new
+    # The damped iterations stop at a relative residual of ``tol``; where that leaves
+    # more than rounding (an ill-conditioned B diag(a') B^T), take one undamped step.
+    rough = np.flatnonzero(converged & (residual > 1e-14))
+    if rough.size:
+        _final_step(B if shared else B[rough], tau[rough], c, r, nu, a, rough, cap[rough],
+                    h0scale[rough])
     return a, nu, converged, iterations
 
 
-def _final_step(B, tau, c, r, nu, a, converged, cap, h0scale, s_of, Ba) -> None:
-    """One undamped Newton step on the converged frames, kept where it lowers the residual.
+def _hessian(Bi: np.ndarray, da: np.ndarray, outer: np.ndarray | None) -> np.ndarray:
+    """``B diag(a') B^T`` per frame, shape (T, M, M)."""
+    M = Bi.shape[-2]
+    if Bi.ndim == 2:
+        if outer is None:
+            return (da[:, None, :] * Bi) @ Bi.T
+        return (da @ outer).reshape(-1, M, M)
+    return (Bi * da[:, None, :]) @ Bi.transpose(0, 2, 1)
 
-    The damped iterations stop at a relative residual of ``tol``; when ``B diag(a') B^T``
-    is ill-conditioned the activations can still be off by ``cond * tol``. With the
-    active set found, this step (Levenberg term at rounding level) takes them to
-    rounding.
+
+def _s_of(Bi: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """``s = B^T nu`` per frame."""
+    if Bi.ndim == 2:
+        return nu @ Bi
+    return np.einsum("tmn,tm->tn", Bi, nu)
+
+
+def _Ba(Bi: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``B a`` per frame."""
+    if Bi.ndim == 2:
+        return a @ Bi.T
+    return np.einsum("tmn,tn->tm", Bi, a)
+
+
+def _final_step(B, tau, c, r, nu, a, idx, cap, h0scale) -> None:
+    """One undamped Newton step on frames ``idx``, kept where it lowers the residual.
+
+    When ``B diag(a') B^T`` is ill-conditioned, activations at a relative residual of
+    ``tol`` can still be off by ``cond * tol``; with the active set found, this step
+    (Levenberg term at rounding level) takes them to rounding. ``B``, ``tau``, ``cap``
+    and ``h0scale`` are those of the frames ``idx``; ``nu`` and ``a`` are updated in place.
     """
-    idx = np.flatnonzero(converged)
-    if idx.size == 0:
-        return
     M = tau.shape[1]
-    Bi = B if B.ndim == 2 else B[idx]
-    s = s_of(Bi, nu[idx])
+    s = _s_of(B, nu[idx])
     ai, dai = response_activations(s, c, r)
-    g = tau[idx] - Ba(Bi, ai)
-    H = (dai[:, None, :] * Bi) @ Bi.T if Bi.ndim == 2 else (Bi * dai[:, None, :]) @ Bi.transpose(0, 2, 1)
-    delta = 1e-15 * np.trace(H, axis1=1, axis2=2) / M + 1e-16 * h0scale[idx]
+    g = tau - _Ba(B, ai)
+    H = _hessian(B, dai, None)
+    delta = 1e-15 * np.trace(H, axis1=1, axis2=2) / M + 1e-16 * h0scale
     d = np.linalg.solve(H + delta[:, None, None] * np.eye(M), g[..., None])[..., 0]
     trial = nu[idx] + d
-    at, _ = response_activations(s_of(Bi, trial), c, r)
-    before = np.max(np.abs(g) / cap[idx], axis=1)
-    after = np.max(np.abs(tau[idx] - Ba(Bi, at)) / cap[idx], axis=1)
+    at, _ = response_activations(_s_of(B, trial), c, r)
+    before = np.max(np.abs(g) / cap, axis=1)
+    after = np.max(np.abs(tau - _Ba(B, at)) / cap, axis=1)
     better = np.isfinite(after) & (after <= before)
     nu[idx[better]] = trial[better]
     a[idx[better]] = at[better]

@@ -28,7 +28,7 @@ import cvxpy as cp
 import numpy as np
 
 import pmfc
-from pmfc.estimate import estimate_from_arrays
+from pmfc.estimation import estimate_from_arrays
 from pmfc.solvers.qpsolvers_ import QP_SOLVERS, solve_qpsolvers
 
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "models"

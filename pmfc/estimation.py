@@ -318,8 +318,9 @@ def _estimate(
     if Tau.shape[0] == 1 and T > 1:
         Tau = np.repeat(Tau, T, axis=0)
     Q = q
-    B = A * fmax  # scaled moment arms [N·m per activation]
-    Bfull = np.broadcast_to(B, (T,) + B.shape[1:])
+    B = A * fmax  # scaled moment arms [N·m per activation], (1 or T, M, N)
+    cap = np.abs(B).sum(axis=2)
+    cap = np.broadcast_to(np.where(cap > 0, cap, 1.0), (T, M))
     c = (fmax / (specific_tension * pcsa)) ** r
     N = len(muscles)
 
@@ -334,7 +335,8 @@ def _estimate(
 
     def accept(idx: np.ndarray, a_i: np.ndarray, nu_i: np.ndarray | None, label: str) -> np.ndarray:
         """Certify candidate answers for frames ``idx``; store those that pass."""
-        rep, nu_i, st = kkt.certify(Bfull[idx], Tau[idx], np.nan_to_num(a_i), c, r, nu_i, tol=tol)
+        rep, nu_i, st = kkt.certify(B_of(idx), Tau[idx], np.nan_to_num(a_i), c, r, nu_i, tol=tol,
+                                    cap=cap[idx])
         good = rep.worst() <= tol
         k = idx[good]
         a[k], nu[k], state[k], used[k] = a_i[good], nu_i[good], st[good], label
@@ -347,7 +349,8 @@ def _estimate(
             return bad
         fin = np.all(np.isfinite(nu_bad), axis=1)
         if fin.any():
-            a_p, nu_p, _, _ = solve_newton(B_of(bad[fin]), Tau[bad[fin]], c, r, nu0=nu_bad[fin])
+            a_p, nu_p, _, _ = solve_newton(B_of(bad[fin]), Tau[bad[fin]], c, r, nu0=nu_bad[fin],
+                                           cap=cap[bad[fin]])
             left = accept(bad[fin], a_p, nu_p, "newton")
             used[np.setdiff1d(bad[fin], left)] = f"{label}+polish"
             return np.union1d(left, bad[~fin])
@@ -365,8 +368,7 @@ def _estimate(
         if todo.size and not checked_capacity:
             checked_capacity = True
             short = capacity_shortfall(B_of(todo), Tau[todo])
-            cap = np.abs(Bfull[todo]).sum(axis=2)
-            infeasible = np.any(np.abs(short) > 1e-9 * np.maximum(cap, 1e-300), axis=1)
+            infeasible = np.any(np.abs(short) > 1e-9 * cap[todo], axis=1)
             if infeasible.any():
                 if batch:
                     raise InfeasibleTorqueError(
