@@ -212,6 +212,29 @@ class Model:
 
         write_model(self, path)
 
+    def with_fmax(self, fmax: Any = None, *, specific_tension: float | None = None) -> Model:
+        """A copy of the model with other maximal forces.
+
+        Parameters
+        ----------
+        fmax : array_like, shape (N,), optional
+            Maximal forces [N]; by default ``specific_tension * pcsa``.
+        specific_tension : float, optional
+            ``eps`` [N/m²]; the model's own by default. The criterion's weights stay
+            ``1/PCSA``: only the bounds ``0 <= f <= fmax`` change.
+
+        Returns
+        -------
+        Model
+        """
+        eps = self.specific_tension if specific_tension is None else specific_tension
+        return Model(
+            self.name, self.coordinates, self.muscles, self.pcsa, self._paths,
+            ranges=self.ranges, default_posture=self.default_posture, fmax=fmax,
+            specific_tension=eps, gravity=self.gravity, skeleton=self.skeleton_spec,
+            metadata=self.metadata,
+        )
+
     # -- names --------------------------------------------------------------------
     @property
     def n_coordinates(self) -> int:

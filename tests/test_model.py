@@ -222,3 +222,13 @@ def test_bundled_data_found_in_installed_package():
     assert "arm26" in pmfc.list_models()
     with pytest.raises(KeyError, match="arm25|did you mean 'arm26'"):
         pmfc.load_model("arm25")
+
+
+def test_with_fmax_copies_and_revalidates():
+    m = pmfc.Model.from_arrays(np.ones((1, 2)) * 0.02, pcsa=[1e-4, 2e-4])
+    m2 = m.with_fmax([10.0, 20.0])
+    np.testing.assert_allclose(m2.fmax, [10.0, 20.0])
+    np.testing.assert_allclose(m.fmax, [70.0, 140.0])
+    np.testing.assert_allclose(m.with_fmax(specific_tension=1e6).fmax, [100.0, 200.0])
+    with pytest.raises(ValueError, match="fmax"):
+        m.with_fmax([1.0])
