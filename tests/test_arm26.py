@@ -5,11 +5,10 @@ The reference values come from ``../shared/models`` (see its README): moment arm
 geometric moment arm) and MTU lengths at 20 postures, the gravity holding torque, and
 the inverse dynamics of OpenSim's StaticOptimization anchors.
 
-Two entries cannot be matched to 1 mm by any smooth length function: OpenSim's
-ellipsoid wraps make TRIlong's and BIClong's shoulder moment arms jump (TRIlong by
-~10 mm at r_shoulder_elev ~2.52 rad and ~4 mm at ~2.06 rad, BIClong by ~27 mm at
-~-1.37 rad), and some of the 20 postures lie within 0.03-0.2 rad of a jump. They get
-their own, documented bounds below; every other entry is held to 1 mm.
+OpenSim's ellipsoid wraps make TRIlong's and BIClong's shoulder moment arms jump at
+fixed shoulder angles (TRIlong by ~10 mm at ~2.52 rad and ~3 mm at ~2.06 rad, BIClong
+by ~28 mm at ~-1.37 rad, ...); their lengths are piecewise polynomials split there, so
+every entry is held to 1 mm.
 """
 
 from __future__ import annotations
@@ -22,16 +21,13 @@ import pytest
 import pmfc
 from pmfc.model import SPECIFIC_TENSION
 
-#: (coordinate, muscle) -> (max, median) moment-arm error allowed [m] at the 20
-#: postures, for the entries next to OpenSim wrapping discontinuities.
-WRAP_JUMPS = {
-    ("r_shoulder_elev", "TRIlong"): (8e-3, 0.5e-3),
-    ("r_shoulder_elev", "BIClong"): (3e-3, 0.5e-3),
-}
+#: Shoulder angles [rad] where OpenSim's moment arm jumps (../shared data, scanned at
+#: 5 mrad): the bundled file must split these muscles' lengths there.
+WRAP_JUMPS = {"TRIlong": (1.232, 2.054, 2.52), "BIClong": (-1.37, 0.545, 1.588)}
 #: Muscles whose OpenSim length is not the integral of its lengthening speed (the
 #: wraps make the length jump); the fit follows the moment arms, so their lengths
 #: are only good to these bounds [m].
-LENGTH_BOUNDS = {"TRIlong": 10e-3, "BIClong": 1.5e-3}
+LENGTH_BOUNDS = {"TRIlong": 2.5e-3, "BIClong": 0.5e-3}
 
 FACTS = {  # ../shared/models/README.md, "Model facts"
     "coordinates": {"r_shoulder_elev": (-1.5708, 3.1416), "r_elbow_flex": (0.0, 2.2689)},
@@ -81,17 +77,20 @@ def test_moment_arms_match_opensim_ldot(arm26, reference):
                 f"p90 {np.percentile(e, 90):6.3f}"
             )
     print("\n".join(lines))
-    for i, c in enumerate(arm26.coordinates):
-        for j, m in enumerate(arm26.muscles):
-            emax, emed = WRAP_JUMPS.get((c, m), (1e-3, 1e-3))
-            assert err[:, i, j].max() <= emax, (c, m, err[:, i, j].max())
-            assert np.median(err[:, i, j]) <= emed, (c, m, np.median(err[:, i, j]))
-    # Away from the wrapping jumps the fit is far better than 1 mm.
-    smooth = [
-        err[:, i, j] for i, c in enumerate(arm26.coordinates)
-        for j, m in enumerate(arm26.muscles) if (c, m) not in WRAP_JUMPS
-    ]
-    assert np.max(smooth) <= 0.3e-3
+    assert err.max() <= 1e-3, np.unravel_index(err.argmax(), err.shape)
+    assert np.median(err) <= 0.05e-3
+
+
+def test_wrap_jumps_are_pieces(arm26):
+    from pmfc.paths import MusclePiecewise
+
+    for j, m in enumerate(arm26.muscles):
+        length = arm26.paths.polynomials[j]
+        if m not in WRAP_JUMPS:
+            assert not isinstance(length, MusclePiecewise), m
+            continue
+        assert isinstance(length, MusclePiecewise) and length.coordinate == "r_shoulder_elev", m
+        np.testing.assert_allclose(length.breaks, WRAP_JUMPS[m], atol=5e-3)
 
 
 def test_moment_arm_signs_are_anatomical(arm26):
@@ -157,8 +156,11 @@ def test_moment_arms_are_minus_length_derivative():
     rng = np.random.default_rng(7)
     lo, hi = model.ranges[:, 0], model.ranges[:, 1]
     h = 1e-6
+    breaks = np.concatenate([p.breaks for p in model.paths.polynomials if hasattr(p, "breaks")])
     for _ in range(25):
         q = lo + h + (hi - lo - 2 * h) * rng.random(model.n_coordinates)
+        if np.min(np.abs(q[0] - breaks)) < 2 * h:  # the derivative is one-sided at a break
+            continue
         A = model.moment_arms(q)
         for i in range(model.n_coordinates):
             dq = np.zeros(model.n_coordinates)
@@ -206,8 +208,10 @@ def test_metadata_credits_licence_and_fit_statistics(arm26):
         st = fit["muscles"][m]
         poly = arm26.paths.polynomials[j]
         assert tuple(st["coordinates"]) == poly.coordinates
-        assert st["degree"] == int(poly.exponents.sum(axis=1).max())
-        assert st["terms"] == len(poly.coefficients)
+        pieces = zip(poly.pieces, st["pieces"], strict=True) if hasattr(poly, "pieces") else [(poly, st)]
+        for piece, pst in pieces:
+            assert pst["degree"] == int(piece.exponents.sum(axis=1).max())
+            assert pst["terms"] == len(piece.coefficients)
         assert 0 <= st["moment_arm_median_m"] <= st["moment_arm_rms_m"] * 10
         assert st["moment_arm_rms_m"] <= st["moment_arm_max_m"]
         assert st["length_rms_m"] <= st["length_max_m"]

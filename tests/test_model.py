@@ -232,3 +232,29 @@ def test_with_fmax_copies_and_revalidates():
     np.testing.assert_allclose(m.with_fmax(specific_tension=1e6).fmax, [100.0, 200.0])
     with pytest.raises(ValueError, match="fmax"):
         m.with_fmax([1.0])
+
+
+def test_piecewise_lengths_follow_breaks_and_round_trip(tmp_path):
+    from pmfc.paths import MusclePiecewise
+
+    E = np.array([[0], [1], [2]])
+    left = MusclePolynomial(("s",), np.array([0.0]), np.array([1.0]), E, np.array([0.30, 0.02, 0.0]))
+    right = MusclePolynomial(("s",), np.array([0.0]), np.array([1.0]), E, np.array([0.31, -0.01, 0.0]))
+    pw = MusclePiecewise("s", np.array([0.5]), (left, right))
+    plain = MusclePolynomial(("s",), np.array([0.0]), np.array([1.0]), E, np.array([0.2, 0.0, 0.01]))
+    model = pmfc.Model("pw", ("s",), ("jump", "plain"), [1e-4, 1e-4], PolynomialPaths(("s",), [pw, plain]),
+                       ranges=[[-1.0, 1.0]])
+    q = np.array([[-0.5], [0.4999], [0.5], [0.9]])
+    np.testing.assert_allclose(model.muscle_lengths(q)[:, 0], [0.29, 0.30 + 0.02 * 0.4999, 0.305, 0.301])
+    np.testing.assert_allclose(model.moment_arms(q)[:, 0, 0], [-0.02, -0.02, 0.01, 0.01])
+    np.testing.assert_allclose(model.moment_arms(q)[:, 0, 1], -0.02 * q[:, 0])
+    model.to_file(tmp_path / "pw.json")
+    back = pmfc.Model.from_file(tmp_path / "pw.json")
+    np.testing.assert_array_equal(back.muscle_lengths(q), model.muscle_lengths(q))
+    doc = json.loads((tmp_path / "pw.json").read_text())
+    doc["muscles"][0]["length"]["breaks"] = [0.5, 0.2]
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(ModelFileError, match="muscles\\[0\\].length.breaks"):
+        pmfc.Model.from_file(tmp_path / "bad.json")
+    with pytest.raises(ValueError, match="need 2 pieces"):
+        MusclePiecewise("s", np.array([0.5]), (left,))

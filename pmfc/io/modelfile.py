@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ModelFileError
-from ..paths import ConstantMomentArms, MusclePolynomial, PolynomialPaths
+from ..paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, PolynomialPaths
 from ..skeleton import BodySpec, SkeletonSpec
 
 if TYPE_CHECKING:
@@ -116,22 +116,24 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
         lw = f"{w}.length"
         kind = r.get(ln, "type", lw, kind=str)
         if kind == "polynomial":
-            mc = r.get(ln, "coordinates", lw, kind=list)
-            for k, c in enumerate(mc):
-                if c not in cindex:
-                    raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {cnames}")
-            C = len(mc)
-            center = r.array(r.get(ln, "center", lw), f"{lw}.center", (C,))
-            scale = r.array(r.get(ln, "scale", lw), f"{lw}.scale", (C,), positive=True)
-            exps = r.array(r.get(ln, "exponents", lw), f"{lw}.exponents", (None, C), dtype=int)
-            if np.any(exps < 0):
-                raise r.fail(f"{lw}.exponents", "exponents must be non-negative integers")
-            coef = r.array(r.get(ln, "coefficients", lw), f"{lw}.coefficients", (exps.shape[0],))
-            polys.append(MusclePolynomial(tuple(mc), center, scale, exps, coef))
+            polys.append(_read_polynomial(r, ln, lw, cindex))
+        elif kind == "piecewise":
+            split = r.get(ln, "coordinate", lw, kind=str)
+            raw = r.get(ln, "pieces", lw, kind=list)
+            breaks = r.array(r.get(ln, "breaks", lw), f"{lw}.breaks", (len(raw) - 1,))
+            pieces = tuple(_read_polynomial(r, pc, f"{lw}.pieces[{k}]", cindex) for k, pc in enumerate(raw))
+            if any(pc.coordinates != pieces[0].coordinates for pc in pieces):
+                raise r.fail(f"{lw}.pieces", "every piece must cross the same coordinates")
+            if split not in pieces[0].coordinates:
+                raise r.fail(f"{lw}.coordinate",
+                             f"{split!r} is not one of the crossed coordinates {pieces[0].coordinates}")
+            if np.any(np.diff(breaks) <= 0):
+                raise r.fail(f"{lw}.breaks", f"must increase [rad], got {breaks.tolist()}")
+            polys.append(MusclePiecewise(split, breaks, pieces))
         elif kind == "constant":
             const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (len(cnames),)))
         else:
-            raise r.fail(f"{lw}.type", f"expected 'polynomial' or 'constant', got {kind!r}")
+            raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise' or 'constant', got {kind!r}")
     if polys and const_rows:
         raise r.fail("muscles", "all muscles must use the same length type")
     if polys:
@@ -159,6 +161,28 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
         )
     except ValueError as e:
         raise ModelFileError(str(path), "<model>", str(e)) from e
+
+
+def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolynomial:
+    mc = r.get(ln, "coordinates", lw, kind=list)
+    for k, c in enumerate(mc):
+        if c not in cindex:
+            raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {list(cindex)}")
+    C = len(mc)
+    center = r.array(r.get(ln, "center", lw), f"{lw}.center", (C,))
+    scale = r.array(r.get(ln, "scale", lw), f"{lw}.scale", (C,), positive=True)
+    exps = r.array(r.get(ln, "exponents", lw), f"{lw}.exponents", (None, C), dtype=int)
+    if np.any(exps < 0):
+        raise r.fail(f"{lw}.exponents", "exponents must be non-negative integers")
+    coef = r.array(r.get(ln, "coefficients", lw), f"{lw}.coefficients", (exps.shape[0],))
+    return MusclePolynomial(tuple(mc), center, scale, exps, coef)
+
+
+def _polynomial_doc(p: MusclePolynomial) -> dict[str, Any]:
+    return {
+        "type": "polynomial", "coordinates": list(p.coordinates), "center": _l(p.center),
+        "scale": _l(p.scale), "exponents": _l(p.exponents), "coefficients": _l(p.coefficients),
+    }
 
 
 def _read_skeleton(r: _Reader, sk: Any, cindex: dict) -> SkeletonSpec:
@@ -271,10 +295,13 @@ def model_to_dict(model: Model) -> dict:
             entry["fmax"] = float(model.fmax[j])
         if isinstance(paths, PolynomialPaths):
             p = paths.polynomials[j]
-            entry["length"] = {
-                "type": "polynomial", "coordinates": list(p.coordinates), "center": _l(p.center),
-                "scale": _l(p.scale), "exponents": _l(p.exponents), "coefficients": _l(p.coefficients),
-            }
+            if isinstance(p, MusclePiecewise):
+                entry["length"] = {
+                    "type": "piecewise", "coordinate": p.coordinate, "breaks": _l(p.breaks),
+                    "pieces": [_polynomial_doc(pc) for pc in p.pieces],
+                }
+            else:
+                entry["length"] = _polynomial_doc(p)
         else:
             entry["length"] = {"type": "constant", "moment_arms": _l(paths.A[:, j])}
         muscles.append(entry)

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from ..model import SPECIFIC_TENSION, Model
-from ..paths import MusclePolynomial, PolynomialPaths
+from ..paths import MusclePiecewise, MusclePolynomial, PolynomialPaths
 from ..skeleton import BodySpec, Skeleton, SkeletonSpec
 from .pathfit import fit_path
 
@@ -612,6 +612,104 @@ def _crossings(
     return crosses
 
 
+def _moment_arm_breaks(
+    sampler: _Sampler, j: int, i: int, rng: np.random.Generator, jump_tol: float,
+    step: float = 0.005, n_bases: int = 3,
+) -> list[float]:
+    """Angles of coordinate ``i`` where muscle ``j``'s moment arm about it jumps.
+
+    The moment arm is sampled every ``step`` [rad] along ``q_i`` with the other
+    coordinates at ``n_bases`` postures (the default one and random ones); a change of
+    more than ``jump_tol`` [m] between neighbouring samples is located by bisection to
+    1e-7 rad, and is a jump if the moment arm changes by more than ``jump_tol`` within
+    1 mrad around it. Only jumps found at the same angle (to 1e-4 rad) at every base
+    posture are returned: those are breaks a piecewise length can follow.
+    """
+    lo, hi = sampler.lo[i], sampler.hi[i]
+    xs = np.linspace(lo, hi, int(np.ceil((hi - lo) / step)) + 1)
+
+    def arm(base: np.ndarray, x: np.ndarray) -> np.ndarray:
+        Q = np.tile(base, (len(x), 1))
+        Q[:, i] = x
+        return sampler.sample(Q, [i], [j])[1][:, 0, 0]
+
+    found: list[float] | None = None
+    bases = [sampler.default] + [
+        sampler.lo + (sampler.hi - sampler.lo) * rng.random(len(sampler.lo)) for _ in range(n_bases - 1)
+    ]
+    for base in bases:
+        a = arm(base, xs)
+        locs = []
+        for k in np.flatnonzero(np.abs(np.diff(a)) > jump_tol):
+            left, right, a_left, a_right = xs[k], xs[k + 1], a[k], a[k + 1]
+            while right - left > 1e-7:
+                mid = 0.5 * (left + right)
+                a_mid = arm(base, np.array([mid]))[0]
+                if abs(a_mid - a_left) < abs(a_mid - a_right):
+                    left, a_left = mid, a_mid
+                else:
+                    right, a_right = mid, a_mid
+            loc = 0.5 * (left + right)
+            # A break changes the moment arm by jump_tol within a millirad; a steep but
+            # smooth stretch does not (OpenSim's wraps also make near-jumps, steep
+            # transitions a fraction of a millirad wide).
+            a_pm = arm(base, np.array([max(lo, loc - 5e-4), min(hi, loc + 5e-4)]))
+            if abs(a_pm[1] - a_pm[0]) > jump_tol:
+                locs.append(loc)
+        if found is None:
+            found = locs
+        elif len(locs) != len(found) or (locs and np.max(np.abs(np.subtract(locs, found))) > 1e-4):
+            return []
+    return found or []
+
+
+def _fit_piecewise(
+    sampler: _Sampler, j: int, idx: list[int], names: list[str], split: int, breaks: list[float],
+    test: tuple[np.ndarray, np.ndarray, np.ndarray], *, samples: int, holdout: int, seed: int,
+    rng: np.random.Generator, fit_kwargs: dict[str, Any],
+) -> tuple[MusclePiecewise, dict[str, Any]]:
+    """Fit muscle ``j``'s length on the intervals of coordinate ``idx[split]`` between ``breaks``.
+
+    Each piece is fitted by :func:`~pmfc.io.pathfit.fit_path` on its own box of
+    postures; the returned statistics are those of the whole piecewise length on the
+    held-out postures ``test`` of the muscle's group (plus each piece's own).
+    """
+    lo, hi = sampler.lo[idx].copy(), sampler.hi[idx].copy()
+    edges = [lo[split], *breaks, hi[split]]
+    pieces, piece_stats = [], []
+    for k in range(len(edges) - 1):
+        plo, phi = lo.copy(), hi.copy()
+        plo[split], phi[split] = edges[k], edges[k + 1]
+        X = _training_points(len(idx), samples, seed + 7919 * (k + 1))
+        Xt = rng.uniform(-1.0, 1.0, (holdout, len(idx)))
+        Q = np.tile(sampler.default, (len(X), 1))
+        Qt = np.tile(sampler.default, (len(Xt), 1))
+        Q[:, idx] = (plo + phi) / 2 + (phi - plo) / 2 * X
+        Qt[:, idx] = (plo + phi) / 2 + (phi - plo) / 2 * Xt
+        L, A = sampler.sample(Q, idx, [j])
+        Lt, At = sampler.sample(Qt, idx, [j])
+        fit = fit_path(names, plo, phi, Q[:, idx], L[:, 0], A[:, :, 0], Q_test=Qt[:, idx],
+                       lengths_test=Lt[:, 0], moment_arms_test=At[:, :, 0], **fit_kwargs)
+        pieces.append(fit.polynomial)
+        piece_stats.append({"range": [float(edges[k]), float(edges[k + 1])], **fit.stats})
+    pw = MusclePiecewise(names[split], np.array(breaks), tuple(pieces))
+    Qt, Lt, At = test
+    paths = PolynomialPaths(names, [pw])
+    eL = paths.lengths(Qt)[:, 0] - Lt
+    eA = np.abs(paths.moment_arms(Qt)[:, :, 0] - At)
+    stats = {
+        "coordinates": names, "split_coordinate": names[split], "breaks_rad": [float(b) for b in breaks],
+        "degree": max(p["degree"] for p in piece_stats), "holdout_samples": int(len(Lt)),
+        "length_rms_m": float(np.sqrt(np.mean(eL**2))), "length_median_m": float(np.median(np.abs(eL))),
+        "length_max_m": float(np.abs(eL).max()), "moment_arm_rms_m": float(np.sqrt(np.mean(eA**2))),
+        "moment_arm_median_m": float(np.median(eA)), "moment_arm_p90_m": float(np.percentile(eA, 90)),
+        "moment_arm_max_m": float(eA.max()),
+        "moment_arm_max_by_coordinate_m": {c: float(eA[:, i].max()) for i, c in enumerate(names)},
+        "pieces": piece_stats,
+    }
+    return pw, stats
+
+
 def _training_points(C: int, samples: int, seed: int) -> np.ndarray:
     """Normalised training postures in [-1, 1]^C: a Chebyshev-Lobatto grid, or Sobol points."""
     if C == 0:
@@ -652,6 +750,7 @@ def load(
     moment_arm_source: str = "ldot",
     length_weight: float = 0.1,
     crossing_tol: float = 1e-7,
+    jump_tol: float | None = 0.5e-3,
     specific_tension: float = SPECIFIC_TENSION,
     seed: int = 0,
 ) -> Model:
@@ -687,6 +786,12 @@ def load(
     crossing_tol : float
         A muscle crosses a coordinate when moving that coordinate over its range
         changes the muscle's length by more than this [m].
+    jump_tol : float or None
+        A moment arm that jumps by more than this [m] between samples 5 mrad apart,
+        at the same angle whatever the other coordinates (OpenSim's wrapping surfaces
+        do this), splits the muscle's length into pieces at those angles
+        (:class:`~pmfc.paths.MusclePiecewise`), each fitted on its own. ``None``
+        fits one polynomial whatever the data.
     specific_tension : float
         ``eps`` [N/m²]: ``pcsa = fmax / eps``, so that the model's ``fmax`` is
         OpenSim's maximal isometric force.
@@ -761,7 +866,7 @@ def load(
         groups: dict[tuple[int, ...], list[int]] = {}
         for j in range(len(muscles)):
             groups.setdefault(tuple(np.flatnonzero(crosses[:, j]).tolist()), []).append(j)
-        polys: list[MusclePolynomial | None] = [None] * len(muscles)
+        polys: list[MusclePolynomial | MusclePiecewise | None] = [None] * len(muscles)
         stats: dict[str, dict] = {}
         for g, (idx, which) in enumerate(sorted(groups.items())):
             idx_l = list(idx)
@@ -774,11 +879,31 @@ def load(
             Qt[:, idx_l] = (lo + hi) / 2 + (hi - lo) / 2 * Xt
             L, A = sampler.sample(Q, idx_l, which)
             Lt, At = sampler.sample(Qt, idx_l, which)
+            names = [free[i].name for i in idx_l]
+            fit_kwargs = {"max_degree": max_degree, "length_weight": length_weight}
             for k, j in enumerate(which):
+                # Moment arms that jump at fixed angles (OpenSim wrapping) get a
+                # piecewise length, split along the coordinate with the largest jumps.
+                breaks = {}
+                if jump_tol is not None:
+                    for pos, i in enumerate(idx_l):
+                        b = _moment_arm_breaks(sampler, j, i, rng, jump_tol)
+                        if b:
+                            breaks[pos] = b
+                if breaks:
+                    split = max(breaks, key=lambda pos: len(breaks[pos]))
+                    polys[j], stats[muscles[j].name] = _fit_piecewise(
+                        sampler, j, idx_l, names, split, breaks[split], (Qt[:, idx_l], Lt[:, k], At[:, :, k]),
+                        samples=samples, holdout=holdout, seed=seed + g, rng=rng, fit_kwargs=fit_kwargs,
+                    )
+                    if len(breaks) > 1:
+                        stats[muscles[j].name]["unsplit_jumps_rad"] = {
+                            names[pos]: b for pos, b in breaks.items() if pos != split}
+                    continue
                 fit = fit_path(
-                    [free[i].name for i in idx_l], lo, hi, Q[:, idx_l], L[:, k], A[:, :, k],
+                    names, lo, hi, Q[:, idx_l], L[:, k], A[:, :, k],
                     Q_test=Qt[:, idx_l], lengths_test=Lt[:, k], moment_arms_test=At[:, :, k],
-                    max_degree=max_degree, length_weight=length_weight,
+                    **fit_kwargs,
                 )
                 polys[j] = fit.polynomial
                 stats[muscles[j].name] = fit.stats
@@ -816,11 +941,13 @@ def load(
         "path_fit": {
             "method": "total-degree polynomial in x = (q - center) / scale on [-1, 1], "
                       "least squares on lengths and moment arms jointly (Huber-reweighted), "
-                      "degree chosen on held-out postures",
+                      "degree chosen on held-out postures; one polynomial per interval of a "
+                      "coordinate where the moment arm jumps at fixed angles",
             "moment_arm_source": moment_arm_source,
             "settings": {
                 "max_degree": max_degree, "samples": samples, "holdout": holdout,
-                "length_weight": length_weight, "crossing_tol_m": crossing_tol, "seed": seed,
+                "length_weight": length_weight, "crossing_tol_m": crossing_tol,
+                "jump_tol_m": jump_tol, "seed": seed,
             },
             "holdout_summary": summary,
             "muscles": stats,
