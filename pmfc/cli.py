@@ -84,8 +84,182 @@ def _cmd_import_osim(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- models -----------------------------------------------------------------------------
+def _add_models(sub: Any) -> None:
+    p = sub.add_parser(
+        "models", help="list the bundled models with their coordinates and muscles",
+        description="List the models bundled with pmfc (pmfc.list_models()), with their coordinates, "
+                    "ranges of motion [deg], muscles and source.",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=_cmd_models)
+
+
+def _cmd_models(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from .bundled import list_models, load_model
+
+    rows = []
+    for name in list_models():
+        m = load_model(name)
+        rows.append({
+            "name": name,
+            "coordinates": {c: np.degrees(m.ranges[i]).round(2).tolist() for i, c in enumerate(m.coordinates)},
+            "muscles": list(m.muscles),
+            "dynamics": m.has_dynamics,
+            "source": m.metadata.get("source", ""),
+            "license": m.metadata.get("license", ""),
+        })
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    for r in rows:
+        print(f"{r['name']}: {len(r['coordinates'])} coordinates, {len(r['muscles'])} muscles"
+              f"{', with dynamics' if r['dynamics'] else ''} (source {r['source'] or '?'}, "
+              f"licence {r['license'] or '?'})")
+        for c, (lo, hi) in r["coordinates"].items():
+            print(f"  {c:24s} [{lo:g}, {hi:g}] deg")
+        print("  muscles: " + " ".join(r["muscles"]))
+    return 0
+
+
+# -- estimate ---------------------------------------------------------------------------
+def _load_model_arg(spec: str) -> Any:
+    """A bundled model name or a model file path."""
+    from .bundled import list_models, load_model
+    from .model import Model
+
+    if spec in list_models() or not (spec.endswith(".json") or Path(spec).exists()):
+        return load_model(spec)
+    return Model.from_file(spec)
+
+
+def _resolve(name: str, names: Sequence[str], kind: str) -> int:
+    """Index of ``name`` in ``names``: exact, else the one name containing it."""
+    from .errors import UnknownNameError
+
+    if name in names:
+        return list(names).index(name)
+    hits = [i for i, n in enumerate(names) if name.lower() in n.lower()]
+    if len(hits) == 1:
+        return hits[0]
+    raise UnknownNameError(kind, name, names)
+
+
+def _per_coordinate(text: str, model: Any, what: str, unit: str) -> dict[int, float]:
+    """Parse ``name=value,name=value`` into {coordinate index: value}."""
+    out: dict[int, float] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        if "=" not in item:
+            raise ValueError(f"--{what}: expected NAME=VALUE ({unit}), got {item!r}")
+        key, _, value = item.partition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(f"--{what}: {key.strip()!r} needs a number ({unit}), got {value!r}") from None
+        out[_resolve(key.strip(), model.coordinates, "coordinate")] = v
+    return out
+
+
+def _add_estimate(sub: Any) -> None:
+    p = sub.add_parser(
+        "estimate",
+        help="estimate the muscle forces of a static posture (Crowninshield's criterion)",
+        description=(
+            "Estimate muscle forces with pmfc.estimate: min sum (f/PCSA)^r subject to A(q) f = tau, "
+            "0 <= f <= fmax, where tau is the model's gravity torque plus a hand load (or the torque "
+            "given with --torque). Angles in degrees, torques in N·m, forces in N."
+        ),
+        epilog="example: pmfc estimate --model arm26 --posture shoulder=0,elbow=90 --hand-load 19.8",
+    )
+    p.add_argument("--model", default="arm26", help="bundled model name or model file (default arm26)")
+    p.add_argument("--posture", default="", metavar="NAME=DEG,...",
+                   help="joint angles [deg]; names may be abbreviated (elbow=90); others at the default posture")
+    p.add_argument("--hand-load", type=float, metavar="N",
+                   help="weight held in the hand [N], pulling along gravity")
+    p.add_argument("--hand-force", metavar="FX,FY,FZ", help="force on the hand [N], world frame")
+    p.add_argument("--torque", metavar="NAME=NM,...",
+                   help="joint torques [N·m] instead of the model's dynamics (for models without a skeleton)")
+    p.add_argument("--exponent", type=float, default=2.0, help="criterion exponent r > 1 (default 2)")
+    p.add_argument("--solver", help="first backend to try (default: pmfc's Newton method)")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true", help="print JSON")
+    out.add_argument("--csv", action="store_true", help="print CSV (one row per muscle)")
+    p.add_argument("--plot", metavar="FILE.png", type=Path, help="also draw the forces as a bar chart")
+    p.set_defaults(func=_cmd_estimate)
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from .estimation import estimate
+
+    model = _load_model_arg(args.model)
+    q = np.array(model.default_posture, dtype=float)
+    for i, deg in _per_coordinate(args.posture, model, "posture", "degrees").items():
+        q[i] = np.radians(deg)
+    if args.torque is not None:
+        if args.hand_load is not None or args.hand_force is not None:
+            raise ValueError("--torque replaces the dynamics: give it without --hand-load/--hand-force")
+        tau = np.zeros(model.n_coordinates)
+        for i, v in _per_coordinate(args.torque, model, "torque", "N·m").items():
+            tau[i] = v
+        force = None
+    else:
+        force = np.zeros(3)
+        if args.hand_force is not None:
+            try:
+                force += np.array([float(x) for x in args.hand_force.split(",")])
+            except ValueError:
+                raise ValueError(f"--hand-force: expected FX,FY,FZ in N, got {args.hand_force!r}") from None
+            if force.shape != (3,):
+                raise ValueError(f"--hand-force: expected three numbers FX,FY,FZ [N], got {args.hand_force!r}")
+        if args.hand_load is not None:
+            g = np.asarray(model.gravity if model.gravity is not None else [0.0, -1.0, 0.0])
+            force += args.hand_load * g / np.linalg.norm(g)
+        tau = model.joint_torques(q, hand_force=force)
+    est = estimate(model, q, tau, exponent=args.exponent, solver=args.solver)
+    if args.plot is not None:
+        from .plot import muscle_forces
+
+        fig = muscle_forces(est).figure
+        fig.savefig(args.plot, dpi=120, bbox_inches="tight")
+    if args.json:
+        print(json.dumps({
+            "model": model.name, "posture_deg": dict(zip(model.coordinates, np.degrees(q).tolist(), strict=True)),
+            "hand_force_N": None if force is None else force.tolist(),
+            "tau_Nm": dict(zip(model.coordinates, est.tau.tolist(), strict=True)),
+            "forces_N": dict(zip(model.muscles, est.forces.tolist(), strict=True)),
+            "activations": dict(zip(model.muscles, est.activations.tolist(), strict=True)),
+            "solver": est.solver, "kkt": {k: float(getattr(est.kkt, k)) for k in
+                                          ("primal", "bounds", "stationarity", "dual", "complementarity")},
+            "certified": est.kkt.ok,
+        }, indent=1))
+        return 0
+    if args.csv:
+        print("muscle,force_N,activation,fmax_N")
+        for j, m in enumerate(model.muscles):
+            print(f"{m},{est.forces[j]:.9g},{est.activations[j]:.9g},{model.fmax[j]:.9g}")
+        return 0
+    posture = ", ".join(f"{c} {np.degrees(v):g}°" for c, v in zip(model.coordinates, q, strict=True))
+    print(f"model {model.name}: {posture}")
+    if force is not None:
+        print(f"hand force {np.round(force, 6).tolist()} N (world frame)")
+    print("joint torques: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in zip(model.coordinates, est.tau, strict=True)))
+    print(est.table())
+    print(f"solver {est.solver}; {est.kkt}")
+    if args.plot is not None:
+        print(f"wrote {args.plot}")
+    return 0
+
+
 #: Subcommand registrars, in the order ``pmfc --help`` lists them.
-_COMMANDS: tuple[Callable[[Any], None], ...] = (_add_import_osim,)
+_COMMANDS: tuple[Callable[[Any], None], ...] = (_add_models, _add_estimate, _add_import_osim)
 
 
 def build_parser() -> argparse.ArgumentParser:

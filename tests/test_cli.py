@@ -50,3 +50,76 @@ def test_missing_file_is_reported(tmp_path, capsys):
     pytest.importorskip("opensim", reason="reaching the file check needs the 'opensim' package")
     assert main(["import-osim", str(tmp_path / "absent.osim")]) == 1
     assert "absent.osim" in capsys.readouterr().err
+
+
+# -- models and estimate -------------------------------------------------------------
+def test_models_lists_arm26(capsys):
+    assert main(["models"]) == 0
+    out = capsys.readouterr().out
+    assert "arm26" in out and "r_elbow_flex" in out and "BRA" in out
+    assert main(["models", "--json"]) == 0
+    import json
+
+    rows = json.loads(capsys.readouterr().out)
+    assert any(r["name"] == "arm26" and "BIClong" in r["muscles"] for r in rows)
+
+
+def test_estimate_matches_library(capsys):
+    import json
+
+    import numpy as np
+
+    import pmfc
+
+    assert main(["estimate", "--model", "arm26", "--posture", "shoulder=0,elbow=90",
+                 "--hand-load", "19.8", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    est = pmfc.estimate(model, q, model.joint_torques(q, hand_force=[0, -19.8, 0]))
+    np.testing.assert_allclose(list(out["forces_N"].values()), est.forces, atol=1e-9)
+    assert out["certified"] and out["hand_force_N"] == [0.0, -19.8, 0.0]
+    assert main(["estimate", "--posture", "r_elbow_flex=90", "--hand-load", "19.8"]) == 0
+    text = capsys.readouterr().out
+    assert "BIClong" in text and "KKT certified" in text
+    assert main(["estimate", "--posture", "elbow=90", "--csv"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == "muscle,force_N,activation,fmax_N" and len(lines) == 7
+
+
+def test_estimate_errors_exit_1_with_reasons(capsys):
+    assert main(["estimate", "--posture", "r=90"]) == 1
+    assert "did you mean 'r_shoulder_elev', 'r_elbow_flex'" in capsys.readouterr().err
+    assert main(["estimate", "--posture", "elbow=300"]) == 1
+    err = capsys.readouterr().err
+    assert "'r_elbow_flex'" in err and "outside its range" in err
+    assert main(["estimate", "--posture", "elbow=90", "--hand-load", "5000"]) == 1
+    assert "short by" in capsys.readouterr().err
+    assert main(["estimate", "--posture", "elbow=ninety"]) == 1
+    assert "needs a number" in capsys.readouterr().err
+    assert main(["estimate", "--model", "arm62"]) == 1
+    assert "did you mean 'arm26'" in capsys.readouterr().err
+
+
+def test_estimate_torque_on_model_file_without_dynamics(tmp_path, capsys):
+    import numpy as np
+
+    import pmfc
+
+    model = pmfc.Model.from_arrays(np.array([[0.05, 0.01]]), pcsa=[1e-4, 1e-3], coordinates=["elbow"],
+                                   muscles=["a", "b"])
+    path = tmp_path / "mine.json"
+    model.to_file(path)
+    assert main(["estimate", "--model", str(path), "--torque", "elbow=10", "--csv"]) == 0
+    rows = capsys.readouterr().out.strip().splitlines()[1:]
+    assert [float(r.split(",")[1]) for r in rows] == pytest.approx([60.0, 700.0])
+    assert main(["estimate", "--model", str(path), "--hand-load", "1"]) == 1
+    assert "no skeleton" in capsys.readouterr().err
+
+
+def test_estimate_plot_writes_png(tmp_path, capsys):
+    pytest.importorskip("matplotlib", reason="--plot needs matplotlib (extra 'plot')")
+    out = tmp_path / "forces.png"
+    assert main(["estimate", "--posture", "elbow=90", "--hand-load", "19.8", "--plot", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 5000
+    capsys.readouterr()
