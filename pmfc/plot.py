@@ -51,7 +51,8 @@ def muscle_forces(est: Estimate, *, ax: Any = None, show_fmax: bool = True) -> A
     ax.bar(x, est.forces, color="tab:red", label="force")
     if show_fmax:
         ax.scatter(x, est.fmax, marker="_", s=200, color="k", label="fmax")
-    ax.set_xticks(x, est.muscles, rotation=45 if len(est.muscles) > 8 else 0, ha="right" if len(est.muscles) > 8 else "center")
+    many = len(est.muscles) > 8
+    ax.set_xticks(x, est.muscles, rotation=45 if many else 0, ha="right" if many else "center")
     ax.set_ylabel("muscle force [N]")
     ax.set_title("Crowninshield estimate (solver " + est.solver + ")")
     ax.legend(frameon=False)
