@@ -125,49 +125,34 @@ class PolynomialPaths:
         # Sum of columns into muscles.
         self._gather = np.zeros((len(columns), len(self.polynomials)))
         self._gather[np.arange(len(columns)), self._col_muscle] = 1.0
-        # Variables: distinct (coordinate, center, scale); terms: distinct exponent rows.
-        var_key: dict[tuple[int, float, float], int] = {}
-        term_key: dict[tuple[tuple[int, int], ...], int] = {}
-        rows: list[tuple[int, int, float]] = []  # (term, column, coefficient)
-        for j, poly in enumerate(columns):
-            vids = []
-            for name, c, s in zip(poly.coordinates, poly.center, poly.scale, strict=True):
-                key = (index[name], float(c), float(s))
-                vids.append(var_key.setdefault(key, len(var_key)))
-            for e, coef in zip(poly.exponents, poly.coefficients, strict=True):
-                key_t = tuple(sorted((v, int(p)) for v, p in zip(vids, e, strict=True) if p))
-                k = term_key.setdefault(key_t, len(term_key))
-                rows.append((k, j, float(coef)))
-        nv, nk, nm = len(var_key), len(term_key), len(columns)
-        self._var_coord = np.zeros(nv, dtype=int)
-        self._var_center = np.zeros(nv)
-        self._var_scale = np.ones(nv)
-        for (ci, c, s), v in var_key.items():
-            self._var_coord[v], self._var_center[v], self._var_scale[v] = ci, c, s
-        self._exp = np.zeros((nk, nv), dtype=int)
-        for key_t, k in term_key.items():
-            for v, p in key_t:
-                self._exp[k, v] = p
-        self._coef = np.zeros((nk, nm))
-        for k, j, coef in rows:
-            self._coef[k, j] += coef
-        self._maxdeg = int(self._exp.max()) if self._exp.size else 0
-
-    def _powers(self, Q: np.ndarray) -> np.ndarray:
-        """Powers ``x_v^e`` for every variable, shape (T, V, maxdeg + 1)."""
-        X = (Q[:, self._var_coord] - self._var_center) / self._var_scale
-        P = np.ones((Q.shape[0], X.shape[1], self._maxdeg + 1))
-        for e in range(1, self._maxdeg + 1):
-            P[:, :, e] = P[:, :, e - 1] * X
-        return P
-
-    def _terms(self, P: np.ndarray, skip: int | None = None) -> np.ndarray:
-        """Product over variables of ``x_v^(E[k, v])``, leaving out variable ``skip``."""
-        T = np.ones((P.shape[0], self._exp.shape[0]))
-        for v in range(self._exp.shape[1]):
-            if v != skip:
-                T *= P[:, v, self._exp[:, v]]
-        return T
+        # Blocks: columns over the same normalised variables (coordinate, center,
+        # scale) share one table of terms; each block is evaluated on its own, so the
+        # cost is the sum over blocks of T x terms x variables.
+        # A piece's block also keeps its interval, and is evaluated only on the frames
+        # inside it.
+        blocks: dict[tuple, list[int]] = {}
+        for col, poly in enumerate(columns):
+            key = tuple((index[n], float(c), float(sc))
+                        for n, c, sc in zip(poly.coordinates, poly.center, poly.scale, strict=True))
+            interval = (int(self._col_coord[col]), float(self._col_lo[col]), float(self._col_hi[col]))
+            blocks.setdefault((key, interval), []).append(col)
+        self._blocks = []
+        for (key, interval), cols in blocks.items():
+            rows: dict[tuple[int, ...], int] = {}
+            for col in cols:
+                for e in columns[col].exponents:
+                    rows.setdefault(tuple(int(x) for x in e), len(rows))
+            exps = np.array(list(rows), dtype=int).reshape(len(rows), len(key))
+            coef = np.zeros((len(rows), len(cols)))
+            for k, col in enumerate(cols):
+                for e, c in zip(columns[col].exponents, columns[col].coefficients, strict=True):
+                    coef[rows[tuple(int(x) for x in e)], k] += c
+            self._blocks.append(_Block(
+                coords=np.array([v[0] for v in key], dtype=int),
+                center=np.array([v[1] for v in key]), scale=np.array([v[2] for v in key]),
+                exponents=exps, coef=coef, columns=np.array(cols, dtype=int), interval=interval,
+            ))
+        self._n_columns = len(columns)
 
     def _gather_matrix(self, Q: np.ndarray) -> np.ndarray:
         """Columns -> muscles: (C, N), or (T, C, N) where pieces depend on the posture."""
@@ -179,21 +164,70 @@ class PolynomialPaths:
 
     def lengths(self, Q: np.ndarray) -> np.ndarray:
         """Muscle-tendon lengths [m], shape (T, N), for postures ``Q`` (T, M) [rad]."""
-        cols = self._terms(self._powers(Q)) @ self._coef
+        cols = np.zeros((Q.shape[0], self._n_columns))
+        for b in self._blocks:
+            rows = b.rows(Q)
+            if rows is None:
+                cols[:, b.columns] = b.terms(b.powers(Q)) @ b.coef
+            elif rows.size:
+                cols[np.ix_(rows, b.columns)] = b.terms(b.powers(Q[rows])) @ b.coef
         G = self._gather_matrix(Q)
         return cols @ G if G.ndim == 2 else np.einsum("tc,tcn->tn", cols, G)
 
     def moment_arms(self, Q: np.ndarray) -> np.ndarray:
         """Moment arms ``A[t, i, j] = -dL_j/dq_i`` [m], shape (T, M, N)."""
-        P = self._powers(Q)
-        cols = np.zeros((Q.shape[0], len(self.coordinates), self._coef.shape[1]))
-        for v in range(self._exp.shape[1]):
-            e = self._exp[:, v]
-            dP = np.where(e > 0, e, 0) * P[:, v, np.maximum(e - 1, 0)]  # d x^e / dx
-            dT = self._terms(P, skip=v) * dP / self._var_scale[v]
-            cols[:, self._var_coord[v], :] -= dT @ self._coef
-        G = self._gather_matrix(Q)
-        return cols @ G  # (T, M, C) @ (C, N) or (T, C, N)
+        cols = np.zeros((Q.shape[0], len(self.coordinates), self._n_columns))
+        for b in self._blocks:
+            rows = b.rows(Q)
+            if rows is not None and rows.size == 0:
+                continue
+            P = b.powers(Q if rows is None else Q[rows])
+            for v in range(len(b.coords)):
+                e = b.exponents[:, v]
+                dP = e * P[:, v, np.maximum(e - 1, 0)]  # d x^e / dx
+                dT = b.terms(P, skip=v) * dP / b.scale[v]
+                if rows is None:
+                    cols[:, b.coords[v], b.columns] -= dT @ b.coef
+                else:
+                    cols[rows[:, None], b.coords[v], b.columns[None, :]] -= dT @ b.coef
+        return cols @ self._gather_matrix(Q)  # (T, M, C) @ (C, N) or (T, C, N)
+
+
+@dataclass(frozen=True)
+class _Block:
+    """Columns of a :class:`PolynomialPaths` over the same normalised variables."""
+
+    coords: np.ndarray  # (V,) model coordinate of each variable
+    center: np.ndarray  # (V,)
+    scale: np.ndarray  # (V,)
+    exponents: np.ndarray  # (K, V)
+    coef: np.ndarray  # (K, columns)
+    columns: np.ndarray  # (columns,) indices into the PolynomialPaths' columns
+    interval: tuple[int, float, float]  # (coordinate, lo, hi): where the columns hold
+
+    def rows(self, Q: np.ndarray) -> np.ndarray | None:
+        """Frames inside the block's interval (``None``: every frame)."""
+        i, lo, hi = self.interval
+        if lo == -np.inf and hi == np.inf:
+            return None
+        return np.flatnonzero((Q[:, i] >= lo) & (Q[:, i] < hi))
+
+    def powers(self, Q: np.ndarray) -> np.ndarray:
+        """Powers ``x_v^e``, shape (T, V, max exponent + 1)."""
+        X = (Q[:, self.coords] - self.center) / self.scale
+        deg = int(self.exponents.max()) if self.exponents.size else 0
+        P = np.ones((Q.shape[0], X.shape[1], deg + 1))
+        for e in range(1, deg + 1):
+            P[:, :, e] = P[:, :, e - 1] * X
+        return P
+
+    def terms(self, P: np.ndarray, skip: int | None = None) -> np.ndarray:
+        """Products ``prod_v x_v^(E[k, v])`` (T, K), leaving out variable ``skip``."""
+        T = np.ones((P.shape[0], self.exponents.shape[0]))
+        for v in range(self.exponents.shape[1]):
+            if v != skip:
+                T *= P[:, v, self.exponents[:, v]]
+        return T
 
 
 class ConstantMomentArms:
