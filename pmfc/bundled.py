@@ -38,7 +38,25 @@ def list_models() -> list[str]:
 
 
 def model_path(name: str) -> Path:
-    """Path of the bundled model file ``name``; unknown names list close matches."""
+    """Path of a bundled model file.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`list_models` (for example ``"arm26"``).
+
+    Returns
+    -------
+    Path
+        The model's JSON file in :func:`data_dir`.
+
+    Raises
+    ------
+    UnknownNameError
+        For an unknown name (a ``KeyError``), with the close matches.
+    FileNotFoundError
+        If pmfc's bundled data is missing.
+    """
     files = _model_files()
     if name not in files:
         raise UnknownNameError("model", name, list(files))

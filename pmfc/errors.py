@@ -34,6 +34,21 @@ def close_names(name: str, names: Iterable[str], n: int = 3) -> list[str]:
 
     Matching is case-insensitive (``difflib`` ratio 0.5 or better) and also accepts
     names that contain ``name`` as a substring.
+
+    Parameters
+    ----------
+    name : str
+        The name asked for.
+    names : iterable of str
+        The names that exist.
+    n : int
+        Most matches to return.
+
+    Returns
+    -------
+    list of str
+        Entries of ``names`` as spelt there: the ``difflib`` matches, best first, then
+        those containing ``name``, in the order of ``names``.
     """
     names = list(names)
     lower = {s.lower(): s for s in names}
@@ -97,8 +112,10 @@ class InfeasibleTorqueError(PmfcError, ValueError):
     """The muscles cannot produce the requested joint torque within 0 <= f <= fmax.
 
     The shortfall comes from the capacity linear programme
-    ``min ||s||_1  s.t.  A f + s = tau, 0 <= f <= fmax``: ``shortfall[i]`` is the part
-    of ``tau[i]`` [N·m] that no admissible muscle forces can make.
+    ``min sum_i |s_i| / cap_i  s.t.  A f + s = tau, 0 <= f <= fmax`` with the joint
+    capacities ``cap_i = sum_j |A_ij| fmax_j`` (:func:`pmfc.estimation.capacity_shortfall`):
+    ``shortfall[i]`` is the part of ``tau[i]`` [N·m] that the closest admissible muscle
+    forces leave unmade.
 
     Attributes
     ----------

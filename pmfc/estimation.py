@@ -101,7 +101,24 @@ class Estimate:
         return self.forces.shape[0] if self.is_batch else 1
 
     def force(self, muscle: str) -> Any:
-        """Force of ``muscle`` [N] (an array over frames for a batch)."""
+        """Force of one muscle.
+
+        Parameters
+        ----------
+        muscle : str
+            Muscle name, one of ``muscles``.
+
+        Returns
+        -------
+        ndarray, shape () or (T,)
+            Its force [N]: a 0-d array for a single posture (``float()`` of it is the
+            number), one value per frame for a batch.
+
+        Raises
+        ------
+        UnknownMuscleError
+            For an unknown name, with the close matches.
+        """
         try:
             j = self.muscles.index(muscle)
         except ValueError:
@@ -111,7 +128,25 @@ class Estimate:
         return self.forces[..., j]
 
     def frame(self, t: int) -> Estimate:
-        """Frame ``t`` of a batch, as a single-posture estimate."""
+        """One frame of a batch, as a single-posture estimate.
+
+        Parameters
+        ----------
+        t : int
+            Frame index (negative indices count from the end).
+
+        Returns
+        -------
+        Estimate
+            The estimate of frame ``t``, with its own KKT report.
+
+        Raises
+        ------
+        ValueError
+            If this estimate is not a batch.
+        IndexError
+            If ``t`` is out of range.
+        """
         if not self.is_batch:
             raise ValueError("frame() needs a batch estimate")
         A = self.moment_arms[t] if self.moment_arms.ndim == 3 else self.moment_arms
@@ -147,8 +182,27 @@ def capacity_shortfall(B: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Torque the muscles cannot make, from the capacity LP, per frame.
 
     Solves ``min sum_i (s+_i + s-_i) / cap_i  s.t.  B a + s+ - s- = tau, 0 <= a <= 1,
-    s+- >= 0`` with HiGHS and returns ``s+ - s-`` [N·m], shape (T, M): zero where the
-    torque is within capacity.
+    s+- >= 0`` with HiGHS, where ``cap_i = sum_j |B_ij|`` is the capacity of joint ``i``
+    (1 where the joint has no muscle).
+
+    Parameters
+    ----------
+    B : ndarray, shape (M, N) or (T, M, N)
+        Scaled moment arms ``A diag(fmax)`` [N·m per unit activation], one matrix for
+        all frames or one per frame.
+    tau : ndarray, shape (T, M)
+        Joint torques [N·m] (2-D, even for one frame).
+
+    Returns
+    -------
+    ndarray, shape (T, M)
+        ``s+ - s- = tau - B a`` [N·m] at the LP's optimum: zero where the torque is
+        within capacity.
+
+    Raises
+    ------
+    RuntimeError
+        If HiGHS does not solve the LP (it is always feasible and bounded).
     """
     T, M = tau.shape
     out = np.zeros((T, M))
@@ -264,15 +318,19 @@ def estimate_from_arrays(
     tau : array_like, shape (M,) or (T, M)
         Joint torques [N·m].
     pcsa : array_like, shape (N,)
-        [m²].
+        Physiological cross-sectional areas [m²].
     fmax : array_like, shape (N,), optional
-        [N]; ``specific_tension * pcsa`` by default.
+        Maximal muscle forces [N]; ``specific_tension * pcsa`` by default.
     specific_tension : float
-        ``eps`` [N/m²].
+        ``eps`` [N/m²] in ``fmax = eps * PCSA``.
     muscles, coordinates : sequence of str, optional
-        Names for the result.
-    exponent, solver, tol
-        As in :func:`estimate`.
+        Names for the result; ``m0..`` and ``q0..`` by default.
+    exponent : float
+        ``r > 1``, as in :func:`estimate`.
+    solver : str, optional
+        First backend to try, as in :func:`estimate`.
+    tol : float
+        Certification tolerance, as in :func:`estimate`.
 
     Returns
     -------
@@ -380,7 +438,7 @@ def _estimate(
             f"no backend produced a certified answer for {todo.size} frame(s) (first: "
             f"{todo[:5].tolist()}); tried {_fallbacks(first, r)}"
         )
-    report = kkt.KKTReport(*residuals, tol=tol)
+    report = kkt.KKTReport(residuals[0], residuals[1], residuals[2], residuals[3], residuals[4], tol=tol)
     forces = a * fmax
     objective = np.sum((forces / pcsa) ** r, axis=1)
     eta = specific_tension ** r * nu / 2.0

@@ -79,11 +79,27 @@ class KKTReport:
         return bool(np.all(self.worst() <= self.tol))
 
     def frame(self, t: int) -> KKTReport:
-        """The report of frame ``t`` of a batch."""
+        """The report of one frame of a batch.
+
+        Parameters
+        ----------
+        t : int
+            Frame index (negative indices count from the end).
+
+        Returns
+        -------
+        KKTReport
+            Residuals of frame ``t`` (scalars), with the same ``tol``.
+
+        Raises
+        ------
+        IndexError
+            If ``t`` is out of range, or the report is not a batch.
+        """
         return KKTReport(
-            *(np.asarray(x)[t] for x in (
-                self.primal, self.bounds, self.stationarity, self.dual, self.complementarity)),
-            tol=self.tol,
+            primal=np.asarray(self.primal)[t], bounds=np.asarray(self.bounds)[t],
+            stationarity=np.asarray(self.stationarity)[t], dual=np.asarray(self.dual)[t],
+            complementarity=np.asarray(self.complementarity)[t], tol=self.tol,
         )
 
     def __str__(self) -> str:

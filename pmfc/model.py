@@ -33,9 +33,32 @@ def _readonly(x: Any, dtype: Any = float) -> np.ndarray:
 def as_frames(x: Any, width: int, name: str, names: Sequence[str] | None = None) -> tuple[np.ndarray, bool]:
     """Validate an array of one frame ``(width,)`` or a batch ``(T, width)``.
 
-    Returns the array as ``(T, width)`` floats and whether the input was a batch.
-    Raises ``ValueError`` naming ``name`` on a wrong shape, NaN or inf (and the
-    entry, by ``names``, where it can).
+    Parameters
+    ----------
+    x : array_like, shape (width,) or (T, width)
+        The values, in any unit (postures [rad], torques [N·m], forces [N], ...); a
+        scalar is accepted when ``width`` is 1.
+    width : int
+        Number of entries of one frame.
+    name : str
+        Name of the argument, for error messages.
+    names : sequence of str, optional
+        Names of the ``width`` entries, for error messages; entries are named by
+        index by default.
+
+    Returns
+    -------
+    frames : ndarray, shape (T, width)
+        ``x`` as floats, with ``T = 1`` for a single frame (not copied where ``x``
+        already is a float array).
+    batch : bool
+        Whether ``x`` was a batch (2-D).
+
+    Raises
+    ------
+    ValueError
+        Naming ``name`` if ``x`` is not numbers, has a wrong shape or holds NaN or inf
+        (then also naming the entry, by ``names`` where given, and for a batch the frame).
     """
     try:
         a = np.asarray(x, dtype=float)
@@ -207,7 +230,14 @@ class Model:
         return read_model(path)
 
     def to_file(self, path: str | Path) -> None:
-        """Write the model to a pmfc model file (JSON)."""
+        """Write the model to a pmfc model file (JSON).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write (overwritten if it exists); see
+            :func:`pmfc.io.modelfile.write_model`.
+        """
         from .io.modelfile import write_model
 
         write_model(self, path)
@@ -247,14 +277,46 @@ class Model:
         return len(self.muscles)
 
     def muscle_index(self, name: str) -> int:
-        """Index of muscle ``name``; unknown names raise with the close matches."""
+        """Index of a muscle in ``model.muscles``.
+
+        Parameters
+        ----------
+        name : str
+            Muscle name.
+
+        Returns
+        -------
+        int
+            Its index ``j`` (the column of the moment arms, the entry of ``fmax``).
+
+        Raises
+        ------
+        UnknownMuscleError
+            For an unknown name, with the close matches.
+        """
         try:
             return self._muscle_index[name]
         except KeyError:
             raise UnknownMuscleError(name, self.muscles) from None
 
     def coordinate_index(self, name: str) -> int:
-        """Index of coordinate ``name``; unknown names raise with the close matches."""
+        """Index of a coordinate in ``model.coordinates``.
+
+        Parameters
+        ----------
+        name : str
+            Coordinate (joint angle) name.
+
+        Returns
+        -------
+        int
+            Its index ``i`` (the entry of ``q`` and of the joint torques).
+
+        Raises
+        ------
+        UnknownCoordinateError
+            For an unknown name, with the close matches.
+        """
         try:
             return self._coord_index[name]
         except KeyError:
@@ -274,9 +336,27 @@ class Model:
     def check_posture(self, q: Any, name: str = "q", *, tol: float = 1e-9) -> tuple[np.ndarray, bool]:
         """Validate a posture or a batch of postures.
 
-        Returns ``(Q, batch)`` with ``Q`` of shape (T, M). Raises ``ValueError`` naming
-        the argument and the coordinate for a wrong shape, a non-finite value or an
-        angle outside ``model.ranges`` (beyond ``tol`` [rad]).
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], in ``model.coordinates`` order.
+        name : str
+            Name of the argument, for error messages.
+        tol : float
+            How far [rad] an angle may lie outside ``model.ranges`` and still pass.
+
+        Returns
+        -------
+        Q : ndarray, shape (T, M)
+            The posture(s) as floats, with ``T = 1`` for a single posture.
+        batch : bool
+            Whether ``q`` was a batch (2-D).
+
+        Raises
+        ------
+        ValueError
+            Naming the argument and the coordinate (and frame) for a wrong shape, a
+            non-finite value or an angle outside ``model.ranges`` by more than ``tol``.
         """
         Q, batch = as_frames(q, self.n_coordinates, name, self.coordinates)
         lo, hi = self.ranges[:, 0] - tol, self.ranges[:, 1] + tol
@@ -336,6 +416,7 @@ class Model:
                 "pmfc.load_model('arm26')"
             )
         if self._skeleton is None:
+            assert self.skeleton_spec is not None and self.gravity is not None  # has_dynamics
             self._skeleton = Skeleton(self.skeleton_spec, self.coordinates, self.gravity)
         return self._skeleton
 
@@ -387,14 +468,52 @@ class Model:
         return tau if batch else tau[0]
 
     def hand_jacobian(self, q: Any) -> np.ndarray:
-        """Linear Jacobian of the hand point, shape (3, M) [m/rad], world frame."""
+        """Linear Jacobian of the hand point, world frame.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad].
+
+        Returns
+        -------
+        ndarray, shape (3, M) or (T, 3, M)
+            ``J[k, i] = dp_k/dq_i`` [m/rad] of the hand position ``p`` [m].
+
+        Raises
+        ------
+        NoDynamicsError
+            If the model has no dynamics (:attr:`has_dynamics` is false).
+        ValueError
+            For an invalid posture (see :meth:`check_posture`) or a skeleton without a
+            hand point.
+        """
         Q, batch = self.check_posture(q)
         if batch:
             return np.stack([self.skeleton.hand_jacobian(x) for x in Q])
         return self.skeleton.hand_jacobian(Q[0])
 
     def hand_position(self, q: Any) -> np.ndarray:
-        """Position of the hand point [m], world frame, shape (3,) or (T, 3)."""
+        """Position of the hand point, world frame.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad].
+
+        Returns
+        -------
+        ndarray, shape (3,) or (T, 3)
+            Hand position(s) [m].
+
+        Raises
+        ------
+        NoDynamicsError
+            If the model has no dynamics (:attr:`has_dynamics` is false).
+        ValueError
+            For an invalid posture (see :meth:`check_posture`) or a skeleton without a
+            hand point.
+        """
         Q, batch = self.check_posture(q)
         P = np.stack([self.skeleton.hand_position(x) for x in Q])
         return P if batch else P[0]

@@ -163,7 +163,19 @@ class PolynomialPaths:
         return on[:, :, None] * self._gather
 
     def lengths(self, Q: np.ndarray) -> np.ndarray:
-        """Muscle-tendon lengths [m], shape (T, N), for postures ``Q`` (T, M) [rad]."""
+        """Muscle-tendon lengths.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (T, M)
+            Postures [rad], in ``coordinates`` order (2-D, even for one posture).
+
+        Returns
+        -------
+        ndarray, shape (T, N)
+            Lengths [m]. A piecewise length uses, in each frame, the piece whose
+            interval ``[lo, hi)`` of its split coordinate holds the posture.
+        """
         cols = np.zeros((Q.shape[0], self._n_columns))
         for b in self._blocks:
             rows = b.rows(Q)
@@ -175,7 +187,19 @@ class PolynomialPaths:
         return cols @ G if G.ndim == 2 else np.einsum("tc,tcn->tn", cols, G)
 
     def moment_arms(self, Q: np.ndarray) -> np.ndarray:
-        """Moment arms ``A[t, i, j] = -dL_j/dq_i`` [m], shape (T, M, N)."""
+        """Moment arms ``A[t, i, j] = -dL_j/dq_i``, the exact derivative of :meth:`lengths`.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (T, M)
+            Postures [rad], in ``coordinates`` order (2-D, even for one posture).
+
+        Returns
+        -------
+        ndarray, shape (T, M, N)
+            Moment arms [m]; a piecewise length is differentiated inside the piece that
+            holds the posture.
+        """
         cols = np.zeros((Q.shape[0], len(self.coordinates), self._n_columns))
         for b in self._blocks:
             rows = b.rows(Q)
@@ -249,9 +273,31 @@ class ConstantMomentArms:
         self.L0 = np.zeros(n) if rest_lengths is None else np.asarray(rest_lengths, float)
 
     def lengths(self, Q: np.ndarray) -> np.ndarray:
-        """Lengths ``L0 - A^T q`` [m], shape (T, N)."""
+        """Lengths ``L(q) = L0 - A^T q``.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (T, M)
+            Postures [rad] (2-D, even for one posture).
+
+        Returns
+        -------
+        ndarray, shape (T, N)
+            Lengths [m]; they equal ``L0`` at ``q = 0``.
+        """
         return self.L0 - Q @ self.A
 
     def moment_arms(self, Q: np.ndarray) -> np.ndarray:
-        """The constant matrix, repeated over the T frames: shape (T, M, N)."""
+        """The constant moment-arm matrix, repeated over the frames.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (T, M)
+            Postures [rad] (2-D, even for one posture); only ``T`` is used.
+
+        Returns
+        -------
+        ndarray, shape (T, M, N)
+            ``A`` [m] for each frame, as a read-only broadcast view (copy it to write).
+        """
         return np.broadcast_to(self.A, (Q.shape[0],) + self.A.shape)

@@ -22,7 +22,33 @@ __all__ = ["BodySpec", "SkeletonSpec", "Skeleton"]
 
 @dataclass(frozen=True)
 class BodySpec:
-    """One body of a skeleton (see the module docstring for frames and units)."""
+    """One body of a skeleton (see the module docstring for frames and units).
+
+    Attributes
+    ----------
+    name : str
+        Body name, by which children, markers and the hand point refer to it.
+    parent : str
+        ``"ground"`` or the name of a body listed before this one.
+    joint : str
+        ``"revolute"`` or ``"fixed"``.
+    coordinate : str or None
+        The model coordinate that drives a revolute joint; ``None`` for a fixed one.
+    axis : ndarray, shape (3,)
+        Joint axis in the body frame, right-handed (normalised when the skeleton is
+        built; unused for a fixed joint), dimensionless.
+    translation : ndarray, shape (3,)
+        Origin of the body frame in the parent's frame at ``q = 0`` [m].
+    rotation : ndarray, shape (3, 3)
+        Rotation matrix whose columns are the body-frame axes in the parent's frame at
+        ``q = 0``, dimensionless.
+    mass : float
+        Mass [kg].
+    com : ndarray, shape (3,)
+        Centre of mass in the body frame [m].
+    inertia : ndarray, shape (3, 3)
+        Inertia tensor about the centre of mass, in the body frame [kg·m²].
+    """
 
     name: str
     parent: str
@@ -38,7 +64,19 @@ class BodySpec:
 
 @dataclass(frozen=True)
 class SkeletonSpec:
-    """Bodies (parents before children), markers and the hand point."""
+    """Bodies (parents before children), markers and the hand point.
+
+    Attributes
+    ----------
+    bodies : tuple of BodySpec
+        The bodies, each listed after its parent.
+    markers : mapping of str to (str, ndarray of shape (3,))
+        Marker name to ``(body, point)``: a point fixed in that body, in its frame [m].
+    hand_body : str or None
+        The body that holds the hand point; ``None`` for a skeleton without one.
+    hand_point : ndarray, shape (3,), or None
+        The hand point in ``hand_body``'s frame [m], where hand forces apply.
+    """
 
     bodies: tuple[BodySpec, ...]
     markers: Mapping[str, tuple[str, np.ndarray]] = field(default_factory=dict)
@@ -77,7 +115,7 @@ class Skeleton:
                 axis = np.asarray(b.axis, float)
                 jid = model.addJoint(pj, pin.JointModelRevoluteUnaligned(axis / np.linalg.norm(axis)), T, b.name)
                 model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
-                q_of_coord[b.coordinate] = jid
+                q_of_coord[str(b.coordinate)] = jid
                 where[b.name] = (jid, pin.SE3.Identity())
             elif b.joint == "fixed":
                 model.appendBodyToJoint(pj, inertia, T)
@@ -113,11 +151,34 @@ class Skeleton:
     def inverse_dynamics(
         self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, hand_force: np.ndarray | None
     ) -> np.ndarray:
-        """Joint torques [N·m] for one frame, in model coordinate order.
+        """Joint torques for one frame, in model coordinate order.
 
-        ``tau = M(q) qdd + C(q, qd) qd + g(q) - J_hand(q)^T F_hand``: the torque the
-        actuators must supply so that the skeleton follows ``q, qd, qdd`` while the
-        environment applies the force ``F_hand`` [N, world frame] at the hand point.
+        ``tau = M(q) qdd + C(q, qd) qd + g(q) - J_hand(q)^T F_hand`` (Pinocchio's RNEA
+        with the skeleton's gravity): the torque the actuators must supply so that the
+        skeleton follows ``q, qd, qdd`` while the environment applies the force
+        ``F_hand`` at the hand point.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+        qd : ndarray, shape (M,)
+            Coordinate velocities [rad/s].
+        qdd : ndarray, shape (M,)
+            Coordinate accelerations [rad/s²].
+        hand_force : ndarray, shape (3,), or None
+            ``F_hand``, the force the environment applies at the hand point [N], world
+            frame; ``None`` for none.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            Joint torques [N·m].
+
+        Raises
+        ------
+        ValueError
+            If ``hand_force`` is given and the skeleton has no hand point.
         """
         qp, vp, ap = self._pin_vector(q), self._pin_vector(qd), self._pin_vector(qdd)
         tau = pin.rnea(self.model, self.data, qp, vp, ap).copy()
@@ -127,7 +188,25 @@ class Skeleton:
         return tau[self._perm]
 
     def hand_jacobian_pin(self, qp: np.ndarray) -> np.ndarray:
-        """World-aligned linear Jacobian of the hand point, Pinocchio column order."""
+        """World-aligned linear Jacobian of the hand point, Pinocchio column order.
+
+        Parameters
+        ----------
+        qp : ndarray, shape (nq,)
+            Pinocchio configuration vector [rad] (``skeleton.model.nq`` entries, Pinocchio's
+            joint order, not the model's coordinate order).
+
+        Returns
+        -------
+        ndarray, shape (3, nv)
+            ``dp/dv`` [m/rad] of the hand position ``p`` [m] in the world frame, one
+            column per Pinocchio velocity.
+
+        Raises
+        ------
+        ValueError
+            If the skeleton has no hand point.
+        """
         if self.hand_frame is None:
             raise ValueError("the skeleton has no hand point")
         J = pin.computeFrameJacobian(
@@ -136,11 +215,43 @@ class Skeleton:
         return J[:3]
 
     def hand_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Linear Jacobian of the hand point [m/rad], shape (3, M), world frame."""
+        """Linear Jacobian of the hand point, world frame, in model coordinate order.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+
+        Returns
+        -------
+        ndarray, shape (3, M)
+            ``J[k, i] = dp_k/dq_i`` [m/rad] of the hand position ``p`` [m].
+
+        Raises
+        ------
+        ValueError
+            If the skeleton has no hand point.
+        """
         return self.hand_jacobian_pin(self._pin_vector(q))[:, self._perm]
 
     def hand_position(self, q: np.ndarray) -> np.ndarray:
-        """Hand point in the world frame [m], shape (3,)."""
+        """Hand point in the world frame.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            Hand position [m].
+
+        Raises
+        ------
+        ValueError
+            If the skeleton has no hand point.
+        """
         if self.hand_frame is None:
             raise ValueError("the skeleton has no hand point")
         qp = self._pin_vector(q)
@@ -148,7 +259,25 @@ class Skeleton:
         return self.data.oMf[self.hand_frame].translation.copy()
 
     def marker_position(self, name: str, q: np.ndarray) -> np.ndarray:
-        """Marker position in the world frame [m], shape (3,)."""
+        """Marker position in the world frame.
+
+        Parameters
+        ----------
+        name : str
+            Marker name, a key of ``spec.markers``.
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            Marker position [m].
+
+        Raises
+        ------
+        KeyError
+            If there is no marker ``name``.
+        """
         body, point = self.spec.markers[name]
         jid, T = self._where[body]
         pin.forwardKinematics(self.model, self.data, self._pin_vector(q))

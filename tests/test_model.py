@@ -258,3 +258,20 @@ def test_piecewise_lengths_follow_breaks_and_round_trip(tmp_path):
         pmfc.Model.from_file(tmp_path / "bad.json")
     with pytest.raises(ValueError, match="need 2 pieces"):
         MusclePiecewise("s", np.array([0.5]), (left,))
+
+
+def test_round_trip_is_bit_exact(tmp_path):
+    from pmfc.paths import ConstantMomentArms
+
+    const = pmfc.Model("c", ("a",), ("m0", "m1"), [1e-4, 3e-4],
+                       ConstantMomentArms(np.array([[0.02, -0.01]]), rest_lengths=[0.3, 0.25]))
+    back = model_from_dict(json.loads(json.dumps(model_to_dict(const))))
+    np.testing.assert_array_equal(back.muscle_lengths([0.4]), const.muscle_lengths([0.4]))
+    arm = pmfc.load_model("arm26")
+    arm.to_file(tmp_path / "a.json")
+    again = pmfc.Model.from_file(tmp_path / "a.json")
+    np.testing.assert_array_equal(again.fmax, arm.fmax)
+    np.testing.assert_array_equal(again.pcsa, arm.pcsa)
+    Q = np.random.default_rng(0).uniform(arm.ranges[:, 0], arm.ranges[:, 1], (50, 2))
+    np.testing.assert_array_equal(again.moment_arms(Q), arm.moment_arms(Q))
+    np.testing.assert_array_equal(again.joint_torques(Q), arm.joint_torques(Q))

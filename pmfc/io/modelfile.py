@@ -65,7 +65,7 @@ class _Reader:
             raise self.fail(field, "must be positive")
         return a
 
-    def number(self, d: Any, key: str, where: str, *, positive: bool = False, default: Any = ...) -> float:
+    def number(self, d: Any, key: str, where: str, *, positive: bool = False, default: Any = ...) -> Any:
         v = self.get(d, key, where, default, (int, float))
         if v is None:
             return v
@@ -76,7 +76,25 @@ class _Reader:
 
 
 def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
-    """Build a :class:`~pmfc.Model` from a parsed model document (validating it)."""
+    """Build a :class:`~pmfc.Model` from a parsed model document (validating it).
+
+    Parameters
+    ----------
+    doc : dict
+        The ``pmfc-model`` document, as parsed from JSON (format:
+        ``data/models/README.md``).
+    path : str
+        Where the document came from, for error messages.
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    ModelFileError
+        Naming ``path`` and the offending field, for any invalid field.
+    """
     from ..model import SPECIFIC_TENSION, Model
 
     r = _Reader(str(path))
@@ -106,7 +124,8 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     muscles = r.get(doc, "muscles", "", kind=list)
     if not muscles:
         raise r.fail("muscles", "expected at least one muscle")
-    mnames, pcsa, fmax, polys, const_rows = [], [], [], [], []
+    mnames, pcsa, fmax, const_rows, rest = [], [], [], [], []
+    polys: list[MusclePolynomial | MusclePiecewise] = []
     for j, m in enumerate(muscles):
         w = f"muscles[{j}]"
         mnames.append(r.get(m, "name", w, kind=str))
@@ -132,6 +151,7 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
             polys.append(MusclePiecewise(split, breaks, pieces))
         elif kind == "constant":
             const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (len(cnames),)))
+            rest.append(r.number(ln, "rest_length", lw, default=0.0))
         else:
             raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise' or 'constant', got {kind!r}")
     if polys and const_rows:
@@ -139,7 +159,7 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     if polys:
         paths: PolynomialPaths | ConstantMomentArms = PolynomialPaths(cnames, polys)
     else:
-        paths = ConstantMomentArms(np.array(const_rows).T)
+        paths = ConstantMomentArms(np.array(const_rows).T, np.array(rest))
     if any(f is None for f in fmax) and not all(f is None for f in fmax):
         raise r.fail("muscles", "give fmax for every muscle or for none")
     fmax_arr = None if fmax[0] is None else np.array(fmax)
@@ -276,7 +296,20 @@ def _l(x: Any) -> Any:
 
 
 def model_to_dict(model: Model) -> dict:
-    """The ``pmfc-model`` document of a model (inverse of :func:`model_from_dict`)."""
+    """The ``pmfc-model`` document of a model (inverse of :func:`model_from_dict`).
+
+    Parameters
+    ----------
+    model : Model
+        The model to describe.
+
+    Returns
+    -------
+    dict
+        The document, of JSON types (dicts, lists, str, Python numbers); its
+        ``metadata`` entry is the model's own dict, not a copy. ``fmax`` is left out when it
+        is exactly ``specific_tension * pcsa``.
+    """
     doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "name": model.name}
     doc["metadata"] = model.metadata
     doc["specific_tension"] = model.specific_tension
@@ -286,7 +319,7 @@ def model_to_dict(model: Model) -> dict:
         {"name": c, "range": _l(model.ranges[i]), "default": float(model.default_posture[i])}
         for i, c in enumerate(model.coordinates)
     ]
-    default_fmax = np.allclose(model.fmax, model.specific_tension * model.pcsa, rtol=1e-15, atol=0)
+    default_fmax = np.array_equal(model.fmax, model.specific_tension * model.pcsa)
     paths = model.paths
     muscles = []
     for j, m in enumerate(model.muscles):
@@ -303,7 +336,8 @@ def model_to_dict(model: Model) -> dict:
             else:
                 entry["length"] = _polynomial_doc(p)
         else:
-            entry["length"] = {"type": "constant", "moment_arms": _l(paths.A[:, j])}
+            entry["length"] = {"type": "constant", "moment_arms": _l(paths.A[:, j]),
+                               "rest_length": float(paths.L0[j])}
         muscles.append(entry)
     doc["muscles"] = muscles
     sk = model.skeleton_spec
@@ -323,11 +357,21 @@ def model_to_dict(model: Model) -> dict:
         if sk.hand_body is not None:
             hand_marker = next(
                 (n for n, (b, p) in sk.markers.items()
-                 if b == sk.hand_body and np.array_equal(p, sk.hand_point)), None)
+                 if b == sk.hand_body and np.array_equal(p, np.asarray(sk.hand_point))), None)
             doc["skeleton"]["hand"] = hand_marker or {"body": sk.hand_body, "point": _l(sk.hand_point)}
     return doc
 
 
 def write_model(model: Model, path: str | Path) -> None:
-    """Write ``model`` as a ``pmfc-model`` JSON file (round-trips exactly)."""
+    """Write ``model`` as a ``pmfc-model`` JSON file.
+
+    Reading it back (:func:`read_model`) gives the same model, to the bit.
+
+    Parameters
+    ----------
+    model : Model
+        The model to write; its metadata must be JSON-serialisable.
+    path : str or Path
+        The file to write (overwritten if it exists).
+    """
     Path(path).write_text(json.dumps(model_to_dict(model), indent=1) + "\n")

@@ -880,7 +880,7 @@ def load(
             L, A = sampler.sample(Q, idx_l, which)
             Lt, At = sampler.sample(Qt, idx_l, which)
             names = [free[i].name for i in idx_l]
-            fit_kwargs = {"max_degree": max_degree, "length_weight": length_weight}
+            fit_kwargs: dict[str, Any] = {"max_degree": max_degree, "length_weight": length_weight}
             for k, j in enumerate(which):
                 # Moment arms that jump at fixed angles (OpenSim wrapping) get a
                 # piecewise length, split along the coordinate with the largest jumps.

@@ -100,8 +100,8 @@ def design_matrices(
         V *= P[:, i, exponents[:, i]]
     dV = np.zeros((C, S, exponents.shape[0]))
     for i in range(C):
-        e = exponents[:, i]
-        D = np.where(e > 0, e, 0) * P[:, i, np.maximum(e - 1, 0)] / scale[i]
+        ei = exponents[:, i]
+        D = np.where(ei > 0, ei, 0) * P[:, i, np.maximum(ei - 1, 0)] / scale[i]
         for k in range(C):
             if k != i:
                 D = D * P[:, k, exponents[:, k]]

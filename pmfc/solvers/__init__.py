@@ -24,6 +24,7 @@ from .qpsolvers_ import QP_SOLVERS, solve_qpsolvers
 
 __all__ = ["available_solvers", "get_solver", "Backend"]
 
+#: Type of a backend: ``solve(B, tau, c, r) -> (a, nu, ok)`` (module docstring).
 Backend = Callable[[np.ndarray, np.ndarray, np.ndarray, float], tuple]
 
 
@@ -38,14 +39,44 @@ for _name in QP_SOLVERS:
 
 
 def available_solvers(exponent: float = 2.0) -> list[str]:
-    """Names of the backends that can solve problems with this exponent."""
+    """Names of the backends that can solve problems with this exponent.
+
+    Parameters
+    ----------
+    exponent : float
+        The criterion's exponent ``r``.
+
+    Returns
+    -------
+    list of str
+        For ``r = 2``: ``"newton"``, ``"cvxpy"`` and the installed qpsolvers backends;
+        for any other exponent: ``"newton"`` and ``"cvxpy"``.
+    """
     if exponent == 2.0:
         return list(_REGISTRY)
     return ["newton", "cvxpy"]
 
 
 def get_solver(name: str, exponent: float = 2.0) -> Backend:
-    """The backend called ``name``; unknown or unsuitable names raise with the choices."""
+    """The backend called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`available_solvers` for ``exponent``.
+    exponent : float
+        The criterion's exponent ``r``.
+
+    Returns
+    -------
+    Backend
+        ``solve(B, tau, c, r) -> (a, nu, ok)`` (see the module docstring).
+
+    Raises
+    ------
+    SolverNotFoundError
+        For an unknown name or one that does not solve this exponent, with the choices.
+    """
     names = available_solvers(exponent)
     if name not in names:
         hint = ""
