@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from . import kkt
 from .bundled import list_models, load_model
+from .device import IdealDevice, LinearDevice
 from .errors import (
     CertificationError,
     InfeasibleTorqueError,
@@ -17,7 +18,9 @@ from .errors import (
 )
 from .estimation import Estimate, estimate, estimate_from_arrays
 from .model import SPECIFIC_TENSION, Model
+from .plan import Plan, plan
 from .response import response, response_forces
+from .targets import Activation, Force, Ratio
 
 __version__ = "0.1.0.dev0"
 
@@ -29,6 +32,13 @@ __all__ = [
     "response",
     "response_forces",
     "kkt",
+    "plan",
+    "Plan",
+    "Force",
+    "Activation",
+    "Ratio",
+    "IdealDevice",
+    "LinearDevice",
     "SPECIFIC_TENSION",
     "load_model",
     "list_models",

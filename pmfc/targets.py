@@ -1,0 +1,143 @@
+"""Target designation: what a chosen muscle should carry.
+
+A target is given per muscle name as a ratio to its nominal force (a plain number,
+``{"BRA": 0.5}``, the seed paper's rate of change gamma), or as an absolute value:
+:class:`Force` [N] or :class:`Activation` (``f / fmax``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .errors import PmfcError
+
+__all__ = ["Force", "Activation", "Ratio", "TargetError", "resolve_targets"]
+
+
+class TargetError(PmfcError, ValueError):
+    """A target that cannot be stated (bad value, or a ratio of a zero nominal force)."""
+
+
+@dataclass(frozen=True)
+class Ratio:
+    """Target force ``gamma * f0`` (``f0`` the nominal force); plain numbers mean this.
+
+    Parameters
+    ----------
+    gamma : float
+        Rate of change, >= 0 (0.5 halves the muscle's load, 1.3 raises it by 30 %).
+    """
+
+    gamma: float
+
+
+@dataclass(frozen=True)
+class Force:
+    """Absolute target force.
+
+    Parameters
+    ----------
+    newtons : float
+        Target force [N], >= 0.
+    """
+
+    newtons: float
+
+
+@dataclass(frozen=True)
+class Activation:
+    """Absolute target activation ``f / fmax``.
+
+    Parameters
+    ----------
+    value : float
+        Target activation in [0, 1] (values above 1 are beyond the muscle's capacity).
+    """
+
+    value: float
+
+
+def resolve_targets(
+    targets: Mapping[str, Any], muscles: tuple[str, ...], nominal: np.ndarray, fmax: np.ndarray,
+    *, zero_tol: float = 1e-9,
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Target muscles and their desired forces.
+
+    Parameters
+    ----------
+    targets : mapping of str to float, Ratio, Force or Activation
+        Muscle name -> target (a plain number is a :class:`Ratio`).
+    muscles : tuple of str
+        The model's muscles.
+    nominal : ndarray, shape (N,)
+        Nominal forces ``f0`` [N].
+    fmax : ndarray, shape (N,)
+        Maximal forces [N].
+    zero_tol : float
+        A nominal force below ``zero_tol * fmax`` counts as zero: a ratio of it is an
+        error (there is nothing to scale).
+
+    Returns
+    -------
+    index : ndarray of int, shape (n_T,)
+        Target muscles, in the order given.
+    desired : ndarray, shape (n_T,)
+        Desired forces [N] (possibly above ``fmax``: an infeasible target, not an error).
+    labels : list of str
+        How each target was stated, for reports (``"x0.5"``, ``"120 N"``, ``"a=0.2"``).
+
+    Raises
+    ------
+    UnknownMuscleError
+        For a name the model does not have (with close names).
+    TargetError
+        For a negative or non-finite target, or a ratio on a muscle whose nominal force
+        is zero (use :class:`Force` or :class:`Activation` there).
+    """
+    from .errors import UnknownMuscleError
+
+    if not isinstance(targets, Mapping) or not targets:
+        raise TargetError("targets must be a non-empty mapping of muscle name -> ratio, Force or Activation")
+    index, desired, labels = [], [], []
+    for name, spec in targets.items():
+        if name not in muscles:
+            raise UnknownMuscleError(name, muscles)
+        j = muscles.index(name)
+        if isinstance(spec, (int, float, np.floating, np.integer)) and not isinstance(spec, bool):
+            spec = Ratio(float(spec))
+        if isinstance(spec, Ratio):
+            g = float(spec.gamma)
+            if not np.isfinite(g) or g < 0:
+                raise TargetError(f"target ratio of {name!r} must be a finite number >= 0, got {spec.gamma}")
+            if nominal[j] <= zero_tol * fmax[j]:
+                raise TargetError(
+                    f"{name!r} carries no force in the nominal state (f0 = {nominal[j]:.3g} N), so a ratio "
+                    f"x{g:g} of it means nothing; give an absolute target instead, e.g. "
+                    f"{{{name!r}: pmfc.Force(50.0)}} [N] or pmfc.Activation(0.1)"
+                )
+            d, label = g * nominal[j], f"x{g:g}"
+        elif isinstance(spec, Force):
+            d = float(spec.newtons)
+            if not np.isfinite(d) or d < 0:
+                raise TargetError(f"target force of {name!r} must be a finite number of newtons >= 0, got {d}")
+            label = f"{d:g} N"
+        elif isinstance(spec, Activation):
+            v = float(spec.value)
+            if not np.isfinite(v) or v < 0:
+                raise TargetError(f"target activation of {name!r} must be a finite number >= 0, got {v}")
+            d, label = v * fmax[j], f"a={v:g}"
+        else:
+            raise TargetError(
+                f"target of {name!r} must be a ratio (number), pmfc.Force or pmfc.Activation, "
+                f"got {type(spec).__name__}"
+            )
+        if j in index:
+            raise TargetError(f"muscle {name!r} has two targets")
+        index.append(j)
+        desired.append(d)
+        labels.append(label)
+    return np.array(index, dtype=int), np.array(desired, dtype=float), labels

@@ -1,0 +1,169 @@
+"""pmfc.plan: closed-form facts, errors, devices, batches and the seed scenarios."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pmfc
+from pmfc.targets import TargetError
+
+
+def random_model(seed=0, M=3, N=8):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(0.0, 0.03, (M, N))
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(2e-4, 1e-3, N))
+    tau = (rng.uniform(0.05, 0.3, N) * model.fmax) @ A.T
+    return model, tau
+
+
+def test_rank_targets_any_ratio_feasible_with_ideal_device():
+    model, tau = random_model(1)
+    f0 = pmfc.estimate(model, np.zeros(3), tau).forces
+    active = np.flatnonzero(f0 > 1e-6 * model.fmax)[:3]  # |T| = 3 = rank(A_T)
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        gam = rng.uniform(0.05, 2.0, 3)
+        gam = np.minimum(gam, 0.99 * model.fmax[active] / f0[active])  # strictly below fmax
+        p = pmfc.plan(model, np.zeros(3), tau, {model.muscles[j]: g for j, g in zip(active, gam, strict=True)})
+        assert p.feasible and p.verify().ok
+        np.testing.assert_allclose([t.achieved for t in p.targets], gam * f0[active], rtol=1e-9)
+
+
+def test_more_targets_than_joints_consistency_decides():
+    model, tau = random_model(3, M=2, N=8)
+    est = pmfc.estimate(model, np.zeros(2), tau)
+    free = np.flatnonzero((est.activations > 1e-6) & (est.activations < 1 - 1e-6))[:3]
+    assert len(free) == 3
+    # Consistent: the forces of another multiplier vector (a real response), 3 targets on 2 joints.
+    eta = est.eta * np.array([0.8, 1.1])
+    f = pmfc.response(model, np.zeros(2), eta)
+    assert np.all(f[free] > 0)
+    targets = {model.muscles[j]: pmfc.Force(float(f[j])) for j in free}
+    ok = pmfc.plan(model, np.zeros(2), tau, targets)
+    assert ok.feasible
+    np.testing.assert_allclose(ok.forces, f, atol=1e-9 * model.fmax.max())  # the plan is that response
+    # Inconsistent: move one target off the subspace.
+    targets[model.muscles[free[0]]] = pmfc.Force(float(f[free[0]]) * 1.2)
+    bad = pmfc.plan(model, np.zeros(2), tau, targets)
+    assert bad.status == "infeasible" and not bad.feasible
+    assert any("inconsistent" in r and "rank(A_T) = 2" in r for r in bad.reasons)
+
+
+@pytest.mark.parametrize("gamma", [0.3, 0.5, 0.9, 1.2])
+def test_uniform_ratio_scales_the_task(gamma):
+    model, tau = random_model(4)
+    f0 = pmfc.estimate(model, np.zeros(3), tau).forces
+    assert np.all(f0 < 0.8 * model.fmax)
+    active = np.flatnonzero(f0 > 0)
+    p = pmfc.plan(model, np.zeros(3), tau, {model.muscles[j]: gamma for j in active})
+    assert p.feasible
+    np.testing.assert_allclose(p.tau_assist, (1 - gamma) * tau, atol=1e-9 * np.abs(tau).max())
+    np.testing.assert_allclose(p.forces, gamma * f0, atol=1e-9 * model.fmax.max())
+
+
+def test_zero_demand_and_nominal_targets_give_zero_assist():
+    model, tau = random_model(5)
+    p = pmfc.plan(model, np.zeros(3), np.zeros(3), {"m0": pmfc.Force(0.0)})
+    assert p.feasible
+    np.testing.assert_allclose(p.tau_assist, 0.0, atol=1e-12)
+    f0 = pmfc.estimate(model, np.zeros(3), tau).forces
+    j = int(np.argmax(f0))
+    p = pmfc.plan(model, np.zeros(3), tau, {model.muscles[j]: 1.0})
+    assert p.feasible
+    np.testing.assert_allclose(p.tau_assist, 0.0, atol=1e-9 * np.abs(tau).max())
+    np.testing.assert_allclose(p.forces, f0, atol=1e-9 * model.fmax.max())
+
+
+def test_target_errors_are_clear():
+    model, tau = random_model(6)
+    f0 = pmfc.estimate(model, np.zeros(3), tau).forces
+    idle = model.muscles[int(np.argmin(f0))]
+    if f0.min() == 0:
+        with pytest.raises(TargetError, match=rf"{idle}.*no force.*pmfc.Force"):
+            pmfc.plan(model, np.zeros(3), tau, {idle: 0.5})
+    with pytest.raises(pmfc.UnknownMuscleError, match="did you mean 'm1'"):
+        pmfc.plan(model, np.zeros(3), tau, {"m1x": 0.5})
+    with pytest.raises(TargetError, match="must be a finite number >= 0"):
+        pmfc.plan(model, np.zeros(3), tau, {"m1": -0.5})
+    with pytest.raises(ValueError, match="nontarget must be one of"):
+        pmfc.plan(model, np.zeros(3), tau, {"m1": 0.5}, nontarget="least")
+
+
+def test_target_beyond_fmax_is_an_answer_with_a_reason():
+    model, tau = random_model(7)
+    j = int(np.argmax(pmfc.estimate(model, np.zeros(3), tau).forces))
+    p = pmfc.plan(model, np.zeros(3), tau, {model.muscles[j]: pmfc.Force(2 * model.fmax[j])})
+    assert p.status == "infeasible"
+    assert any("beyond fmax" in r for r in p.reasons)
+
+
+def test_relaxed_plan_is_nearest_and_says_how_far():
+    model, tau = random_model(3, M=2, N=8)
+    est = pmfc.estimate(model, np.zeros(2), tau)
+    free = np.flatnonzero((est.activations > 1e-6) & (est.activations < 1 - 1e-6))[:3]
+    targets = {model.muscles[j]: g for j, g in zip(free, [0.5, 1.5, 0.7], strict=True)}
+    strict = pmfc.plan(model, np.zeros(2), tau, targets)
+    loose = pmfc.plan(model, np.zeros(2), tau, targets, relax=True)
+    assert strict.status == "infeasible" and loose.status == "relaxed"
+    assert loose.verify().ok
+    assert any("nearest plan gives" in r for r in loose.reasons)
+    # the nearest plan is closer to the targets than doing nothing
+    err = sum(((t.achieved - t.wanted) / t.wanted) ** 2 for t in loose.targets)
+    none = sum(((t.nominal - t.wanted) / t.wanted) ** 2 for t in loose.targets)
+    assert err < none
+
+
+def test_bounded_device_limits_hold_and_are_reported():
+    model, tau = random_model(8, M=2, N=6)
+    f0 = pmfc.estimate(model, np.zeros(2), tau).forces
+    j = int(np.argmax(f0))
+    E = np.array([[0.04, -0.04], [0.02, 0.03]])
+    dev = pmfc.LinearDevice(E, 0.0, 30.0)
+    for g in (0.9, 0.6, 0.3, 0.0):
+        p = pmfc.plan(model, np.zeros(2), tau, {model.muscles[j]: g}, device=dev)
+        assert np.all(p.device_forces >= -1e-9) and np.all(p.device_forces <= 30 + 1e-9)
+        np.testing.assert_allclose(E @ p.device_forces, p.tau_assist, atol=1e-8)
+        if p.feasible:
+            assert p.verify().ok
+        else:
+            assert p.reasons
+
+
+def test_unactuated_joint_gets_no_assist():
+    model, tau = random_model(9)
+    f0 = pmfc.estimate(model, np.zeros(3), tau).forces
+    j = int(np.argmax(f0))
+    p = pmfc.plan(model, np.zeros(3), tau, {model.muscles[j]: 0.8}, device=pmfc.IdealDevice(joints=["q0", "q1"]))
+    if p.feasible:
+        assert abs(p.tau_assist[2]) < 1e-9 * np.abs(tau).max()
+
+
+def test_batch_is_one_plan_per_frame():
+    model = pmfc.load_model("arm26")
+    Q = np.radians([[0.0, 60.0], [0.0, 90.0], [10.0, 110.0]])
+    tau = model.joint_torques(Q, hand_force=[0.0, -19.8, 0.0])
+    plans = pmfc.plan(model, Q, tau, {"BIClong": 0.5})
+    assert len(plans) == 3
+    for t, p in enumerate(plans):
+        one = pmfc.plan(model, Q[t], tau[t], {"BIClong": 0.5})
+        assert p.status == one.status
+        np.testing.assert_allclose(p.forces, one.forces, atol=1e-9 * model.fmax.max())
+
+
+def test_seed_scenarios_on_arm26():
+    """The seed posture: elbow 90°, 19.8 N dumbbell. arm26 has no brachioradialis or wrist
+    muscles, so the scenarios use its elbow flexors and extensors."""
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    single = pmfc.plan(model, q, tau, {"BIClong": 0.5})
+    assert single.feasible and single.verify().ok
+    assert single.targets[0].achieved == pytest.approx(0.5 * single.nominal.force("BIClong"), rel=1e-9)
+    mixed = pmfc.plan(model, q, tau, {"BIClong": 0.5, "TRIlat": 1.3})  # assist one, resist the other
+    assert mixed.feasible and mixed.verify().ok
+    three = pmfc.plan(model, q, tau, {"BIClong": 0.5, "TRIlat": 1.3, "TRImed": 0.7})
+    assert three.status == "infeasible"  # three free targets, two joints, inconsistent
+    assert any("inconsistent" in r for r in three.reasons)
+    text = mixed.table()
+    assert "TRIlat" in text and "x1.3" in text

@@ -1,0 +1,140 @@
+"""Planning on random small models: sound, and the verdict is a proof (hypothesis)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+import pmfc
+from pmfc.errors import InfeasibleTorqueError
+
+
+@st.composite
+def planning_problems(draw):
+    """Random model (N <= 8, M <= 3), a feasible task torque, 1-3 targets, maybe a device."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    M = draw(st.integers(1, 3))
+    N = draw(st.integers(M + 1, 8))
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.8)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 1e-3, N))
+    act = rng.uniform(0, 0.6, N) * (rng.uniform(size=N) < 0.8)
+    tau = (act * model.fmax) @ A.T
+    kind = draw(st.sampled_from(["ideal", "unactuated", "bounded"]))
+    if kind == "ideal":
+        device = None
+    elif kind == "unactuated":
+        device = pmfc.IdealDevice(joints=list(model.coordinates[: max(0, M - 1)]))
+    else:
+        K = draw(st.integers(1, 3))
+        E = rng.normal(0.0, 0.05, (M, K))
+        device = pmfc.LinearDevice(E, 0.0, rng.uniform(20.0, 200.0, K))
+    n_t = draw(st.integers(1, min(3, N)))
+    chosen = rng.choice(N, n_t, replace=False)
+    gammas = rng.uniform(0.0, 2.0, n_t)
+    gammas[rng.uniform(size=n_t) < 0.15] = 0.0
+    # Muscles idle in the nominal state get an absolute target (a ratio of 0 N is an error).
+    f0 = pmfc.estimate(model, np.zeros(M), tau).forces
+    targets = {
+        model.muscles[j]: float(g) if f0[j] > 1e-9 * model.fmax[j] else pmfc.Activation(float(g) / 4)
+        for j, g in zip(chosen, gammas, strict=True)
+    }
+    return model, tau, targets, device
+
+
+def brute_force_feasible(model, tau, idx, alpha, device) -> bool:
+    """Independent verdict: one LP per pattern of all muscles (3^N of them)."""
+    ts = (device or pmfc.IdealDevice()).torque_set(model, np.zeros(model.n_coordinates))
+    B = model.paths.A * model.fmax
+    H = (B / 2.0).T
+    M, N, K = model.n_coordinates, model.n_muscles, ts.E.shape[1]
+    target = dict(zip(idx.tolist(), alpha.tolist(), strict=True))
+    if any(al > 1 + 1e-9 for al in alpha):
+        return False
+    for pattern in itertools.product((-1, 0, 1), repeat=N):
+        # variables nu (M), p (K); a is determined by the pattern
+        A_ub, b_ub, A_eq, b_eq = [], [], [], []
+        a_const = np.zeros(N)
+        a_lin = np.zeros((N, M))
+        ok = True
+        for j, s in enumerate(pattern):
+            if j in target:
+                al = target[j]
+                want = -1 if al <= 1e-9 else 1 if al >= 1 - 1e-9 else 0
+                if s != want:
+                    ok = False
+                    break
+            if s == -1:
+                A_ub.append(np.r_[H[j], np.zeros(K)])
+                b_ub.append(0.0)
+            elif s == 1:
+                A_ub.append(np.r_[-H[j], np.zeros(K)])
+                b_ub.append(-1.0)
+                a_const[j] = 1.0
+            else:
+                A_ub.append(np.r_[-H[j], np.zeros(K)])
+                b_ub.append(0.0)
+                A_ub.append(np.r_[H[j], np.zeros(K)])
+                b_ub.append(1.0)
+                a_lin[j] = H[j]
+            if j in target and s == 0:
+                A_eq.append(np.r_[H[j], np.zeros(K)])
+                b_eq.append(target[j])
+        if not ok:
+            continue
+        # B a(nu) + E p = tau
+        A_eq.extend(np.hstack([B @ a_lin, ts.E]))
+        b_eq.extend(tau - B @ a_const)
+        bounds = [(None, None)] * M + [
+            (None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi)
+            for lo, hi in zip(ts.lower, ts.upper, strict=True)]
+        res = linprog(np.zeros(M + K), A_ub=np.array(A_ub) if A_ub else None, b_ub=b_ub or None,
+                      A_eq=np.array(A_eq), b_eq=b_eq, bounds=bounds, method="highs")
+        if res.status == 0:
+            return True
+    return False
+
+
+def run(model, tau, targets, device, **kw):
+    return pmfc.plan(model, np.zeros(model.n_coordinates), tau, targets, device=device, **kw)
+
+
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(planning_problems())
+def test_fast_and_exact_verdicts_agree_and_plans_verify(problem):
+    model, tau, targets, device = problem
+    fast = run(model, tau, targets, device)
+    exact = run(model, tau, targets, device, exact=True)
+    event(f"{type(device).__name__ if device else 'ideal'}: {fast.status}")
+    assert fast.status == exact.status
+    for p in (fast, exact):
+        if p.feasible:
+            v = p.verify()
+            assert v.ok, v
+            for t in p.targets:
+                assert abs(t.relative_error) <= 1e-6
+            np.testing.assert_allclose(p.tau_human + p.tau_assist, p.tau_task, atol=1e-9)
+    if fast.feasible:  # exact is the global optimum
+        assert exact.nontarget_change <= fast.nontarget_change + 1e-9
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(planning_problems())
+def test_verdict_matches_brute_force_enumeration(problem):
+    model, tau, targets, device = problem
+    if model.n_muscles > 6:
+        return
+    fast = run(model, tau, targets, device)
+    idx = np.array([model.muscle_index(t.muscle) for t in fast.targets])
+    alpha = np.array([t.wanted for t in fast.targets]) / model.fmax[idx]
+    assert fast.feasible == brute_force_feasible(model, tau, idx, alpha, device)
+
+
+def test_nominal_infeasible_torque_raises():
+    model = pmfc.Model.from_arrays(np.array([[0.05, 0.01]]), pcsa=[1e-4, 1e-3])
+    with pytest.raises(InfeasibleTorqueError):
+        pmfc.plan(model, [0.0], [100.0], {"m0": 0.5})
