@@ -343,6 +343,9 @@ def estimate_from_arrays(
     a_batch = A.ndim == 3
     A3 = A if a_batch else A[None]
     M, N = A3.shape[1:]
+    for what, names, n in (("muscles", muscles, N), ("coordinates", coordinates, M)):
+        if names is not None and len(names) != n:
+            raise ValueError(f"{what} has {len(names)} names but moment_arms has {n}")
     pcsa = np.asarray(pcsa, dtype=float)
     if pcsa.shape != (N,) or np.any(~np.isfinite(pcsa)) or np.any(pcsa <= 0):
         raise ValueError(f"pcsa must be {N} positive finite areas [m²], got shape {pcsa.shape}")
@@ -369,12 +372,16 @@ def _estimate(
         raise ValueError(f"exponent must be a finite number > 1, got {exponent}")
     M = len(coordinates)
     Tau, tau_batch = as_frames(tau, M, "tau", coordinates)
-    if q_batch and tau_batch and A.shape[0] != Tau.shape[0]:
+    if A.shape[0] == 0 or Tau.shape[0] == 0:
+        raise ValueError("q and tau need at least one frame")
+    T = max(A.shape[0], Tau.shape[0])
+    if A.shape[0] not in (1, T) or Tau.shape[0] not in (1, T):
         raise ValueError(f"the posture/moment arms have {A.shape[0]} frames but tau has {Tau.shape[0]}")
     batch = q_batch or tau_batch
-    T = max(A.shape[0], Tau.shape[0])
     if Tau.shape[0] == 1 and T > 1:
         Tau = np.repeat(Tau, T, axis=0)
+    if A.shape[0] == 1 and q_batch and T > 1:  # one posture given as a batch of one
+        A, q = np.broadcast_to(A, (T,) + A.shape[1:]), np.broadcast_to(q, (T, q.shape[1]))
     Q = q
     B = A * fmax  # scaled moment arms [N·m per activation], (1 or T, M, N)
     cap = np.abs(B).sum(axis=2)
@@ -393,16 +400,18 @@ def _estimate(
 
     def accept(idx: np.ndarray, a_i: np.ndarray, nu_i: np.ndarray | None, label: str) -> np.ndarray:
         """Certify candidate answers for frames ``idx``; store those that pass."""
-        rep, nu_i, st = kkt.certify(B_of(idx), Tau[idx], np.nan_to_num(a_i), c, r, nu_i, tol=tol,
-                                    cap=cap[idx])
-        good = rep.worst() <= tol
+        finite = np.all(np.isfinite(a_i), axis=1)
+        # What is certified is what is stored: finite rows, clipped into [0, 1].
+        a_i = np.clip(np.where(finite[:, None], a_i, 0.0), 0.0, 1.0)
+        rep, nu_i, st = kkt.certify(B_of(idx), Tau[idx], a_i, c, r, nu_i, tol=tol, cap=cap[idx])
+        good = (rep.worst() <= tol) & finite
         k = idx[good]
         a[k], nu[k], state[k], used[k] = a_i[good], nu_i[good], st[good], label
         residuals[:, k] = np.stack(
             [rep.primal, rep.bounds, rep.stationarity, rep.dual, rep.complementarity])[:, good]
         # Polish the rest by Newton steps from their own multipliers.
         bad = idx[~good]
-        nu_bad = nu_i[~good]
+        nu_bad = np.where(finite[~good, None], nu_i[~good], np.nan)  # a failed row has nothing to polish
         if label == "newton" or bad.size == 0:
             return bad
         fin = np.all(np.isfinite(nu_bad), axis=1)
@@ -426,7 +435,7 @@ def _estimate(
         if todo.size and not checked_capacity:
             checked_capacity = True
             short = capacity_shortfall(B_of(todo), Tau[todo])
-            infeasible = np.any(np.abs(short) > 1e-9 * cap[todo], axis=1)
+            infeasible = np.any(np.abs(short) > tol * cap[todo], axis=1)
             if infeasible.any():
                 if batch:
                     raise InfeasibleTorqueError(

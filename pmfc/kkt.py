@@ -18,10 +18,16 @@ not given), :math:`s = B^T\nu` and :math:`g_j = r c_j a_j^{r-1}`, the certificat
 * ``primal``: :math:`\max_i |B a - \tau|_i / \mathrm{cap}_i`, with the joint capacity
   :math:`\mathrm{cap}_i = \sum_j |B_{ij}|` [N·m] (1 where a joint has no muscle);
 * ``bounds``: :math:`\max_j \max(0, -a_j, a_j - 1)`;
-* ``stationarity``: :math:`\max_{j\ \mathrm{free}} |g_j - s_j| / \max(1, \|g\|_\infty)`;
-* ``dual``: the most negative bound multiplier, :math:`\mu^{lo}_j = g_j - s_j` for
-  muscles at zero and :math:`\mu^{up}_j = s_j - g_j` for saturated ones, same scale;
-* ``complementarity``: :math:`\max_j |\mu^{lo}_j| a_j + |\mu^{up}_j| (1 - a_j)`.
+* ``stationarity``: :math:`\max_{j\ \mathrm{free}} |a_j - \hat a_j|`, where
+  :math:`\hat a_j = (\max(s_j, 0) / (r c_j))^{1/(r-1)}` is the activation that the
+  multipliers assign to muscle ``j`` (the response map, unclipped): stationarity
+  measured in activations, whatever ``r`` and ``c``;
+* ``dual``: wrong-signed bound multipliers, in the same units: :math:`\hat a_j` for
+  muscles at zero (their multiplier :math:`-s_j` must be :math:`\ge 0`) and
+  :math:`1 - \hat a_j` for saturated ones (:math:`s_j \ge g_j` needed);
+* ``complementarity``: :math:`\max_j \mu^{lo}_j a_j + \mu^{up}_j (1 - a_j)` with the
+  multipliers scaled to activations, :math:`\mu^{lo}_j = \max(0, -s_j) / (r c_j)` and
+  :math:`\mu^{up}_j = \max(0, s_j - g_j) / (r c_j)`.
 
 A muscle counts as at zero when :math:`a_j \le` ``active_tol`` and as saturated when
 :math:`a_j \ge 1 -` ``active_tol``. The answer is certified when every residual is at
@@ -183,16 +189,17 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
     bounds = np.max(np.maximum(0.0, np.maximum(-a, a - 1.0)), axis=1)
     g = gradient(a, c, r)
     s = nu @ B if shared else np.einsum("tmn,tm->tn", B, nu)
-    scale = np.maximum(1.0, np.max(np.abs(g), axis=1, keepdims=True))
+    rc = r * c
+    pos = np.maximum(s, 0.0) / rc
+    a_hat = pos if r == 2.0 else np.power(pos, 1.0 / (r - 1.0))
     lo = a <= active_tol
     up = (a >= 1.0 - active_tol) & ~lo
     free = ~lo & ~up
-    d = (g - s) / scale
-    stationarity = np.max(np.where(free, np.abs(d), 0.0), axis=1)
-    mu_lo = np.where(lo, d, 0.0)
-    mu_up = np.where(up, -d, 0.0)
-    dual = np.max(np.maximum(0.0, -np.minimum(mu_lo, mu_up)), axis=1)
-    comp = np.max(np.abs(mu_lo) * np.abs(a) + np.abs(mu_up) * np.abs(1.0 - a), axis=1)
+    stationarity = np.max(np.where(free, np.abs(a - a_hat), 0.0), axis=1)
+    dual = np.max(np.where(lo, a_hat, np.where(up, np.maximum(0.0, 1.0 - a_hat), 0.0)), axis=1)
+    mu_lo = np.where(lo, np.maximum(0.0, -s) / rc, 0.0)
+    mu_up = np.where(up, np.maximum(0.0, s - g) / rc, 0.0)
+    comp = np.max(mu_lo * np.abs(a) + mu_up * np.abs(1.0 - a), axis=1)
     state = np.zeros(a.shape, dtype=np.int8)
     state[lo] = ZERO
     state[up] = SATURATED

@@ -69,6 +69,8 @@ ZERO, FREE, SAT, OPEN = -1, 0, 1, 2
 _STATE_NAMES = {ZERO: "zero", FREE: "free", SAT: "saturated"}
 #: Activation tolerance of a pattern's bounds and of the consistency of a relaxed node.
 _TOL = 1e-9
+#: Proximal weight on the variables the objective does not involve (see _plan_one).
+_REG = 1e-10
 
 
 @dataclass(frozen=True)
@@ -553,6 +555,12 @@ def _plan_one(
             const += w[k] * a0[k] ** 2
     else:  # min_assist: |E p|^2, with p in N (or N·m)
         P[M + N:, M + N:] += 2.0 * ts.E.T @ ts.E
+    # DAQP, the node solver, is exact for strictly convex QPs: a tiny proximal term on
+    # the variables the objective leaves flat (nu, p, targets) makes it so, and picks
+    # the least-norm point among equally good ones.
+    P_true = P.copy()
+    flat = np.diag(P) == 0.0
+    P[flat, flat] = _REG
     stats = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
 
     def search(pb: _Problem) -> tuple[float, np.ndarray, np.ndarray] | None:
@@ -605,8 +613,14 @@ def _plan_one(
                            "no plan satisfies its limits")
         elif relax:
             status = "relaxed"
-    return _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
-                    fixed if status == "feasible" else {})
+    out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
+                   fixed if status == "feasible" else {})
+    if result is not None:  # the non-target objective itself, without the proximal term
+        x = np.concatenate([out.eta * 2.0 / model.specific_tension**2, out.forces / fmax, out.device_forces])
+        value = float(0.5 * x @ P_true @ x + qv @ x + const)
+        out.certificate["objective"] = value
+        object.__setattr__(out, "nontarget_change", value)
+    return out
 
 
 def _diagnose(model: Model, B: np.ndarray, H: np.ndarray, tau: np.ndarray, ts: TorqueSet, idx: np.ndarray,

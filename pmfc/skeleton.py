@@ -112,6 +112,10 @@ class Skeleton:
             T = p_T * local
             inertia = pin.Inertia(float(b.mass), np.asarray(b.com, float), np.asarray(b.inertia))
             if b.joint == "revolute":
+                if b.coordinate not in self.coordinates:
+                    raise ValueError(f"body {b.name!r}: coordinate {b.coordinate!r} is not a model coordinate")
+                if b.coordinate in q_of_coord:
+                    raise ValueError(f"body {b.name!r}: coordinate {b.coordinate!r} already drives another joint")
                 axis = np.asarray(b.axis, float)
                 jid = model.addJoint(pj, pin.JointModelRevoluteUnaligned(axis / np.linalg.norm(axis)), T, b.name)
                 model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())

@@ -11,7 +11,7 @@ import pytest
 MODULES = [
     "pmfc", "pmfc.model", "pmfc.estimation", "pmfc.response", "pmfc.kkt", "pmfc.paths",
     "pmfc.skeleton", "pmfc.bundled", "pmfc.errors", "pmfc.plot", "pmfc.solvers",
-    "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.cli",
+    "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.cli", "pmfc.plan", "pmfc.device", "pmfc.targets",
 ]
 
 
@@ -58,7 +58,8 @@ def test_public_callable_documents_its_parameters(name, obj):
     target = obj.__init__ if inspect.isclass(obj) else obj
     try:
         params = [p for p in inspect.signature(target).parameters.values()
-                  if p.name not in ("self", "cls") and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+                  if p.name not in ("self", "cls") and not p.name.startswith("_")
+                  and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
     except (TypeError, ValueError):
         return
     if inspect.isclass(obj) and target is object.__init__:

@@ -201,3 +201,53 @@ def test_degenerate_dual_converges():
         assert converged[0] and iterations[0] < 20
         np.testing.assert_allclose(a[0], k * np.array([0.4801710975767137, 0, 0.7839832744445179, 0]),
                                    atol=1e-12)
+
+
+@pytest.mark.parametrize("r", [1.2, 1.5, 3.0, 4.0, 10.0])
+def test_newton_handles_any_exponent_and_load(r):
+    """Found in review: for r > 2 the Newton iteration stalled at small loads (the
+    dual's gain fell below an absolute rounding threshold) and frames went to cvxpy."""
+    rng = np.random.default_rng(7)
+    A = rng.normal(0, 0.03, (2, 6))
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 1e-3, 6))
+    tau = (rng.uniform(0, 0.5, 6) * model.fmax) @ A.T
+    ref = pmfc.estimate(model, [0.0, 0.0], tau, exponent=r)
+    assert np.all(ref.activations < 1)
+    for lam in np.logspace(-9, 0, 10):
+        est = pmfc.estimate(model, [0.0, 0.0], lam * tau, exponent=r)
+        assert est.solver == "newton"
+        # Without active upper bounds the optimum is homogeneous: a(lam tau) = lam a(tau).
+        np.testing.assert_allclose(est.activations, lam * ref.activations, rtol=1e-7, atol=1e-12)
+
+
+def test_certificate_is_scale_free_for_high_exponents():
+    """Found in review: stationarity was tested against max(1, |gradient|), so for r = 4
+    any feasible answer with small activations passed."""
+    B = np.array([[1.0, 1.0]])
+    t = 1.5e-5
+    good, *_ = pmfc.kkt.certify(B, np.array([[t]]), np.array([[t / 2, t / 2]]), np.ones(2), 3.0)
+    bad, *_ = pmfc.kkt.certify(B, np.array([[t]]), np.array([[t, 0.0]]), np.ones(2), 3.0)
+    assert good.ok and not bad.ok
+
+
+def test_failed_backend_rows_are_never_returned(monkeypatch):
+    from pmfc import solvers
+
+    def broken(B, tau, c, r):
+        return np.full((tau.shape[0], c.shape[0]), np.nan), None, np.zeros(tau.shape[0], bool)
+
+    monkeypatch.setitem(solvers._REGISTRY, "cvxpy", broken)
+    model = pmfc.Model.from_arrays(np.array([[0.05, 0.01]]), pcsa=[1e-4, 1e-3])
+    est = pmfc.estimate(model, [0.0], [0.0], solver="cvxpy")  # falls through to a real backend
+    assert np.all(np.isfinite(est.forces)) and not est.solver.startswith("cvxpy")
+
+
+def test_batch_of_one_broadcasts_and_empty_batches_are_errors():
+    model = pmfc.Model.from_arrays(REF_A, pcsa=REF_PCSA)
+    taus = np.array([[5.0, 2.0], [-3.0, 4.0]])
+    est = pmfc.estimate(model, [[0.0, 0.0]], taus)
+    assert est.forces.shape == (2, 5)
+    with pytest.raises(ValueError, match="at least one frame"):
+        pmfc.estimate(model, [0.0, 0.0], np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="muscles has 2 names"):
+        estimate_from_arrays(REF_A, taus, pcsa=REF_PCSA, muscles=["a", "b"])

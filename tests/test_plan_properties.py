@@ -118,8 +118,8 @@ def test_fast_and_exact_verdicts_agree_and_plans_verify(problem):
             for t in p.targets:
                 assert abs(t.relative_error) <= 1e-6
             np.testing.assert_allclose(p.tau_human + p.tau_assist, p.tau_task, atol=1e-9)
-    if fast.feasible:  # exact is the global optimum
-        assert exact.nontarget_change <= fast.nontarget_change + 1e-9
+    if fast.feasible:  # exact is the global optimum (up to the solver's 1e-10 proximal term)
+        assert exact.nontarget_change <= fast.nontarget_change + 1e-7 * max(1.0, fast.nontarget_change)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

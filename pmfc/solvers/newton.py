@@ -106,6 +106,14 @@ def solve_newton(
             nu = np.linalg.lstsq(H0 + 1e-12 * tr0 * eyeM, tau.T, rcond=None)[0].T
         else:
             nu = np.linalg.solve(H0 + (1e-12 * tr0 + 1e-300)[:, None, None] * eyeM, tau[..., None])[..., 0]
+        if r != 2.0:
+            # Homogeneity: the start predicts activations a_q = s inv_w; a^(r-1) needs
+            # s scaled by a_q^(r-2) (a typical positive a_q), else the start is off by
+            # orders of magnitude for small loads.
+            a_q = np.clip(_s_of(B, nu) * inv_w, 0.0, 1.0)
+            pos = a_q > 0
+            typical = np.sqrt(np.sum(a_q**2, axis=1) / np.maximum(pos.sum(axis=1), 1))
+            nu = nu * np.where(typical > 0, typical, 1.0)[:, None] ** (r - 2.0)
     else:
         tr0 = np.sum(B * B * inv_w, axis=(-2, -1)) / M
         nu = np.array(nu0, dtype=float)
@@ -146,7 +154,14 @@ def solve_newton(
         # do not span the joints; vanishes relative to H as the residual does.
         delta = 1e-10 * np.trace(H, axis1=1, axis2=2) / M + 1e-14 * h0i
         d = np.linalg.solve(H + delta[:, None, None] * eyeM, g[..., None])[..., 0]
+        # No free muscle: the dual is piecewise linear here and the damped step is
+        # useless (g / delta). Step along g to the first kink where a muscle changes state.
+        flat = np.trace(H, axis1=1, axis2=2) <= 1e-12 * M * h0i
+        if flat.any():
+            d[flat] = _kink_step(Bi if shared else Bi[flat], s[flat], g[flat], r * c, d[flat])
         D0 = _dual(nui, s, ai, taui, c, r)
+        # Scale of the dual's terms (its rounding error), which shrinks with the load.
+        Dscale = np.abs(D0) + np.abs(np.einsum("tm,tm->t", nui, taui)) + 1e-300
         slope = np.einsum("tm,tm->t", g, d)
         step = np.ones(len(idx))
         pending = np.arange(len(idx))
@@ -163,7 +178,7 @@ def solve_newton(
             ok = Dt >= D0[pending] + 1e-4 * gain
             # Near the solution the gain in D drops below its rounding error; there a
             # step is judged by the residual it leaves instead.
-            tiny = ~ok & (gain <= 1e-12 * (np.abs(D0[pending]) + 1.0))
+            tiny = ~ok & (gain <= 1e-12 * Dscale[pending])
             if tiny.any():
                 Bq = Bp if shared else Bp[tiny]
                 rt = np.max(np.abs(tp[tiny] - _Ba(Bq, at[tiny])) / capi[pending[tiny]], axis=1)
@@ -191,6 +206,20 @@ def _hessian(Bi: np.ndarray, da: np.ndarray, outer: np.ndarray | None) -> np.nda
             return (da[:, None, :] * Bi) @ Bi.T
         return (da @ outer).reshape(-1, M, M)
     return (Bi * da[:, None, :]) @ Bi.transpose(0, 2, 1)
+
+
+def _kink_step(Bi: np.ndarray, s: np.ndarray, g: np.ndarray, rc: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Steps ``t g`` to just past the first kink (``s_j = 0`` or ``s_j = r c_j``) ahead."""
+    ds = _s_of(Bi, g)  # d s / d t along g
+    t = np.full(len(s), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for kink in (np.zeros_like(rc), rc):
+            tk = (kink - s) / ds
+            t = np.minimum(t, np.min(np.where(tk > 0, tk, np.inf), axis=1))
+    ok = np.isfinite(t)
+    out = fallback.copy()
+    out[ok] = (t[ok] * (1.0 + 1e-6))[:, None] * g[ok]
+    return out
 
 
 def _s_of(Bi: np.ndarray, nu: np.ndarray) -> np.ndarray:
