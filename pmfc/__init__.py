@@ -18,7 +18,7 @@ from .errors import (
 )
 from .estimation import Estimate, estimate, estimate_from_arrays
 from .model import SPECIFIC_TENSION, Model
-from .plan import Plan, plan
+from .planning import Plan, plan
 from .response import response, response_forces
 from .targets import Activation, Force, Ratio
 

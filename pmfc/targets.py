@@ -63,7 +63,7 @@ class Activation:
 
 def resolve_targets(
     targets: Mapping[str, Any], muscles: tuple[str, ...], nominal: np.ndarray, fmax: np.ndarray,
-    *, zero_tol: float = 1e-9,
+    *, zero_tol: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Target muscles and their desired forces.
 
@@ -79,7 +79,8 @@ def resolve_targets(
         Maximal forces [N].
     zero_tol : float
         A nominal force below ``zero_tol * fmax`` counts as zero: a ratio of it is an
-        error (there is nothing to scale).
+        error (there is nothing to scale, and scaling a force that small would need
+        joint multipliers so large that rounding decides the result).
 
     Returns
     -------

@@ -40,7 +40,7 @@ def planning_problems(draw):
     # Muscles idle in the nominal state get an absolute target (a ratio of 0 N is an error).
     f0 = pmfc.estimate(model, np.zeros(M), tau).forces
     targets = {
-        model.muscles[j]: float(g) if f0[j] > 1e-9 * model.fmax[j] else pmfc.Activation(float(g) / 4)
+        model.muscles[j]: float(g) if f0[j] > 1e-6 * model.fmax[j] else pmfc.Activation(float(g) / 4)
         for j, g in zip(chosen, gammas, strict=True)
     }
     return model, tau, targets, device

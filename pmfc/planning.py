@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
-from scipy.optimize import linprog
+from scipy.optimize import linprog, lsq_linear
 
 from . import kkt
 from .device import IdealDevice, LinearDevice, TorqueSet
@@ -116,7 +116,8 @@ class Verification:
     forces_error : float
         ``max_j |f_est,j - f_plan,j| / fmax_j``.
     target_error : float
-        Largest relative target error of the re-solved forces (absolute in fmax units
+        Largest relative target error of the re-solved forces beyond the estimator's
+        certified accuracy, ``max(|f_est - f_d| - 1e-9 fmax, 0) / f_d`` (in fmax units
         for zero targets).
     balance_error : float
         ``max_i |tau_human + tau_assist - tau_task|_i`` [N·m].
@@ -215,11 +216,13 @@ class Plan:
         fmax = model.fmax
         est = estimate(model, self.q, self.tau_human)
         ferr = float(np.max(np.abs(est.forces - self.forces) / fmax))
+        # Target error relative to the wanted force, counting the estimator's own certified
+        # accuracy (1e-9 fmax): a target of a nearly idle muscle cannot be checked closer.
         terr = 0.0
         for t in self.targets:
             j = self.muscles.index(t.muscle)
-            e = est.forces[j] - t.wanted
-            terr = max(terr, abs(e) / t.wanted if t.wanted > 1e-9 * fmax[j] else abs(e) / fmax[j])
+            e = max(abs(est.forces[j] - t.wanted) - 1e-9 * fmax[j], 0.0)
+            terr = max(terr, e / t.wanted if t.wanted > 0 else e / fmax[j])
         cap = np.abs(model.moment_arms(self.q) * fmax).sum(axis=1) + 1.0
         balance = float(np.max(np.abs(self.tau_human + self.tau_assist - self.tau_task)))
         dev = float(max(
@@ -254,22 +257,42 @@ class Plan:
 # -- the search -------------------------------------------------------------------------
 @dataclass
 class _Problem:
-    """The planning problem in scaled variables ``x = [nu (M), a (N), p (K)]``."""
+    """The planning problem in scaled variables.
 
-    B: np.ndarray  # (M, N)
-    H: np.ndarray  # (N, M): h = H nu
-    tau: np.ndarray  # (M,)
-    E: np.ndarray  # (M, K)
+    The joint multipliers are ``nu = nu_p + Z y``: the free targets' equalities
+    ``h_j(nu) = alpha_j`` are solved beforehand (``nu_p``, least norm) and ``Z`` spans
+    their null space, so they hold to rounding whatever the QP solver's tolerance;
+    ``h(nu) = H y + h_off``. The objective is ``sum_j w_j (a_j - ref_j)^2 + p^T Qp p``.
+    """
+
+    B: np.ndarray  # (J, N) scaled moment arms
+    H: np.ndarray  # (N, D)
+    h_off: np.ndarray  # (N,)
+    Z: np.ndarray  # (J, D)
+    nu_p: np.ndarray  # (J,)
+    tau: np.ndarray  # (J,)
+    E: np.ndarray  # (J, K)
     p_lo: np.ndarray
     p_hi: np.ndarray
     fixed: dict[int, float]  # target muscle -> alpha
-    P: np.ndarray  # objective 1/2 x^T P x + q^T x + const
-    qvec: np.ndarray
-    const: float
+    w: np.ndarray  # (N,)
+    ref: np.ndarray  # (N,)
+    Qp: np.ndarray  # (K, K)
+    p_scale: np.ndarray  # (K,) actuator force = p_scale * solver variable
 
     @property
     def sizes(self) -> tuple[int, int, int]:
-        return self.B.shape[0], self.B.shape[1], self.E.shape[1]
+        return self.H.shape[1], self.B.shape[1], self.E.shape[1]
+
+
+@dataclass
+class _Node:
+    """A solved node: objective, ``y``, every muscle's activation, actuator forces."""
+
+    value: float
+    y: np.ndarray
+    a: np.ndarray
+    p: np.ndarray
 
 
 def _target_state(alpha: float) -> int:
@@ -280,43 +303,68 @@ def _target_state(alpha: float) -> int:
     return FREE
 
 
-def _node_qp(pb: _Problem, states: np.ndarray) -> qpsolvers.Problem:
-    """The QP of a node: ``states[j]`` in ZERO/FREE/SAT fixes muscle j, OPEN relaxes it."""
-    M, N, K = pb.sizes
-    n = M + N + K
-    lb = np.concatenate([np.full(M, -np.inf), np.zeros(N), pb.p_lo])
-    ub = np.concatenate([np.full(M, np.inf), np.ones(N), pb.p_hi])
-    A_rows, b_rows, G_rows, h_rows = [], [], [], []
-    # Torque balance: B a + E p = tau.
-    A_rows.append(np.hstack([np.zeros((M, M)), pb.B, pb.E]))
-    b_rows.append(pb.tau)
+def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.ndarray, np.ndarray, float]:
+    """The reduced QP of a node in ``z = [y (D), a_open, p (K)]``.
+
+    ``states[j]`` in ZERO/FREE/SAT fixes muscle j (its activation is then 0, h_j or 1),
+    OPEN relaxes it to a variable in [0, 1] with no link to ``nu``. Returns the QP, the
+    map ``a = a_const + L z`` and the objective's constant.
+    """
+    D, N, K = pb.sizes
+    J = pb.B.shape[0]
+    op = np.flatnonzero(states == OPEN)
+    nz = D + len(op) + K
+    a_const = np.zeros(N)
+    L = np.zeros((N, nz))
+    G_rows, h_rows = [], []
+
+    def ineq(row_y: np.ndarray, rhs: float) -> None:
+        row = np.zeros(nz)
+        row[:D] = row_y
+        G_rows.append(row)
+        h_rows.append(rhs)
+
     for j in range(N):
         s = states[j]
+        if s == OPEN:
+            L[j, D + int(np.searchsorted(op, j))] = 1.0
+            continue
         if j in pb.fixed:
-            lb[M + j] = ub[M + j] = pb.fixed[j]
-        if s == FREE:  # a_j = h_j(nu)
-            row = np.zeros(n)
-            row[:M] = -pb.H[j]
-            row[M + j] = 1.0
-            A_rows.append(row[None])
-            b_rows.append(np.zeros(1))
+            a_const[j] = pb.fixed[j]
+            if s == FREE:  # h_j(nu) = alpha_j holds through nu_p and Z
+                continue
+        if s == FREE:  # a_j = h_j in [0, 1]
+            a_const[j] = pb.h_off[j]
+            L[j, :D] = pb.H[j]
+            ineq(pb.H[j], 1.0 - pb.h_off[j])
+            ineq(-pb.H[j], pb.h_off[j])
         elif s == ZERO:  # a_j = 0, h_j <= 0
-            lb[M + j] = ub[M + j] = 0.0
-            row = np.zeros(n)
-            row[:M] = pb.H[j]
-            G_rows.append(row[None])
-            h_rows.append(np.zeros(1))
-        elif s == SAT:  # a_j = 1, h_j >= 1
-            lb[M + j] = ub[M + j] = 1.0
-            row = np.zeros(n)
-            row[:M] = -pb.H[j]
-            G_rows.append(row[None])
-            h_rows.append(-np.ones(1))
-    A = np.vstack(A_rows)
-    b = np.concatenate(b_rows)
-    G = np.vstack(G_rows) if G_rows else None
-    h = np.concatenate(h_rows) if h_rows else None
-    return qpsolvers.Problem(pb.P, pb.qvec, G, h, A, b, lb, ub)
+            a_const[j] = 0.0
+            ineq(pb.H[j], -pb.h_off[j])
+        else:  # SAT: a_j = 1, h_j >= 1
+            a_const[j] = 1.0
+            ineq(-pb.H[j], pb.h_off[j] - 1.0)
+    Ep = np.zeros((J, nz))
+    Ep[:, D + len(op):] = pb.E
+    A = pb.B @ L + Ep
+    b = pb.tau - pb.B @ a_const
+    W = pb.w
+    d = a_const - pb.ref
+    P = 2.0 * (L.T * W) @ L
+    P[D + len(op):, D + len(op):] += 2.0 * pb.Qp
+    qv = 2.0 * L.T @ (W * d)
+    const = float(np.sum(W * d * d))
+    # DAQP, the node solver, is exact for strictly convex QPs: a tiny proximal term on
+    # the variables the objective leaves flat makes it so.
+    flat = np.diag(P) <= 0.0
+    P[flat, flat] = _REG
+    lb = np.concatenate([np.full(D, -np.inf), np.zeros(len(op)), pb.p_lo])
+    ub = np.concatenate([np.full(D, np.inf), np.ones(len(op)), pb.p_hi])
+    G = np.array(G_rows) if G_rows else None
+    h = np.array(h_rows) if h_rows else None
+    if A.shape[0] == 0:
+        A = b = None
+    return qpsolvers.Problem(P, qv, G, h, A, b, lb, ub), a_const, L, const
 
 
 def _lp_feasible(problem: qpsolvers.Problem) -> bool:
@@ -328,48 +376,92 @@ def _lp_feasible(problem: qpsolvers.Problem) -> bool:
     return res.status == 0
 
 
-def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> tuple[float, np.ndarray, Any] | None:
-    """Solve a node: (objective, x, solution) or None when the node is infeasible."""
-    problem = _node_qp(pb, states)
+class _NodeFailure(CertificationError):
+    """A node whose constraints are feasible (HiGHS LP) but whose QP no backend solved."""
+
+
+def _violation(problem: qpsolvers.Problem, x: np.ndarray) -> float:
+    """Largest violation of a node's constraints at ``x``, each row scaled by its largest entry."""
+    worst = float(np.max(np.maximum(problem.lb - x, 0.0), initial=0.0))
+    worst = max(worst, float(np.max(np.maximum(x - problem.ub, 0.0), initial=0.0)))
+    for M, v, eq in ((problem.A, problem.b, True), (problem.G, problem.h, False)):
+        if M is None or M.shape[0] == 0:
+            continue
+        r = M @ x - v
+        r = np.abs(r) if eq else np.maximum(r, 0.0)
+        worst = max(worst, float(np.max(r / np.maximum(np.abs(M).max(axis=1, initial=0.0), 1.0), initial=0.0)))
+    return worst
+
+
+def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
+    """Solve a node; None when it is infeasible (confirmed by HiGHS's LP)."""
+    problem, a_const, L, const = _node_qp(pb, states)
     stats["nodes"] += 1
+    D, _, K = pb.sizes
+    if problem.P.shape[0] == 0:  # nothing left to choose: the node is a point
+        if _violation(problem, np.zeros(0)) > 1e-10:
+            stats["pruned_infeasible"] += 1
+            return None
+        return _Node(const, np.zeros(0), a_const.copy(), np.zeros(0))
     try:
         sol = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
     except Exception:  # noqa: BLE001 - a backend failure is decided by the LP below
         sol = None
+    if sol is not None and sol.found and sol.x is not None and _violation(problem, sol.x) > 1e-10:
+        sol = None  # an answer off its own constraints is no answer: ask HiGHS
     if sol is None or not sol.found or sol.x is None:
         if not _lp_feasible(problem):
             stats["pruned_infeasible"] += 1
             return None
+        # DAQP gives up on some degenerate nodes: HiGHS's active-set QP is as exact,
+        # Clarabel (interior point) the last resort.
+        stats["fallbacks"] = stats.get("fallbacks", 0) + 1
         sparse = qpsolvers.Problem(*(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m
                                      for m in (problem.P, problem.q, problem.G, problem.h, problem.A,
                                                problem.b, problem.lb, problem.ub)))
-        sol = qpsolvers.solve_problem(sparse, solver="clarabel")
-        if sol.x is None:
-            raise CertificationError("a feasible node QP could not be solved by DAQP or Clarabel")
-    x = sol.x
-    val = float(0.5 * x @ pb.P @ x + pb.qvec @ x + pb.const)
-    return val, x, sol
+        sol, best = None, (np.inf, None)
+        for name, opts in (("highs", {"output_flag": False, "time_limit": 0.5}), ("clarabel", {})):
+            try:
+                cand = qpsolvers.solve_problem(sparse, solver=name, **opts)
+            except Exception:  # noqa: BLE001 - try the next one
+                continue
+            if cand is None or cand.x is None or not np.all(np.isfinite(cand.x)):
+                continue
+            v = _violation(problem, cand.x)
+            if v <= 1e-9:
+                sol = cand
+                break
+            best = min(best, (v, cand), key=lambda t: t[0])
+        if sol is None:
+            # An answer to 1e-6 still guides the search (pruning rests on the LP, and the
+            # plan that comes out is re-verified); worse is no answer.
+            if best[1] is None or best[0] > 1e-6:
+                raise _NodeFailure(
+                    "a node QP whose constraints are feasible could not be solved by DAQP, HiGHS or Clarabel; "
+                    "the targets may be numerically ill-posed (e.g. a muscle nearly redundant with another)")
+            sol = best[1]
+            stats["inexact_nodes"] = stats.get("inexact_nodes", 0) + 1
+    z = sol.x
+    value = float(0.5 * z @ problem.P @ z + problem.q @ z + const)
+    return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0))
 
 
-def _inconsistency(pb: _Problem, states: np.ndarray, x: np.ndarray) -> np.ndarray:
+def _inconsistency(pb: _Problem, states: np.ndarray, node: _Node) -> np.ndarray:
     """|a_k - clip(h_k(nu))| for open muscles (0 elsewhere)."""
-    M, N, _ = pb.sizes
-    h = pb.H @ x[:M]
-    gap = np.abs(x[M:M + N] - np.clip(h, 0.0, 1.0))
+    gap = np.abs(node.a - np.clip(pb.H @ node.y + pb.h_off, 0.0, 1.0))
     return np.where(states == OPEN, gap, 0.0)
 
 
-def _pattern_of(pb: _Problem, x: np.ndarray) -> np.ndarray:
-    M, N, _ = pb.sizes
-    h = pb.H @ x[:M]
+def _pattern_of(pb: _Problem, node: _Node) -> np.ndarray:
+    h = pb.H @ node.y + pb.h_off
     return np.where(h <= 0.0, ZERO, np.where(h >= 1.0, SAT, FREE)).astype(np.int8)
 
 
 def _branch_and_bound(
     pb: _Problem, root: np.ndarray, *, exhaustive: bool, stats: dict, max_nodes: int,
-) -> tuple[float, np.ndarray, np.ndarray] | None:
-    """Depth-first branch and bound over the open muscles' states."""
-    best: tuple[float, np.ndarray, np.ndarray] | None = None
+) -> tuple[_Node, np.ndarray] | None:
+    """Depth-first branch and bound over the open muscles' states: (best node, its pattern)."""
+    best: tuple[_Node, np.ndarray] | None = None
     stack = [root.copy()]
     while stack:
         if stats["nodes"] >= max_nodes:
@@ -379,17 +471,16 @@ def _branch_and_bound(
         node = _solve_node(pb, states, stats)
         if node is None:
             continue
-        val, x, _ = node
-        if best is not None and val >= best[0] - 1e-12 * max(1.0, abs(best[0])):
+        if best is not None and node.value >= best[0].value - 1e-12 * max(1.0, abs(best[0].value)):
             continue
-        gap = _inconsistency(pb, states, x)
+        gap = _inconsistency(pb, states, node)
         if gap.max() <= _TOL:
-            best = (val, x, np.where(states == OPEN, _pattern_of(pb, x), states).astype(np.int8))
+            best = (node, np.where(states == OPEN, _pattern_of(pb, node), states).astype(np.int8))
             if not exhaustive:
                 break
             continue
         k = int(np.argmax(gap))
-        h = float(pb.H[k] @ x[: pb.sizes[0]])
+        h = float(pb.H[k] @ node.y + pb.h_off[k])
         guess = ZERO if h <= 0.0 else SAT if h >= 1.0 else FREE
         # Children pushed so that the guessed state is explored first.
         for s in [t for t in (ZERO, FREE, SAT) if t != guess] + [guess]:
@@ -399,12 +490,12 @@ def _branch_and_bound(
     return best
 
 
-def _local_improve(pb: _Problem, pattern: np.ndarray, val: float, x: np.ndarray, stats: dict,
-                   max_moves: int) -> tuple[float, np.ndarray, np.ndarray]:
+def _local_improve(pb: _Problem, pattern: np.ndarray, node: _Node, stats: dict,
+                   max_moves: int) -> tuple[_Node, np.ndarray]:
     """Move to neighbouring patterns (one muscle across a boundary) while Phi drops."""
-    M, N, _ = pb.sizes
+    N = pb.sizes[1]
     for _ in range(max_moves):
-        h = pb.H @ x[:M]
+        h = pb.H @ node.y + pb.h_off
         moves = []
         for k in range(N):
             if k in pb.fixed:
@@ -420,16 +511,18 @@ def _local_improve(pb: _Problem, pattern: np.ndarray, val: float, x: np.ndarray,
         for k, s in moves:
             trial = pattern.copy()
             trial[k] = s
-            node = _solve_node(pb, trial, stats)
-            if node is not None and node[0] < val - 1e-12 * max(1.0, abs(val)):
-                val, x, _ = node
-                pattern = trial
+            try:
+                cand = _solve_node(pb, trial, stats)
+            except _NodeFailure:  # a move we cannot evaluate is a move not taken
+                continue
+            if cand is not None and cand.value < node.value - 1e-12 * max(1.0, abs(node.value)):
+                node, pattern = cand, trial
                 improved = True
                 stats["moves"] += 1
                 break
         if not improved:
             break
-    return val, x, pattern
+    return node, pattern
 
 
 # -- the public function ---------------------------------------------------------------
@@ -541,29 +634,45 @@ def _plan_one(
             f"{m} wants {d:.4g} N > fmax {fmax[model.muscle_index(m)]:.4g} N"
             for m, d in zip([model.muscles[j] for j in idx], desired, strict=True) if m in over))
 
-    # Objective 1/2 x^T P x + q^T x + const over x = [nu, a, p].
-    n = M + N + K
-    P = np.zeros((n, n))
-    qv = np.zeros(n)
-    const = 0.0
+    # The non-target objective Phi(a, p) = sum_k w_k (a_k - a0_k)^2 + p^T Qp p.
     nt = np.setdiff1d(np.arange(N), idx)
+    w_a = np.zeros(N)
     if nontarget in ("min_change", "relative"):
-        w = np.ones(N) if nontarget == "min_change" else 1.0 / np.maximum(a0, 0.01) ** 2
-        for k in nt:
-            P[M + k, M + k] += 2.0 * w[k]
-            qv[M + k] += -2.0 * w[k] * a0[k]
-            const += w[k] * a0[k] ** 2
-    else:  # min_assist: |E p|^2, with p in N (or N·m)
-        P[M + N:, M + N:] += 2.0 * ts.E.T @ ts.E
-    # DAQP, the node solver, is exact for strictly convex QPs: a tiny proximal term on
-    # the variables the objective leaves flat (nu, p, targets) makes it so, and picks
-    # the least-norm point among equally good ones.
-    P_true = P.copy()
-    flat = np.diag(P) == 0.0
-    P[flat, flat] = _REG
+        w_a[nt] = 1.0 if nontarget == "min_change" else 1.0 / np.maximum(a0[nt], 0.01) ** 2
+    Qp = ts.E.T @ ts.E if nontarget == "min_assist" else np.zeros((K, K))
     stats = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
+    # An ideal device (unit columns, unbounded) leaves the torque of its joints free:
+    # those balance rows and actuators leave the QP (a smaller, better-conditioned one).
+    ideal = (not np.any(np.isfinite(ts.lower)) and not np.any(np.isfinite(ts.upper))
+             and np.all(np.sum(ts.E != 0, axis=0) == 1) and np.all(np.abs(ts.E).sum(axis=0) == 1)
+             and nontarget != "min_assist")
 
-    def search(pb: _Problem) -> tuple[float, np.ndarray, np.ndarray] | None:
+    def problem(fixed: dict[int, float], w: np.ndarray, ref: np.ndarray) -> _Problem | None:
+        """The scaled problem; None when the free targets' equalities are inconsistent."""
+        free_t = [j for j, al in fixed.items() if _target_state(al) == FREE]
+        if free_t:
+            HT, rhs = H[free_t], np.array([fixed[j] for j in free_t])
+            nu_p = np.linalg.lstsq(HT, rhs, rcond=None)[0]
+            if np.max(np.abs(HT @ nu_p - rhs)) > 1e-10 * max(rhs.max(), 1e-3):
+                return None
+            _, sv, Vt = np.linalg.svd(HT)
+            rank = int(np.sum(sv > 1e-12 * sv[0]))
+            Z = Vt[rank:].T
+        else:
+            nu_p, Z = np.zeros(M), np.eye(M)
+        if ideal:  # joints with free torque drop out of the balance; the rest get none
+            rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
+            return _Problem(B[rows], H @ Z, H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)),
+                            np.zeros(0), np.zeros(0), fixed, w, ref, np.zeros((0, 0)), np.zeros(0))
+        # Actuator forces scaled to about [-1, 1] (the solver's variables).
+        bound = np.maximum(np.where(np.isfinite(ts.lower), np.abs(ts.lower), 0.0),
+                           np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
+        sc = np.where(bound > 0, bound, 1.0)
+        return _Problem(B, H @ Z, H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc, fixed, w, ref,
+                        sc[:, None] * Qp * sc[None, :], sc)
+
+    def search(pb: _Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(nu, p, pattern) of the best plan found, or None if there is none (a proof)."""
         root = np.full(N, OPEN, dtype=np.int8)
         for j, al in pb.fixed.items():
             root[j] = _target_state(al)
@@ -572,9 +681,12 @@ def _plan_one(
         guess[list(pb.fixed)] = root[list(pb.fixed)]
         found = None
         if not exact:
-            node = _solve_node(pb, guess, stats)
+            try:
+                node = _solve_node(pb, guess, stats)
+            except _NodeFailure:
+                node = None
             if node is not None:
-                found = (node[0], node[1], guess)
+                found = (node, guess)
         if found is None:
             found = _branch_and_bound(pb, root, exhaustive=exact, stats=stats, max_nodes=max_nodes)
             if stats["truncated"]:
@@ -583,41 +695,36 @@ def _plan_one(
                     "or use fewer open muscles (exact=False)")
         if found is None:
             return None
-        val, x, pattern = found
+        node, pattern = found
         if not exact:
-            val, x, pattern = _local_improve(pb, pattern, val, x, stats, max_moves=4 * N)
-        return val, x, pattern
+            node, pattern = _local_improve(pb, pattern, node, stats, max_moves=4 * N)
+        return pb.nu_p + pb.Z @ node.y, node.p * pb.p_scale, pattern
 
     fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
     result = None
     status = "infeasible"
     if not over:
-        pb = _Problem(B, H, tau, ts.E, ts.lower, ts.upper, fixed, P, qv, const)
-        result = search(pb)
+        pb = problem(fixed, w_a, a0)
+        result = search(pb) if pb is not None else None
         if result is not None:
             status = "feasible"
     if result is None:
         reasons.extend(_diagnose(model, B, H, tau, ts, idx, alpha, labels, nominal))
-        # The nearest plan: targets become soft.
+        # The nearest plan: targets become soft (weighted relative errors).
         wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
-        Pr, qr, cr = P.copy(), qv.copy(), const
-        for j, al in zip(idx, alpha, strict=True):
-            s = 1.0 / max(al, 0.01) ** 2
-            Pr[M + j, M + j] += 2.0 * wt * s
-            qr[M + j] += -2.0 * wt * s * al
-            cr += wt * s * al**2
-        pb = _Problem(B, H, tau, ts.E, ts.lower, ts.upper, {}, Pr, qr, cr)
-        result = search(pb)
+        w_r, ref_r = w_a.copy(), a0.copy()
+        w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
+        ref_r[idx] = np.minimum(alpha, 1.0)
+        result = search(problem({}, w_r, ref_r))
         if result is None:
             reasons.append("the device cannot even keep the task without changing any muscle: "
                            "no plan satisfies its limits")
         elif relax:
             status = "relaxed"
-    out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
-                   fixed if status == "feasible" else {})
-    if result is not None:  # the non-target objective itself, without the proximal term
-        x = np.concatenate([out.eta * 2.0 / model.specific_tension**2, out.forces / fmax, out.device_forces])
-        value = float(0.5 * x @ P_true @ x + qv @ x + const)
+    out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H)
+    if result is not None:  # the non-target objective at the plan
+        a, pf = out.forces / fmax, out.device_forces
+        value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp @ pf)
         out.certificate["objective"] = value
         object.__setattr__(out, "nontarget_change", value)
     return out
@@ -650,33 +757,24 @@ def _diagnose(model: Model, B: np.ndarray, H: np.ndarray, tau: np.ndarray, ts: T
 
 def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts: TorqueSet, idx: np.ndarray,
              desired: np.ndarray, labels: list[str], status: str, reasons: list[str],
-             result: tuple[float, np.ndarray, np.ndarray] | None, stats: dict, B: np.ndarray, H: np.ndarray,
-             fixed: dict[int, float]) -> Plan:
-    M, N, K = model.n_coordinates, model.n_muscles, ts.E.shape[1]
+             result: tuple[np.ndarray, np.ndarray, np.ndarray] | None, stats: dict, B: np.ndarray,
+             H: np.ndarray) -> Plan:
+    M, K = model.n_coordinates, ts.E.shape[1]
     fmax = model.fmax
     if result is None:  # no plan at all: report the nominal state
         a = np.asarray(nominal.activations)
         nu = np.asarray(nominal.eta) * 2.0 / model.specific_tension**2
         p = np.zeros(K)
-        val = float("nan")
         pattern = np.asarray(nominal.active_set).astype(np.int8)
         tau_assist = np.zeros(M)
     else:
-        val, x, pattern = result
-        nu = x[:M].copy()
-        # Polish: the smallest change of nu that meets the free targets' equalities
-        # h_j(nu) = alpha_j to rounding (the QP meets them to its tolerance).
-        free_t = [j for j, al in fixed.items() if _target_state(al) == FREE]
-        if free_t:
-            HT = H[free_t]
-            nu += np.linalg.lstsq(HT, np.array([fixed[j] for j in free_t]) - HT @ nu, rcond=None)[0]
+        nu, p, pattern = result
         a = np.clip(H @ nu, 0.0, 1.0)  # the wearer's exact response to nu
-        p = x[M + N:]
         tau_assist = tau - B @ a
-        # Actuator forces that make tau_assist exactly (least squares within the QP's answer).
+        # Actuator forces that make tau_assist exactly: bounded least squares (the QP's
+        # activations met the constraints to the solver's tolerance only).
         if K:
-            dp, *_ = np.linalg.lstsq(ts.E, tau_assist - ts.E @ p, rcond=None)
-            p = np.clip(p + dp, ts.lower, ts.upper)
+            p = lsq_linear(ts.E, tau_assist, bounds=(ts.lower, ts.upper), method="bvls", tol=1e-14).x
     forces = a * fmax
     tau_human = tau - tau_assist
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -698,13 +796,12 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         if at:
             reasons.append("device limits hit: " + ", ".join(at))
     certificate = dict(stats)
-    certificate["objective"] = val
     states = np.where(a <= 0.0, kkt.ZERO, np.where(a >= 1.0, kkt.SATURATED, kkt.FREE)).astype(np.int8)
     out = Plan(
         feasible=status == "feasible", status=status, reasons=tuple(reasons), muscles=model.muscles,
         coordinates=model.coordinates, q=q.copy(), tau_task=tau.copy(), tau_human=tau_human,
         tau_assist=tau_assist, eta=model.specific_tension**2 * nu / 2.0, forces=forces, nominal=nominal,
-        ratios=ratios, targets=tres, nontarget_change=val, device_forces=p, actuators=ts.actuators,
+        ratios=ratios, targets=tres, nontarget_change=float("nan"), device_forces=p, actuators=ts.actuators,
         states=states if result is not None else pattern, certificate=certificate, _model=model, _torque_set=ts,
     )
     if result is not None:
