@@ -31,3 +31,15 @@ def test_notebook_runs_and_is_stripped(path, monkeypatch, tmp_path):
     import matplotlib.pyplot as plt
 
     plt.close("all")
+
+
+def test_readme_python_examples_run(monkeypatch, tmp_path):
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    assert blocks, "the README has Python examples"
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for k, src in enumerate(blocks):  # later blocks build on earlier ones, as a reader would
+        exec(compile(src, f"README.md[python block {k}]", "exec"), namespace)  # noqa: S102

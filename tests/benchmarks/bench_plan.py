@@ -1,0 +1,105 @@
+"""Plans per second against the straightforward nested way, in one run.
+
+Run:  python tests/benchmarks/bench_plan.py [--plans 50] [--nested 3]
+
+A random model of 50 muscles x 7 joints, 3 targets (ratios in [0.5, 1.5]) and a bounded
+device of 8 pull-only actuators. pmfc.plan is timed on ``--plans`` random postures'
+torques; the straightforward way -- an outer ``scipy.optimize.minimize`` (SLSQP) over
+the actuator forces ``p`` with the targets as a penalty, calling a cvxpy Crowninshield
+solve for ``tau_task - E p`` inside, as a user of the paper would write it -- on
+``--nested`` of them (it is slow), extrapolated per plan. Both verdicts are reported:
+the nested way finds no proof of infeasibility and may stop at a non-plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import cvxpy as cp
+import numpy as np
+from scipy.optimize import minimize
+
+import pmfc
+
+
+def problem(seed: int = 0):
+    rng = np.random.default_rng(seed)
+    M, N, K = 7, 50, 8
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    E = rng.normal(0.0, 0.04, (M, K))
+    device = pmfc.LinearDevice(E, 0.0, 60.0)
+    taus = [(rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T for _ in range(200)]
+    return model, device, taus, rng
+
+
+def nested(model, device, tau, targets):
+    """Outer SLSQP over p, inner cvxpy Crowninshield (the straightforward way)."""
+    A, fmax, pcsa = model.paths.A, model.fmax, model.pcsa
+    f = cp.Variable(model.n_muscles)
+    th = cp.Parameter(model.n_coordinates)
+    inner = cp.Problem(cp.Minimize(cp.sum_squares(cp.multiply(1 / pcsa, f))), [A @ f == th, f >= 0, f <= fmax])
+    idx = np.array([model.muscle_index(m) for m in targets])
+    f0 = pmfc.estimate(model, np.zeros(model.n_coordinates), tau).forces
+    want = np.array([targets[m] for m in targets]) * f0[idx]
+    E = device.moment_arms
+
+    def forces(p):
+        th.value = tau - E @ p
+        inner.solve()
+        return f.value if f.value is not None else np.full(model.n_muscles, np.nan)
+
+    def objective(p):
+        fv = forces(p)
+        if not np.all(np.isfinite(fv)):
+            return 1e6
+        return 1e3 * np.sum(((fv[idx] - want) / want) ** 2) + np.sum(((fv - f0) / fmax) ** 2)
+
+    res = minimize(objective, np.zeros(E.shape[1]), method="SLSQP", bounds=[(0.0, 60.0)] * E.shape[1],
+                   options={"maxiter": 50})
+    fv = forces(res.x)
+    return bool(np.all(np.abs(fv[idx] - want) <= 1e-6 * want))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--plans", type=int, default=50)
+    ap.add_argument("--nested", type=int, default=3)
+    ap.add_argument("--max-nodes", type=int, default=5000, help="search limit per plan")
+    args = ap.parse_args()
+    model, device, taus, rng = problem()
+    f0s = [pmfc.estimate(model, np.zeros(7), t).forces for t in taus]
+    jobs = []
+    for t, f0 in zip(taus, f0s, strict=True):
+        active = np.flatnonzero(f0 > 1e-3 * model.fmax)
+        chosen = rng.choice(active, 3, replace=False)
+        jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+    q = np.zeros(7)
+    pmfc.plan(model, q, *jobs[0], device=device)  # warm up imports
+    print(f"50 muscles x 7 joints, 3 targets ({args.plans} plans each)")
+    for label, dev in (("ideal device", None), ("8 bounded actuators", device)):
+        t0 = time.perf_counter()
+        verdicts, nodes = [], []
+        for t, tg in jobs[: args.plans]:
+            try:
+                p = pmfc.plan(model, q, t, tg, device=dev, max_nodes=args.max_nodes)
+                verdicts.append(p.status)
+                nodes.append(p.certificate["nodes"])
+            except RuntimeError:  # the search limit: no verdict
+                verdicts.append("no verdict (node limit)")
+                nodes.append(args.max_nodes)
+        t_pmfc = (time.perf_counter() - t0) / args.plans
+        print(f"  pmfc.plan, {label}: {t_pmfc * 1e3:9.2f} ms/plan {1 / t_pmfc:9.1f} plans/s; nodes median "
+              f"{int(np.median(nodes))}, max {max(nodes)}; verdicts: "
+              + ", ".join(f"{v} {verdicts.count(v)}" for v in sorted(set(verdicts))))
+    t0 = time.perf_counter()
+    nested_ok = [nested(model, device, t, tg) for t, tg in jobs[: args.nested]]
+    t_nested = (time.perf_counter() - t0) / args.nested
+    print(f"  nested SLSQP + cvxpy, bounded device: {t_nested * 1e3:9.1f} ms/plan ({args.nested} plans); "
+          f"targets met: {sum(nested_ok)} of {len(nested_ok)}")
+    print(f"  ratio (last pmfc row): pmfc is {t_nested / t_pmfc:.2f}x the nested way's speed")
+
+
+if __name__ == "__main__":
+    main()
