@@ -33,13 +33,19 @@ non-target muscles and relaxes the others to ``0 <= a_k <= 1`` with no link to `
 (a superset of every pattern below it). An infeasible relaxation prunes its subtree;
 a relaxed solution whose free activations happen to equal ``clip(h(nu))`` is a true
 plan and the best one below its node. "Infeasible" therefore means every pattern was
-excluded: a proof, not a failed search. Node problems are solved by DAQP; an infeasible
-one is confirmed by HiGHS's LP before a subtree is pruned.
+excluded: a proof, not a failed search. Node problems are solved by DAQP (HiGHS's
+active-set QP where DAQP gives up) with a 1e-10 proximal term on the variables the
+objective leaves flat; an infeasible one is confirmed by HiGHS's LP before a subtree is
+pruned. Free targets are met through a null-space basis of their equalities, so they
+hold to rounding.
 
-The default (``exact=False``) returns the first plan found, improved by moves to
-neighbouring patterns while they lower ``Phi`` (optimal within its pattern, certified
-by the KKT residuals of that QP); ``exact=True`` runs the branch and bound to the global
-optimum of ``Phi``. Both give the same verdict.
+The default (``exact=False``) first tries the nominal (or previous frame's) pattern, then
+searches for the first plan, and improves it by moves to neighbouring patterns while
+they lower ``Phi`` (the node QP's optimum within its pattern); ``exact=True`` runs the
+branch and bound to the global optimum of ``Phi`` (up to the proximal term). Both give
+the same verdict. Every plan returned has passed :meth:`Plan.verify`. The search is
+exponential in the worst case: with bounded devices on large models it can take
+seconds or stop at ``max_nodes`` (an error, never an unproven verdict).
 """
 
 from __future__ import annotations
@@ -170,7 +176,8 @@ class Plan:
     states : ndarray of int8, shape (N,)
         Each muscle's state under the plan: -1 zero, 0 free, 1 saturated.
     certificate : dict
-        KKT residuals of the plan's QP in its pattern, and search statistics.
+        Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
+        fallbacks), the non-target objective and the :class:`Verification`.
     """
 
     feasible: bool
