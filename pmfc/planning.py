@@ -678,7 +678,24 @@ def _plan_one(
         return _Problem(B, H @ Z, H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc, fixed, w, ref,
                         sc[:, None] * Qp * sc[None, :], sc)
 
-    def search(pb: _Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def soft_guess() -> np.ndarray | None:
+        """A pattern from a local descent on the soft-target problem (a heuristic).
+
+        Fully decided patterns are true plans, and the nominal pattern is feasible for the
+        soft problem whenever the device can make zero torque; moving across boundaries
+        while the weighted target error drops often ends in the targets' pattern.
+        """
+        start = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
+        try:
+            node = _solve_node(soft, start, stats)
+            if node is None:
+                return None
+            _, pattern = _local_improve(soft, start, node, stats, max_moves=4 * N)
+        except _NodeFailure:
+            return None
+        return pattern
+
+    def search(pb: _Problem, guesses: tuple = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(nu, p, pattern) of the best plan found, or None if there is none (a proof)."""
         root = np.full(N, OPEN, dtype=np.int8)
         for j, al in pb.fixed.items():
@@ -688,12 +705,20 @@ def _plan_one(
         guess[list(pb.fixed)] = root[list(pb.fixed)]
         found = None
         if not exact:
-            try:
-                node = _solve_node(pb, guess, stats)
-            except _NodeFailure:
-                node = None
-            if node is not None:
-                found = (node, guess)
+            for g in (guess, *guesses):
+                if callable(g):
+                    g = g()
+                    if g is None:
+                        continue
+                    g = g.copy()
+                    g[list(pb.fixed)] = root[list(pb.fixed)]
+                try:
+                    node = _solve_node(pb, g, stats)
+                except _NodeFailure:
+                    node = None
+                if node is not None:
+                    found = (node, g)
+                    break
         if found is None:
             found = _branch_and_bound(pb, root, exhaustive=exact, stats=stats, max_nodes=max_nodes)
             if stats["truncated"]:
@@ -710,19 +735,21 @@ def _plan_one(
     fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
     result = None
     status = "infeasible"
+    # The soft-target problem: the nearest plan, and a source of first guesses.
+    wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
+    w_r, ref_r = w_a.copy(), a0.copy()
+    w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
+    ref_r[idx] = np.minimum(alpha, 1.0)
+    soft = problem({}, w_r, ref_r)
     if not over:
         pb = problem(fixed, w_a, a0)
-        result = search(pb) if pb is not None else None
+        result = search(pb, guesses=(soft_guess,)) if pb is not None else None
         if result is not None:
             status = "feasible"
     if result is None:
         reasons.extend(_diagnose(model, B, H, tau, ts, idx, alpha, labels, nominal))
         # The nearest plan: targets become soft (weighted relative errors).
-        wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
-        w_r, ref_r = w_a.copy(), a0.copy()
-        w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
-        ref_r[idx] = np.minimum(alpha, 1.0)
-        result = search(problem({}, w_r, ref_r))
+        result = search(soft)
         if result is None:
             reasons.append("the device cannot even keep the task without changing any muscle: "
                            "no plan satisfies its limits")
