@@ -175,6 +175,9 @@ class Plan:
     actuators : tuple of str
     states : ndarray of int8, shape (N,)
         Each muscle's state under the plan: -1 zero, 0 free, 1 saturated.
+    hand_force : ndarray, shape (3,), or None
+        With ``hand_force`` bounds given: the force the wearer exerts on the handle [N],
+        world frame, chosen by the plan (``tau_task`` then includes ``J^T F``).
     certificate : dict
         Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
         fallbacks), the non-target objective and the :class:`Verification`.
@@ -199,6 +202,7 @@ class Plan:
     actuators: tuple[str, ...]
     states: np.ndarray
     certificate: dict = field(default_factory=dict)
+    hand_force: np.ndarray | None = None
     _model: Model | None = None
     _torque_set: TorqueSet | None = None
 
@@ -369,12 +373,11 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     ub = np.concatenate([np.full(D, np.inf), np.ones(len(op)), pb.p_hi])
     G = np.array(G_rows) if G_rows else None
     h = np.array(h_rows) if h_rows else None
-    if A.shape[0] == 0:
-        A = b = None
-    return qpsolvers.Problem(P, qv, G, h, A, b, lb, ub), a_const, L, const
+    eq: tuple[Any, Any] = (A, b) if A.shape[0] else (None, None)
+    return qpsolvers.Problem(P, qv, G, h, *eq, lb, ub), a_const, L, const
 
 
-def _lp_feasible(problem: qpsolvers.Problem) -> bool:
+def _lp_feasible(problem: Any) -> bool:
     """Whether the node's constraints admit a point (HiGHS LP; exact verdict)."""
     bounds = list(zip(problem.lb, problem.ub, strict=True))
     bounds = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi) for lo, hi in bounds]
@@ -387,7 +390,7 @@ class _NodeFailure(CertificationError):
     """A node whose constraints are feasible (HiGHS LP) but whose QP no backend solved."""
 
 
-def _violation(problem: qpsolvers.Problem, x: np.ndarray) -> float:
+def _violation(problem: Any, x: np.ndarray) -> float:
     """Largest violation of a node's constraints at ``x``, each row scaled by its largest entry."""
     worst = float(np.max(np.maximum(problem.lb - x, 0.0), initial=0.0))
     worst = max(worst, float(np.max(np.maximum(x - problem.ub, 0.0), initial=0.0)))
@@ -402,6 +405,7 @@ def _violation(problem: qpsolvers.Problem, x: np.ndarray) -> float:
 
 def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
     """Solve a node; None when it is infeasible (confirmed by HiGHS's LP)."""
+    problem: Any
     problem, a_const, L, const = _node_qp(pb, states)
     stats["nodes"] += 1
     D, _, K = pb.sizes
@@ -426,8 +430,11 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
         sparse = qpsolvers.Problem(*(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m
                                      for m in (problem.P, problem.q, problem.G, problem.h, problem.A,
                                                problem.b, problem.lb, problem.ub)))
-        sol, best = None, (np.inf, None)
-        for name, opts in (("highs", {"output_flag": False, "time_limit": 0.5}), ("clarabel", {})):
+        sol = None
+        best: tuple[float, Any] = (np.inf, None)
+        fallbacks: tuple[tuple[str, dict[str, Any]], ...] = (
+            ("highs", {"output_flag": False, "time_limit": 0.5}), ("clarabel", {}))
+        for name, opts in fallbacks:
             try:
                 cand = qpsolvers.solve_problem(sparse, solver=name, **opts)
             except Exception:  # noqa: BLE001 - try the next one
@@ -448,7 +455,7 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
                     "the targets may be numerically ill-posed (e.g. a muscle nearly redundant with another)")
             sol = best[1]
             stats["inexact_nodes"] = stats.get("inexact_nodes", 0) + 1
-    z = sol.x
+    z: np.ndarray = np.asarray(sol.x)
     value = float(0.5 * z @ problem.P @ z + problem.q @ z + const)
     return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0))
 
@@ -562,9 +569,12 @@ def plan(
         :class:`pmfc.Force` [N] or :class:`pmfc.Activation`.
     device : IdealDevice, LinearDevice or None
         The assist device; ``None`` is an ideal device acting on every joint.
-    hand_force : None
-        Reserved for the wearer's force on a handle as a decision variable (not yet
-        supported: anything but ``None`` raises ``NotImplementedError``).
+    hand_force : float or (array_like, array_like), optional
+        Bounds of a force the wearer exerts on a handle [N], world frame, chosen by the
+        plan (the "motor task" of Ueda et al. 2010): a number ``r`` is the box
+        ``|F_i| <= r``, a pair gives ``(lower, upper)`` 3-vectors. It enters the task as
+        ``tau_task + J_hand(q)^T F``; the model needs a skeleton with a hand point.
+        ``None`` (default): no such force.
     nontarget : {"min_change", "relative", "min_assist"}
         What to minimise among the plans that hit the targets:
         ``"min_change"``: ``sum_k ((f_k - f0_k) / fmax_k)^2`` over the non-targets;
@@ -597,8 +607,7 @@ def plan(
     InfeasibleTorqueError
         If the muscles alone cannot produce ``tau_task`` (no nominal state exists).
     """
-    if hand_force is not None:
-        raise NotImplementedError("hand_force as a decision variable is not supported yet")
+    hand = _hand_bounds(hand_force)
     if nontarget not in NONTARGET_OBJECTIVES:
         raise ValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES}, got {nontarget!r}")
     Q, q_batch = model.check_posture(q)
@@ -611,23 +620,48 @@ def plan(
         Tau = np.broadcast_to(Tau, (T, Tau.shape[1]))
         out, warm = [], None
         for t in range(T):
-            p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm)
+            p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm, hand)
             warm = p.states
             out.append(p)
         return out
-    return _plan_one(model, Q[0], Tau[0], targets, device, nontarget, relax, exact, max_nodes, None)
+    return _plan_one(model, Q[0], Tau[0], targets, device, nontarget, relax, exact, max_nodes, None, hand)
+
+
+def _hand_bounds(hand_force: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(lower, upper)`` [N] of the wearer's hand force, from ``hand_force=``."""
+    if hand_force is None:
+        return None
+    if isinstance(hand_force, (int, float, np.number)):
+        r = float(hand_force)
+        if not np.isfinite(r) or r < 0:
+            raise ValueError(f"hand_force must be a bound >= 0 [N] or (lower, upper), got {hand_force}")
+        return np.full(3, -r), np.full(3, r)
+    try:
+        lo, hi = (np.asarray(b, dtype=float).reshape(3) for b in hand_force)
+    except (TypeError, ValueError):
+        raise ValueError("hand_force must be a number [N] (a box |F_i| <= r) or (lower, upper) "
+                         f"3-vectors [N], got {hand_force!r}") from None
+    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+        raise ValueError(f"hand_force needs lower <= upper [N], got {lo} and {hi}")
+    return lo, hi
 
 
 def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
     device: IdealDevice | LinearDevice | None, nontarget: str, relax: bool | float, exact: bool,
-    max_nodes: int, warm: np.ndarray | None,
+    max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Plan:
     nominal = estimate(model, q, tau)
     fmax = model.fmax
     idx, desired, labels = resolve_targets(targets, model.muscles, nominal.forces, fmax)
     dev = device if device is not None else IdealDevice()
     ts = dev.torque_set(model, q)
+    n_device = ts.E.shape[1]
+    J = None
+    if hand is not None:  # the wearer's hand force F: B a + E p - J^T F = tau_task
+        J = model.hand_jacobian(q)
+        ts = TorqueSet(np.hstack([ts.E, -J.T]), np.concatenate([ts.lower, hand[0]]),
+                       np.concatenate([ts.upper, hand[1]]), ts.actuators + ("F_x", "F_y", "F_z"))
     M, N, K = model.n_coordinates, model.n_muscles, ts.E.shape[1]
     B = np.asarray(nominal.moment_arms) * fmax
     c = (fmax / (model.specific_tension * model.pcsa)) ** 2
@@ -646,7 +680,9 @@ def _plan_one(
     w_a = np.zeros(N)
     if nontarget in ("min_change", "relative"):
         w_a[nt] = 1.0 if nontarget == "min_change" else 1.0 / np.maximum(a0[nt], 0.01) ** 2
-    Qp = ts.E.T @ ts.E if nontarget == "min_assist" else np.zeros((K, K))
+    Qp = np.zeros((K, K))
+    if nontarget == "min_assist":  # the device's torque only, not the hand's
+        Qp[:n_device, :n_device] = ts.E[:, :n_device].T @ ts.E[:, :n_device]
     stats = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
     # An ideal device (unit columns, unbounded) leaves the torque of its joints free:
     # those balance rows and actuators leave the QP (a smaller, better-conditioned one).
@@ -686,6 +722,7 @@ def _plan_one(
         while the weighted target error drops often ends in the targets' pattern.
         """
         start = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
+        assert soft is not None
         try:
             node = _solve_node(soft, start, stats)
             if node is None:
@@ -741,6 +778,7 @@ def _plan_one(
     w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
     ref_r[idx] = np.minimum(alpha, 1.0)
     soft = problem({}, w_r, ref_r)
+    assert soft is not None  # no fixed targets: nothing can be inconsistent
     if not over:
         pb = problem(fixed, w_a, a0)
         result = search(pb, guesses=(soft_guess,)) if pb is not None else None
@@ -755,10 +793,11 @@ def _plan_one(
                            "no plan satisfies its limits")
         elif relax:
             status = "relaxed"
-    out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H)
+    out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
+                   n_device, J)
     if result is not None:  # the non-target objective at the plan
         a, pf = out.forces / fmax, out.device_forces
-        value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp @ pf)
+        value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp[:n_device, :n_device] @ pf)
         out.certificate["objective"] = value
         object.__setattr__(out, "nontarget_change", value)
     return out
@@ -789,26 +828,45 @@ def _diagnose(model: Model, B: np.ndarray, H: np.ndarray, tau: np.ndarray, ts: T
     return out
 
 
+def _bounded_lsq(E: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``argmin |E x - r|`` over ``lo <= x <= hi`` (variables with ``lo == hi`` held there)."""
+    x = np.where(lo == hi, lo, 0.0)
+    free = lo < hi
+    if free.any():
+        x[free] = lsq_linear(E[:, free], r - E[:, ~free] @ x[~free], bounds=(lo[free], hi[free]),
+                             method="bvls", tol=1e-14).x
+    return x
+
+
 def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts: TorqueSet, idx: np.ndarray,
              desired: np.ndarray, labels: list[str], status: str, reasons: list[str],
              result: tuple[np.ndarray, np.ndarray, np.ndarray] | None, stats: dict, B: np.ndarray,
-             H: np.ndarray) -> Plan:
+             H: np.ndarray, n_device: int, J: np.ndarray | None) -> Plan:
+    """Build the Plan; ``ts`` may carry the hand force's 3 columns ``-J^T`` after the device's ``n_device``."""
     M, K = model.n_coordinates, ts.E.shape[1]
     fmax = model.fmax
+    hand = None if J is None else np.zeros(3)
     if result is None:  # no plan at all: report the nominal state
         a = np.asarray(nominal.activations)
         nu = np.asarray(nominal.eta) * 2.0 / model.specific_tension**2
-        p = np.zeros(K)
+        p = np.zeros(n_device)
         pattern = np.asarray(nominal.active_set).astype(np.int8)
         tau_assist = np.zeros(M)
     else:
-        nu, p, pattern = result
+        nu, x, pattern = result
         a = np.clip(H @ nu, 0.0, 1.0)  # the wearer's exact response to nu
-        tau_assist = tau - B @ a
-        # Actuator forces that make tau_assist exactly: bounded least squares (the QP's
-        # activations met the constraints to the solver's tolerance only).
+        # Actuator (and hand) forces that balance exactly: bounded least squares (the
+        # QP's activations met the constraints to the solver's tolerance only).
         if K:
-            p = lsq_linear(ts.E, tau_assist, bounds=(ts.lower, ts.upper), method="bvls", tol=1e-14).x
+            x = _bounded_lsq(ts.E, tau - B @ a, ts.lower, ts.upper)
+        p = x[:n_device]
+        tau_assist = ts.E[:, :n_device] @ p if n_device else np.zeros(M)
+        if J is not None:
+            hand = x[n_device:]
+            cap = np.abs(B).sum(axis=1).max() + 1.0
+            if np.max(np.abs(B @ a + ts.E @ x - tau)) > 1e-8 * cap:
+                raise CertificationError("the plan's torques do not balance with its hand force")
+    tau = B @ a + tau_assist if J is not None else tau  # the task with the wearer's hand force
     forces = a * fmax
     tau_human = tau - tau_assist
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -822,21 +880,24 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
             if abs(t.relative_error) > 1e-6:
                 reasons.append(f"{t.muscle}: wanted {t.wanted:.4g} N ({t.label}), the nearest plan gives "
                                f"{t.achieved:.4g} N ({100 * t.relative_error:+.2f} %)")
-    if result is not None and K and np.any(np.isfinite(ts.lower) | np.isfinite(ts.upper)):
-        at = [f"{ts.actuators[k]} at {'force_min' if abs(p[k] - ts.lower[k]) < 1e-9 else 'force_max'}"
-              for k in range(K)
-              if abs(p[k] - ts.lower[k]) < 1e-9 * max(1, abs(ts.lower[k])) or
-              abs(p[k] - ts.upper[k]) < 1e-9 * max(1, abs(ts.upper[k]))]
+    if result is not None and K:
+        xs = np.concatenate([p, hand]) if hand is not None else p
+        low = [abs(xs[k] - ts.lower[k]) < 1e-9 * max(1, abs(ts.lower[k])) for k in range(K)]
+        at = [f"{ts.actuators[k]} at {'lower' if low[k] else 'upper'} bound" for k in range(K)
+              if abs(xs[k] - ts.lower[k]) < 1e-9 * max(1, abs(ts.lower[k])) or
+              abs(xs[k] - ts.upper[k]) < 1e-9 * max(1, abs(ts.upper[k]))]
         if at:
-            reasons.append("device limits hit: " + ", ".join(at))
+            reasons.append("limits hit: " + ", ".join(at))
     certificate = dict(stats)
     states = np.where(a <= 0.0, kkt.ZERO, np.where(a >= 1.0, kkt.SATURATED, kkt.FREE)).astype(np.int8)
     out = Plan(
         feasible=status == "feasible", status=status, reasons=tuple(reasons), muscles=model.muscles,
         coordinates=model.coordinates, q=q.copy(), tau_task=tau.copy(), tau_human=tau_human,
         tau_assist=tau_assist, eta=model.specific_tension**2 * nu / 2.0, forces=forces, nominal=nominal,
-        ratios=ratios, targets=tres, nontarget_change=float("nan"), device_forces=p, actuators=ts.actuators,
-        states=states if result is not None else pattern, certificate=certificate, _model=model, _torque_set=ts,
+        ratios=ratios, targets=tres, nontarget_change=float("nan"), device_forces=p,
+        actuators=ts.actuators[:n_device], hand_force=hand,
+        states=states if result is not None else pattern, certificate=certificate, _model=model,
+        _torque_set=TorqueSet(ts.E[:, :n_device], ts.lower[:n_device], ts.upper[:n_device], ts.actuators[:n_device]),
     )
     if result is not None:
         ver = out.verify()

@@ -167,3 +167,25 @@ def test_seed_scenarios_on_arm26():
     assert any("inconsistent" in r for r in three.reasons)
     text = mixed.table()
     assert "TRIlat" in text and "x1.3" in text
+
+
+def test_hand_force_as_a_decision_variable():
+    """The wearer's force on a handle (Ueda et al. 2010's motor task) is chosen by the plan."""
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    no_device = pmfc.IdealDevice(joints=[])
+    assert pmfc.plan(model, q, tau, {"BIClong": 0.9}, device=no_device).status == "infeasible"
+    p = pmfc.plan(model, q, tau, {"BIClong": 0.9}, device=no_device, hand_force=20.0)
+    assert p.feasible and p.verify().ok
+    assert np.all(np.abs(p.hand_force) <= 20.0 + 1e-9)
+    J = model.hand_jacobian(q)
+    np.testing.assert_allclose(p.tau_task, tau + J.T @ p.hand_force, atol=1e-9)
+    np.testing.assert_allclose(p.tau_assist, 0.0, atol=1e-12)
+    box = pmfc.plan(model, q, tau, {"BIClong": 0.5}, hand_force=([-5, -5, 0], [5, 5, 0]))
+    assert box.feasible and box.hand_force[2] == 0.0
+    with pytest.raises(ValueError, match="lower <= upper"):
+        pmfc.plan(model, q, tau, {"BIClong": 0.5}, hand_force=([1, 1, 1], [0, 0, 0]))
+    arrays = pmfc.Model.from_arrays(np.array([[0.05, 0.01]]), pcsa=[1e-4, 1e-3])
+    with pytest.raises(pmfc.NoDynamicsError):
+        pmfc.plan(arrays, [0.0], [5.0], {"m0": 0.5}, hand_force=5.0)
