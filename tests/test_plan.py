@@ -189,3 +189,18 @@ def test_hand_force_as_a_decision_variable():
     arrays = pmfc.Model.from_arrays(np.array([[0.05, 0.01]]), pcsa=[1e-4, 1e-3])
     with pytest.raises(pmfc.NoDynamicsError):
         pmfc.plan(arrays, [0.0], [5.0], {"m0": 0.5}, hand_force=5.0)
+
+
+def test_rate_of_change_plot_renders(tmp_path):
+    pytest.importorskip("matplotlib", reason="pmfc.plot needs matplotlib (extra 'plot')")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pmfc.plot import rate_of_change
+
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    p = pmfc.plan(model, q, model.joint_torques(q, hand_force=[0.0, -19.8, 0.0]), {"BIClong": 0.5, "TRIlat": 1.3})
+    out = tmp_path / "fig7.png"
+    rate_of_change(p).figure.savefig(out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 5000
