@@ -180,7 +180,9 @@ class Plan:
         world frame, chosen by the plan (``tau_task`` then includes ``J^T F``).
     certificate : dict
         Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
-        fallbacks), the non-target objective and the :class:`Verification`.
+        fallbacks), ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within its
+        pattern: primal, dual, duality gap), the non-target objective and the
+        :class:`Verification`.
     """
 
     feasible: bool
@@ -458,6 +460,27 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
     z: np.ndarray = np.asarray(sol.x)
     value = float(0.5 * z @ problem.P @ z + problem.q @ z + const)
     return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0))
+
+
+def _pattern_kkt(pb: _Problem, pattern: np.ndarray) -> dict[str, float]:
+    """KKT residuals of the plan's QP within its pattern (DAQP's answer and duals).
+
+    ``primal``, ``dual`` and ``gap`` are qpsolvers' primal residual, dual residual and
+    duality gap of the reduced QP (scaled variables, including the proximal term);
+    NaN where DAQP gave no answer for it.
+    """
+    problem, *_ = _node_qp(pb, pattern)
+    nan = {"primal": float("nan"), "dual": float("nan"), "gap": float("nan")}
+    if problem.P.shape[0] == 0:
+        return {"primal": _violation(problem, np.zeros(0)), "dual": 0.0, "gap": 0.0}
+    try:
+        sol = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
+    except Exception:  # noqa: BLE001 - reported as not available
+        return nan
+    if not sol.found or sol.x is None:
+        return nan
+    return {"primal": float(sol.primal_residual()), "dual": float(sol.dual_residual()),
+            "gap": float(sol.duality_gap())}
 
 
 def _inconsistency(pb: _Problem, states: np.ndarray, node: _Node) -> np.ndarray:
@@ -767,6 +790,7 @@ def _plan_one(
         node, pattern = found
         if not exact:
             node, pattern = _local_improve(pb, pattern, node, stats, max_moves=4 * N)
+        stats["pattern_qp_kkt"] = _pattern_kkt(pb, pattern)
         return pb.nu_p + pb.Z @ node.y, node.p * pb.p_scale, pattern
 
     fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}

@@ -118,6 +118,9 @@ def test_fast_and_exact_verdicts_agree_and_plans_verify(problem):
             for t in p.targets:
                 assert abs(t.relative_error) <= 1e-6
             np.testing.assert_allclose(p.tau_human + p.tau_assist, p.tau_task, atol=1e-9)
+            k = p.certificate["pattern_qp_kkt"]  # optimal within its pattern
+            if np.isfinite(k["primal"]):
+                assert k["primal"] <= 1e-7 and k["dual"] <= 1e-6 and abs(k["gap"]) <= 1e-6, k
     if fast.feasible:  # exact is the global optimum (up to the solver's 1e-10 proximal term)
         assert exact.nontarget_change <= fast.nontarget_change + 1e-7 * max(1.0, fast.nontarget_change)
 
