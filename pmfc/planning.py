@@ -706,7 +706,7 @@ def _plan_one(
     Qp = np.zeros((K, K))
     if nontarget == "min_assist":  # the device's torque only, not the hand's
         Qp[:n_device, :n_device] = ts.E[:, :n_device].T @ ts.E[:, :n_device]
-    stats = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
+    stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
     # An ideal device (unit columns, unbounded) leaves the torque of its joints free:
     # those balance rows and actuators leave the QP (a smaller, better-conditioned one).
     ideal = (not np.any(np.isfinite(ts.lower)) and not np.any(np.isfinite(ts.upper))
