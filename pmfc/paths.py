@@ -121,7 +121,6 @@ class PolynomialPaths:
         self._col_muscle = np.array(col_muscle, dtype=int)
         self._col_coord = np.array(col_coord, dtype=int)
         self._col_lo, self._col_hi = np.array(col_lo), np.array(col_hi)
-        self._piecewise = bool(np.any(np.isfinite(self._col_lo) | np.isfinite(self._col_hi)))
         # Sum of columns into muscles.
         self._gather = np.zeros((len(columns), len(self.polynomials)))
         self._gather[np.arange(len(columns)), self._col_muscle] = 1.0
@@ -154,14 +153,6 @@ class PolynomialPaths:
             ))
         self._n_columns = len(columns)
 
-    def _gather_matrix(self, Q: np.ndarray) -> np.ndarray:
-        """Columns -> muscles: (C, N), or (T, C, N) where pieces depend on the posture."""
-        if not self._piecewise:
-            return self._gather
-        x = Q[:, self._col_coord]
-        on = (x >= self._col_lo) & (x < self._col_hi)
-        return on[:, :, None] * self._gather
-
     def lengths(self, Q: np.ndarray) -> np.ndarray:
         """Muscle-tendon lengths.
 
@@ -183,8 +174,7 @@ class PolynomialPaths:
                 cols[:, b.columns] = b.terms(b.powers(Q)) @ b.coef
             elif rows.size:
                 cols[np.ix_(rows, b.columns)] = b.terms(b.powers(Q[rows])) @ b.coef
-        G = self._gather_matrix(Q)
-        return cols @ G if G.ndim == 2 else np.einsum("tc,tcn->tn", cols, G)
+        return cols @ self._gather  # a piece's column is zero outside its interval
 
     def moment_arms(self, Q: np.ndarray) -> np.ndarray:
         """Moment arms ``A[t, i, j] = -dL_j/dq_i``, the exact derivative of :meth:`lengths`.
@@ -214,7 +204,7 @@ class PolynomialPaths:
                     cols[:, b.coords[v], b.columns] -= dT @ b.coef
                 else:
                     cols[rows[:, None], b.coords[v], b.columns[None, :]] -= dT @ b.coef
-        return cols @ self._gather_matrix(Q)  # (T, M, C) @ (C, N) or (T, C, N)
+        return cols @ self._gather  # (T, M, C) @ (C, N); pieces are zero outside their interval
 
 
 @dataclass(frozen=True)

@@ -715,17 +715,13 @@ def _plan_one(
 
     def problem(fixed: dict[int, float], w: np.ndarray, ref: np.ndarray) -> _Problem | None:
         """The scaled problem; None when the free targets' equalities are inconsistent."""
-        free_t = [j for j, al in fixed.items() if _target_state(al) == FREE]
-        if free_t:
-            HT, rhs = H[free_t], np.array([fixed[j] for j in free_t])
-            nu_p = np.linalg.lstsq(HT, rhs, rcond=None)[0]
-            if np.max(np.abs(HT @ nu_p - rhs)) > 1e-10 * max(rhs.max(), 1e-3):
-                return None
-            _, sv, Vt = np.linalg.svd(HT)
-            rank = int(np.sum(sv > 1e-12 * sv[0]))
-            Z = Vt[rank:].T
-        else:
+        system = _free_targets(H, fixed)
+        if system is None:
             nu_p, Z = np.zeros(M), np.eye(M)
+        else:
+            _, nu_p, Z, consistent, _ = system
+            if not consistent:
+                return None
         if ideal:  # joints with free torque drop out of the balance; the rest get none
             rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
             return _Problem(B[rows], H @ Z, H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)),
@@ -809,7 +805,7 @@ def _plan_one(
         if result is not None:
             status = "feasible"
     if result is None:
-        reasons.extend(_diagnose(model, B, H, tau, ts, idx, alpha, labels, nominal))
+        reasons.extend(_diagnose(model, H, ts, fixed))
         # The nearest plan: targets become soft (weighted relative errors).
         result = search(soft)
         if result is None:
@@ -827,22 +823,36 @@ def _plan_one(
     return out
 
 
-def _diagnose(model: Model, B: np.ndarray, H: np.ndarray, tau: np.ndarray, ts: TorqueSet, idx: np.ndarray,
-              alpha: np.ndarray, labels: list[str], nominal: Estimate) -> list[str]:
+def _free_targets(
+    H: np.ndarray, fixed: dict[int, float],
+) -> tuple[list[int], np.ndarray, np.ndarray, bool, float] | None:
+    """The free targets' equalities ``h_j(nu) = alpha_j``, solved once for the search and the reasons.
+
+    Returns ``(muscles, nu_p, Z, consistent, residual)``: the least-norm solution, a basis
+    of the null space, whether the residual ``max |H_T nu_p - alpha_T|`` [activation] is
+    at rounding level, and that residual; ``None`` without free targets.
+    """
+    free_t = [j for j, al in fixed.items() if _target_state(al) == FREE]
+    if not free_t:
+        return None
+    HT, rhs = H[free_t], np.array([fixed[j] for j in free_t])
+    nu_p = np.linalg.lstsq(HT, rhs, rcond=None)[0]
+    resid = float(np.max(np.abs(HT @ nu_p - rhs)))
+    _, sv, Vt = np.linalg.svd(HT)
+    rank = int(np.sum(sv > 1e-12 * sv[0]))
+    return free_t, nu_p, Vt[rank:].T, resid <= 1e-10 * max(rhs.max(), 1e-3), resid
+
+
+def _diagnose(model: Model, H: np.ndarray, ts: TorqueSet, fixed: dict[int, float]) -> list[str]:
     """Why targets cannot be met: the consistency of the targets and the device."""
     out = []
-    free = [(j, al) for j, al in zip(idx, alpha, strict=True) if _TOL < al < 1.0 - _TOL]
-    if free:
-        HT = H[[j for j, _ in free]]
-        rhs = np.array([al for _, al in free])
-        rank = np.linalg.matrix_rank(HT)
-        nu, *_ = np.linalg.lstsq(HT, rhs, rcond=None)
-        resid = float(np.linalg.norm(HT @ nu - rhs))
-        if resid > 1e-9 * max(1.0, float(np.linalg.norm(rhs))):
-            names = ", ".join(model.muscles[j] for j, _ in free)
-            out.append(
-                f"targets {names} are inconsistent: {len(free)} free targets but rank(A_T) = {rank}; "
-                f"least-squares residual {resid:.3g} in activations")
+    system = _free_targets(H, fixed)
+    if system is not None and not system[3]:
+        free_t, _, Z, _, resid = system
+        names = ", ".join(model.muscles[j] for j in free_t)
+        out.append(
+            f"targets {names} are inconsistent: {len(free_t)} free targets but rank(A_T) = "
+            f"{H.shape[1] - Z.shape[1]}; least-squares residual {resid:.3g} in activations")
     unact = np.flatnonzero(~np.any(ts.E != 0, axis=1))
     if unact.size:
         out.append("no assist at " + ", ".join(model.coordinates[i] for i in unact)

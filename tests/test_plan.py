@@ -79,9 +79,9 @@ def test_target_errors_are_clear():
     model, tau = random_model(6)
     f0 = pmfc.estimate(model, np.zeros(3), tau).forces
     idle = model.muscles[int(np.argmin(f0))]
-    if f0.min() == 0:
-        with pytest.raises(TargetError, match=rf"{idle}.*no force.*pmfc.Force"):
-            pmfc.plan(model, np.zeros(3), tau, {idle: 0.5})
+    assert f0.min() == 0  # this model has an idle muscle
+    with pytest.raises(TargetError, match=rf"{idle}.*no force.*pmfc.Force"):
+        pmfc.plan(model, np.zeros(3), tau, {idle: 0.5})
     with pytest.raises(pmfc.UnknownMuscleError, match="did you mean 'm1'"):
         pmfc.plan(model, np.zeros(3), tau, {"m1x": 0.5})
     with pytest.raises(TargetError, match="must be a finite number >= 0"):
@@ -120,14 +120,17 @@ def test_bounded_device_limits_hold_and_are_reported():
     j = int(np.argmax(f0))
     E = np.array([[0.04, -0.04], [0.02, 0.03]])
     dev = pmfc.LinearDevice(E, 0.0, 30.0)
-    for g in (0.9, 0.6, 0.3, 0.0):
+    statuses = []
+    for g in (1.0, 0.9, 0.6, 0.3, 0.0):  # 1.0: zero assist, inside the device's limits
         p = pmfc.plan(model, np.zeros(2), tau, {model.muscles[j]: g}, device=dev)
+        statuses.append(p.status)
         assert np.all(p.device_forces >= -1e-9) and np.all(p.device_forces <= 30 + 1e-9)
         np.testing.assert_allclose(E @ p.device_forces, p.tau_assist, atol=1e-8)
         if p.feasible:
             assert p.verify().ok
         else:
             assert p.reasons
+    assert statuses[0] == "feasible" and "infeasible" in statuses
 
 
 def test_unactuated_joint_gets_no_assist():
@@ -135,8 +138,8 @@ def test_unactuated_joint_gets_no_assist():
     f0 = pmfc.estimate(model, np.zeros(3), tau).forces
     j = int(np.argmax(f0))
     p = pmfc.plan(model, np.zeros(3), tau, {model.muscles[j]: 0.8}, device=pmfc.IdealDevice(joints=["q0", "q1"]))
-    if p.feasible:
-        assert abs(p.tau_assist[2]) < 1e-9 * np.abs(tau).max()
+    assert p.feasible and p.verify().ok
+    assert abs(p.tau_assist[2]) < 1e-9 * np.abs(tau).max()
 
 
 def test_batch_is_one_plan_per_frame():
