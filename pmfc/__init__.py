@@ -7,13 +7,15 @@ carry a chosen load while the task stays the same.
 from __future__ import annotations
 
 from . import kkt
-from .bundled import list_models, load_model
-from .device import IdealDevice, LinearDevice
+from .bundled import list_devices, list_models, load_device, load_model
+from .device import Device, IdealDevice, LinearDevice, PneumaticMuscle
 from .errors import (
     CertificationError,
+    DeviceTorqueError,
     InfeasibleTorqueError,
     ModelFileError,
     NoDynamicsError,
+    PressureRangeError,
     UnknownMuscleError,
 )
 from .estimation import Estimate, estimate, estimate_from_arrays
@@ -39,10 +41,16 @@ __all__ = [
     "Ratio",
     "IdealDevice",
     "LinearDevice",
+    "Device",
+    "PneumaticMuscle",
+    "load_device",
+    "list_devices",
     "SPECIFIC_TENSION",
     "load_model",
     "list_models",
     "InfeasibleTorqueError",
+    "DeviceTorqueError",
+    "PressureRangeError",
     "CertificationError",
     "ModelFileError",
     "NoDynamicsError",

@@ -21,6 +21,8 @@ __all__ = [
     "ModelFileError",
     "NoDynamicsError",
     "SolverNotFoundError",
+    "DeviceTorqueError",
+    "PressureRangeError",
     "close_names",
 ]
 
@@ -197,3 +199,52 @@ class NoDynamicsError(PmfcError, RuntimeError):
 
 class SolverNotFoundError(PmfcError, ValueError):
     """The requested solver backend is unknown or not installed."""
+
+
+class DeviceTorqueError(PmfcError, ValueError):
+    """A device cannot make the asked assist torque within its actuators' limits.
+
+    Attributes
+    ----------
+    joints : tuple of str
+        The coordinates where the nearest achievable torque falls short.
+    tau : ndarray, shape (M,)
+        The torque asked for [N·m].
+    nearest : ndarray, shape (M,)
+        The achievable torque closest to it (least squares) [N·m].
+    at_limits : tuple of str
+        The actuators at a force limit in that nearest torque, with the limit.
+    """
+
+    def __init__(self, coordinates: Sequence[str], tau: np.ndarray, nearest: np.ndarray,
+                 at_limits: Sequence[str], tol: float):
+        self.coordinates = tuple(coordinates)
+        self.tau = np.asarray(tau, dtype=float)
+        self.nearest = np.asarray(nearest, dtype=float)
+        short = np.abs(self.tau - self.nearest) > tol
+        self.joints = tuple(c for c, s in zip(self.coordinates, short, strict=True) if s)
+        self.at_limits = tuple(at_limits)
+        parts = [f"{c}: asked {t:.6g} N·m, nearest achievable {n:.6g} N·m"
+                 for c, t, n, s in zip(self.coordinates, self.tau, self.nearest, short, strict=True) if s]
+        lim = "; actuators at their limits: " + ", ".join(self.at_limits) if self.at_limits else ""
+        super().__init__("the device cannot make this torque (" + "; ".join(parts) + ")" + lim)
+
+
+class PressureRangeError(PmfcError, ValueError):
+    """An actuator force that needs a pressure outside the actuator's range (or a force outside its rating).
+
+    Attributes
+    ----------
+    actuator : str
+        The actuator's name.
+    force : float
+        The force asked for [N].
+    pressure : float
+        The pressure it would need [Pa] (NaN for a force outside the rating).
+    """
+
+    def __init__(self, actuator: str, force: float, pressure: float, problem: str):
+        self.actuator = actuator
+        self.force = float(force)
+        self.pressure = float(pressure)
+        super().__init__(f"actuator {actuator!r}: {problem}")

@@ -57,10 +57,10 @@ from typing import Any
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
-from scipy.optimize import linprog, lsq_linear
+from scipy.optimize import linprog
 
 from . import kkt
-from .device import IdealDevice, LinearDevice, TorqueSet
+from .device import Device, IdealDevice, LinearDevice, TorqueSet, _bounded_lsq
 from .errors import CertificationError
 from .estimation import Estimate, estimate
 from .model import Model, as_frames
@@ -178,6 +178,9 @@ class Plan:
     hand_force : ndarray, shape (3,), or None
         With ``hand_force`` bounds given: the force the wearer exerts on the handle [N],
         world frame, chosen by the plan (``tau_task`` then includes ``J^T F``).
+    pressures : ndarray, shape (K,), or None
+        With a pneumatic :class:`~pmfc.Device`: the pressure command of each actuator
+        [Pa] that makes ``device_forces`` at this posture (``device.pressures``).
     certificate : dict
         Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
         fallbacks), ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within its
@@ -205,6 +208,7 @@ class Plan:
     states: np.ndarray
     certificate: dict = field(default_factory=dict)
     hand_force: np.ndarray | None = None
+    pressures: np.ndarray | None = None
     _model: Model | None = None
     _torque_set: TorqueSet | None = None
 
@@ -569,7 +573,7 @@ def plan(
     tau_task: Any,
     targets: Mapping[str, Any],
     *,
-    device: IdealDevice | LinearDevice | None = None,
+    device: IdealDevice | LinearDevice | Device | None = None,
     hand_force: Any = None,
     nontarget: str = "min_change",
     relax: bool | float = False,
@@ -590,8 +594,11 @@ def plan(
     targets : mapping
         Muscle name -> ratio to the nominal force (a number, ``{"BRA": 0.5}``),
         :class:`pmfc.Force` [N] or :class:`pmfc.Activation`.
-    device : IdealDevice, LinearDevice or None
-        The assist device; ``None`` is an ideal device acting on every joint.
+    device : IdealDevice, LinearDevice, Device or None
+        The assist device; ``None`` is an ideal device acting on every joint. With a
+        pneumatic :class:`~pmfc.Device` the force bounds are those its actuators can
+        pull at this posture (pressure range and rating), and the plan carries their
+        pressure commands.
     hand_force : float or (array_like, array_like), optional
         Bounds of a force the wearer exerts on a handle [N], world frame, chosen by the
         plan (the "motor task" of Ueda et al. 2010): a number ``r`` is the box
@@ -671,7 +678,7 @@ def _hand_bounds(hand_force: Any) -> tuple[np.ndarray, np.ndarray] | None:
 
 def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
-    device: IdealDevice | LinearDevice | None, nontarget: str, relax: bool | float, exact: bool,
+    device: IdealDevice | LinearDevice | Device | None, nontarget: str, relax: bool | float, exact: bool,
     max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Plan:
     nominal = estimate(model, q, tau)
@@ -792,6 +799,14 @@ def _plan_one(
     fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
     result = None
     status = "infeasible"
+    empty = np.flatnonzero(ts.lower > ts.upper)
+    if empty.size:  # an actuator that cannot be within its ratings here: no plan at all
+        reasons.append("the device cannot be used at this posture: " + "; ".join(
+            ts.notes[k] if ts.notes else f"{ts.actuators[k]}: {ts.lower[k]:.4g} N > {ts.upper[k]:.4g} N"
+            for k in empty))
+        out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, None, stats, B, H,
+                       n_device, J)
+        return out
     # The soft-target problem: the nearest plan, and a source of first guesses.
     wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
     w_r, ref_r = w_a.copy(), a0.copy()
@@ -815,6 +830,8 @@ def _plan_one(
             status = "relaxed"
     out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
                    n_device, J)
+    if result is not None and isinstance(dev, Device):  # the pressure commands
+        object.__setattr__(out, "pressures", dev.pressures(dev.device_posture(model, q), out.device_forces))
     if result is not None:  # the non-target objective at the plan
         a, pf = out.forces / fmax, out.device_forces
         value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp[:n_device, :n_device] @ pf)
@@ -858,18 +875,12 @@ def _diagnose(model: Model, H: np.ndarray, ts: TorqueSet, fixed: dict[int, float
         out.append("no assist at " + ", ".join(model.coordinates[i] for i in unact)
                    + ": the muscles must make the task torque there alone")
     if np.any(np.isfinite(ts.lower)) or np.any(np.isfinite(ts.upper)):
-        out.append(f"device force limits: {np.round(ts.lower, 3).tolist()} <= p <= {np.round(ts.upper, 3).tolist()}")
+        if ts.notes:
+            out.append("device force limits at this posture: " + "; ".join(ts.notes))
+        else:
+            out.append(f"device force limits: {np.round(ts.lower, 3).tolist()} <= p <= "
+                       f"{np.round(ts.upper, 3).tolist()}")
     return out
-
-
-def _bounded_lsq(E: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """``argmin |E x - r|`` over ``lo <= x <= hi`` (variables with ``lo == hi`` held there)."""
-    x = np.where(lo == hi, lo, 0.0)
-    free = lo < hi
-    if free.any():
-        x[free] = lsq_linear(E[:, free], r - E[:, ~free] @ x[~free], bounds=(lo[free], hi[free]),
-                             method="bvls", tol=1e-14).x
-    return x
 
 
 def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts: TorqueSet, idx: np.ndarray,
@@ -922,6 +933,9 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
               abs(xs[k] - ts.upper[k]) < 1e-9 * max(1, abs(ts.upper[k]))]
         if at:
             reasons.append("limits hit: " + ", ".join(at))
+            hit = {a.split(" at ")[0] for a in at}
+            shown = " ".join(reasons)
+            reasons.extend(n for n in ts.notes if n.split(":")[0] in hit and n not in shown)
     certificate = dict(stats)
     states = np.where(a <= 0.0, kkt.ZERO, np.where(a >= 1.0, kkt.SATURATED, kkt.FREE)).astype(np.int8)
     out = Plan(

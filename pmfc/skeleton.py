@@ -191,6 +191,57 @@ class Skeleton:
             tau -= J.T @ hand_force
         return tau[self._perm]
 
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space mass matrix for one posture, in model coordinate order.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+
+        Returns
+        -------
+        ndarray, shape (M, M)
+            ``M(q)`` [kg·m²] (Pinocchio's CRBA), symmetric.
+        """
+        Mp = pin.crba(self.model, self.data, self._pin_vector(q))
+        Mp = np.triu(Mp) + np.triu(Mp, 1).T
+        return Mp[np.ix_(self._perm, self._perm)]
+
+    def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Coriolis, centrifugal and gravity torques for one state, model coordinate order.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+        qd : ndarray, shape (M,)
+            Coordinate velocities [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            ``C(q, qd) qd + g(q)`` [N·m] (Pinocchio's ``nonLinearEffects``).
+        """
+        h = pin.nonLinearEffects(self.model, self.data, self._pin_vector(q), self._pin_vector(qd))
+        return h[self._perm].copy()
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """Gravity torques for one posture, in model coordinate order.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            ``g(q)`` [N·m], the torque that holds the skeleton still against gravity.
+        """
+        g = pin.computeGeneralizedGravity(self.model, self.data, self._pin_vector(q))
+        return g[self._perm].copy()
+
     def hand_jacobian_pin(self, qp: np.ndarray) -> np.ndarray:
         """World-aligned linear Jacobian of the hand point, Pinocchio column order.
 
@@ -286,3 +337,48 @@ class Skeleton:
         jid, T = self._where[body]
         pin.forwardKinematics(self.model, self.data, self._pin_vector(q))
         return (self.data.oMi[jid] * T).act(np.asarray(point, float))
+
+    def body_names(self) -> tuple[str, ...]:
+        """Names of the skeleton's bodies (``"ground"`` first), for points fixed in them."""
+        return tuple(self._where)
+
+    def point_kinematics(
+        self, q: np.ndarray, bodies: Sequence[str], points: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World positions of points fixed in bodies, and their Jacobians.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+        bodies : sequence of str
+            The body each point is fixed in (``"ground"`` or a body name), length P.
+        points : ndarray, shape (P, 3)
+            The points in their bodies' frames [m].
+
+        Returns
+        -------
+        positions : ndarray, shape (P, 3)
+            World positions [m].
+        jacobians : ndarray, shape (P, 3, M)
+            ``d position / d q`` [m/rad], model coordinate order.
+
+        Raises
+        ------
+        KeyError
+            For an unknown body.
+        """
+        pin.computeJointJacobians(self.model, self.data, self._pin_vector(q))
+        pos = np.empty((len(bodies), 3))
+        jac = np.empty((len(bodies), 3, len(self.coordinates)))
+        for k, (body, point) in enumerate(zip(bodies, np.asarray(points, float), strict=True)):
+            jid, T = self._where[body]
+            oMi = self.data.oMi[jid]
+            p = (oMi * T).act(point)
+            pos[k] = p
+            # World-aligned joint Jacobian moved to the point: v_p = v_o + w x (p - o).
+            Jj = pin.getJointJacobian(self.model, self.data, jid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            r = p - oMi.translation
+            lin = Jj[:3] - np.cross(r[:, None], Jj[3:], axis=0)
+            jac[k] = lin[:, self._perm]
+        return pos, jac

@@ -1,0 +1,293 @@
+"""Pneumatic devices: geometry, the Hooke model, distribution, pressures, plans with them."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import pmfc
+from pmfc.bundled import list_devices, load_device
+from pmfc.device import PAM_DEFAULTS, Device, PneumaticMuscle
+from pmfc.errors import DeviceTorqueError, ModelFileError, PressureRangeError, UnknownNameError
+from pmfc.io.devicefile import device_from_dict, device_to_dict
+
+RNG = np.random.default_rng(7)
+SEED_Q = np.radians([0.0, 90.0])
+
+
+@pytest.fixture(scope="module")
+def arm26() -> pmfc.Model:
+    return pmfc.load_model("arm26")
+
+
+@pytest.fixture(scope="module")
+def orthosis4() -> Device:
+    return load_device("orthosis4")
+
+
+@pytest.fixture(scope="module")
+def ding2008() -> Device:
+    return load_device("ding2008")
+
+
+def working_postures(device: Device, n: int) -> np.ndarray:
+    doc = json.loads((pmfc.bundled.device_path(device.name)).read_text())
+    lo, hi = np.array([doc["working_range"][c] for c in device.kinematic_coordinates]).T
+    return lo + (hi - lo) * RNG.random((n, len(lo)))
+
+
+def test_bundled_devices_are_listed_and_name_their_model(orthosis4: Device, ding2008: Device) -> None:
+    assert {"orthosis4", "ding2008"} <= set(list_devices())
+    assert orthosis4.model == "arm26" and orthosis4.n_actuators == 4
+    assert orthosis4.coordinates == pmfc.load_model("arm26").coordinates
+    assert ding2008.n_actuators == 8
+    assert ding2008.coordinates == ("elbow_flexion", "pro_sup", "deviation", "flexion")
+    with pytest.raises(UnknownNameError, match="orthosis4"):
+        load_device("orthosis5")
+
+
+@pytest.mark.parametrize("name", ["orthosis4", "ding2008"])
+def test_moment_arms_are_minus_the_length_gradient(name: str) -> None:
+    device = load_device(name)
+    Q = working_postures(device, 20)
+    E = device.moment_arms(Q)
+    assert E.shape == (20, len(device.kinematic_coordinates), device.n_actuators)
+    h = 1e-6
+    for t, q in enumerate(Q):
+        for i in range(len(q)):
+            dq = np.zeros(len(q))
+            dq[i] = h
+            fd = -(device.lengths(q + dq) - device.lengths(q - dq)) / (2 * h)
+            np.testing.assert_allclose(E[t, i], fd, atol=1e-8)
+    np.testing.assert_allclose(device.moment_arms(Q[3]), E[3])  # batched == single
+
+
+def test_orthosis4_pairs_are_antagonists_over_the_working_range(orthosis4: Device) -> None:
+    E = orthosis4.moment_arms(working_postures(orthosis4, 200))
+    shoulder, elbow = 0, 1
+    assert np.all(E[:, shoulder, 0] > 0.015) and np.all(E[:, shoulder, 1] < -0.015)
+    assert np.all(E[:, elbow, 2] > 0.015) and np.all(E[:, elbow, 3] < -0.015)
+    assert np.all(np.abs(E[:, shoulder, 2:]) < 1e-12) and np.all(np.abs(E[:, elbow, :2]) < 1e-12)
+
+
+def test_ding2008_acts_on_each_dof_in_both_directions(ding2008: Device) -> None:
+    for q in working_postures(ding2008, 10):
+        ts = ding2008.torque_limits(q)
+        for i in range(4):
+            for sign in (1.0, -1.0):
+                tau = np.zeros(4)
+                tau[i] = sign * 0.2  # [N·m]
+                assert ts.contains(tau), (ding2008.kinematic_coordinates[i], sign, q)
+
+
+def test_the_seed_numbers_hold(orthosis4: Device) -> None:
+    """60 N at 0.4 MPa for a 20 mm actuator with eta = 6250 N/m, at its shortest working length."""
+    assert PAM_DEFAULTS == {"stiffness": 6250.0, "pressure_max": 0.4e6, "force_min": 0.0, "force_max": 60.0,
+                            "diameter": 0.02}
+    for a in orthosis4.pams:
+        assert (a.stiffness, a.pressure_max, a.force_max, a.diameter) == (6250.0, 0.4e6, 60.0, 0.02)
+    # The elbow flexor is shortest at the working range's most flexed posture (110°).
+    q = np.radians([0.0, 110.0])
+    L = orthosis4.lengths(q)[2]
+    l0, lp = orthosis4.free_length[2]
+    assert L == pytest.approx(lp + 60.0 / 6250.0, abs=2e-6)
+    assert orthosis4.forces(q, [0.0, 0.0, 0.4e6, 0.0])[2] == pytest.approx(60.0, abs=2e-2)
+    # Hooke: the force rises by eta * (l_0 - l_P) / P_max per pascal while taut.
+    q = np.radians([0.0, 60.0])
+    P = np.array([0.0, 0.0, 0.3e6, 0.0])
+    dP = np.array([0.0, 0.0, 1e3, 0.0])
+    slope = (orthosis4.forces(q, P + dP) - orthosis4.forces(q, P))[2] / 1e3
+    assert slope == pytest.approx(6250.0 * (l0 - lp) / 0.4e6, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ["orthosis4", "ding2008"])
+def test_pressures_and_forces_round_trip(name: str) -> None:
+    device = load_device(name)
+    for q in working_postures(device, 25):
+        lo, hi = device.force_limits(q)
+        f = lo + (hi - lo) * RNG.random(device.n_actuators)
+        P = device.pressures(q, f)
+        assert np.all((P >= 0) & (P <= device.pressure_max))
+        np.testing.assert_allclose(device.forces(q, P), f, atol=1e-9)
+        taut = f > 0
+        np.testing.assert_allclose(device.pressures(q, device.forces(q, P))[taut], P[taut], rtol=1e-9)
+    Q = working_postures(device, 4)
+    F = np.array([np.mean(device.force_limits(q), axis=0) for q in Q])
+    np.testing.assert_allclose(device.forces(Q, device.pressures(Q, F)), F, atol=1e-9)  # batched
+
+
+def test_a_force_needing_a_pressure_out_of_range_names_the_actuator(orthosis4: Device) -> None:
+    q = np.radians([0.0, 110.0])  # elbow flexor at its shortest: 60 N needs all 0.4 MPa
+    with pytest.raises(PressureRangeError, match="elbow_flexor") as e:
+        orthosis4.pressures(q, [0.0, 0.0, 61.0, 0.0])
+    assert "rating" in str(e.value)
+    q = np.radians([0.0, 125.0])  # shorter still: 60 N is out of reach of 0.4 MPa
+    with pytest.raises(PressureRangeError, match="elbow_flexor.*Pa") as e:
+        orthosis4.pressures(q, [0.0, 0.0, 60.0, 0.0])
+    assert e.value.pressure > 0.4e6
+    with pytest.raises(PressureRangeError, match="shoulder_extensor.*outside"):
+        orthosis4.forces(q, [0.0, 0.5e6, 0.0, 0.0])
+
+
+def test_pull_only_pairs_make_both_signs_and_one_actuator_only_one(arm26: pmfc.Model, orthosis4: Device) -> None:
+    ts = orthosis4.torque_limits(SEED_Q)
+    assert ts.contains([0.0, 1.0]) and ts.contains([0.0, -1.0])
+    assert ts.contains([1.0, 0.0]) and ts.contains([-1.0, 0.0])
+    flexor_only = Device([orthosis4.pams[2]], arm26, coordinates=["r_elbow_flex"], name="one")
+    one = flexor_only.torque_limits(SEED_Q)
+    assert one.contains([0.0, 1.0]) and not one.contains([0.0, -1.0])
+    with pytest.raises(DeviceTorqueError, match="r_elbow_flex.*nearest achievable 0") as e:
+        flexor_only.distribute(SEED_Q, [0.0, -1.0])
+    assert e.value.joints == ("r_elbow_flex",)
+    assert any("elbow_flexor at lower limit" in a for a in e.value.at_limits)
+
+
+def test_saturation_names_the_joint_the_nearest_torque_and_the_limits(orthosis4: Device) -> None:
+    E = orthosis4.moment_arms(SEED_Q)
+    most = E[1, 2] * 60.0  # the elbow flexor's torque at its rating [N·m]
+    p = orthosis4.distribute(SEED_Q, [0.0, most - 1e-6])
+    assert p[2] == pytest.approx(60.0, abs=1e-3)
+    with pytest.raises(DeviceTorqueError) as e:
+        orthosis4.distribute(SEED_Q, [0.0, most + 0.5])
+    assert e.value.joints == ("r_elbow_flex",)
+    assert e.value.nearest[1] == pytest.approx(most, rel=1e-9)
+    assert any(a.startswith("elbow_flexor at upper limit 60") for a in e.value.at_limits)
+
+
+def test_distribute_is_the_least_effort_or_least_pressure_split(orthosis4: Device) -> None:
+    from scipy.optimize import minimize
+
+    l0, lp = orthosis4.free_length.T
+    for q in working_postures(orthosis4, 10):
+        ts = orthosis4.torque_limits(q)
+        p_ref = ts.lower + (ts.upper - ts.lower) * RNG.random(4)
+        tau = ts.E @ p_ref
+        for objective in ("effort", "pressure"):
+            p = orthosis4.distribute(q, tau, objective=objective)
+            assert np.max(np.abs(ts.E @ p - tau)) <= 1e-9
+            assert np.all(p >= ts.lower - 1e-12) and np.all(p <= ts.upper + 1e-12)
+            L = orthosis4.lengths(q)
+
+            def phi(x: np.ndarray, objective: str = objective, L: np.ndarray = L) -> float:
+                if objective == "effort":
+                    return float(np.sum((x / 60.0) ** 2))
+                return float(np.sum(((l0 - L + x / 6250.0) / (l0 - lp)) ** 2))
+
+            def balance(x: np.ndarray, E: np.ndarray = ts.E, tau: np.ndarray = tau) -> np.ndarray:
+                return E @ x - tau
+
+            ref = minimize(phi, p_ref, constraints=[{"type": "eq", "fun": balance}],
+                           bounds=list(zip(ts.lower, ts.upper, strict=True)), method="SLSQP",
+                           options={"ftol": 1e-14, "maxiter": 500})
+            assert phi(p) <= ref.fun + 1e-9
+        # A preload keeps every actuator taut: co-contraction bounded below.
+        p = orthosis4.distribute(q, tau, preload=5.0)
+        assert np.all(p >= 5.0 - 1e-9) and np.max(np.abs(ts.E @ p - tau)) <= 1e-9
+
+
+def test_zero_assist_is_all_vented(orthosis4: Device) -> None:
+    q = np.radians([30.0, 60.0])
+    p = orthosis4.distribute(q, np.zeros(2))
+    np.testing.assert_allclose(p, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(orthosis4.pressures(q, p), 0.0)
+
+
+def test_an_actuator_spanning_an_undeclared_joint_is_an_error(arm26: pmfc.Model, orthosis4: Device) -> None:
+    d = Device(orthosis4.pams, arm26, coordinates=["r_elbow_flex"], name="elbow_only")
+    with pytest.raises(ValueError, match="shoulder_flexor.*r_shoulder_elev"):
+        d.moment_arms(SEED_Q)
+
+
+def test_plan_with_the_device_is_sound(arm26: pmfc.Model, orthosis4: Device) -> None:
+    tau = arm26.joint_torques(SEED_Q, hand_force=[0.0, -19.8, 0.0])
+    plan = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.9}, device=orthosis4)
+    assert plan.status == "feasible" and plan.verify().ok
+    E = orthosis4.moment_arms(SEED_Q)
+    assert np.max(np.abs(E @ plan.device_forces - plan.tau_assist)) <= 1e-9
+    lo, hi = orthosis4.force_limits(SEED_Q)
+    assert np.all(plan.device_forces >= lo - 1e-9) and np.all(plan.device_forces <= hi + 1e-9)
+    assert plan.pressures is not None
+    assert np.all((plan.pressures >= 0) & (plan.pressures <= 0.4e6))
+    np.testing.assert_allclose(orthosis4.forces(SEED_Q, plan.pressures), plan.device_forces, atol=1e-9)
+    est = pmfc.estimate(arm26, SEED_Q, plan.tau_human)
+    np.testing.assert_allclose(est.forces, plan.forces, atol=1e-6 * arm26.fmax.max())
+    assert est.forces[arm26.muscle_index("BIClong")] == pytest.approx(0.9 * plan.nominal.forces[3], rel=1e-6)
+
+
+def test_a_target_beyond_the_device_is_infeasible_with_its_limits(arm26: pmfc.Model, orthosis4: Device) -> None:
+    tau = arm26.joint_torques(SEED_Q, hand_force=[0.0, -19.8, 0.0])
+    plan = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.5}, device=orthosis4)
+    assert plan.status == "infeasible"
+    text = " ".join(plan.reasons)
+    assert "device force limits at this posture" in text and "elbow_flexor" in text
+    assert "limits hit" in text
+    # Ideal assist makes it; the pneumatic device's 60 N does not.
+    assert pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.5}).feasible
+    near = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.5}, device=orthosis4, relax=True)
+    assert near.status == "relaxed" and near.verify().ok
+    lo, hi = orthosis4.force_limits(SEED_Q)
+    assert np.all(near.device_forces >= lo - 1e-9) and np.all(near.device_forces <= hi + 1e-9)
+    achieved = near.targets[0].achieved / near.targets[0].nominal
+    assert 0.5 < achieved < 1.0  # as far as the device's limits let it go
+    # A ratio the device can just make is feasible, and the nearest plan could not do better.
+    assert pmfc.plan(arm26, SEED_Q, tau, {"BIClong": achieved + 1e-3}, device=orthosis4).feasible
+    assert not pmfc.plan(arm26, SEED_Q, tau, {"BIClong": achieved - 1e-3}, device=orthosis4).feasible
+
+
+def test_unactuated_joints_get_exactly_zero_assist(arm26: pmfc.Model, orthosis4: Device) -> None:
+    elbow = Device(orthosis4.pams[2:], arm26, coordinates=["r_elbow_flex"], name="elbow_pair")
+    tau = arm26.joint_torques(SEED_Q, hand_force=[0.0, -19.8, 0.0])
+    plan = pmfc.plan(arm26, SEED_Q, tau, {"TRIlat": 1.05}, device=elbow)
+    assert plan.status == "feasible" and plan.verify().ok
+    assert plan.tau_assist[0] == 0.0
+    assert plan.actuators == ("elbow_flexor", "elbow_extensor")
+
+
+def test_an_overstretched_actuator_makes_the_posture_unusable(arm26: pmfc.Model, orthosis4: Device) -> None:
+    stretched = Device([PneumaticMuscle("tight", orthosis4.pams[3].bodies, orthosis4.pams[3].points,
+                                        (0.20, 0.15))], arm26, name="tight")
+    lo, hi = stretched.force_limits(SEED_Q)  # 23 cm long, free at 20 cm: 190 N at 0 Pa
+    assert lo[0] > hi[0] == 60.0
+    plan = pmfc.plan(arm26, SEED_Q, arm26.joint_torques(SEED_Q), {"TRIlat": 1.0}, device=stretched)
+    assert plan.status == "infeasible"
+    assert any("cannot be used at this posture" in r and "tight" in r for r in plan.reasons)
+
+
+def test_device_posture_needs_the_device_coordinates(arm26: pmfc.Model, ding2008: Device) -> None:
+    with pytest.raises(ValueError, match="elbow_flexion"):
+        ding2008.torque_set(arm26, SEED_Q)
+
+
+def test_device_file_errors_name_the_field(arm26: pmfc.Model, orthosis4: Device) -> None:
+    doc = device_to_dict(orthosis4)
+    again = device_from_dict(doc, "x.json")
+    np.testing.assert_array_equal(again.moment_arms(SEED_Q), orthosis4.moment_arms(SEED_Q))
+    bad = json.loads(json.dumps(doc))
+    bad["actuators"][1]["free_length"] = [0.2, 0.3]
+    with pytest.raises(ModelFileError, match=r"actuators\[1\].*0 < l_P < l_0"):
+        device_from_dict(bad, "x.json")
+    bad = json.loads(json.dumps(doc))
+    bad["actuators"][0]["path"] = bad["actuators"][0]["path"][:1]
+    with pytest.raises(ModelFileError, match=r"actuators\[0\].path.*two points"):
+        device_from_dict(bad, "x.json")
+    bad = json.loads(json.dumps(doc))
+    bad["actuators"][2]["path"][0]["body"] = "r_humerous"
+    with pytest.raises(ModelFileError, match="r_humerus"):
+        device_from_dict(bad, "x.json")
+    bad = json.loads(json.dumps(doc))
+    bad["defaults"] = {"stifness": 1.0}
+    with pytest.raises(ModelFileError, match="defaults.stifness"):
+        device_from_dict(bad, "x.json")
+
+
+def test_bad_inputs_are_named(orthosis4: Device) -> None:
+    with pytest.raises(ValueError, match="r_elbow_flex"):
+        orthosis4.lengths([0.0, np.nan])
+    with pytest.raises(ValueError, match=r"shape \(2,\)"):
+        orthosis4.lengths([0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match="objective"):
+        orthosis4.distribute(SEED_Q, [0.0, 0.0], objective="cheap")
+    with pytest.raises(ValueError, match="free_length"):
+        PneumaticMuscle("x", ("base", "r_humerus"), [[0, 0, 0], [0, -0.1, 0]], (0.1, 0.2))
