@@ -20,6 +20,7 @@ from .errors import (
 )
 from .estimation import Estimate, estimate, estimate_from_arrays
 from .model import SPECIFIC_TENSION, Model
+from .orthosis import AttachedOrthosis, Mode, Orthosis, RangeOfMotionError, list_orthoses, load_orthosis
 from .planning import Plan, plan
 from .response import response, response_forces
 from .targets import Activation, Force, Ratio
@@ -46,6 +47,12 @@ __all__ = [
     "load_device",
     "list_devices",
     "SPECIFIC_TENSION",
+    "Orthosis",
+    "AttachedOrthosis",
+    "Mode",
+    "load_orthosis",
+    "list_orthoses",
+    "RangeOfMotionError",
     "load_model",
     "list_models",
     "InfeasibleTorqueError",

@@ -11,7 +11,8 @@ import pytest
 MODULES = [
     "pmfc", "pmfc.model", "pmfc.estimation", "pmfc.response", "pmfc.kkt", "pmfc.paths",
     "pmfc.skeleton", "pmfc.bundled", "pmfc.errors", "pmfc.plot", "pmfc.solvers",
-    "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.cli", "pmfc.planning", "pmfc.device", "pmfc.targets",
+    "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.io.devicefile", "pmfc.cli", "pmfc.planning", "pmfc.device",
+    "pmfc.targets", "pmfc.orthosis",
 ]
 
 
