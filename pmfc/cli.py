@@ -164,6 +164,59 @@ def _per_coordinate(text: str, model: Any, what: str, unit: str) -> dict[int, fl
     return out
 
 
+def _add_task_args(p: argparse.ArgumentParser) -> None:
+    """Model, posture and task-torque options shared by estimate and plan."""
+    p.add_argument("--model", default="arm26", help="bundled model name or model file (default arm26)")
+    p.add_argument("--posture", default="", metavar="NAME=DEG,...",
+                   help="joint angles [deg]; names may be abbreviated (elbow=90); others at the default posture")
+    p.add_argument("--hand-load", type=float, metavar="N",
+                   help="weight held in the hand [N], pulling along gravity")
+    p.add_argument("--hand-force", metavar="FX,FY,FZ", help="force on the hand [N], world frame")
+    p.add_argument("--torque", metavar="NAME=NM,...",
+                   help="joint torques [N·m] instead of the model's dynamics (for models without a skeleton)")
+
+
+def _task(args: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
+    """(model, q [rad], tau [N·m], hand force [N] or None) from the shared options."""
+    import numpy as np
+
+    model = _load_model_arg(args.model)
+    q = np.array(model.default_posture, dtype=float)
+    for i, deg in _per_coordinate(args.posture, model, "posture", "degrees").items():
+        q[i] = np.radians(deg)
+    if args.torque is not None:
+        if args.hand_load is not None or args.hand_force is not None:
+            raise ValueError("--torque replaces the dynamics: give it without --hand-load/--hand-force")
+        tau = np.zeros(model.n_coordinates)
+        for i, v in _per_coordinate(args.torque, model, "torque", "N·m").items():
+            tau[i] = v
+        return model, q, tau, None
+    force = np.zeros(3)
+    if args.hand_force is not None:
+        try:
+            force += np.array([float(x) for x in args.hand_force.split(",")])
+        except ValueError:
+            raise ValueError(f"--hand-force: expected FX,FY,FZ in N, got {args.hand_force!r}") from None
+        if force.shape != (3,):
+            raise ValueError(f"--hand-force: expected three numbers FX,FY,FZ [N], got {args.hand_force!r}")
+    if args.hand_load is not None:
+        g = np.asarray(model.gravity if model.gravity is not None else [0.0, -1.0, 0.0])
+        force += args.hand_load * g / np.linalg.norm(g)
+    return model, q, model.joint_torques(q, hand_force=force), force
+
+
+def _describe_task(model: Any, q: Any, tau: Any, force: Any) -> list[str]:
+    import numpy as np
+
+    posture = ", ".join(f"{c} {np.degrees(v):g}°" for c, v in zip(model.coordinates, q, strict=True))
+    lines = [f"model {model.name}: {posture}"]
+    if force is not None:
+        lines.append(f"hand force {np.round(force, 6).tolist()} N (world frame)")
+    lines.append("joint torques: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in
+                                                 zip(model.coordinates, tau, strict=True)))
+    return lines
+
+
 def _add_estimate(sub: Any) -> None:
     p = sub.add_parser(
         "estimate",
@@ -175,14 +228,7 @@ def _add_estimate(sub: Any) -> None:
         ),
         epilog="example: pmfc estimate --model arm26 --posture shoulder=0,elbow=90 --hand-load 19.8",
     )
-    p.add_argument("--model", default="arm26", help="bundled model name or model file (default arm26)")
-    p.add_argument("--posture", default="", metavar="NAME=DEG,...",
-                   help="joint angles [deg]; names may be abbreviated (elbow=90); others at the default posture")
-    p.add_argument("--hand-load", type=float, metavar="N",
-                   help="weight held in the hand [N], pulling along gravity")
-    p.add_argument("--hand-force", metavar="FX,FY,FZ", help="force on the hand [N], world frame")
-    p.add_argument("--torque", metavar="NAME=NM,...",
-                   help="joint torques [N·m] instead of the model's dynamics (for models without a skeleton)")
+    _add_task_args(p)
     p.add_argument("--exponent", type=float, default=2.0, help="criterion exponent r > 1 (default 2)")
     p.add_argument("--solver", help="first backend to try (default: pmfc's Newton method)")
     out = p.add_mutually_exclusive_group()
@@ -199,30 +245,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
 
     from .estimation import estimate
 
-    model = _load_model_arg(args.model)
-    q = np.array(model.default_posture, dtype=float)
-    for i, deg in _per_coordinate(args.posture, model, "posture", "degrees").items():
-        q[i] = np.radians(deg)
-    if args.torque is not None:
-        if args.hand_load is not None or args.hand_force is not None:
-            raise ValueError("--torque replaces the dynamics: give it without --hand-load/--hand-force")
-        tau = np.zeros(model.n_coordinates)
-        for i, v in _per_coordinate(args.torque, model, "torque", "N·m").items():
-            tau[i] = v
-        force = None
-    else:
-        force = np.zeros(3)
-        if args.hand_force is not None:
-            try:
-                force += np.array([float(x) for x in args.hand_force.split(",")])
-            except ValueError:
-                raise ValueError(f"--hand-force: expected FX,FY,FZ in N, got {args.hand_force!r}") from None
-            if force.shape != (3,):
-                raise ValueError(f"--hand-force: expected three numbers FX,FY,FZ [N], got {args.hand_force!r}")
-        if args.hand_load is not None:
-            g = np.asarray(model.gravity if model.gravity is not None else [0.0, -1.0, 0.0])
-            force += args.hand_load * g / np.linalg.norm(g)
-        tau = model.joint_torques(q, hand_force=force)
+    model, q, tau, force = _task(args)
     est = estimate(model, q, tau, exponent=args.exponent, solver=args.solver)
     if args.plot is not None:
         from .plot import muscle_forces
@@ -246,11 +269,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         for j, m in enumerate(model.muscles):
             print(f"{m},{est.forces[j]:.9g},{est.activations[j]:.9g},{model.fmax[j]:.9g}")
         return 0
-    posture = ", ".join(f"{c} {np.degrees(v):g}°" for c, v in zip(model.coordinates, q, strict=True))
-    print(f"model {model.name}: {posture}")
-    if force is not None:
-        print(f"hand force {np.round(force, 6).tolist()} N (world frame)")
-    print("joint torques: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in zip(model.coordinates, est.tau, strict=True)))
+    print("\n".join(_describe_task(model, q, est.tau, force)))
     print(est.table())
     print(f"solver {est.solver}; {est.kkt}")
     if args.plot is not None:
@@ -258,8 +277,158 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- plan -------------------------------------------------------------------------------
+def _parse_target(text: str, model: Any) -> tuple[str, Any]:
+    """``NAME=RATIO``, ``NAME=120N`` (a force) or ``NAME=0.2act`` (an activation)."""
+    from .targets import Activation, Force
+
+    if "=" not in text:
+        raise ValueError(f"--target: expected NAME=RATIO, NAME=FORCEN or NAME=ACTIVATIONact, got {text!r}")
+    name, _, value = (t.strip() for t in text.partition("="))
+    muscle = model.muscles[_resolve(name, model.muscles, "muscle")]
+    try:
+        if value.lower().endswith("act"):
+            return muscle, Activation(float(value[:-3]))
+        if value.upper().endswith("N"):
+            return muscle, Force(float(value[:-1]))
+        return muscle, float(value)
+    except ValueError:
+        raise ValueError(f"--target {name}: expected a ratio (0.5), a force (120N) or an activation (0.2act), "
+                         f"got {value!r}") from None
+
+
+def _load_device_arg(spec: str, model: Any) -> Any:
+    """A bundled device name or a device file path (attached to ``model`` when it names no other)."""
+    from .bundled import list_devices, load_device
+    from .io.devicefile import read_device
+
+    if spec in list_devices() or not (spec.endswith(".json") or Path(spec).exists()):
+        return load_device(spec)
+    return read_device(spec)
+
+
+def _add_plan(sub: Any) -> None:
+    p = sub.add_parser(
+        "plan",
+        help="plan the assist torque that makes target muscles carry target loads",
+        description=(
+            "Plan with pmfc.plan: the device torque for which the wearer's own optimal response gives the "
+            "target muscles their target forces, or a proof that none exists (with the reasons and, with "
+            "--relax, the nearest plan). Prints the verdict, the torques [N·m], the device's actuator forces "
+            "[N] and pressures [Pa], and the rate of change of every muscle."
+        ),
+        epilog="example: pmfc plan --posture elbow=90 --hand-load 19.8 --target BIClong=0.9 --device orthosis4",
+    )
+    _add_task_args(p)
+    p.add_argument("--target", action="append", default=[], metavar="NAME=VALUE", required=True,
+                   help="a target: ratio to the nominal force (BRA=0.5), a force (BRA=120N) or an activation "
+                        "(BRA=0.2act); repeat for several")
+    p.add_argument("--device", help="bundled device name or device file (default: an ideal device on every joint)")
+    p.add_argument("--relax", action="store_true", help="return the nearest plan when the targets cannot be met")
+    p.add_argument("--nontarget", default="min_change", choices=("min_change", "relative", "min_assist"),
+                   help="what to minimise among the plans that hit the targets (default min_change)")
+    p.add_argument("--exact", action="store_true", help="search every pattern for the global optimum")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--plot", metavar="FILE.png", type=Path, help="draw the rate of change of every muscle (Fig. 7)")
+    p.set_defaults(func=_cmd_plan)
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+
+    from .planning import plan
+
+    model, q, tau, force = _task(args)
+    targets = dict(_parse_target(t, model) for t in args.target)
+    device = _load_device_arg(args.device, model) if args.device else None
+    result = plan(model, q, tau, targets, device=device, relax=args.relax, nontarget=args.nontarget,
+                  exact=args.exact)
+    assert not isinstance(result, list)
+    if args.plot is not None:
+        from .plot import rate_of_change
+
+        rate_of_change(result).figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+    if args.json:
+        ver = result.certificate.get("verification")
+        print(json.dumps({
+            "model": model.name, "device": args.device, "status": result.status, "feasible": result.feasible,
+            "reasons": list(result.reasons),
+            "posture_deg": dict(zip(model.coordinates, np.degrees(q).tolist(), strict=True)),
+            "tau_task_Nm": result.tau_task.tolist(), "tau_human_Nm": result.tau_human.tolist(),
+            "tau_assist_Nm": result.tau_assist.tolist(),
+            "targets": [{"muscle": t.muscle, "label": t.label, "nominal_N": t.nominal, "wanted_N": t.wanted,
+                         "achieved_N": t.achieved} for t in result.targets],
+            "forces_N": dict(zip(model.muscles, result.forces.tolist(), strict=True)),
+            "nominal_N": dict(zip(model.muscles, result.nominal.forces.tolist(), strict=True)),
+            "actuators": dict(zip(result.actuators, result.device_forces.tolist(), strict=True)),
+            "pressures_Pa": None if result.pressures is None else
+            dict(zip(result.actuators, result.pressures.tolist(), strict=True)),
+            "verified": None if ver is None else bool(ver.ok),
+        }, indent=1))
+        return 0
+    print("\n".join(_describe_task(model, q, tau, force)))
+    print(f"plan: {result.status}" + (f" (device {args.device})" if args.device else " (ideal device)"))
+    for r in result.reasons:
+        print(f"  - {r}")
+    for label, v in (("tau_assist", result.tau_assist), ("tau_human", result.tau_human)):
+        print(f"{label}: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in zip(model.coordinates, v, strict=True)))
+    if args.device:
+        for k, a in enumerate(result.actuators):
+            pr = "" if result.pressures is None else f", {result.pressures[k] / 1e3:.2f} kPa"
+            print(f"  {a:24s} {result.device_forces[k]:9.3f} N{pr}")
+    print(result.table())
+    ver = result.certificate.get("verification")
+    if ver is not None:
+        print(f"re-solve check: {'passed' if ver.ok else 'FAILED'} (forces {ver.forces_error:.1e} fmax, "
+              f"targets {ver.target_error:.1e})")
+    if args.plot is not None:
+        print(f"wrote {args.plot}")
+    return 0
+
+
+# -- devices ----------------------------------------------------------------------------
+def _add_devices(sub: Any) -> None:
+    p = sub.add_parser(
+        "devices", help="list the bundled devices with their actuators and the model each fits",
+        description="List the assist devices bundled with pmfc (pmfc.list_devices()): the coordinates each "
+                    "acts on, the model it fits and its actuators' ratings.",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=_cmd_devices)
+
+
+def _cmd_devices(args: argparse.Namespace) -> int:
+    import json
+
+    from .bundled import list_devices, load_device
+
+    rows: list[dict[str, Any]] = []
+    for name in list_devices():
+        d = load_device(name)
+        rows.append({
+            "name": name, "model": d.model, "coordinates": list(d.coordinates), "description": d.description,
+            "actuators": [{"name": a.name, "force_N": [a.force_min, a.force_max], "pressure_max_Pa": a.pressure_max,
+                           "stiffness_N_per_m": a.stiffness, "free_length_m": list(a.free_length)} for a in d.pams],
+        })
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    for r in rows:
+        fits = f"fits model {r['model']}" if r["model"] else "on its own kinematic frame"
+        print(f"{r['name']}: {len(r['actuators'])} pneumatic muscles on {', '.join(r['coordinates'])} ({fits})")
+        print(f"  {r['description']}")
+        for a in r["actuators"]:
+            print(f"  {a['name']:24s} {a['force_N'][0]:g}-{a['force_N'][1]:g} N, 0-{a['pressure_max_Pa'] / 1e6:g} MPa, "
+                  f"eta {a['stiffness_N_per_m']:g} N/m")
+    return 0
+
+
 #: Subcommand registrars, in the order ``pmfc --help`` lists them.
-_COMMANDS: tuple[Callable[[Any], None], ...] = (_add_models, _add_estimate, _add_import_osim)
+_COMMANDS: tuple[Callable[[Any], None], ...] = (
+    _add_models, _add_devices, _add_estimate, _add_plan, _add_import_osim,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -50,6 +50,9 @@ seconds or stop at ``max_nodes`` (an error, never an unproven verdict).
 
 from __future__ import annotations
 
+import functools
+import os
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -409,6 +412,29 @@ def _violation(problem: Any, x: np.ndarray) -> float:
     return worst
 
 
+@functools.cache
+def _silence_highs_banner() -> None:
+    """Construct one HiGHS instance with stdout closed.
+
+    highspy prints its banner, once per process, on the first construction, whatever
+    the options (qpsolvers cannot pass them earlier); a library must not write to its
+    user's stdout.
+    """
+    try:
+        import highspy
+    except ImportError:  # pragma: no cover - qpsolvers then has no HiGHS backend either
+        return
+    sys.stdout.flush()
+    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
     """Solve a node; None when it is infeasible (confirmed by HiGHS's LP)."""
     problem: Any
@@ -432,6 +458,7 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
             return None
         # DAQP gives up on some degenerate nodes: HiGHS's active-set QP is as exact,
         # Clarabel (interior point) the last resort.
+        _silence_highs_banner()
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
         sparse = qpsolvers.Problem(*(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m
                                      for m in (problem.P, problem.q, problem.G, problem.h, problem.A,
