@@ -232,9 +232,13 @@ class Plan:
         """
         if self._model is None or self._torque_set is None:
             raise ValueError("this plan carries no model to verify against")
+        return self._compare(estimate(self._model, self.q, self.tau_human))
+
+    def _compare(self, est: Estimate) -> Verification:
+        """The verification against ``est``, the estimate of ``tau_human`` (one frame)."""
+        assert self._model is not None and self._torque_set is not None
         model, ts = self._model, self._torque_set
         fmax = model.fmax
-        est = estimate(model, self.q, self.tau_human)
         ferr = float(np.max(np.abs(est.forces - self.forces) / fmax))
         # Target error relative to the wanted force, counting the estimator's own certified
         # accuracy (1e-9 fmax): a target of a nearly idle muscle cannot be checked closer.
@@ -243,7 +247,7 @@ class Plan:
             j = self.muscles.index(t.muscle)
             e = max(abs(est.forces[j] - t.wanted) - 1e-9 * fmax[j], 0.0)
             terr = max(terr, e / t.wanted if t.wanted > 0 else e / fmax[j])
-        cap = np.abs(model.moment_arms(self.q) * fmax).sum(axis=1) + 1.0
+        cap = np.abs(np.asarray(est.moment_arms) * fmax).sum(axis=1) + 1.0
         balance = float(np.max(np.abs(self.tau_human + self.tau_assist - self.tau_task)))
         dev = float(max(
             np.max(np.abs(ts.E @ self.device_forces - self.tau_assist), initial=0.0),
@@ -336,34 +340,24 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     nz = D + len(op) + K
     a_const = np.zeros(N)
     L = np.zeros((N, nz))
-    G_rows, h_rows = [], []
-
-    def ineq(row_y: np.ndarray, rhs: float) -> None:
-        row = np.zeros(nz)
-        row[:D] = row_y
-        G_rows.append(row)
-        h_rows.append(rhs)
-
-    for j in range(N):
-        s = states[j]
-        if s == OPEN:
-            L[j, D + int(np.searchsorted(op, j))] = 1.0
-            continue
-        if j in pb.fixed:
-            a_const[j] = pb.fixed[j]
-            if s == FREE:  # h_j(nu) = alpha_j holds through nu_p and Z
-                continue
-        if s == FREE:  # a_j = h_j in [0, 1]
-            a_const[j] = pb.h_off[j]
-            L[j, :D] = pb.H[j]
-            ineq(pb.H[j], 1.0 - pb.h_off[j])
-            ineq(-pb.H[j], pb.h_off[j])
-        elif s == ZERO:  # a_j = 0, h_j <= 0
-            a_const[j] = 0.0
-            ineq(pb.H[j], -pb.h_off[j])
-        else:  # SAT: a_j = 1, h_j >= 1
-            a_const[j] = 1.0
-            ineq(-pb.H[j], pb.h_off[j] - 1.0)
+    L[op, D + np.arange(len(op))] = 1.0
+    fixed_free = np.array([j for j in pb.fixed if states[j] == FREE], dtype=int)
+    is_ff = np.zeros(N, dtype=bool)
+    is_ff[fixed_free] = True
+    a_const[fixed_free] = [pb.fixed[j] for j in fixed_free]  # h_j(nu) = alpha_j holds through nu_p and Z
+    free = np.flatnonzero((states == FREE) & ~is_ff)  # a_j = h_j in [0, 1]
+    zero = np.flatnonzero(states == ZERO)  # a_j = 0, h_j <= 0
+    sat = np.flatnonzero(states == SAT)  # a_j = 1, h_j >= 1
+    a_const[free] = pb.h_off[free]
+    L[free, :D] = pb.H[free]
+    a_const[sat] = 1.0
+    # Inequalities on y, muscle by muscle (a free muscle's upper bound, then its lower one).
+    rows_j = np.concatenate([free, free, zero, sat])
+    order = np.lexsort((np.repeat([0, 1, 0, 0], [len(free), len(free), len(zero), len(sat)]), rows_j))
+    Gy = np.concatenate([pb.H[free], -pb.H[free], pb.H[zero], -pb.H[sat]])[order]
+    h_all = np.concatenate([1.0 - pb.h_off[free], pb.h_off[free], -pb.h_off[zero], pb.h_off[sat] - 1.0])[order]
+    G_full = np.zeros((len(rows_j), nz))
+    G_full[:, :D] = Gy
     Ep = np.zeros((J, nz))
     Ep[:, D + len(op):] = pb.E
     A = pb.B @ L + Ep
@@ -380,8 +374,8 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     P[flat, flat] = _REG
     lb = np.concatenate([np.full(D, -np.inf), np.zeros(len(op)), pb.p_lo])
     ub = np.concatenate([np.full(D, np.inf), np.ones(len(op)), pb.p_hi])
-    G = np.array(G_rows) if G_rows else None
-    h = np.array(h_rows) if h_rows else None
+    G = G_full if len(rows_j) else None
+    h = h_all if len(rows_j) else None
     eq: tuple[Any, Any] = (A, b) if A.shape[0] else (None, None)
     return qpsolvers.Problem(P, qv, G, h, *eq, lb, ub), a_const, L, const
 
@@ -675,11 +669,16 @@ def plan(
             raise ValueError(f"q has {len(Q)} frames but tau_task has {len(Tau)}")
         Q = np.broadcast_to(Q, (T, Q.shape[1]))
         Tau = np.broadcast_to(Tau, (T, Tau.shape[1]))
+        # The nominal states and the re-solve checks of all frames are one batched estimate
+        # each; the search runs frame by frame, warm-started from the previous frame's pattern.
+        nominal = estimate(model, Q, Tau)
         out, warm = [], None
         for t in range(T):
-            p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm, hand)
+            p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm, hand,
+                          nominal=nominal.frame(t), verify=False)
             warm = p.states
             out.append(p)
+        _verify_batch(model, out)
         return out
     return _plan_one(model, Q[0], Tau[0], targets, device, nontarget, relax, exact, max_nodes, None, hand)
 
@@ -707,8 +706,10 @@ def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
     device: IdealDevice | LinearDevice | Device | None, nontarget: str, relax: bool | float, exact: bool,
     max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray] | None = None,
+    nominal: Estimate | None = None, verify: bool = True,
 ) -> Plan:
-    nominal = estimate(model, q, tau)
+    if nominal is None:
+        nominal = estimate(model, q, tau)
     fmax = model.fmax
     idx, desired, labels = resolve_targets(targets, model.muscles, nominal.forces, fmax)
     dev = device if device is not None else IdealDevice()
@@ -775,7 +776,7 @@ def _plan_one(
         while the weighted target error drops often ends in the targets' pattern.
         """
         start = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
-        assert soft is not None
+        soft = soft_problem()
         try:
             node = _solve_node(soft, start, stats)
             if node is None:
@@ -831,16 +832,20 @@ def _plan_one(
         reasons.append("the device cannot be used at this posture: " + "; ".join(
             ts.notes[k] if ts.notes else f"{ts.actuators[k]}: {ts.lower[k]:.4g} N > {ts.upper[k]:.4g} N"
             for k in empty))
-        out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, None, stats, B, H,
-                       n_device, J)
-        return out
+        return _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, None, stats, B, H,
+                        n_device, J)
     # The soft-target problem: the nearest plan, and a source of first guesses.
     wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
     w_r, ref_r = w_a.copy(), a0.copy()
     w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
     ref_r[idx] = np.minimum(alpha, 1.0)
-    soft = problem({}, w_r, ref_r)
-    assert soft is not None  # no fixed targets: nothing can be inconsistent
+
+    @functools.cache
+    def soft_problem() -> _Problem:
+        pb = problem({}, w_r, ref_r)
+        assert pb is not None  # no fixed targets: nothing can be inconsistent
+        return pb
+
     if not over:
         pb = problem(fixed, w_a, a0)
         result = search(pb, guesses=(soft_guess,)) if pb is not None else None
@@ -849,14 +854,14 @@ def _plan_one(
     if result is None:
         reasons.extend(_diagnose(model, H, ts, fixed))
         # The nearest plan: targets become soft (weighted relative errors).
-        result = search(soft)
+        result = search(soft_problem())
         if result is None:
             reasons.append("the device cannot even keep the task without changing any muscle: "
                            "no plan satisfies its limits")
         elif relax:
             status = "relaxed"
     out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
-                   n_device, J)
+                   n_device, J, verify=verify)
     if result is not None and isinstance(dev, Device):  # the pressure commands
         object.__setattr__(out, "pressures", dev.pressures(dev.device_posture(model, q), out.device_forces))
     if result is not None:  # the non-target objective at the plan
@@ -913,7 +918,7 @@ def _diagnose(model: Model, H: np.ndarray, ts: TorqueSet, fixed: dict[int, float
 def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts: TorqueSet, idx: np.ndarray,
              desired: np.ndarray, labels: list[str], status: str, reasons: list[str],
              result: tuple[np.ndarray, np.ndarray, np.ndarray] | None, stats: dict, B: np.ndarray,
-             H: np.ndarray, n_device: int, J: np.ndarray | None) -> Plan:
+             H: np.ndarray, n_device: int, J: np.ndarray | None, verify: bool = True) -> Plan:
     """Build the Plan; ``ts`` may carry the hand force's 3 columns ``-J^T`` after the device's ``n_device``."""
     M, K = model.n_coordinates, ts.E.shape[1]
     fmax = model.fmax
@@ -974,9 +979,25 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         states=states if result is not None else pattern, certificate=certificate, _model=model,
         _torque_set=TorqueSet(ts.E[:, :n_device], ts.lower[:n_device], ts.upper[:n_device], ts.actuators[:n_device]),
     )
-    if result is not None:
-        ver = out.verify()
-        certificate["verification"] = ver
-        if not ver.ok:
-            raise CertificationError(f"the plan failed its re-solve check: {ver}")
+    if result is not None:  # a batch verifies all its frames at once (``_verify_batch``)
+        certificate["verification"] = None
+        if verify:
+            _record_verification(out, out.verify())
     return out
+
+
+def _record_verification(plan: Plan, ver: Verification) -> None:
+    """Store a plan's re-solve check in its certificate; a failed one is an error, never a result."""
+    plan.certificate["verification"] = ver
+    if not ver.ok:
+        raise CertificationError(f"the plan failed its re-solve check: {ver}")
+
+
+def _verify_batch(model: Model, plans: list[Plan]) -> None:
+    """The re-solve checks of a batch of plans, as one batched estimate."""
+    todo = [p for p in plans if "verification" in p.certificate and p.certificate["verification"] is None]
+    if not todo:
+        return
+    est = estimate(model, np.array([p.q for p in todo]), np.array([p.tau_human for p in todo]))
+    for k, p in enumerate(todo):
+        _record_verification(p, p._compare(est.frame(k)))
