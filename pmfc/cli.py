@@ -425,9 +425,89 @@ def _cmd_devices(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- demo -------------------------------------------------------------------------------
+def _add_demo(sub: Any) -> None:
+    p = sub.add_parser(
+        "demo", help="the seed scenario end to end on the bundled models, with its figures",
+        description=(
+            "Run the seed paper's scenario (Ding, Ueda & Ogasawara 2008) on the bundled arm26: shoulder 0°, "
+            "elbow 90°, a 19.8 N dumbbell. Prints the nominal muscle forces (Fig. 6), a single target, a mixed "
+            "assist/resist pair and a three-target set that two joints cannot meet (with its proof and the "
+            "nearest plan), each with the rate of change of every muscle (Fig. 7), then the same with the "
+            "bundled pneumatic device orthosis4 (actuator forces and pressures). Figures go to --out."
+        ),
+    )
+    p.add_argument("--out", type=Path, default=Path("pmfc-demo"), help="folder for the figures (default pmfc-demo)")
+    p.add_argument("--no-plots", action="store_true", help="print only")
+    p.set_defaults(func=_cmd_demo)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .bundled import load_device, load_model
+    from .estimation import estimate
+    from .planning import Plan, plan
+
+    model = load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    load = [0.0, -19.8, 0.0]
+    tau = model.joint_torques(q, hand_force=load)
+    figures: list[tuple[str, Any]] = []
+    print("\n".join(_describe_task(model, q, tau, np.array(load))))
+    nominal = estimate(model, q, tau)
+    print("\n== nominal muscle forces (Crowninshield; the seed's Fig. 6) ==")
+    print(nominal.table())
+    print("note: BRA carries no force here in Crowninshield's optimum, so the seed's 'brachialis x0.5' is a ratio "
+          "of zero; BIClong takes its place. Brachioradialis and the wrist muscles are not in arm26.")
+    figures.append(("fig6_nominal.png", ("forces", nominal)))
+
+    def show(title: str, result: Plan, fig: str) -> None:
+        print(f"\n== {title}: {result.status} ==")
+        for r in result.reasons:
+            print(f"  - {r}")
+        print("tau_assist: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in
+                                          zip(model.coordinates, result.tau_assist, strict=True)))
+        if result.pressures is not None:
+            for k, a in enumerate(result.actuators):
+                print(f"  {a:20s} {result.device_forces[k]:8.3f} N  {result.pressures[k] / 1e3:8.2f} kPa")
+        print(result.table())
+        figures.append((fig, ("plan", result)))
+
+    ideal = [("single target BIClong x0.5 (ideal device)", {"BIClong": 0.5}, "fig7_single.png"),
+             ("assist BIClong x0.5, resist TRIlat x1.3 (ideal device)", {"BIClong": 0.5, "TRIlat": 1.3},
+              "fig7_pair.png")]
+    for title, targets, fig in ideal:
+        show(title, plan(model, q, tau, targets), fig)
+    three = {"BIClong": 0.5, "TRIlat": 1.3, "TRImed": 0.7}
+    verdict = plan(model, q, tau, three)
+    print(f"\n== three targets on two joints: {verdict.status} ==")
+    for r in verdict.reasons:
+        print(f"  - {r}")
+    show("the nearest plan (relax=True)", plan(model, q, tau, three, relax=True), "fig7_three_nearest.png")
+    device = load_device("orthosis4")
+    show("BIClong x0.9 with the pneumatic orthosis4", plan(model, q, tau, {"BIClong": 0.9}, device=device),
+         "fig7_orthosis4.png")
+    show("BIClong x0.5 with orthosis4, nearest plan within its 60 N actuators",
+         plan(model, q, tau, {"BIClong": 0.5}, device=device, relax=True), "fig7_orthosis4_nearest.png")
+    if args.no_plots:
+        return 0
+    try:
+        from .plot import muscle_forces, rate_of_change
+    except ImportError as e:  # pragma: no cover - without matplotlib
+        print(f"(no figures: {e})")
+        return 0
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name, (kind, obj) in figures:
+        ax = muscle_forces(obj) if kind == "forces" else rate_of_change(obj)
+        ax.figure.savefig(args.out / name, dpi=120, bbox_inches="tight")
+    print(f"\nwrote {len(figures)} figures to {args.out}/: " + ", ".join(n for n, _ in figures))
+    return 0
+
+
 #: Subcommand registrars, in the order ``pmfc --help`` lists them.
 _COMMANDS: tuple[Callable[[Any], None], ...] = (
-    _add_models, _add_devices, _add_estimate, _add_plan, _add_import_osim,
+    _add_models, _add_devices, _add_estimate, _add_plan, _add_demo, _add_import_osim,
 )
 
 

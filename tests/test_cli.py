@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import sys
 
+import numpy as np
 import pytest
 
+import pmfc
 from pmfc.cli import build_parser, main
 
 
@@ -123,3 +126,56 @@ def test_estimate_plot_writes_png(tmp_path, capsys):
     assert main(["estimate", "--posture", "elbow=90", "--hand-load", "19.8", "--plot", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 5000
     capsys.readouterr()
+
+
+def test_devices_lists_the_bundled_devices(capsys):
+    assert main(["devices"]) == 0
+    out = capsys.readouterr().out
+    assert "orthosis4: 4 pneumatic muscles on r_shoulder_elev, r_elbow_flex (fits model arm26)" in out
+    assert main(["devices", "--json"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    assert rows["ding2008"]["model"] is None and len(rows["ding2008"]["actuators"]) == 8
+
+
+def test_plan_matches_the_library(capsys, tmp_path):
+    args = ["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9",
+            "--device", "orthosis4"]
+    assert main(args + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    ref = pmfc.plan(model, q, model.joint_torques(q, hand_force=[0.0, -19.8, 0.0]), {"BIClong": 0.9},
+                    device=pmfc.load_device("orthosis4"))
+    assert out["status"] == "feasible" and out["verified"] is True
+    np.testing.assert_allclose(out["tau_assist_Nm"], ref.tau_assist, atol=1e-12)
+    np.testing.assert_allclose(list(out["pressures_Pa"].values()), ref.pressures, atol=1e-6)
+    png = tmp_path / "fig7.png"
+    assert main(args + ["--plot", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "plan: feasible (device orthosis4)" in text and "re-solve check: passed" in text
+    assert "kPa" in text and png.stat().st_size > 1000
+    # Absolute targets and the nearest plan.
+    assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=250N",
+                 "--target", "TRIlat=0.3act", "--relax", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [t["label"] for t in out["targets"]] == ["250 N", "a=0.3"]
+    assert out["targets"][0]["wanted_N"] == 250.0 and out["status"] in ("feasible", "relaxed")
+
+
+def test_plan_errors_name_the_muscle(capsys):
+    assert main(["plan", "--target", "BRX=0.5"]) == 1
+    assert "did you mean 'BRA'" in capsys.readouterr().err
+    assert main(["plan", "--target", "BRA=half"]) == 1
+    assert "ratio (0.5), a force (120N) or an activation (0.2act)" in capsys.readouterr().err
+    assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BRA=0.5"]) == 1
+    assert "carries no force in the nominal state" in capsys.readouterr().err
+
+
+def test_demo_runs_the_seed_scenario(capsys, tmp_path):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "three targets on two joints: infeasible" in out
+    assert "are inconsistent: 3 free targets but rank(A_T) = 2" in out
+    assert "BIClong x0.9 with the pneumatic orthosis4: feasible" in out
+    figs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(figs) == 6 and all((tmp_path / f).stat().st_size > 1000 for f in figs)
