@@ -447,7 +447,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     from .bundled import load_device, load_model
     from .estimation import estimate
-    from .planning import Plan, plan
+    from .planning import Plan
+    from .planning import plan as plan_any
+
+    def plan(*a: Any, **k: Any) -> Plan:
+        result = plan_any(*a, **k)
+        assert isinstance(result, Plan)  # one posture: one plan
+        return result
 
     model = load_model("arm26")
     q = np.radians([0.0, 90.0])

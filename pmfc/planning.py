@@ -69,7 +69,7 @@ from .estimation import Estimate, estimate
 from .model import Model, as_frames
 from .targets import resolve_targets
 
-__all__ = ["Plan", "TargetResult", "Verification", "plan", "NONTARGET_OBJECTIVES"]
+__all__ = ["Plan", "TargetResult", "Verification", "HandForceBounds", "plan", "NONTARGET_OBJECTIVES"]
 
 #: Non-target objectives ``nontarget=`` accepts (see :func:`plan`).
 NONTARGET_OBJECTIVES = ("min_change", "relative", "min_assist")
@@ -303,6 +303,7 @@ class _Problem:
     ref: np.ndarray  # (N,)
     Qp: np.ndarray  # (K, K)
     p_scale: np.ndarray  # (K,) actuator force = p_scale * solver variable
+    hand_norm: float | None = None  # |F| <= hand_norm [N]; F = the last 3 actuator columns
 
     @property
     def sizes(self) -> tuple[int, int, int]:
@@ -440,6 +441,13 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
             stats["pruned_infeasible"] += 1
             return None
         return _Node(const, np.zeros(0), a_const.copy(), np.zeros(0))
+    if pb.hand_norm is not None:  # a norm-bounded hand force: a second-order cone programme
+        zc = _solve_socp(problem, pb, stats)
+        if zc is None:
+            stats["pruned_infeasible"] += 1
+            return None
+        value = float(0.5 * zc @ problem.P @ zc + problem.q @ zc + const)
+        return _Node(value, zc[:D], a_const + L @ zc, zc[len(zc) - K:])
     try:
         sol = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
     except Exception:  # noqa: BLE001 - a backend failure is decided by the LP below
@@ -487,6 +495,118 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
     return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0))
 
 
+def _socp_data(problem: Any, pb: _Problem) -> tuple[Any, np.ndarray, Any, np.ndarray, list[Any], int]:
+    """Clarabel's form of a node with ``|F| <= hand_norm``: ``A x + s = b``, ``s`` in the cones.
+
+    Rows: the equalities (zero cone), the inequalities and finite bounds (non-negative
+    cone), then ``(hand_norm, sc_F * F_scaled)`` in the second-order cone. Returns
+    ``(P, q, A, b, cones, n_nonneg)``.
+    """
+    import clarabel
+
+    n = problem.P.shape[0]
+    eye = np.eye(n)
+    blocks, rhs = [], []
+    if problem.A is not None and problem.A.shape[0]:
+        blocks.append(problem.A)
+        rhs.append(problem.b)
+    n_eq = sum(b.shape[0] for b in blocks)
+    lo, hi = np.isfinite(problem.lb), np.isfinite(problem.ub)
+    ineq = [problem.G] if problem.G is not None else []
+    ineq_rhs = [problem.h] if problem.h is not None else []
+    G = np.vstack(ineq + [-eye[lo], eye[hi]])
+    h = np.concatenate(ineq_rhs + [-problem.lb[lo], problem.ub[hi]])
+    blocks.append(G)
+    rhs.append(h)
+    F = np.arange(n - 3, n)
+    cone = np.zeros((4, n))
+    cone[np.arange(1, 4), F] = -pb.p_scale[-3:]
+    blocks.append(cone)
+    rhs.append(np.r_[pb.hand_norm, np.zeros(3)])
+    cones = ([clarabel.ZeroConeT(n_eq)] if n_eq else []) + [clarabel.NonnegativeConeT(len(h)),
+                                                             clarabel.SecondOrderConeT(4)]
+    return (sp.csc_matrix(np.triu(problem.P)), np.asarray(problem.q, float), sp.csc_matrix(np.vstack(blocks)),
+            np.concatenate(rhs), cones, len(h))
+
+
+def _clarabel(problem: Any, pb: _Problem, tol: float) -> tuple[Any, Any, np.ndarray]:
+    """Clarabel's solution of a node's cone programme at tolerance ``tol``: ``(solution, A, b)``."""
+    import clarabel
+
+    P, q, A, b, cones, _ = _socp_data(problem, pb)
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.max_iter = 400
+    settings.tol_feas = settings.tol_gap_abs = settings.tol_gap_rel = tol
+    return clarabel.DefaultSolver(P, q, A, b, cones, settings).solve(), A, b
+
+
+def _solve_socp(problem: Any, pb: _Problem, stats: dict) -> np.ndarray | None:
+    """A node with a norm-bounded hand force, by Clarabel; None when infeasible.
+
+    Infeasibility is accepted only with a certificate checked here: Clarabel's ray
+    ``z`` in the dual cone with ``A^T z = 0`` to 1e-6 relative to ``|A| |z|`` and
+    ``b^T z < 0`` (Farkas' lemma for the cone programme), or HiGHS's verdict that the
+    node is infeasible even with the ball relaxed to its bounding box.
+    """
+    statuses = []
+    for tol in (1e-10, 1e-8):
+        sol, A, b = _clarabel(problem, pb, tol)
+        status = str(sol.status)
+        statuses.append(status)
+        if status in ("Solved", "AlmostSolved"):
+            x = np.asarray(sol.x)
+            x[-3:] = _into_ball(x[-3:] * pb.p_scale[-3:], float(pb.hand_norm)) / pb.p_scale[-3:]  # type: ignore[arg-type]
+            if _violation(problem, x) <= 1e-8:
+                return x
+        if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
+            z = np.asarray(sol.z)
+            zs, As, bz = float(np.abs(z).max()), float(abs(A).max()), float(b @ z)
+            if zs > 0 and bz < -1e-9 * zs * max(float(np.abs(b).max()), 1.0) and \
+                    np.max(np.abs(A.T @ z)) <= 1e-6 * As * zs:
+                return None
+        stats["fallbacks"] = stats.get("fallbacks", 0) + 1
+    # Undecided (a node whose feasible set only touches the ball, or misses it by a hair):
+    # the smallest hand force the node's other constraints allow decides it.
+    if not _lp_feasible(problem):
+        return None
+    least = _least_hand_force(problem, pb)
+    if least is None:
+        raise _NodeFailure(f"Clarabel could not decide a node with a norm-bounded hand force (status {statuses})")
+    x = least
+    r_min = float(np.linalg.norm(x[-3:] * pb.p_scale[-3:]))
+    if r_min > float(pb.hand_norm) * (1 + 1e-7):  # type: ignore[arg-type]
+        return None
+    x[-3:] = _into_ball(x[-3:] * pb.p_scale[-3:], float(pb.hand_norm)) / pb.p_scale[-3:]  # type: ignore[arg-type]
+    stats["tangent_nodes"] = stats.get("tangent_nodes", 0) + 1
+    return x
+
+
+def _least_hand_force(problem: Any, pb: _Problem) -> np.ndarray | None:
+    """The point of a node (ball relaxed to its box) with the least ``|F|``: a convex QP, certified by DAQP."""
+    n = problem.P.shape[0]
+    P = np.eye(n) * _REG
+    P[np.arange(n - 3, n), np.arange(n - 3, n)] = pb.p_scale[-3:] ** 2
+    dense = (P, np.zeros(n), problem.G, problem.h, problem.A, problem.b, problem.lb, problem.ub)
+    for solver in ("daqp", "clarabel"):
+        qp = qpsolvers.Problem(*(sp.csc_matrix(m) if solver == "clarabel" and isinstance(m, np.ndarray) and m.ndim == 2
+                                 else m for m in dense))
+        try:
+            sol = qpsolvers.solve_problem(qp, solver=solver)
+        except Exception:  # noqa: BLE001 - try the next one
+            continue
+        if sol.found and sol.x is not None and _violation(problem, sol.x) <= 1e-9 and \
+                float(sol.dual_residual()) <= 1e-8:
+            return np.asarray(sol.x)
+    return None
+
+
+def _into_ball(F: np.ndarray, radius: float) -> np.ndarray:
+    """``F`` moved onto the ball ``|F| <= radius`` when it lies outside by rounding."""
+    n = float(np.linalg.norm(F))
+    return F * (radius / n) if n > radius else F
+
+
 def _pattern_kkt(pb: _Problem, pattern: np.ndarray) -> dict[str, float]:
     """KKT residuals of the plan's QP within its pattern (DAQP's answer and duals).
 
@@ -498,6 +618,12 @@ def _pattern_kkt(pb: _Problem, pattern: np.ndarray) -> dict[str, float]:
     nan = {"primal": float("nan"), "dual": float("nan"), "gap": float("nan")}
     if problem.P.shape[0] == 0:
         return {"primal": _violation(problem, np.zeros(0)), "dual": 0.0, "gap": 0.0}
+    if pb.hand_norm is not None:  # Clarabel's residuals of the cone programme
+        sol, _, _ = _clarabel(problem, pb, 1e-10)
+        if str(sol.status) not in ("Solved", "AlmostSolved"):
+            return nan
+        return {"primal": float(sol.r_prim), "dual": float(sol.r_dual),
+                "gap": float(abs(sol.obj_val - sol.obj_val_dual))}
     try:
         sol = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
     except Exception:  # noqa: BLE001 - reported as not available
@@ -620,10 +746,13 @@ def plan(
         pneumatic :class:`~pmfc.Device` the force bounds are those its actuators can
         pull at this posture (pressure range and rating), and the plan carries their
         pressure commands.
-    hand_force : float or (array_like, array_like), optional
+    hand_force : float, (array_like, array_like) or HandForceBounds, optional
         Bounds of a force the wearer exerts on a handle [N], world frame, chosen by the
         plan (the "motor task" of Ueda et al. 2010): a number ``r`` is the box
-        ``|F_i| <= r``, a pair gives ``(lower, upper)`` 3-vectors. It enters the task as
+        ``|F_i| <= r``, a pair gives ``(lower, upper)`` 3-vectors, and
+        ``pmfc.HandForceBounds(norm=r)`` the ball ``|F| <= r`` (optionally with a box;
+        the search's node problems are then second-order cone programmes, solved and
+        certified by Clarabel). It enters the task as
         ``tau_task + J_hand(q)^T F``; the model needs a skeleton with a hand point.
         ``None`` (default): no such force.
     nontarget : {"min_change", "relative", "min_assist"}
@@ -683,29 +812,71 @@ def plan(
     return _plan_one(model, Q[0], Tau[0], targets, device, nontarget, relax, exact, max_nodes, None, hand)
 
 
-def _hand_bounds(hand_force: Any) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(lower, upper)`` [N] of the wearer's hand force, from ``hand_force=``."""
+@dataclass(frozen=True)
+class HandForceBounds:
+    """Bounds of the force the wearer exerts on a handle (``pmfc.plan(..., hand_force=...)``).
+
+    Attributes
+    ----------
+    norm : float or None
+        ``|F| <= norm`` [N] (Euclidean norm); ``None`` for no norm bound.
+    lower, upper : array_like of shape (3,), or None
+        The box ``lower <= F <= upper`` [N], world frame; ``None`` for no box.
+    """
+
+    norm: float | None = None
+    lower: Any = None
+    upper: Any = None
+
+
+def _hand_bounds(hand_force: Any) -> tuple[np.ndarray, np.ndarray, float | None] | None:
+    """``(lower, upper, norm)`` [N] of the wearer's hand force, from ``hand_force=``.
+
+    The box always bounds F (with a norm bound, by the ball's bounding box as well).
+    """
     if hand_force is None:
         return None
+    if isinstance(hand_force, HandForceBounds):
+        norm = hand_force.norm
+        if norm is None and hand_force.lower is None and hand_force.upper is None:
+            raise ValueError("HandForceBounds needs a norm [N] or a box (lower, upper) [N]")
+        if norm is not None and not (np.isfinite(norm) and norm >= 0):
+            raise ValueError(f"HandForceBounds.norm must be a bound >= 0 [N], got {norm}")
+        r = np.inf if norm is None else float(norm)
+        lo = np.full(3, -r) if hand_force.lower is None else np.maximum(_three(hand_force.lower, "lower"), -r)
+        hi = np.full(3, r) if hand_force.upper is None else np.minimum(_three(hand_force.upper, "upper"), r)
+        if np.any(lo > hi):
+            raise ValueError(f"hand_force needs lower <= upper [N] (within the norm bound), got {lo} and {hi}")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise ValueError("hand_force: a box without a norm bound must be finite on every axis [N]")
+        return lo, hi, None if norm is None else float(norm)
     if isinstance(hand_force, (int, float, np.number)):
         r = float(hand_force)
         if not np.isfinite(r) or r < 0:
-            raise ValueError(f"hand_force must be a bound >= 0 [N] or (lower, upper), got {hand_force}")
-        return np.full(3, -r), np.full(3, r)
+            raise ValueError(f"hand_force must be a bound >= 0 [N], (lower, upper) or HandForceBounds, got "
+                             f"{hand_force}")
+        return np.full(3, -r), np.full(3, r), None
     try:
-        lo, hi = (np.asarray(b, dtype=float).reshape(3) for b in hand_force)
+        lo, hi = (_three(b, "bound") for b in hand_force)
     except (TypeError, ValueError):
-        raise ValueError("hand_force must be a number [N] (a box |F_i| <= r) or (lower, upper) "
-                         f"3-vectors [N], got {hand_force!r}") from None
+        raise ValueError("hand_force must be a number [N] (a box |F_i| <= r), (lower, upper) 3-vectors [N] "
+                         f"or pmfc.HandForceBounds(norm=...), got {hand_force!r}") from None
     if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
         raise ValueError(f"hand_force needs lower <= upper [N], got {lo} and {hi}")
-    return lo, hi
+    return lo, hi, None
+
+
+def _three(x: Any, what: str) -> np.ndarray:
+    v = np.asarray(x, dtype=float).reshape(3)
+    if np.any(np.isnan(v)):
+        raise ValueError(f"hand_force {what} must be 3 numbers [N], got {x!r}")
+    return v
 
 
 def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
     device: IdealDevice | LinearDevice | Device | None, nontarget: str, relax: bool | float, exact: bool,
-    max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray] | None = None,
+    max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None,
     nominal: Estimate | None = None, verify: bool = True,
 ) -> Plan:
     if nominal is None:
@@ -719,7 +890,7 @@ def _plan_one(
     if hand is not None:  # the wearer's hand force F: B a + E p - J^T F = tau_task
         J = model.hand_jacobian(q)
         ts = TorqueSet(np.hstack([ts.E, -J.T]), np.concatenate([ts.lower, hand[0]]),
-                       np.concatenate([ts.upper, hand[1]]), ts.actuators + ("F_x", "F_y", "F_z"))
+                       np.concatenate([ts.upper, hand[1]]), ts.actuators + ("F_x", "F_y", "F_z"), ts.notes)
     M, N, K = model.n_coordinates, model.n_muscles, ts.E.shape[1]
     B = np.asarray(nominal.moment_arms) * fmax
     c = (fmax / (model.specific_tension * model.pcsa)) ** 2
@@ -766,7 +937,7 @@ def _plan_one(
                            np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
         sc = np.where(bound > 0, bound, 1.0)
         return _Problem(B, H @ Z, H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc, fixed, w, ref,
-                        sc[:, None] * Qp * sc[None, :], sc)
+                        sc[:, None] * Qp * sc[None, :], sc, None if hand is None else hand[2])
 
     def soft_guess() -> np.ndarray | None:
         """A pattern from a local descent on the soft-target problem (a heuristic).
@@ -853,6 +1024,10 @@ def _plan_one(
             status = "feasible"
     if result is None:
         reasons.extend(_diagnose(model, H, ts, fixed))
+        if hand is not None:
+            reasons.append("the wearer's hand force is bounded: " + (
+                f"|F| <= {hand[2]:.4g} N" if hand[2] is not None else
+                f"{np.round(hand[0], 3).tolist()} <= F <= {np.round(hand[1], 3).tolist()} N"))
         # The nearest plan: targets become soft (weighted relative errors).
         result = search(soft_problem())
         if result is None:
@@ -861,7 +1036,7 @@ def _plan_one(
         elif relax:
             status = "relaxed"
     out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
-                   n_device, J, verify=verify)
+                   n_device, J, verify=verify, hand_norm=None if hand is None else hand[2])
     if result is not None and isinstance(dev, Device):  # the pressure commands
         object.__setattr__(out, "pressures", dev.pressures(dev.device_posture(model, q), out.device_forces))
     if result is not None:  # the non-target objective at the plan
@@ -918,7 +1093,8 @@ def _diagnose(model: Model, H: np.ndarray, ts: TorqueSet, fixed: dict[int, float
 def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts: TorqueSet, idx: np.ndarray,
              desired: np.ndarray, labels: list[str], status: str, reasons: list[str],
              result: tuple[np.ndarray, np.ndarray, np.ndarray] | None, stats: dict, B: np.ndarray,
-             H: np.ndarray, n_device: int, J: np.ndarray | None, verify: bool = True) -> Plan:
+             H: np.ndarray, n_device: int, J: np.ndarray | None, verify: bool = True,
+             hand_norm: float | None = None) -> Plan:
     """Build the Plan; ``ts`` may carry the hand force's 3 columns ``-J^T`` after the device's ``n_device``."""
     M, K = model.n_coordinates, ts.E.shape[1]
     fmax = model.fmax
@@ -935,7 +1111,13 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         # Actuator (and hand) forces that balance exactly: bounded least squares (the
         # QP's activations met the constraints to the solver's tolerance only).
         if K:
+            x_node = x
             x = _bounded_lsq(ts.E, tau - B @ a, ts.lower, ts.upper)
+            if hand_norm is not None and np.linalg.norm(x[n_device:]) > hand_norm:
+                # The box solution left the ball: keep the node's hand force, balance with the device.
+                F = _into_ball(x_node[n_device:], hand_norm)
+                x = np.concatenate([_bounded_lsq(ts.E[:, :n_device], tau - B @ a - ts.E[:, n_device:] @ F,
+                                                 ts.lower[:n_device], ts.upper[:n_device]), F])
         p = x[:n_device]
         tau_assist = ts.E[:, :n_device] @ p if n_device else np.zeros(M)
         if J is not None:
@@ -963,6 +1145,8 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         at = [f"{ts.actuators[k]} at {'lower' if low[k] else 'upper'} bound" for k in range(K)
               if abs(xs[k] - ts.lower[k]) < 1e-9 * max(1, abs(ts.lower[k])) or
               abs(xs[k] - ts.upper[k]) < 1e-9 * max(1, abs(ts.upper[k]))]
+        if hand_norm is not None and hand is not None and np.linalg.norm(hand) >= hand_norm * (1 - 1e-9):
+            at.append(f"hand force at its norm bound {hand_norm:.4g} N")
         if at:
             reasons.append("limits hit: " + ", ".join(at))
             hit = {a.split(" at ")[0] for a in at}

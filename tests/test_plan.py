@@ -194,6 +194,55 @@ def test_hand_force_as_a_decision_variable():
         pmfc.plan(arrays, [0.0], [5.0], {"m0": 0.5}, hand_force=5.0)
 
 
+def _fixed_hand(F):
+    return (np.asarray(F, float), np.asarray(F, float))
+
+
+def test_hand_force_within_a_norm_bound():
+    """|F| <= r: sound (the plan's F is in the ball and fixing it gives the same verdict), and complete
+    (just below the smallest radius that works, no sampled force in the ball works either)."""
+    from pmfc.planning import HandForceBounds
+
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    none = pmfc.IdealDevice(joints=[])
+    target = {"BIClong": 0.7}
+
+    def feasible(r):
+        return pmfc.plan(model, q, tau, target, device=none, hand_force=HandForceBounds(norm=r)).feasible
+
+    assert not feasible(2.0) and feasible(20.0)
+    lo, hi = 2.0, 20.0
+    for _ in range(14):  # bisection for the least radius that works
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
+    p = pmfc.plan(model, q, tau, target, device=none, hand_force=HandForceBounds(norm=hi))
+    assert p.feasible and p.verify().ok
+    assert np.linalg.norm(p.hand_force) <= hi * (1 + 1e-9)
+    assert pmfc.plan(model, q, tau, target, device=none, hand_force=_fixed_hand(p.hand_force)).feasible
+    np.testing.assert_allclose(p.tau_task, tau + model.hand_jacobian(q).T @ p.hand_force, atol=1e-9)
+    assert "pattern_qp_kkt" in p.certificate and p.certificate["pattern_qp_kkt"]["primal"] < 1e-8
+    # Completeness: forces strictly inside the ball of radius lo cannot make it.
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        d = rng.normal(size=3)
+        F = d / np.linalg.norm(d) * lo * rng.uniform(0.5, 1.0) ** (1 / 3)
+        assert not pmfc.plan(model, q, tau, target, device=none, hand_force=_fixed_hand(F)).feasible
+    # The ball is inside its bounding box: the box can only do more.
+    assert pmfc.plan(model, q, tau, target, device=none, hand_force=lo).feasible
+    infeasible = pmfc.plan(model, q, tau, target, device=none, hand_force=HandForceBounds(norm=lo))
+    assert any(f"|F| <= {lo:.4g} N" in r for r in infeasible.reasons)
+    # A norm and a box together: F_z held at 0.
+    both = pmfc.plan(model, q, tau, target, device=none,
+                     hand_force=HandForceBounds(norm=2 * hi, lower=[-50, -50, 0], upper=[50, 50, 0]))
+    assert both.feasible and both.hand_force[2] == 0.0 and np.linalg.norm(both.hand_force) <= 2 * hi * (1 + 1e-9)
+    with pytest.raises(ValueError, match="norm"):
+        pmfc.plan(model, q, tau, target, hand_force=HandForceBounds())
+    with pytest.raises(ValueError, match=">= 0"):
+        pmfc.plan(model, q, tau, target, hand_force=HandForceBounds(norm=-1.0))
+
+
 def test_rate_of_change_plot_renders(tmp_path):
     pytest.importorskip("matplotlib", reason="pmfc.plot needs matplotlib (extra 'plot')")
     import matplotlib
