@@ -803,8 +803,11 @@ def plan(
         nominal = estimate(model, Q, Tau)
         out, warm = [], None
         for t in range(T):
-            p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm, hand,
-                          nominal=nominal.frame(t), verify=False)
+            try:
+                p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm, hand,
+                              nominal=nominal.frame(t), verify=False)
+            except RuntimeError as e:
+                raise type(e)(f"frame {t}: {e}") from e
             warm = p.states
             out.append(p)
         _verify_batch(model, out)

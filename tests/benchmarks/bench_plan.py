@@ -1,6 +1,6 @@
 """Plans per second against the straightforward nested way, in one run.
 
-Run:  python tests/benchmarks/bench_plan.py [--plans 50] [--nested 3]
+Run:  python tests/benchmarks/bench_plan.py [--plans 50] [--nested 3] [--frames 500]
 
 A random model of 50 muscles x 7 joints, 3 targets (ratios in [0.5, 1.5]) and a bounded
 device of 8 pull-only actuators. pmfc.plan is timed on ``--plans`` random postures'
@@ -9,6 +9,11 @@ the actuator forces ``p`` with the targets as a penalty, calling a cvxpy Crownin
 solve for ``tau_task - E p`` inside, as a user of the paper would write it -- on
 ``--nested`` of them (it is slow), extrapolated per plan. Both verdicts are reported:
 the nested way finds no proof of infeasibility and may stop at a non-plan.
+
+A second part times a trajectory: ``--frames`` task torques moving smoothly between two
+random tasks with the same 3 targets, planned in one batched ``pmfc.plan`` call (nominal
+states and re-solve checks batched, each frame warm-started from the previous one's
+pattern), against a loop of single-posture calls.
 """
 
 from __future__ import annotations
@@ -67,6 +72,7 @@ def main() -> None:
     ap.add_argument("--plans", type=int, default=50)
     ap.add_argument("--nested", type=int, default=3)
     ap.add_argument("--max-nodes", type=int, default=5000, help="search limit per plan")
+    ap.add_argument("--frames", type=int, default=500, help="frames of the trajectory part")
     args = ap.parse_args()
     model, device, taus, rng = problem()
     f0s = [pmfc.estimate(model, np.zeros(7), t).forces for t in taus]
@@ -99,6 +105,35 @@ def main() -> None:
     print(f"  nested SLSQP + cvxpy, bounded device: {t_nested * 1e3:9.1f} ms/plan ({args.nested} plans); "
           f"targets met: {sum(nested_ok)} of {len(nested_ok)}")
     print(f"  ratio (last pmfc row): pmfc is {t_nested / t_pmfc:.2f}x the nested way's speed")
+    trajectory(model, device, taus, args.frames, args.max_nodes, t_nested)
+
+
+def trajectory(model, device, taus, T, max_nodes, t_nested):
+    """One batched plan call over a smooth trajectory of task torques, same targets throughout."""
+    s = np.linspace(0.0, 1.0, T)[:, None]
+    Tau = (1 - s) * taus[0] + s * taus[1]
+    Q = np.zeros((T, model.n_coordinates))
+    f0 = pmfc.estimate(model, Q, Tau).forces
+    active = np.flatnonzero(np.all(f0 > 1e-3 * model.fmax, axis=0))
+    targets = {model.muscles[j]: r for j, r in zip(active[:3], (0.9, 1.1, 0.95), strict=True)}
+    print(f"trajectory of {T} frames, targets {targets}")
+    for label, dev in (("ideal device", None), ("8 bounded actuators", device)):
+        t0 = time.perf_counter()
+        try:
+            plans = pmfc.plan(model, Q, Tau, targets, device=dev, max_nodes=max_nodes)
+        except RuntimeError as e:
+            print(f"  batch, {label}: no verdict for some frame ({e}) after {time.perf_counter() - t0:.1f} s")
+            continue
+        t_batch = (time.perf_counter() - t0) / T
+        n = min(T, 100)
+        t0 = time.perf_counter()
+        for t in range(n):
+            pmfc.plan(model, Q[t], Tau[t], targets, device=dev, max_nodes=max_nodes)
+        t_loop = (time.perf_counter() - t0) / n
+        st = [p.status for p in plans]
+        print(f"  batch, {label}: {t_batch * 1e3:7.3f} ms/frame {1 / t_batch:8.1f} plans/s; single-posture loop "
+              f"{t_loop * 1e3:7.3f} ms/plan (first {n} frames): {t_loop / t_batch:.1f}x; nested way "
+              f"{t_nested / t_batch:.0f}x; verdicts " + ", ".join(f"{v} {st.count(v)}" for v in sorted(set(st))))
 
 
 if __name__ == "__main__":
