@@ -386,7 +386,7 @@ def _lp_feasible(problem: Any) -> bool:
     bounds = list(zip(problem.lb, problem.ub, strict=True))
     bounds = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi) for lo, hi in bounds]
     res = linprog(np.zeros(len(bounds)), A_ub=problem.G, b_ub=problem.h, A_eq=problem.A, b_eq=problem.b,
-                  bounds=bounds, method="highs")
+                  bounds=bounds, method="highs", options={"presolve": False})
     return res.status == 0
 
 
