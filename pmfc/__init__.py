@@ -7,7 +7,10 @@ carry a chosen load while the task stays the same.
 from __future__ import annotations
 
 from . import kkt
-from .bundled import list_devices, list_models, load_device, load_model
+from .bundled import list_devices, list_models, list_orthoses, load_device, load_model, load_orthosis
+from .checking import Check, check
+from .control import Mode
+from .coupling import AttachedOrthosis
 from .device import Device, IdealDevice, LinearDevice, PneumaticMuscle
 from .errors import (
     CertificationError,
@@ -16,12 +19,13 @@ from .errors import (
     ModelFileError,
     NoDynamicsError,
     PressureRangeError,
+    RangeOfMotionError,
     UnknownMuscleError,
 )
 from .estimation import Estimate, estimate, estimate_from_arrays
 from .model import SPECIFIC_TENSION, Model
-from .orthosis import AttachedOrthosis, Mode, Orthosis, RangeOfMotionError, list_orthoses, load_orthosis
-from .planning import Plan, plan
+from .orthosis import Orthosis
+from .planning import HandForceBounds, Plan, plan
 from .response import response, response_forces
 from .targets import Activation, Force, Ratio
 
@@ -37,6 +41,9 @@ __all__ = [
     "kkt",
     "plan",
     "Plan",
+    "HandForceBounds",
+    "check",
+    "Check",
     "Force",
     "Activation",
     "Ratio",

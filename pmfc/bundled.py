@@ -1,4 +1,8 @@
-"""Bundled data: models and devices shipped with pmfc (``data/models/*.json``, ``data/devices/*.json``).
+"""Bundled data shipped with pmfc: models, devices and orthoses (``data/{models,devices,orthoses}/*.json``).
+
+Each kind has the same three functions: ``list_<kind>s()`` (the names), ``<kind>_path(name)``
+(the file; an unknown name raises :class:`~pmfc.errors.UnknownNameError` with the close
+matches) and ``load_<kind>(name)`` (read once, then the same object on every call).
 
 In a wheel the repository's ``data/`` folder is installed as ``pmfc/_data``; in a
 source checkout (editable install) it is read from ``data/`` beside the package.
@@ -9,15 +13,19 @@ from __future__ import annotations
 import json
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .errors import UnknownNameError
 from .model import Model
 
 if TYPE_CHECKING:
     from .device import Device
+    from .orthosis import Orthosis
 
-__all__ = ["data_dir", "list_models", "load_model", "model_path", "list_devices", "load_device", "device_path"]
+__all__ = [
+    "data_dir", "list_models", "load_model", "model_path", "list_devices", "load_device", "device_path",
+    "list_orthoses", "load_orthosis", "orthosis_path",
+]
 
 
 def data_dir() -> Path:
@@ -32,13 +40,35 @@ def data_dir() -> Path:
     )
 
 
-def _model_files() -> dict[str, Path]:
-    return {p.stem: p for p in sorted((data_dir() / "models").glob("*.json"))}
+def _files(folder: str) -> dict[str, Path]:
+    """The bundled files of one kind (``data_dir() / folder / *.json``), by stem."""
+    return {p.stem: p for p in sorted((data_dir() / folder).glob("*.json"))}
+
+
+def _path(kind: str, folder: str, name: str) -> Path:
+    files = _files(folder)
+    if name not in files:
+        raise UnknownNameError(kind, name, list(files))
+    return files[name]
+
+
+@lru_cache(maxsize=None)
+def _load(folder: str, name: str) -> Any:
+    """Read a bundled file once (by the reader of its kind); the same object on every later call."""
+    if folder == "models":
+        return Model.from_file(model_path(name))
+    if folder == "devices":
+        from .io.devicefile import read_device
+
+        return read_device(device_path(name))
+    from .io.orthosisfile import read_orthosis
+
+    return read_orthosis(orthosis_path(name))
 
 
 def list_models() -> list[str]:
     """Names of the bundled models, for :func:`load_model`."""
-    return list(_model_files())
+    return list(_files("models"))
 
 
 def model_path(name: str) -> Path:
@@ -61,15 +91,7 @@ def model_path(name: str) -> Path:
     FileNotFoundError
         If pmfc's bundled data is missing.
     """
-    files = _model_files()
-    if name not in files:
-        raise UnknownNameError("model", name, list(files))
-    return files[name]
-
-
-@lru_cache(maxsize=None)
-def _load_cached(name: str) -> Model:
-    return Model.from_file(model_path(name))
+    return _path("model", "models", name)
 
 
 def load_model(name: str) -> Model:
@@ -85,7 +107,7 @@ def load_model(name: str) -> Model:
     Model
         The model. Models are immutable, so repeated calls return the same object.
     """
-    return _load_cached(name)
+    return _load("models", name)
 
 
 def model_info(name: str) -> dict:
@@ -93,13 +115,9 @@ def model_info(name: str) -> dict:
     return json.loads(model_path(name).read_text()).get("metadata", {})
 
 
-def _device_files() -> dict[str, Path]:
-    return {p.stem: p for p in sorted((data_dir() / "devices").glob("*.json"))}
-
-
 def list_devices() -> list[str]:
     """Names of the bundled devices, for :func:`load_device`."""
-    return list(_device_files())
+    return list(_files("devices"))
 
 
 def device_path(name: str) -> Path:
@@ -120,17 +138,7 @@ def device_path(name: str) -> Path:
     UnknownNameError
         For an unknown name, with the close matches.
     """
-    files = _device_files()
-    if name not in files:
-        raise UnknownNameError("device", name, list(files))
-    return files[name]
-
-
-@lru_cache(maxsize=None)
-def _load_device_cached(name: str) -> Device:
-    from .io.devicefile import read_device
-
-    return read_device(device_path(name))
+    return _path("device", "devices", name)
 
 
 def load_device(name: str) -> Device:
@@ -147,4 +155,36 @@ def load_device(name: str) -> Device:
         The device, attached to the bundled model it names (``device.model``) or to its
         own skeleton. Repeated calls return the same object.
     """
-    return _load_device_cached(name)
+    return _load("devices", name)
+
+
+def list_orthoses() -> list[str]:
+    """Names of the bundled orthoses, for :func:`load_orthosis`."""
+    return list(_files("orthoses"))
+
+
+def orthosis_path(name: str) -> Path:
+    """Path of a bundled orthosis file: ``data_dir() / "orthoses" / (name + ".json")``.
+
+    The format (``pmfc-orthosis``) is described in ``data/orthoses/README.md``; an
+    unknown ``name`` raises :class:`~pmfc.errors.UnknownNameError` with the close ones.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`list_orthoses` (for example ``"odemis2018"``).
+    """
+    return _path("orthosis", "orthoses", name)
+
+
+def load_orthosis(name: str) -> Orthosis:
+    """The bundled orthosis ``name``, not yet attached to a model (``orthosis.attach(model)``).
+
+    Its methods do not change an orthosis, so repeated calls return the same object.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`list_orthoses` (for example ``"odemis2018"``).
+    """
+    return _load("orthoses", name)

@@ -7,6 +7,7 @@ or file, and what was expected), not only a message.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -23,6 +24,7 @@ __all__ = [
     "SolverNotFoundError",
     "DeviceTorqueError",
     "PressureRangeError",
+    "RangeOfMotionError",
     "close_names",
 ]
 
@@ -248,3 +250,42 @@ class PressureRangeError(PmfcError, ValueError):
         self.force = float(force)
         self.pressure = float(pressure)
         super().__init__(f"actuator {actuator!r}: {problem}")
+
+
+class RangeOfMotionError(PmfcError, ValueError):
+    """A posture outside a joint's range of motion.
+
+    Attributes
+    ----------
+    joint : str
+        The joint (coordinate) name.
+    value : float
+        Its angle [rad].
+    lower, upper : float
+        The range of motion [rad].
+    frame : int or None
+        For a batch of postures, the first frame outside the range.
+    time : float or None
+        In a simulation, the time [s] at which the posture left the range.
+    also : str
+        The joint's other name (its model coordinate, or its orthosis joint), or ``""``.
+    """
+
+    def __init__(
+        self, joint: str, value: float, lower: float, upper: float, *, frame: int | None = None,
+        time: float | None = None, argument: str = "q", also: str = "",
+    ):
+        self.joint = joint
+        self.value = float(value)
+        self.lower = float(lower)
+        self.upper = float(upper)
+        self.frame = frame
+        self.time = time
+        self.also = also
+        where = f" ({also})" if also else ""
+        where += f" at frame {frame}" if frame is not None else ""
+        when = f" at t = {time:.6g} s" if time is not None else ""
+        super().__init__(
+            f"{argument}: joint {joint!r}{where}{when} is {self.value:.6g} rad ({math.degrees(self.value):.4g}°), "
+            f"outside its range of motion [{math.degrees(self.lower):.4g}°, {math.degrees(self.upper):.4g}°]"
+        )

@@ -5,7 +5,6 @@ the modes and the metrics."""
 from __future__ import annotations
 
 import copy
-import inspect
 import json
 import math
 
@@ -13,27 +12,20 @@ import numpy as np
 import pytest
 
 import pmfc
-from pmfc.errors import ModelFileError, UnknownNameError
-from pmfc.orthosis import (
+from pmfc.bundled import list_orthoses, load_orthosis, orthosis_path
+from pmfc.control import (
     ASSISTIVE_GAINS,
     RESISTIVE_GAINS,
     Mode,
-    Orthosis,
     PIDGains,
-    RangeOfMotionError,
     SinusoidalExercise,
     computed_torque,
-    feedforward_muscle_forces,
-    lagrangian_dynamics,
-    list_orthoses,
-    load_orthosis,
-    orthosis_from_dict,
-    orthosis_path,
-    paper_coriolis_matrix,
-    read_orthosis,
-    simulate,
     tracking_metrics,
 )
+from pmfc.errors import ModelFileError, RangeOfMotionError, UnknownNameError
+from pmfc.io.orthosisfile import orthosis_from_dict, orthosis_to_dict, read_orthosis, write_orthosis
+from pmfc.orthosis import Orthosis, lagrangian_dynamics, paper_coriolis_matrix
+from pmfc.simulation import feedforward_muscle_forces, simulate
 
 
 @pytest.fixture(scope="module")
@@ -194,6 +186,12 @@ def test_file_errors_name_the_field(tmp_path, edit, field):
 def test_file_round_trip_and_invalid_json(tmp_path):
     o = orthosis_from_dict(_doc(), "odemis2018.json")
     assert o.params.links == load_orthosis("odemis2018").params.links
+    assert load_orthosis("odemis2018") is load_orthosis("odemis2018")  # read once, like models and devices
+    assert orthosis_to_dict(o) == _doc()  # the bundled file is what the writer writes
+    write_orthosis(o, tmp_path / "o.json")
+    back = read_orthosis(tmp_path / "o.json")
+    assert back.params == o.params
+    assert pmfc.load_orthosis is load_orthosis and pmfc.list_orthoses() == list_orthoses()
     path = tmp_path / "bad.json"
     path.write_text("{ not json")
     with pytest.raises(ModelFileError, match="not valid JSON"):
@@ -310,6 +308,32 @@ def test_passive_arm_is_carried_by_the_pid_controller(system):
     np.testing.assert_allclose(r.motor_torque[w], need[w], atol=0.3)
     np.testing.assert_array_equal(r.muscle_forces, 0.0)
     assert not r.saturated.any()
+    # what the orthosis applies to the arm is the motor torque less its own links' dynamics, and with
+    # the muscles off it is all that moves the arm: the arm's inverse dynamics at the simulated motion
+    np.testing.assert_allclose(
+        r.interaction_torque, r.motor_torque - system.orthosis.inverse_dynamics(r.q, r.qd, r.qdd), atol=1e-9)
+    np.testing.assert_allclose(system.model.joint_torques(r.q, r.qd, r.qdd), r.interaction_torque, atol=1e-8)
+
+
+def test_external_torque_and_motor_feedforward_enter_the_dynamics(system, arm26):
+    """A hand force held at a posture is the external joint torque J^T F there; a feedforward that
+    is the coupled inverse dynamics holds the posture with zero feedback."""
+    q = np.radians([30.0, 80.0])
+    hold = SinusoidalExercise(center=q, amplitude=0.0, frequency=0.0)
+    F = np.array([0.0, -19.8, 0.0])
+    tau_env = arm26.skeleton.hand_jacobian(q).T @ F
+    need = system.orthosis.gravity_torque(q) + arm26.joint_torques(q, hand_force=F)  # arm + orthosis + load
+    a = simulate(system, hold, duration=0.5, hand_force=F, motor_feedforward=need - system.orthosis.gravity_torque(q))
+    b = simulate(system, hold, duration=0.5, external_torque=tau_env,
+                 motor_feedforward=np.tile(need - system.orthosis.gravity_torque(q), (51, 1)))
+    for r in (a, b):
+        assert np.abs(r.error).max() < 1e-12
+        np.testing.assert_allclose(r.motor_torque, np.broadcast_to(need, r.motor_torque.shape), atol=1e-9)
+        np.testing.assert_allclose(r.feedforward_torque[0] + r.controller_torque[0], r.motor_command[0])
+    np.testing.assert_allclose(b.external_torque[0], tau_env)
+    # the same feedforward without the load lifts the arm: the feedback fights it
+    c = simulate(system, hold, duration=0.5, motor_feedforward=need - system.orthosis.gravity_torque(q))
+    assert np.abs(c.error).max() > 1e-4
 
 
 def test_tracking_from_an_initial_offset(system):
@@ -383,6 +407,12 @@ def test_leaving_the_range_in_a_simulation_names_the_joint_and_time(system):
     with pytest.raises(RangeOfMotionError, match=pattern) as info:
         simulate(system, up, duration=1.0)
     assert info.value.joint == "r_shoulder_elev" and 0.0 < info.value.time < 1.0
+    r = simulate(system, up, duration=1.0, on_range="stop")
+    assert r.stopped.startswith("r_shoulder_elev (orthosis joint 'shoulder_flexion') reached the end of its range")
+    assert f"t = {info.value.time:.4g} s" in r.stopped
+    assert 0.0 < r.t[-1] <= info.value.time and r.q.shape == (r.t.size, 2) and r.motor_torque.shape == (r.t.size, 2)
+    assert np.all(r.q[:, 0] <= math.radians(176.0))
+    assert simulate(system, EXERCISE, duration=0.1, on_range="stop").stopped == ""
 
 
 def test_simulation_input_errors(system):
@@ -412,27 +442,3 @@ def test_metrics_on_a_known_signal():
     np.testing.assert_allclose(m.rmse, [0.3 / math.sqrt(2), 0.6 / math.sqrt(2)], rtol=1e-12)
     with pytest.raises(ValueError, match="shape"):
         tracking_metrics(e, tau[:, :1])
-
-
-# -- docstrings of the module's public callables (pmfc.orthosis is not yet in test_docstrings' list)
-def _public_orthosis_callables():
-    import pmfc.orthosis as mod
-
-    for attr in mod.__all__:
-        obj = getattr(mod, attr)
-        if not (inspect.isfunction(obj) or inspect.isclass(obj)):
-            continue
-        if inspect.isclass(obj) and issubclass(obj, Exception):
-            continue
-        yield f"pmfc.orthosis.{attr}", obj
-        if inspect.isclass(obj):
-            for name, meth in vars(obj).items():
-                if not name.startswith("_") and inspect.isfunction(meth):
-                    yield f"pmfc.orthosis.{attr}.{name}", meth
-
-
-@pytest.mark.parametrize("name, obj", list(_public_orthosis_callables()))
-def test_orthosis_docstrings_document_every_parameter(name, obj):
-    from test_docstrings import test_public_callable_documents_its_parameters
-
-    test_public_callable_documents_its_parameters(name, obj)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ModelFileError
-from .modelfile import _read_skeleton, _Reader
+from .modelfile import _load_json, _read_skeleton, _Reader
 
 if TYPE_CHECKING:
     from ..device import Device
@@ -54,13 +54,7 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
     from ..skeleton import Skeleton
 
     r = _Reader(str(path))
-    fmt = r.get(doc, "format", "", kind=str)
-    if fmt != FORMAT:
-        raise r.fail("format", f"expected {FORMAT!r}, got {fmt!r}")
-    version = r.get(doc, "version", "", kind=int)
-    if version != VERSION:
-        raise r.fail("version", f"this pmfc reads version {VERSION}, got {version}")
-    name = r.get(doc, "name", "", kind=str)
+    name = r.header(doc, FORMAT, VERSION)
     model_name = r.get(doc, "model", "", None, str)
     defaults = dict(PAM_DEFAULTS)
     dd = r.get(doc, "defaults", "", {}, dict)
@@ -125,13 +119,7 @@ def read_device(path: str | Path, kinematics: Model | Skeleton | None = None) ->
     Device
     """
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelFileError(str(path), "<file>", "no such file") from None
-    except json.JSONDecodeError as e:
-        raise ModelFileError(str(path), "<file>", f"not valid JSON: {e}") from None
-    return device_from_dict(doc, str(path), kinematics)
+    return device_from_dict(_load_json(path), str(path), kinematics)
 
 
 def device_to_dict(device: Device) -> dict:

@@ -74,6 +74,26 @@ class _Reader:
             raise self.fail(f"{where}.{key}" if where else key, f"expected a {kind} number, got {v}")
         return float(v)
 
+    def header(self, doc: Any, fmt: str, version: int) -> str:
+        """Check the document's ``format`` and ``version``; return its ``name``."""
+        got = self.get(doc, "format", "", kind=str)
+        if got != fmt:
+            raise self.fail("format", f"expected {fmt!r}, got {got!r}")
+        v = self.get(doc, "version", "", kind=int)
+        if isinstance(v, bool) or v != version:
+            raise self.fail("version", f"this pmfc reads version {version}, got {v!r}")
+        return self.get(doc, "name", "", kind=str)
+
+
+def _load_json(path: Path) -> Any:
+    """The parsed JSON of a file; a missing file or invalid JSON raises ModelFileError naming it."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ModelFileError(str(path), "<file>", "no such file") from None
+    except json.JSONDecodeError as e:
+        raise ModelFileError(str(path), "<file>", f"not valid JSON: {e}") from None
+
 
 def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     """Build a :class:`~pmfc.Model` from a parsed model document (validating it).
@@ -98,13 +118,7 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     from ..model import SPECIFIC_TENSION, Model
 
     r = _Reader(str(path))
-    fmt = r.get(doc, "format", "", kind=str)
-    if fmt != FORMAT:
-        raise r.fail("format", f"expected {FORMAT!r}, got {fmt!r}")
-    version = r.get(doc, "version", "", kind=int)
-    if version != VERSION:
-        raise r.fail("version", f"this pmfc reads version {VERSION}, got {version}")
-    name = r.get(doc, "name", "", kind=str)
+    name = r.header(doc, FORMAT, VERSION)
 
     coords = r.get(doc, "coordinates", "", kind=list)
     if not coords:
@@ -282,13 +296,7 @@ def read_model(path: str | Path) -> Model:
     Model
     """
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelFileError(str(path), "<file>", "no such file") from None
-    except json.JSONDecodeError as e:
-        raise ModelFileError(str(path), "<file>", f"not valid JSON: {e}") from None
-    return model_from_dict(doc, str(path))
+    return model_from_dict(_load_json(path), str(path))
 
 
 def _l(x: Any) -> Any:

@@ -1,0 +1,421 @@
+r"""The dynamic check of plans: whether the orthosis, simulated, delivers what a plan asks.
+
+A plan (:func:`pmfc.plan`) is static: at a posture (or at each frame of a motion) it
+splits the task torque into the wearer's muscles and an assist torque. :func:`check`
+puts it on an orthosis worn by the model (:class:`~pmfc.coupling.AttachedOrthosis`,
+rigid coupling) and simulates (:func:`pmfc.simulation.simulate`):
+
+* **The arm** is driven by the plan's muscle forces through ``A(q) f`` (open loop;
+  along a trajectory a cubic spline through the frames' forces, likewise the load and
+  the assist below) and by the task's external load.
+  A plan does not record where its task torque came from, so the load is taken as
+  the part of ``tau_task`` that the arm's own inverse dynamics at the planned motion
+  do not explain, ``tau_load = tau_task - ID_arm(q, qd, qdd)`` (static: minus the
+  gravity torque), and applied as the external joint torque ``-tau_load`` (for a
+  dumbbell that is ``J(q_plan)^T F``, frozen at the planned posture).
+* **The motors** apply ``tau_motor = tau_assist + M_o(q) (qdd_d + Kp e + Kv ed + Ki int e)
+  + V_o(q, qd) qd + G_o(q)``: the feedforward that delivers the plan's ``tau_assist``
+  while the orthosis carries itself (its own inverse dynamics along the plan) plus eq. 3's
+  PID feedback toward the planned posture or trajectory, clipped to the motors' torque
+  limits.
+
+Exactly executed, the two balance (the coupled inverse dynamics), so the posture is held
+or the trajectory followed with no error; the check reports what is left: the drift
+``max_t |q(t) - q_plan(t)|`` per joint [rad], the tracking metrics, the motor torques
+against the limits (the clip makes the check fail and says where and by how much), and
+the muscle forces the wearer would need for the planned task with the assist the
+orthosis actually delivered (:attr:`Check.forces_needed`, Crowninshield's estimate)
+against the planned ones, target by target.
+
+``Check.ok`` holds when every plan is feasible and passes its re-solve check
+(:meth:`pmfc.planning.Plan.verify`), no motor reached its limit, the motion stayed in
+the ranges, the drift stayed within ``tol`` (1e-3 rad, about 0.06°, by default; the same
+bound for a posture and for a trajectory) and every target force the wearer would need
+stayed within ``target_tol`` (0.1 % by default) of the planned one at every output time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .control import PIDGains, SinusoidalExercise, TrackingMetrics
+from .coupling import AttachedOrthosis
+from .errors import InfeasibleTorqueError
+from .estimation import estimate
+from .model import Model, _readonly
+from .orthosis import Orthosis
+from .planning import Plan
+from .simulation import Exercise, SimulationResult, simulate
+
+__all__ = ["Check", "check", "DEFAULT_TOL", "DEFAULT_TARGET_TOL"]
+
+#: Default bound of the drift from the planned posture or trajectory [rad] (about 0.057°).
+DEFAULT_TOL = 1e-3
+#: Default bound of the relative error of a target force the wearer would need (0.1 %).
+DEFAULT_TARGET_TOL = 1e-3
+#: A motor command beyond ``limit (1 + r) + r`` N·m counts as beyond the limit (feedback rounding at a limit).
+_LIMIT_RTOL = 1e-6
+
+
+@dataclass(frozen=True, repr=False)
+class Check:
+    """The outcome of :func:`check` (arrays read-only; ``T`` output times, ``P`` plans).
+
+    Attributes
+    ----------
+    ok : bool
+        Whether the orthosis delivers the plan(s): no entry in ``reasons``.
+    reasons : tuple of str
+        Why not, one line per finding (plan infeasible or failing its re-solve check,
+        motor torque limit, left the range, drift, targets); empty when ``ok``.
+    drift : ndarray, shape (M,)
+        ``max_t |q(t) - q_plan(t)|`` per model coordinate [rad].
+    metrics : TrackingMetrics
+        RMSE, maximum absolute error [rad] and maximum absolute motor torque [N·m] per
+        orthosis joint (named by its model coordinate), over the output times.
+    tol, target_tol : float
+        The bounds used: drift [rad], relative target error [-].
+    coordinates : tuple of str
+        The model's coordinates: the columns of ``q`` and ``q_planned``.
+    joints : tuple of str
+        The model coordinates of the orthosis joints (shoulder, elbow): the columns of the
+        motor arrays.
+    muscles : tuple of str
+        The columns of the force arrays.
+    t : ndarray, shape (T,)
+        Output times [s].
+    q, q_planned : ndarray, shape (T, M)
+        Simulated and planned angles [rad].
+    motor_torque : ndarray, shape (T, 2)
+        Torque the motors applied [N·m] (clipped to ``torque_limits``).
+    motor_command : ndarray, shape (T, 2)
+        What the motors were asked for, feedforward plus feedback, before the clip [N·m].
+    motor_planned : ndarray, shape (T, 2)
+        The feedforward alone along the plan, ``tau_assist + M_o qdd + V_o qd + G_o``
+        (:meth:`~pmfc.coupling.AttachedOrthosis.motor_torque`) [N·m].
+    torque_limits : ndarray, shape (2,)
+        The motors' torque limits [N·m] (``inf``: none).
+    forces_planned : ndarray, shape (T, N)
+        The plan's muscle forces at the output times [N]: what the check drove the arm
+        with (:attr:`forces_used`).
+    forces_needed : ndarray, shape (T, N)
+        Crowninshield's forces for the torque the planned task leaves to the muscles with
+        the assist the orthosis delivered, ``estimate(model, q_plan, tau_task -
+        P^T interaction_torque)`` [N]; NaN rows where the muscles cannot make it.
+    target_muscles : tuple of str
+        The plans' target muscles.
+    target_error : ndarray, shape (T, len(target_muscles))
+        Relative error of each target in ``forces_needed`` against the planned (wanted)
+        force, ``(f_needed - f_wanted) / f_wanted`` (in fmax units for a zero target).
+    plans_ok : ndarray of bool, shape (P,)
+        Per plan: feasible and passing its re-solve check (``plan.verify().ok``).
+    plans : tuple of Plan
+        The plans checked (one for a static posture).
+    simulation : SimulationResult
+        The simulation, every signal of it.
+    """
+
+    ok: bool
+    reasons: tuple[str, ...]
+    drift: np.ndarray
+    metrics: TrackingMetrics
+    tol: float
+    target_tol: float
+    coordinates: tuple[str, ...]
+    joints: tuple[str, ...]
+    muscles: tuple[str, ...]
+    t: np.ndarray
+    q: np.ndarray
+    q_planned: np.ndarray
+    motor_torque: np.ndarray
+    motor_command: np.ndarray
+    motor_planned: np.ndarray
+    torque_limits: np.ndarray
+    forces_planned: np.ndarray
+    forces_needed: np.ndarray
+    target_muscles: tuple[str, ...]
+    target_error: np.ndarray
+    plans_ok: np.ndarray
+    plans: tuple[Plan, ...]
+    simulation: SimulationResult
+
+    @property
+    def forces_used(self) -> np.ndarray:
+        """The muscle forces the simulation applied [N], shape (T, N) (``simulation.muscle_forces``)."""
+        return self.simulation.muscle_forces
+
+    def summary(self) -> str:
+        """A few lines: the verdict, drift, motor torques against their limits, target errors, reasons."""
+        deg = np.degrees(self.drift)
+        lines = [
+            f"check {'passed' if self.ok else 'FAILED'}: {len(self.plans)} plan(s), {self.t[-1]:.4g} s simulated",
+            "drift [rad]: " + ", ".join(f"{c} {d:.3g} ({g:.3g}°)" for c, d, g in
+                                        zip(self.coordinates, self.drift, deg, strict=True))
+            + f" (tolerance {self.tol:g} rad)",
+            "motor torque [N·m]: " + ", ".join(
+                f"{c} peak {m:.4g} of {lim:.4g}" for c, m, lim in
+                zip(self.joints, np.abs(self.motor_command).max(axis=0), self.torque_limits, strict=True)),
+        ]
+        if self.target_muscles:
+            worst = np.nanmax(np.abs(self.target_error), axis=0) if np.isfinite(self.target_error).any() \
+                else np.full(len(self.target_muscles), np.nan)
+            lines.append("largest target error: " + ", ".join(
+                f"{m} {100 * e:.3g} %" for m, e in zip(self.target_muscles, worst, strict=True))
+                + f" (tolerance {100 * self.target_tol:g} %)")
+        lines += [f"  - {r}" for r in self.reasons]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"<pmfc.Check {'ok' if self.ok else 'failed'}>\n" + self.summary()
+
+
+def _when(t: np.ndarray, frames: np.ndarray) -> str:
+    """``t = 0.1 s`` or ``t = 0.1, 0.15, ... s (n frames)`` for the frames given."""
+    shown = ", ".join(f"{t[k]:.4g}" for k in frames[:4])
+    more = f", ... ({len(frames)} frames)" if len(frames) > 4 else ""
+    return f"t = {shown}{more} s"
+
+
+def _plan_reasons(plans: Sequence[Plan], times: np.ndarray | None) -> tuple[np.ndarray, list[str]]:
+    """Per plan: feasible and verified; and the reasons of those that are not."""
+    ok = np.zeros(len(plans), bool)
+    infeasible, unverified = [], []
+    for k, p in enumerate(plans):
+        if p.status != "feasible":
+            infeasible.append(k)
+        elif not p.verify().ok:
+            unverified.append(k)
+        else:
+            ok[k] = True
+    out = []
+
+    def where(ks: list[int]) -> str:
+        return "" if times is None else f" at {_when(times, np.array(ks))}"
+
+    if infeasible:
+        first = plans[infeasible[0]]
+        why = f": {first.reasons[0]}" if first.reasons else ""
+        out.append(f"the plan is {first.status}{where(infeasible)}{why}")
+    if unverified:
+        out.append(f"the plan fails its re-solve check (plan.verify()){where(unverified)}: "
+                   f"{plans[unverified[0]].verify()}")
+    return ok, out
+
+
+def _needed_forces(model: Model, Q: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Crowninshield's forces per frame (NaN rows where infeasible) and the infeasible frames."""
+    F = np.full((Q.shape[0], model.n_muscles), np.nan)
+    bad = np.zeros(Q.shape[0], bool)
+    try:
+        F[:] = estimate(model, Q, tau).forces
+    except InfeasibleTorqueError as e:
+        bad[np.asarray(e.frames if e.frames is not None else np.arange(Q.shape[0]), int)] = True
+        if (~bad).any():
+            F[~bad] = estimate(model, Q[~bad], tau[~bad]).forces
+    return F, np.flatnonzero(bad)
+
+
+def check(
+    plan: Plan | Sequence[Plan],
+    *,
+    orthosis: Orthosis | AttachedOrthosis,
+    duration: float = 2.0,
+    trajectory: Exercise | None = None,
+    tol: float = DEFAULT_TOL,
+    target_tol: float = DEFAULT_TARGET_TOL,
+    dt: float | None = None,
+    gains: PIDGains | None = None,
+    rtol: float = 1e-7,
+    atol: float = 1e-9,
+) -> Check:
+    """Simulate a plan (or a plan per frame along a trajectory) on an orthosis and check it.
+
+    See the module docstring for what is simulated and what is reported.
+
+    Parameters
+    ----------
+    plan : Plan or sequence of Plan
+        One plan for a static posture (``pmfc.plan(model, q, tau, targets)`` with ``q`` of
+        shape (M,)), or one per frame of a trajectory (``q`` of shape (T, M)): frame ``k``
+        is at ``t_k = k duration / (T - 1)``. Every plan's model must have dynamics and
+        be the model the orthosis is (to be) attached to.
+    orthosis : Orthosis or AttachedOrthosis
+        The orthosis; an :class:`~pmfc.orthosis.Orthosis` is attached to the plan's model
+        on its two coordinates (``orthosis.attach(model)``). It must drive every
+        coordinate of the model (arm26: shoulder and elbow).
+    duration : float
+        Simulated time [s]: how long the posture must be held, or the time of the
+        trajectory's last frame.
+    trajectory : callable, optional
+        ``trajectory(t) -> (q, qd, qdd)`` at the orthosis joints [rad, rad/s, rad/s²],
+        accepting an array of times (for example a
+        :class:`~pmfc.control.SinusoidalExercise`): the motion the plans were made
+        along, which gives their velocities and accelerations. Needed with several
+        plans; every plan's posture must be the trajectory's at its time (to 1e-9 rad).
+    tol : float
+        Largest allowed drift from the planned posture or trajectory [rad].
+    target_tol : float
+        Largest allowed relative error of a target force the wearer would need [-].
+    dt : float, optional
+        Output sample period [s] of a static check (0.01 s by default). Along a
+        trajectory the outputs are the plans' frames, so ``dt`` must be ``None`` or
+        their spacing.
+    gains : PIDGains, optional
+        Feedback gains; :meth:`~pmfc.control.PIDGains.critically_damped` by default.
+    rtol : float
+        Relative tolerance of the integrator (dimensionless).
+    atol : float
+        Absolute tolerance of the integrator (rad, rad/s, rad·s).
+
+    Returns
+    -------
+    Check
+        ``ok``, ``drift`` [rad], ``reasons``, ``metrics`` and the signals.
+
+    Raises
+    ------
+    ValueError
+        For plans of another model, an orthosis that does not drive every coordinate,
+        several plans without a trajectory (or one plan with one), plans whose postures
+        are not the trajectory's, or invalid tolerances.
+    NoDynamicsError
+        If the model has no skeleton.
+    """
+    plans = (plan,) if isinstance(plan, Plan) else tuple(plan)
+    if not plans or not all(isinstance(p, Plan) for p in plans):
+        raise ValueError("plan must be a Plan or a non-empty sequence of Plans (pmfc.plan(...))")
+    for name, v in (("tol", tol), ("target_tol", target_tol)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number, got {v}")
+    static = trajectory is None
+    if static and len(plans) != 1:
+        raise ValueError(f"{len(plans)} plans need trajectory=... (the motion they were made along)")
+    if not static and len(plans) < 2:
+        raise ValueError("a trajectory needs a plan per frame (at least two); check one plan without trajectory")
+    model = plans[0]._model  # the plan's own model: a Plan keeps it for verify()
+    if isinstance(orthosis, AttachedOrthosis):
+        system = orthosis
+    elif isinstance(orthosis, Orthosis):
+        if model is None:
+            raise ValueError("this plan carries no model; pass orthosis=orthosis.attach(model)")
+        system = orthosis.attach(model)
+    else:
+        raise ValueError(f"orthosis must be an Orthosis or an AttachedOrthosis, got {type(orthosis).__name__}")
+    model = system.model
+    for k, p in enumerate(plans):
+        if p.coordinates != model.coordinates or p.muscles != model.muscles:
+            raise ValueError(f"plan {k} is for another model (coordinates {list(p.coordinates)}); the orthosis is "
+                             f"attached to {model.name!r} ({list(model.coordinates)})")
+    if len(set(int(i) for i in system.index)) != model.n_coordinates:
+        raise ValueError(f"the orthosis drives {list(system.coordinates)} but model {model.name!r} has "
+                         f"{list(model.coordinates)}: check needs every coordinate driven")
+    idx = np.asarray(system.index)
+
+    Q = np.array([p.q for p in plans])
+    Tau = np.array([p.tau_task for p in plans])
+    if static:
+        grid_dt = 0.01 if dt is None else float(dt)
+        exercise: Exercise = SinusoidalExercise(center=Q[0, idx], amplitude=0.0, frequency=0.0)
+        V = A = np.zeros_like(Q)
+    else:
+        assert trajectory is not None
+        exercise = trajectory
+        times = np.linspace(0.0, float(duration), len(plans))
+        grid_dt = float(times[1] - times[0])
+        if dt is not None and abs(float(dt) - grid_dt) > 1e-12 * max(1.0, grid_dt):
+            raise ValueError(f"along a trajectory the outputs are the plans' frames, {grid_dt:.6g} s apart; got "
+                             f"dt={dt}")
+        Qo, Vo, Ao = (np.atleast_2d(x) for x in trajectory(times))
+        off = np.abs(system.to_model(Qo) - Q)
+        if off.max() > 1e-9:
+            k = int(np.argmax(off.max(axis=1)))
+            raise ValueError(
+                f"plan {k}'s posture {np.round(Q[k], 6).tolist()} rad is not the trajectory's at t = {times[k]:.6g} s "
+                f"({np.round(system.to_model(Qo)[k], 6).tolist()} rad); frame k is at k * duration / (T - 1) with "
+                f"duration={duration}"
+            )
+        V, A = system.to_model(Vo), system.to_model(Ao)
+
+    # The task's load as an external joint torque, the plan's forces and assist (per frame).
+    load = Tau - np.atleast_2d(model.joint_torques(Q, V, A))
+    F = np.array([p.forces for p in plans])
+    assist = np.array([p.tau_assist for p in plans])
+    sources: tuple[Any, Any, Any] = (F[0], -load[0], assist[0, idx]) if static else (F, -load, assist[:, idx])
+    sim = simulate(
+        system, exercise, duration=float(duration), muscle_forces=sources[0], external_torque=sources[1],
+        motor_feedforward=sources[2], gains=gains, q0=Q[0], qd0=V[0], dt=grid_dt, rtol=rtol, atol=atol,
+        on_range="stop", interpolation="cubic",
+    )
+    t = np.asarray(sim.t)
+    n = t.size
+    rows = np.zeros(n, int) if static else np.arange(n)  # the plan of each output time
+    Qp, Vp, Ap = Q[rows], V[rows], A[rows]  # the planned motion at the output times
+
+    # What the wearer would need with the assist delivered, and the targets in it.
+    delivered = system.to_model(np.asarray(sim.interaction_torque))
+    needed, no_muscles = _needed_forces(model, Qp, Tau[rows] - delivered)
+    target_muscles = tuple(tr.muscle for tr in plans[0].targets)
+    labels = tuple(tr.label for tr in plans[0].targets)
+    for k, p in enumerate(plans):
+        if tuple(tr.muscle for tr in p.targets) != target_muscles:
+            raise ValueError(f"plan {k} has targets {[tr.muscle for tr in p.targets]}, plan 0 {list(target_muscles)}: "
+                             "the plans of a trajectory must share their target muscles")
+    wanted = np.array([[tr.wanted for tr in p.targets] for p in plans]).reshape(len(plans), -1)[rows]
+    cols = [model.muscle_index(m) for m in target_muscles]
+    fmax = np.asarray(model.fmax)[cols]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        terr = np.where(wanted > 0, (needed[:, cols] - wanted) / np.where(wanted > 0, wanted, 1.0),
+                        (needed[:, cols] - wanted) / fmax)
+
+    # Findings.
+    plans_ok, reasons = _plan_reasons(plans, None if static else np.linspace(0.0, float(duration), len(plans)))
+    limits = np.asarray(system.orthosis.torque_limits, float)
+    command = np.asarray(sim.motor_command)
+    # A motor at its limit is a finding once the command exceeds it beyond the feedback's rounding.
+    over = np.abs(command) > limits * (1 + _LIMIT_RTOL) + _LIMIT_RTOL
+    for j, (oj, c) in enumerate(zip(system.orthosis.coordinates, system.coordinates, strict=True)):
+        sat = np.flatnonzero(over[:, j])
+        if sat.size:
+            k, peak = int(sat[0]), int(sat[np.argmax(np.abs(command[sat, j]))])
+            reasons.append(
+                f"motor torque limit: {oj} ({c}) needs {abs(command[k, j]):.4g} N·m > {limits[j]:.4g} N·m at "
+                f"t = {t[k]:.4g} s (beyond it at {sat.size} of {n} output times, up to {abs(command[peak, j]):.4g} "
+                f"N·m at t = {t[peak]:.4g} s)"
+            )
+    if sim.stopped:
+        reasons.append(f"the motion left the range of motion: {sim.stopped}")
+    drift = np.abs(np.asarray(sim.q) - Qp).max(axis=0)
+    what = "posture" if static else "trajectory"
+    for i in np.flatnonzero(drift > tol):
+        k = int(np.argmax(np.abs(np.asarray(sim.q)[:, i] - Qp[:, i])))
+        reasons.append(f"drift: {model.coordinates[i]} off the planned {what} by {drift[i]:.3g} rad "
+                       f"({math.degrees(drift[i]):.3g}°) at t = {t[k]:.4g} s (tolerance {tol:g} rad)")
+    if no_muscles.size:
+        reasons.append("the muscles cannot make the torque the task leaves them with the assist delivered at "
+                       + _when(t, no_muscles))
+    for a, m in enumerate(target_muscles):
+        bad = np.flatnonzero(np.abs(terr[:, a]) > target_tol)
+        if bad.size:
+            k = int(bad[np.argmax(np.abs(terr[bad, a]))])
+            reasons.append(
+                f"target {m} ({labels[a]}): with the assist delivered the wearer would need "
+                f"{needed[k, cols[a]]:.4g} N, the target is {wanted[k, a]:.4g} N ({100 * terr[k, a]:+.3g} %) "
+                f"at t = {t[k]:.4g} s "
+                f"({bad.size} of {n} output times beyond {100 * target_tol:g} %)"
+            )
+
+    ro = _readonly
+    return Check(
+        ok=not reasons, reasons=tuple(reasons), drift=ro(drift), metrics=sim.metrics(), tol=float(tol),
+        target_tol=float(target_tol), coordinates=model.coordinates, joints=system.coordinates,
+        muscles=model.muscles, t=ro(t), q=ro(sim.q), q_planned=ro(Qp), motor_torque=ro(sim.motor_torque),
+        motor_command=ro(command), motor_planned=ro(system.motor_torque(Qp, Vp, Ap, assist[rows])),
+        torque_limits=ro(limits), forces_planned=ro(F[rows]), forces_needed=ro(needed),
+        target_muscles=target_muscles, target_error=ro(terr), plans_ok=ro(plans_ok, bool), plans=plans,
+        simulation=sim,
+    )

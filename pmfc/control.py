@@ -1,0 +1,404 @@
+"""Control of the orthosis (Ödemiş & Baysal 2018, eq. 3): exercises, PID computed torque, modes, metrics.
+
+Control (:func:`computed_torque`): PID computed torque on the orthosis' own model,
+``tau = M_o(q) (qdd_d + Kp e + Kv ed + Ki int e) + V_o(q, qd) qd + G_o(q)`` with
+``e = q_d - q``. Modes (:class:`Mode`) scale it: ``tau_motor = k tau`` with ``k = 1``
+(normal), ``k > 1`` (assistive) or ``k < 1`` (resistive), five levels each
+(:data:`ASSISTIVE_GAINS`, :data:`RESISTIVE_GAINS`), switched at given times (the
+paper's ``t1``, ``t2``). The desired motion is any callable
+``exercise(t) -> (q_d, qd_d, qdd_d)``, for example a :class:`SinusoidalExercise`.
+:func:`tracking_metrics` gives the metrics of Ali & Tokhi (RMSE, maximum absolute
+error, maximum absolute torque) per joint. :func:`pmfc.simulation.simulate` runs the
+controller on the coupled arm + orthosis.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .model import _readonly
+from .orthosis import Orthosis
+
+__all__ = [
+    "ASSISTIVE_GAINS",
+    "RESISTIVE_GAINS",
+    "DEFAULT_BANDWIDTH",
+    "SinusoidalExercise",
+    "PIDGains",
+    "computed_torque",
+    "Mode",
+    "TrackingMetrics",
+    "tracking_metrics",
+]
+
+#: Mode gains of the five assistive levels (level 1 .. 5): pmfc's choice, the paper gives
+#: no values (only "larger than 1").
+ASSISTIVE_GAINS: tuple[float, ...] = (1.1, 1.2, 1.3, 1.4, 1.5)
+#: Mode gains of the five resistive levels (level 1 .. 5): pmfc's choice, the paper gives
+#: no values (only "less than 1").
+RESISTIVE_GAINS: tuple[float, ...] = (0.9, 0.8, 0.7, 0.6, 0.5)
+#: Default closed-loop bandwidth of the PID computed-torque controller [rad/s]
+#: (:meth:`PIDGains.critically_damped`).
+DEFAULT_BANDWIDTH = 20.0
+
+
+@dataclass(frozen=True)
+class SinusoidalExercise:
+    """A sinusoidal joint exercise: ``q_d(t) = center + amplitude sin(2 pi frequency t + phase)``.
+
+    Attributes
+    ----------
+    center : ndarray, shape (J,)
+        Mean angle of each joint [rad].
+    amplitude : ndarray, shape (J,)
+        Amplitude [rad].
+    frequency : ndarray, shape (J,)
+        Frequency [Hz].
+    phase : ndarray, shape (J,)
+        Phase at ``t = 0`` [rad].
+    """
+
+    center: Any
+    amplitude: Any
+    frequency: Any
+    phase: Any = 0.0
+
+    def __post_init__(self) -> None:
+        c = np.atleast_1d(np.asarray(self.center, float))
+        arrays = {"center": c}
+        for name in ("amplitude", "frequency", "phase"):
+            arrays[name] = np.broadcast_to(np.asarray(getattr(self, name), float), c.shape).copy()
+        for name, a in arrays.items():
+            if a.ndim != 1 or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite numbers, one per joint, got {a!r}")
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    def __call__(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired angles, velocities and accelerations.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (T,)
+            Time(s) [s].
+
+        Returns
+        -------
+        q_d, qd_d, qdd_d : ndarray, shape (J,) or (T, J)
+            [rad], [rad/s], [rad/s²].
+        """
+        tt = np.asarray(t, float)
+        w = 2 * np.pi * self.frequency
+        arg = np.multiply.outer(tt, w) + self.phase
+        s, c = np.sin(arg), np.cos(arg)
+        return self.center + self.amplitude * s, self.amplitude * w * c, -self.amplitude * w**2 * s
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains of the PID computed-torque controller (eq. 3), one per orthosis joint.
+
+    With an exact model the controller makes each joint's error obey
+    ``ë + kv ė + kp e + ki ∫e = 0`` (characteristic polynomial ``s³ + kv s² + kp s + ki``).
+
+    Attributes
+    ----------
+    kp : ndarray, shape (J,)
+        Proportional gain [1/s²].
+    kv : ndarray, shape (J,)
+        Derivative gain [1/s].
+    ki : ndarray, shape (J,)
+        Integral gain [1/s³].
+    """
+
+    kp: Any
+    kv: Any
+    ki: Any
+
+    def __post_init__(self) -> None:
+        kp = np.atleast_1d(np.asarray(self.kp, float))
+        for name in ("kp", "kv", "ki"):
+            a = np.broadcast_to(np.asarray(getattr(self, name), float), kp.shape).copy()
+            if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a < 0):
+                raise ValueError(f"{name} must be finite non-negative gains, got {a!r}")
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        # Routh-Hurwitz for s^3 + kv s^2 + kp s + ki: kv, kp, ki > 0 and kv kp > ki (ki = 0: kv, kp > 0).
+        if np.any(self.kv * self.kp <= self.ki) or np.any(self.kp <= 0) or np.any(self.kv <= 0):
+            raise ValueError("unstable gains: need kp > 0, kv > 0 and kv * kp > ki (Routh-Hurwitz)")
+
+    @classmethod
+    def critically_damped(cls, bandwidth: float = DEFAULT_BANDWIDTH, n_joints: int = 2) -> PIDGains:
+        """Gains that put a triple real pole at ``-bandwidth`` for every joint.
+
+        ``(s + w)³ = s³ + 3w s² + 3w² s + w³``: ``kv = 3w``, ``kp = 3w²``, ``ki = w³``. The
+        default ``w = 20 rad/s`` gives ``kp = 1200 s⁻²``, ``kv = 60 s⁻¹``, ``ki = 8000 s⁻³``:
+        pmfc's choice, the paper tuned its gains by Ziegler-Nichols and gives no values.
+
+        Why 20 rad/s: the controller's model is the orthosis alone, so on the coupled arm
+        + orthosis its feedback acts through ``r = k eig(M_c^{-1} M_o)`` (on arm26 the
+        eigenvalues are 0.47-0.60; ``k`` the mode gain, down to 0.5), and the error
+        polynomial becomes ``s³ + r (kv s² + kp s + ki)``, stable (Routh) only while
+        ``r kv kp > ki``, that is ``r > 1/9`` for a triple pole. The muscles' moment arms,
+        which change with the posture under fixed forces, add a negative stiffness of a
+        few N·m/rad at the elbow. At 10 rad/s that stiffness is comparable to
+        ``r kp M_o`` and a resistive level-5 exercise on arm26 oscillates with a growing
+        amplitude (measured); at 20 rad/s the tests' exercise (shoulder 15° ± 10°, elbow
+        60° ± 30°, 0.25 Hz) is tracked in normal, assistive-5 and resistive-5 mode with an
+        RMSE below 0.03°. The bandwidth stays well below what a 1 kHz servo loop allows.
+
+        Parameters
+        ----------
+        bandwidth : float
+            ``w`` [rad/s].
+        n_joints : int
+            Number of joints.
+
+        Returns
+        -------
+        PIDGains
+        """
+        w = float(bandwidth)
+        if not (math.isfinite(w) and w > 0):
+            raise ValueError(f"bandwidth must be a positive number [rad/s], got {bandwidth}")
+        ones = np.ones(n_joints)
+        return cls(kp=3 * w**2 * ones, kv=3 * w * ones, ki=w**3 * ones)
+
+
+def computed_torque(
+    orthosis: Orthosis, q: Any, qd: Any, *, qdd_desired: Any, error: Any, error_rate: Any,
+    error_integral: Any, gains: PIDGains,
+) -> np.ndarray:
+    """PID computed-torque control (the paper's eq. 3), before any mode gain.
+
+    ``tau = M_o(q) (qdd_d + Kp e + Kv ed + Ki int e) + V_o(q, qd) qd + G_o(q)`` with
+    ``e = q_d - q``, ``ed = qd_d - qd`` and ``int e`` the integral of ``e`` over time.
+
+    Parameters
+    ----------
+    orthosis : Orthosis
+        Whose model (``M_o``, ``V_o``, ``G_o``) the controller uses.
+    q : array_like, shape (2,) or (T, 2)
+        Measured joint angles [rad].
+    qd : array_like, shape like ``q``
+        Measured joint velocities [rad/s].
+    qdd_desired : array_like, shape like ``q``
+        Desired accelerations ``qdd_d`` [rad/s²].
+    error : array_like, shape like ``q``
+        ``e = q_d - q`` [rad].
+    error_rate : array_like, shape like ``q``
+        ``ed = qd_d - qd`` [rad/s].
+    error_integral : array_like, shape like ``q``
+        ``int e dt`` [rad·s].
+    gains : PIDGains
+        ``Kp`` [1/s²], ``Kv`` [1/s], ``Ki`` [1/s³].
+
+    Returns
+    -------
+    ndarray, shape (2,) or (T, 2)
+        Controller torque [N·m].
+    """
+    Q, batch = orthosis.check_posture(q)
+    T = Q.shape[0]
+    M = orthosis.mass_matrix(Q)
+    h = orthosis.nonlinear_effects(Q, orthosis._frames(qd, T, "qd"))
+    a = (
+        orthosis._frames(qdd_desired, T, "qdd_desired") + gains.kp * orthosis._frames(error, T, "error")
+        + gains.kv * orthosis._frames(error_rate, T, "error_rate")
+        + gains.ki * orthosis._frames(error_integral, T, "error_integral")
+    )
+    out = np.einsum("tij,tj->ti", M, a) + h
+    return out if batch else out[0]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """An operating mode of the orthosis: normal, or assistive/resistive at a level.
+
+    The mode gain ``k`` scales the controller torque (``tau_motor = k tau``): 1 in
+    normal mode, :data:`ASSISTIVE_GAINS` ``[level - 1]`` (> 1) in assistive mode,
+    :data:`RESISTIVE_GAINS` ``[level - 1]`` (< 1) in resistive mode.
+
+    Attributes
+    ----------
+    kind : str
+        ``"normal"``, ``"assistive"`` or ``"resistive"``.
+    level : int
+        1 to 5 for assistive and resistive modes (5 the strongest); 0 for normal.
+    """
+
+    kind: str = "normal"
+    level: int = 0
+
+    def __post_init__(self) -> None:
+        if self.kind == "normal":
+            if self.level != 0:
+                raise ValueError(f"normal mode has no level, got level {self.level}")
+        elif self.kind in ("assistive", "resistive"):
+            if isinstance(self.level, bool) or not isinstance(self.level, int | np.integer) \
+                    or not 1 <= self.level <= 5:
+                raise ValueError(f"{self.kind} mode needs a level 1..5, got {self.level!r}")
+        else:
+            raise ValueError(f"mode kind must be 'normal', 'assistive' or 'resistive', got {self.kind!r}")
+
+    @classmethod
+    def normal(cls) -> Mode:
+        """Normal mode (gain 1)."""
+        return cls("normal", 0)
+
+    @classmethod
+    def assistive(cls, level: int) -> Mode:
+        """Assistive mode: the motors give more than the controller asks.
+
+        Parameters
+        ----------
+        level : int
+            1 to 5; gain :data:`ASSISTIVE_GAINS` ``[level - 1]`` (1.1 to 1.5).
+
+        Returns
+        -------
+        Mode
+        """
+        return cls("assistive", level)
+
+    @classmethod
+    def resistive(cls, level: int) -> Mode:
+        """Resistive mode: the motors give less than the controller asks, the wearer the rest.
+
+        Parameters
+        ----------
+        level : int
+            1 to 5; gain :data:`RESISTIVE_GAINS` ``[level - 1]`` (0.9 down to 0.5).
+
+        Returns
+        -------
+        Mode
+        """
+        return cls("resistive", level)
+
+    @property
+    def gain(self) -> float:
+        """The mode gain ``k`` (dimensionless)."""
+        if self.kind == "assistive":
+            return ASSISTIVE_GAINS[self.level - 1]
+        if self.kind == "resistive":
+            return RESISTIVE_GAINS[self.level - 1]
+        return 1.0
+
+    def __str__(self) -> str:
+        return "normal" if self.kind == "normal" else f"{self.kind} {self.level} (gain {self.gain:g})"
+
+
+def _schedule(modes: Any, duration: float) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+    """Switch times (first 0) and gains from ``None`` or ``[(t, Mode or gain), ...]``."""
+    if modes is None:
+        return np.zeros(1), np.ones(1), ("normal",)
+    times: list[float] = []
+    gains: list[float] = []
+    labels: list[str] = []
+    for k, entry in enumerate(modes):
+        try:
+            t, m = entry
+        except (TypeError, ValueError):
+            raise ValueError(f"modes[{k}] must be a pair (time [s], Mode or gain), got {entry!r}") from None
+        t = float(t)
+        if isinstance(m, Mode):
+            g, label = m.gain, str(m)
+        elif isinstance(m, int | float) and not isinstance(m, bool):
+            g, label = float(m), f"gain {float(m):g}"
+        else:
+            raise ValueError(f"modes[{k}]: expected a Mode or a gain, got {m!r}")
+        if not (math.isfinite(g) and g >= 0):
+            raise ValueError(f"modes[{k}]: the gain must be finite and >= 0, got {g}")
+        if not (math.isfinite(t) and 0 <= t <= duration):
+            raise ValueError(f"modes[{k}]: switch time {t} s is outside the simulation [0, {duration}] s")
+        if times and t <= times[-1]:
+            raise ValueError(f"modes[{k}]: switch times must increase, got {t} s after {times[-1]} s")
+        times.append(t)
+        gains.append(g)
+        labels.append(label)
+    if not times:
+        return np.zeros(1), np.ones(1), ("normal",)
+    if times[0] > 0:
+        times.insert(0, 0.0)
+        gains.insert(0, 1.0)
+        labels.insert(0, "normal")
+    return np.array(times), np.array(gains), tuple(labels)
+
+
+# -- metrics --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrackingMetrics:
+    """Tracking metrics per joint (Ali & Tokhi): RMSE, maximum absolute error and torque.
+
+    Attributes
+    ----------
+    coordinates : tuple of str
+        Joint names, the order of the arrays.
+    rmse : ndarray, shape (J,)
+        ``sqrt(mean(e²))`` [rad].
+    max_abs_error : ndarray, shape (J,)
+        ``max |e|`` [rad] (Ali & Tokhi's MAE).
+    max_abs_torque : ndarray, shape (J,)
+        ``max |tau|`` [N·m] (MAT).
+    n_frames : int
+        Number of frames the metrics cover.
+    """
+
+    coordinates: tuple[str, ...]
+    rmse: np.ndarray
+    max_abs_error: np.ndarray
+    max_abs_torque: np.ndarray
+    n_frames: int
+
+    def table(self) -> str:
+        """The metrics as a text table (errors also in degrees)."""
+        lines = [f"{'joint':<20} {'RMSE [rad]':>11} {'RMSE [°]':>9} {'MAE [rad]':>11} {'MAE [°]':>9} "
+                 f"{'MAT [N·m]':>10}"]
+        for i, c in enumerate(self.coordinates):
+            lines.append(
+                f"{c:<20} {self.rmse[i]:>11.4g} {math.degrees(self.rmse[i]):>9.4g} {self.max_abs_error[i]:>11.4g} "
+                f"{math.degrees(self.max_abs_error[i]):>9.4g} {self.max_abs_torque[i]:>10.4g}"
+            )
+        return "\n".join(lines)
+
+
+def tracking_metrics(error: Any, torque: Any, *, coordinates: Sequence[str] | None = None) -> TrackingMetrics:
+    """RMSE, maximum absolute error and maximum absolute torque per joint (Ali & Tokhi).
+
+    ``RMSE_i = sqrt(sum_t e_ti² / n)``, ``MAE_i = max_t |e_ti|``, ``MAT_i = max_t |tau_ti|``.
+
+    Parameters
+    ----------
+    error : array_like, shape (T, J)
+        Tracking errors ``q_d - q`` [rad].
+    torque : array_like, shape (T, J)
+        Joint torques [N·m] (for the orthosis: its motor torques).
+    coordinates : sequence of str, optional
+        Joint names; ``q0, q1, ...`` by default.
+
+    Returns
+    -------
+    TrackingMetrics
+    """
+    E = np.asarray(error, float)
+    Tq = np.asarray(torque, float)
+    if E.ndim != 2 or E.shape[0] == 0:
+        raise ValueError(f"error must have shape (T, J) with T >= 1, got {E.shape}")
+    if Tq.shape != E.shape:
+        raise ValueError(f"torque must have the shape of error {E.shape}, got {Tq.shape}")
+    if not (np.all(np.isfinite(E)) and np.all(np.isfinite(Tq))):
+        raise ValueError("error and torque must be finite")
+    names = tuple(coordinates) if coordinates is not None else tuple(f"q{i}" for i in range(E.shape[1]))
+    if len(names) != E.shape[1]:
+        raise ValueError(f"coordinates has {len(names)} names for {E.shape[1]} joints")
+    return TrackingMetrics(
+        names, _readonly(np.sqrt(np.mean(E**2, axis=0))), _readonly(np.max(np.abs(E), axis=0)),
+        _readonly(np.max(np.abs(Tq), axis=0)), int(E.shape[0]),
+    )
+

@@ -1,0 +1,422 @@
+"""An orthosis worn by a musculoskeletal model: the rigidly coupled arm + orthosis.
+
+:meth:`pmfc.orthosis.Orthosis.attach` identifies the orthosis joints with model
+coordinates (for arm26 ``r_shoulder_elev`` and ``r_elbow_flex``, whose axes lie within a
+few degrees of the orthosis axis ``+z``) and couples them **rigidly**: arm and orthosis
+share the joint angles, so the coupled system has ``M = M_arm + P^T M_o P``,
+``h = h_arm + P^T h_o`` (``P`` picks the orthosis joints out of the model's
+coordinates) and is driven by the muscles ``A(q) f``, the orthosis motors and the hand
+load. The paper instead links arm and orthosis by a spring-damper ("body spring damper"
+block, parameters not given); rigid coupling is its stiff limit and needs no
+unpublished parameters.
+
+What the coupling gives: the coupled inverse dynamics, the motor torque that delivers
+a plan's ``tau_assist`` while the orthosis carries itself
+(``tau_motor = tau_assist + M_o qdd + V_o qd + G_o``,
+:meth:`AttachedOrthosis.motor_torque`), the wearer's torque in a mode
+(:meth:`AttachedOrthosis.human_torque`) and the motors as a device for
+:func:`pmfc.plan` (:meth:`AttachedOrthosis.torque_set`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .device import TorqueSet
+from .errors import RangeOfMotionError
+from .model import Model, _readonly, as_frames
+from .orthosis import Z_AXIS, Orthosis, OrthosisParams, _broadcast_frames
+
+__all__ = ["AttachedOrthosis"]
+
+
+class AttachedOrthosis:
+    """An orthosis worn by a musculoskeletal model: the rigidly coupled system.
+
+    Arm and orthosis share the joint angles of the coupled coordinates: the coupled
+    dynamics are ``M = M_arm + P^T M_o P``, ``h = h_arm + P^T h_o`` with ``P`` picking the
+    orthosis joints out of the model's coordinates (see the module docstring). Vectors
+    of the model's size (``q``, joint torques) are in ``model.coordinates`` order;
+    vectors of the orthosis' size (motor torques, tracking errors) in the orthosis'
+    joint order, whose model names are :attr:`coordinates`. Made by
+    :meth:`Orthosis.attach`.
+
+    Parameters
+    ----------
+    orthosis : Orthosis
+        The orthosis.
+    model : Model
+        The wearer's model.
+    coordinates : sequence of str or None
+        The model coordinate of each orthosis joint (shoulder, elbow); ``None`` for the
+        model's two coordinates.
+    max_axis_angle : float
+        Largest allowed angle [rad] between a model joint axis and ``+z``.
+    """
+
+    def __init__(
+        self, orthosis: Orthosis, model: Model, coordinates: Sequence[str] | None,
+        *, max_axis_angle: float = math.radians(10.0),
+    ):
+        if coordinates is None:
+            if model.n_coordinates != 2:
+                raise ValueError(
+                    f"model {model.name!r} has {model.n_coordinates} coordinates; name the two that the "
+                    "orthosis' shoulder and elbow drive (coordinates=(shoulder, elbow))"
+                )
+            coordinates = model.coordinates
+        coords = tuple(coordinates)
+        if len(coords) != 2:
+            raise ValueError(f"coordinates must name 2 model coordinates (shoulder, elbow), got {coords}")
+        if coords[0] == coords[1]:
+            raise ValueError(f"coordinates must differ, got {coords}")
+        idx = np.array([model.coordinate_index(c) for c in coords])
+        self.model = model
+        self.coordinates: tuple[str, ...] = coords
+        self.index = _readonly(idx, int)
+        misalign = np.full(2, np.nan)
+        origin = orthosis.origin
+        g = orthosis.params.gravity
+        if model.gravity is not None:
+            gv = np.asarray(model.gravity, float)
+            gn = float(np.linalg.norm(gv))
+            if gn > 0 and (gv[1] >= 0 or np.hypot(gv[0], gv[2]) > 1e-9 * gn):
+                raise ValueError(
+                    f"model {model.name!r} has gravity {gv.tolist()} m/s²; the orthosis needs gravity along -y"
+                )
+            g = gn
+        if model.has_dynamics:
+            sk = model.skeleton
+            pin.forwardKinematics(sk.model, sk.data, np.zeros(sk.model.nq))
+            for k, c in enumerate(coords):
+                b = next(b for b in sk.spec.bodies if b.coordinate == c)
+                jid = sk.model.getJointId(b.name)
+                axis = sk.data.oMi[jid].rotation @ (np.asarray(b.axis, float) / np.linalg.norm(b.axis))
+                misalign[k] = math.acos(float(np.clip(axis @ Z_AXIS, -1.0, 1.0)))
+                if misalign[k] > max_axis_angle:
+                    raise ValueError(
+                        f"coordinate {c!r} of model {model.name!r} turns about {np.round(axis, 4).tolist()} "
+                        f"(world frame), {math.degrees(misalign[k]):.3g}° from the orthosis axis +z "
+                        f"(max_axis_angle {math.degrees(max_axis_angle):.3g}°)"
+                    )
+                if k == 0:
+                    origin = sk.data.oMi[jid].translation.copy()
+        self.axis_misalignment = _readonly(misalign)
+        self.orthosis = Orthosis(
+            OrthosisParams(orthosis.params.name, orthosis.params.links, g, orthosis.params.description,
+                           dict(orthosis.params.metadata)),
+            origin=origin,
+        )
+
+    # -- order conversions ----------------------------------------------------------
+    def to_orthosis(self, x: Any) -> np.ndarray:
+        """Pick the orthosis joints out of a model-order vector.
+
+        Parameters
+        ----------
+        x : array_like, shape (M,) or (T, M)
+            A vector in ``model.coordinates`` order (angles [rad], torques [N·m], ...).
+
+        Returns
+        -------
+        ndarray, shape (2,) or (T, 2)
+            Its entries at :attr:`coordinates`, shoulder then elbow.
+        """
+        return np.asarray(x, float)[..., self.index]
+
+    def to_model(self, y: Any) -> np.ndarray:
+        """Spread an orthosis-order vector into the model's coordinates (zeros elsewhere).
+
+        Parameters
+        ----------
+        y : array_like, shape (2,) or (T, 2)
+            A vector in orthosis joint order (torques [N·m], ...).
+
+        Returns
+        -------
+        ndarray, shape (M,) or (T, M)
+            In ``model.coordinates`` order.
+        """
+        y = np.asarray(y, float)
+        out = np.zeros(y.shape[:-1] + (self.model.n_coordinates,))
+        out[..., self.index] = y
+        return out
+
+    def _frames(self, x: Any, T: int, name: str) -> np.ndarray:
+        """A model-order vector (or ``None``: zeros) as ``(T, M)`` frames."""
+        return _broadcast_frames(x, T, self.model.n_coordinates, name, self.model.coordinates)
+
+    def _pick(self, x: Any, T: int, name: str) -> np.ndarray:
+        """The orthosis joints of a model-order vector, as ``(T, 2)`` frames."""
+        return self._frames(x, T, name)[:, self.index]
+
+    def check_posture(self, q: Any, name: str = "q") -> tuple[np.ndarray, bool]:
+        """Validate model postures against the model's and the orthosis' ranges.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], in ``model.coordinates`` order.
+        name : str
+            Name of the argument, for error messages.
+
+        Returns
+        -------
+        Q : ndarray, shape (T, M)
+            The posture(s) as floats.
+        batch : bool
+            Whether ``q`` was a batch.
+
+        Raises
+        ------
+        RangeOfMotionError
+            For an angle outside an orthosis joint's range.
+        ValueError
+            For an angle outside the model's ranges, a wrong shape or NaN.
+        """
+        Q, batch = self.model.check_posture(q, name)
+        try:
+            self.orthosis.check_posture(Q[:, self.index] if batch else Q[0, self.index], name)
+        except RangeOfMotionError as e:
+            model_name = self.coordinates[self.orthosis.coordinates.index(e.joint)]
+            raise RangeOfMotionError(
+                e.joint, e.value, e.lower, e.upper, frame=e.frame, argument=name,
+                also=f"model coordinate {model_name!r}",
+            ) from None
+        return Q, batch
+
+    # -- coupled dynamics -------------------------------------------------------------
+    def _embed(self, Mo: np.ndarray) -> np.ndarray:
+        n = self.model.n_coordinates
+        out = np.zeros(Mo.shape[:-2] + (n, n))
+        out[..., self.index[:, None], self.index[None, :]] = Mo
+        return out
+
+    def _coupled(self, q: Any, arm: Any, orthosis: Any, embed: Any) -> np.ndarray:
+        """``arm(q) + embed(orthosis(q at the orthosis joints))`` per posture."""
+        Q, batch = self.check_posture(q)
+        out = np.stack([arm(x) for x in Q]) + embed(orthosis(Q[:, self.index]))
+        return out if batch else out[0]
+
+    def mass_matrix(self, q: Any) -> np.ndarray:
+        """Coupled mass matrix ``M_arm(q) + P^T M_o(q) P``.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], model order.
+
+        Returns
+        -------
+        ndarray, shape (M, M) or (T, M, M)
+            [kg·m²].
+        """
+        return self._coupled(q, self.model.skeleton.mass_matrix, self.orthosis.mass_matrix, self._embed)
+
+    def nonlinear_effects(self, q: Any, qd: Any) -> np.ndarray:
+        """Coupled Coriolis, centrifugal and gravity torques ``h_arm + P^T h_o``.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], model order.
+        qd : array_like, shape like ``q``
+            Velocities [rad/s].
+
+        Returns
+        -------
+        ndarray, shape (M,) or (T, M)
+            [N·m].
+        """
+        Q, batch = self.check_posture(q)
+        Qd, _ = as_frames(qd, self.model.n_coordinates, "qd", self.model.coordinates)
+        if Qd.shape[0] != Q.shape[0]:
+            raise ValueError(f"qd has {Qd.shape[0]} frames but q has {Q.shape[0]}")
+        sk = self.model.skeleton
+        ha = np.stack([sk.nonlinear_effects(x, v) for x, v in zip(Q, Qd, strict=True)])
+        out = ha + self.to_model(self.orthosis.nonlinear_effects(Q[:, self.index], Qd[:, self.index]))
+        return out if batch else out[0]
+
+    def gravity_torque(self, q: Any) -> np.ndarray:
+        """Coupled gravity torques ``g_arm + P^T G_o`` [N·m]: what holds arm and orthosis still.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], model order; the result has the same shape.
+        """
+        return self._coupled(q, self.model.skeleton.gravity_torque, self.orthosis.gravity_torque, self.to_model)
+
+    def inverse_dynamics(self, q: Any, qd: Any = None, qdd: Any = None, hand_force: Any = None) -> np.ndarray:
+        """Torque that makes the coupled arm + orthosis follow a motion.
+
+        ``model.joint_torques(q, qd, qdd, hand_force) + P^T (M_o qdd + V_o qd + G_o)``:
+        what muscles and motors together must supply.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], model order.
+        qd : array_like, shape like ``q``, optional
+            Velocities [rad/s]; zero by default.
+        qdd : array_like, shape like ``q``, optional
+            Accelerations [rad/s²]; zero by default.
+        hand_force : array_like, shape (3,) or (T, 3), optional
+            Force the environment applies at the model's hand point [N], world frame.
+
+        Returns
+        -------
+        ndarray, shape (M,) or (T, M)
+            [N·m], model order.
+        """
+        Q, batch = self.check_posture(q)
+        tau_a = np.atleast_2d(self.model.joint_torques(Q, qd, qdd, hand_force))
+        T = Q.shape[0]
+        tau_o = self.orthosis.inverse_dynamics(Q[:, self.index], self._pick(qd, T, "qd"), self._pick(qdd, T, "qdd"))
+        out = tau_a + self.to_model(tau_o)
+        return out if batch else out[0]
+
+    def motor_torque(self, q: Any, qd: Any, qdd: Any, tau_assist: Any) -> np.ndarray:
+        """Motor torque that delivers a plan's ``tau_assist`` while carrying the orthosis.
+
+        ``tau_motor = tau_assist + M_o qdd + V_o qd + G_o`` at the orthosis joints. With it
+        the coupled inverse dynamics balance: ``tau_human + P^T tau_motor`` equals
+        :meth:`inverse_dynamics` when ``tau_human = model.joint_torques(...) - tau_assist``.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], model order.
+        qd : array_like, shape like ``q``, or None
+            Velocities [rad/s] (``None``: zero).
+        qdd : array_like, shape like ``q``, or None
+            Accelerations [rad/s²] (``None``: zero).
+        tau_assist : array_like, shape (M,) or (T, M)
+            Assist torque [N·m] in ``model.coordinates`` order (``pmfc.plan(...).tau_assist``);
+            zero at coordinates the orthosis does not drive.
+
+        Returns
+        -------
+        ndarray, shape (2,) or (T, 2)
+            Motor torques [N·m], orthosis joint order (shoulder, elbow).
+
+        Raises
+        ------
+        ValueError
+            If ``tau_assist`` asks for torque at a coordinate the orthosis does not drive.
+        """
+        Q, batch = self.check_posture(q)
+        T = Q.shape[0]
+        n = self.model.n_coordinates
+        A = self._frames(tau_assist, T, "tau_assist")
+        other = np.setdiff1d(np.arange(n), self.index)
+        if other.size and np.any(np.abs(A[:, other]) > 1e-12):
+            i = other[np.argmax(np.abs(A[:, other]).max(axis=0))]
+            raise ValueError(
+                f"tau_assist asks for torque at {self.model.coordinates[i]!r}, which the orthosis does not drive"
+            )
+        out = self.orthosis.motor_torque(Q[:, self.index], self._pick(qd, T, "qd"), self._pick(qdd, T, "qdd"),
+                                         A[:, self.index])
+        return out if batch else out[0]
+
+    def human_torque(
+        self, q: Any, qd: Any = None, qdd: Any = None, *, gain: Any = 1.0, hand_force: Any = None
+    ) -> np.ndarray:
+        """Torque the wearer's muscles must supply when the orthosis runs in a mode.
+
+        Along an exactly tracked motion the PID terms of eq. 3 vanish and the orthosis
+        applies ``k tau_o`` with ``tau_o = M_o qdd + V_o qd + G_o`` (its own inverse
+        dynamics) and ``k`` the mode gain, so the muscles must make
+        ``tau_human = model.joint_torques(q, qd, qdd, hand_force) + (1 - k) P^T tau_o``:
+        in normal mode (``k = 1``) the orthosis carries exactly itself; assistive modes
+        (``k > 1``) take ``(k - 1) tau_o`` off the wearer; resistive modes (``k < 1``)
+        leave part of the orthosis' own weight and inertia to the wearer.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Posture(s) [rad], model order.
+        qd : array_like, shape like ``q``, optional
+            Velocities [rad/s]; zero by default.
+        qdd : array_like, shape like ``q``, optional
+            Accelerations [rad/s²]; zero by default.
+        gain : float or array_like, shape (T,)
+            Mode gain ``k`` (dimensionless), one or one per frame.
+        hand_force : array_like, shape (3,) or (T, 3), optional
+            Force the environment applies at the model's hand point [N], world frame.
+
+        Returns
+        -------
+        ndarray, shape (M,) or (T, M)
+            [N·m], model order.
+        """
+        Q, batch = self.check_posture(q)
+        tau_c = np.atleast_2d(self.inverse_dynamics(Q, qd, qdd, hand_force))
+        tau_a = np.atleast_2d(self.model.joint_torques(Q, qd, qdd, hand_force))
+        k = np.broadcast_to(np.asarray(gain, float), (Q.shape[0],))[:, None]
+        # tau_c - tau_a = P^T tau_o
+        out = tau_a + (1.0 - k) * (tau_c - tau_a)
+        return out if batch else out[0]
+
+    # -- the motors as a device for pmfc.plan ------------------------------------------
+    def torque_set(self, model: Model, q: Any) -> TorqueSet:
+        """The assist torques the motors can deliver at a static posture (``pmfc.plan(..., device=self)``).
+
+        Holding still, a motor that applies ``tau_motor`` to its joint carries the
+        orthosis' own weight ``G_o(q)`` and delivers the rest to the wearer:
+        ``tau_assist = tau_motor - G_o(q)``. With ``|tau_motor| <= limit``, the assist
+        torque at each orthosis joint lies in ``[-limit - G_o, limit - G_o]``; the model's
+        other coordinates get none. Along a motion the motors also carry
+        ``M_o qdd + V_o qd``, which a plan (it knows no velocities) cannot see:
+        :func:`pmfc.check` simulates and reports where that leaves the limits.
+
+        Parameters
+        ----------
+        model : Model
+            The wearer's model; it must be the one the orthosis is attached to (same
+            coordinates).
+        q : array_like, shape (M,)
+            The posture [rad], model order, inside both models' ranges.
+
+        Returns
+        -------
+        TorqueSet
+            ``E`` [-] the selection of the driven coordinates (one unit column per motor,
+            shoulder then elbow), bounds [N·m] on ``tau_assist`` at those coordinates
+            (infinite for a joint without a torque limit), actuators ``motor_<joint>``,
+            and notes with the limit and the gravity shift.
+
+        Raises
+        ------
+        ValueError
+            For another model, or a posture outside the ranges.
+        """
+        if tuple(model.coordinates) != tuple(self.model.coordinates):
+            raise ValueError(
+                f"this orthosis is attached to model {self.model.name!r} (coordinates {list(self.model.coordinates)}); "
+                f"got model {model.name!r} with {list(model.coordinates)}"
+            )
+        Q, batch = self.check_posture(q)
+        if batch:
+            raise ValueError("torque_set takes one posture, shape (M,)")
+        g_o = self.orthosis.gravity_torque(Q[0, self.index])
+        limit = np.asarray(self.orthosis.torque_limits, float)
+        E = self.to_model(np.eye(2)).T  # (M, 2): unit columns at the driven coordinates
+        lower, upper = -limit - g_o, limit - g_o
+        names = tuple(f"motor_{j}" for j in self.orthosis.coordinates)
+        notes = tuple(
+            f"{a}: |tau_motor| <= {lim:.4g} N·m, of which the orthosis' weight takes G_o = {g:.4g} N·m: "
+            f"{lo:.4g} <= tau_assist[{c}] <= {hi:.4g} N·m"
+            for a, lim, g, lo, hi, c in zip(names, limit, g_o, lower, upper, self.coordinates, strict=True)
+        )
+        return TorqueSet(E, lower, upper, names, notes)
+
+    def __repr__(self) -> str:
+        pairs = ", ".join(f"{o}={c}" for o, c in zip(self.orthosis.coordinates, self.coordinates, strict=True))
+        return f"<pmfc.AttachedOrthosis {self.orthosis.name!r} on model {self.model.name!r}: {pairs}>"
+

@@ -1,0 +1,157 @@
+"""The pmfc orthosis file: a validated JSON document (format ``pmfc-orthosis``, version 1).
+
+The format is documented field by field in ``data/orthoses/README.md``. Reading checks
+every field and raises :class:`~pmfc.errors.ModelFileError` naming the file and the
+field (``links[1].mass``) with what was expected, like the model and device readers
+(:mod:`pmfc.io.modelfile`, :mod:`pmfc.io.devicefile`), whose field reader it shares.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from ..errors import ModelFileError
+from ..orthosis import Orthosis, OrthosisLink, OrthosisParams
+from .modelfile import _load_json, _Reader
+
+__all__ = ["read_orthosis", "orthosis_from_dict", "orthosis_to_dict", "write_orthosis", "FORMAT", "VERSION"]
+
+FORMAT = "pmfc-orthosis"
+VERSION = 1
+
+_ROM = ("flexion_deg", "extension_deg")
+
+
+def _read_link(r: _Reader, ln: Any, w: str) -> OrthosisLink:
+    body = r.get(ln, "body", w, kind=str)
+    joint = r.get(ln, "joint", w, kind=str)
+    for key, v in (("body", body), ("joint", joint)):
+        if not v:
+            raise r.fail(f"{w}.{key}", "must not be empty")
+    vals = {key: r.number(ln, key, w, positive=True) for key in ("mass", "inertia", "length")}
+    com = r.number(ln, "com", w)
+    if com < 0:
+        raise r.fail(f"{w}.com", f"expected a distance >= 0 [m], got {com}")
+    rom = {}
+    for key in _ROM:
+        v = r.number(ln, key, w)
+        if not 0 <= v <= 360:
+            raise r.fail(f"{w}.{key}", f"expected an angle in [0, 360] degrees, got {v}")
+        rom[key] = math.radians(v)
+    if rom["flexion_deg"] + rom["extension_deg"] <= 0:
+        raise r.fail(w, "the range of motion is empty (flexion_deg + extension_deg must be > 0)")
+    limit = r.number(ln, "torque_limit", w, positive=True, default=None)
+    return OrthosisLink(
+        body=body, joint=joint, com=com, flexion=rom["flexion_deg"], extension=rom["extension_deg"],
+        torque_limit=math.inf if limit is None else limit, **vals,
+    )
+
+
+def orthosis_from_dict(doc: dict, path: str = "<dict>") -> Orthosis:
+    """Build an :class:`~pmfc.orthosis.Orthosis` from a parsed ``pmfc-orthosis`` document (validating it).
+
+    Parameters
+    ----------
+    doc : dict
+        The document, as parsed from JSON (format: ``data/orthoses/README.md``).
+    path : str
+        Where the document came from, for error messages.
+
+    Returns
+    -------
+    Orthosis
+
+    Raises
+    ------
+    ModelFileError
+        Naming ``path`` and the offending field (``links[1].mass``), for any invalid field.
+    """
+    r = _Reader(str(path))
+    name = r.header(doc, FORMAT, VERSION)
+    description = r.get(doc, "description", "", "", str)
+    g = r.number(doc, "gravity", "", default=9.80665)
+    if g < 0:
+        raise r.fail("gravity", f"expected the magnitude of gravity (>= 0) [m/s²], acting along -y; got {g}")
+    raw = r.get(doc, "links", "", kind=list)
+    if len(raw) != 2:
+        raise r.fail("links", f"expected 2 links (upper arm, forearm), got {len(raw)}")
+    links = [_read_link(r, ln, f"links[{k}]") for k, ln in enumerate(raw)]
+    for key in ("body", "joint"):
+        if getattr(links[0], key) == getattr(links[1], key):
+            raise r.fail(f"links[1].{key}", f"must differ from links[0].{key} ({getattr(links[0], key)!r})")
+    if links[0].body == "ground" or links[1].body == "ground":
+        raise r.fail("links", "a body may not be called 'ground'")
+    params = OrthosisParams(
+        name=name, links=tuple(links), gravity=g, description=description,
+        metadata=r.get(doc, "metadata", "", {}, dict),
+    )
+    try:
+        return Orthosis(params)
+    except ValueError as e:
+        raise ModelFileError(str(path), "<orthosis>", str(e)) from e
+
+
+def read_orthosis(path: str | Path) -> Orthosis:
+    """Read and validate a pmfc orthosis file (format ``pmfc-orthosis``, version 1).
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+
+    Returns
+    -------
+    Orthosis
+
+    Raises
+    ------
+    ModelFileError
+        Naming the file and the field, for a missing file, invalid JSON or any invalid field.
+    """
+    path = Path(path)
+    return orthosis_from_dict(_load_json(path), str(path))
+
+
+def orthosis_to_dict(orthosis: Orthosis) -> dict:
+    """The ``pmfc-orthosis`` document of an orthosis (inverse of :func:`orthosis_from_dict`).
+
+    Parameters
+    ----------
+    orthosis : Orthosis
+        The orthosis (its :attr:`~pmfc.orthosis.Orthosis.params`; the origin is not part of
+        the format).
+
+    Returns
+    -------
+    dict
+        Ranges of motion in degrees, everything else in SI units; ``torque_limit`` only
+        where finite.
+    """
+    p = orthosis.params
+    links = []
+    for ln in p.links:
+        d: dict[str, Any] = {"body": ln.body, "joint": ln.joint, "mass": ln.mass, "inertia": ln.inertia,
+                             "com": ln.com, "length": ln.length, "flexion_deg": math.degrees(ln.flexion),
+                             "extension_deg": math.degrees(ln.extension)}
+        if math.isfinite(ln.torque_limit):
+            d["torque_limit"] = ln.torque_limit
+        links.append(d)
+    return {"format": FORMAT, "version": VERSION, "name": p.name, "description": p.description,
+            "gravity": p.gravity, "links": links, "metadata": dict(p.metadata)}
+
+
+def write_orthosis(orthosis: Orthosis, path: str | Path) -> None:
+    """Write an orthosis file (format ``pmfc-orthosis``).
+
+    Parameters
+    ----------
+    orthosis : Orthosis
+        The orthosis.
+    path : str or Path
+        Destination (JSON).
+    """
+    Path(path).write_text(json.dumps(orthosis_to_dict(orthosis), indent=2, ensure_ascii=False) + "\n",
+                          encoding="utf-8")
