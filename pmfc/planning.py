@@ -370,9 +370,12 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     qv = 2.0 * L.T @ (W * d)
     const = float(np.sum(W * d * d))
     # DAQP, the node solver, is exact for strictly convex QPs: a tiny proximal term on
-    # the variables the objective leaves flat makes it so.
+    # the variables the objective leaves flat makes it so. The multipliers y always get
+    # it: a direction the objective reaches only through rounding (a null-space basis
+    # entry of 1e-16) must not send y to 1e14, where rounding breaks the free targets.
     flat = np.diag(P) <= 0.0
     P[flat, flat] = _REG
+    P[np.arange(D), np.arange(D)] += _REG
     lb = np.concatenate([np.full(D, -np.inf), np.zeros(len(op)), pb.p_lo])
     ub = np.concatenate([np.full(D, np.inf), np.ones(len(op)), pb.p_hi])
     G = G_full if len(rows_j) else None
@@ -382,11 +385,26 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
 
 
 def _lp_feasible(problem: Any) -> bool:
-    """Whether the node's constraints admit a point (HiGHS LP; exact verdict)."""
+    """Whether the node's constraints admit a point (HiGHS LP; exact verdict).
+
+    Rows are scaled to a largest entry of 1, so HiGHS's absolute feasibility tolerance
+    (set to 1e-9) means the same for every row: a row of small moment arms must not
+    pass a point that violates it by a large multiple of its own scale.
+    """
     bounds = list(zip(problem.lb, problem.ub, strict=True))
     bounds = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi) for lo, hi in bounds]
-    res = linprog(np.zeros(len(bounds)), A_ub=problem.G, b_ub=problem.h, A_eq=problem.A, b_eq=problem.b,
-                  bounds=bounds, method="highs", options={"presolve": False})
+
+    def scaled(M: Any, v: Any) -> tuple[Any, Any]:
+        if M is None or M.shape[0] == 0:
+            return None, None
+        s = np.abs(M).max(axis=1)
+        s = np.where(s > 0, s, 1.0)
+        return M / s[:, None], v / s
+
+    G, h = scaled(problem.G, problem.h)
+    A, b = scaled(problem.A, problem.b)
+    res = linprog(np.zeros(len(bounds)), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method="highs",
+                  options={"presolve": False, "primal_feasibility_tolerance": 1e-9})
     return res.status == 0
 
 
@@ -933,14 +951,14 @@ def _plan_one(
                 return None
         if ideal:  # joints with free torque drop out of the balance; the rest get none
             rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
-            return _Problem(B[rows], H @ Z, H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)),
+            return _Problem(B[rows], _clean(H @ Z, H), H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)),
                             np.zeros(0), np.zeros(0), fixed, w, ref, np.zeros((0, 0)), np.zeros(0))
         # Actuator forces scaled to about [-1, 1] (the solver's variables).
         bound = np.maximum(np.where(np.isfinite(ts.lower), np.abs(ts.lower), 0.0),
                            np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
         sc = np.where(bound > 0, bound, 1.0)
-        return _Problem(B, H @ Z, H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc, fixed, w, ref,
-                        sc[:, None] * Qp * sc[None, :], sc, None if hand is None else hand[2])
+        return _Problem(B, _clean(H @ Z, H), H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc,
+                        fixed, w, ref, sc[:, None] * Qp * sc[None, :], sc, None if hand is None else hand[2])
 
     def soft_guess() -> np.ndarray | None:
         """A pattern from a local descent on the soft-target problem (a heuristic).
@@ -1047,6 +1065,18 @@ def _plan_one(
         value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp[:n_device, :n_device] @ pf)
         out.certificate["objective"] = value
         object.__setattr__(out, "nontarget_change", value)
+    return out
+
+
+def _clean(HZ: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """``H Z`` with its rounding-level entries set to zero.
+
+    ``Z`` has orthonormal columns, so an entry below 1e-12 of its row's ``|H_j|`` is the
+    rounding of an exact zero (a muscle with no moment arm in that direction); left in,
+    a constraint ``1e-17 y <= -0.5`` would pass for ``y = 1e17``.
+    """
+    out = HZ.copy()
+    out[np.abs(out) <= 1e-12 * np.linalg.norm(H, axis=1, keepdims=True)] = 0.0
     return out
 
 

@@ -141,3 +141,34 @@ def test_nominal_infeasible_torque_raises():
     model = pmfc.Model.from_arrays(np.array([[0.05, 0.01]]), pcsa=[1e-4, 1e-3])
     with pytest.raises(InfeasibleTorqueError):
         pmfc.plan(model, [0.0], [100.0], {"m0": 0.5})
+
+
+# Cases hypothesis found, kept as explicit regressions (each once broke the search).
+REGRESSIONS = [
+    # A null-space basis entry of 2e-16 let the objective pull y to 1e14, where rounding
+    # broke the free target (the re-solve check caught it): y now always has a proximal term.
+    ([[-0.0, -0.021743578195805656, 0.0], [0.018479516150692054, -0.035661382766485734, -0.061267508207532746]],
+     [0.000973048468397675, 0.0008161820353822516, 0.00016463908833969635],
+     [-0.6842715182964726, 4.673763118447366], {"m2": pmfc.Activation(0.011014430823587551), "m1": 0.0}),
+    # A rounding-level coefficient (1e-17 y <= -0.5) made an infeasible node look feasible
+    # for y = 1e17: rounding-level entries of H Z are now exact zeros.
+    ([[0.0, -0.0, -0.027151736135713984, -0.0], [0.009437146334662664, -0.0, 0.04618627722572002, 0.019144676195904185],
+      [0.0, 0.03023785815770948, 0.061909733717960984, -0.023386460329457487]],
+     [0.00027040677600357433, 0.000566641548228653, 0.00020347088478565005, 0.0001371637590231348],
+     [-1.6730377723714127, 3.1158305010073906, 6.565148337343896], {"m3": 1.8506044891307678, "m0": 1.9933162581235113}),
+]
+
+
+@pytest.mark.parametrize("A, pcsa, tau, targets", REGRESSIONS)
+def test_regressions_found_by_hypothesis(A, pcsa, tau, targets):
+    model = pmfc.Model.from_arrays(np.array(A), pcsa=pcsa)
+    fast = run(model, np.array(tau), targets, None)
+    exact = run(model, np.array(tau), targets, None, exact=True)
+    assert fast.status == exact.status
+    idx = np.array([model.muscle_index(t.muscle) for t in fast.targets])
+    alpha = np.array([t.wanted for t in fast.targets]) / model.fmax[idx]
+    if model.n_muscles <= 6:
+        assert fast.feasible == brute_force_feasible(model, np.array(tau), idx, alpha, None)
+    for p in (fast, exact):
+        if p.feasible:
+            assert p.verify().ok
