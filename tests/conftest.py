@@ -6,6 +6,13 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run unless PMFC_HYPOTHESIS_RANDOM is set:
+# CI must not turn red on a draw of luck. Search new examples locally with
+# `PMFC_HYPOTHESIS_RANDOM=1 pytest tests/test_plan_properties.py --hypothesis-seed=N`.
+settings.register_profile("pmfc", derandomize=not os.environ.get("PMFC_HYPOTHESIS_RANDOM"))
+settings.load_profile("pmfc")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("PMFC_SHARED", ROOT.parent / "shared"))
