@@ -6,7 +6,8 @@ adding a subcommand is writing those two functions and listing the first.
 
 Errors that are the user's to fix (a missing file, an unsupported model feature, a
 missing optional package) print one line ``pmfc <command>: error: ...`` on stderr and
-return exit status 1; argparse usage errors return 2.
+return exit status 1; argparse usage errors return 2; `pmfc check` returns 3 when the
+orthosis does not deliver the plan.
 """
 
 from __future__ import annotations
@@ -388,6 +389,51 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- check ------------------------------------------------------------------------------
+def _add_check(sub: Any) -> None:
+    p = sub.add_parser(
+        "check",
+        help="simulate a plan on the orthosis: is the posture held, within the motors' limits?",
+        description=(
+            "Plan with the orthosis's motors as the device (pmfc.plan with device=the worn orthosis), then "
+            "simulate the arm driven by the planned muscle forces and the orthosis by the plan's assist plus "
+            "its own inverse dynamics plus PID feedback (pmfc.check). Prints the plan's verdict and the "
+            "check: drift [rad], motor torques against their limits [N·m], target errors."
+        ),
+        epilog="example: pmfc check --posture elbow=90 --hand-load 19.8 --target BIClong=0.8 --duration 2",
+    )
+    _add_task_args(p)
+    p.add_argument("--target", action="append", default=[], metavar="NAME=VALUE", required=True,
+                   help="a target, as for 'pmfc plan' (BRA=0.5, BRA=120N, BRA=0.2act); repeat for several")
+    p.add_argument("--orthosis", default="odemis2018", help="bundled orthosis (default odemis2018)")
+    p.add_argument("--ideal", action="store_true",
+                   help="plan with an ideal device instead of the orthosis's motors (the check then shows "
+                        "whether the motors can deliver it)")
+    p.add_argument("--duration", type=float, default=2.0, help="how long to hold the posture [s] (default 2)")
+    p.set_defaults(func=_cmd_check)
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .bundled import load_orthosis
+    from .checking import check
+    from .planning import plan
+
+    model, q, tau, force = _task(args)
+    targets = dict(_parse_target(t, model) for t in args.target)
+    worn = load_orthosis(args.orthosis).attach(model)
+    result = plan(model, q, tau, targets, device=None if args.ideal else worn)
+    assert not isinstance(result, list)
+    print("\n".join(_describe_task(model, q, tau, force)))
+    print(f"plan: {result.status} ({'ideal device' if args.ideal else f'the motors of {args.orthosis}'})")
+    for r in result.reasons:
+        print(f"  - {r}")
+    print("tau_assist: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in
+                                      zip(model.coordinates, result.tau_assist, strict=True)))
+    outcome = check(result, orthosis=worn, duration=args.duration)
+    print(outcome.summary())
+    return 0 if outcome.ok else 3
+
+
 # -- devices ----------------------------------------------------------------------------
 def _add_devices(sub: Any) -> None:
     p = sub.add_parser(
@@ -513,7 +559,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 #: Subcommand registrars, in the order ``pmfc --help`` lists them.
 _COMMANDS: tuple[Callable[[Any], None], ...] = (
-    _add_models, _add_devices, _add_estimate, _add_plan, _add_demo, _add_import_osim,
+    _add_models, _add_devices, _add_estimate, _add_plan, _add_check, _add_demo, _add_import_osim,
 )
 
 
@@ -542,7 +588,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         Exit status: 0 on success, 1 for an error the user can fix (the message goes
-        to stderr), 2 for a usage error.
+        to stderr), 2 for a usage error, 3 when ``pmfc check`` finds that the orthosis does
+        not deliver the plan.
     """
     parser = build_parser()
     try:

@@ -179,3 +179,14 @@ def test_demo_runs_the_seed_scenario(capsys, tmp_path):
     assert "BIClong x0.9 with the pneumatic orthosis4: feasible" in out
     figs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert len(figs) == 6 and all((tmp_path / f).stat().st_size > 1000 for f in figs)
+
+
+def test_check_simulates_the_plan_on_the_orthosis(capsys):
+    assert main(["check", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.8"]) == 0
+    out = capsys.readouterr().out
+    assert "plan: feasible (the motors of odemis2018)" in out and "check passed" in out
+    # An ideal-device plan beyond the elbow motor (20 N·m) fails the check with exit status 3.
+    assert main(["check", "--posture", "elbow=90", "--hand-load", "40", "--target", "BIClong=0.05", "--ideal",
+                 "--duration", "0.5"]) == 3
+    out = capsys.readouterr().out
+    assert "check FAILED" in out and "motor torque limit: elbow_flexion (r_elbow_flex) needs" in out
