@@ -1148,7 +1148,7 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
             x = _bounded_lsq(ts.E, tau - B @ a, ts.lower, ts.upper)
             if hand_norm is not None and np.linalg.norm(x[n_device:]) > hand_norm:
                 # The box solution left the ball: keep the node's hand force, balance with the device.
-                F = _into_ball(x_node[n_device:], hand_norm)
+                F = np.clip(_into_ball(x_node[n_device:], hand_norm), ts.lower[n_device:], ts.upper[n_device:])
                 x = np.concatenate([_bounded_lsq(ts.E[:, :n_device], tau - B @ a - ts.E[:, n_device:] @ F,
                                                  ts.lower[:n_device], ts.upper[:n_device]), F])
         p = x[:n_device]
