@@ -195,6 +195,9 @@ def _bounded_lsq(E: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.ndarray) -
 
 
 # -- pneumatic artificial muscles -------------------------------------------------------
+#: A force at most this [N] is the rounding of a zero: commanded as a vented actuator.
+_VENT = 1e-9
+
 #: Defaults of Ding, Ueda & Ogasawara (2008): 20 mm actuators, 0.4 MPa, 60 N, 6250 N/m.
 PAM_DEFAULTS = {"stiffness": 6250.0, "pressure_max": 0.4e6, "force_min": 0.0, "force_max": 60.0, "diameter": 0.02}
 
@@ -506,7 +509,8 @@ class Device:
 
         Inverts ``p = eta (l - l_free(P))``:
         ``P = P_max (l_0 - l + p / eta) / (l_0 - l_P)``; a zero force where the actuator
-        can be slack is commanded as 0 Pa (vented).
+        can be slack (at most 1e-9 N, the rounding of a zero) is commanded as 0 Pa
+        (vented).
 
         Parameters
         ----------
@@ -530,7 +534,7 @@ class Device:
         F = np.broadcast_to(np.asarray(forces, dtype=float), L.shape)
         l0, lp = self.free_length[:, 0], self.free_length[:, 1]
         P = self.pressure_max * (l0 - L + F / self.stiffness) / (l0 - lp)
-        vent = (F <= 0.0) & (L <= l0)
+        vent = (F <= _VENT) & (L <= l0)  # a rounding-level force is no force: vented
         P = np.where(vent, 0.0, P)
         tol = 1e-9
         for k in range(self.n_actuators):
@@ -574,7 +578,8 @@ class Device:
         E = self._moment_arms(Q[0])
         notes = []
         for k, a in enumerate(self.actuators):
-            why_lo = "vented" if lo[k] <= self.force_min[k] else f"stretched at 0 Pa (length {lengths[k]:.4f} m)"
+            why_lo = ("vented" if lo[k] <= 0.0 else "rating" if lo[k] <= self.force_min[k]
+                      else f"stretched at 0 Pa (length {lengths[k]:.4f} m)")
             why_hi = "rating" if hi[k] >= self.force_max[k] else f"full pressure at length {lengths[k]:.4f} m"
             notes.append(f"{a}: {lo[k]:.4g} N ({why_lo}) <= p <= {hi[k]:.4g} N ({why_hi})")
         return TorqueSet(E, lo, hi, self.actuators, tuple(notes))
@@ -651,8 +656,9 @@ class Device:
             What to minimise among the forces that make the torque.
         preload : float
             A least force every actuator keeps [N] (bounded co-contraction: keeps the
-            actuators taut and the joint stiff); 0 by default. Where the torque needs an
-            actuator below it, the preload of that actuator is the lower bound instead.
+            actuators taut and the joint stiff); 0 by default. An actuator that cannot
+            pull the preload at this posture keeps its own limits instead. A torque that
+            needs an actuator below its preload raises ``DeviceTorqueError``.
         tol : float
             Torque tolerance [N·m] of the equality and of the "cannot make it" verdict.
 
@@ -667,7 +673,9 @@ class Device:
             If no forces within the limits make ``tau_assist``: names the joints, the
             nearest achievable torque and the actuators at their limits.
         CertificationError
-            If the QP's KKT residuals exceed ``tol`` (never returned silently).
+            If the QP's KKT residuals exceed their bounds: the torque equality ``tol``
+            [N·m], the dual residual and the duality gap 1e-7 (scaled units). An
+            uncertified answer is never returned.
         """
         import qpsolvers
 
@@ -680,14 +688,17 @@ class Device:
         if tau.shape != (len(self.kinematic_coordinates),) or not np.all(np.isfinite(tau)):
             raise ValueError(f"tau_assist must be finite with shape ({len(self.kinematic_coordinates)},) [N·m] "
                              f"for {list(self.kinematic_coordinates)}, got {tau!r}")
+        if not (np.isfinite(preload) and preload >= 0):
+            raise ValueError(f"preload must be a force >= 0 [N], got {preload}")
         ts = self.torque_limits(Q[0])
         lo, hi = ts.lower.copy(), ts.upper
         lo = np.where(hi >= preload, np.maximum(lo, preload), lo)
         coords = self.kinematic_coordinates
         over = lo > hi
         if over.any():
-            raise DeviceTorqueError(coords, tau, np.zeros_like(tau),
-                                    [ts.notes[k] for k in np.flatnonzero(over)], tol)
+            raise DeviceTorqueError(coords, tau, np.full_like(tau, np.nan), [ts.notes[k] for k in np.flatnonzero(over)],
+                                    tol, problem="the device cannot be used at this posture: an actuator is stretched "
+                                                 "beyond its rating even at 0 Pa")
         p_near = _bounded_lsq(ts.E, tau, lo, hi)
         nearest = ts.E @ p_near
         if np.max(np.abs(nearest - tau)) > tol:
@@ -714,6 +725,8 @@ class Device:
         if not sol.found or sol.x is None:
             raise CertificationError(f"device {self.name!r}: the distribution QP was not solved")
         p = np.clip(sol.x * self.force_max, lo, hi)
+        snap = 1e-11 * self.force_max  # the solver's rounding at an active bound
+        p = np.where(p - lo <= snap, lo, np.where(hi - p <= snap, hi, p))
         # KKT: primal (torque), dual (stationarity), complementarity -- in N·m and scaled units.
         primal = float(np.max(np.abs(ts.E @ p - tau)))
         dual = float(sol.dual_residual())

@@ -219,7 +219,7 @@ class DeviceTorqueError(PmfcError, ValueError):
     """
 
     def __init__(self, coordinates: Sequence[str], tau: np.ndarray, nearest: np.ndarray,
-                 at_limits: Sequence[str], tol: float):
+                 at_limits: Sequence[str], tol: float, problem: str | None = None):
         self.coordinates = tuple(coordinates)
         self.tau = np.asarray(tau, dtype=float)
         self.nearest = np.asarray(nearest, dtype=float)
@@ -229,6 +229,10 @@ class DeviceTorqueError(PmfcError, ValueError):
         parts = [f"{c}: asked {t:.6g} N·m, nearest achievable {n:.6g} N·m"
                  for c, t, n, s in zip(self.coordinates, self.tau, self.nearest, short, strict=True) if s]
         lim = "; actuators at their limits: " + ", ".join(self.at_limits) if self.at_limits else ""
+        if problem is not None:  # no torque at all is possible here
+            self.joints = self.coordinates
+            super().__init__(problem + lim)
+            return
         super().__init__("the device cannot make this torque (" + "; ".join(parts) + ")" + lim)
 
 

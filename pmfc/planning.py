@@ -129,13 +129,20 @@ class Verification:
         certified accuracy, ``max(|f_est - f_d| - 1e-9 fmax, 0) / f_d`` (in fmax units
         for zero targets).
     balance_error : float
-        ``max_i |tau_human + tau_assist - tau_task|_i`` [N·m].
+        ``max_i`` of ``|A f_plan - tau_human|_i`` and ``|tau_human + tau_assist -
+        tau_task|_i`` [N·m].
     device_error : float
         Largest violation of the device's force bounds [N], or of ``E p = tau_assist``
         [N·m].
     ok : bool
         All within tolerance: 1e-6 for forces and targets; torques balance to 1e-9
-        and the device to 1e-8 of the muscles' joint capacity ``sum_j |A_ij| fmax_j``.
+        and the device to 1e-8 of the muscles' joint capacity ``sum_j |A_ij| fmax_j``;
+        a hand force within its bounds to 1e-9 [N] and ``tau_task = tau_given + J^T F``
+        to 1e-9 of that capacity.
+    hand_error : float
+        With a hand force: the largest of its box or norm bound's violation [N] and of
+        ``|tau_task - tau_given - J(q)^T F| / max_i cap_i`` for the task torque
+        ``tau_given`` given to :func:`plan`; 0 without one.
     """
 
     forces_error: float
@@ -143,6 +150,7 @@ class Verification:
     balance_error: float
     device_error: float
     ok: bool
+    hand_error: float = 0.0
 
 
 @dataclass(frozen=True, repr=False)
@@ -214,6 +222,8 @@ class Plan:
     pressures: np.ndarray | None = None
     _model: Model | None = None
     _torque_set: TorqueSet | None = None
+    _tau_given: np.ndarray | None = None  # the task torque given to plan(), before the hand force
+    _hand_bounds: tuple[np.ndarray, np.ndarray, float | None] | None = None
 
     @property
     def change(self) -> np.ndarray:
@@ -247,17 +257,30 @@ class Plan:
             j = self.muscles.index(t.muscle)
             e = max(abs(est.forces[j] - t.wanted) - 1e-9 * fmax[j], 0.0)
             terr = max(terr, e / t.wanted if t.wanted > 0 else e / fmax[j])
-        cap = np.abs(np.asarray(est.moment_arms) * fmax).sum(axis=1) + 1.0
-        balance = float(np.max(np.abs(self.tau_human + self.tau_assist - self.tau_task)))
+        A = np.asarray(est.moment_arms)
+        cap = np.abs(A * fmax).sum(axis=1) + 1.0
+        balance = float(max(np.max(np.abs(self.tau_human + self.tau_assist - self.tau_task)),
+                            np.max(np.abs(A @ self.forces - self.tau_human))))
+        hand = 0.0
+        if self.hand_force is not None:
+            if self._hand_bounds is None or self._tau_given is None:
+                raise ValueError("this plan's hand force carries no bounds to verify against")
+            lo, hi, norm = self._hand_bounds
+            F = np.asarray(self.hand_force)
+            J = model.hand_jacobian(self.q)
+            hand = float(max(np.max(np.maximum(lo - F, 0.0)), np.max(np.maximum(F - hi, 0.0)),
+                             0.0 if norm is None else max(float(np.linalg.norm(F)) - norm, 0.0)))
+            task = float(np.max(np.abs(self.tau_task - self._tau_given - J.T @ F)))
+            hand = max(hand, task / cap.max())  # bounds in N, the task relative to the capacity
         dev = float(max(
             np.max(np.abs(ts.E @ self.device_forces - self.tau_assist), initial=0.0),
             np.max(np.maximum(ts.lower - self.device_forces, 0.0), initial=0.0),
             np.max(np.maximum(self.device_forces - ts.upper, 0.0), initial=0.0),
         ))
-        ok = ferr <= 1e-6 and balance <= 1e-9 * cap.max() and dev <= 1e-8 * (cap.max() + 1.0)
+        ok = ferr <= 1e-6 and balance <= 1e-9 * cap.max() and dev <= 1e-8 * (cap.max() + 1.0) and hand <= 1e-9
         if self.status == "feasible":
             ok = ok and terr <= 1e-6
-        return Verification(ferr, float(terr), balance, dev, bool(ok))
+        return Verification(ferr, float(terr), balance, dev, bool(ok), hand)
 
     def table(self) -> str:
         """Every muscle's nominal and planned force [N] and rate of change, targets marked."""
@@ -405,7 +428,13 @@ def _lp_feasible(problem: Any) -> bool:
     A, b = scaled(problem.A, problem.b)
     res = linprog(np.zeros(len(bounds)), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method="highs",
                   options={"presolve": False, "primal_feasibility_tolerance": 1e-9})
-    return res.status == 0
+    if res.status in (0, 2):  # solved / proved infeasible
+        return res.status == 0
+    res = linprog(np.zeros(len(bounds)), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method="highs",
+                  options={"primal_feasibility_tolerance": 1e-9})  # with presolve
+    if res.status in (0, 2):
+        return res.status == 0
+    raise _NodeFailure(f"HiGHS could not decide whether a node is feasible ({res.message})")
 
 
 class _NodeFailure(CertificationError):
@@ -562,60 +591,71 @@ def _clarabel(problem: Any, pb: _Problem, tol: float) -> tuple[Any, Any, np.ndar
 def _solve_socp(problem: Any, pb: _Problem, stats: dict) -> np.ndarray | None:
     """A node with a norm-bounded hand force, by Clarabel; None when infeasible.
 
-    Infeasibility is accepted only with a certificate checked here: Clarabel's ray
-    ``z`` in the dual cone with ``A^T z = 0`` to 1e-6 relative to ``|A| |z|`` and
-    ``b^T z < 0`` (Farkas' lemma for the cone programme), or HiGHS's verdict that the
-    node is infeasible even with the ball relaxed to its bounding box.
+    A solution is accepted when it meets the node's constraints (to 1e-8) with the hand
+    force on the ball. Infeasibility is never taken from Clarabel's word: it is HiGHS's
+    LP with the ball relaxed to its bounding box, or the least ``|F|`` the node's other
+    constraints allow (HiGHS's QP, its duality gap checked) beyond the radius.
     """
     statuses = []
+    radius = float(pb.hand_norm)  # type: ignore[arg-type]
     for tol in (1e-10, 1e-8):
-        sol, A, b = _clarabel(problem, pb, tol)
+        sol, _, _ = _clarabel(problem, pb, tol)
         status = str(sol.status)
         statuses.append(status)
         if status in ("Solved", "AlmostSolved"):
             x = np.asarray(sol.x)
-            x[-3:] = _into_ball(x[-3:] * pb.p_scale[-3:], float(pb.hand_norm)) / pb.p_scale[-3:]  # type: ignore[arg-type]
+            x[-3:] = _into_ball(x[-3:] * pb.p_scale[-3:], radius) / pb.p_scale[-3:]
             if _violation(problem, x) <= 1e-8:
                 return x
         if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
-            z = np.asarray(sol.z)
-            zs, As, bz = float(np.abs(z).max()), float(abs(A).max()), float(b @ z)
-            if zs > 0 and bz < -1e-9 * zs * max(float(np.abs(b).max()), 1.0) and \
-                    np.max(np.abs(A.T @ z)) <= 1e-6 * As * zs:
-                return None
+            break  # decided below, exactly
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
-    # Undecided (a node whose feasible set only touches the ball, or misses it by a hair):
-    # the smallest hand force the node's other constraints allow decides it.
     if not _lp_feasible(problem):
         return None
-    least = _least_hand_force(problem, pb)
-    if least is None:
+    found = _least_hand_force(problem, pb)
+    if found is None:
         raise _NodeFailure(f"Clarabel could not decide a node with a norm-bounded hand force (status {statuses})")
-    x = least
-    r_min = float(np.linalg.norm(x[-3:] * pb.p_scale[-3:]))
-    if r_min > float(pb.hand_norm) * (1 + 1e-7):  # type: ignore[arg-type]
+    least, r_lower = found
+    r_min = float(np.linalg.norm(least[-3:] * pb.p_scale[-3:]))
+    if r_lower > radius * (1 + 1e-9):  # even the least hand force the node allows is outside the ball
         return None
-    x[-3:] = _into_ball(x[-3:] * pb.p_scale[-3:], float(pb.hand_norm)) / pb.p_scale[-3:]  # type: ignore[arg-type]
+    if r_min < radius * (1 - 1e-7):  # strictly feasible: Clarabel should have solved it
+        raise _NodeFailure(f"Clarabel failed on a feasible node with a norm-bounded hand force (status {statuses})")
+    if r_min > radius * (1 + 1e-6):
+        raise _NodeFailure("a node with a norm-bounded hand force could not be decided: the least hand force is "
+                           f"within [{r_lower:.9g}, {r_min:.9g}] N of the radius {radius:.9g} N")
+    # The node's feasible set only touches the ball: its one point is the solution.
+    least[-3:] = _into_ball(least[-3:] * pb.p_scale[-3:], radius) / pb.p_scale[-3:]
+    if _violation(problem, least) > 1e-8:
+        raise _NodeFailure("a node with a norm-bounded hand force is tangent to the ball and could not be solved")
     stats["tangent_nodes"] = stats.get("tangent_nodes", 0) + 1
-    return x
+    return least
 
 
-def _least_hand_force(problem: Any, pb: _Problem) -> np.ndarray | None:
-    """The point of a node (ball relaxed to its box) with the least ``|F|``: a convex QP, certified by DAQP."""
+def _least_hand_force(problem: Any, pb: _Problem) -> tuple[np.ndarray, float] | None:
+    """The point of a node (ball relaxed to its box) with the least ``|F|``, and a lower bound of that least.
+
+    A convex QP whose Hessian weighs the hand force only, by HiGHS (Clarabel as a
+    fallback), accepted with its constraints met to 1e-9 and a duality gap below 1e-6 of
+    its value; the bound ``sqrt(|F|^2 - gap)`` [N] holds by weak duality.
+    """
     n = problem.P.shape[0]
-    P = np.eye(n) * _REG
+    P = np.zeros((n, n))
     P[np.arange(n - 3, n), np.arange(n - 3, n)] = pb.p_scale[-3:] ** 2
     dense = (P, np.zeros(n), problem.G, problem.h, problem.A, problem.b, problem.lb, problem.ub)
-    for solver in ("daqp", "clarabel"):
-        qp = qpsolvers.Problem(*(sp.csc_matrix(m) if solver == "clarabel" and isinstance(m, np.ndarray) and m.ndim == 2
-                                 else m for m in dense))
+    qp = qpsolvers.Problem(*(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m for m in dense))
+    _silence_highs_banner()
+    for solver, opts in (("highs", {"output_flag": False}), ("clarabel", {})):
         try:
-            sol = qpsolvers.solve_problem(qp, solver=solver)
+            sol = qpsolvers.solve_problem(qp, solver=solver, **opts)
         except Exception:  # noqa: BLE001 - try the next one
             continue
-        if sol.found and sol.x is not None and _violation(problem, sol.x) <= 1e-9 and \
-                float(sol.dual_residual()) <= 1e-8:
-            return np.asarray(sol.x)
+        if not sol.found or sol.x is None or _violation(problem, sol.x) > 1e-9:
+            continue
+        r2 = float(np.sum((sol.x[-3:] * pb.p_scale[-3:]) ** 2))
+        gap = abs(float(sol.duality_gap()))
+        if gap <= 1e-6 * max(1.0, r2):
+            return np.asarray(sol.x), float(np.sqrt(max(r2 - gap, 0.0)))
     return None
 
 
@@ -824,8 +864,9 @@ def plan(
             try:
                 p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm, hand,
                               nominal=nominal.frame(t), verify=False)
-            except RuntimeError as e:
-                raise type(e)(f"frame {t}: {e}") from e
+            except Exception as e:
+                e.add_note(f"while planning frame {t} of {T}")
+                raise
             warm = p.states
             out.append(p)
         _verify_batch(model, out)
@@ -1057,9 +1098,19 @@ def _plan_one(
         elif relax:
             status = "relaxed"
     out = _package(model, q, tau, nominal, ts, idx, desired, labels, status, reasons, result, stats, B, H,
-                   n_device, J, verify=verify, hand_norm=None if hand is None else hand[2])
-    if result is not None and isinstance(dev, Device):  # the pressure commands
-        object.__setattr__(out, "pressures", dev.pressures(dev.device_posture(model, q), out.device_forces))
+                   n_device, J, verify=False, hand_norm=None if hand is None else hand[2])
+    if result is not None and isinstance(dev, Device):
+        # The actuator forces of the assist: the device's own certified least-effort split
+        # (the search's split is any one that balances), and their pressure commands --
+        # none for an infeasible verdict, whose numbers describe the nearest plan only.
+        dq = dev.device_posture(model, q)
+        rows = [model.coordinate_index(c) for c in dev.kinematic_coordinates]
+        forces = dev.distribute(dq, out.tau_assist[rows])
+        object.__setattr__(out, "device_forces", forces)
+        if status != "infeasible":
+            object.__setattr__(out, "pressures", dev.pressures(dq, forces))
+    if result is not None and verify:
+        _record_verification(out, out.verify())
     if result is not None:  # the non-target objective at the plan
         a, pf = out.forces / fmax, out.device_forces
         value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp[:n_device, :n_device] @ pf)
@@ -1158,6 +1209,7 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
             cap = np.abs(B).sum(axis=1).max() + 1.0
             if np.max(np.abs(B @ a + ts.E @ x - tau)) > 1e-8 * cap:
                 raise CertificationError("the plan's torques do not balance with its hand force")
+    tau_given = tau
     tau = B @ a + tau_assist if J is not None else tau  # the task with the wearer's hand force
     forces = a * fmax
     tau_human = tau - tau_assist
@@ -1195,6 +1247,8 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         actuators=ts.actuators[:n_device], hand_force=hand,
         states=states if result is not None else pattern, certificate=certificate, _model=model,
         _torque_set=TorqueSet(ts.E[:, :n_device], ts.lower[:n_device], ts.upper[:n_device], ts.actuators[:n_device]),
+        _tau_given=tau_given.copy(),
+        _hand_bounds=None if J is None else (ts.lower[n_device:], ts.upper[n_device:], hand_norm),
     )
     if result is not None:  # a batch verifies all its frames at once (``_verify_batch``)
         certificate["verification"] = None
@@ -1217,4 +1271,8 @@ def _verify_batch(model: Model, plans: list[Plan]) -> None:
         return
     est = estimate(model, np.array([p.q for p in todo]), np.array([p.tau_human for p in todo]))
     for k, p in enumerate(todo):
-        _record_verification(p, p._compare(est.frame(k)))
+        try:
+            _record_verification(p, p._compare(est.frame(k)))
+        except CertificationError as e:
+            e.add_note(f"frame {plans.index(p)} of {len(plans)}")
+            raise

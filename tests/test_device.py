@@ -291,3 +291,33 @@ def test_bad_inputs_are_named(orthosis4: Device) -> None:
         orthosis4.distribute(SEED_Q, [0.0, 0.0], objective="cheap")
     with pytest.raises(ValueError, match="free_length"):
         PneumaticMuscle("x", ("base", "r_humerus"), [[0, 0, 0], [0, -0.1, 0]], (0.1, 0.2))
+
+
+def test_idle_actuators_are_commanded_vented(arm26: pmfc.Model, orthosis4: Device) -> None:
+    """A plan that needs no assist (targets at their nominal force) commands 0 Pa everywhere."""
+    tau = arm26.joint_torques(SEED_Q, hand_force=[0.0, -5.0, 0.0])
+    plan = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 1.0}, device=orthosis4)
+    assert plan.feasible and plan.pressures is not None
+    np.testing.assert_array_equal(plan.pressures, 0.0)
+    q = np.array([0.8978, 0.8547])  # a split whose idle actuator came out at 3e-15 N
+    for objective in ("effort", "pressure"):
+        p = orthosis4.distribute(q, [1.3993, 0.9927], objective=objective)
+        P = orthosis4.pressures(q, p)
+        assert np.all((p > 1e-9) | (P == 0.0)), (p, P)
+
+
+def test_plan_forces_are_the_devices_least_effort_split(arm26: pmfc.Model, orthosis4: Device) -> None:
+    tau = arm26.joint_torques(SEED_Q, hand_force=[0.0, -19.8, 0.0])
+    plan = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.95}, device=orthosis4)
+    np.testing.assert_allclose(plan.device_forces, orthosis4.distribute(SEED_Q, plan.tau_assist), atol=1e-9)
+    infeasible = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.5}, device=orthosis4)
+    assert infeasible.status == "infeasible" and infeasible.pressures is None  # no commands for a non-plan
+
+
+def test_distribute_at_an_unusable_posture_says_so(arm26: pmfc.Model, orthosis4: Device) -> None:
+    tight = Device([PneumaticMuscle("tight", orthosis4.pams[3].bodies, orthosis4.pams[3].points, (0.20, 0.15))],
+                   arm26, name="tight")
+    with pytest.raises(DeviceTorqueError, match="cannot be used at this posture.*tight"):
+        tight.distribute(SEED_Q, [0.0, 0.0])
+    with pytest.raises(ValueError, match="preload"):
+        orthosis4.distribute(SEED_Q, [0.0, 0.0], preload=-1.0)

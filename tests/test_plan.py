@@ -237,6 +237,10 @@ def test_hand_force_within_a_norm_bound():
     both = pmfc.plan(model, q, tau, target, device=none,
                      hand_force=HandForceBounds(norm=2 * hi, lower=[-50, -50, 0], upper=[50, 50, 0]))
     assert both.feasible and both.hand_force[2] == 0.0 and np.linalg.norm(both.hand_force) <= 2 * hi * (1 + 1e-9)
+    # The re-solve check checks the hand force: its bound and the task it changed.
+    import dataclasses
+
+    assert not dataclasses.replace(p, hand_force=p.hand_force * 1.01 + 0.5).verify().ok
     with pytest.raises(ValueError, match="norm"):
         pmfc.plan(model, q, tau, target, hand_force=HandForceBounds())
     with pytest.raises(ValueError, match=">= 0"):
