@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -30,7 +30,7 @@ if TYPE_CHECKING:
     from .model import Model
     from .skeleton import Skeleton
 
-__all__ = ["TorqueSet", "IdealDevice", "LinearDevice", "PneumaticMuscle", "Device"]
+__all__ = ["TorqueSet", "TorqueDevice", "IdealDevice", "LinearDevice", "PneumaticMuscle", "Device"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,26 @@ class TorqueSet:
             return False
         p = _bounded_lsq(self.E, tau, self.lower, self.upper)
         return bool(np.max(np.abs(self.E @ p - tau), initial=0.0) <= tol)
+
+
+class TorqueDevice(Protocol):
+    """What :func:`pmfc.plan` needs of a device: the torques it can make at a posture."""
+
+    def torque_set(self, model: Model, q: np.ndarray) -> TorqueSet:
+        """The set ``{E p : lower <= p <= upper}`` of torques the device can make.
+
+        Parameters
+        ----------
+        model : Model
+            The wearer's model, whose coordinates the rows refer to.
+        q : ndarray, shape (M,)
+            The model's posture [rad].
+
+        Returns
+        -------
+        TorqueSet
+        """
+        ...
 
 
 class IdealDevice:

@@ -63,7 +63,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from . import kkt
-from .device import Device, IdealDevice, LinearDevice, TorqueSet, _bounded_lsq
+from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
 from .errors import CertificationError
 from .estimation import Estimate, estimate
 from .model import Model, as_frames
@@ -645,7 +645,8 @@ def _least_hand_force(problem: Any, pb: _Problem) -> tuple[np.ndarray, float] | 
     dense = (P, np.zeros(n), problem.G, problem.h, problem.A, problem.b, problem.lb, problem.ub)
     qp = qpsolvers.Problem(*(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m for m in dense))
     _silence_highs_banner()
-    for solver, opts in (("highs", {"output_flag": False}), ("clarabel", {})):
+    attempts: tuple[tuple[str, dict[str, Any]], ...] = (("highs", {"output_flag": False}), ("clarabel", {}))
+    for solver, opts in attempts:
         try:
             sol = qpsolvers.solve_problem(qp, solver=solver, **opts)
         except Exception:  # noqa: BLE001 - try the next one
@@ -778,7 +779,7 @@ def plan(
     tau_task: Any,
     targets: Mapping[str, Any],
     *,
-    device: IdealDevice | LinearDevice | Device | None = None,
+    device: TorqueDevice | None = None,
     hand_force: Any = None,
     nontarget: str = "min_change",
     relax: bool | float = False,
@@ -799,8 +800,10 @@ def plan(
     targets : mapping
         Muscle name -> ratio to the nominal force (a number, ``{"BRA": 0.5}``),
         :class:`pmfc.Force` [N] or :class:`pmfc.Activation`.
-    device : IdealDevice, LinearDevice, Device or None
-        The assist device; ``None`` is an ideal device acting on every joint. With a
+    device : IdealDevice, LinearDevice, Device, AttachedOrthosis or None
+        The assist device (anything with ``torque_set(model, q)``, the
+        :class:`~pmfc.device.TorqueDevice` protocol); ``None`` is an ideal device acting
+        on every joint. With a
         pneumatic :class:`~pmfc.Device` the force bounds are those its actuators can
         pull at this posture (pressure range and rating), and the plan carries their
         pressure commands.
@@ -937,7 +940,7 @@ def _three(x: Any, what: str) -> np.ndarray:
 
 def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
-    device: IdealDevice | LinearDevice | Device | None, nontarget: str, relax: bool | float, exact: bool,
+    device: TorqueDevice | None, nontarget: str, relax: bool | float, exact: bool,
     max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None,
     nominal: Estimate | None = None, verify: bool = True,
 ) -> Plan:
