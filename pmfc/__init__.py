@@ -27,6 +27,9 @@ from .model import SPECIFIC_TENSION, Model
 from .orthosis import Orthosis
 from .planning import HandForceBounds, Plan, plan
 from .response import response, response_forces
+from .sweeping import load as load_sweep
+from .sweeping import save as save_sweep
+from .sweeping import sweep
 from .targets import Activation, Force, Ratio
 
 __version__ = "0.1.0.dev0"
@@ -42,6 +45,9 @@ __all__ = [
     "plan",
     "Plan",
     "HandForceBounds",
+    "sweep",
+    "save_sweep",
+    "load_sweep",
     "check",
     "Check",
     "Force",

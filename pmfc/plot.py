@@ -9,7 +9,7 @@ import numpy as np
 from .estimation import Estimate
 from .planning import Plan
 
-__all__ = ["muscle_forces", "rate_of_change"]
+__all__ = ["muscle_forces", "rate_of_change", "feasibility_map"]
 
 
 def _pyplot() -> Any:
@@ -103,5 +103,134 @@ def rate_of_change(plan: Plan, *, ax: Any = None) -> Any:
     ax.set_ylabel("rate of change")
     ax.set_title(f"plan: {plan.status}")
     ax.legend(frameon=False, fontsize=8)
+    ax.figure.tight_layout()
+    return ax
+
+
+_SIDES = {"left": (0.01, 0.5, 90, "left", "center"), "right": (0.99, 0.5, 90, "right", "center"),
+          "bottom": (0.5, 0.01, 0, "center", "bottom"), "top": (0.5, 0.99, 0, "center", "top")}
+
+
+def _axis_label(dim: str) -> tuple[str, float]:
+    """Axis label and the factor from a sweep dimension's values to the plotted ones."""
+    if dim.startswith("gamma_"):
+        return f"{dim[6:]} ratio to nominal", 1.0
+    if dim.startswith("force_"):
+        return f"{dim[6:]} force [N]", 1.0
+    if dim.startswith("activation_"):
+        return f"{dim[11:]} activation", 1.0
+    if dim.startswith("q_"):
+        return f"{dim[2:]} [deg]", 180.0 / np.pi
+    if dim == "load":
+        return "hand load [N]", 1.0
+    return dim, 1.0
+
+
+def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, ax: Any = None,
+                    select: Any = None, annotate: bool = True) -> Any:
+    """The feasible region of a sweep over two of its dimensions, with its boundary and reasons.
+
+    Feasible points are drawn green, infeasible ones grey-red, undecided (search limit)
+    and undefined points hatched; the boundary is the 0.5 contour of the verdict. On
+    each side of the feasible region the most common ``reason`` among the infeasible
+    points on that side is written along that edge (what bounds the region there).
+
+    Parameters
+    ----------
+    result : xarray.Dataset
+        A :func:`pmfc.sweep` result.
+    x, y : str, optional
+        The dimensions along the horizontal and vertical axes (e.g. ``"gamma_BIClong"``,
+        ``"q_r_elbow_flex"``, drawn in degrees); by default the last two sweep
+        dimensions.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure by default.
+    select : mapping, optional
+        Index positions (``{"load": 0}``) for the sweep's other dimensions; those of
+        length 1 need none.
+    annotate : bool
+        Write the bounding reasons along the edges.
+
+    Returns
+    -------
+    matplotlib Axes
+        With ``ax.pmfc_reasons``, the mapping side -> reason that was written.
+
+    Raises
+    ------
+    ValueError
+        For a dimension the result does not have, or other dimensions left with more
+        than one value.
+    """
+    plt = _pyplot()
+    ds = result
+    inner = {"muscle", "joint", "actuator"}
+    dims = [d for d in ds["feasible"].dims if d not in inner]
+    if select:
+        ds = ds.isel(dict(select))
+        dims = [d for d in ds["feasible"].dims if d not in inner]
+    if x is None or y is None:
+        rest = [d for d in dims if d not in (x, y)]
+        if x is None and y is None:
+            if len(dims) < 2:
+                raise ValueError(f"feasibility_map needs two sweep dimensions, the result has {dims}")
+            y, x = dims[-2], dims[-1]
+        elif x is None:
+            x = rest[-1] if rest else None
+        else:
+            y = rest[-1] if rest else None
+    if x is None or y is None or x not in dims or y not in dims:
+        bad = x if x not in dims else y
+        raise ValueError(f"the result has no dimension {bad!r}; its sweep dimensions are {dims}")
+    extra = [d for d in dims if d not in (x, y) and ds.sizes[d] > 1]
+    if extra:
+        raise ValueError(f"dimensions {extra} have several values: pick one with select={{name: index}}")
+    ds = ds.squeeze([d for d in dims if d not in (x, y)], drop=True) if len(dims) > 2 else ds
+    status = ds["status"].transpose(y, x).values.astype(str)
+    reason = ds["reason"].transpose(y, x).values.astype(str)
+    xl, xf = _axis_label(x)
+    yl, yf = _axis_label(y)
+    xv = (ds[x].values if x in ds.coords else np.arange(ds.sizes[x])) * xf
+    yv = (ds[y].values if y in ds.coords else np.arange(ds.sizes[y])) * yf
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.5, 4.5))
+    from matplotlib.colors import ListedColormap
+
+    code = np.where(status == "feasible", 1.0, np.where(status == "infeasible", 0.0, 0.5))
+    ax.pcolormesh(xv, yv, code, cmap=ListedColormap(["#e8b4b4", "#d9d9d9", "#8fd18f"]), vmin=0, vmax=1,
+                  shading="nearest")
+    odd = (status == "undecided") | (status == "undefined")
+    if odd.any():
+        ax.contourf(xv, yv, odd.astype(float), levels=[0.5, 1.5], colors="none", hatches=["xx"])
+    feas = status == "feasible"
+    if feas.any() and (~feas).any() and min(code.shape) >= 2:
+        ax.contour(xv, yv, feas.astype(float), levels=[0.5], colors="k", linewidths=1.5)
+    written: dict[str, str] = {}
+    if annotate and (status == "infeasible").any():
+        iy, ix = np.nonzero(status == "infeasible")
+        if feas.any():
+            fy, fx = np.nonzero(feas)
+            cy, cx = fy.mean(), fx.mean()
+        else:
+            cy, cx = (code.shape[0] - 1) / 2, (code.shape[1] - 1) / 2
+        dx = (ix - cx) / max(code.shape[1], 1)
+        dy = (iy - cy) / max(code.shape[0], 1)
+        side = np.where(np.abs(dx) >= np.abs(dy), np.where(dx < 0, "left", "right"),
+                        np.where(dy < 0, "bottom", "top"))
+        for sname in ("left", "right", "bottom", "top"):
+            rs = [r for r, s_ in zip(reason[iy, ix], side, strict=True) if s_ == sname and r]
+            if not rs:
+                continue
+            common = max(set(rs), key=rs.count)
+            written[sname] = common
+            px, py, rot, ha, va = _SIDES[sname]
+            ax.text(px, py, common, transform=ax.transAxes, rotation=rot, ha=ha, va=va, fontsize=7,
+                    wrap=True, bbox={"boxstyle": "round", "fc": "white", "alpha": 0.7, "lw": 0})
+    ax.set_xlabel(xl)
+    ax.set_ylabel(yl)
+    n_odd = int(odd.sum())
+    ax.set_title(f"feasible: {int(feas.sum())} of {feas.size} points"
+                 + (f" ({n_odd} undecided/undefined, hatched)" if n_odd else ""), fontsize=9)
+    ax.pmfc_reasons = written
     ax.figure.tight_layout()
     return ax

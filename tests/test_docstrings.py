@@ -12,8 +12,8 @@ MODULES = [
     "pmfc", "pmfc.model", "pmfc.estimation", "pmfc.response", "pmfc.kkt", "pmfc.paths",
     "pmfc.skeleton", "pmfc.bundled", "pmfc.errors", "pmfc.plot", "pmfc.solvers",
     "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.io.devicefile", "pmfc.cli", "pmfc.planning", "pmfc.device",
-    "pmfc.targets", "pmfc.orthosis", "pmfc.coupling", "pmfc.control", "pmfc.simulation", "pmfc.checking",
-    "pmfc.io.orthosisfile",
+    "pmfc.targets", "pmfc.orthosis", "pmfc.sweeping", "pmfc.coupling", "pmfc.control", "pmfc.simulation",
+    "pmfc.checking", "pmfc.io.orthosisfile",
 ]
 
 

@@ -1,0 +1,315 @@
+"""pmfc.sweep: point-by-point agreement with pmfc.plan, shapes, executors, files, errors, the map."""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+import qpsolvers
+import xarray as xr
+
+import pmfc
+import pmfc.plot
+from pmfc.errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
+from pmfc.sweeping import METHODS, STATUSES, load, save, sweep
+from pmfc.targets import TargetError
+
+ARM = pmfc.load_model("arm26")
+Q90 = np.radians([0.0, 90.0])
+
+
+def random_linear(seed=11, M=2, N=8, K=4, pmax=25.0):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(0.0, 0.03, (M, N))
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(2e-4, 1e-3, N))
+    tau = (rng.uniform(0.05, 0.3, N) * model.fmax) @ A.T
+    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, pmax)
+    f0 = pmfc.estimate(model, np.zeros(M), tau).forces
+    active = [model.muscles[j] for j in np.flatnonzero(f0 > 1e-3 * model.fmax)]
+    return model, tau, device, active
+
+
+def flat_points(result, dims):
+    return result.stack(pt=dims)
+
+
+def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, tol, rng):
+    flat = flat_points(result, dims)
+    n = flat.sizes["pt"]
+    checked = {"feasible": 0, "infeasible": 0}
+    for k in rng.choice(n, min(sample, n), replace=False):
+        pt = flat.isel(pt=int(k))
+        targets = {m: float(pt[d]) for m, d in zip(names, dims, strict=True)}
+        p = pmfc.plan(model, q, tau, targets, device=device)
+        status = str(pt.status.values)
+        assert status in ("feasible", "infeasible"), (targets, status, str(pt.reasons.values))
+        assert p.feasible == bool(pt.feasible), (targets, p.status, status, p.reasons, str(pt.reasons.values))
+        checked[p.status if p.status == "feasible" else "infeasible"] += 1
+        if p.feasible:
+            np.testing.assert_allclose(pt.forces.values, p.forces, rtol=0, atol=tol * model.fmax.max())
+            cap = np.abs(np.asarray(p.nominal.moment_arms) * model.fmax).sum(axis=1).max()
+            np.testing.assert_allclose(pt.tau_assist.values, p.tau_assist, rtol=0, atol=tol * cap)
+            assert float(pt.verification_error) <= 1e-6
+        else:
+            assert np.all(np.isnan(pt.forces.values))
+    return checked
+
+
+SETUPS = {
+    "arm26-ideal": lambda: (ARM, ARM.joint_torques(Q90, hand_force=[0, -19.8, 0]), None,
+                            {"BIClong": np.linspace(0.0, 2.0, 11), "TRIlat": np.linspace(0.0, 2.0, 11)}),
+    "arm26-orthosis4": lambda: (ARM, ARM.joint_torques(Q90, hand_force=[0, -19.8, 0]), pmfc.load_device("orthosis4"),
+                                {"BIClong": np.linspace(0.85, 1.15, 11), "TRIlat": np.linspace(0.85, 1.15, 11)}),
+}
+
+
+def _random_setup():
+    model, tau, device, active = random_linear()
+    g = np.linspace(0.3, 1.7, 11)
+    return model, tau, device, {active[0]: g, active[1]: g}
+
+
+SETUPS["random-linear"] = _random_setup
+
+
+@pytest.mark.parametrize("name", list(SETUPS))
+def test_random_sample_matches_single_plan_calls(name):
+    # Two targets on two joints: the targets fix the multipliers, so the plan is unique and
+    # both sides compute it to rounding.
+    model, tau, device, targets = SETUPS[name]()
+    q = Q90 if model is ARM else np.zeros(model.n_coordinates)
+    kw = {"tau": tau} if model is not ARM else {"loads": 19.8}
+    res = sweep(model, postures=q, targets=targets, device=device, progress=False, **kw)
+    dims = [f"gamma_{m}" for m in targets]
+    assert set(np.unique(res.status.values)) <= {"feasible", "infeasible"}
+    checked = assert_matches_plans(model, res, q, tau, dims, list(targets), device, sample=16, tol=1e-9,
+                                   rng=np.random.default_rng(0))
+    assert checked["feasible"] > 0
+    if device is not None:
+        assert checked["infeasible"] > 0 and (res.status == "infeasible").any()
+    # The fast path decided most points without a search of their own (closed form or a reused proof).
+    assert int(res.method.isin(["region", "proof-reused", "fmax"]).sum()) > res.feasible.size // 2
+
+
+@pytest.fixture
+def exact_daqp(monkeypatch):
+    """pmfc.plan's DAQP calls asked for an exact optimum (dual tolerance 1e-14, not DAQP's default)."""
+    orig = qpsolvers.solve_problem
+
+    def solve(problem, solver=None, **kw):
+        if solver == "daqp":
+            kw.setdefault("dual_tol", 1e-14)
+        return orig(problem, solver=solver, **kw)
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", solve)
+
+
+def test_warm_false_gives_single_plan_calls_where_optima_are_not_unique(exact_daqp):
+    # Three joints, two targets: one free direction, and the non-target objective can have
+    # several local optima across patterns. warm=False makes every point a single call's answer.
+    model, tau, device, active = random_linear(M=3, N=10, K=5, pmax=60.0, seed=4)
+    g = np.linspace(0.5, 1.5, 6)
+    targets = {active[0]: g, active[1]: g}
+    res = sweep(model, postures=np.zeros(3), tau=tau, targets=targets, device=device, warm=False, progress=False)
+    assert not res.warm_started.any()
+    dims = [f"gamma_{m}" for m in targets]
+    checked = assert_matches_plans(model, res, np.zeros(3), tau, dims, list(targets), device, sample=10,
+                                   tol=1e-9, rng=np.random.default_rng(3))
+    assert checked["feasible"] > 0
+
+
+def test_one_target_over_postures_matches_plans(monkeypatch):
+    # One target on two joints leaves one free direction for the non-target objective. The
+    # sweep solves each region's QP exactly (a KKT system); pmfc.plan's DAQP calls stop at
+    # DAQP's default dual tolerance (about 1e-7 fmax here). With DAQP asked for an exact
+    # optimum the two agree to 1e-9 fmax.
+    device = pmfc.load_device("orthosis4")
+    elbow = np.radians([50.0, 90.0])
+    res = sweep(ARM, postures={"r_elbow_flex": elbow}, loads=19.8, targets={"BIClong": np.linspace(0.75, 1.25, 21)},
+                device=device, progress=False)
+    assert res.feasible.dims == ("q_r_elbow_flex", "gamma_BIClong")
+    for tol in (1e-6, 1e-9):
+        if tol == 1e-9:
+            orig = qpsolvers.solve_problem
+
+            def exact_daqp(problem, solver=None, _orig=orig, **kw):
+                if solver == "daqp":
+                    kw.setdefault("dual_tol", 1e-14)
+                return _orig(problem, solver=solver, **kw)
+
+            monkeypatch.setattr(qpsolvers, "solve_problem", exact_daqp)
+        rng = np.random.default_rng(1)
+        for a, e in enumerate(elbow):
+            q = np.array([0.0, e])
+            tau = ARM.joint_torques(q, hand_force=[0, -19.8, 0])
+            sub = res.isel(q_r_elbow_flex=a).expand_dims("one")
+            assert_matches_plans(ARM, sub.squeeze("one"), q, tau, ["gamma_BIClong"], ["BIClong"], device, sample=6,
+                                 tol=tol, rng=rng)
+
+
+def test_product_dimensions_coordinates_and_dataframe():
+    P = np.radians([[0.0, 60.0], [0.0, 90.0], [10.0, 100.0]])
+    res = sweep(ARM, postures=P, loads=[5.0, 19.8], targets={"BIClong": [0.9, 1.0, 1.1], "TRIlat": 1.0},
+                progress=False)
+    assert dict(res.feasible.sizes) == {"posture": 3, "load": 2, "gamma_BIClong": 3}
+    assert res.forces.dims == ("posture", "load", "gamma_BIClong", "muscle")
+    assert res.tau_assist.dims[-1] == "joint" and res.tau_task.dims == ("posture", "load", "joint")
+    assert list(res.muscle.values) == list(ARM.muscles) and list(res.joint.values) == list(ARM.coordinates)
+    np.testing.assert_allclose(res["q"].values, P)
+    np.testing.assert_allclose(res["load"].values, [5.0, 19.8])
+    assert float(res.gamma_TRIlat) == 1.0 and res.gamma_TRIlat.dims == ()
+    assert res.forces.attrs["units"] == "N" and res.tau_assist.attrs["units"] == "N·m"
+    # The task torque is the model's: gravity plus the load along g.
+    g = ARM.gravity / np.linalg.norm(ARM.gravity)
+    np.testing.assert_allclose(res.tau_task.values[1, 1], ARM.joint_torques(P[1], hand_force=19.8 * g))
+    # Ratios are the targets where feasible (ideal device).
+    ok = res.feasible.values
+    np.testing.assert_allclose(res.ratios.sel(muscle="BIClong").values[ok],
+                               np.broadcast_to(res.gamma_BIClong.values, ok.shape)[ok], rtol=1e-9)
+    assert set(np.unique(res.status.values)) <= set(STATUSES)
+    assert set(np.unique(res.method.values)) <= set(METHODS)
+    df = res[["feasible", "nontarget_change"]].to_dataframe()
+    assert len(df) == 18 and {"feasible", "nontarget_change"} <= set(df.columns)
+    # The same points as a list: one dimension "point".
+    lst = sweep(ARM, postures=P, loads=[5.0, 19.8, 10.0], targets={"BIClong": [0.9, 1.0, 1.1]}, grid="list",
+                progress=False)
+    assert dict(lst.feasible.sizes) == {"point": 3}
+    np.testing.assert_allclose(lst.forces.isel(point=1), res.forces.isel(posture=1, load=1, gamma_BIClong=1),
+                               atol=1e-9 * ARM.fmax.max())
+    # Absolute targets and a mapping of postures.
+    ab = sweep(ARM, postures={"r_elbow_flex": np.radians([80.0, 90.0])}, loads=19.8,
+               targets={"BIClong": pmfc.Force([300.0, 360.0])}, progress=False)
+    assert ab.feasible.dims == ("q_r_elbow_flex", "force_BIClong") and bool(ab.feasible.all())
+    np.testing.assert_allclose(ab.forces.sel(muscle="BIClong").values, [[300.0, 360.0]] * 2, rtol=1e-9)
+
+
+def test_tau_for_a_model_without_dynamics():
+    model, tau, device, active = random_linear(M=3, N=8, K=4, pmax=60.0, seed=5)
+    taus = np.array([tau, 0.8 * tau])
+    res = sweep(model, postures=np.zeros(3), tau=taus, targets={active[0]: [0.8, 1.0]}, device=device,
+                progress=False)
+    assert dict(res.feasible.sizes) == {"task": 2, f"gamma_{active[0]}": 2}
+    np.testing.assert_allclose(res.tau_task.values, taus)
+    for s in range(2):
+        p = pmfc.plan(model, np.zeros(3), taus[s], {active[0]: 0.8}, device=device)
+        assert p.feasible == bool(res.feasible.isel(task=s)[0])
+    with pytest.raises(NoDynamicsError, match="tau="):
+        sweep(model, postures=np.zeros(3), loads=[1.0], targets={active[0]: 1.0})
+    with pytest.raises(NoDynamicsError, match="tau="):
+        sweep(model, postures=np.zeros(3), targets={active[0]: 1.0})
+
+
+def test_dask_and_thread_pool_give_the_in_process_result():
+    distributed = pytest.importorskip("distributed")
+    kw = dict(postures={"r_elbow_flex": np.radians([60.0, 90.0])}, loads=[10.0, 19.8],
+              targets={"BIClong": np.linspace(0.8, 1.2, 7)}, device=pmfc.load_device("orthosis4"), chunks=3,
+              progress=False)
+    here = sweep(ARM, **kw).assign_attrs(seconds=0.0)
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
+        on_dask = sweep(ARM, executor=client, **kw).assign_attrs(seconds=0.0)
+    xr.testing.assert_identical(here, on_dask)
+    with ThreadPoolExecutor(2) as ex:
+        threads = sweep(ARM, executor=ex, **kw).assign_attrs(seconds=0.0)
+    xr.testing.assert_identical(here, threads)
+
+
+def test_save_and_load_round_trip(tmp_path):
+    res = sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": [0.9, 1.1], "TRIlat": [1.0, 3.0]},
+                device=pmfc.load_device("orthosis4"), progress=False)
+    path = save(res, tmp_path / "sweep.nc")
+    back = load(path)
+    xr.testing.assert_identical(res, back)
+    assert back.status.dtype.kind == "U"
+
+
+def test_save_and_load_zarr(tmp_path):
+    pytest.importorskip("zarr", reason="zarr is not installed (extra 'sweep')")
+    res = sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": [0.9, 1.1]}, progress=False)
+    xr.testing.assert_identical(res, load(save(res, tmp_path / "sweep.zarr")))
+
+
+def test_bad_input_names_what_is_wrong():
+    with pytest.raises(UnknownMuscleError, match="BIClng.*BIClong"):
+        sweep(ARM, postures=Q90, targets={"BIClng": [1.0]})
+    with pytest.raises(UnknownCoordinateError, match="elbow"):
+        sweep(ARM, postures={"elbow": [1.0]}, targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match=r"postures must have shape \(2,\) or \(P, 2\).*got shape \(3,\)"):
+        sweep(ARM, postures=[0.0, 1.0, 2.0], targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match="postures: coordinate 'r_elbow_flex'"):
+        sweep(ARM, postures=[0.0, 9.0], targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match=r"tau must be .*\(2,\) or \(S, 2\).*got shape \(2, 3\)"):
+        sweep(ARM, postures=Q90, tau=np.zeros((2, 3)), targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match="not both"):
+        sweep(ARM, postures=Q90, tau=np.zeros(2), loads=1.0, targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match=r"same length.*\[2, 3\]"):
+        sweep(ARM, postures=np.zeros((2, 2)), targets={"BIClong": [1.0, 1.1, 1.2]}, grid="list")
+    with pytest.raises(TargetError, match=r"targets\['BIClong'\].*>= 0, got -0.5"):
+        sweep(ARM, postures=Q90, targets={"BIClong": [1.0, -0.5]})
+    with pytest.raises(TargetError, match="1-D"):
+        sweep(ARM, postures=Q90, targets={"BIClong": np.ones((2, 2))})
+    with pytest.raises(TargetError, match="non-empty mapping"):
+        sweep(ARM, postures=Q90, targets={})
+    with pytest.raises(ValueError, match="grid must be"):
+        sweep(ARM, postures=Q90, targets={"BIClong": 1.0}, grid="zip")
+    with pytest.raises(ValueError, match="loads must be"):
+        sweep(ARM, postures=Q90, loads=np.ones((2, 2)), targets={"BIClong": 1.0})
+
+
+def test_ratio_of_an_idle_muscle_is_undefined_not_an_error():
+    # BRA carries nothing at elbow 90 deg with a load (README): a ratio of it is undefined there.
+    res = sweep(ARM, postures={"r_elbow_flex": np.radians([90.0])}, loads=19.8, targets={"BRA": [0.5, 1.0]},
+                progress=False)
+    assert (res.status == "undefined").all()
+    assert "carries no force" in str(res.reasons.values.flat[0])
+
+
+def test_search_limit_is_undecided_never_infeasible():
+    sys.path.insert(0, str(Path(__file__).parent / "benchmarks"))
+    from bench_plan import problem
+
+    model, device, taus, _ = problem()
+    f0 = pmfc.estimate(model, np.zeros(7), taus[0]).forces
+    a, b = (model.muscles[j] for j in np.flatnonzero(f0 > 1e-3 * model.fmax)[:2])
+    res = sweep(model, postures=np.zeros(7), tau=taus[0], targets={a: 1.0, b: [1.0, 4.0]}, device=device,
+                max_nodes=25, progress=False)
+    st = res.status.values.ravel()
+    assert st[0] == "feasible" and st[1] == "undecided"
+    assert "max_nodes=25" in str(res.reason.values.ravel()[1])
+    assert bool(np.isnan(res.forces.values.reshape(2, -1)[1]).all())
+
+
+def test_feasibility_map_renders(tmp_path):
+    import matplotlib.image
+
+    g = np.linspace(0.85, 1.15, 9)
+    res = sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": g, "TRIlat": g},
+                device=pmfc.load_device("orthosis4"), progress=False)
+    ax = pmfc.plot.feasibility_map(res, x="gamma_TRIlat", y="gamma_BIClong")
+    assert ax.pmfc_reasons and all("device limits" in r for r in ax.pmfc_reasons.values())
+    out = tmp_path / "map.png"
+    ax.figure.savefig(out, dpi=60)
+    img = matplotlib.image.imread(out)
+    assert img.ndim == 3 and img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0.05
+    # A ratio against a joint angle, other dimensions picked by index.
+    res2 = sweep(ARM, postures={"r_elbow_flex": np.radians([60.0, 90.0, 120.0])}, loads=[10.0, 19.8],
+                 targets={"BIClong": np.linspace(0.8, 1.2, 5)}, device=pmfc.load_device("orthosis4"), progress=False)
+    ax2 = pmfc.plot.feasibility_map(res2, x="gamma_BIClong", y="q_r_elbow_flex", select={"load": 1})
+    assert "deg" in ax2.get_ylabel()
+    with pytest.raises(ValueError, match="several values"):
+        pmfc.plot.feasibility_map(res2, x="gamma_BIClong", y="q_r_elbow_flex")
+    with pytest.raises(ValueError, match="no dimension 'gamma_TRIlat'"):
+        pmfc.plot.feasibility_map(res2, x="gamma_TRIlat", y="q_r_elbow_flex")
+
+
+def test_fast_path_and_plain_loop_agree():
+    model, tau, device, active = random_linear(M=2, N=8, K=4, pmax=40.0, seed=2)
+    g = np.linspace(0.5, 1.5, 7)
+    kw = dict(postures=np.zeros(2), tau=tau, targets={active[0]: g, active[1]: g}, device=device, progress=False)
+    fast, slow = sweep(model, **kw), sweep(model, fast=False, **kw)
+    assert (fast.status == slow.status).all()
+    assert set(np.unique(slow.method.values)) <= {"plan", "fmax", "consistency"}
+    ok = fast.feasible.values
+    np.testing.assert_allclose(fast.forces.values[ok], slow.forces.values[ok], atol=1e-9 * model.fmax.max())
