@@ -274,7 +274,15 @@ def test_device_file_errors_name_the_field(arm26: pmfc.Model, orthosis4: Device)
         device_from_dict(bad, "x.json")
     bad = json.loads(json.dumps(doc))
     bad["actuators"][2]["path"][0]["body"] = "r_humerous"
-    with pytest.raises(ModelFileError, match="r_humerus"):
+    with pytest.raises(ModelFileError, match=r"actuators\[2\].path\[0\].body.*did you mean 'r_humerus'"):
+        device_from_dict(bad, "x.json")
+    bad = json.loads(json.dumps(doc))
+    bad["actuators"][1]["stifness"] = 1.0
+    with pytest.raises(ModelFileError, match=r"actuators\[1\].stifness.*did you mean 'stiffness'"):
+        device_from_dict(bad, "x.json")
+    bad = json.loads(json.dumps(doc))
+    bad["coordinates"] = ["r_elbow_flx"]
+    with pytest.raises(ModelFileError, match=r"coordinates\[0\].*r_elbow_flx"):
         device_from_dict(bad, "x.json")
     bad = json.loads(json.dumps(doc))
     bad["defaults"] = {"stifness": 1.0}

@@ -78,14 +78,26 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
         else:
             raise r.fail("model", "is missing: a device without its own skeleton must name the model it fits")
 
+    _known_fields(r, doc, "", _TOP_FIELDS)
+    chain = kinematics if isinstance(kinematics, Skeleton) else kinematics.skeleton
+    bodies_known = set(chain.body_names())
     acts = []
     for k, a in enumerate(r.get(doc, "actuators", "", kind=list)):
         w = f"actuators[{k}]"
+        _known_fields(r, a, w, _ACTUATOR_FIELDS)
         aname = r.get(a, "name", w, kind=str)
         path_pts = r.get(a, "path", w, kind=list)
         if len(path_pts) < 2:
             raise r.fail(f"{w}.path", f"needs at least two points (origin, insertion), got {len(path_pts)}")
         bodies = tuple(r.get(pt, "body", f"{w}.path[{i}]", kind=str) for i, pt in enumerate(path_pts))
+        for i, b in enumerate(bodies):
+            if b not in bodies_known:
+                from ..errors import close_names
+
+                hint = close_names(b, bodies_known)
+                raise r.fail(f"{w}.path[{i}].body", f"unknown body {b!r}" +
+                             (f"; did you mean {', '.join(map(repr, hint))}?" if hint else
+                              f"; the chain has {sorted(bodies_known)}"))
         points = np.array([r.array(r.get(pt, "point", f"{w}.path[{i}]"), f"{w}.path[{i}].point", (3,))
                            for i, pt in enumerate(path_pts)])
         fl = r.array(r.get(a, "free_length", w), f"{w}.free_length", (2,), positive=True)
@@ -97,11 +109,36 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
     if not acts:
         raise r.fail("actuators", "expected at least one actuator")
     coords = r.get(doc, "coordinates", "", None, list)
+    chain_coords = list(chain.coordinates)
+    for i, c in enumerate(coords or []):
+        if c not in chain_coords:
+            raise r.fail(f"coordinates[{i}]", f"unknown coordinate {c!r}; the chain has {chain_coords}")
+    if coords is not None and len(set(coords)) != len(coords):
+        raise r.fail("coordinates", f"names a coordinate twice: {coords}")
     try:
         return Device(acts, kinematics, coordinates=coords, name=name, model=model_name,
                       description=r.get(doc, "description", "", "", str))
     except (ValueError, KeyError) as e:
         raise ModelFileError(str(path), "<device>", str(e)) from e
+
+
+_TOP_FIELDS = ("format", "version", "name", "model", "skeleton", "coordinates", "description", "provenance",
+               "working_range", "defaults", "actuators")
+_ACTUATOR_FIELDS = ("name", "path", "free_length", "stiffness", "pressure_max", "force_min", "force_max",
+                    "diameter")
+
+
+def _known_fields(r: _Reader, d: Any, where: str, known: tuple[str, ...]) -> None:
+    """A field the format does not have is a typo, not a default: name it."""
+    if not isinstance(d, dict):
+        return
+    from ..errors import close_names
+
+    for key in d:
+        if key not in known:
+            hint = close_names(key, known)
+            raise r.fail(f"{where}.{key}" if where else key, "unknown field" +
+                         (f"; did you mean {', '.join(map(repr, hint))}?" if hint else f"; expected one of {known}"))
 
 
 def read_device(path: str | Path, kinematics: Model | Skeleton | None = None) -> Device:
