@@ -376,6 +376,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     for label, v in (("tau_assist", result.tau_assist), ("tau_human", result.tau_human)):
         print(f"{label}: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in zip(model.coordinates, v, strict=True)))
     if args.device:
+        if result.status == "infeasible":
+            print("actuator forces of the nearest plan (not commands: the targets cannot be met):")
         for k, a in enumerate(result.actuators):
             pr = "" if result.pressures is None else f", {result.pressures[k] / 1e3:.2f} kPa"
             print(f"  {a:24s} {result.device_forces[k]:9.3f} N{pr}")
