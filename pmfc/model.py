@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from .errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
-from .paths import ConstantMomentArms, PolynomialPaths
-from .skeleton import Skeleton, SkeletonSpec
+from .paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, PolynomialPaths
+from .skeleton import BodySpec, Skeleton, SkeletonSpec
 
 __all__ = ["Model", "SPECIFIC_TENSION", "as_frames"]
 
@@ -263,6 +263,107 @@ class Model:
             ranges=self.ranges, default_posture=self.default_posture, fmax=fmax,
             specific_tension=eps, gravity=self.gravity, skeleton=self.skeleton_spec,
             metadata=self.metadata,
+        )
+
+    def reduce(
+        self,
+        free: Sequence[str],
+        fixed: Mapping[str, float] | None = None,
+        *,
+        muscles: Sequence[str] | None = None,
+        name: str | None = None,
+    ) -> Model:
+        """A sub-model with some coordinates held at fixed values.
+
+        The sub-model is exact: its muscle lengths, moment arms and dynamics at a
+        posture ``q_free`` are the full model's at ``q_free`` with the other
+        coordinates at their held values (and at rest), restricted to the free
+        coordinates. Length polynomials are evaluated at the held values (a piecewise
+        length split along a held coordinate keeps its piece there); joints of held
+        coordinates (and dependent coordinates that follow them) become fixed joints.
+
+        Parameters
+        ----------
+        free : sequence of str
+            The coordinates the sub-model keeps, in the sub-model's order.
+        fixed : mapping of str to float, optional
+            Held values [rad] of the other coordinates; a coordinate given neither here
+            nor in ``free`` is held at its default posture.
+        muscles : sequence of str, optional
+            The muscles kept, in order; by default every muscle that crosses a free
+            coordinate (whose length depends on one), in the model's order.
+        name : str, optional
+            Name of the sub-model; ``"<name>_reduced"`` by default.
+
+        Returns
+        -------
+        Model
+            The sub-model. Its metadata is the model's plus ``"reduced"``: the source
+            model, the free coordinates and every held value (held values of a
+            sub-model of a sub-model accumulate).
+
+        Raises
+        ------
+        UnknownCoordinateError, UnknownMuscleError
+            For unknown names.
+        ValueError
+            For a coordinate both free and fixed, a repeated free coordinate, no free
+            coordinate, or a held value outside the coordinate's range.
+        """
+        free = tuple(free)
+        fixed = dict(fixed or {})
+        for c in (*free, *fixed):
+            self.coordinate_index(c)
+        if not free:
+            raise ValueError("reduce needs at least one free coordinate")
+        if len(set(free)) != len(free):
+            raise ValueError(f"free coordinates repeat: {list(free)}")
+        both = [c for c in free if c in fixed]
+        if both:
+            raise ValueError(f"coordinates {both} are both free and fixed")
+        held: dict[str, float] = {}
+        for i, c in enumerate(self.coordinates):
+            if c in free:
+                continue
+            v = float(fixed.get(c, self.default_posture[i]))
+            lo, hi = self.ranges[i]
+            if not (np.isfinite(v) and lo - 1e-9 <= v <= hi + 1e-9):
+                raise ValueError(
+                    f"held value of {c!r} is {v:.6g} rad ({np.degrees(v):.4g}°), outside its range "
+                    f"[{lo:.6g}, {hi:.6g}] rad"
+                )
+            held[c] = v
+        fi = [self.coordinate_index(c) for c in free]
+        paths = self._paths
+        if muscles is None:
+            if isinstance(paths, PolynomialPaths):
+                keep = [j for j, p in enumerate(paths.polynomials) if set(p.coordinates) & set(free)]
+            else:
+                keep = [j for j in range(self.n_muscles) if np.any(paths.A[fi, j] != 0)]
+        else:
+            keep = [self.muscle_index(m) for m in muscles]
+        if not keep:
+            raise ValueError(f"no muscle crosses the free coordinates {list(free)}")
+        new_paths: PolynomialPaths | ConstantMomentArms
+        if isinstance(paths, PolynomialPaths):
+            new_paths = PolynomialPaths(free, [_hold_length(paths.polynomials[j], held) for j in keep])
+        else:
+            hi_idx = [self.coordinate_index(c) for c in held]
+            hv = np.array(list(held.values()))
+            L0 = paths.L0[keep] - (hv @ paths.A[np.ix_(hi_idx, keep)] if hi_idx else 0.0)
+            new_paths = ConstantMomentArms(paths.A[np.ix_(fi, keep)], L0)
+        skeleton = None if self.skeleton_spec is None else _hold_skeleton(self.skeleton_spec, held)
+        meta = dict(self.metadata)
+        previous = dict(meta.get("reduced", {}))
+        meta["reduced"] = {
+            "from": previous.get("from", self.name),
+            "free": list(free),
+            "fixed": {**previous.get("fixed", {}), **held},
+        }
+        return Model(
+            name or f"{self.name}_reduced", free, [self.muscles[j] for j in keep], self.pcsa[keep], new_paths,
+            ranges=self.ranges[fi], default_posture=self.default_posture[fi], fmax=self.fmax[keep],
+            specific_tension=self.specific_tension, gravity=self.gravity, skeleton=skeleton, metadata=meta,
         )
 
     # -- names --------------------------------------------------------------------
@@ -525,3 +626,59 @@ class Model:
             f"<pmfc.Model {self.name!r}: {self.n_coordinates} coordinates "
             f"{list(self.coordinates)}, {self.n_muscles} muscles, {dyn}>"
         )
+
+
+def _hold_polynomial(p: MusclePolynomial, held: Mapping[str, float]) -> MusclePolynomial:
+    """``p`` with the held coordinates replaced by their values (terms merged)."""
+    keep = [k for k, c in enumerate(p.coordinates) if c not in held]
+    factor = np.ones(len(p.coefficients))
+    for k, c in enumerate(p.coordinates):
+        if c in held:
+            x = (held[c] - p.center[k]) / p.scale[k]
+            factor = factor * x ** p.exponents[:, k]
+    rows: dict[tuple[int, ...], float] = {}
+    for e, c in zip(p.exponents[:, keep], p.coefficients * factor, strict=True):
+        key = tuple(int(v) for v in e)
+        rows[key] = rows.get(key, 0.0) + float(c)
+    exps = np.array(list(rows), dtype=int).reshape(len(rows), len(keep))
+    return MusclePolynomial(
+        tuple(p.coordinates[k] for k in keep), np.asarray(p.center)[keep], np.asarray(p.scale)[keep],
+        exps, np.array(list(rows.values())),
+    )
+
+
+def _hold_length(
+    p: MusclePolynomial | MusclePiecewise, held: Mapping[str, float]
+) -> MusclePolynomial | MusclePiecewise:
+    if isinstance(p, MusclePolynomial):
+        return _hold_polynomial(p, held)
+    if p.coordinate in held:  # the piece that holds the value, as PolynomialPaths picks it
+        k = int(np.searchsorted(np.asarray(p.breaks, float), held[p.coordinate], side="right"))
+        return _hold_polynomial(p.pieces[k], held)
+    return MusclePiecewise(p.coordinate, p.breaks, tuple(_hold_polynomial(pc, held) for pc in p.pieces))
+
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
+
+
+def _hold_skeleton(spec: SkeletonSpec, held: Mapping[str, float]) -> SkeletonSpec:
+    """The skeleton with the joints of held coordinates (and of their dependents) fixed."""
+    angle: dict[str, float] = dict(held)
+    for d, f in spec.couplings.items():
+        if f.coordinate in held:
+            angle[d] = float(f.evaluate(held[f.coordinate]))
+    bodies = []
+    for b in spec.bodies:
+        if b.joint == "revolute" and b.coordinate in angle:
+            b = BodySpec(
+                name=b.name, parent=b.parent, joint="fixed", coordinate=None, axis=b.axis,
+                translation=b.translation,
+                rotation=np.asarray(b.rotation, float) @ _axis_rotation(b.axis, angle[b.coordinate]),
+                mass=b.mass, com=b.com, inertia=b.inertia,
+            )
+        bodies.append(b)
+    couplings = {d: f for d, f in spec.couplings.items() if d not in angle}
+    return SkeletonSpec(tuple(bodies), dict(spec.markers), spec.hand_body, spec.hand_point, couplings)

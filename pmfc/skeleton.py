@@ -1,9 +1,16 @@
 """The rigid-body skeleton of a model, built as a Pinocchio model.
 
 A skeleton is a tree of bodies. Each body hangs from its parent (``"ground"`` or
-another body) by a ``revolute`` joint driven by one model coordinate, or by a
-``fixed`` joint. Its frame sits at the joint: ``placement`` is the pose of the body
-frame in the parent's frame at ``q = 0`` (translation [m], rotation matrix), the
+another body) by a ``revolute`` joint, or by a ``fixed`` joint. A revolute joint turns
+by a model coordinate, or by a *dependent* coordinate: a named function of one model
+coordinate (:class:`JointFunction`, in ``SkeletonSpec.couplings``), as OpenSim's
+coordinate couplers, its non-linear joint functions and MuJoCo's joint equality
+constraints make the shoulder girdle follow the elevation angle. Dynamics with
+dependent coordinates are projected onto the model's coordinates with the chain rule
+(``q_all = phi(q)``, ``C = dphi/dq``, ``tau = C^T tau_all``).
+
+A body's frame sits at its joint: ``placement`` is the pose of the body frame in the
+parent's frame at ``q = 0`` (translation [m], rotation matrix), the
 joint turns about ``axis`` (a unit vector in the body frame, right-handed), and the
 inertial data are in the body frame (mass [kg], centre of mass [m], inertia tensor
 about the centre of mass [kg·m²]). Markers are points fixed in bodies.
@@ -13,11 +20,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["BodySpec", "SkeletonSpec", "Skeleton"]
+__all__ = ["BodySpec", "JointFunction", "SkeletonSpec", "Skeleton"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +41,8 @@ class BodySpec:
     joint : str
         ``"revolute"`` or ``"fixed"``.
     coordinate : str or None
-        The model coordinate that drives a revolute joint; ``None`` for a fixed one.
+        The coordinate that drives a revolute joint: a model coordinate or a dependent
+        coordinate of ``SkeletonSpec.couplings``; ``None`` for a fixed one.
     axis : ndarray, shape (3,)
         Joint axis in the body frame, right-handed (normalised when the skeleton is
         built; unused for a fixed joint), dimensionless.
@@ -63,8 +72,78 @@ class BodySpec:
 
 
 @dataclass(frozen=True)
+class JointFunction:
+    """A dependent coordinate: a piecewise polynomial of one model coordinate.
+
+    Piece ``k`` holds on ``breaks[k-1] <= x < breaks[k]`` (the first piece below
+    ``breaks[0]``, the last from ``breaks[-1]`` up, as in
+    :class:`~pmfc.paths.MusclePiecewise`) and is
+    ``sum_d coefficients[k, d] * (x - origins[k])**d`` with ``x`` the model coordinate.
+    A linear coupling is one piece; a cubic spline is one cubic per knot interval.
+
+    Attributes
+    ----------
+    coordinate : str
+        The model coordinate ``x`` it depends on.
+    breaks : ndarray, shape (K,)
+        Increasing break points [rad].
+    origins : ndarray, shape (K + 1,)
+        Expansion point of each piece [rad].
+    coefficients : ndarray, shape (K + 1, D + 1)
+        Polynomial coefficients of each piece, constant term first [rad / rad**d].
+    """
+
+    coordinate: str
+    breaks: np.ndarray
+    origins: np.ndarray
+    coefficients: np.ndarray
+
+    def __post_init__(self) -> None:
+        b, o = np.asarray(self.breaks, float), np.asarray(self.origins, float)
+        c = np.asarray(self.coefficients, float)
+        if b.ndim != 1 or np.any(np.diff(b) <= 0):
+            raise ValueError(f"breaks must be increasing, got {b.tolist()}")
+        if o.shape != (len(b) + 1,) or c.ndim != 2 or c.shape[0] != len(b) + 1 or c.shape[1] < 1:
+            raise ValueError(
+                f"{len(b)} breaks need {len(b) + 1} origins and coefficient rows, got {o.shape} and {c.shape}"
+            )
+        if not (np.all(np.isfinite(b)) and np.all(np.isfinite(o)) and np.all(np.isfinite(c))):
+            raise ValueError("a joint function must have finite breaks, origins and coefficients")
+
+    @classmethod
+    def linear(cls, coordinate: str, slope: float, intercept: float = 0.0) -> JointFunction:
+        """The function ``intercept + slope * x`` of model coordinate ``coordinate``."""
+        return cls(coordinate, np.zeros(0), np.zeros(1), np.array([[float(intercept), float(slope)]]))
+
+    def evaluate(self, x: Any, order: int = 0) -> np.ndarray:
+        """The function (``order`` 0) or its first or second derivative at ``x`` [rad].
+
+        Parameters
+        ----------
+        x : array_like
+            Values of the model coordinate [rad].
+        order : {0, 1, 2}
+            Which derivative.
+
+        Returns
+        -------
+        ndarray, shape like ``x``
+            The value [rad] or derivative [rad/rad, rad/rad²].
+        """
+        x = np.asarray(x, float)
+        k = np.searchsorted(np.asarray(self.breaks, float), x, side="right")
+        c = np.asarray(self.coefficients, float)[k]  # (..., D + 1)
+        u = x - np.asarray(self.origins, float)[k]
+        out = np.zeros_like(u)
+        for d in range(c.shape[-1] - 1, order - 1, -1):  # Horner on the differentiated polynomial
+            factor = float(np.prod(np.arange(d - order + 1, d + 1))) if order else 1.0
+            out = out * u + factor * c[..., d]
+        return out
+
+
+@dataclass(frozen=True)
 class SkeletonSpec:
-    """Bodies (parents before children), markers and the hand point.
+    """Bodies (parents before children), markers, the hand point and dependent coordinates.
 
     Attributes
     ----------
@@ -76,12 +155,16 @@ class SkeletonSpec:
         The body that holds the hand point; ``None`` for a skeleton without one.
     hand_point : ndarray, shape (3,), or None
         The hand point in ``hand_body``'s frame [m], where hand forces apply.
+    couplings : mapping of str to JointFunction
+        Dependent coordinates by name: each drives one revolute joint and is a function
+        of one model coordinate.
     """
 
     bodies: tuple[BodySpec, ...]
     markers: Mapping[str, tuple[str, np.ndarray]] = field(default_factory=dict)
     hand_body: str | None = None
     hand_point: np.ndarray | None = None  # (3,) [m] in hand_body's frame
+    couplings: Mapping[str, JointFunction] = field(default_factory=dict)
 
 
 class Skeleton:
@@ -92,7 +175,8 @@ class Skeleton:
     spec : SkeletonSpec
         The bodies, markers and hand point.
     coordinates : sequence of str
-        The model's coordinates; each must drive exactly one revolute joint.
+        The model's coordinates; each drives at most one revolute joint directly and at
+        least one directly or through the dependent coordinates of ``spec.couplings``.
     gravity : array_like, shape (3,)
         Gravity in the world frame [m/s²].
     """
@@ -103,7 +187,17 @@ class Skeleton:
         model = pin.Model()
         model.gravity = pin.Motion(np.asarray(gravity, float), np.zeros(3))
         where: dict[str, tuple[int, pin.SE3]] = {"ground": (0, pin.SE3.Identity())}
-        q_of_coord: dict[str, int] = {}
+        index = {c: i for i, c in enumerate(self.coordinates)}
+        couplings = dict(spec.couplings)
+        for d, f in couplings.items():
+            if d in index:
+                raise ValueError(f"dependent coordinate {d!r} is also a model coordinate")
+            if f.coordinate not in index:
+                raise ValueError(
+                    f"dependent coordinate {d!r} is a function of {f.coordinate!r}, not a model coordinate"
+                )
+        driver: dict[str, str] = {}  # coordinate (model or dependent) -> body it drives
+        joints: list[tuple[int, int, JointFunction | None]] = []  # (pin joint id, model coordinate, function)
         for b in spec.bodies:
             if b.parent not in where:
                 raise ValueError(f"body {b.name!r}: parent {b.parent!r} is not defined before it")
@@ -112,14 +206,22 @@ class Skeleton:
             T = p_T * local
             inertia = pin.Inertia(float(b.mass), np.asarray(b.com, float), np.asarray(b.inertia))
             if b.joint == "revolute":
-                if b.coordinate not in self.coordinates:
-                    raise ValueError(f"body {b.name!r}: coordinate {b.coordinate!r} is not a model coordinate")
-                if b.coordinate in q_of_coord:
-                    raise ValueError(f"body {b.name!r}: coordinate {b.coordinate!r} already drives another joint")
+                c = str(b.coordinate)
+                if c not in index and c not in couplings:
+                    raise ValueError(
+                        f"body {b.name!r}: coordinate {b.coordinate!r} is not a model coordinate "
+                        "or a dependent coordinate of the skeleton's couplings"
+                    )
+                if c in driver:
+                    raise ValueError(f"body {b.name!r}: coordinate {c!r} already drives body {driver[c]!r}")
+                driver[c] = b.name
                 axis = np.asarray(b.axis, float)
                 jid = model.addJoint(pj, pin.JointModelRevoluteUnaligned(axis / np.linalg.norm(axis)), T, b.name)
                 model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
-                q_of_coord[str(b.coordinate)] = jid
+                if c in index:
+                    joints.append((jid, index[c], None))
+                else:
+                    joints.append((jid, index[couplings[c].coordinate], couplings[c]))
                 where[b.name] = (jid, pin.SE3.Identity())
             elif b.joint == "fixed":
                 model.appendBodyToJoint(pj, inertia, T)
@@ -127,14 +229,26 @@ class Skeleton:
             else:
                 raise ValueError(f"body {b.name!r}: joint type {b.joint!r} is not 'revolute' or 'fixed'")
             model.addFrame(pin.Frame(b.name, where[b.name][0], where[b.name][1], pin.FrameType.BODY))
-        missing = [c for c in self.coordinates if c not in q_of_coord]
+        used = {k for _, k, _ in joints}
+        missing = [c for c in self.coordinates if index[c] not in used]
         if missing:
             raise ValueError(f"coordinates {missing} drive no joint of the skeleton")
+        unused = sorted(d for d in couplings if d not in driver)
+        if unused:
+            raise ValueError(f"dependent coordinates {unused} drive no joint of the skeleton")
         self._where = where
         self.model = model
         self.data = model.createData()
-        # Pinocchio q index of each model coordinate.
-        self._perm = np.array([model.joints[q_of_coord[c]].idx_q for c in self.coordinates])
+        # Pinocchio q index, model coordinate and function (None: identity) of each joint.
+        self._jq = np.array([model.joints[j].idx_q for j, _, _ in joints], dtype=int)
+        self._jk = np.array([k for _, k, _ in joints], dtype=int)
+        self._jf = [f for _, _, f in joints]
+        self.coupled = any(f is not None for f in self._jf)
+        # Without couplings every coordinate drives one joint: a permutation.
+        self._perm = np.zeros(len(self.coordinates), dtype=int)
+        for jq, k, fn in zip(self._jq, self._jk, self._jf, strict=True):
+            if fn is None:
+                self._perm[k] = jq
         self.hand_frame: int | None = None
         if spec.hand_body is not None:
             jid, T = where[spec.hand_body]
@@ -148,8 +262,40 @@ class Skeleton:
         return float(sum(inertia.mass for inertia in self.model.inertias))
 
     def _pin_vector(self, x: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration of a posture (dependent coordinates from their functions)."""
         out = np.zeros(self.model.nq)
-        out[self._perm] = x
+        if not self.coupled:
+            out[self._perm] = x
+            return out
+        for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
+            out[jq] = x[k] if f is None else float(f.evaluate(x[k]))
+        return out
+
+    def coupling_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``C = d q_all / d q`` for one posture: Pinocchio velocities per model coordinate speed.
+
+        Parameters
+        ----------
+        q : ndarray, shape (M,)
+            Posture [rad], in model coordinate order.
+
+        Returns
+        -------
+        ndarray, shape (nv, M)
+            Column ``i`` holds the Pinocchio joint speeds [rad/s] that a unit speed of
+            model coordinate ``i`` gives (one 1 per column without couplings).
+        """
+        C = np.zeros((self.model.nv, len(self.coordinates)))
+        for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
+            C[jq, k] = 1.0 if f is None else float(f.evaluate(q[k], 1))
+        return C
+
+    def _bias_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``(d²phi/dq²) qd²``: the Pinocchio accelerations of the couplings at zero ``qdd``."""
+        out = np.zeros(self.model.nv)
+        for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
+            if f is not None:
+                out[jq] = float(f.evaluate(q[k], 2)) * qd[k] ** 2
         return out
 
     def inverse_dynamics(
@@ -184,12 +330,17 @@ class Skeleton:
         ValueError
             If ``hand_force`` is given and the skeleton has no hand point.
         """
-        qp, vp, ap = self._pin_vector(q), self._pin_vector(qd), self._pin_vector(qdd)
+        qp = self._pin_vector(q)
+        if not self.coupled:
+            vp, ap = self._pin_vector(qd), self._pin_vector(qdd)
+        else:
+            C = self.coupling_matrix(q)
+            vp, ap = C @ qd, C @ qdd + self._bias_acceleration(q, qd)
         tau = pin.rnea(self.model, self.data, qp, vp, ap).copy()
         if hand_force is not None:
             J = self.hand_jacobian_pin(qp)
             tau -= J.T @ hand_force
-        return tau[self._perm]
+        return tau[self._perm] if not self.coupled else C.T @ tau
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space mass matrix for one posture, in model coordinate order.
@@ -206,7 +357,10 @@ class Skeleton:
         """
         Mp = pin.crba(self.model, self.data, self._pin_vector(q))
         Mp = np.triu(Mp) + np.triu(Mp, 1).T
-        return Mp[np.ix_(self._perm, self._perm)]
+        if not self.coupled:
+            return Mp[np.ix_(self._perm, self._perm)]
+        C = self.coupling_matrix(q)
+        return C.T @ Mp @ C
 
     def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Coriolis, centrifugal and gravity torques for one state, model coordinate order.
@@ -223,8 +377,12 @@ class Skeleton:
         ndarray, shape (M,)
             ``C(q, qd) qd + g(q)`` [N·m] (Pinocchio's ``nonLinearEffects``).
         """
-        h = pin.nonLinearEffects(self.model, self.data, self._pin_vector(q), self._pin_vector(qd))
-        return h[self._perm].copy()
+        if not self.coupled:
+            h = pin.nonLinearEffects(self.model, self.data, self._pin_vector(q), self._pin_vector(qd))
+            return h[self._perm].copy()
+        C = self.coupling_matrix(q)
+        h = pin.rnea(self.model, self.data, self._pin_vector(q), C @ qd, self._bias_acceleration(q, qd))
+        return C.T @ h
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """Gravity torques for one posture, in model coordinate order.
@@ -240,7 +398,9 @@ class Skeleton:
             ``g(q)`` [N·m], the torque that holds the skeleton still against gravity.
         """
         g = pin.computeGeneralizedGravity(self.model, self.data, self._pin_vector(q))
-        return g[self._perm].copy()
+        if not self.coupled:
+            return g[self._perm].copy()
+        return self.coupling_matrix(q).T @ g
 
     def hand_jacobian_pin(self, qp: np.ndarray) -> np.ndarray:
         """World-aligned linear Jacobian of the hand point, Pinocchio column order.
@@ -287,7 +447,8 @@ class Skeleton:
         ValueError
             If the skeleton has no hand point.
         """
-        return self.hand_jacobian_pin(self._pin_vector(q))[:, self._perm]
+        J = self.hand_jacobian_pin(self._pin_vector(q))
+        return J[:, self._perm] if not self.coupled else J @ self.coupling_matrix(q)
 
     def hand_position(self, q: np.ndarray) -> np.ndarray:
         """Hand point in the world frame.
@@ -369,6 +530,7 @@ class Skeleton:
             For an unknown body.
         """
         pin.computeJointJacobians(self.model, self.data, self._pin_vector(q))
+        C = self.coupling_matrix(q) if self.coupled else None
         pos = np.empty((len(bodies), 3))
         jac = np.empty((len(bodies), 3, len(self.coordinates)))
         for k, (body, point) in enumerate(zip(bodies, np.asarray(points, float), strict=True)):
@@ -380,5 +542,5 @@ class Skeleton:
             Jj = pin.getJointJacobian(self.model, self.data, jid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             r = p - oMi.translation
             lin = Jj[:3] - np.cross(r[:, None], Jj[3:], axis=0)
-            jac[k] = lin[:, self._perm]
+            jac[k] = lin[:, self._perm] if C is None else lin @ C
         return pos, jac

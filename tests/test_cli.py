@@ -101,7 +101,7 @@ def test_estimate_errors_exit_1_with_reasons(capsys):
     assert main(["estimate", "--posture", "elbow=ninety"]) == 1
     assert "needs a number" in capsys.readouterr().err
     assert main(["estimate", "--model", "arm62"]) == 1
-    assert "did you mean 'arm26'" in capsys.readouterr().err
+    assert "did you mean" in (err := capsys.readouterr().err) and "'arm26'" in err  # 'arm2d' is close too
 
 
 def test_estimate_torque_on_model_file_without_dynamics(tmp_path, capsys):

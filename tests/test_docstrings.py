@@ -13,7 +13,7 @@ MODULES = [
     "pmfc.skeleton", "pmfc.bundled", "pmfc.errors", "pmfc.plot", "pmfc.solvers",
     "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.io.devicefile", "pmfc.cli", "pmfc.planning", "pmfc.device",
     "pmfc.targets", "pmfc.orthosis", "pmfc.sweeping", "pmfc.coupling", "pmfc.control", "pmfc.simulation",
-    "pmfc.checking", "pmfc.io.orthosisfile",
+    "pmfc.checking", "pmfc.io.orthosisfile", "pmfc.io.mujoco",
 ]
 
 

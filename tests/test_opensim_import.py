@@ -119,19 +119,83 @@ def test_pathactuator_model_with_hand_load_body(shared_models, imported):
                                rtol=0, atol=1e-9)
 
 
-# -- unsupported features ------------------------------------------------------------------
-def test_coupler_constraints_raise(shared_models):
-    with pytest.raises(NotImplementedError, match="CoordinateCouplerConstraint 'sternoclavicular_r2_con'"):
-        po.load(shared_models / "MOBL_ARMS_fixed_41.osim")
+# -- MoBL: coordinate couplers, coupled wrist functions, markers ------------------------------
+MOBL_MUSCLES = ["BRA", "PT", "DELT2", "ECU"]
 
 
-def test_cli_reports_unsupported_model(shared_models, tmp_path, capsys):
-    status = main(["import-osim", str(shared_models / "MOBL_ARMS_fixed_41.osim"), "-o",
-                   str(tmp_path / "mobl.json")])
+@pytest.fixture(scope="module")
+def mobl_reference(shared_models):
+    import json
+
+    return json.loads((shared_models / "MOBL_ARMS_fixed_41_moment_arms.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def mobl(shared_models):
+    """MOBL_ARMS_fixed_41 with four muscles and a coarse fit (OpenSim sampling is slow)."""
+    return po.load(shared_models / "MOBL_ARMS_fixed_41.osim", hand_marker="Handle", muscles=MOBL_MUSCLES,
+                   samples=300, holdout=40, max_degree=8, jump_tol=None)
+
+
+def test_mobl_coordinates_couplers_and_markers(mobl, mobl_reference):
+    assert mobl.coordinates == tuple(mobl_reference["independent_coordinates"])
+    assert mobl.muscles == tuple(MOBL_MUSCLES)
+    couplings = mobl.skeleton_spec.couplings
+    # 13 couplers, plus the radiocarpal axes that deviation and flexion turn through splines
+    assert {"sternoclavicular_r2", "unrothum_r3", "shoulder1_r2", "wrist_hand_r1", "wrist_hand_r3"} <= set(couplings)
+    assert couplings["shoulder1_r2"].coordinate == "elv_angle"
+    assert "radiocarpal_rotation3" in couplings
+    assert {"Handle", "R.Elbow.Lateral"} <= set(mobl.skeleton_spec.markers)
+    check = mobl.metadata["skeleton_check"]  # load() raises when these are off
+    assert check["max_body_position_error_m"] < 1e-9 and check["max_inverse_dynamics_error_Nm"] < 1e-7
+    ref_f = dict(zip(mobl_reference["muscle_names"], mobl_reference["Fmax"], strict=True))
+    np.testing.assert_allclose(mobl.fmax, [ref_f[m] for m in MOBL_MUSCLES])
+
+
+def test_mobl_gravity_and_moment_arms_match_reference(mobl, mobl_reference):
+    P = mobl_reference["postures"]
+    Q = np.array([p["q_independent"] for p in P])
+    inside = np.all((Q >= mobl.ranges[:, 0] - 1e-9) & (Q <= mobl.ranges[:, 1] + 1e-9), axis=1)
+    Q = np.clip(Q, mobl.ranges[:, 0], mobl.ranges[:, 1])
+    # gravity through the couplers: C^T tau_all (reference computed by OpenSim's ID and dV/dq)
+    g = np.array([p["gravity_torque"] for p in P])
+    np.testing.assert_allclose(mobl.joint_torques(Q[inside]), g[inside], atol=1e-6)
+    # geometric moment arms (-L dot with the coupled coordinates moving), through the fit
+    idx = [mobl_reference["muscle_names"].index(m) for m in MOBL_MUSCLES]
+    want = np.array([p["moment_arms_ldot"] for p in P])[:, :, idx]
+    err = np.abs(mobl.moment_arms(Q) - want)[inside]
+    # a coarse fit (300 samples, degree <= 8) of DELT2's wrapped, moving-point path is
+    # off by up to ~7 mm; the others within 1.5 mm
+    assert np.median(err) < 1e-4
+    assert np.percentile(err, 90) < 2e-3
+    assert err.max() < 1e-2, np.unravel_index(err.argmax(), err.shape)
+
+
+def test_mobl_sampler_is_exact_ldot(shared_models, mobl_reference):
+    # Without the fit: the importer's sampler reproduces OpenSim's constraint-consistent
+    # lengthening speeds at the reference postures (the chain rule through the couplers).
+    m = osim.Model(str(shared_models / "MOBL_ARMS_fixed_41.osim"))
+    free, _ = po._classify_coordinates(osim, m, "mobl")
+    couplers = po._couplers(osim, m, "mobl", {c.name: (c.lower, c.upper) for c in free})
+    state = m.initSystem()
+    muscles = [mu for mu in po._muscles(osim, m, "mobl")[0] if mu.name in ("PECM3", "FCU", "BIClong")]
+    sampler = po._Sampler(m, state, free, muscles, "ldot", couplers)
+    P = mobl_reference["postures"][:4]
+    Q = np.array([p["q_independent"] for p in P])
+    L, A = sampler.sample(Q, list(range(7)), range(len(muscles)))
+    idx = [mobl_reference["muscle_names"].index(mu.name) for mu in muscles]
+    want = np.array([p["moment_arms_ldot"] for p in P])[:, :, idx]
+    np.testing.assert_allclose(A, want, atol=1e-9)
+    np.testing.assert_allclose(L, np.array([p["mt_lengths"] for p in P])[:, idx], atol=1e-9)
+
+
+def test_cli_reports_unsupported_model(tmp_path, capsys):
+    path = _synthetic(tmp_path / "ball.osim", variant="ball")
+    status = main(["import-osim", str(path), "-o", str(tmp_path / "ball.json")])
     assert status == 1
     err = capsys.readouterr().err
-    assert "pmfc import-osim: error:" in err and "sternoclavicular_r2" in err
-    assert not (tmp_path / "mobl.json").exists()
+    assert "pmfc import-osim: error:" in err and "BallJoint" in err
+    assert not (tmp_path / "ball.json").exists()
 
 
 def test_missing_file_raises(tmp_path):
@@ -273,7 +337,6 @@ def test_synthetic_model_joint_chain(tmp_path):
 @pytest.mark.parametrize(
     ("variant", "message"),
     [
-        ("spline", r"coordinate 'q2b' of joint 'j2' drives rotation2 through a SimmSpline"),
         ("slider", r"coordinate 'j1_coord_0' of joint 'j1' is translational"),
         ("ball", r"joint 'j1' \(BallJoint\) is not supported"),
     ],
@@ -282,3 +345,16 @@ def test_unsupported_synthetic_features_raise(tmp_path, variant, message):
     path = _synthetic(tmp_path / f"{variant}.osim", variant=variant)
     with pytest.raises(NotImplementedError, match=message):
         po.load(path, **FAST)
+
+
+def test_synthetic_spline_axis_becomes_dependent_coordinate(tmp_path):
+    # q2b turns its axis through a SimmSpline: a dependent coordinate of the skeleton,
+    # which load() checks against OpenSim's body poses and inverse dynamics.
+    path = _synthetic(tmp_path / "spline.osim", variant="spline")
+    m = po.load(path, hand_marker="tip", **FAST)
+    assert m.coordinates == ("j1_coord_0", "q2a", "q2b")
+    f = m.skeleton_spec.couplings["j2_rotation2"]
+    assert f.coordinate == "q2b"
+    np.testing.assert_allclose(f.evaluate([-0.5, 0.0, 0.7]), [0.5 * x + 0.1 * x * x for x in (-0.5, 0.0, 0.7)],
+                               atol=1e-3)  # the spline interpolates 0.5 x + 0.1 x²
+    assert m.metadata["skeleton_check"]["max_inverse_dynamics_error_Nm"] < 1e-7

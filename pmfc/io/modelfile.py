@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ModelFileError
 from ..paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, PolynomialPaths
-from ..skeleton import BodySpec, SkeletonSpec
+from ..skeleton import BodySpec, JointFunction, SkeletonSpec
 
 if TYPE_CHECKING:
     from ..model import Model
@@ -219,10 +219,31 @@ def _polynomial_doc(p: MusclePolynomial) -> dict[str, Any]:
     }
 
 
+def _read_couplings(r: _Reader, sk: Any, cindex: dict) -> dict[str, JointFunction]:
+    couplings: dict[str, JointFunction] = {}
+    for name, fn in r.get(sk, "couplings", "skeleton", {}, dict).items():
+        w = f"skeleton.couplings.{name}"
+        if name in cindex:
+            raise r.fail(w, f"{name!r} is a model coordinate, so it cannot be a dependent one")
+        coord = r.get(fn, "coordinate", w, kind=str)
+        if coord not in cindex:
+            raise r.fail(f"{w}.coordinate", f"unknown coordinate {coord!r}; the model has {list(cindex)}")
+        breaks = r.array(r.get(fn, "breaks", w, []), f"{w}.breaks", (None,))
+        origins = r.array(r.get(fn, "origins", w), f"{w}.origins", (len(breaks) + 1,))
+        coef = r.array(r.get(fn, "coefficients", w), f"{w}.coefficients", (len(breaks) + 1, None))
+        if np.any(np.diff(breaks) <= 0):
+            raise r.fail(f"{w}.breaks", f"must increase [rad], got {breaks.tolist()}")
+        if coef.shape[1] < 1:
+            raise r.fail(f"{w}.coefficients", "each piece needs at least a constant term")
+        couplings[name] = JointFunction(coord, breaks, origins, coef)
+    return couplings
+
+
 def _read_skeleton(r: _Reader, sk: Any, cindex: dict) -> SkeletonSpec:
     bodies = []
     seen = {"ground"}
     driven: dict[str, str] = {}
+    couplings = _read_couplings(r, sk, cindex)
     for b, body in enumerate(r.get(sk, "bodies", "skeleton", kind=list)):
         w = f"skeleton.bodies[{b}]"
         name = r.get(body, "name", w, kind=str)
@@ -233,8 +254,9 @@ def _read_skeleton(r: _Reader, sk: Any, cindex: dict) -> SkeletonSpec:
         coord, axis = None, np.array([0.0, 0.0, 1.0])
         if joint == "revolute":
             coord = r.get(body, "coordinate", w, kind=str)
-            if coord not in cindex:
-                raise r.fail(f"{w}.coordinate", f"unknown coordinate {coord!r}; the model has {list(cindex)}")
+            if coord not in cindex and coord not in couplings:
+                raise r.fail(f"{w}.coordinate", f"unknown coordinate {coord!r}; the model has {list(cindex)}"
+                             + (f" and the dependent coordinates {list(couplings)}" if couplings else ""))
             if coord in driven:
                 raise r.fail(f"{w}.coordinate", f"{coord!r} already drives body {driven[coord]!r}")
             driven[coord] = name
@@ -259,9 +281,13 @@ def _read_skeleton(r: _Reader, sk: Any, cindex: dict) -> SkeletonSpec:
             com=r.array(r.get(body, "com", w), f"{w}.com", (3,)), inertia=inertia,
         ))
         seen.add(name)
-    missing = [c for c in cindex if c not in driven]
+    through = {f.coordinate for d, f in couplings.items() if d in driven}
+    missing = [c for c in cindex if c not in driven and c not in through]
     if missing:
         raise r.fail("skeleton.bodies", f"coordinates {missing} drive no revolute joint")
+    unused = [d for d in couplings if d not in driven]
+    if unused:
+        raise r.fail("skeleton.couplings", f"dependent coordinates {unused} drive no revolute joint")
     markers = {}
     for name, mk in r.get(sk, "markers", "skeleton", {}, dict).items():
         w = f"skeleton.markers.{name}"
@@ -280,7 +306,7 @@ def _read_skeleton(r: _Reader, sk: Any, cindex: dict) -> SkeletonSpec:
         if hand_body not in seen:
             raise r.fail("skeleton.hand.body", f"unknown body {hand_body!r}")
         hand_point = r.array(r.get(hand, "point", "skeleton.hand"), "skeleton.hand.point", (3,))
-    return SkeletonSpec(tuple(bodies), markers, hand_body, hand_point)
+    return SkeletonSpec(tuple(bodies), markers, hand_body, hand_point, couplings)
 
 
 def read_model(path: str | Path) -> Model:
@@ -362,6 +388,12 @@ def model_to_dict(model: Model) -> dict:
             ],
             "markers": {n: {"body": b, "point": _l(p)} for n, (b, p) in sk.markers.items()},
         }
+        if sk.couplings:
+            doc["skeleton"]["couplings"] = {
+                n: {"coordinate": f.coordinate, "breaks": _l(f.breaks), "origins": _l(f.origins),
+                    "coefficients": _l(f.coefficients)}
+                for n, f in sk.couplings.items()
+            }
         if sk.hand_body is not None:
             hand_marker = next(
                 (n for n, (b, p) in sk.markers.items()

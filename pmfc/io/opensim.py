@@ -6,7 +6,16 @@
 * **Coordinates**: the model's independent, unlocked rotational coordinates, in the
   order of its CoordinateSet, with their ranges and default values [rad]. Locked
   coordinates are frozen at their default value (their joint axes become fixed).
-* **Muscles**: every enabled ``PathActuator`` in the force set (``Muscle`` is one):
+  Coordinates that CoordinateCouplerConstraints make functions of one independent
+  coordinate (the MoBL shoulder girdle follows the elevation angle), and joint axes
+  turned through non-linear ``TransformAxis`` functions (MoBL's wrist splits its
+  flexion between two rows of carpals), become *dependent coordinates* of the skeleton
+  (:class:`~pmfc.skeleton.JointFunction`, exact piecewise cubics of the OpenSim
+  functions); moment arms and torques are projected onto the independent coordinates
+  with the chain rule (``tau_ind = C^T tau``; the lengthening speed is sampled with
+  the coupled coordinates moving at ``f'(q)`` times the unit speed).
+* **Muscles**: every enabled ``PathActuator`` in the force set (``Muscle`` is one), or
+  those named by ``muscles``:
   ``fmax`` is the muscle's ``max_isometric_force`` (a plain ``PathActuator``'s
   ``optimal_force``) [N] and ``pcsa = fmax / specific_tension`` [m²]. Other forces
   (ligaments, coordinate limit forces, ...) are listed in the metadata and left out.
@@ -21,10 +30,11 @@
   against OpenSim itself (body poses, inverse dynamics) before it is returned.
 
 What is not handled yet raises :class:`NotImplementedError` naming the joint,
-coordinate or constraint: coordinate couplers and other constraints (dependent
-coordinates), unlocked translational coordinates, joints other than ``CustomJoint``,
-``PinJoint`` and ``WeldJoint``, ``TransformAxis`` functions other than linear ones
-with slope ±1, and coordinates that drive a translation or more than one axis.
+coordinate or constraint: constraints other than coordinate couplers, couplers of
+several independent coordinates, unlocked translational coordinates, joints other than
+``CustomJoint``, ``PinJoint`` and ``WeldJoint``, ``TransformAxis`` functions other than
+linear ones and splines (``SimmSpline``, ``NaturalCubicSpline``, piecewise linear),
+and coordinates that drive a translation.
 
 Notes
 -----
@@ -49,9 +59,9 @@ from typing import Any
 import numpy as np
 
 from ..model import SPECIFIC_TENSION, Model
-from ..paths import MusclePiecewise, MusclePolynomial, PolynomialPaths
-from ..skeleton import BodySpec, Skeleton, SkeletonSpec
-from .pathfit import fit_path
+from ..paths import PolynomialPaths
+from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
+from .pathfit import FIT_METHOD, fit_sampled_paths, holdout_summary
 
 __all__ = ["load", "convert", "DEFAULT_HAND_MARKER"]
 
@@ -139,29 +149,103 @@ class _Coordinate:
     default: float
 
 
-def _check_constraints(osim: Any, model: Any, path: str) -> None:
-    cs = model.getConstraintSet()
-    active = [cs.get(i) for i in range(cs.getSize()) if cs.get(i).get_isEnforced()]
-    if not active:
-        return
-    couplers = [c for c in active if osim.CoordinateCouplerConstraint.safeDownCast(c) is not None]
-    if couplers:
-        c = osim.CoordinateCouplerConstraint.safeDownCast(couplers[0])
-        more = ""
-        if len(couplers) > 1:
-            others = ", ".join(repr(x.getName()) for x in couplers[1:6])
-            more = f" (and {len(couplers) - 1} more: {others}{' ...' if len(couplers) > 6 else ''})"
+def _property_double(obj: Any, name: str, default: float) -> float:
+    try:
+        import opensim
+
+        return float(opensim.PropertyHelper.getValueDouble(obj.getPropertyByName(name)))
+    except Exception:  # noqa: BLE001 - bindings without the property helper
+        return default
+
+
+#: Spline-like OpenSim functions: piecewise cubics (or lower) between their knots.
+_SPLINES = ("SimmSpline", "NaturalCubicSpline", "PiecewiseLinearFunction", "GCVSpline", "PiecewiseConstantFunction")
+
+
+def _joint_function(
+    osim: Any, f: Any, coordinate: str, lo: float, hi: float, what: str, scale: float = 1.0
+) -> JointFunction:
+    """An OpenSim function of one coordinate as an exact piecewise polynomial (times ``scale``).
+
+    LinearFunction and Constant convert exactly; spline-like functions become a cubic
+    Hermite piece per knot interval (exact for cubic splines and their linear or
+    cubic extrapolation), checked against OpenSim's own values around the range.
+    """
+    cls = f.getConcreteClassName()
+    lin = osim.LinearFunction.safeDownCast(f)
+    if lin is not None:
+        return JointFunction.linear(coordinate, scale * float(lin.getSlope()), scale * float(lin.getIntercept()))
+    con = osim.Constant.safeDownCast(f)
+    if con is not None:
+        return JointFunction(coordinate, np.zeros(0), np.zeros(1), np.array([[scale * float(con.getValue())]]))
+    if cls not in _SPLINES:
         raise NotImplementedError(
-            f"{path}: CoordinateCouplerConstraint {c.getName()!r} makes coordinate "
-            f"{c.getDependentCoordinateName()!r} a function of "
-            f"{_names(c.getIndependentCoordinateNames())}{more}; pmfc.io.opensim does not "
-            "handle coordinate couplers (dependent coordinates) yet"
+            f"{what}: coordinate {coordinate!r} acts through a {cls}; pmfc.io.opensim handles "
+            f"LinearFunction, Constant and {', '.join(_SPLINES)}"
         )
-    c = active[0]
-    raise NotImplementedError(
-        f"{path}: constraint {c.getName()!r} ({c.getConcreteClassName()}) is not supported "
-        "by pmfc.io.opensim; only models without enforced constraints can be imported"
-    )
+    down = getattr(osim, cls).safeDownCast(f)
+    knots = np.array([float(down.getX(i)) for i in range(down.getNumberOfPoints())])
+
+    def value(x: float) -> float:
+        return float(f.calcValue(osim.Vector(1, float(x))))
+
+    # A cubic (in x - a) through 4 values inside [a, b]: exact for a cubic piece, and it
+    # needs no derivative (calcDerivative's SWIG signature clashes with Pinocchio's
+    # std::vector<int> converter once both are imported).
+    def cubic(a: float, b: float) -> np.ndarray:
+        u = (b - a) * np.array([0.05, 0.35, 0.65, 0.95])
+        return np.linalg.solve(np.vander(u, 4, increasing=True), [value(a + x) for x in u])
+
+    # piece 0 below the first knot, one per knot interval, the last from the last knot up
+    origins = [knots[0] - 1.0] + list(knots)
+    C = np.array([cubic(knots[0] - 1.0, knots[0])]
+                 + [cubic(a, b) for a, b in zip(knots[:-1], knots[1:], strict=True)]
+                 + [cubic(knots[-1], knots[-1] + 1.0)])
+    out = JointFunction(coordinate, knots, np.array(origins), scale * C)
+    xs = np.concatenate([np.linspace(min(lo, knots[0]) - 0.5, max(hi, knots[-1]) + 0.5, 301), knots])
+    want = scale * np.array([value(x) for x in xs])
+    err = float(np.abs(out.evaluate(xs) - want).max())
+    if err > 1e-8 * max(1.0, float(np.abs(want).max())):
+        raise NotImplementedError(
+            f"{what}: the {cls} of coordinate {coordinate!r} is not a cubic between its knots "
+            f"(off by {err:.3g}); pmfc.io.opensim cannot represent it exactly"
+        )
+    return out
+
+
+def _couplers(osim: Any, model: Any, path: str, ranges: dict[str, tuple[float, float]]) -> dict[str, JointFunction]:
+    """Dependent coordinates of the enforced CoordinateCouplerConstraints, as functions."""
+    cs = model.getConstraintSet()
+    out: dict[str, JointFunction] = {}
+    for i in range(cs.getSize()):
+        c = cs.get(i)
+        if not c.get_isEnforced():
+            continue
+        cc = osim.CoordinateCouplerConstraint.safeDownCast(c)
+        if cc is None:
+            raise NotImplementedError(
+                f"{path}: constraint {c.getName()!r} ({c.getConcreteClassName()}) is not supported "
+                "by pmfc.io.opensim; it handles CoordinateCouplerConstraints only"
+            )
+        indep = _names(cc.getIndependentCoordinateNames())
+        dep = cc.getDependentCoordinateName()
+        if len(indep) != 1:
+            raise NotImplementedError(
+                f"{path}: CoordinateCouplerConstraint {c.getName()!r} makes {dep!r} a function of "
+                f"{indep}; pmfc.io.opensim handles couplers with one independent coordinate"
+            )
+        if indep[0] not in ranges:
+            raise NotImplementedError(
+                f"{path}: CoordinateCouplerConstraint {c.getName()!r} makes {dep!r} a function of "
+                f"{indep[0]!r}, which is not an independent, unlocked rotational coordinate"
+            )
+        scale = _property_double(cc, "scale_factor", 1.0)
+        out[dep] = _joint_function(osim, cc.getFunction(), indep[0], *ranges[indep[0]],
+                                   f"{path}: CoordinateCouplerConstraint {c.getName()!r}", scale)
+    chained = [d for d, f in out.items() if f.coordinate in out]
+    if chained:
+        raise NotImplementedError(f"{path}: coupled coordinates {chained} follow other coupled coordinates")
+    return out
 
 
 def _coupled_how(osim: Any, coord: Any) -> str:
@@ -178,10 +262,27 @@ def _coupled_how(osim: Any, coord: Any) -> str:
     return "drives " + (", ".join(uses) if uses else "its joint non-linearly")
 
 
+def _dependent_names(osim: Any, model: Any) -> set[str]:
+    """Names of the coordinates that enforced CoordinateCouplerConstraints make dependent."""
+    cs = model.getConstraintSet()
+    out = set()
+    for i in range(cs.getSize()):
+        cc = osim.CoordinateCouplerConstraint.safeDownCast(cs.get(i))
+        if cc is not None and cs.get(i).get_isEnforced():
+            out.add(cc.getDependentCoordinateName())
+    return out
+
+
 def _classify_coordinates(osim: Any, model: Any, path: str) -> tuple[list[_Coordinate], dict[str, float]]:
-    """Free (independent, unlocked, rotational) coordinates and frozen (locked) ones."""
+    """Free (independent, unlocked, rotational) coordinates and frozen (locked) ones.
+
+    Coordinates made dependent by coordinate couplers are neither; coordinates whose
+    motion OpenSim calls 'coupled' (they turn joint axes through non-linear functions)
+    are free, and :func:`_joint_motion` makes those axes dependent coordinates.
+    """
     free: list[_Coordinate] = []
     frozen: dict[str, float] = {}
+    dependent = _dependent_names(osim, model)
     cs = model.getCoordinateSet()
     for i in range(cs.getSize()):
         c = cs.get(i)
@@ -191,17 +292,18 @@ def _classify_coordinates(osim: Any, model: Any, path: str) -> tuple[list[_Coord
         if c.get_locked():
             frozen[name] = default
             continue
+        if name in dependent:
+            continue
         if motion == osim.Coordinate.Translational:
             raise NotImplementedError(
                 f"{path}: coordinate {name!r} of joint {joint!r} is translational; "
                 "pmfc.io.opensim handles rotational coordinates only (lock it in the .osim "
                 "to freeze it at its default value)"
             )
-        if motion != osim.Coordinate.Rotational:
+        if motion not in (osim.Coordinate.Rotational, osim.Coordinate.Coupled):
             raise NotImplementedError(
-                f"{path}: coordinate {name!r} of joint {joint!r} {_coupled_how(osim, c)} "
-                "(OpenSim calls its motion 'coupled'); pmfc.io.opensim handles rotations "
-                "driven linearly, with slope ±1, by one coordinate"
+                f"{path}: coordinate {name!r} of joint {joint!r} {_coupled_how(osim, c)}; "
+                "pmfc.io.opensim handles rotational coordinates"
             )
         lo, hi = float(c.getRangeMin()), float(c.getRangeMax())
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
@@ -220,23 +322,31 @@ def _classify_coordinates(osim: Any, model: Any, path: str) -> tuple[list[_Coord
 # -- skeleton ---------------------------------------------------------------------------
 @dataclass
 class _Axis:
-    """One rotation of a joint: ``R(axis, sign * q + offset)`` or a constant angle."""
+    """One rotation of a joint: ``R(axis, sign * q + offset)``, a constant angle, or a function.
+
+    With ``function`` set, ``coordinate`` names a dependent coordinate (a coupler's, or
+    one made for a TransformAxis driven through a non-linear function) whose value
+    ``function(q)`` is the angle; ``sign`` is then 1 and ``offset`` 0.
+    """
 
     axis: np.ndarray
     coordinate: str | None  # None: constant rotation by ``offset``
     sign: float
     offset: float
+    function: JointFunction | None = None
 
 
 def _joint_motion(
-    osim: Any, joint: Any, free: set[str], frozen: dict[str, float], path: str
+    osim: Any, joint: Any, free: dict[str, tuple[float, float]], frozen: dict[str, float],
+    couplers: dict[str, JointFunction], path: str,
 ) -> tuple[np.ndarray, list[_Axis]]:
     """Constant translation (parent frame) and the rotation sequence of a joint.
 
     The joint transform is ``X_PC(q) = Trans(p) * R_1 * R_2 * R_3``, each ``R_k`` about
     its axis in the frame rotated by the ones before (this is how OpenSim's
     CustomJoint composes its TransformAxes; :func:`load` checks the result against
-    OpenSim's own kinematics).
+    OpenSim's own kinematics). ``free`` maps the free coordinates to their ranges;
+    ``couplers`` the coupled (dependent) coordinates to their functions.
     """
     jname, cls = joint.getName(), joint.getConcreteClassName()
     where = f"{path}: joint {jname!r} ({cls})"
@@ -273,38 +383,45 @@ def _joint_motion(
                 else:
                     p += value * axis / n
                 continue
-            if coord not in free:
+            if coord not in free and coord not in couplers:
                 raise NotImplementedError(f"{what} is driven by {coord!r}, which is not an independent coordinate")
             if k >= 3:
                 raise NotImplementedError(
                     f"{what}: rotational coordinate {coord!r} drives a translation; "
                     "pmfc.io.opensim handles joints whose translations are constant"
                 )
-            lin = osim.LinearFunction.safeDownCast(f)
-            if lin is None:
-                raise NotImplementedError(
-                    f"{what}: coordinate {coord!r} drives the rotation through a {fcls}; "
-                    "pmfc.io.opensim handles only LinearFunction with slope ±1"
-                )
-            slope, intercept = float(lin.getSlope()), float(lin.getIntercept())
-            if abs(abs(slope) - 1.0) > 1e-12:
-                raise NotImplementedError(
-                    f"{what}: coordinate {coord!r} drives the rotation with slope {slope}; "
-                    "pmfc.io.opensim handles only slope ±1"
-                )
             if n < 1e-12:
                 raise ValueError(f"{what} has a zero axis")
-            axes.append(_Axis(axis / n, coord, float(np.sign(slope)), intercept))
+            lin = osim.LinearFunction.safeDownCast(f)
+            unit = lin is not None and abs(abs(float(lin.getSlope())) - 1.0) <= 1e-12
+            if coord in free and unit:
+                axes.append(_Axis(axis / n, coord, float(np.sign(lin.getSlope())), float(lin.getIntercept())))
+            elif coord in free:  # a non-linear (or scaled) function of a free coordinate
+                fn = _joint_function(osim, f, coord, *free[coord], what)
+                axes.append(_Axis(axis / n, f"{jname}_{ta.getName()}", 1.0, 0.0, fn))
+            elif lin is not None:  # a linear function of a coupled coordinate: compose
+                g = couplers[coord]
+                a, b = float(lin.getSlope()), float(lin.getIntercept())
+                c = a * np.asarray(g.coefficients, float)
+                c[:, 0] += b
+                fn = JointFunction(g.coordinate, g.breaks, g.origins, c)
+                name = coord if (a, b) == (1.0, 0.0) else f"{jname}_{ta.getName()}"
+                axes.append(_Axis(axis / n, name, 1.0, 0.0, fn))
+            else:
+                raise NotImplementedError(
+                    f"{what}: coupled coordinate {coord!r} drives the rotation through a {fcls}; "
+                    "pmfc.io.opensim handles linear functions of coupled coordinates"
+                )
     else:
         raise NotImplementedError(
             f"{where} is not supported; pmfc.io.opensim handles CustomJoint, PinJoint and WeldJoint"
         )
-    driven = [a.coordinate for a in axes if a.coordinate is not None]
+    driven = [a.coordinate for a in axes if a.coordinate is not None and a.function is None]
     for c in own:
-        if c in free and driven.count(c) != 1:
+        if c in free and driven.count(c) > 1:
             raise NotImplementedError(
-                f"{where}: coordinate {c!r} drives {driven.count(c)} rotation axes; pmfc needs "
-                "every coordinate to drive exactly one revolute axis"
+                f"{where}: coordinate {c!r} drives {driven.count(c)} rotation axes directly; pmfc needs "
+                "every coordinate to drive at most one revolute axis with slope ±1"
             )
     return p, axes
 
@@ -325,10 +442,11 @@ class _SkeletonBuild:
 
 def _build_skeleton(
     osim: Any, model: Any, free: list[_Coordinate], frozen: dict[str, float],
-    hand_marker: str | None, path: str,
+    couplers: dict[str, JointFunction], hand_marker: str | None, path: str,
 ) -> _SkeletonBuild:
     ground = model.getGround().getName()
-    free_names = {c.name for c in free}
+    free_ranges = {c.name: (c.lower, c.upper) for c in free}
+    couplings: dict[str, JointFunction] = {}
     js = model.getJointSet()
     joints = [js.get(i) for i in range(js.getSize())]
     by_child: dict[str, Any] = {}
@@ -362,7 +480,12 @@ def _build_skeleton(
             if body is None:
                 raise NotImplementedError(f"{path}: joint {j.getName()!r} has a child that is not a Body")
             kinds[j.getName()] = j.getConcreteClassName()
-            p, axes = _joint_motion(osim, j, free_names, frozen, path)
+            p, axes = _joint_motion(osim, j, free_ranges, frozen, couplers, path)
+            for a in axes:
+                if a.function is not None:
+                    if a.coordinate in couplings:
+                        raise NotImplementedError(f"{path}: coupled coordinate {a.coordinate!r} drives two axes")
+                    couplings[str(a.coordinate)] = a.function
             X = _inv(X_BF[pname]) @ _from_simtk(P.findTransformInBaseFrame()) @ _tf(p=p)
             driven = [a for a in axes if a.coordinate is not None]
             if bname == "ground":
@@ -423,15 +546,45 @@ def _build_skeleton(
                 f"markers: {sorted(markers)}"
             )
         hand_body, hand_point = markers[hand_marker]
-    spec = SkeletonSpec(tuple(bodies), markers, hand_body, hand_point)
+    spec = SkeletonSpec(tuple(bodies), markers, hand_body, hand_point, couplings)
     return _SkeletonBuild(spec, X_BF, kinds, hand_marker)
+
+
+class _Dependents:
+    """The coupled coordinates of a model: set from the free ones by their functions.
+
+    OpenSim's ``Model.assemble()`` is not used (it moves independent coordinates; see
+    ``../shared/models/README.md``): each dependent value is ``f(q_free)``, its speed
+    ``f'(q_free) qd_free``.
+    """
+
+    def __init__(self, model: Any, free_names: Sequence[str], couplers: dict[str, JointFunction]):
+        cs = model.getCoordinateSet()
+        index = {n: i for i, n in enumerate(free_names)}
+        self.items = [(cs.get(d), index[f.coordinate], f) for d, f in couplers.items()]
+
+    def set(self, state: Any, q: np.ndarray) -> None:
+        """Set the dependent coordinates of ``state`` for the free posture ``q``."""
+        for c, i, f in self.items:
+            c.setValue(state, float(f.evaluate(q[i])), False)
+
+    def set_speeds(self, state: Any, q: np.ndarray, qd: np.ndarray) -> None:
+        """Set the dependent speeds of ``state`` for free speeds ``qd`` at ``q``."""
+        for c, i, f in self.items:
+            c.setSpeedValue(state, float(f.evaluate(q[i], 1)) * float(qd[i]))
 
 
 def _check_skeleton(
     osim: Any, model: Any, state: Any, build: _SkeletonBuild, free: list[_Coordinate],
-    gravity: np.ndarray, rng: np.random.Generator, path: str, n_postures: int = 5,
+    couplers: dict[str, JointFunction], gravity: np.ndarray, rng: np.random.Generator, path: str,
+    n_postures: int = 5,
 ) -> dict[str, float]:
-    """Compare body poses and inverse dynamics of the pmfc skeleton with OpenSim."""
+    """Compare body poses and inverse dynamics of the pmfc skeleton with OpenSim.
+
+    With coupled coordinates, OpenSim's inverse dynamics (every mobility, no constraint
+    forces) is projected onto the free coordinates, ``tau = C^T tau_all``, with the
+    accelerations ``C qdd + f'' qd²`` of the coupled ones.
+    """
     names = [c.name for c in free]
     spec = build.spec
     extra = dict(spec.markers)
@@ -440,14 +593,17 @@ def _check_skeleton(
     for b in bodies:
         for k, pt in enumerate(probes):
             extra[f"__check_{b}_{k}"] = (b, pt)
-    skel = Skeleton(SkeletonSpec(spec.bodies, extra, spec.hand_body, spec.hand_point), names, gravity)
+    skel = Skeleton(SkeletonSpec(spec.bodies, extra, spec.hand_body, spec.hand_point, spec.couplings),
+                    names, gravity)
+    deps = _Dependents(model, names, couplers)
     # a copy of the model without forces, for inverse dynamics
     m2 = osim.Model(model)
     fs = m2.getForceSet()
     for i in range(fs.getSize()):
         fs.get(i).set_appliesForce(False)
     s2 = m2.initSystem()
-    c2 = [m2.getCoordinateSet().get(n) for n in names]
+    deps2 = _Dependents(m2, names, couplers)
+    c2 = [m2.getCoordinateSet().get(n) for n in names] + [c for c, _, _ in deps2.items]
     u_index = []
     for c in c2:
         for cc in c2:
@@ -459,6 +615,7 @@ def _check_skeleton(
             raise NotImplementedError(f"{path}: coordinate {c.getName()!r} does not map to one mobility")
         u_index.append(hits[0])
         c.setSpeedValue(s2, 0.0)
+    M = len(names)
     ids = osim.InverseDynamicsSolver(m2)
     lo = np.array([c.lower for c in free])
     hi = np.array([c.upper for c in free])
@@ -470,6 +627,7 @@ def _check_skeleton(
         qdd = np.zeros(len(free)) if t == 0 else rng.uniform(-5.0, 5.0, len(free))
         for c, v in zip(free, q, strict=True):
             c.obj.setValue(state, float(v), False)
+        deps.set(state, q)
         model.realizePosition(state)
         for b in bodies:
             X_GF = _from_simtk(body_objs[b].getTransformInGround(state)) @ build.body_frames[b]
@@ -477,20 +635,30 @@ def _check_skeleton(
                 want = (X_GF @ np.append(pt, 1.0))[:3]
                 got = skel.marker_position(f"__check_{b}_{k}", q)
                 pos_err = max(pos_err, float(np.abs(got - want).max()))
-        for c, v, vd in zip(c2, q, qd, strict=True):
+        # every mobility's value, speed and acceleration; C = d(all)/d(free)
+        C = np.vstack([np.eye(M), np.zeros((len(deps2.items), M))])
+        v_all, vd_all, vdd_all = list(q), list(qd), list(qdd)
+        for r, (_, i, f) in enumerate(deps2.items):
+            d1, d2 = float(f.evaluate(q[i], 1)), float(f.evaluate(q[i], 2))
+            C[M + r, i] = d1
+            v_all.append(float(f.evaluate(q[i])))
+            vd_all.append(d1 * qd[i])
+            vdd_all.append(d1 * qdd[i] + d2 * qd[i] ** 2)
+        for c, v, vd in zip(c2, v_all, vd_all, strict=True):
             c.setValue(s2, float(v), False)
             c.setSpeedValue(s2, float(vd))
         m2.realizeVelocity(s2)
         udot = osim.Vector(s2.getNU(), 0.0)
-        for k, v in zip(u_index, qdd, strict=True):
+        for k, v in zip(u_index, vdd_all, strict=True):
             udot.set(k, float(v))
         tau_os = ids.solve(s2, udot)
-        want_tau = np.array([tau_os.get(k) for k in u_index])
+        want_tau = C.T @ np.array([tau_os.get(k) for k in u_index])
         got_tau = skel.inverse_dynamics(q, qd, qdd, None)
         tau_err = max(tau_err, float(np.abs(got_tau - want_tau).max()))
         tau_scale = max(tau_scale, float(np.abs(want_tau).max()))
     for c in free:
         c.obj.setValue(state, c.default, False)
+    deps.set(state, np.array([c.default for c in free]))
     model.realizePosition(state)
     if pos_err > 1e-9 or tau_err > 1e-7 * max(1.0, tau_scale):
         raise RuntimeError(
@@ -548,18 +716,25 @@ def _muscles(osim: Any, model: Any, path: str) -> tuple[list[_Muscle], list[str]
 class _Sampler:
     """Muscle lengths and geometric moment arms from OpenSim at given postures."""
 
-    def __init__(self, model: Any, state: Any, free: list[_Coordinate], muscles: list[_Muscle], source: str):
+    def __init__(self, model: Any, state: Any, free: list[_Coordinate], muscles: list[_Muscle], source: str,
+                 couplers: dict[str, JointFunction] | None = None):
         self.model, self.state, self.free, self.muscles = model, state, free, muscles
+        self.n_muscles = len(muscles)
         self.source = source
         self.lo = np.array([c.lower for c in free])
         self.hi = np.array([c.upper for c in free])
         self.default = np.array([c.default for c in free])
+        self.deps = _Dependents(model, [c.name for c in free], couplers or {})
         for c in free:
             c.obj.setSpeedValue(state, 0.0)
+        self.deps.set_speeds(state, self.default, np.zeros(len(free)))
+        self._q = self.default
 
     def _set(self, q: np.ndarray) -> None:
         for c, v in zip(self.free, q, strict=True):
             c.obj.setValue(self.state, float(v), False)
+        self.deps.set(self.state, q)
+        self._q = q
         self.model.realizePosition(self.state)
 
     def lengths(self, Q: np.ndarray, which: Sequence[int]) -> np.ndarray:
@@ -581,9 +756,13 @@ class _Sampler:
                 for k, i in enumerate(coords):
                     c = self.free[i].obj
                     c.setSpeedValue(st, 1.0)
+                    unit = np.zeros(len(self.free))
+                    unit[i] = 1.0
+                    self.deps.set_speeds(st, q, unit)  # coupled coordinates move with it
                     self.model.realizeVelocity(st)
                     A[s, k] = [-self.muscles[j].obj.getLengtheningSpeed(st) for j in which]
                     c.setSpeedValue(st, 0.0)
+                    self.deps.set_speeds(st, q, np.zeros(len(self.free)))
         else:  # central finite differences, one-sided at the ends of the range
             h = 1e-6
             for k, i in enumerate(coords):
@@ -593,138 +772,6 @@ class _Sampler:
                 A[:, k] = -(self.lengths(Qp, which) - self.lengths(Qm, which)) / (Qp[:, i] - Qm[:, i])[:, None]
         self._set(self.default)
         return L, A
-
-
-def _crossings(
-    sampler: _Sampler, rng: np.random.Generator, tol: float, n_bases: int = 4, n_steps: int = 9
-) -> np.ndarray:
-    """``crosses[i, j]``: muscle j's length changes by more than ``tol`` [m] along q_i."""
-    M, N = len(sampler.free), len(sampler.muscles)
-    bases = [sampler.default] + [sampler.lo + (sampler.hi - sampler.lo) * rng.random(M) for _ in range(n_bases - 1)]
-    crosses = np.zeros((M, N), dtype=bool)
-    allm = list(range(N))
-    for i in range(M):
-        for base in bases:
-            Q = np.tile(base, (n_steps, 1))
-            Q[:, i] = np.linspace(sampler.lo[i], sampler.hi[i], n_steps)
-            L = sampler.lengths(Q, allm)
-            crosses[i] |= (L.max(axis=0) - L.min(axis=0)) > tol
-    return crosses
-
-
-def _moment_arm_breaks(
-    sampler: _Sampler, j: int, i: int, rng: np.random.Generator, jump_tol: float,
-    step: float = 0.005, n_bases: int = 3,
-) -> list[float]:
-    """Angles of coordinate ``i`` where muscle ``j``'s moment arm about it jumps.
-
-    The moment arm is sampled every ``step`` [rad] along ``q_i`` with the other
-    coordinates at ``n_bases`` postures (the default one and random ones); a change of
-    more than ``jump_tol`` [m] between neighbouring samples is located by bisection to
-    1e-7 rad, and is a jump if the moment arm changes by more than ``jump_tol`` within
-    1 mrad around it. Only jumps found at the same angle (to 1e-4 rad) at every base
-    posture are returned: those are breaks a piecewise length can follow.
-    """
-    lo, hi = sampler.lo[i], sampler.hi[i]
-    xs = np.linspace(lo, hi, int(np.ceil((hi - lo) / step)) + 1)
-
-    def arm(base: np.ndarray, x: np.ndarray) -> np.ndarray:
-        Q = np.tile(base, (len(x), 1))
-        Q[:, i] = x
-        return sampler.sample(Q, [i], [j])[1][:, 0, 0]
-
-    found: list[float] | None = None
-    bases = [sampler.default] + [
-        sampler.lo + (sampler.hi - sampler.lo) * rng.random(len(sampler.lo)) for _ in range(n_bases - 1)
-    ]
-    for base in bases:
-        a = arm(base, xs)
-        locs = []
-        for k in np.flatnonzero(np.abs(np.diff(a)) > jump_tol):
-            left, right, a_left, a_right = xs[k], xs[k + 1], a[k], a[k + 1]
-            while right - left > 1e-7:
-                mid = 0.5 * (left + right)
-                a_mid = arm(base, np.array([mid]))[0]
-                if abs(a_mid - a_left) < abs(a_mid - a_right):
-                    left, a_left = mid, a_mid
-                else:
-                    right, a_right = mid, a_mid
-            loc = 0.5 * (left + right)
-            # A break changes the moment arm by jump_tol within a millirad; a steep but
-            # smooth stretch does not (OpenSim's wraps also make near-jumps, steep
-            # transitions a fraction of a millirad wide).
-            a_pm = arm(base, np.array([max(lo, loc - 5e-4), min(hi, loc + 5e-4)]))
-            if abs(a_pm[1] - a_pm[0]) > jump_tol:
-                locs.append(loc)
-        if found is None:
-            found = locs
-        elif len(locs) != len(found) or (locs and np.max(np.abs(np.subtract(locs, found))) > 1e-4):
-            return []
-    return found or []
-
-
-def _fit_piecewise(
-    sampler: _Sampler, j: int, idx: list[int], names: list[str], split: int, breaks: list[float],
-    test: tuple[np.ndarray, np.ndarray, np.ndarray], *, samples: int, holdout: int, seed: int,
-    rng: np.random.Generator, fit_kwargs: dict[str, Any],
-) -> tuple[MusclePiecewise, dict[str, Any]]:
-    """Fit muscle ``j``'s length on the intervals of coordinate ``idx[split]`` between ``breaks``.
-
-    Each piece is fitted by :func:`~pmfc.io.pathfit.fit_path` on its own box of
-    postures; the returned statistics are those of the whole piecewise length on the
-    held-out postures ``test`` of the muscle's group (plus each piece's own).
-    """
-    lo, hi = sampler.lo[idx].copy(), sampler.hi[idx].copy()
-    edges = [lo[split], *breaks, hi[split]]
-    pieces, piece_stats = [], []
-    for k in range(len(edges) - 1):
-        plo, phi = lo.copy(), hi.copy()
-        plo[split], phi[split] = edges[k], edges[k + 1]
-        X = _training_points(len(idx), samples, seed + 7919 * (k + 1))
-        Xt = rng.uniform(-1.0, 1.0, (holdout, len(idx)))
-        Q = np.tile(sampler.default, (len(X), 1))
-        Qt = np.tile(sampler.default, (len(Xt), 1))
-        Q[:, idx] = (plo + phi) / 2 + (phi - plo) / 2 * X
-        Qt[:, idx] = (plo + phi) / 2 + (phi - plo) / 2 * Xt
-        L, A = sampler.sample(Q, idx, [j])
-        Lt, At = sampler.sample(Qt, idx, [j])
-        fit = fit_path(names, plo, phi, Q[:, idx], L[:, 0], A[:, :, 0], Q_test=Qt[:, idx],
-                       lengths_test=Lt[:, 0], moment_arms_test=At[:, :, 0], **fit_kwargs)
-        pieces.append(fit.polynomial)
-        piece_stats.append({"range": [float(edges[k]), float(edges[k + 1])], **fit.stats})
-    pw = MusclePiecewise(names[split], np.array(breaks), tuple(pieces))
-    Qt, Lt, At = test
-    paths = PolynomialPaths(names, [pw])
-    eL = paths.lengths(Qt)[:, 0] - Lt
-    eA = np.abs(paths.moment_arms(Qt)[:, :, 0] - At)
-    stats = {
-        "coordinates": names, "split_coordinate": names[split], "breaks_rad": [float(b) for b in breaks],
-        "degree": max(p["degree"] for p in piece_stats), "holdout_samples": int(len(Lt)),
-        "length_rms_m": float(np.sqrt(np.mean(eL**2))), "length_median_m": float(np.median(np.abs(eL))),
-        "length_max_m": float(np.abs(eL).max()), "moment_arm_rms_m": float(np.sqrt(np.mean(eA**2))),
-        "moment_arm_median_m": float(np.median(eA)), "moment_arm_p90_m": float(np.percentile(eA, 90)),
-        "moment_arm_max_m": float(eA.max()),
-        "moment_arm_max_by_coordinate_m": {c: float(eA[:, i].max()) for i, c in enumerate(names)},
-        "pieces": piece_stats,
-    }
-    return pw, stats
-
-
-def _training_points(C: int, samples: int, seed: int) -> np.ndarray:
-    """Normalised training postures in [-1, 1]^C: a Chebyshev-Lobatto grid, or Sobol points."""
-    if C == 0:
-        return np.zeros((1, 0))
-    n = min(int(np.floor(samples ** (1.0 / C) + 1e-9)), 400)
-    if n >= 5:
-        nodes = -np.cos(np.pi * np.arange(n) / (n - 1))
-        grids = np.meshgrid(*([nodes] * C), indexing="ij")
-        return np.stack([g.ravel() for g in grids], axis=1)
-    from scipy.stats import qmc
-
-    m = int(np.ceil(np.log2(samples)))
-    pts = qmc.Sobol(d=C, scramble=True, seed=seed).random_base2(m) * 2 - 1
-    corners = np.array(np.meshgrid(*([[-1.0, 1.0]] * C), indexing="ij")).reshape(C, -1).T
-    return np.vstack([corners, pts])
 
 
 _LICENSE_RE = re.compile(r"\bLicen[cs]e[ds]?\b\s*[:\-]?\s*(.+?)(?:\.\s|\.$|$)", re.IGNORECASE | re.DOTALL)
@@ -753,6 +800,7 @@ def load(
     jump_tol: float | None = 0.5e-3,
     specific_tension: float = SPECIFIC_TENSION,
     seed: int = 0,
+    muscles: Sequence[str] | None = None,
 ) -> Model:
     """Import an OpenSim model file as a :class:`pmfc.Model`.
 
@@ -797,6 +845,9 @@ def load(
         OpenSim's maximal isometric force.
     seed : int
         Seed of the random postures (the import is deterministic for a given seed).
+    muscles : sequence of str, optional
+        The muscles to import, in order; every enabled muscle and PathActuator by
+        default.
 
     Returns
     -------
@@ -837,6 +888,7 @@ def load(
     default value.
     """
     osim = _import_opensim()
+    muscle_names = muscles
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no such OpenSim model file: {path}")
@@ -851,71 +903,33 @@ def load(
             model = osim.Model(str(path))
         except Exception as e:  # OpenSim raises RuntimeError with its own message
             raise ValueError(f"{where}: OpenSim could not read the model: {e}") from e
-        _check_constraints(osim, model, where)
         free, frozen = _classify_coordinates(osim, model, where)
+        couplers = _couplers(osim, model, where, {c.name: (c.lower, c.upper) for c in free})
         state = model.initSystem()
         for c in free:
             c.obj.setValue(state, c.default, False)
+        _Dependents(model, [c.name for c in free], couplers).set(state, np.array([c.default for c in free]))
         model.realizePosition(state)
-        build = _build_skeleton(osim, model, free, frozen, hand_marker, where)
+        build = _build_skeleton(osim, model, free, frozen, couplers, hand_marker, where)
         gravity = _vec3(model.getGravity())
-        check = _check_skeleton(osim, model, state, build, free, gravity, rng, where)
-        muscles, ignored, disabled = _muscles(osim, model, where)
-        sampler = _Sampler(model, state, free, muscles, moment_arm_source)
-        crosses = _crossings(sampler, rng, crossing_tol)
-        groups: dict[tuple[int, ...], list[int]] = {}
-        for j in range(len(muscles)):
-            groups.setdefault(tuple(np.flatnonzero(crosses[:, j]).tolist()), []).append(j)
-        polys: list[MusclePolynomial | MusclePiecewise | None] = [None] * len(muscles)
-        stats: dict[str, dict] = {}
-        for g, (idx, which) in enumerate(sorted(groups.items())):
-            idx_l = list(idx)
-            lo, hi = sampler.lo[idx_l], sampler.hi[idx_l]
-            X = _training_points(len(idx_l), samples, seed + g)
-            Xt = rng.uniform(-1.0, 1.0, (holdout if idx_l else 1, len(idx_l)))
-            Q = np.tile(sampler.default, (len(X), 1))
-            Qt = np.tile(sampler.default, (len(Xt), 1))
-            Q[:, idx_l] = (lo + hi) / 2 + (hi - lo) / 2 * X
-            Qt[:, idx_l] = (lo + hi) / 2 + (hi - lo) / 2 * Xt
-            L, A = sampler.sample(Q, idx_l, which)
-            Lt, At = sampler.sample(Qt, idx_l, which)
-            names = [free[i].name for i in idx_l]
-            fit_kwargs: dict[str, Any] = {"max_degree": max_degree, "length_weight": length_weight}
-            for k, j in enumerate(which):
-                # Moment arms that jump at fixed angles (OpenSim wrapping) get a
-                # piecewise length, split along the coordinate with the largest jumps.
-                breaks = {}
-                if jump_tol is not None:
-                    for pos, i in enumerate(idx_l):
-                        b = _moment_arm_breaks(sampler, j, i, rng, jump_tol)
-                        if b:
-                            breaks[pos] = b
-                if breaks:
-                    split = max(breaks, key=lambda pos: len(breaks[pos]))
-                    polys[j], stats[muscles[j].name] = _fit_piecewise(
-                        sampler, j, idx_l, names, split, breaks[split], (Qt[:, idx_l], Lt[:, k], At[:, :, k]),
-                        samples=samples, holdout=holdout, seed=seed + g, rng=rng, fit_kwargs=fit_kwargs,
-                    )
-                    if len(breaks) > 1:
-                        stats[muscles[j].name]["unsplit_jumps_rad"] = {
-                            names[pos]: b for pos, b in breaks.items() if pos != split}
-                    continue
-                fit = fit_path(
-                    names, lo, hi, Q[:, idx_l], L[:, k], A[:, :, k],
-                    Q_test=Qt[:, idx_l], lengths_test=Lt[:, k], moment_arms_test=At[:, :, k],
-                    **fit_kwargs,
-                )
-                polys[j] = fit.polynomial
-                stats[muscles[j].name] = fit.stats
+        check = _check_skeleton(osim, model, state, build, free, couplers, gravity, rng, where)
+        found, ignored, disabled = _muscles(osim, model, where)
+        picked = found
+        if muscle_names is not None:
+            have = {m.name: m for m in found}
+            unknown = [n for n in muscle_names if n not in have]
+            if unknown:
+                raise ValueError(f"{where}: muscles {unknown} are not enabled muscles of the model; "
+                                 f"it has {sorted(have)}")
+            picked = [have[n] for n in muscle_names]
+        sampler = _Sampler(model, state, free, picked, moment_arm_source, couplers)
+        polys, stats = fit_sampled_paths(
+            sampler, [c.name for c in free], [m.name for m in picked], rng,
+            max_degree=max_degree, samples=samples, holdout=holdout, length_weight=length_weight,
+            crossing_tol=crossing_tol, jump_tol=jump_tol, seed=seed,
+        )
     coords = [c.name for c in free]
-    summary = {
-        "length_rms_m": float(np.sqrt(np.mean([s["length_rms_m"] ** 2 for s in stats.values()]))),
-        "length_max_m": max(s["length_max_m"] for s in stats.values()),
-        "moment_arm_rms_m": float(np.sqrt(np.mean([s["moment_arm_rms_m"] ** 2 for s in stats.values()]))),
-        "moment_arm_p90_m": max(s["moment_arm_p90_m"] for s in stats.values()),
-        "moment_arm_max_m": max(s["moment_arm_max_m"] for s in stats.values()),
-        "worst_moment_arm": max(stats, key=lambda m: stats[m]["moment_arm_max_m"]),
-    }
+    summary = holdout_summary(stats)
     from .. import __version__
 
     metadata: dict[str, Any] = {
@@ -937,12 +951,9 @@ def load(
         "joints": build.joint_kinds,
         "ignored_forces": ignored,
         "disabled_actuators": disabled,
-        "opensim_muscles": {m.name: m.info for m in muscles},
+        "opensim_muscles": {m.name: m.info for m in picked},
         "path_fit": {
-            "method": "total-degree polynomial in x = (q - center) / scale on [-1, 1], "
-                      "least squares on lengths and moment arms jointly (Huber-reweighted), "
-                      "degree chosen on held-out postures; one polynomial per interval of a "
-                      "coordinate where the moment arm jumps at fixed angles",
+            "method": FIT_METHOD,
             "moment_arm_source": moment_arm_source,
             "settings": {
                 "max_degree": max_degree, "samples": samples, "holdout": holdout,
@@ -954,10 +965,10 @@ def load(
         },
         "skeleton_check": check,
     })
-    fmax = np.array([m.fmax for m in muscles])
+    fmax = np.array([m.fmax for m in picked])
     out = Model(
-        name or model.getName(), coords, [m.name for m in muscles], fmax / specific_tension,
-        PolynomialPaths(coords, [p for p in polys if p is not None]),
+        name or model.getName(), coords, [m.name for m in picked], fmax / specific_tension,
+        PolynomialPaths(coords, polys),
         ranges=[[c.lower, c.upper] for c in free], default_posture=[c.default for c in free],
         fmax=fmax, specific_tension=specific_tension, gravity=gravity, skeleton=build.spec,
         metadata=metadata,

@@ -1,6 +1,6 @@
 """Fit muscle-length polynomials to sampled lengths and moment arms.
 
-Importers (:mod:`pmfc.io.opensim`) sample a muscle's musculotendon length ``L`` [m]
+Importers (:mod:`pmfc.io.opensim`, :mod:`pmfc.io.mujoco`) sample a muscle's musculotendon length ``L`` [m]
 and its moment arms ``A_i = -dL/dq_i`` [m] at postures over the range of motion of
 the coordinates it crosses, and this module turns the samples into a
 :class:`~pmfc.paths.MusclePolynomial`:
@@ -14,7 +14,11 @@ the coordinates it crosses, and this module turns the samples into a
   algorithms that jump for one sample) do not bend the fit;
 * the degree ``d`` is chosen by the error on held-out samples.
 
-Nothing here needs OpenSim.
+:func:`fit_sampled_paths` does this for every muscle of a model from any source that
+can sample lengths and moment arms (a :class:`PathSampler`): it finds the coordinates
+each muscle crosses, samples each group of muscles that cross the same coordinates on a
+grid over their range of motion, splits lengths whose moment arms jump at fixed angles
+into pieces, and fits each muscle. Nothing here needs OpenSim or MuJoCo.
 """
 
 from __future__ import annotations
@@ -22,13 +26,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import combinations_with_replacement
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from ..paths import MusclePolynomial
+from ..paths import MusclePiecewise, MusclePolynomial, PolynomialPaths
 
-__all__ = ["total_degree_exponents", "design_matrices", "PathFit", "fit_path"]
+__all__ = [
+    "total_degree_exponents", "block_exponents", "design_matrices", "PathFit", "fit_path", "PathSampler",
+    "fit_sampled_paths", "holdout_summary", "FIT_METHOD",
+]
 
 #: Residual scales below which no sample is down-weighted [m]: lengths, moment arms.
 _SIGMA_FLOOR_LENGTH = 1e-5
@@ -66,6 +73,36 @@ def total_degree_exponents(n_vars: int, degree: int) -> np.ndarray:
                 e[v] += 1
             block.append(e)
         rows.extend(sorted(block, key=lambda e: tuple(-e)))
+    return np.array(rows, dtype=int).reshape(len(rows), n_vars)
+
+
+def block_exponents(n_vars: int, degree: int, blocks: Sequence[Sequence[int]]) -> np.ndarray:
+    """Exponents of a sum of total-degree bases, one per block of variables.
+
+    A length that is a sum of functions of disjoint groups of coordinates (a path whose
+    spans each cross only some of the joints, as a biceps crosses the shoulder in one
+    span and the elbow in another) needs no mixed terms between groups.
+
+    Parameters
+    ----------
+    n_vars : int
+        Number of variables ``C``.
+    degree : int
+        Largest total degree within each block.
+    blocks : sequence of sequences of int
+        A partition of ``range(C)``.
+
+    Returns
+    -------
+    ndarray of int, shape (K, C)
+        The constant term first, then each block's monomials (degree >= 1).
+    """
+    rows = [np.zeros(n_vars, dtype=int)]
+    for block in blocks:
+        sub = total_degree_exponents(len(block), degree)[1:]
+        e = np.zeros((len(sub), n_vars), dtype=int)
+        e[:, list(block)] = sub
+        rows.extend(e)
     return np.array(rows, dtype=int).reshape(len(rows), n_vars)
 
 
@@ -145,7 +182,7 @@ def _robust_lstsq(
     """
     w = np.ones_like(b) if w0 is None else w0
     sw = np.sqrt(w)
-    coef = np.linalg.lstsq(M * sw[:, None], b * sw, rcond=None)[0]
+    coef = _lstsq(M * sw[:, None], b * sw)
     for _ in range(iters):
         r = np.abs(M @ coef - b)
         sigma = np.empty_like(b)
@@ -159,8 +196,38 @@ def _robust_lstsq(
             break
         w = w_new
         sw = np.sqrt(w)
-        coef = np.linalg.lstsq(M * sw[:, None], b * sw, rcond=None)[0]
+        coef = _lstsq(M * sw[:, None], b * sw)
     return coef, w
+
+
+def _lstsq(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Least squares: the (column-scaled) normal equations where they are well conditioned.
+
+    For large designs the normal equations are ten times faster than an SVD; they are
+    used only when their reciprocal condition number is above 1e-12 (then the solution
+    agrees with the SVD's to about 1e-4 of the residual's scale or better), otherwise
+    :func:`numpy.linalg.lstsq` solves the problem.
+    """
+    if M.shape[1] < 200:
+        return np.linalg.lstsq(M, b, rcond=None)[0]
+    import warnings
+
+    import scipy.linalg as sl
+
+    d = np.sqrt(np.einsum("ij,ij->j", M, M))
+    d[d == 0] = 1.0
+    Ms = M / d
+    G = Ms.T @ Ms
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", sl.LinAlgWarning)
+            lu = sl.cho_factor(G, check_finite=False)
+            rcond = sl.lapack.dpocon(lu[0], np.linalg.norm(G, 1), uplo="L" if lu[1] else "U")[0]
+            if rcond < 1e-12:
+                raise sl.LinAlgError("ill-conditioned")
+            return sl.cho_solve(lu, Ms.T @ b, check_finite=False) / d
+    except (sl.LinAlgError, sl.LinAlgWarning, ValueError):
+        return np.linalg.lstsq(M, b, rcond=None)[0]
 
 
 def _score(eL: np.ndarray, eA: np.ndarray, w: float, trim: float) -> float:
@@ -213,6 +280,7 @@ def fit_path(
     patience: int = 3,
     degree_step: int = 2,
     degrees: Sequence[int] | None = None,
+    blocks: Sequence[Sequence[int]] | None = None,
 ) -> PathFit:
     """Fit one muscle's length polynomial to lengths and moment arms jointly.
 
@@ -263,6 +331,11 @@ def fit_path(
     degrees : sequence of int, optional
         Candidate degrees to try instead of the ones ``max_degree`` and
         ``degree_step`` give.
+    blocks : sequence of sequences of int, optional
+        A partition of the coordinates (indices into ``coordinates``) into groups whose
+        contributions to the length add up (:func:`block_exponents`): the basis then
+        has no mixed terms between groups, and the degree is per group. One group of
+        all coordinates (a full total-degree basis) by default.
 
     Returns
     -------
@@ -291,6 +364,14 @@ def fit_path(
         raise ValueError(f"length_weight must be positive [1/rad], got {length_weight}")
     X, Xt = (Q - center) / scale, (Qt - center) / scale
     n_rows = len(L) * (1 + C)
+    if blocks is None:
+        blocks = [list(range(C))]
+    elif sorted(i for b in blocks for i in b) != list(range(C)):
+        raise ValueError(f"blocks must partition range({C}), got {blocks}")
+
+    def basis(d: int) -> np.ndarray:
+        return total_degree_exponents(C, d) if len(blocks) == 1 else block_exponents(C, d, blocks)
+
     if C == 0:
         candidates: list[int] = [0]
     else:
@@ -298,7 +379,7 @@ def fit_path(
             cand = sorted(range(max(1, max_degree), 0, -max(1, degree_step)))
         else:
             cand = sorted(set(int(d) for d in degrees))
-        candidates = [d for d in cand if len(total_degree_exponents(C, d)) * 3 <= n_rows] or [1]
+        candidates = [d for d in cand if len(basis(d)) * 3 <= n_rows] or [1]
     w = float(length_weight)
     groups = np.concatenate([np.zeros(len(L), int), np.ones(len(L) * C, int)])
     floors = np.array([w * _SIGMA_FLOOR_LENGTH, _SIGMA_FLOOR_ARM])
@@ -307,13 +388,13 @@ def fit_path(
     weights = None
     best, since_best = np.inf, 0
     for d in candidates:
-        E = total_degree_exponents(C, d)
+        E = basis(d)
         V, dV = design_matrices(X, E, scale)
         M = np.vstack([w * V] + [-dV[i] for i in range(C)])
         if robust:
             coef, weights = _robust_lstsq(M, b, groups, floors, weights)
         else:
-            coef = np.linalg.lstsq(M, b, rcond=None)[0]
+            coef = _lstsq(M, b)
         Vt, dVt = design_matrices(Xt, E, scale)
         eL, eA = _errors(coef, Vt, dVt, Lt, At)
         score = _score(eL, eA, w, trim)
@@ -346,4 +427,389 @@ def fit_path(
         "moment_arm_max_by_coordinate_m": {c: float(absA[:, i].max()) for i, c in enumerate(coordinates)},
         "holdout_score_by_degree_m": {str(f[0]): f[-1] for f in fits},
     }
+    if len(blocks) > 1:
+        stats["blocks"] = [[coordinates[i] for i in b] for b in blocks]
     return PathFit(poly, int(d), stats)
+
+
+# -- whole models: sampling, crossings, jumps, groups --------------------------------------
+#: How :func:`fit_sampled_paths` fits, for the models' metadata.
+FIT_METHOD = (
+    "total-degree polynomial in x = (q - center) / scale on [-1, 1], least squares on "
+    "lengths and moment arms jointly (Huber-reweighted), degree chosen on held-out "
+    "postures; one polynomial per interval of a coordinate where the moment arm jumps at "
+    "fixed angles"
+)
+
+
+class PathSampler(Protocol):
+    """What :func:`fit_sampled_paths` needs from a source of muscle paths.
+
+    Attributes
+    ----------
+    lo, hi, default : ndarray, shape (M,)
+        Range of motion and default posture of the model's coordinates [rad].
+    n_muscles : int
+        Number of muscles ``N``.
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+    default: np.ndarray
+    n_muscles: int
+
+    def lengths(self, Q: np.ndarray, which: Sequence[int]) -> np.ndarray:
+        """Muscle lengths.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (S, M)
+            Postures [rad].
+        which : sequence of int
+            Muscle indices.
+
+        Returns
+        -------
+        ndarray, shape (S, len(which))
+            Lengths [m].
+        """
+        ...
+
+    def sample(self, Q: np.ndarray, coords: Sequence[int], which: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Muscle lengths and moment arms.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (S, M)
+            Postures [rad].
+        coords : sequence of int
+            Coordinate indices of the moment arms.
+        which : sequence of int
+            Muscle indices.
+
+        Returns
+        -------
+        lengths : ndarray, shape (S, len(which))
+            Lengths [m].
+        moment_arms : ndarray, shape (S, len(coords), len(which))
+            ``-dL/dq`` [m].
+        """
+        ...
+
+
+def _crossings(
+    sampler: PathSampler, rng: np.random.Generator, tol: float, n_bases: int = 4, n_steps: int = 9
+) -> np.ndarray:
+    """``crosses[i, j]``: muscle j's length changes by more than ``tol`` [m] along q_i."""
+    M, N = len(sampler.lo), sampler.n_muscles
+    bases = [sampler.default] + [sampler.lo + (sampler.hi - sampler.lo) * rng.random(M) for _ in range(n_bases - 1)]
+    crosses = np.zeros((M, N), dtype=bool)
+    allm = list(range(N))
+    for i in range(M):
+        for base in bases:
+            Q = np.tile(base, (n_steps, 1))
+            Q[:, i] = np.linspace(sampler.lo[i], sampler.hi[i], n_steps)
+            L = sampler.lengths(Q, allm)
+            crosses[i] |= (L.max(axis=0) - L.min(axis=0)) > tol
+    return crosses
+
+
+def _moment_arm_breaks(
+    sampler: PathSampler, j: int, i: int, rng: np.random.Generator, jump_tol: float,
+    step: float = 0.005, n_bases: int = 3,
+) -> list[float]:
+    """Angles of coordinate ``i`` where muscle ``j``'s moment arm about it jumps.
+
+    The moment arm is sampled every ``step`` [rad] along ``q_i`` with the other
+    coordinates at ``n_bases`` postures (the default one and random ones); a change of
+    more than ``jump_tol`` [m] between neighbouring samples is located by bisection to
+    1e-7 rad, and is a jump if the moment arm changes by more than ``jump_tol`` within
+    1 mrad around it. Only jumps found at the same angle (to 1e-4 rad) at every base
+    posture are returned: those are breaks a piecewise length can follow.
+    """
+    lo, hi = sampler.lo[i], sampler.hi[i]
+    xs = np.linspace(lo, hi, int(np.ceil((hi - lo) / step)) + 1)
+
+    def arm(base: np.ndarray, x: np.ndarray) -> np.ndarray:
+        Q = np.tile(base, (len(x), 1))
+        Q[:, i] = x
+        return sampler.sample(Q, [i], [j])[1][:, 0, 0]
+
+    found: list[float] | None = None
+    bases = [sampler.default] + [
+        sampler.lo + (sampler.hi - sampler.lo) * rng.random(len(sampler.lo)) for _ in range(n_bases - 1)
+    ]
+    for base in bases:
+        a = arm(base, xs)
+        locs = []
+        for k in np.flatnonzero(np.abs(np.diff(a)) > jump_tol):
+            left, right, a_left, a_right = xs[k], xs[k + 1], a[k], a[k + 1]
+            while right - left > 1e-7:
+                mid = 0.5 * (left + right)
+                a_mid = arm(base, np.array([mid]))[0]
+                if abs(a_mid - a_left) < abs(a_mid - a_right):
+                    left, a_left = mid, a_mid
+                else:
+                    right, a_right = mid, a_mid
+            loc = 0.5 * (left + right)
+            # A break changes the moment arm by jump_tol within a millirad; a steep but
+            # smooth stretch does not (OpenSim's wraps also make near-jumps, steep
+            # transitions a fraction of a millirad wide).
+            a_pm = arm(base, np.array([max(lo, loc - 5e-4), min(hi, loc + 5e-4)]))
+            if abs(a_pm[1] - a_pm[0]) > jump_tol:
+                locs.append(loc)
+        if found is None:
+            found = locs
+        elif len(locs) != len(found) or (locs and np.max(np.abs(np.subtract(locs, found))) > 1e-4):
+            return []
+    return found or []
+
+
+def _fit_piecewise(
+    sampler: PathSampler, j: int, idx: list[int], names: list[str], split: int, breaks: list[float],
+    test: tuple[np.ndarray, np.ndarray, np.ndarray], *, samples: int, holdout: int, seed: int,
+    rng: np.random.Generator, fit_kwargs: dict[str, Any],
+) -> tuple[MusclePiecewise, dict[str, Any]]:
+    """Fit muscle ``j``'s length on the intervals of coordinate ``idx[split]`` between ``breaks``.
+
+    Each piece is fitted by :func:`~pmfc.io.pathfit.fit_path` on its own box of
+    postures; the returned statistics are those of the whole piecewise length on the
+    held-out postures ``test`` of the muscle's group (plus each piece's own).
+    """
+    lo, hi = sampler.lo[idx].copy(), sampler.hi[idx].copy()
+    edges = [lo[split], *breaks, hi[split]]
+    pieces, piece_stats = [], []
+    for k in range(len(edges) - 1):
+        plo, phi = lo.copy(), hi.copy()
+        plo[split], phi[split] = edges[k], edges[k + 1]
+        X = _training_points(len(idx), samples, seed + 7919 * (k + 1))
+        Xt = rng.uniform(-1.0, 1.0, (holdout, len(idx)))
+        Q = np.tile(sampler.default, (len(X), 1))
+        Qt = np.tile(sampler.default, (len(Xt), 1))
+        Q[:, idx] = (plo + phi) / 2 + (phi - plo) / 2 * X
+        Qt[:, idx] = (plo + phi) / 2 + (phi - plo) / 2 * Xt
+        L, A = sampler.sample(Q, idx, [j])
+        Lt, At = sampler.sample(Qt, idx, [j])
+        fit = fit_path(names, plo, phi, Q[:, idx], L[:, 0], A[:, :, 0], Q_test=Qt[:, idx],
+                       lengths_test=Lt[:, 0], moment_arms_test=At[:, :, 0], **fit_kwargs)
+        pieces.append(fit.polynomial)
+        piece_stats.append({"range": [float(edges[k]), float(edges[k + 1])], **fit.stats})
+    pw = MusclePiecewise(names[split], np.array(breaks), tuple(pieces))
+    Qt, Lt, At = test
+    paths = PolynomialPaths(names, [pw])
+    eL = paths.lengths(Qt)[:, 0] - Lt
+    eA = np.abs(paths.moment_arms(Qt)[:, :, 0] - At)
+    stats = {
+        "coordinates": names, "split_coordinate": names[split], "breaks_rad": [float(b) for b in breaks],
+        "degree": max(p["degree"] for p in piece_stats), "holdout_samples": int(len(Lt)),
+        "length_rms_m": float(np.sqrt(np.mean(eL**2))), "length_median_m": float(np.median(np.abs(eL))),
+        "length_max_m": float(np.abs(eL).max()), "moment_arm_rms_m": float(np.sqrt(np.mean(eA**2))),
+        "moment_arm_median_m": float(np.median(eA)), "moment_arm_p90_m": float(np.percentile(eA, 90)),
+        "moment_arm_max_m": float(eA.max()),
+        "moment_arm_max_by_coordinate_m": {c: float(eA[:, i].max()) for i, c in enumerate(names)},
+        "pieces": piece_stats,
+    }
+    return pw, stats
+
+
+def _training_points(C: int, samples: int, seed: int) -> np.ndarray:
+    """Normalised training postures in [-1, 1]^C: a Chebyshev-Lobatto grid, or Sobol points."""
+    if C == 0:
+        return np.zeros((1, 0))
+    n = min(int(np.floor(samples ** (1.0 / C) + 1e-9)), 400)
+    if n >= 5:
+        nodes = -np.cos(np.pi * np.arange(n) / (n - 1))
+        grids = np.meshgrid(*([nodes] * C), indexing="ij")
+        return np.stack([g.ravel() for g in grids], axis=1)
+    from scipy.stats import qmc
+
+    m = int(np.ceil(np.log2(samples)))
+    pts = qmc.Sobol(d=C, scramble=True, seed=seed).random_base2(m) * 2 - 1
+    corners = np.array(np.meshgrid(*([[-1.0, 1.0]] * C), indexing="ij")).reshape(C, -1).T
+    return np.vstack([corners, pts])
+
+
+
+
+def fit_sampled_paths(
+    sampler: PathSampler,
+    coordinates: Sequence[str],
+    muscles: Sequence[str],
+    rng: np.random.Generator,
+    *,
+    max_degree: int = 20,
+    samples: int = 1600,
+    holdout: int = 400,
+    length_weight: float = 0.1,
+    crossing_tol: float = 1e-7,
+    jump_tol: float | None = 0.5e-3,
+    seed: int = 0,
+    crosses: np.ndarray | None = None,
+    separable: bool = False,
+    separable_tol: float = 1e-7,
+) -> tuple[list[MusclePolynomial | MusclePiecewise], dict[str, dict[str, Any]]]:
+    """Fit every muscle's length from a sampler: crossings, groups, jumps, fits.
+
+    Parameters
+    ----------
+    sampler : PathSampler
+        The source of lengths and moment arms (OpenSim, MuJoCo, ...).
+    coordinates : sequence of str
+        The model's ``M`` coordinate names, in the sampler's order.
+    muscles : sequence of str
+        The ``N`` muscle names, in the sampler's order.
+    rng : numpy.random.Generator
+        Random postures (held-out samples, crossing and jump probes) come from it.
+    max_degree, length_weight : int, float
+        Passed on to :func:`fit_path`.
+    samples : int
+        Training postures per group of muscles that cross the same coordinates: a
+        tensor grid of Chebyshev-Lobatto points (``floor(samples**(1/C))`` per
+        coordinate, at most 400), or scrambled Sobol points plus the corners of the
+        range when that grid would have fewer than 5 points per coordinate.
+    holdout : int
+        Uniformly random held-out postures per group (they choose the degree and give
+        the statistics).
+    crossing_tol : float
+        A muscle crosses a coordinate when moving that coordinate over its range changes
+        the muscle's length by more than this [m] (at the default and 3 random postures).
+    jump_tol : float or None
+        Moment-arm jumps larger than this [m] at fixed angles split the length into
+        pieces (:class:`~pmfc.paths.MusclePiecewise`); ``None`` never splits.
+    seed : int
+        Seed of the Sobol points.
+    crosses : ndarray of bool, shape (M, N), optional
+        Which coordinates each muscle crosses, when the caller knows; found by
+        sampling lengths by default.
+    separable : bool
+        Find, for each muscle, the groups of crossed coordinates whose contributions to
+        its length add up (the moment arm about a coordinate of one group does not
+        change, by more than ``separable_tol`` [m], when a coordinate of another group
+        moves, at 6 random postures), and fit a basis without mixed terms between
+        groups (``blocks`` of :func:`fit_path`).
+    separable_tol : float
+        That threshold [m].
+
+    Returns
+    -------
+    polynomials : list of MusclePolynomial or MusclePiecewise
+        One per muscle, in ``muscles`` order (each over the coordinates it crosses).
+    stats : dict
+        Held-out accuracy per muscle name (see :class:`PathFit`).
+    """
+    if crosses is None:
+        crosses = _crossings(sampler, rng, crossing_tol)
+    groups: dict[tuple[int, ...], list[int]] = {}
+    for j in range(len(muscles)):
+        groups.setdefault(tuple(np.flatnonzero(crosses[:, j]).tolist()), []).append(j)
+    polys: list[MusclePolynomial | MusclePiecewise | None] = [None] * len(muscles)
+    stats: dict[str, dict] = {}
+    for g, (idx, which) in enumerate(sorted(groups.items())):
+        idx_l = list(idx)
+        lo, hi = sampler.lo[idx_l], sampler.hi[idx_l]
+        X = _training_points(len(idx_l), samples, seed + g)
+        Xt = rng.uniform(-1.0, 1.0, (holdout if idx_l else 1, len(idx_l)))
+        Q = np.tile(sampler.default, (len(X), 1))
+        Qt = np.tile(sampler.default, (len(Xt), 1))
+        Q[:, idx_l] = (lo + hi) / 2 + (hi - lo) / 2 * X
+        Qt[:, idx_l] = (lo + hi) / 2 + (hi - lo) / 2 * Xt
+        L, A = sampler.sample(Q, idx_l, which)
+        Lt, At = sampler.sample(Qt, idx_l, which)
+        names = [coordinates[i] for i in idx_l]
+        fit_kwargs: dict[str, Any] = {"max_degree": max_degree, "length_weight": length_weight}
+        for k, j in enumerate(which):
+            if separable and len(idx_l) > 1:
+                fit_kwargs["blocks"] = _separable_blocks(sampler, j, idx_l, rng, separable_tol)
+            # Moment arms that jump at fixed angles (wrapping) get a piecewise length,
+            # split along the coordinate with the largest jumps.
+            breaks = {}
+            if jump_tol is not None:
+                for pos, i in enumerate(idx_l):
+                    b = _moment_arm_breaks(sampler, j, i, rng, jump_tol)
+                    if b:
+                        breaks[pos] = b
+            if breaks:
+                split = max(breaks, key=lambda pos: len(breaks[pos]))
+                polys[j], stats[muscles[j]] = _fit_piecewise(
+                    sampler, j, idx_l, names, split, breaks[split], (Qt[:, idx_l], Lt[:, k], At[:, :, k]),
+                    samples=samples, holdout=holdout, seed=seed + g, rng=rng, fit_kwargs=fit_kwargs,
+                )
+                if len(breaks) > 1:
+                    stats[muscles[j]]["unsplit_jumps_rad"] = {
+                        names[pos]: b for pos, b in breaks.items() if pos != split}
+                continue
+            fit = fit_path(
+                names, lo, hi, Q[:, idx_l], L[:, k], A[:, :, k],
+                Q_test=Qt[:, idx_l], lengths_test=Lt[:, k], moment_arms_test=At[:, :, k],
+                **fit_kwargs,
+            )
+            polys[j] = fit.polynomial
+            stats[muscles[j]] = fit.stats
+    return [p for p in polys if p is not None], stats
+
+
+def _separable_blocks(
+    sampler: PathSampler, j: int, idx: list[int], rng: np.random.Generator, tol: float, n_bases: int = 6,
+) -> list[list[int]]:
+    """Groups (positions in ``idx``) of coordinates whose moment arms do not interact.
+
+    Coordinates ``a`` and ``b`` interact when moving ``q_b`` changes muscle ``j``'s
+    moment arm about ``q_a`` by more than ``tol`` [m] (or the reverse); the groups are
+    the connected components of that relation.
+    """
+    C = len(idx)
+    lo, hi = sampler.lo[idx], sampler.hi[idx]
+    Q = np.tile(sampler.default, (n_bases * (C + 1), 1))
+    for t in range(n_bases):
+        base = lo + (hi - lo) * rng.random(C)
+        Q[t * (C + 1):(t + 1) * (C + 1), idx] = base
+        for b in range(C):
+            other = lo[b] + (hi[b] - lo[b]) * rng.random()
+            Q[t * (C + 1) + 1 + b, idx[b]] = other
+    _, A = sampler.sample(Q, idx, [j])
+    A = A[:, :, 0].reshape(n_bases, C + 1, C)
+    inter = np.zeros((C, C), bool)
+    for b in range(C):
+        change = np.abs(A[:, 1 + b, :] - A[:, 0, :]).max(axis=0)  # (C,) moment arms about each a
+        inter[:, b] |= change > tol
+    inter = inter | inter.T
+    parent = list(range(C))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a in range(C):
+        for b in range(C):
+            if a != b and inter[a, b]:
+                parent[find(a)] = find(b)
+    groups: dict[int, list[int]] = {}
+    for a in range(C):
+        groups.setdefault(find(a), []).append(a)
+    return sorted(groups.values())
+
+
+def holdout_summary(stats: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Whole-model summary of :func:`fit_sampled_paths`'s per-muscle statistics [m].
+
+    Parameters
+    ----------
+    stats : dict
+        Per-muscle held-out statistics.
+
+    Returns
+    -------
+    dict
+        ``length_rms_m``, ``length_max_m``, ``moment_arm_rms_m``, ``moment_arm_p90_m``
+        (the worst muscle's), ``moment_arm_max_m`` and ``worst_moment_arm`` (its muscle).
+    """
+    return {
+        "length_rms_m": float(np.sqrt(np.mean([s["length_rms_m"] ** 2 for s in stats.values()]))),
+        "length_max_m": max(s["length_max_m"] for s in stats.values()),
+        "moment_arm_rms_m": float(np.sqrt(np.mean([s["moment_arm_rms_m"] ** 2 for s in stats.values()]))),
+        "moment_arm_p90_m": max(s["moment_arm_p90_m"] for s in stats.values()),
+        "moment_arm_max_m": max(s["moment_arm_max_m"] for s in stats.values()),
+        "worst_moment_arm": max(stats, key=lambda m: stats[m]["moment_arm_max_m"]),
+    }

@@ -1,0 +1,204 @@
+"""pmfc.io.mujoco: a small MJCF model, and the bundled upper_limb against MuJoCo's MyoArm.
+
+Needs the 'mujoco' package (extra 'mujoco'); the upper_limb comparison also needs
+'myo-sim' (extra 'myo-sim'). Without them these tests skip and say so.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip(
+    "mujoco", reason="the MuJoCo importer tests need the 'mujoco' package (pip install 'pmfc[mujoco]')"
+)
+
+import pmfc  # noqa: E402
+from pmfc.io import mujoco as pm  # noqa: E402
+
+#: A three-segment arm: a shoulder hinge, a clavicle-like joint coupled to it by a
+#: polynomial equality, an elbow whose axis is reversed by the importer, a finger held
+#: bent, two muscles (one wrapping over a cylinder) and a site for the hand.
+MJCF = """
+<mujoco model="toy">
+  <compiler angle="radian"/>
+  <option gravity="0 0 -9.81"/>
+  <worldbody>
+    <body name="torso" pos="0 0 1">
+      <geom type="box" size="0.1 0.1 0.2" mass="10"/>
+      <site name="origin_a" pos="0.05 0.02 0.1"/>
+      <site name="origin_b" pos="-0.04 0.0 0.05"/>
+      <body name="clav" pos="0.1 0 0.15">
+        <joint name="clav" type="hinge" axis="0 1 0" pos="0 0 0" ref="0.1"/>
+        <geom type="capsule" fromto="0 0 0 0.05 0 0" size="0.01" mass="0.2"/>
+        <body name="upper" pos="0.05 0 0" quat="0.9 0.1 0 0.2">
+          <joint name="shoulder" type="hinge" axis="1 0 0.2" pos="0.01 0 0" range="-1 2"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.03" mass="2"/>
+          <geom name="wrap" type="cylinder" pos="0 0 -0.3" size="0.02 0.03" zaxis="1 0 0" contype="0" conaffinity="0"/>
+          <site name="side" pos="0 -0.05 -0.3"/>
+          <site name="mid_a" pos="0.02 0.03 -0.1"/>
+          <body name="fore" pos="0 0 -0.3">
+            <joint name="elbow" type="hinge" axis="-1 0 0" pos="0 0 0" range="-2.2 0"/>
+            <geom type="capsule" fromto="0 0 0 0 0.0 -0.25" size="0.02" mass="1.2"/>
+            <site name="ins_a" pos="0 0.02 -0.04"/>
+            <site name="ins_b" pos="0 -0.02 -0.05"/>
+            <site name="hand_site" pos="0 0 -0.27"/>
+            <site name="wrist_marker" pos="0.01 0 -0.25"/>
+            <body name="finger" pos="0 0 -0.27">
+              <joint name="finger" type="hinge" axis="1 0 0" range="0 1.5"/>
+              <geom type="capsule" fromto="0 0 0 0 0 -0.05" size="0.01" mass="0.05"/>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <equality>
+    <joint joint1="clav" joint2="shoulder" polycoef="0 0.3 -0.05 0.01 0"/>
+  </equality>
+  <tendon>
+    <spatial name="ta">
+      <site site="origin_a"/><site site="mid_a"/><site site="ins_a"/>
+    </spatial>
+    <spatial name="tb">
+      <site site="origin_b"/><geom geom="wrap" sidesite="side"/><site site="ins_b"/>
+    </spatial>
+  </tendon>
+  <actuator>
+    <muscle name="flexor" tendon="ta" force="300"/>
+    <general name="extensor" tendon="tb" gaintype="muscle" biastype="muscle"
+             gainprm="0.75 1.05 200 200 0.5 1.6 1.5 1.3 1.2"
+             biasprm="0.75 1.05 200 200 0.5 1.6 1.5 1.3 1.2" dyntype="muscle"/>
+    <motor name="motor" joint="finger" gear="1"/>
+  </actuator>
+</mujoco>
+"""
+
+R_YUP = [[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]]
+
+
+@pytest.fixture(scope="module")
+def toy_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("mjcf") / "toy.xml"
+    path.write_text(MJCF)
+    return path
+
+
+@pytest.fixture(scope="module")
+def toy(toy_path):
+    return pm.load(toy_path, coordinates=["shoulder", "elbow"], fixed={"finger": 0.7}, flip=["elbow"],
+                   names={"shoulder": "sh", "flexor": "flex"}, hand="hand_site", world_rotation=R_YUP,
+                   samples=400, holdout=100, max_degree=10)
+
+
+def _random(model, n, seed):
+    rng = np.random.default_rng(seed)
+    lo, hi = model.ranges[:, 0], model.ranges[:, 1]
+    return lo + (hi - lo) * rng.random((n, model.n_coordinates))
+
+
+def test_toy_structure(toy):
+    assert toy.coordinates == ("sh", "elbow")
+    assert toy.muscles == ("flex", "extensor")  # the motor pulls on a joint: not a muscle
+    np.testing.assert_allclose(toy.ranges, [[-1.0, 2.0], [0.0, 2.2]])  # elbow flipped
+    np.testing.assert_allclose(toy.fmax, [300.0, 200.0])
+    np.testing.assert_allclose(toy.gravity, [0.0, -9.81, 0.0])  # z-up turned y-up
+    assert set(toy.skeleton_spec.couplings) == {"clav"}
+    assert toy.metadata["held_joints"] == {"finger": 0.7}
+    assert "wrist_marker" in toy.skeleton_spec.markers
+    check = toy.metadata["skeleton_check"]
+    assert check["max_body_position_error_m"] < 1e-9 and check["max_inverse_dynamics_error_Nm"] < 1e-9
+
+
+def test_toy_matches_mujoco(toy, toy_path):
+    ref = pm.Reference(toy_path, toy)
+    Q = _random(toy, 60, seed=2)
+    A, want = toy.moment_arms(Q), ref.moment_arms(Q)
+    # straight segments are smooth: the fit is close; the wrap over the cylinder kinks
+    # the extensor's length where it starts to touch, so that one is looser
+    np.testing.assert_allclose(A[:, :, 0], want[:, :, 0], atol=3e-4)
+    np.testing.assert_allclose(A[:, :, 1], want[:, :, 1], atol=3e-3)
+    assert np.median(np.abs(A - want)) < 1e-4
+    np.testing.assert_allclose(toy.muscle_lengths(Q), ref.lengths(Q), atol=5e-4)
+    g = np.stack([toy.skeleton.gravity_torque(q) for q in Q])
+    np.testing.assert_allclose(g, ref.gravity_torques(Q), atol=1e-9)
+    # a flipped coordinate turns the other way: MuJoCo's elbow is -pmfc's
+    m = mujoco.MjModel.from_xml_path(str(toy_path))
+    d = mujoco.MjData(m)
+    q = np.array([0.3, 1.0])
+    d.qpos[:] = ref.joints.qpos(m, q[None])[0]
+    assert d.qpos[m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "elbow")]] == -1.0
+    mujoco.mj_kinematics(m, d)
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "hand_site")
+    np.testing.assert_allclose(toy.hand_position(q), np.asarray(R_YUP) @ d.site_xpos[site], atol=1e-12)
+
+
+def test_toy_hand_force_and_dynamics(toy):
+    # The hand force enters as -J^T F; the coupled dynamics are consistent.
+    q, qd, qdd = np.array([0.4, 1.1]), np.array([0.5, -1.0]), np.array([1.0, 2.0])
+    F = np.array([0.0, -19.8, 0.0])
+    tau = toy.joint_torques(q, qd, qdd, hand_force=F)
+    sk = toy.skeleton
+    want = sk.mass_matrix(q) @ qdd + sk.nonlinear_effects(q, qd) - toy.hand_jacobian(q).T @ F
+    np.testing.assert_allclose(tau, want, atol=1e-10)
+
+
+def test_errors(toy_path):
+    with pytest.raises(ValueError, match="unknown joints.*'nope'"):
+        pm.load(toy_path, coordinates=["nope"])
+    with pytest.raises(ValueError, match="follow other joints"):
+        pm.load(toy_path, coordinates=["clav"])
+    with pytest.raises(ValueError, match="do not pull on a tendon"):
+        pm.load(toy_path, coordinates=["shoulder", "elbow"], muscles=["motor"])
+    with pytest.raises(FileNotFoundError):
+        pm.load(toy_path.parent / "missing.xml")
+
+
+# -- the bundled upper_limb against the MyoArm ----------------------------------------------
+@pytest.fixture(scope="module")
+def myoarm():
+    pytest.importorskip("myo_sim", reason="the MyoArm comparison needs 'myo-sim' (pip install 'pmfc[myo-sim]')")
+    return pm.myo_sim_model("myoarm_r")
+
+
+@pytest.fixture(scope="module")
+def upper_limb():
+    return pmfc.load_model("upper_limb")
+
+
+@pytest.fixture(scope="module")
+def comparison(myoarm, upper_limb):
+    ref = pm.Reference(myoarm, upper_limb)
+    Q = _random(upper_limb, 300, seed=7)
+    return Q, upper_limb.moment_arms(Q), ref.moment_arms(Q), ref
+
+
+def test_upper_limb_gravity_matches_mujoco(comparison, upper_limb):
+    Q, _, _, ref = comparison
+    g = np.stack([upper_limb.skeleton.gravity_torque(q) for q in Q])
+    assert np.abs(g - ref.gravity_torques(Q)).max() <= 1e-3
+    # and the hand force: MuJoCo's hand site moves as pmfc's hand point
+    assert upper_limb.metadata["skeleton_check"]["max_body_position_error_m"] < 1e-9
+
+
+def test_upper_limb_moment_arms_match_mujoco(comparison, upper_limb):
+    Q, A, want, _ = comparison
+    crosses = np.zeros(A.shape[1:], bool)
+    for j, p in enumerate(upper_limb.paths.polynomials):
+        for c in p.coordinates:
+            crosses[upper_limb.coordinate_index(c), j] = True
+    # a muscle that does not cross a coordinate has no moment arm about it in MuJoCo either
+    assert np.abs(want[:, ~crosses]).max() < 1e-7
+    err = np.abs(A - want)[:, crosses]
+    lines = [f"moment arms vs MuJoCo at {len(Q)} random postures [mm]: median {1e3 * np.median(err):.3f}, "
+             f"p90 {1e3 * np.percentile(err, 90):.3f}, p99 {1e3 * np.percentile(err, 99):.3f}, "
+             f"max {1e3 * err.max():.2f}, within 1 mm {np.mean(err <= 1e-3):.4f}"]
+    print("\n".join(lines))
+    # Elbow, forearm and wrist: MuJoCo's paths are smooth there and the fit is within 1 mm.
+    distal = [upper_limb.coordinate_index(c) for c in ("elbow_flexion", "pro_sup", "deviation", "flexion")]
+    e_distal = np.abs(A - want)[:, distal][:, crosses[distal]]
+    assert np.percentile(e_distal, 99) <= 1e-3
+    # Shoulder: MuJoCo's wraps make some lengths kink or jump (DELT1's by ~15 mm at
+    # extreme postures); most entries are still within 1 mm.
+    assert np.median(err) <= 1e-4
+    assert np.mean(err <= 1e-3) >= 0.93
