@@ -412,6 +412,8 @@ def _add_check(sub: Any) -> None:
                    help="plan with an ideal device instead of the orthosis's motors (the check then shows "
                         "whether the motors can deliver it)")
     p.add_argument("--duration", type=float, default=2.0, help="how long to hold the posture [s] (default 2)")
+    p.add_argument("--plot", metavar="FILE.png", type=Path,
+                   help="draw planned against simulated angles and the motor torques against their limits")
     p.set_defaults(func=_cmd_check)
 
 
@@ -433,7 +435,105 @@ def _cmd_check(args: argparse.Namespace) -> int:
                                       zip(model.coordinates, result.tau_assist, strict=True)))
     outcome = check(result, orthosis=worn, duration=args.duration)
     print(outcome.summary())
+    if args.plot is not None:
+        from .plot import check_result
+
+        check_result(outcome)[0].figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+        print(f"wrote {args.plot}")
     return 0 if outcome.ok else 3
+
+
+# -- sweep ------------------------------------------------------------------------------
+def _parse_range_target(text: str, model: Any) -> tuple[str, Any]:
+    """``NAME=START:STOP:COUNT`` (ratios to the nominal force) or a single target as for plan."""
+    import numpy as np
+
+    name, sep, value = (t.strip() for t in text.partition("="))
+    if not sep or ":" not in value:
+        return _parse_target(text, model)
+    parts = value.split(":")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+        if count < 1:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"--target {name}: expected a ratio range START:STOP:COUNT (0.85:1.15:31), "
+                         f"got {value!r}") from None
+    muscle = model.muscles[_resolve(name, model.muscles, "muscle")]
+    return muscle, np.linspace(start, stop, count)
+
+
+def _add_sweep(sub: Any) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="map where the targets are feasible over a grid of target ratios",
+        description=(
+            "Sweep with pmfc.sweep: pmfc.plan's verdict at every point of the grid of target ratios (the "
+            "cartesian product of the --target ranges), in one posture with the --hand-load weight. Prints the "
+            "number of points, the share feasible, the undecided points and the time; writes the result as "
+            "netCDF (pmfc.save_sweep) and the feasibility map (pmfc.plot.feasibility_map)."
+        ),
+        epilog="example: pmfc sweep --posture elbow=90 --hand-load 19.8 --target BIClong=0.85:1.15:31 "
+               "--target TRIlat=0.85:1.15:31 --device orthosis4 -o results.nc --plot map.png",
+    )
+    _add_task_args(p)
+    p.add_argument("--target", action="append", default=[], metavar="NAME=START:STOP:COUNT", required=True,
+                   help="a range of ratios to the nominal force (BIClong=0.85:1.15:31: 31 ratios from 0.85 to "
+                        "1.15), or one target as for 'pmfc plan' (BRA=0.5, BRA=120N, BRA=0.2act); repeat for "
+                        "several")
+    p.add_argument("--device", help="bundled device name or device file (default: an ideal device on every joint)")
+    p.add_argument("--nontarget", default="min_change", choices=("min_change", "relative", "min_assist"),
+                   help="what to minimise among the plans that hit the targets (default min_change)")
+    p.add_argument("-o", "--output", metavar="OUT.nc", type=Path, help="write the result (netCDF; .zarr for zarr)")
+    p.add_argument("--plot", metavar="FILE.png", type=Path,
+                   help="draw the feasibility map over the last two swept targets")
+    p.set_defaults(func=_cmd_sweep)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .sweeping import save, sweep
+
+    model, q, tau, force = _task(args)
+    targets = dict(_parse_range_target(t, model) for t in args.target)
+    device = _load_device_arg(args.device, model) if args.device else None
+    if args.torque is None and args.hand_force is None:
+        kwargs: dict[str, Any] = {"loads": args.hand_load}  # None: the model's gravity torque
+    else:
+        kwargs = {"tau": tau}
+    t0 = time.perf_counter()
+    res = sweep(model, postures=q, targets=targets, device=device, nontarget=args.nontarget, progress=False,
+                **kwargs)
+    elapsed = time.perf_counter() - t0
+    status = np.asarray(res["status"].values).astype(str)
+    n = status.size
+    n_feasible = int((status == "feasible").sum())
+    n_undecided = int((status == "undecided").sum())
+    print("\n".join(_describe_task(model, q, tau, force)))
+    dims = [d for d in res["feasible"].dims]
+    print(f"sweep: {n} points over {', '.join(f'{d} ({res.sizes[d]})' for d in dims) or 'one point'}"
+          + (f" (device {args.device})" if args.device else " (ideal device)"))
+    print(f"feasible: {n_feasible} of {n} ({100.0 * n_feasible / max(n, 1):.1f} %); infeasible "
+          f"{int((status == 'infeasible').sum())}; undecided {n_undecided}")
+    reasons = np.asarray(res["reason"].values).astype(str)[status == "infeasible"]
+    if reasons.size:
+        values, counts = np.unique(reasons, return_counts=True)
+        print(f"most common reason: {values[np.argmax(counts)]} ({counts.max()} points)")
+    print(f"time: {elapsed:.2f} s")
+    if args.output is not None:
+        save(res, args.output)
+        print(f"wrote {args.output}")
+    if args.plot is not None:
+        if len(dims) < 2:
+            raise ValueError(f"--plot: the map needs two swept targets, the sweep has {dims}")
+        from .plot import feasibility_map
+
+        feasibility_map(res).figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+        print(f"wrote {args.plot}")
+    return 0
 
 
 # -- devices ----------------------------------------------------------------------------
@@ -561,7 +661,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 #: Subcommand registrars, in the order ``pmfc --help`` lists them.
 _COMMANDS: tuple[Callable[[Any], None], ...] = (
-    _add_models, _add_devices, _add_estimate, _add_plan, _add_check, _add_demo, _add_import_osim,
+    _add_models, _add_devices, _add_estimate, _add_plan, _add_check, _add_sweep, _add_demo, _add_import_osim,
 )
 
 

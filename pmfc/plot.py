@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -9,7 +10,7 @@ import numpy as np
 from .estimation import Estimate
 from .planning import Plan
 
-__all__ = ["muscle_forces", "rate_of_change", "feasibility_map"]
+__all__ = ["muscle_forces", "rate_of_change", "feasibility_map", "simulation", "check_result"]
 
 
 def _pyplot() -> Any:
@@ -234,3 +235,146 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
     ax.pmfc_reasons = written
     ax.figure.tight_layout()
     return ax
+
+
+def _axes_grid(plt: Any, axes: Any, n: int, width: float = 7.5, height: float = 2.1) -> list[Any]:
+    """``n`` stacked axes sharing the time axis, or the ``axes`` given (checked for length)."""
+    if axes is None:
+        _, grid = plt.subplots(n, 1, figsize=(width, height * n + 0.6), sharex=True, squeeze=False)
+        return list(grid[:, 0])
+    axes = list(np.ravel(np.asarray(axes, dtype=object)))
+    if len(axes) < n:
+        raise ValueError(f"this plot needs {n} axes, got {len(axes)}")
+    return axes[:n]
+
+
+def _mark_modes(axes: Sequence[Any], switch_times: Sequence[float], modes: Sequence[str]) -> None:
+    """A vertical line at every mode switch, labelled with the mode that starts there (top axes)."""
+    for k, (ts, mode) in enumerate(zip(switch_times, modes, strict=True)):
+        for ax in axes:
+            if k > 0:
+                ax.axvline(ts, color="0.35", ls="--", lw=0.9)
+        axes[0].text(ts, 1.02, f" {mode}", transform=axes[0].get_xaxis_transform(), ha="left", va="bottom",
+                     fontsize=8, color="0.2")
+
+
+def simulation(result: Any, *, axes: Any = None) -> Any:
+    """A simulated exercise over time (the views of Ödemiş & Baysal 2018, Figs. 9–12).
+
+    Panels, top to bottom: the joint angles [deg], simulated (solid) against the exercise
+    (dashed); the tracking errors ``q_d - q`` [deg]; the motor torques [N·m] (samples
+    clipped to the motors' torque limits marked ``x``);
+    and, when the result carries muscle forces (any non-zero), the arm's muscle forces
+    [N]. Every mode switch is a vertical line labelled with the mode that starts there.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A :func:`pmfc.simulation.simulate` result (or ``Check.simulation``).
+    axes : sequence of matplotlib Axes, optional
+        Where to draw: three axes (angles, errors, torques), plus a fourth for the muscle
+        forces when the result has them; a new figure by default.
+
+    Returns
+    -------
+    ndarray of matplotlib Axes
+        The axes drawn on, top to bottom.
+
+    Raises
+    ------
+    ValueError
+        When fewer axes are given than panels are drawn.
+    """
+    plt = _pyplot()
+    t = np.asarray(result.t)
+    forces = np.asarray(result.muscle_forces)
+    has_forces = forces.size > 0 and bool(np.any(forces != 0.0))
+    axs = _axes_grid(plt, axes, 4 if has_forces else 3)
+    cols = [list(result.model_coordinates).index(c) for c in result.coordinates]
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j, (c, col) in enumerate(zip(result.coordinates, cols, strict=True)):
+        colour = colours[j % len(colours)]
+        axs[0].plot(t, np.degrees(result.q[:, col]), color=colour, label=f"{c}")
+        axs[0].plot(t, np.degrees(result.q_desired[:, j]), color=colour, ls="--", lw=1.0, label=f"{c} desired")
+        axs[1].plot(t, np.degrees(result.error[:, j]), color=colour, label=c)
+        axs[2].plot(t, result.motor_torque[:, j], color=colour, label=c)
+        sat = np.asarray(result.saturated[:, j], bool)
+        if sat.any():
+            axs[2].plot(t[sat], result.motor_torque[sat, j], "x", color=colour, ms=4, label=f"{c} saturated")
+    axs[0].set_ylabel("joint angle [deg]")
+    axs[1].set_ylabel("tracking error [deg]")
+    axs[1].axhline(0.0, color="k", lw=0.6)
+    axs[2].set_ylabel("motor torque [N·m]")
+    axs[2].axhline(0.0, color="k", lw=0.6)
+    if has_forces:
+        for k, m in enumerate(result.muscles):
+            if np.any(forces[:, k] != 0.0):
+                axs[3].plot(t, forces[:, k], label=m, lw=1.1)
+        axs[3].set_ylabel("muscle force [N]")
+    for ax in axs:
+        ax.legend(frameon=False, fontsize=7, loc="upper right", ncol=2 if ax is not axs[-1] or not has_forces else 3)
+        ax.grid(alpha=0.3)
+    _mark_modes(axs, result.switch_times, result.modes)
+    axs[-1].set_xlabel("time [s]")
+    if result.stopped:
+        axs[0].set_title(f"stopped: {result.stopped}", fontsize=8, pad=14)
+    axs[0].figure.tight_layout()
+    return np.asarray(axs, dtype=object)
+
+
+def check_result(check: Any, *, axes: Any = None) -> Any:
+    """A :func:`pmfc.check` outcome: planned against simulated angles, motor torque against its limits.
+
+    Top panel: every model coordinate's planned angle (dashed) and simulated angle
+    (solid) [deg]. Bottom panel: the torque each orthosis motor applied (solid), the
+    plan's feedforward ``tau_assist + M_o qdd + V_o qd + G_o`` (dashed) and the motors'
+    torque limits ``±limit`` (dotted) [N·m]. The title gives the verdict and the first
+    reason when the check failed.
+
+    Parameters
+    ----------
+    check : Check
+        A :func:`pmfc.check` result.
+    axes : sequence of two matplotlib Axes, optional
+        Where to draw (angles, torques); a new figure by default.
+
+    Returns
+    -------
+    ndarray of matplotlib Axes
+        The two axes drawn on.
+
+    Raises
+    ------
+    ValueError
+        When fewer than two axes are given.
+    """
+    plt = _pyplot()
+    axs = _axes_grid(plt, axes, 2, height=2.4)
+    t = np.asarray(check.t)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, c in enumerate(check.coordinates):
+        colour = colours[i % len(colours)]
+        axs[0].plot(t, np.degrees(check.q_planned[:, i]), color=colour, ls="--", lw=1.0, label=f"{c} planned")
+        axs[0].plot(t, np.degrees(check.q[:, i]), color=colour, lw=1.4, alpha=0.8, label=f"{c} simulated")
+    for j, c in enumerate(check.joints):
+        colour = colours[j % len(colours)]
+        axs[1].plot(t, check.motor_torque[:, j], color=colour, label=f"{c} applied")
+        axs[1].plot(t, check.motor_planned[:, j], color=colour, ls="--", lw=1.0, label=f"{c} planned")
+        lim = float(check.torque_limits[j])
+        if np.isfinite(lim):
+            for sign in (1.0, -1.0):
+                axs[1].axhline(sign * lim, color=colour, ls=":", lw=1.0,
+                               label=f"{c} limit ±{lim:g} N·m" if sign > 0 else None)
+    axs[0].set_ylabel("joint angle [deg]")
+    axs[1].set_ylabel("motor torque [N·m]")
+    axs[1].set_xlabel("time [s]")
+    for ax in axs:
+        ax.legend(frameon=False, fontsize=7, loc="best", ncol=2)
+        ax.grid(alpha=0.3)
+    title = f"check {'passed' if check.ok else 'FAILED'}: max drift {float(np.max(check.drift)):.2g} rad"
+    if check.reasons:
+        first = check.reasons[0]
+        title += "\n" + (first if len(first) <= 110 else first[:107] + "...")
+    axs[0].set_title(title, fontsize=8)
+    axs[0].figure.tight_layout()
+    return np.asarray(axs, dtype=object)

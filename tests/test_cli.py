@@ -190,3 +190,41 @@ def test_check_simulates_the_plan_on_the_orthosis(capsys):
                  "--duration", "0.5"]) == 3
     out = capsys.readouterr().out
     assert "check FAILED" in out and "motor torque limit: elbow_flexion (r_elbow_flex) needs" in out
+
+
+def test_check_plot_draws_the_check(capsys, tmp_path):
+    png = tmp_path / "check.png"
+    assert main(["check", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.8",
+                 "--duration", "0.5", "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "check passed" in out and f"wrote {png}" in out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 1000
+
+
+def test_sweep_prints_a_summary_and_writes_the_result_and_the_map(capsys, tmp_path):
+    nc, png = tmp_path / "results.nc", tmp_path / "map.png"
+    assert main(["sweep", "--model", "arm26", "--posture", "elbow=90", "--hand-load", "19.8",
+                 "--target", "BIClong=0.85:1.15:7", "--target", "TRIlat=0.85:1.15:5", "--device", "orthosis4",
+                 "-o", str(nc), "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "sweep: 35 points over gamma_BIClong (7), gamma_TRIlat (5) (device orthosis4)" in out
+    assert "feasible: " in out and "undecided 0" in out and "time: " in out
+    res = pmfc.load_sweep(nc)
+    assert dict(res["feasible"].sizes) == {"gamma_BIClong": 7, "gamma_TRIlat": 5}
+    share = float(res["feasible"].mean())
+    assert 0.0 < share < 1.0 and f"({100 * share:.1f} %)" in out
+    assert float(res["load"]) == 19.8
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 1000
+    # The ideal device: every point of a small grid around the nominal is feasible.
+    assert main(["sweep", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9:1.1:3"]) == 0
+    assert "feasible: 3 of 3 (100.0 %)" in capsys.readouterr().out
+
+
+def test_sweep_errors(capsys):
+    assert main(["sweep", "--target", "BIClong=0.8:1.2:x"]) == 1
+    assert "expected a ratio range START:STOP:COUNT" in capsys.readouterr().err
+    assert main(["sweep", "--target", "BICX=0.8:1.2:3"]) == 1
+    assert "did you mean" in capsys.readouterr().err
+    assert main(["sweep", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9:1.1:3",
+                 "--plot", "map.png"]) == 1
+    assert "the map needs two swept targets" in capsys.readouterr().err
