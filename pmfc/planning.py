@@ -430,10 +430,11 @@ def _lp_feasible(problem: Any) -> bool:
                   options={"presolve": False, "primal_feasibility_tolerance": 1e-9})
     if res.status in (0, 2):  # solved / proved infeasible
         return res.status == 0
-    res = linprog(np.zeros(len(bounds)), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method="highs",
-                  options={"primal_feasibility_tolerance": 1e-9})  # with presolve
-    if res.status in (0, 2):
-        return res.status == 0
+    for method, options in (("highs", {}), ("highs-ipm", {}), ("highs-ds", {"presolve": False})):  # with presolve
+        res = linprog(np.zeros(len(bounds)), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method=method,
+                      options={"primal_feasibility_tolerance": 1e-9, **options})
+        if res.status in (0, 2):
+            return res.status == 0
     raise _NodeFailure(f"HiGHS could not decide whether a node is feasible ({res.message})")
 
 
