@@ -281,6 +281,17 @@ def estimate(
         For NaN/inf, wrong shapes or an exponent <= 1, naming the argument.
     CertificationError
         If no backend's answer passes the certificate (should not happen).
+
+    Examples
+    --------
+    >>> import numpy as np, pmfc
+    >>> model = pmfc.load_model("arm26")
+    >>> q = np.radians([0.0, 90.0])
+    >>> est = pmfc.estimate(model, q, model.joint_torques(q, hand_force=[0.0, -19.8, 0.0]))
+    >>> est.kkt.ok, round(float(est.force("BIClong")), 1)
+    (True, 360.1)
+    >>> pmfc.estimate(model, np.zeros((5, 2)), model.joint_torques(np.zeros((5, 2)))).forces.shape
+    (5, 6)
     """
     if not isinstance(model, Model):
         raise TypeError(f"model must be a pmfc.Model, got {type(model).__name__}")

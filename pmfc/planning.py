@@ -848,6 +848,25 @@ def plan(
         For a malformed target, or a ratio on a muscle whose nominal force is zero.
     InfeasibleTorqueError
         If the muscles alone cannot produce ``tau_task`` (no nominal state exists).
+    CertificationError
+        If a plan fails its re-solve check or a node problem cannot be solved (never a
+        silent answer).
+    RuntimeError
+        If the search reaches ``max_nodes`` without a verdict.
+
+    Examples
+    --------
+    >>> import numpy as np, pmfc
+    >>> model = pmfc.load_model("arm26")
+    >>> q = np.radians([0.0, 90.0])
+    >>> tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    >>> p = pmfc.plan(model, q, tau, {"BIClong": 0.5})
+    >>> p.status, p.verify().ok
+    ('feasible', True)
+    >>> round(p.targets[0].achieved / p.targets[0].nominal, 6)
+    0.5
+    >>> pmfc.plan(model, q, tau, {"BIClong": 0.5}, device=pmfc.load_device("orthosis4")).status
+    'infeasible'
     """
     hand = _hand_bounds(hand_force)
     if nontarget not in NONTARGET_OBJECTIVES:

@@ -74,3 +74,13 @@ def test_public_callable_documents_its_parameters(name, obj):
         documented = documented_parameters(doc)
     missing = [p.name for p in params if p.name not in documented]
     assert not missing, f"{name}: parameters {missing} are not in its docstring's Parameters section"
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples_run(name):
+    """Every ``Examples`` section (doctest) in the public modules runs and prints what it says."""
+    import doctest
+
+    mod = importlib.import_module(name)
+    result = doctest.testmod(mod, optionflags=doctest.NORMALIZE_WHITESPACE, verbose=False)
+    assert result.failed == 0, f"{name}: {result.failed} of {result.attempted} docstring examples failed"
