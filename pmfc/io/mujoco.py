@@ -54,6 +54,9 @@ import numpy as np
 from ..model import SPECIFIC_TENSION, Model
 from ..paths import PolynomialPaths
 from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
+from ._frames import inv as _inv
+from ._frames import rot as _rot
+from ._frames import tf as _tf
 from .pathfit import FIT_METHOD, fit_sampled_paths, holdout_summary
 
 __all__ = ["load", "convert", "Reference", "myo_sim_model"]
@@ -117,19 +120,6 @@ def myo_sim_model(name: str = "myoarm_r") -> Any:
             mj.set_mju_user_warning(old)
 
 
-# -- small geometry helpers (4x4 homogeneous transforms) ---------------------------------
-def _tf(R: np.ndarray | None = None, p: Any = None) -> np.ndarray:
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    if p is not None:
-        T[:3, 3] = p
-    return T
-
-
-def _inv(T: np.ndarray) -> np.ndarray:
-    R, p = T[:3, :3], T[:3, 3]
-    return _tf(R.T, -R.T @ p)
 
 
 def _quat(q: Any) -> np.ndarray:
@@ -141,11 +131,6 @@ def _quat(q: Any) -> np.ndarray:
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
     ])
 
-
-def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
-    a = np.asarray(axis, float) / np.linalg.norm(axis)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
 
 
 # -- joints ------------------------------------------------------------------------------

@@ -61,6 +61,9 @@ import numpy as np
 from ..model import SPECIFIC_TENSION, Model
 from ..paths import PolynomialPaths
 from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
+from ._frames import inv as _inv
+from ._frames import rot as _rot
+from ._frames import tf as _tf
 from .pathfit import FIT_METHOD, fit_sampled_paths, holdout_summary
 
 __all__ = ["load", "convert", "DEFAULT_HAND_MARKER"]
@@ -97,19 +100,6 @@ def _quiet_logger(osim: Any) -> Iterator[None]:
             osim.Logger.setLevelString(old)
 
 
-# -- small geometry helpers (4x4 homogeneous transforms) ---------------------------------
-def _tf(R: np.ndarray | None = None, p: np.ndarray | None = None) -> np.ndarray:
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    if p is not None:
-        T[:3, 3] = p
-    return T
-
-
-def _inv(T: np.ndarray) -> np.ndarray:
-    R, p = T[:3, :3], T[:3, 3]
-    return _tf(R.T, -R.T @ p)
 
 
 def _vec3(v: Any) -> np.ndarray:
@@ -120,12 +110,6 @@ def _from_simtk(X: Any) -> np.ndarray:
     R = X.R()
     return _tf(np.array([[R.get(i, j) for j in range(3)] for i in range(3)]), _vec3(X.p()))
 
-
-def _rot(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation matrix about the unit vector ``axis`` by ``angle`` [rad] (Rodrigues)."""
-    a = np.asarray(axis, float)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * (K @ K)
 
 
 def _names(arr: Any) -> list[str]:
