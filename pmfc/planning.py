@@ -1132,6 +1132,11 @@ def _plan_one(
         object.__setattr__(out, "device_forces", forces)
         if status != "infeasible":
             object.__setattr__(out, "pressures", dev.pressures(dq, forces))
+    if result is not None and ts.E.shape[1]:
+        x = out.device_forces if out.hand_force is None else np.concatenate([out.device_forces, out.hand_force])
+        extra = [r for r in _limit_reasons(ts, x, status, None if hand is None else hand[2], n_device)
+                 if not any(r in shown for shown in out.reasons)]  # a note the diagnosis already lists
+        object.__setattr__(out, "reasons", out.reasons + tuple(extra))
     if result is not None and verify:
         _record_verification(out, out.verify())
     if result is not None:  # the non-target objective at the plan
@@ -1247,19 +1252,6 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
             if abs(t.relative_error) > 1e-6:
                 reasons.append(f"{t.muscle}: wanted {t.wanted:.4g} N ({t.label}), the nearest plan gives "
                                f"{t.achieved:.4g} N ({100 * t.relative_error:+.2f} %)")
-    if result is not None and K:
-        xs = np.concatenate([p, hand]) if hand is not None else p
-        low = [abs(xs[k] - ts.lower[k]) < 1e-9 * max(1, abs(ts.lower[k])) for k in range(K)]
-        at = [f"{ts.actuators[k]} at {'lower' if low[k] else 'upper'} bound" for k in range(K)
-              if abs(xs[k] - ts.lower[k]) < 1e-9 * max(1, abs(ts.lower[k])) or
-              abs(xs[k] - ts.upper[k]) < 1e-9 * max(1, abs(ts.upper[k]))]
-        if hand_norm is not None and hand is not None and np.linalg.norm(hand) >= hand_norm * (1 - 1e-9):
-            at.append(f"hand force at its norm bound {hand_norm:.4g} N")
-        if at:
-            reasons.append("limits hit: " + ", ".join(at))
-            hit = {a.split(" at ")[0] for a in at}
-            shown = " ".join(reasons)
-            reasons.extend(n for n in ts.notes if n.split(":")[0] in hit and n not in shown)
     certificate = dict(stats)
     states = np.where(a <= 0.0, kkt.ZERO, np.where(a >= 1.0, kkt.SATURATED, kkt.FREE)).astype(np.int8)
     out = Plan(
@@ -1277,6 +1269,30 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         certificate["verification"] = None
         if verify:
             _record_verification(out, out.verify())
+    return out
+
+
+def _limit_reasons(ts: TorqueSet, x: np.ndarray, status: str, hand_norm: float | None, n_device: int) -> list[str]:
+    """Which actuator (and hand force) limits the plan's forces ``x`` sit at, with what sets them.
+
+    A feasible plan's actuators resting at a zero lower bound (vented, idle) are not
+    worth a line; every other bound is, and for a nearest plan also the zero ones (an
+    actuator that cannot push).
+    """
+    at, idx = [], []
+    for k in range(len(x)):
+        lo, hi = ts.lower[k], ts.upper[k]
+        if abs(x[k] - lo) < 1e-9 * max(1.0, abs(lo)) and not (status == "feasible" and lo == 0.0):
+            at.append(f"{ts.actuators[k]} at lower bound")
+            idx.append(k)
+        elif abs(x[k] - hi) < 1e-9 * max(1.0, abs(hi)):
+            at.append(f"{ts.actuators[k]} at upper bound")
+            idx.append(k)
+    F = x[n_device:]
+    if hand_norm is not None and len(F) and np.linalg.norm(F) >= hand_norm * (1 - 1e-9):
+        at.append(f"hand force at its norm bound {hand_norm:.4g} N")
+    out = ["limits hit: " + ", ".join(at)] if at else []
+    out += [ts.notes[k] for k in idx if k < len(ts.notes)]
     return out
 
 
