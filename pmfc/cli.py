@@ -299,13 +299,29 @@ def _parse_target(text: str, model: Any) -> tuple[str, Any]:
 
 
 def _load_device_arg(spec: str, model: Any) -> Any:
-    """A bundled device name or a device file path (attached to ``model`` when it names no other)."""
+    """A bundled device name or a device file path; a file that names no model is attached to ``model``.
+
+    A device made for another model is an error: its attachment points name that
+    model's segments.
+    """
+    import json
+
     from .bundled import list_devices, load_device
     from .io.devicefile import read_device
 
     if spec in list_devices() or not (spec.endswith(".json") or Path(spec).exists()):
-        return load_device(spec)
-    return read_device(spec)
+        device = load_device(spec)
+    else:
+        try:
+            doc = json.loads(Path(spec).read_text())
+        except (OSError, ValueError):
+            doc = {}
+        own = isinstance(doc, dict) and ("model" in doc or "skeleton" in doc)
+        device = read_device(spec, kinematics=None if own else model)
+    if device.model is not None and device.model != model.name:
+        raise ValueError(f"device {device.name!r} fits model {device.model!r}, not {model.name!r} "
+                         f"(give --model {device.model})")
+    return device
 
 
 def _add_plan(sub: Any) -> None:

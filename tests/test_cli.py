@@ -228,3 +228,17 @@ def test_sweep_errors(capsys):
     assert main(["sweep", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9:1.1:3",
                  "--plot", "map.png"]) == 1
     assert "the map needs two swept targets" in capsys.readouterr().err
+
+
+def test_plan_device_file_without_a_model_attaches_to_the_given_one(capsys, tmp_path):
+    import pmfc.io.devicefile as df
+
+    doc = df.device_to_dict(pmfc.load_device("orthosis4"))
+    del doc["model"]
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps(doc))
+    assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9",
+                 "--device", str(path)]) == 0
+    assert "plan: feasible" in capsys.readouterr().out
+    assert main(["plan", "--model", "upper_limb", "--target", "BRA=0.5", "--device", "orthosis4"]) == 1
+    assert "fits model 'arm26', not 'upper_limb'" in capsys.readouterr().err
