@@ -18,7 +18,7 @@ All give :meth:`torque_set`, the description :func:`pmfc.plan` constrains
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -313,6 +313,10 @@ class Device:
         The bundled model the device fits (``pmfc.load_model(device.model)``).
     description : str
         Free text (geometry, provenance).
+    working_range : mapping of str to (float, float), optional
+        The postures the actuators' free lengths were chosen for, per coordinate [rad]:
+        inside it every actuator can be vented and pull its rating. Informational: a
+        posture outside it is allowed, and the limits it meets say so.
 
     Notes
     -----
@@ -327,7 +331,7 @@ class Device:
     def __init__(
         self, actuators: Sequence[PneumaticMuscle], kinematics: Model | Skeleton, *,
         coordinates: Sequence[str] | None = None, name: str = "device", model: str | None = None,
-        description: str = "",
+        description: str = "", working_range: Mapping[str, Sequence[float]] | None = None,
     ):
         from .skeleton import Skeleton
 
@@ -375,6 +379,11 @@ class Device:
         self.force_max = arr("force_max")
         self.diameter = arr("diameter")
         self.free_length = np.array([a.free_length for a in self.pams])
+        self.working_range: dict[str, tuple[float, float]] = {}
+        for c, (lo, hi) in (working_range or {}).items():
+            if c not in self.kinematic_coordinates:
+                raise UnknownCoordinateError(c, self.kinematic_coordinates)
+            self.working_range[c] = (float(lo), float(hi))
 
     # -- geometry ------------------------------------------------------------------------
     @property
@@ -596,12 +605,18 @@ class Device:
         lengths, _ = self._geometry(Q[0], False)
         lo, hi = self._limits(lengths)
         E = self._moment_arms(Q[0])
+        outside = [f"{c} {np.degrees(Q[0][self.kinematic_coordinates.index(c)]):.4g}° not in "
+                   f"[{np.degrees(lo):.4g}°, {np.degrees(hi):.4g}°]"
+                   for c, (lo, hi) in self.working_range.items()
+                   if not lo - 1e-9 <= Q[0][self.kinematic_coordinates.index(c)] <= hi + 1e-9]
+        where = f" -- outside the device's working range: {'; '.join(outside)}" if outside else ""
         notes = []
         for k, a in enumerate(self.actuators):
             why_lo = ("vented" if lo[k] <= 0.0 else "rating" if lo[k] <= self.force_min[k]
                       else f"stretched at 0 Pa (length {lengths[k]:.4f} m)")
             why_hi = "rating" if hi[k] >= self.force_max[k] else f"full pressure at length {lengths[k]:.4f} m"
-            notes.append(f"{a}: {lo[k]:.4g} N ({why_lo}) <= p <= {hi[k]:.4g} N ({why_hi})")
+            reduced = lo[k] > self.force_min[k] or hi[k] < self.force_max[k]
+            notes.append(f"{a}: {lo[k]:.4g} N ({why_lo}) <= p <= {hi[k]:.4g} N ({why_hi})" + (where if reduced else ""))
         return TorqueSet(E, lo, hi, self.actuators, tuple(notes))
 
     def device_posture(self, model: Model, q: Any) -> np.ndarray:

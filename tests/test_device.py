@@ -329,3 +329,12 @@ def test_distribute_at_an_unusable_posture_says_so(arm26: pmfc.Model, orthosis4:
         tight.distribute(SEED_Q, [0.0, 0.0])
     with pytest.raises(ValueError, match="preload"):
         orthosis4.distribute(SEED_Q, [0.0, 0.0], preload=-1.0)
+
+
+def test_limits_outside_the_working_range_say_so(orthosis4: Device) -> None:
+    assert orthosis4.working_range == {"r_shoulder_elev": pytest.approx((0.0, np.pi / 2), abs=1e-6),
+                                       "r_elbow_flex": pytest.approx(np.radians([20.0, 110.0]), abs=1e-6)}
+    inside = orthosis4.torque_limits(SEED_Q).notes
+    assert not any("working range" in n for n in inside)
+    outside = orthosis4.torque_limits(np.radians([0.0, 0.0])).notes  # elbow straight: flexor over-stretched
+    assert "outside the device's working range: r_elbow_flex 0° not in [20°, 110°]" in outside[2]

@@ -115,9 +115,15 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
             raise r.fail(f"coordinates[{i}]", f"unknown coordinate {c!r}; the chain has {chain_coords}")
     if coords is not None and len(set(coords)) != len(coords):
         raise r.fail("coordinates", f"names a coordinate twice: {coords}")
+    working: dict[str, tuple[float, float]] = {}
+    for c, rg in r.get(doc, "working_range", "", {}, dict).items():
+        if c not in chain_coords:
+            raise r.fail(f"working_range.{c}", f"unknown coordinate {c!r}; the chain has {chain_coords}")
+        lo, hi = r.array(rg, f"working_range.{c}", (2,))
+        working[c] = (float(lo), float(hi))
     try:
         return Device(acts, kinematics, coordinates=coords, name=name, model=model_name,
-                      description=r.get(doc, "description", "", "", str))
+                      description=r.get(doc, "description", "", "", str), working_range=working)
     except (ValueError, KeyError) as e:
         raise ModelFileError(str(path), "<device>", str(e)) from e
 
@@ -175,6 +181,8 @@ def device_to_dict(device: Device) -> dict:
     doc: dict[str, Any] = {"format": FORMAT, "version": VERSION, "name": device.name}
     if device.model is not None:
         doc["model"] = device.model
+    if device.working_range:
+        doc["working_range"] = {c: list(r) for c, r in device.working_range.items()}
     return doc | {
         "description": device.description, "coordinates": list(device.coordinates),
         "actuators": [
