@@ -34,10 +34,13 @@ non-target muscles and relaxes the others to ``0 <= a_k <= 1`` with no link to `
 a relaxed solution whose free activations happen to equal ``clip(h(nu))`` is a true
 plan and the best one below its node. "Infeasible" therefore means every pattern was
 excluded: a proof, not a failed search. Node problems are solved by DAQP (HiGHS's
-active-set QP where DAQP gives up) with a 1e-10 proximal term on the variables the
-objective leaves flat; an infeasible one is confirmed by HiGHS's LP before a subtree is
-pruned. Free targets are met through a null-space basis of their equalities, so they
-hold to rounding.
+active-set QP where DAQP gives up) with a 1e-10 proximal term on the multipliers and on
+the variables the objective leaves flat; an infeasible one is confirmed by HiGHS's LP
+(rows scaled to unit size, 1e-9 tolerance) before a subtree is pruned. With a
+norm-bounded hand force a node is a second-order cone programme, solved by Clarabel;
+it is pruned only on HiGHS's verdict for its box relaxation or on the least hand force
+its other constraints allow (a QP with its duality gap checked). Free targets are met
+through a null-space basis of their equalities, so they hold to rounding.
 
 The default (``exact=False``) first tries the nominal (or previous frame's) pattern, then
 searches for the first plan, and improves it by moves to neighbouring patterns while
@@ -922,7 +925,7 @@ def _hand_bounds(hand_force: Any) -> tuple[np.ndarray, np.ndarray, float | None]
     if hand_force is None:
         return None
     if isinstance(hand_force, HandForceBounds):
-        norm = hand_force.norm
+        norm = None if hand_force.norm is not None and np.isposinf(hand_force.norm) else hand_force.norm
         if norm is None and hand_force.lower is None and hand_force.upper is None:
             raise ValueError("HandForceBounds needs a norm [N] or a box (lower, upper) [N]")
         if norm is not None and not (np.isfinite(norm) and norm >= 0):
@@ -1227,7 +1230,9 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
             x = _bounded_lsq(ts.E, tau - B @ a, ts.lower, ts.upper)
             if hand_norm is not None and np.linalg.norm(x[n_device:]) > hand_norm:
                 # The box solution left the ball: keep the node's hand force, balance with the device.
-                F = np.clip(_into_ball(x_node[n_device:], hand_norm), ts.lower[n_device:], ts.upper[n_device:])
+                F = x_node[n_device:]
+                for _ in range(3):  # onto box and ball together (the box may exclude 0)
+                    F = _into_ball(np.clip(F, ts.lower[n_device:], ts.upper[n_device:]), hand_norm)
                 x = np.concatenate([_bounded_lsq(ts.E[:, :n_device], tau - B @ a - ts.E[:, n_device:] @ F,
                                                  ts.lower[:n_device], ts.upper[:n_device]), F])
         p = x[:n_device]
