@@ -338,11 +338,12 @@ class _Task:
         H, B, tau = self.H, self.B, self.tau
         if self.ideal:
             rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
-            return _pl._Problem(B[rows], H @ Z, H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)), np.zeros(0),
+            HZ = _pl._clean(H @ Z, H)  # as the planner: rounding-level entries are exact zeros
+            return _pl._Problem(B[rows], HZ, H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)), np.zeros(0),
                                 np.zeros(0), fixed, self.w_a, self.a0, np.zeros((0, 0)), np.zeros(0))
         sc = self.sc
-        return _pl._Problem(B, H @ Z, H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc, fixed,
-                            self.w_a, self.a0, sc[:, None] * self.Qp * sc[None, :], sc)
+        return _pl._Problem(B, _pl._clean(H @ Z, H), H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc,
+                            ts.upper / sc, fixed, self.w_a, self.a0, sc[:, None] * self.Qp * sc[None, :], sc)
 
     def sig(self, alpha: np.ndarray) -> tuple:
         return tuple(_pl._target_state(float(a)) for a in alpha)
@@ -801,7 +802,8 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
     fast = ctx["fast"] and not ctx["exact"]
     regions: list[_Region] = []
     trees: list[_Tree] = []
-    sig_arr = np.array([hash(s) for s in sigs])
+    sig_id: dict[Any, int] = {}  # one integer per distinct target signature (no hash collisions)
+    sig_arr = np.array([sig_id.setdefault(s, len(sig_id)) for s in sigs])
     scale = np.maximum(np.ptp(alpha, axis=0), 1e-12) if n else np.ones(len(specs))
     # The first point's prediction: the previous task's first point (a neighbour in posture or load).
     prev_status, last_pattern = hint.get("first", (None, None))
@@ -816,7 +818,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
         mask = pending.copy()
         if seed is not None:  # the seed itself gets the closed form too (exact where DAQP is good to ~1e-7)
             mask[seed] = True
-        cand = np.flatnonzero(mask & (sig_arr == hash(R.sig)))
+        cand = np.flatnonzero(mask & (sig_arr == sig_id.get(R.sig, -1)))
         if cand.size == 0:
             return
         # Candidates in order of distance from the seed, in growing shells; a shell with no hit
@@ -850,7 +852,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
         done(newly)
 
     def accept_tree(tree: _Tree) -> None:
-        cand = np.flatnonzero(pending & (sig_arr == hash(tree.sig)))
+        cand = np.flatnonzero(pending & (sig_arr == sig_id.get(tree.sig, -1)))
         if cand.size == 0:
             return
         hit = cand[task.tree_covers(tree, alpha[cand])]

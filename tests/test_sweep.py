@@ -313,3 +313,21 @@ def test_fast_path_and_plain_loop_agree():
     assert set(np.unique(slow.method.values)) <= {"plan", "fmax", "consistency"}
     ok = fast.feasible.values
     np.testing.assert_allclose(fast.forces.values[ok], slow.forces.values[ok], atol=1e-9 * model.fmax.max())
+
+
+def test_sweep_agrees_with_plan_on_the_planners_regression_cases():
+    """The planner's hypothesis-found cases give the same verdicts and forces through the sweep."""
+    from test_plan_properties import REGRESSIONS
+
+    for A, pcsa, tau, targets in REGRESSIONS:
+        model = pmfc.Model.from_arrays(np.array(A), pcsa=pcsa)
+        q = np.zeros(model.n_coordinates)
+        ref = pmfc.plan(model, q, np.array(tau), targets)
+        grid = {m: ([v.value] if isinstance(v, pmfc.Activation) else [v]) for m, v in targets.items()}
+        grid = {m: (pmfc.Activation(np.array(g)) if isinstance(targets[m], pmfc.Activation) else np.array(g))
+                for m, g in grid.items()}
+        res = sweep(model, postures=q, tau=np.array(tau), targets=grid)
+        assert bool(res.feasible.values.ravel()[0]) == ref.feasible
+        if ref.feasible:
+            np.testing.assert_allclose(res.forces.values.reshape(-1, model.n_muscles)[0], ref.forces,
+                                       atol=1e-9 * model.fmax.max())
