@@ -464,7 +464,10 @@ class Device:
         return out if batch else out[0]
 
     def _moment_arms(self, q: np.ndarray) -> np.ndarray:
-        E = -self._geometry(q, True)[1]  # type: ignore[operator]
+        return self._acted_rows(-self._geometry(q, True)[1])  # type: ignore[operator]
+
+    def _acted_rows(self, E: np.ndarray) -> np.ndarray:
+        """``E`` with the rows of coordinates the device does not act on checked to be zero, and zeroed."""
         off = E[~self._acted]
         if off.size and np.max(np.abs(off)) > 1e-12:
             i, k = np.unravel_index(np.argmax(np.abs(off)), off.shape)
@@ -602,9 +605,9 @@ class Device:
         Q, batch = self._frames(q)
         if batch:
             raise ValueError("torque_limits takes one posture, shape (S,)")
-        lengths, _ = self._geometry(Q[0], False)
+        lengths, dl = self._geometry(Q[0], True)  # one kinematics pass for lengths and moment arms
         lo, hi = self._limits(lengths)
-        E = self._moment_arms(Q[0])
+        E = self._acted_rows(-dl)  # type: ignore[operator]
         outside = [f"{c} {np.degrees(Q[0][self.kinematic_coordinates.index(c)]):.4g}° not in "
                    f"[{np.degrees(lo):.4g}°, {np.degrees(hi):.4g}°]"
                    for c, (lo, hi) in self.working_range.items()
