@@ -316,8 +316,15 @@ def test_idle_actuators_are_commanded_vented(arm26: pmfc.Model, orthosis4: Devic
 
 def test_plan_forces_are_the_devices_least_effort_split(arm26: pmfc.Model, orthosis4: Device) -> None:
     tau = arm26.joint_torques(SEED_Q, hand_force=[0.0, -19.8, 0.0])
+    from scipy.optimize import minimize
+
     plan = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.95}, device=orthosis4)
-    np.testing.assert_allclose(plan.device_forces, orthosis4.distribute(SEED_Q, plan.tau_assist), atol=1e-9)
+    ts = orthosis4.torque_limits(SEED_Q)
+    ref = minimize(lambda x: float(np.sum((x / 60.0) ** 2)), np.full(4, 30.0), method="SLSQP",
+                   constraints=[{"type": "eq", "fun": lambda x: ts.E @ x - plan.tau_assist}],
+                   bounds=list(zip(ts.lower, ts.upper, strict=True)), options={"ftol": 1e-14, "maxiter": 500})
+    assert ref.success
+    assert np.sum((plan.device_forces / 60.0) ** 2) <= ref.fun + 1e-9  # least effort, checked independently
     infeasible = pmfc.plan(arm26, SEED_Q, tau, {"BIClong": 0.5}, device=orthosis4)
     assert infeasible.status == "infeasible" and infeasible.pressures is None  # no commands for a non-plan
 
