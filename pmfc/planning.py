@@ -42,13 +42,20 @@ it is pruned only on HiGHS's verdict for its box relaxation or on the least hand
 its other constraints allow (a QP with its duality gap checked). Free targets are met
 through a null-space basis of their equalities, so they hold to rounding.
 
-The default (``exact=False``) first tries the nominal (or previous frame's) pattern, then
-searches for the first plan, and improves it by moves to neighbouring patterns while
-they lower ``Phi`` (the node QP's optimum within its pattern); ``exact=True`` runs the
-branch and bound to the global optimum of ``Phi`` (up to the proximal term). Both give
-the same verdict. Every plan returned has passed :meth:`Plan.verify`. The search is
-exponential in the worst case: with bounded devices on large models it can take
-seconds or stop at ``max_nodes`` (an error, never an unproven verdict).
+The default (``exact=False``) first tries the nominal (or previous frame's) pattern and
+a pattern from a descent on the soft-target problem. If neither is a plan and the device
+is bounded (finite actuator limits, free targets, no norm-bounded hand force), the
+question goes to :func:`pmfc.feasibility.decide`, a branch and bound over the wearer's
+torque whose bounds tighten quadratically with the box size: it proves infeasibility,
+or returns a pattern that is a plan. Elsewhere, or where it reaches its limit, the
+pattern search above looks for the first plan. The plan found is then improved by moves
+to neighbouring patterns while they lower ``Phi`` (the node QP's optimum within its
+pattern). ``exact=True`` runs the pattern branch and bound alone, to the global optimum
+of ``Phi`` (up to the proximal term). Both give the same verdict (property tests check
+it). Every plan returned has passed :meth:`Plan.verify`. Both searches are exponential
+in the worst case: with bounded devices on large models a barely infeasible case can
+take seconds, and a search can stop at ``max_nodes`` (an error, never an unproven
+verdict).
 """
 
 from __future__ import annotations
@@ -65,7 +72,7 @@ import qpsolvers
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from . import kkt
+from . import feasibility, kkt
 from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
 from .errors import CertificationError
 from .estimation import Estimate, estimate
@@ -197,9 +204,11 @@ class Plan:
         [Pa] that makes ``device_forces`` at this posture (``device.pressures``).
     certificate : dict
         Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
-        fallbacks), ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within its
-        pattern: primal, dual, duality gap), the non-target objective and the
-        :class:`Verification`.
+        fallbacks, ``torque_boxes`` of :mod:`pmfc.feasibility` and ``proof`` when it
+        proved the verdict), ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within
+        its pattern: primal, dual, duality gap) and ``pattern_qp_optimal`` (they are at
+        most 1e-7, 1e-6, 1e-6: the plan is optimal within its pattern), the non-target
+        objective and the :class:`Verification`.
     """
 
     feasible: bool
@@ -330,6 +339,7 @@ class _Problem:
     Qp: np.ndarray  # (K, K)
     p_scale: np.ndarray  # (K,) actuator force = p_scale * solver variable
     hand_norm: float | None = None  # |F| <= hand_norm [N]; F = the last 3 actuator columns
+    c: np.ndarray | None = None  # (N,) the wearer's cost weights, sum c_k a_k^2 (for pmfc.feasibility)
 
     @property
     def sizes(self) -> tuple[int, int, int]:
@@ -344,6 +354,8 @@ class _Node:
     y: np.ndarray
     a: np.ndarray
     p: np.ndarray
+    states: np.ndarray | None = None  # the node's states, when DAQP solved it (with ``kkt``)
+    kkt: dict[str, float] | None = None  # DAQP's primal and dual residuals and duality gap
 
 
 def _target_state(alpha: float) -> int:
@@ -505,6 +517,7 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
         sol = None
     if sol is not None and sol.found and sol.x is not None and _violation(problem, sol.x) > 1e-10:
         sol = None  # an answer off its own constraints is no answer: ask HiGHS
+    by_daqp = sol is not None and sol.found and sol.x is not None
     if sol is None or not sol.found or sol.x is None:
         if not _lp_feasible(problem):
             stats["pruned_infeasible"] += 1
@@ -543,7 +556,14 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
             stats["inexact_nodes"] = stats.get("inexact_nodes", 0) + 1
     z: np.ndarray = np.asarray(sol.x)
     value = float(0.5 * z @ problem.P @ z + problem.q @ z + const)
-    return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0))
+    kkt = None  # DAQP's own residuals only (a fallback's are re-measured by _pattern_kkt)
+    if by_daqp:
+        try:
+            kkt = {"primal": float(sol.primal_residual()), "dual": float(sol.dual_residual()),
+                   "gap": float(sol.duality_gap())}
+        except Exception:  # noqa: BLE001 - a fallback's solution without duals: re-solved if needed
+            kkt = None
+    return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0), states.copy(), kkt)
 
 
 def _socp_data(problem: Any, pb: _Problem) -> tuple[Any, np.ndarray, Any, np.ndarray, list[Any], int]:
@@ -670,13 +690,17 @@ def _into_ball(F: np.ndarray, radius: float) -> np.ndarray:
     return F * (radius / n) if n > radius else F
 
 
-def _pattern_kkt(pb: _Problem, pattern: np.ndarray) -> dict[str, float]:
+def _pattern_kkt(pb: _Problem, pattern: np.ndarray, node: _Node | None = None) -> dict[str, float]:
     """KKT residuals of the plan's QP within its pattern (DAQP's answer and duals).
 
     ``primal``, ``dual`` and ``gap`` are qpsolvers' primal residual, dual residual and
     duality gap of the reduced QP (scaled variables, including the proximal term);
-    NaN where DAQP gave no answer for it.
+    NaN where DAQP gave no answer for it. A ``node`` solved in that very pattern gives
+    its own residuals (no second solve).
     """
+    if node is not None and node.kkt is not None and node.states is not None \
+            and np.array_equal(node.states, pattern):
+        return dict(node.kkt)
     problem, *_ = _node_qp(pb, pattern)
     nan = {"primal": float("nan"), "dual": float("nan"), "gap": float("nan")}
     if problem.P.shape[0] == 0:
@@ -739,6 +763,37 @@ def _branch_and_bound(
             child[k] = s
             stack.append(child)
     return best
+
+
+def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_Node, np.ndarray] | None, bool]:
+    """The bounded-device verdict of :func:`pmfc.feasibility.decide`: ``(plan node or None, proven infeasible)``.
+
+    It applies to finite actuator bounds, free targets and no norm-bounded hand force;
+    elsewhere, and when it is undecided, the pattern search decides. An infeasible verdict
+    sets ``stats["proof"] = "torque boxes"``.
+    """
+    if (pb.c is None or pb.E.shape[1] == 0 or pb.hand_norm is not None or not pb.fixed
+            or not (np.all(np.isfinite(pb.p_lo)) and np.all(np.isfinite(pb.p_hi)))
+            or any(_target_state(al) != FREE for al in pb.fixed.values())):
+        return None, False
+    idx = np.array(list(pb.fixed), dtype=int)
+    alpha = np.array([pb.fixed[j] for j in idx])
+    d = feasibility.decide(pb.B, pb.c, pb.nu_p, pb.Z, pb.E, pb.p_lo, pb.p_hi, pb.tau, idx, alpha,
+                           max_boxes=max_boxes)
+    stats["torque_boxes"] = stats.get("torque_boxes", 0) + d.boxes
+    if d.verdict == "infeasible":
+        stats["proof"] = "torque boxes"
+        return None, True
+    if d.verdict == "feasible" and d.pattern is not None:
+        states = d.pattern.astype(np.int8).copy()
+        states[idx] = FREE
+        try:
+            node = _solve_node(pb, states, stats)
+        except _NodeFailure:
+            node = None
+        if node is not None:
+            return (node, states), False
+    return None, False
 
 
 def _local_improve(pb: _Problem, pattern: np.ndarray, node: _Node, stats: dict,
@@ -835,7 +890,8 @@ def plan(
         (exponential in the worst case; meant for small models and checks). The
         verdict is exact either way.
     max_nodes : int
-        Node limit of the search; reaching it raises ``RuntimeError`` rather than
+        Limit of each search: boxes of the torque-space search (bounded devices), then
+        nodes of the pattern search; reaching it raises ``RuntimeError`` rather than
         returning an unproven verdict.
 
     Returns
@@ -1025,7 +1081,7 @@ def _plan_one(
                            np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
         sc = np.where(bound > 0, bound, 1.0)
         return _Problem(B, _clean(H @ Z, H), H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc,
-                        fixed, w, ref, sc[:, None] * Qp * sc[None, :], sc, None if hand is None else hand[2])
+                        fixed, w, ref, sc[:, None] * Qp * sc[None, :], sc, None if hand is None else hand[2], c)
 
     def soft_guess() -> np.ndarray | None:
         """A pattern from a local descent on the soft-target problem (a heuristic).
@@ -1069,18 +1125,26 @@ def _plan_one(
                 if node is not None:
                     found = (node, g)
                     break
-        if found is None:
+        proven = False
+        if found is None and not exact:
+            found, proven = _torque_search(pb, stats, max_nodes)
+        if found is None and not proven:
             found = _branch_and_bound(pb, root, exhaustive=exact, stats=stats, max_nodes=max_nodes)
             if stats["truncated"]:
+                searched = ("the torque-space search and then the pattern search"
+                            if "torque_boxes" in stats else "the pattern search")
                 raise RuntimeError(
-                    f"the pattern search reached max_nodes={max_nodes} without a proof; raise max_nodes "
+                    f"{searched} reached max_nodes={max_nodes} without a proof; raise max_nodes "
                     "or use fewer open muscles (exact=False)")
         if found is None:
             return None
         node, pattern = found
         if not exact:
             node, pattern = _local_improve(pb, pattern, node, stats, max_moves=4 * N)
-        stats["pattern_qp_kkt"] = _pattern_kkt(pb, pattern)
+        k = stats["pattern_qp_kkt"] = _pattern_kkt(pb, pattern, node)
+        # Optimal within its pattern (the non-target objective's certificate, issue 3.4);
+        # the plan itself is certified by its re-solve check whatever this says.
+        stats["pattern_qp_optimal"] = bool(k["primal"] <= 1e-7 and k["dual"] <= 1e-6 and abs(k["gap"]) <= 1e-6)
         return pb.nu_p + pb.Z @ node.y, node.p * pb.p_scale, pattern
 
     fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
@@ -1223,11 +1287,14 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
     else:
         nu, x, pattern = result
         a = np.clip(H @ nu, 0.0, 1.0)  # the wearer's exact response to nu
-        # Actuator (and hand) forces that balance exactly: bounded least squares (the
-        # QP's activations met the constraints to the solver's tolerance only).
+        # Actuator (and hand) forces that balance exactly: the node's own where they do (to
+        # 1e-12), else bounded least squares (the QP met its constraints to tolerance only).
         if K:
             x_node = x
-            x = _bounded_lsq(ts.E, tau - B @ a, ts.lower, ts.upper)
+            r = tau - B @ a
+            if not (x_node.shape == ts.lower.shape and np.all(x_node >= ts.lower) and np.all(x_node <= ts.upper)
+                    and np.abs(ts.E @ x_node - r).max(initial=0.0) <= 1e-12 * (1.0 + np.abs(r).max(initial=0.0))):
+                x = _bounded_lsq(ts.E, r, ts.lower, ts.upper)
             if hand_norm is not None and np.linalg.norm(x[n_device:]) > hand_norm:
                 # The box solution left the ball: keep the node's hand force, balance with the device.
                 F = x_node[n_device:]

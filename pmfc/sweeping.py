@@ -32,8 +32,10 @@ undecided point is decided in one of these ways:
   certificate of its infeasibility (from an LP). The node problems' right-hand sides
   are affine in ``alpha``, so each certificate is a half-space of ``alpha``; a point
   where every leaf's certificate holds (with a margin of 1e-7) is infeasible by the
-  same tree, without a solve. A search that reaches ``max_nodes`` leaves its point
-  ``"undecided"`` (never infeasible).
+  same tree, without a solve. A tree that needs more than 2000 nodes is not built: the
+  point goes to ``pmfc.plan``, whose torque-space search (:mod:`pmfc.feasibility`)
+  proves such cases faster but leaves no certificate to reuse. A point that no method
+  decides within ``max_nodes`` is ``"undecided"`` (never infeasible).
 
 What "the same as pmfc.plan" means
 ---------------------------------
@@ -97,6 +99,8 @@ _TOL = _pl._TOL
 _MARGIN = 2 * _TOL
 #: Margin [normalised certificate units] by which a Farkas certificate must hold at a reused point.
 _CERT_MARGIN = 1e-7
+#: Pattern nodes a reusable (certified, affine in the ratios) infeasibility proof may take.
+_TREE_NODES = 2000
 
 
 # -- inputs -----------------------------------------------------------------------------
@@ -509,8 +513,13 @@ class _Task:
         return np.asarray(sol.x)
 
     # -- infeasibility proofs with certificates --------------------------------------------
-    def prove(self, alpha: np.ndarray) -> tuple[str, _Tree | None, int]:
-        """Branch and bound on feasibility alone: ("feasible" | "infeasible" | "undecided", tree, nodes)."""
+    def prove(self, alpha: np.ndarray, limit: int | None = None) -> tuple[str, _Tree | None, int]:
+        """Branch and bound on feasibility alone: ("feasible" | "infeasible" | "undecided", tree, nodes).
+
+        At most ``limit`` nodes (``max_nodes`` by default): a proof that takes longer is left
+        to the planner, whose torque-space search is faster but gives no certificate to reuse.
+        """
+        limit = self.max_nodes if limit is None else limit
         pb = self.problem(alpha)
         assert pb is not None
         root = np.full(self.N, _pl.OPEN, dtype=np.int8)
@@ -518,7 +527,7 @@ class _Task:
         stack, leaves, nodes = [root], [], 0
         stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
         while stack:
-            if nodes >= self.max_nodes:
+            if nodes >= limit:
                 return "undecided", None, nodes
             st = stack.pop()
             nodes += 1
@@ -900,7 +909,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
                     continue
         budget = task.max_nodes
         if fast and last_feasible is False:  # predicted infeasible: a proof, kept for the points around
-            verdict, tree, nodes = task.prove(al)
+            verdict, tree, nodes = task.prove(al, limit=min(task.max_nodes, _TREE_NODES))
             stats["proof_nodes"] += nodes
             res.nodes[i] = nodes
             if verdict == "infeasible" and tree is not None:
@@ -912,9 +921,6 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
                 done(one(i))
                 accept_tree(tree)
                 continue
-            if verdict == "undecided":
-                # No proof within max_nodes: the planner's own first guesses get a short try.
-                budget = min(task.max_nodes, 200)
         try:
             p = _pl._plan_one(model, q, tau, targets, device, ctx["nontarget"], False, ctx["exact"], budget,
                               warm, None, nominal=nominal, verify=False)
@@ -958,7 +964,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
         pending[i] = False
         done(one(i))
         if fast and last_feasible is not False:  # the planner proved it: the certified tree, for the points around
-            verdict, tree, nodes = task.prove(al)
+            verdict, tree, nodes = task.prove(al, limit=min(task.max_nodes, _TREE_NODES))
             stats["proof_nodes"] += nodes
             if verdict == "infeasible" and tree is not None:
                 stats["trees"] += 1

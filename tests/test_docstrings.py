@@ -12,6 +12,7 @@ MODULES = [
     "pmfc", "pmfc.model", "pmfc.estimation", "pmfc.response", "pmfc.kkt", "pmfc.paths",
     "pmfc.skeleton", "pmfc.bundled", "pmfc.errors", "pmfc.plot", "pmfc.solvers",
     "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.io.devicefile", "pmfc.cli", "pmfc.planning", "pmfc.device",
+    "pmfc.feasibility",
     "pmfc.targets", "pmfc.orthosis", "pmfc.sweeping", "pmfc.coupling", "pmfc.control", "pmfc.simulation",
     "pmfc.checking", "pmfc.io.orthosisfile", "pmfc.io.mujoco",
 ]

@@ -273,11 +273,13 @@ def test_search_limit_is_undecided_never_infeasible():
     model, device, taus, _ = problem()
     f0 = pmfc.estimate(model, np.zeros(7), taus[0]).forces
     a, b = (model.muscles[j] for j in np.flatnonzero(f0 > 1e-3 * model.fmax)[:2])
+    # x4 is infeasible: pmfc.plan proves it in 21 boxes of its torque search; 5 decide nothing.
     res = sweep(model, postures=np.zeros(7), tau=taus[0], targets={a: 1.0, b: [1.0, 4.0]}, device=device,
-                max_nodes=25, progress=False)
+                max_nodes=5, progress=False)
     st = res.status.values.ravel()
     assert st[0] == "feasible" and st[1] == "undecided"
-    assert "max_nodes=25" in str(res.reason.values.ravel()[1])
+    assert "max_nodes=5" in str(res.reason.values.ravel()[1])
+    assert pmfc.plan(model, np.zeros(7), taus[0], {a: 1.0, b: 4.0}, device=device).status == "infeasible"
     assert bool(np.isnan(res.forces.values.reshape(2, -1)[1]).all())
 
 

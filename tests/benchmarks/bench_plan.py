@@ -71,7 +71,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--plans", type=int, default=50)
     ap.add_argument("--nested", type=int, default=3)
-    ap.add_argument("--max-nodes", type=int, default=5000, help="search limit per plan")
+    ap.add_argument("--max-nodes", type=int, default=50000, help="search limit per plan (boxes, then nodes)")
     ap.add_argument("--frames", type=int, default=500, help="frames of the trajectory part")
     args = ap.parse_args()
     model, device, taus, rng = problem()
@@ -86,25 +86,36 @@ def main() -> None:
     print(f"50 muscles x 7 joints, 3 targets ({args.plans} plans each)")
     for label, dev in (("ideal device", None), ("8 bounded actuators", device)):
         t0 = time.perf_counter()
-        verdicts, nodes = [], []
+        verdicts, nodes, times, boxes = [], [], [], []
         for t, tg in jobs[: args.plans]:
+            t1 = time.perf_counter()
             try:
                 p = pmfc.plan(model, q, t, tg, device=dev, max_nodes=args.max_nodes)
                 verdicts.append(p.status)
                 nodes.append(p.certificate["nodes"])
+                boxes.append(p.certificate.get("torque_boxes", 0))
             except RuntimeError:  # the search limit: no verdict
                 verdicts.append("no verdict (node limit)")
                 nodes.append(args.max_nodes)
+                boxes.append(args.max_nodes)
+            times.append(time.perf_counter() - t1)
         t_pmfc = (time.perf_counter() - t0) / args.plans
-        print(f"  pmfc.plan, {label}: {t_pmfc * 1e3:9.2f} ms/plan {1 / t_pmfc:9.1f} plans/s; nodes median "
+        print(f"  pmfc.plan, {label}: {t_pmfc * 1e3:9.2f} ms/plan {1 / t_pmfc:9.1f} plans/s; pattern nodes median "
               f"{int(np.median(nodes))}, max {max(nodes)}; verdicts: "
               + ", ".join(f"{v} {verdicts.count(v)}" for v in sorted(set(verdicts))))
+        for v in sorted(set(verdicts)):
+            tv = np.array([x for x, w in zip(times, verdicts, strict=True) if w == v]) * 1e3
+            bv = [b for b, w in zip(boxes, verdicts, strict=True) if w == v]
+            print(f"    {v}: median {np.median(tv):.2f} ms, max {tv.max():.1f} ms; torque-search boxes max {max(bv)}")
+        ok_times = [x for x, w in zip(times, verdicts, strict=True) if w == "feasible"]
+        t_feasible = float(np.mean(ok_times)) if ok_times else float("nan")
     t0 = time.perf_counter()
     nested_ok = [nested(model, device, t, tg) for t, tg in jobs[: args.nested]]
     t_nested = (time.perf_counter() - t0) / args.nested
     print(f"  nested SLSQP + cvxpy, bounded device: {t_nested * 1e3:9.1f} ms/plan ({args.nested} plans); "
           f"targets met: {sum(nested_ok)} of {len(nested_ok)}")
-    print(f"  ratio (last pmfc row): pmfc is {t_nested / t_pmfc:.2f}x the nested way's speed")
+    print(f"  ratio (last pmfc row, all verdicts): pmfc is {t_nested / t_pmfc:.2f}x the nested way's speed; "
+          f"feasible plans alone {t_nested / t_feasible:.0f}x (the nested way proves nothing infeasible)")
     trajectory(model, device, taus, args.frames, args.max_nodes, t_nested)
 
 
@@ -134,6 +145,14 @@ def trajectory(model, device, taus, T, max_nodes, t_nested):
         print(f"  batch, {label}: {t_batch * 1e3:7.3f} ms/frame {1 / t_batch:8.1f} plans/s; single-posture loop "
               f"{t_loop * 1e3:7.3f} ms/plan (first {n} frames): {t_loop / t_batch:.1f}x; nested way "
               f"{t_nested / t_batch:.0f}x; verdicts " + ", ".join(f"{v} {st.count(v)}" for v in sorted(set(st))))
+        ok = np.flatnonzero([p.feasible for p in plans])
+        if 0 < len(ok) < T:  # the feasible frames alone, batched: the throughput of plans proper
+            t0 = time.perf_counter()
+            pmfc.plan(model, Q[ok], Tau[ok], targets, device=dev, max_nodes=max_nodes)
+            t_ok = (time.perf_counter() - t0) / len(ok)
+            print(f"    the {len(ok)} feasible frames alone: {t_ok * 1e3:7.3f} ms/frame {1 / t_ok:8.1f} plans/s; "
+                  f"nested way {t_nested / t_ok:.0f}x; the infeasible ones (proofs) "
+                  f"{(t_batch * T - t_ok * len(ok)) / (T - len(ok)) * 1e3:.0f} ms/frame")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,445 @@
+r"""Whether bounded device forces can make the wearer's optimum hit the targets.
+
+The planner (:mod:`pmfc.planning`) searches muscle patterns; with a bounded device its
+relaxations are weak and an infeasible verdict could take 10⁵ nodes. This module decides
+the same question by a branch and bound over the *wearer's torque* instead, whose
+relaxations tighten quadratically with the size of a region.
+
+In the planner's scaled variables (activations ``a``, torque ``B a``, the wearer's cost
+``f0(a) = sum_k c_k a_k^2``) the free targets' equalities ``h_j(nu) = alpha_j`` say
+that the joint multiplier lies in the affine set ``L = {nu_p + Z y}``, with ``Z``
+orthonormal and ``nu_p`` orthogonal to it. Split the wearer's torque as
+``tau_h = U w + Z s`` (``U`` the orthogonal complement of ``Z``) and let
+
+.. math::
+
+    f(a) = \sum_k c_k a_k^2 - \nu_p^T B a, \qquad
+    m(s) = \min_{0 \le a \le 1} \{ f(a) : Z^T B a = s \}.
+
+``m`` is convex in ``s``, and for every ``a`` in the box ``f(a) >= m(Z^T B a)``. Equality
+holds exactly when ``a`` is the wearer's optimum for the torque ``B a`` *and* its
+multiplier lies in ``L``, i.e. when the wearer's own answer to ``B a`` meets the
+targets (the multiplier of ``w`` is ``U^T nu = U^T nu_p``). So targets are reachable iff
+
+.. math::
+
+    \min \{\, f(a) - m(Z^T B a) \;:\; B a + E p = \tau_{task},\ a_T = \alpha_T,\
+    0 \le a \le 1,\ p_{min} \le p \le p_{max} \,\} = 0,
+
+a difference of convex functions whose concave part lives in ``s``; the balance keeps
+``s = Z^T (tau - E p)`` in an affine set of dimension ``r = rank(Z^T E) <= D`` (``D = J
+- rank`` of the targets), and the boxes are boxes of its ``r`` coordinates ``t``.
+
+Every pattern's Hessian of ``m`` is at least ``G = (X^T X)^-1`` with ``X = (2C)^-1/2 B^T
+Z`` (all muscles free), so ``m = q + (m - q)`` with ``q(s) = s^T G s / 2`` and ``m - q``
+convex, while ``f(a) - q(Z^T B a)`` is still convex in ``a``. Over a box, ``m - q`` lies
+below the concave envelope of its values at the box's vertices; with that envelope in
+place of ``m - q`` the gap's minimum is a convex QP, a lower bound of the gap on the
+box, whose error shrinks with the square of the box and with the curvature ``m`` has
+beyond ``q``. A box is pruned when the bound is positive; the bound is the convexity
+(first-order) inequality at the QP's answer, minimised over the box, which holds for any
+point and multipliers, so solver tolerances cannot make it optimistic. Where the
+wearer's pattern (each muscle at zero, free or saturated) is the same at every vertex of
+a box, ``m`` is one quadratic on the whole box, the wearer's answer is affine in ``s``
+there and the box is decided exactly by an LP; the pattern at each bound's point is
+also tried over its whole region (one LP), which finds most plans at once. Boxes are
+split at the middle of the edge along which the envelope errs most (``m - q``'s
+curvature times the edge squared, in the pattern at the bound's point). A vertex outside
+``m``'s domain (no activations make that ``s``) gives no bound: such a box is first
+shrunk to the bounding box of its balance (LPs).
+
+The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
+then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
+to the solvers' rounding: boxes are pruned on bounds above 1e-9 of the gap's scale, the
+vertex values of ``m`` come from points that make their ``s`` to 1e-11, and HiGHS's LP
+verdicts hold to 1e-9. "undecided" (the box limit) hands the question back to the pattern search.
+"""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+ZERO, FREE, SAT = -1, 0, 1
+_REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
+_ACT_TOL = 1e-9  # an activation this close to 0 or 1 is at the bound
+_REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The verdict of :func:`decide`.
+
+    Attributes
+    ----------
+    verdict : str
+        ``"feasible"``, ``"infeasible"`` or ``"undecided"``.
+    pattern : numpy.ndarray or None
+        ``(N,)`` muscle states (ZERO -1, FREE 0, SAT 1) of a reachable wearer's answer,
+        with ``"feasible"``.
+    boxes : int
+        Boxes of ``s`` examined.
+    exact_boxes : int
+        Boxes decided exactly by the one-pattern LP.
+    """
+
+    verdict: str
+    pattern: np.ndarray | None
+    boxes: int
+    exact_boxes: int
+
+
+class _Search:
+    def __init__(self, B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.ndarray,
+                 p_lo: np.ndarray, p_hi: np.ndarray, tau: np.ndarray, idx: np.ndarray, alpha: np.ndarray):
+        self.B, self.c, self.Z, self.E = B, c, Z, E
+        self.p_lo, self.p_hi, self.tau, self.idx, self.alpha = p_lo, p_hi, tau, idx, alpha
+        self.N, self.K, self.D = B.shape[1], E.shape[1], Z.shape[1]
+        self.g = B.T @ nu_p  # f(a) = sum c a^2 - g^T a
+        self.BZ = B.T @ Z  # (N, D): s = BZ^T a
+        # The balance keeps s = Z^T (tau - E p) in an affine set of dimension r = rank(Z^T E):
+        # s = s_tau + W t with W orthonormal. The boxes live in t.
+        U_, sv, _ = np.linalg.svd(Z.T @ E, full_matrices=False) if self.D else (np.zeros((0, 0)), np.zeros(0), None)
+        self.r = int(np.sum(sv > 1e-12 * max(1.0, float(sv.max(initial=0.0)))))
+        self.W = U_[:, :self.r]
+        zt = Z.T @ tau
+        self.s_tau = zt - self.W @ (self.W.T @ zt)
+        # m's least curvature: every pattern's Hessian is (X_F^T X_F)^-1 >= (X^T X)^-1 = G, with
+        # X = (2C)^-1/2 BZ; f(a) - q(BZ^T a) has the Hessian S (I - Q Q^T) S >= 0 (S = (2C)^1/2, X = Q R).
+        S_ = np.sqrt(2.0 * c)
+        X = self.BZ / S_[:, None]
+        self.G = np.zeros((self.D, self.D))
+        self.P_a = np.diag(2.0 * c)
+        if self.D:
+            Q_, R_ = np.linalg.qr(X)
+            sv = np.linalg.svd(R_, compute_uv=False)
+            if sv.min() > 1e-8 * sv.max():
+                Ri = np.linalg.inv(R_)
+                self.G = Ri @ Ri.T
+                SQ = S_[:, None] * Q_
+                self.P_a = self.P_a - SQ @ SQ.T
+        self.scale = 1.0 + float(np.sum(c)) + float(np.abs(self.g).sum())  # bounds |f| on the box
+        self.cache: dict[tuple[float, ...], tuple[float, np.ndarray | None]] = {}
+        self._laws: dict[bytes, dict[str, Any] | None] = {}
+        self.tried: set[bytes] = set()
+
+    def f(self, a: np.ndarray) -> float:
+        return float(self.c @ a**2 - self.g @ a)
+
+    # -- m(s): the wearer's least cost with the Z-part of the torque fixed ---------------
+    def m(self, s: np.ndarray) -> tuple[float, np.ndarray | None]:
+        """``(upper bound of m(s), its minimiser)``; ``(inf, None)`` outside m's domain or unsolved."""
+        key = tuple(float(v) for v in s)
+        if key in self.cache:
+            return self.cache[key]
+        N = self.N
+        if self.D == 0:  # no equality: the box QP is separable
+            a = np.clip(self.g / (2.0 * self.c), 0.0, 1.0)
+            self.cache[key] = (self.f(a), a)
+            return self.cache[key]
+        prob = qpsolvers.Problem(np.diag(2.0 * self.c), -self.g, None, None, self.BZ.T.copy(), np.asarray(s, float),
+                                 np.zeros(N), np.ones(N))
+        out: tuple[float, np.ndarray | None] = (np.inf, None)
+        try:
+            sol = qpsolvers.solve_problem(prob, solver="daqp", primal_tol=1e-11)
+        except Exception:  # noqa: BLE001 - no value: the box is split, never pruned on it
+            sol = None
+        if sol is not None and sol.found and sol.x is not None:
+            a = np.clip(np.asarray(sol.x), 0.0, 1.0)
+            # An upper bound of m(s) only at a point that makes s (to rounding): else no value.
+            if np.abs(self.BZ.T @ a - s).max(initial=0.0) <= 1e-11 * (1.0 + np.abs(s).max(initial=0.0)):
+                out = (self.f(a), a)
+        self.cache[key] = out
+        return out
+
+    # -- the root box ----------------------------------------------------------------------
+    def _lp_rows(self) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]:
+        N, K, T = self.N, self.K, len(self.idx)
+        A = np.zeros((self.B.shape[0] + T, N + K))
+        A[:self.B.shape[0], :N] = self.B
+        A[:self.B.shape[0], N:] = self.E
+        A[self.B.shape[0] + np.arange(T), self.idx] = 1.0
+        b = np.concatenate([self.tau, self.alpha])
+        bounds = [(0.0, 1.0)] * N + list(zip(self.p_lo.tolist(), self.p_hi.tolist(), strict=True))
+        return A, b, bounds
+
+    def root_box(self) -> tuple[np.ndarray, np.ndarray] | str:
+        """Bounds of ``t`` over the balance with free activations; "infeasible" / "undecided"."""
+        if self.r == 0:  # no t at all: one feasibility LP
+            A, b, bounds = self._lp_rows()
+            res = linprog(np.zeros(self.N + self.K), A_eq=A, b_eq=b, bounds=bounds, method="highs")
+            return "infeasible" if res.status == 2 else "undecided" if res.status != 0 else (np.zeros(0), np.zeros(0))
+        return self.tighten(None, None)
+
+    def tighten(self, lo: np.ndarray | None, hi: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | str:
+        """The bounding box of ``t`` over the balance (within ``[lo, hi]`` when given): 2 r LPs."""
+        A, b, bounds = self._lp_rows()
+        BW = self.BZ @ self.W  # t = W^T (s - s_tau) = BW^T a, as W^T s_tau = 0
+        rows = np.hstack([BW.T, np.zeros((self.r, self.K))])
+        G = hh = None
+        if lo is not None and hi is not None:
+            G, hh = np.vstack([rows, -rows]), np.concatenate([hi, -lo])
+        out_lo, out_hi = np.zeros(self.r), np.zeros(self.r)
+        for i in range(self.r):
+            for sign, out in ((1.0, out_lo), (-1.0, out_hi)):
+                res = linprog(sign * rows[i], A_ub=G, b_ub=hh, A_eq=A, b_eq=b, bounds=bounds, method="highs")
+                if res.status == 2:
+                    return "infeasible"
+                if res.status != 0:
+                    return "undecided"
+                v = sign * float(res.fun)
+                out[i] = v - 1e-9 * (1.0 + abs(v)) * sign
+        if lo is not None and hi is not None:
+            out_lo, out_hi = np.maximum(out_lo, lo), np.minimum(out_hi, hi)
+        return out_lo, out_hi
+
+    # -- bounds ----------------------------------------------------------------------------
+    def lower_bound(self, V: np.ndarray, mv: np.ndarray) -> tuple[float, np.ndarray | None]:
+        """A valid lower bound of ``f(a) - m(s)`` on the box with vertices ``V``, and the QP's ``a``.
+
+        ``m = q + (m - q)`` with ``q(s) = s^T G s / 2`` its least curvature; ``m - q`` is
+        convex and lies below the concave envelope of its vertex values (weights
+        ``lambda``), while ``f(a) - q(Z^T B a)`` stays convex. ``(inf, None)`` when the box
+        holds no point of the balance (HiGHS's verdict).
+        """
+        B, E, N, K, D = self.B, self.E, self.N, self.K, self.D
+        nV = len(V)
+        n = N + K + nV
+        J, T = B.shape[0], len(self.idx)
+        P0 = np.zeros((n, n))
+        P0[:N, :N] = self.P_a
+        rv = mv - 0.5 * np.einsum("vi,ij,vj->v", V, self.G, V)
+        q = np.concatenate([-self.g, np.zeros(K), -rv])
+        A = np.zeros((J + T + D + 1, n))
+        A[:J, :N], A[:J, N:N + K] = B, E
+        A[J + np.arange(T), self.idx] = 1.0
+        A[J + T:J + T + D, :N] = self.BZ.T
+        A[J + T:J + T + D, N + K:] = -V.T
+        A[-1, N + K:] = 1.0
+        b = np.concatenate([self.tau, self.alpha, np.zeros(D), [1.0]])
+        lb = np.concatenate([np.zeros(N), self.p_lo, np.zeros(nV)])
+        ub = np.concatenate([np.ones(N), self.p_hi, np.ones(nV)])
+        P = P0 + _REG * np.eye(n)  # strictly convex for DAQP
+        sol = None
+        # DAQP first; on the degenerate boxes it gives up on, the interior-point Clarabel
+        # (the bound below holds for any point and multipliers: an inexact solve costs tightness only).
+        for solver in ("daqp", "clarabel"):
+            prob = qpsolvers.Problem(P, q, None, None, A, b, lb, ub)
+            if solver == "clarabel":
+                prob = qpsolvers.Problem(sp.csc_matrix(P), q, None, None, sp.csc_matrix(A), b, lb, ub)
+            try:
+                with warnings.catch_warnings():  # Clarabel warns of every status it reports
+                    warnings.simplefilter("ignore")
+                    sol = qpsolvers.solve_problem(prob, solver=solver)
+            except Exception:  # noqa: BLE001 - the next solver, or decided below
+                sol = None
+            if sol is not None and sol.found and sol.x is not None and sol.y is not None:
+                break
+            sol = None
+        if sol is None:
+            if not _lp_feasible(A, b, lb, ub):
+                return np.inf, None
+            return -np.inf, None
+        # The objective phi (with P0, no proximal term) is convex: for every x of the box with
+        # A x = b and any multipliers y,
+        #   phi(x) >= phi(x^) + (grad phi(x^) + A^T y)^T (x - x^) - y^T (b - A x^),
+        # and the linear term's least value over the box is a sum of endpoint minima.
+        x = np.clip(np.asarray(sol.x), lb, ub)
+        y = np.asarray(sol.y)
+        best = -np.inf
+        phi = float(0.5 * x @ P0 @ x + q @ x)
+        for yy in (y, -y):  # either sign convention of the multipliers: both bounds are valid
+            d = P0 @ x + q + A.T @ yy
+            lin = np.minimum(d * (lb - x), d * (ub - x)).sum()
+            best = max(best, phi + float(lin) - float(yy @ (b - A @ x)))
+        return best, x[:N]
+
+    # -- one pattern ------------------------------------------------------------------------
+    def affine(self, pattern: np.ndarray) -> dict[str, Any] | None:
+        """The wearer's answer ``h(s) = Hs s + h0`` inside the region of one pattern (None if degenerate)."""
+        key = pattern.tobytes()
+        if key in self._laws:
+            return self._laws[key]
+        free, sat, zero = pattern == FREE, pattern == SAT, pattern == ZERO
+        BZf = self.BZ[free]
+        K_f = (BZf.T / (2.0 * self.c[free])) @ BZf  # (D, D)
+        law: dict[str, Any] | None = None
+        if not self.D or np.linalg.matrix_rank(K_f) == self.D:
+            Ki = np.linalg.inv(K_f) if self.D else np.zeros((0, 0))
+            # s = BZ_sat^T 1 + BZ_f^T (2 C_f)^-1 (g_f + BZ_f y)  =>  y = Ki (s - s0)
+            s0 = self.BZ[sat].sum(axis=0) + BZf.T @ (self.g[free] / (2.0 * self.c[free]))
+            Hs = (self.BZ @ Ki) / (2.0 * self.c)[:, None]
+            h0 = (self.g - self.BZ @ (Ki @ s0)) / (2.0 * self.c)
+            law = {"pattern": pattern, "curvature": self.W.T @ (Ki - self.G) @ self.W,  # of m - q, in t
+                   "free": free, "sat": sat, "zero": zero, "Hs": Hs, "h0": h0,
+                   "As": np.where(free[:, None], Hs, 0.0), "a0": np.where(free, h0, np.where(sat, 1.0, 0.0))}
+        self._laws[key] = law
+        return law
+
+    @staticmethod
+    def covers(law: dict[str, Any], V: np.ndarray) -> bool:
+        """Whether the pattern's region holds every vertex of a box (then the whole box: it is convex)."""
+        h = V @ law["Hs"].T + law["h0"]
+        free, zero, sat = law["free"], law["zero"], law["sat"]
+        return bool(np.all(h[:, free] >= -_REGION_TOL) and np.all(h[:, free] <= 1.0 + _REGION_TOL)
+                    and np.all(h[:, zero] <= _REGION_TOL) and np.all(h[:, sat] >= 1.0 - _REGION_TOL))
+
+    def points(self, T: np.ndarray) -> np.ndarray:
+        """``s = s_tau + W t`` for the rows of ``T``."""
+        return self.s_tau + T @ self.W.T
+
+    def balances(self, law: dict[str, Any], lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> bool:
+        """Whether some ``t`` (in the box ``[lo, hi]``, else in the pattern's whole region) balances.
+
+        The targets need no rows: their moment arms are orthogonal to Z, so h_T = g_T / 2c_T
+        = alpha_T whatever s (rows of rounding-level entries, scaled up, would break that).
+        """
+        As, a0 = law["As"] @ self.W, law["a0"] + law["As"] @ self.s_tau  # a(t) = As t + a0
+        A = np.hstack([self.B @ As, self.E])
+        b = self.tau - self.B @ a0
+        G = h = None
+        if lo is None or hi is None:  # the region's own inequalities on t
+            Hs, h0 = law["Hs"] @ self.W, law["h0"] + law["Hs"] @ self.s_tau
+            free, zero, sat = law["free"], law["zero"], law["sat"]
+            Gs = np.vstack([Hs[free], -Hs[free], Hs[zero], -Hs[sat]])
+            G = np.hstack([Gs, np.zeros((len(Gs), self.K))])
+            h = np.concatenate([1.0 - h0[free], h0[free], -h0[zero], h0[sat] - 1.0])
+            keep = np.abs(Gs).max(axis=1, initial=0.0) > 1e-12  # rows of a muscle that s cannot move
+            if np.any(h[~keep] < -_REGION_TOL):
+                return False
+            G, h = G[keep], h[keep]
+            lo, hi = np.full(self.r, -np.inf), np.full(self.r, np.inf)
+        lb = np.concatenate([lo, self.p_lo])
+        ub = np.concatenate([hi, self.p_hi])
+        return _lp_feasible(A, b, lb, ub, G, h)
+
+
+def _lp_feasible(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                 G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool:
+    """HiGHS's verdict on ``A x = b, G x <= h, lb <= x <= ub`` (rows scaled to unit size, 1e-9 tolerance)."""
+    def scaled(M: np.ndarray | None, v: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+        if M is None or v is None or M.shape[0] == 0:
+            return None, None
+        s = np.abs(M).max(axis=1, initial=0.0)
+        s = np.where(s > 0, s, 1.0)
+        return M / s[:, None], v / s
+
+    Aeq, beq = scaled(A, b)
+    Gub, hub = scaled(G, h)
+    bounds = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi)
+              for lo, hi in zip(lb.tolist(), ub.tolist(), strict=True)]
+    for method, options in (("highs", {"presolve": False}), ("highs", {}), ("highs-ipm", {})):
+        res = linprog(np.zeros(A.shape[1]), A_ub=Gub, b_ub=hub, A_eq=Aeq, b_eq=beq, bounds=bounds, method=method,
+                      options={"primal_feasibility_tolerance": 1e-9, **options})
+        if res.status in (0, 2):
+            return res.status == 0
+    return True  # undecided: never prune on it
+
+
+def _pattern(a: np.ndarray) -> np.ndarray:
+    return np.where(a <= _ACT_TOL, ZERO, np.where(a >= 1.0 - _ACT_TOL, SAT, FREE)).astype(np.int8)
+
+
+def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.ndarray, p_lo: np.ndarray,
+           p_hi: np.ndarray, tau: np.ndarray, idx: np.ndarray, alpha: np.ndarray, *,
+           max_boxes: int = 20_000) -> Decision:
+    r"""Decide whether the targets are reachable (see the module's docstring).
+
+    Parameters
+    ----------
+    B : numpy.ndarray
+        ``(J, N)`` scaled moment arms ``A diag(fmax)`` [N·m per unit activation].
+    c : numpy.ndarray
+        ``(N,)`` weights of the wearer's cost ``sum c_k a_k^2`` (``(fmax / (sigma PCSA))^2``).
+    nu_p : numpy.ndarray
+        ``(J,)`` the least-norm multiplier meeting the free targets (orthogonal to ``Z``).
+    Z : numpy.ndarray
+        ``(J, D)`` orthonormal basis of the multipliers the targets leave free.
+    E : numpy.ndarray
+        ``(J, K)`` device torque per unit of its (scaled) actuator variables.
+    p_lo, p_hi : numpy.ndarray
+        ``(K,)`` finite bounds of the actuator variables.
+    tau : numpy.ndarray
+        ``(J,)`` task torque [N·m].
+    idx : numpy.ndarray
+        Target muscles' indices; every target must be free (``0 < alpha < 1``).
+    alpha : numpy.ndarray
+        Their target activations.
+    max_boxes : int
+        Boxes examined before the verdict is "undecided".
+
+    Returns
+    -------
+    Decision
+    """
+    S = _Search(B, c, nu_p, Z, E, p_lo, p_hi, tau, np.asarray(idx, dtype=int), np.asarray(alpha, dtype=float))
+    root = S.root_box()
+    if root == "infeasible":
+        return Decision("infeasible", None, 0, 0)
+    if isinstance(root, str):
+        return Decision("undecided", None, 0, 0)
+    lo0, hi0 = root
+    width0 = np.where(hi0 - lo0 > 0, hi0 - lo0, 1.0)
+    tol = 1e-9 * S.scale
+    stack = [(lo0, hi0, True)]
+    boxes = exact = 0
+    while stack:
+        if boxes >= max_boxes:
+            return Decision("undecided", None, boxes, exact)
+        lo, hi, tight = stack.pop()
+        boxes += 1
+        curv = None
+        Tv = np.array(list(itertools.product(*zip(lo.tolist(), hi.tolist(), strict=True))), dtype=float)
+        V = S.points(Tv.reshape(len(Tv), S.r))  # the box's vertices in s
+        vals = [S.m(v) for v in V]
+        mv = np.array([v for v, _ in vals])
+        if not tight and not np.all(np.isfinite(mv)):
+            # A vertex outside m's domain gives no bound: first shrink the box to the balance.
+            shrunk = S.tighten(lo, hi)
+            if shrunk == "infeasible":
+                continue
+            if not isinstance(shrunk, str):
+                stack.append((shrunk[0], shrunk[1], True))
+                continue
+        first = vals[0][1]
+        if first is not None and all(a is not None and np.array_equal(_pattern(a), _pattern(first)) for _, a in vals):
+            law = S.affine(_pattern(first))
+            if law is not None and S.covers(law, V):  # one quadratic m on the box: decided exactly
+                exact += 1
+                if S.balances(law, lo, hi):
+                    return Decision("feasible", law["pattern"], boxes, exact)
+                continue
+        if np.all(np.isfinite(mv)):
+            bound, a = S.lower_bound(V, mv)
+            if bound > tol:
+                continue
+            if a is not None:  # the bound's point: is its wearer's pattern a plan somewhere?
+                _, a_m = S.m(S.BZ.T @ a)
+                if a_m is not None:
+                    pat = _pattern(a_m)
+                    law = S.affine(pat)
+                    if pat.tobytes() not in S.tried:
+                        S.tried.add(pat.tobytes())
+                        if law is not None and S.balances(law):
+                            return Decision("feasible", pat, boxes, exact)
+                    if law is not None:  # split where the envelope errs most
+                        curv = np.diag(law["curvature"])
+        if S.r == 0:  # a single point that is neither pruned nor decided
+            return Decision("undecided", None, boxes, exact)
+        k = int(np.argmax((hi - lo) / width0))
+        if curv is not None:
+            k = int(np.argmax(np.abs(curv) * (hi - lo) ** 2))
+            curv = None
+        mid = 0.5 * (lo[k] + hi[k])
+        upper_lo, lower_hi = lo.copy(), hi.copy()
+        upper_lo[k] = lower_hi[k] = mid
+        stack.append((upper_lo, hi, False))
+        stack.append((lo, lower_hi, False))
+    return Decision("infeasible", None, boxes, exact)

@@ -1,0 +1,157 @@
+"""The torque-space verdict for bounded devices (pmfc.feasibility)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+import pmfc
+from pmfc import feasibility, planning
+
+
+def _problem(model, q, tau, targets, device):
+    """The planner's scaled problem (as pmfc.plan builds it) and the data decide() takes."""
+    caught = {}
+    real = planning._solve_node
+
+    def spy(pb, states, stats):
+        if pb.fixed and "pb" not in caught:
+            caught["pb"] = pb
+        return real(pb, states, stats)
+
+    planning._solve_node = spy
+    try:
+        pmfc.plan(model, q, tau, targets, device=device)
+    finally:
+        planning._solve_node = real
+    return caught.get("pb")
+
+
+def _args(pb):
+    idx = np.array(list(pb.fixed), dtype=int)
+    return (pb.B, pb.c, pb.nu_p, pb.Z, pb.E, pb.p_lo, pb.p_hi, pb.tau, idx,
+            np.array([pb.fixed[j] for j in idx]))
+
+
+def _random_case(seed, N=12, M=4, K=5, n_t=2):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.7)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+    tau = (rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T
+    f0 = pmfc.estimate(model, np.zeros(M), tau).forces
+    active = np.flatnonzero(f0 > 1e-3 * model.fmax)
+    chosen = rng.choice(active, min(n_t, len(active)), replace=False)
+    targets = {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}
+    return model, tau, targets, device
+
+
+def test_lower_bound_never_exceeds_the_gap():
+    """Over random boxes, the bound is below f(a) - m(Z^T B a) at points of the box's balance."""
+    model, tau, targets, device = _random_case(3)
+    pb = _problem(model, np.zeros(4), tau, targets, device)
+    assert pb is not None
+    S = feasibility._Search(*_args(pb))
+    root = S.root_box()
+    assert not isinstance(root, str)
+    lo0, hi0 = root
+    rng = np.random.default_rng(0)
+    A, b, bounds = S._lp_rows()
+    checked = 0
+    for _ in range(30):
+        u, v = np.sort(rng.uniform(size=(2, S.D)), axis=0)
+        lo, hi = lo0 + u * (hi0 - lo0), lo0 + (u + 0.5 * (v - u) + 0.2) * (hi0 - lo0)
+        hi = np.minimum(hi, hi0)
+        V = np.array(list(itertools.product(*zip(lo, hi, strict=True))))
+        mv = np.array([S.m(x)[0] for x in V])
+        if not np.all(np.isfinite(mv)):
+            continue
+        bound, _ = S.lower_bound(V, mv)
+        # Points of the box's balance: LPs with random objectives, s kept in the box.
+        rows = np.hstack([S.BZ.T, np.zeros((S.D, S.K))])
+        for _ in range(5):
+            res = linprog(rng.normal(size=A.shape[1]), A_ub=np.vstack([rows, -rows]), b_ub=np.r_[hi, -lo],
+                          A_eq=A, b_eq=b, bounds=bounds, method="highs")
+            if res.status != 0:
+                assert bound == np.inf
+                break
+            a = np.clip(res.x[:S.N], 0, 1)
+            gap = S.f(a) - S.m(S.BZ.T @ a)[0]
+            assert bound <= gap + 1e-9, (bound, gap)
+            checked += 1
+    assert checked >= 20
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.integers(6, 12), st.integers(2, 4), st.integers(2, 5), st.integers(1, 3))
+def test_verdict_agrees_with_the_exhaustive_pattern_search(seed, N, M, K, n_t):
+    """decide() against pmfc.plan(exact=True)'s exhaustive branch and bound over patterns."""
+    model, tau, targets, device = _random_case(seed, N, M, K, min(n_t, M))
+    q = np.zeros(M)
+    pb = _problem(model, q, tau, targets, device)
+    if pb is None or not all(0.0 < al < 1.0 for al in pb.fixed.values()):
+        return  # no search needed, or targets the torque search leaves to the pattern search
+    d = feasibility.decide(*_args(pb))
+    exact = pmfc.plan(model, q, tau, targets, device=device, exact=True)
+    assert d.verdict != "undecided"
+    assert (d.verdict == "feasible") == exact.feasible, (d, exact.status)
+    if d.verdict == "feasible":  # the pattern is a plan: its node QP is feasible
+        states = d.pattern.copy()
+        states[list(pb.fixed)] = planning.FREE
+        stats = {"nodes": 0, "pruned_infeasible": 0}
+        assert planning._solve_node(pb, states, stats) is not None
+
+
+def test_a_plan_that_the_pattern_search_could_not_decide():
+    """A 50 x 7 case of the benchmark: 99,000 pattern nodes (131 s) before; now a box proof."""
+    rng = np.random.default_rng(0)
+    M, N, K = 7, 50, 8
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+    taus = [(rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T for _ in range(200)]
+    jobs = []
+    for t in taus[:12]:
+        f0 = pmfc.estimate(model, np.zeros(M), t).forces
+        chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
+        jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+    tau, targets = jobs[11]  # instance 11 of tests/benchmarks/bench_plan.py
+    p = pmfc.plan(model, np.zeros(M), tau, targets, device=device, max_nodes=5000)
+    assert p.status == "infeasible"
+    assert p.certificate["proof"] == "torque boxes"
+    assert p.certificate["torque_boxes"] < 5000
+    assert any("device force limits" in r for r in p.reasons)
+
+
+def test_decide_without_free_multipliers():
+    """As many independent targets as joints: s is a point, one LP decides."""
+    model, tau, _, device = _random_case(5, N=8, M=2, K=3)
+    f0 = pmfc.estimate(model, np.zeros(2), tau).forces
+    on = np.flatnonzero(f0 > 1e-3 * model.fmax)[:2]
+    for ratio in (1.0, 1.02, 3.0):
+        targets = {model.muscles[j]: ratio for j in on}
+        pb = _problem(model, np.zeros(2), tau, targets, device)
+        if pb is None or not all(0.0 < al < 1.0 for al in pb.fixed.values()):
+            continue
+        assert pb.Z.shape[1] == 0
+        d = feasibility.decide(*_args(pb))
+        exact = pmfc.plan(model, np.zeros(2), tau, targets, device=device, exact=True)
+        assert (d.verdict == "feasible") == exact.feasible
+        if ratio == 1.0:  # the nominal state itself, with zero assist
+            assert d.verdict == "feasible"
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_plans_through_the_torque_search_verify(seed):
+    """Plans whose first guesses failed and the torque search found are certified like any other."""
+    model, tau, targets, device = _random_case(seed, N=20, M=5, K=6, n_t=3)
+    p = pmfc.plan(model, np.zeros(5), tau, targets, device=device)
+    exact = pmfc.plan(model, np.zeros(5), tau, targets, device=device, exact=True)
+    assert p.status == exact.status
+    if p.feasible:
+        assert p.verify().ok
