@@ -484,15 +484,18 @@ def _parse_range_target(text: str, model: Any) -> tuple[str, Any]:
 def _add_sweep(sub: Any) -> None:
     p = sub.add_parser(
         "sweep",
-        help="map where the targets are feasible over a grid of target ratios",
+        help="map where the targets are feasible over a grid of target ratios and joint angles",
         description=(
-            "Sweep with pmfc.sweep: pmfc.plan's verdict at every point of the grid of target ratios (the "
-            "cartesian product of the --target ranges), in one posture with the --hand-load weight. Prints the "
-            "number of points, the share feasible, the undecided points and the time; writes the result as "
-            "netCDF (pmfc.save_sweep) and the feasibility map (pmfc.plot.feasibility_map)."
+            "Sweep with pmfc.sweep: pmfc.plan's verdict at every point of the grid (the cartesian product of "
+            "the --target ranges and of the joint-angle ranges in --posture, e.g. elbow=30:120:19 [deg]) with the "
+            "--hand-load weight. Prints the number of points, the share feasible, the undecided points and the "
+            "time; writes the result as netCDF (pmfc.save_sweep) and the feasibility map "
+            "(pmfc.plot.feasibility_map)."
         ),
-        epilog="example: pmfc sweep --posture elbow=90 --hand-load 19.8 --target BIClong=0.85:1.15:31 "
-               "--target TRIlat=0.85:1.15:31 --device orthosis4 -o results.nc --plot map.png",
+        epilog="examples: pmfc sweep --posture elbow=90 --hand-load 19.8 --target BIClong=0.85:1.15:31 "
+               "--target TRIlat=0.85:1.15:31 --device orthosis4 -o results.nc --plot map.png; "
+               "pmfc sweep --posture shoulder=0,elbow=20:110:19 --hand-load 19.8 --target BIClong=0.8:1.0:11 "
+               "--device orthosis4 --plot angle.png",
     )
     _add_task_args(p)
     p.add_argument("--target", action="append", default=[], metavar="NAME=START:STOP:COUNT", required=True,
@@ -504,8 +507,21 @@ def _add_sweep(sub: Any) -> None:
                    help="what to minimise among the plans that hit the targets (default min_change)")
     p.add_argument("-o", "--output", metavar="OUT.nc", type=Path, help="write the result (netCDF; .zarr for zarr)")
     p.add_argument("--plot", metavar="FILE.png", type=Path,
-                   help="draw the feasibility map over the last two swept targets")
+                   help="draw the feasibility map over the last two swept dimensions")
     p.set_defaults(func=_cmd_sweep)
+
+
+def _posture_ranges(text: str) -> tuple[str, list[tuple[str, str]]]:
+    """Split ``--posture`` into its fixed ``NAME=DEG`` items and its ``NAME=START:STOP:COUNT`` ranges."""
+    fixed: list[str] = []
+    ranges: list[tuple[str, str]] = []
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        name, sep, value = (t.strip() for t in item.partition("="))
+        if sep and ":" in value:
+            ranges.append((name, value))
+        else:
+            fixed.append(item)
+    return ",".join(fixed), ranges
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -513,6 +529,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     from .sweeping import save, sweep
 
+    args.posture, ranges = _posture_ranges(args.posture)
     model, q, tau, force = _task(args)
     targets = dict(_parse_range_target(t, model) for t in args.target)
     device = _load_device_arg(args.device, model) if args.device else None
@@ -520,15 +537,36 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         kwargs: dict[str, Any] = {"loads": args.hand_load}  # None: the model's gravity torque
     else:
         kwargs = {"tau": tau}
+    postures: Any = q
+    if ranges:  # swept joint angles: one dimension q_<name> each, the others fixed at q
+        postures = {c: float(v) for c, v in zip(model.coordinates, q, strict=True)}
+        for name, value in ranges:
+            parts = value.split(":")
+            try:
+                if len(parts) != 3 or int(parts[2]) < 1:
+                    raise ValueError
+                angles = np.radians(np.linspace(float(parts[0]), float(parts[1]), int(parts[2])))
+            except ValueError:
+                raise ValueError(f"--posture {name}: expected degrees NAME=DEG or a range START:STOP:COUNT "
+                                 f"(30:120:19), got {value!r}") from None
+            postures[model.coordinates[_resolve(name, model.coordinates, "coordinate")]] = angles
     t0 = time.perf_counter()
-    res = sweep(model, postures=q, targets=targets, device=device, nontarget=args.nontarget, progress=False,
-                **kwargs)
+    res = sweep(model, postures=postures, targets=targets, device=device, nontarget=args.nontarget,
+                progress=False, **kwargs)
     elapsed = time.perf_counter() - t0
     status = np.asarray(res["status"].values).astype(str)
     n = status.size
     n_feasible = int((status == "feasible").sum())
     n_undecided = int((status == "undecided").sum())
-    print("\n".join(_describe_task(model, q, tau, force)))
+    lines = _describe_task(model, q, tau, force)
+    if ranges:  # the swept angles as ranges; the torques then differ per posture
+        swept = {model.coordinates[_resolve(n, model.coordinates, "coordinate")]: v for n, v in ranges}
+        lines[0] = f"model {model.name}: " + ", ".join(
+            f"{c} {swept[c]}°" if c in swept else f"{c} {np.degrees(v):g}°"
+            for c, v in zip(model.coordinates, q, strict=True))
+        if args.torque is None:
+            lines[-1] = "joint torques: the model's dynamics at each posture"
+    print("\n".join(lines))
     dims = [d for d in res["feasible"].dims]
     print(f"sweep: {n} points over {', '.join(f'{d} ({res.sizes[d]})' for d in dims) or 'one point'}"
           + (f" (device {args.device})" if args.device else " (ideal device)"))
@@ -544,7 +582,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"wrote {args.output}")
     if args.plot is not None:
         if len(dims) < 2:
-            raise ValueError(f"--plot: the map needs two swept targets, the sweep has {dims}")
+            raise ValueError(f"--plot: the map needs two swept dimensions (targets or joint angles), "
+                             f"the sweep has {dims}")
         from .plot import feasibility_map
 
         feasibility_map(res).figure.savefig(args.plot, dpi=120, bbox_inches="tight")

@@ -227,7 +227,29 @@ def test_sweep_errors(capsys):
     assert "did you mean" in capsys.readouterr().err
     assert main(["sweep", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9:1.1:3",
                  "--plot", "map.png"]) == 1
-    assert "the map needs two swept targets" in capsys.readouterr().err
+    assert "the map needs two swept dimensions" in capsys.readouterr().err
+    assert main(["sweep", "--posture", "elbow=30:90", "--target", "BIClong=0.9"]) == 1
+    assert "expected degrees NAME=DEG or a range START:STOP:COUNT" in capsys.readouterr().err
+
+
+def test_sweep_over_joint_angles_matches_single_plans(capsys, tmp_path):
+    """--posture elbow=START:STOP:COUNT sweeps the angle (the issue's "at which elbow angles ...")."""
+    png = tmp_path / "angle.png"
+    nc = tmp_path / "angle.nc"
+    assert main(["sweep", "--posture", "shoulder=0,elbow=20:110:4", "--hand-load", "19.8", "--target",
+                 "BIClong=0.8:1.0:3", "--device", "orthosis4", "-o", str(nc), "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "sweep: 12 points over q_r_elbow_flex (4), gamma_BIClong (3) (device orthosis4)" in out
+    assert "r_elbow_flex 20:110:4°" in out and "the model's dynamics at each posture" in out
+    res = pmfc.load_sweep(nc)
+    model, device = pmfc.load_model("arm26"), pmfc.load_device("orthosis4")
+    for i, deg in enumerate(np.linspace(20, 110, 4)):
+        q = np.array([0.0, np.radians(deg)])
+        tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+        for k, ratio in enumerate((0.8, 0.9, 1.0)):
+            p = pmfc.plan(model, q, tau, {"BIClong": ratio}, device=device)
+            assert bool(res["feasible"].values[i, k]) == p.feasible, (deg, ratio)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_plan_device_file_without_a_model_attaches_to_the_given_one(capsys, tmp_path):
