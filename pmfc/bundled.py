@@ -47,6 +47,11 @@ def _files(folder: str) -> dict[str, Path]:
 
 def _path(kind: str, folder: str, name: str) -> Path:
     files = _files(folder)
+    if not isinstance(name, str):
+        reader = {"models": "pmfc.Model.from_file", "devices": "pmfc.io.devicefile.read_device",
+                  "orthoses": "pmfc.io.orthosisfile.read_orthosis"}.get(folder, "its reader")
+        raise TypeError(f"a bundled {kind} is named by a string (one of {sorted(files)}), got "
+                        f"{type(name).__name__} {name!r}; to read a file, use {reader}")
     if name not in files:
         raise UnknownNameError(kind, name, list(files))
     return files[name]

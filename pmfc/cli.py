@@ -85,6 +85,81 @@ def _cmd_import_osim(args: argparse.Namespace) -> int:
     return 0
 
 
+
+# -- import-mujoco ----------------------------------------------------------------------
+def _add_import_mujoco(sub: Any) -> None:
+    p = sub.add_parser(
+        "import-mujoco",
+        help="convert a MuJoCo model (MJCF .xml) into a pmfc model file (.json)",
+        description=(
+            "Import a MuJoCo model with pmfc.io.mujoco (needs the extra 'pmfc[mujoco]') and write it as a "
+            "pmfc model file: hinge joints become coordinates, actuators with tendons muscles, and their "
+            "lengths and moment arms are fitted by polynomials. The held-out fit errors are printed and "
+            "stored in the file's metadata."
+        ),
+        epilog="example: pmfc import-mujoco arm.xml --coordinates shoulder,elbow --fixed finger=40 "
+               "--hand hand_site -o arm.json",
+    )
+    p.add_argument("mjcf", metavar="FILE.xml", type=Path, help="the MJCF model file")
+    p.add_argument("-o", "--output", metavar="OUT.json", type=Path,
+                   help="model file to write (default: FILE.json in the current folder)")
+    p.add_argument("--coordinates", metavar="J1,J2,...",
+                   help="MuJoCo hinge joints that become coordinates, in order (default: every free hinge)")
+    p.add_argument("--fixed", metavar="JOINT=DEG,...", help="held angles [deg] of joints that are not coordinates")
+    p.add_argument("--muscles", metavar="A1,A2,...", help="MuJoCo actuators that become muscles (default: all "
+                                                          "with a tendon)")
+    p.add_argument("--flip", metavar="J1,J2,...", help="joints whose sign pmfc reverses (q = -qpos)")
+    p.add_argument("--hand", metavar="SITE", help="the site where a hand force acts")
+    p.add_argument("--name", help="model name (default: the MuJoCo model's name)")
+    p.add_argument("--max-degree", type=int, metavar="D", help="largest polynomial degree tried (default 20)")
+    p.add_argument("--samples", type=int, metavar="N", help="training postures per muscle group (default 1600)")
+    p.add_argument("--holdout", type=int, metavar="N", help="held-out postures per muscle group (default 400)")
+    p.set_defaults(func=_cmd_import_mujoco)
+
+
+def _cmd_import_mujoco(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .io import mujoco as mj_io
+
+    def names(text: str | None) -> list[str] | None:
+        return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
+
+    kwargs: dict[str, Any] = {k: getattr(args, k) for k in ("name", "max_degree", "samples", "holdout")
+                              if getattr(args, k) is not None}
+    for key in ("coordinates", "muscles", "flip"):
+        if getattr(args, key) is not None:
+            kwargs[key] = names(getattr(args, key))
+    if args.hand is not None:
+        kwargs["hand"] = args.hand
+    if args.fixed is not None:
+        fixed: dict[str, float] = {}
+        for item in names(args.fixed) or []:
+            joint, sep, value = item.partition("=")
+            try:
+                if not sep:
+                    raise ValueError
+                fixed[joint.strip()] = float(np.radians(float(value)))
+            except ValueError:
+                raise ValueError(f"--fixed: expected JOINT=DEG, got {item!r}") from None
+        kwargs["fixed"] = fixed
+    if not args.mjcf.is_file():
+        raise ValueError(f"{args.mjcf}: no such MJCF file")
+    out = args.output if args.output is not None else Path(args.mjcf.stem + ".json")
+    t0 = time.perf_counter()
+    model = mj_io.convert(args.mjcf, out, **kwargs)
+    elapsed = time.perf_counter() - t0
+    print(f"wrote {out} ({elapsed:.1f} s)")
+    print(f"  model {model.name!r}: {model.n_coordinates} coordinates {list(model.coordinates)}")
+    print(f"  {model.n_muscles} muscles: {', '.join(model.muscles)}")
+    fit = model.metadata.get("path_fit", {}).get("holdout_summary")
+    if fit:
+        print("  held-out fit errors: moment arms rms {:.3f} mm, max {:.3f} mm ({}); lengths max {:.3f} mm".format(
+            1e3 * fit["moment_arm_rms_m"], 1e3 * fit["moment_arm_max_m"], fit["worst_moment_arm"],
+            1e3 * fit["length_max_m"]))
+    return 0
+
+
 # -- models -----------------------------------------------------------------------------
 def _add_models(sub: Any) -> None:
     p = sub.add_parser(
@@ -717,6 +792,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 #: Subcommand registrars, in the order ``pmfc --help`` lists them.
 _COMMANDS: tuple[Callable[[Any], None], ...] = (
     _add_models, _add_devices, _add_estimate, _add_plan, _add_check, _add_sweep, _add_demo, _add_import_osim,
+    _add_import_mujoco,
 )
 
 

@@ -232,6 +232,14 @@ def test_sweep_errors(capsys):
     assert "expected degrees NAME=DEG or a range START:STOP:COUNT" in capsys.readouterr().err
 
 
+def test_import_mujoco_errors_name_the_file_and_the_option(capsys, tmp_path):
+    assert main(["import-mujoco", str(tmp_path / "none.xml")]) == 1
+    assert "none.xml: no such MJCF file" in capsys.readouterr().err
+    (tmp_path / "a.xml").write_text("<mujoco/>")
+    assert main(["import-mujoco", str(tmp_path / "a.xml"), "--fixed", "finger"]) == 1
+    assert "--fixed: expected JOINT=DEG, got 'finger'" in capsys.readouterr().err
+
+
 def test_sweep_over_joint_angles_matches_single_plans(capsys, tmp_path):
     """--posture elbow=START:STOP:COUNT sweeps the angle (the issue's "at which elbow angles ...")."""
     png = tmp_path / "angle.png"

@@ -222,6 +222,9 @@ def test_bundled_data_found_in_installed_package():
     assert "arm26" in pmfc.list_models()
     with pytest.raises(KeyError, match="arm25|did you mean 'arm26'"):
         pmfc.load_model("arm25")
+    # a path is not a bundled name: the error says how to read a file
+    with pytest.raises(TypeError, match="use pmfc.Model.from_file"):
+        pmfc.load_model(pmfc.bundled.model_path("arm26"))
 
 
 def test_with_fmax_copies_and_revalidates():

@@ -202,3 +202,23 @@ def test_upper_limb_moment_arms_match_mujoco(comparison, upper_limb):
     # extreme postures); most entries are still within 1 mm.
     assert np.median(err) <= 1e-4
     assert np.mean(err <= 1e-3) >= 0.93
+
+
+def test_import_mujoco_command(toy_path, tmp_path, capsys):
+    """`pmfc import-mujoco` writes the model that pmfc.io.mujoco.load makes from the same options."""
+    from pmfc.cli import main
+
+    out = tmp_path / "toy.json"
+    assert main(["import-mujoco", str(toy_path), "--coordinates", "shoulder,elbow", "--fixed", "finger=40",
+                 "--flip", "elbow", "--hand", "hand_site", "--samples", "400", "--holdout", "100",
+                 "--max-degree", "10", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"wrote {out}" in text and "2 coordinates ['shoulder', 'elbow']" in text and "held-out fit" in text
+    model = pmfc.Model.from_file(out)
+    direct = pm.load(toy_path, coordinates=["shoulder", "elbow"], fixed={"finger": np.radians(40.0)},
+                     flip=["elbow"], hand="hand_site", samples=400, holdout=100, max_degree=10)
+    Q = _random(direct, 20, seed=4)
+    np.testing.assert_allclose(model.moment_arms(Q), direct.moment_arms(Q), atol=1e-12)
+    assert model.metadata["held_joints"] == pytest.approx({"finger": np.radians(40.0)})
+    assert main(["import-mujoco", str(toy_path), "--coordinates", "shouldr"]) == 1
+    assert "unknown joints ['shouldr']" in capsys.readouterr().err
