@@ -32,10 +32,11 @@ undecided point is decided in one of these ways:
   certificate of its infeasibility (from an LP). The node problems' right-hand sides
   are affine in ``alpha``, so each certificate is a half-space of ``alpha``; a point
   where every leaf's certificate holds (with a margin of 1e-7) is infeasible by the
-  same tree, without a solve. A tree that needs more than 2000 nodes is not built: the
-  point goes to ``pmfc.plan``, whose torque-space search (:mod:`pmfc.feasibility`)
-  proves such cases faster but leaves no certificate to reuse. A point that no method
-  decides within ``max_nodes`` is ``"undecided"`` (never infeasible).
+  same tree, without a solve. A tree that needs more than 500 nodes is not built (after
+  two such misses in a row, none is tried for that task): the point goes to
+  ``pmfc.plan``, whose torque-space search (:mod:`pmfc.feasibility`) proves such cases
+  faster but leaves no certificate to reuse. A point that no method decides within
+  ``max_nodes`` is ``"undecided"`` (never infeasible).
 
 What "the same as pmfc.plan" means
 ---------------------------------
@@ -100,7 +101,7 @@ _MARGIN = 2 * _TOL
 #: Margin [normalised certificate units] by which a Farkas certificate must hold at a reused point.
 _CERT_MARGIN = 1e-7
 #: Pattern nodes a reusable (certified, affine in the ratios) infeasibility proof may take.
-_TREE_NODES = 2000
+_TREE_NODES = 500
 
 
 # -- inputs -----------------------------------------------------------------------------
@@ -820,6 +821,9 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
     if prev_status == "undecided":
         last_feasible = None
     pressures_dev = isinstance(task.dev, Device)
+    # Certified trees that could not be built in a row: after two, this task's infeasible points
+    # go straight to pmfc.plan's torque-space search (a tree that fails costs _TREE_NODES nodes).
+    tree_misses = 0
 
     def accept_region(R: _Region, seed: int | None = None) -> None:
         if R.warm and not ctx["warm"]:
@@ -908,8 +912,9 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
                     res.method[i] = "qp"
                     continue
         budget = task.max_nodes
-        if fast and last_feasible is False:  # predicted infeasible: a proof, kept for the points around
+        if fast and last_feasible is False and tree_misses < 2:  # predicted infeasible: a proof for the points around
             verdict, tree, nodes = task.prove(al, limit=min(task.max_nodes, _TREE_NODES))
+            tree_misses = 0 if verdict == "infeasible" and tree is not None else tree_misses + 1
             stats["proof_nodes"] += nodes
             res.nodes[i] = nodes
             if verdict == "infeasible" and tree is not None:
@@ -963,8 +968,9 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
         res.nodes[i] = p.certificate.get("nodes", 0)
         pending[i] = False
         done(one(i))
-        if fast and last_feasible is not False:  # the planner proved it: the certified tree, for the points around
+        if fast and last_feasible is not False and tree_misses < 2:  # the certified tree, for the points around
             verdict, tree, nodes = task.prove(al, limit=min(task.max_nodes, _TREE_NODES))
+            tree_misses = 0 if verdict == "infeasible" and tree is not None else tree_misses + 1
             stats["proof_nodes"] += nodes
             if verdict == "infeasible" and tree is not None:
                 stats["trees"] += 1
