@@ -321,18 +321,30 @@ class _Search:
         return _lp_feasible(A, b, lb, ub, G, h)
 
 
+class _Empty(Exception):
+    """A constraint row that no point can meet (a constant row with a nonzero right-hand side)."""
+
+
 def _lp_feasible(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                  G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool:
     """HiGHS's verdict on ``A x = b, G x <= h, lb <= x <= ub`` (rows scaled to unit size, 1e-9 tolerance)."""
-    def scaled(M: np.ndarray | None, v: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    def scaled(M: np.ndarray | None, v: np.ndarray | None, eq: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Rows at unit size; a row of rounding-level entries is a constant: checked, then dropped."""
         if M is None or v is None or M.shape[0] == 0:
             return None, None
         s = np.abs(M).max(axis=1, initial=0.0)
-        s = np.where(s > 0, s, 1.0)
-        return M / s[:, None], v / s
+        flat = s <= 1e-12 * max(1.0, float(s.max(initial=0.0)))
+        slack = 1e-9 * (1.0 + float(np.abs(v).max(initial=0.0)))
+        if np.any(np.abs(v[flat]) > slack if eq else v[flat] < -slack):
+            raise _Empty
+        M, v, s = M[~flat], v[~flat], s[~flat]
+        return (M / s[:, None], v / s) if M.shape[0] else (None, None)
 
-    Aeq, beq = scaled(A, b)
-    Gub, hub = scaled(G, h)
+    try:
+        Aeq, beq = scaled(A, b, True)
+        Gub, hub = scaled(G, h, False)
+    except _Empty:
+        return False
     bounds = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi)
               for lo, hi in zip(lb.tolist(), ub.tolist(), strict=True)]
     for method, options in (("highs", {"presolve": False}), ("highs", {}), ("highs-ipm", {})):

@@ -155,3 +155,25 @@ def test_plans_through_the_torque_search_verify(seed):
     assert p.status == exact.status
     if p.feasible:
         assert p.verify().ok
+
+
+def test_a_joint_the_device_does_not_act_on():
+    """Regression (found by a review's survey): with no actuator on a joint, that joint's balance
+    row is constant in t; its rounding-level entries, scaled to unit size, made a feasible
+    one-pattern box look infeasible."""
+    rng = np.random.default_rng(368225056)
+    N, M, K = 13, 4, 1
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.7)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    E = rng.normal(0.0, 0.04, (M, K))
+    E[rng.integers(M)] = 0.0
+    device = pmfc.LinearDevice(E, np.zeros(K), np.full(K, 60.0))
+    tau = (rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T
+    f0 = pmfc.estimate(model, np.zeros(M), tau).forces
+    chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 1, replace=False)
+    targets = {model.muscles[j]: float(rng.uniform(0.3, 1.7)) for j in chosen}
+    exact = pmfc.plan(model, np.zeros(M), tau, targets, device=device, exact=True)
+    assert exact.feasible
+    pb = _problem(model, np.zeros(M), tau, targets, device)
+    assert feasibility.decide(*_args(pb)).verdict == "feasible"
+    assert pmfc.plan(model, np.zeros(M), tau, targets, device=device).feasible
