@@ -627,7 +627,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             postures[model.coordinates[_resolve(name, model.coordinates, "coordinate")]] = angles
     t0 = time.perf_counter()
     res = sweep(model, postures=postures, targets=targets, device=device, nontarget=args.nontarget,
-                progress=False, **kwargs)
+                progress=None if sys.stderr.isatty() else False, **kwargs)  # a bar after 2 s, on a terminal
     elapsed = time.perf_counter() - t0
     status = np.asarray(res["status"].values).astype(str)
     n = status.size
