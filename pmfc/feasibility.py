@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
+from scipy.linalg import solve_triangular
 from scipy.optimize import linprog
 
 ZERO, FREE, SAT = -1, 0, 1
@@ -117,12 +118,14 @@ class _Search:
         X = self.BZ / S_[:, None]
         self.G = np.zeros((self.D, self.D))
         self.P_a = np.diag(2.0 * c)
+        self.R: np.ndarray | None = None
         if self.D:
             Q_, R_ = np.linalg.qr(X)
             sv = np.linalg.svd(R_, compute_uv=False)
-            if sv.min() > 1e-8 * sv.max():
+            if sv.min() > 1e-5 * sv.max():  # q(v) to ~cond^2 eps: kept far below the pruning tolerance
+                self.R = R_
                 Ri = np.linalg.inv(R_)
-                self.G = Ri @ Ri.T
+                self.G = Ri @ Ri.T  # for the split rule only; q itself by triangular solves
                 SQ = S_[:, None] * Q_
                 self.P_a = self.P_a - SQ @ SQ.T
         self.scale = 1.0 + float(np.sum(c)) + float(np.abs(self.g).sum())  # bounds |f| on the box
@@ -174,8 +177,8 @@ class _Search:
         """Bounds of ``t`` over the balance with free activations; "infeasible" / "undecided"."""
         if self.r == 0:  # no t at all: one feasibility LP
             A, b, bounds = self._lp_rows()
-            res = linprog(np.zeros(self.N + self.K), A_eq=A, b_eq=b, bounds=bounds, method="highs")
-            return "infeasible" if res.status == 2 else "undecided" if res.status != 0 else (np.zeros(0), np.zeros(0))
+            verdict = _lp_verdict(A, b, np.array([x for x, _ in bounds]), np.array([x for _, x in bounds]))
+            return "infeasible" if verdict is False else "undecided" if verdict is None else (np.zeros(0), np.zeros(0))
         return self.tighten(None, None)
 
     def tighten(self, lo: np.ndarray | None, hi: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | str:
@@ -186,16 +189,24 @@ class _Search:
         G = hh = None
         if lo is not None and hi is not None:
             G, hh = np.vstack([rows, -rows]), np.concatenate([hi, -lo])
+        # Emptiness is decided once, by the scaled feasibility LP (an optimisation LP's
+        # "infeasible" under presolve is not trusted); the bounds are widened past HiGHS's
+        # default 1e-7 tolerances so that no point of the balance falls outside.
+        lb = np.array([lo_ if lo_ is not None else -np.inf for lo_, _ in bounds])
+        ub = np.array([hi_ if hi_ is not None else np.inf for _, hi_ in bounds])
+        verdict = _lp_verdict(A, b, lb, ub, G, hh)
+        if verdict is False:
+            return "infeasible"
+        if verdict is None:
+            return "undecided"
         out_lo, out_hi = np.zeros(self.r), np.zeros(self.r)
         for i in range(self.r):
             for sign, out in ((1.0, out_lo), (-1.0, out_hi)):
                 res = linprog(sign * rows[i], A_ub=G, b_ub=hh, A_eq=A, b_eq=b, bounds=bounds, method="highs")
-                if res.status == 2:
-                    return "infeasible"
                 if res.status != 0:
                     return "undecided"
                 v = sign * float(res.fun)
-                out[i] = v - 1e-9 * (1.0 + abs(v)) * sign
+                out[i] = v - 1e-6 * (1.0 + abs(v)) * sign
         if lo is not None and hi is not None:
             out_lo, out_hi = np.maximum(out_lo, lo), np.minimum(out_hi, hi)
         return out_lo, out_hi
@@ -215,7 +226,9 @@ class _Search:
         J, T = B.shape[0], len(self.idx)
         P0 = np.zeros((n, n))
         P0[:N, :N] = self.P_a
-        rv = mv - 0.5 * np.einsum("vi,ij,vj->v", V, self.G, V)
+        rv = mv.copy()
+        if self.R is not None:  # q(v) = |R^-T v|^2 / 2
+            rv -= 0.5 * np.sum(solve_triangular(self.R, V.T, trans="T") ** 2, axis=0)
         q = np.concatenate([-self.g, np.zeros(K), -rv])
         A = np.zeros((J + T + D + 1, n))
         A[:J, :N], A[:J, N:N + K] = B, E
@@ -327,7 +340,16 @@ class _Empty(Exception):
 
 def _lp_feasible(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                  G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool:
-    """HiGHS's verdict on ``A x = b, G x <= h, lb <= x <= ub`` (rows scaled to unit size, 1e-9 tolerance)."""
+    """Whether ``A x = b, G x <= h, lb <= x <= ub`` may have a point: False only on HiGHS's proof."""
+    return _lp_verdict(A, b, lb, ub, G, h) is not False
+
+
+def _lp_verdict(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool | None:
+    """HiGHS's verdict on ``A x = b, G x <= h, lb <= x <= ub``; None when no method decides.
+
+    Rows are scaled to unit size (1e-9 tolerance); a row of rounding-level entries is a constant.
+    """
     def scaled(M: np.ndarray | None, v: np.ndarray | None, eq: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Rows at unit size; a row of rounding-level entries is a constant: checked, then dropped."""
         if M is None or v is None or M.shape[0] == 0:
@@ -352,7 +374,7 @@ def _lp_feasible(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                       options={"primal_feasibility_tolerance": 1e-9, **options})
         if res.status in (0, 2):
             return res.status == 0
-    return True  # undecided: never prune on it
+    return None
 
 
 def _pattern(a: np.ndarray) -> np.ndarray:
@@ -423,11 +445,12 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         first = vals[0][1]
         if first is not None and all(a is not None and np.array_equal(_pattern(a), _pattern(first)) for _, a in vals):
             law = S.affine(_pattern(first))
-            if law is not None and S.covers(law, V):  # one quadratic m on the box: decided exactly
+            if law is not None and S.covers(law, V):  # one quadratic m on the box: a plan is an LP away
                 exact += 1
                 if S.balances(law, lo, hi):
                     return Decision("feasible", law["pattern"], boxes, exact)
-                continue
+                # No pruning on that LP: its rows go through inv(K_F), whose rounding can
+                # make a thin feasible set look empty. The bound below decides the box.
         if np.all(np.isfinite(mv)):
             bound, a = S.lower_bound(V, mv)
             if bound > tol:

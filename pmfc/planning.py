@@ -90,6 +90,8 @@ _STATE_NAMES = {ZERO: "zero", FREE: "free", SAT: "saturated"}
 _TOL = 1e-9
 #: Proximal weight on the variables the objective does not involve (see _plan_one).
 _REG = 1e-10
+#: Boxes the torque-space search may take before the pattern search gets the question.
+_TORQUE_BOXES = 5000
 
 
 @dataclass(frozen=True)
@@ -779,7 +781,7 @@ def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_No
     idx = np.array(list(pb.fixed), dtype=int)
     alpha = np.array([pb.fixed[j] for j in idx])
     d = feasibility.decide(pb.B, pb.c, pb.nu_p, pb.Z, pb.E, pb.p_lo, pb.p_hi, pb.tau, idx, alpha,
-                           max_boxes=max_boxes)
+                           max_boxes=min(max_boxes, _TORQUE_BOXES))
     stats["torque_boxes"] = stats.get("torque_boxes", 0) + d.boxes
     if d.verdict == "infeasible":
         stats["proof"] = "torque boxes"
@@ -890,9 +892,9 @@ def plan(
         (exponential in the worst case; meant for small models and checks). The
         verdict is exact either way.
     max_nodes : int
-        Limit of each search: boxes of the torque-space search (bounded devices), then
-        nodes of the pattern search; reaching it raises ``RuntimeError`` rather than
-        returning an unproven verdict.
+        Node limit of the pattern search (the torque-space search for bounded devices
+        takes at most ``min(max_nodes, 5000)`` boxes first); reaching it raises
+        ``RuntimeError`` rather than returning an unproven verdict.
 
     Returns
     -------

@@ -177,3 +177,58 @@ def test_a_joint_the_device_does_not_act_on():
     pb = _problem(model, np.zeros(M), tau, targets, device)
     assert feasibility.decide(*_args(pb)).verdict == "feasible"
     assert pmfc.plan(model, np.zeros(M), tau, targets, device=device).feasible
+
+
+def _planted(seed, N, J, K, nt, thin=0.0, opts=()):
+    """decide()'s data with a plan built in: a = clip(B^T nu / 2c), targets at a, tau = B a + E p."""
+    rng = np.random.default_rng(seed)
+    B = rng.normal(0, 20, (J, N)) * (rng.uniform(size=(J, N)) < 0.7)
+    if "dup" in opts:
+        i, j = rng.choice(N, 2, replace=False)
+        B[:, j] = B[:, i]
+    if thin:
+        B[rng.integers(J)] *= thin
+    c = np.ones(N)
+    E = rng.normal(0, 1, (J, K))
+    if "Ethin" in opts and thin:
+        E[:] = 0
+        E[np.argmin(np.abs(B).sum(axis=1))] = rng.normal(0, 1, K)
+    p_lo, p_hi = np.where(rng.uniform(size=K) < 0.5, -1.0, 0.0), np.ones(K)
+    for _ in range(50):
+        a = np.clip(B.T @ rng.normal(0, 0.05, J) / (2 * c), 0, 1)
+        free = np.flatnonzero((a > 0.05) & (a < 0.95))
+        if len(free) >= nt:
+            break
+    idx = rng.choice(free, nt, replace=False)
+    alpha = a[idx]
+    HT = (B[:, idx] / (2 * c[idx])).T
+    nu_p = np.linalg.lstsq(HT, alpha, rcond=None)[0]
+    _, sv, Vt = np.linalg.svd(HT)
+    Z = Vt[int(np.sum(sv > 1e-12 * sv[0])):].T
+    p = rng.uniform(p_lo, p_hi)
+    if "pbound" in opts:
+        p = np.where(rng.uniform(size=K) < 0.5, p_lo, p_hi)
+    return B, c, nu_p, Z, E, p_lo, p_hi, B @ a + E @ p, idx, alpha
+
+
+@pytest.mark.parametrize("case", [
+    # Found by a review's survey of planted plans: each came back "infeasible" before.
+    (1547859845, 5, 4, 5, 3, 2.1645420825625784e-05, ("Ethin",)),  # a one-pattern box LP through inv(K_F)
+    (1002714348, 4, 5, 3, 1, 0.0, ("pbound",)),  # bounding-box LPs: HiGHS's presolve said infeasible
+    (1214838743, 4, 5, 3, 1, 0.0, ("Ethin",)),
+    (752360840, 7, 5, 3, 3, 0.0, ("dup",)),
+    (1025508202, 5, 4, 2, 1, 8.113494780932458e-06, ("dup",)),
+])
+def test_planted_plans_are_never_called_infeasible(case):
+    assert feasibility.decide(*_planted(*case), max_boxes=3000).verdict != "infeasible"
+
+
+def test_random_planted_plans_are_never_called_infeasible():
+    rng = np.random.default_rng(7)
+    verdicts = []
+    for _ in range(40):
+        N, J = int(rng.integers(4, 12)), int(rng.integers(2, 6))
+        args = _planted(int(rng.integers(2**31)), N, J, int(rng.integers(1, 6)), int(rng.integers(1, min(3, J) + 1)))
+        verdicts.append(feasibility.decide(*args, max_boxes=2000).verdict)
+    assert "infeasible" not in verdicts
+    assert verdicts.count("feasible") >= 30, verdicts  # found, not only "undecided"
