@@ -40,9 +40,11 @@ beyond ``q``. A box is pruned when the bound is positive; the bound is the conve
 (first-order) inequality at the QP's answer, minimised over the box, which holds for any
 point and multipliers, so solver tolerances cannot make it optimistic. Where the
 wearer's pattern (each muscle at zero, free or saturated) is the same at every vertex of
-a box, ``m`` is one quadratic on the whole box, the wearer's answer is affine in ``s``
-there and the box is decided exactly by an LP; the pattern at each bound's point is
-also tried over its whole region (one LP), which finds most plans at once. Boxes are
+a box, ``m`` is one quadratic on the whole box and the wearer's answer is affine in ``s``
+there: one LP finds a plan in the box if there is one. (It never prunes: its rows pass
+through ``inv(K_F)``, whose rounding can hide a thin feasible set; the bound does.) The
+pattern at each bound's point is also tried over its whole region (one LP), which finds
+most plans at once. Boxes are
 split at the middle of the edge along which the envelope errs most (``m - q``'s
 curvature times the edge squared, in the pattern at the bound's point). A vertex outside
 ``m``'s domain (no activations make that ``s``) gives no bound: such a box is first
@@ -51,8 +53,9 @@ shrunk to the bounding box of its balance (LPs).
 The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
 then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
 to the solvers' rounding: boxes are pruned on bounds above 1e-9 of the gap's scale, the
-vertex values of ``m`` come from points that make their ``s`` to 1e-11, and HiGHS's LP
-verdicts hold to 1e-9. "undecided" (the box limit) hands the question back to the pattern search.
+vertex values of ``m`` come from points that make their ``s`` to 1e-11, and a box's
+balance is called empty only on HiGHS's verdict for the feasibility LP with rows at unit
+size (1e-9). "undecided" (the box limit) hands the question back to the pattern search.
 """
 
 from __future__ import annotations
@@ -88,7 +91,7 @@ class Decision:
     boxes : int
         Boxes of ``s`` examined.
     exact_boxes : int
-        Boxes decided exactly by the one-pattern LP.
+        Boxes where one pattern held at every vertex (searched for a plan by one LP).
     """
 
     verdict: str
