@@ -166,27 +166,26 @@ class _Search:
         return out
 
     # -- the root box ----------------------------------------------------------------------
-    def _lp_rows(self) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]:
+    def _balance(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, b, lb, ub)`` of the balance in ``x = [a, p]``: ``B a + E p = tau``, ``a_T = alpha``, boxes."""
         N, K, T = self.N, self.K, len(self.idx)
         A = np.zeros((self.B.shape[0] + T, N + K))
         A[:self.B.shape[0], :N] = self.B
         A[:self.B.shape[0], N:] = self.E
         A[self.B.shape[0] + np.arange(T), self.idx] = 1.0
         b = np.concatenate([self.tau, self.alpha])
-        bounds = [(0.0, 1.0)] * N + list(zip(self.p_lo.tolist(), self.p_hi.tolist(), strict=True))
-        return A, b, bounds
+        return A, b, np.concatenate([np.zeros(N), self.p_lo]), np.concatenate([np.ones(N), self.p_hi])
 
     def root_box(self) -> tuple[np.ndarray, np.ndarray] | str:
         """Bounds of ``t`` over the balance with free activations; "infeasible" / "undecided"."""
         if self.r == 0:  # no t at all: one feasibility LP
-            A, b, bounds = self._lp_rows()
-            verdict = _lp_verdict(A, b, np.array([x for x, _ in bounds]), np.array([x for _, x in bounds]))
+            verdict = _lp_verdict(*self._balance())
             return "infeasible" if verdict is False else "undecided" if verdict is None else (np.zeros(0), np.zeros(0))
         return self.tighten(None, None)
 
     def tighten(self, lo: np.ndarray | None, hi: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | str:
         """The bounding box of ``t`` over the balance (within ``[lo, hi]`` when given): 2 r LPs."""
-        A, b, bounds = self._lp_rows()
+        A, b, lb, ub = self._balance()
         BW = self.BZ @ self.W  # t = W^T (s - s_tau) = BW^T a, as W^T s_tau = 0
         rows = np.hstack([BW.T, np.zeros((self.r, self.K))])
         G = hh = None
@@ -195,9 +194,8 @@ class _Search:
         # Emptiness is decided once, by the scaled feasibility LP (an optimisation LP's
         # "infeasible" under presolve is not trusted); the bounds are widened past HiGHS's
         # default 1e-7 tolerances so that no point of the balance falls outside.
-        lb = np.array([lo_ if lo_ is not None else -np.inf for lo_, _ in bounds])
-        ub = np.array([hi_ if hi_ is not None else np.inf for _, hi_ in bounds])
         verdict = _lp_verdict(A, b, lb, ub, G, hh)
+        bounds = list(zip(lb.tolist(), ub.tolist(), strict=True))
         if verdict is False:
             return "infeasible"
         if verdict is None:

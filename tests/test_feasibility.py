@@ -61,7 +61,8 @@ def test_lower_bound_never_exceeds_the_gap():
     assert not isinstance(root, str)
     lo0, hi0 = root
     rng = np.random.default_rng(0)
-    A, b, bounds = S._lp_rows()
+    A, b, lb_, ub_ = S._balance()
+    bounds = list(zip(lb_, ub_, strict=True))
     checked = 0
     for _ in range(30):
         u, v = np.sort(rng.uniform(size=(2, S.D)), axis=0)
