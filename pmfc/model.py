@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
-from .paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, PolynomialPaths
+from .paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
 from .skeleton import BodySpec, Skeleton, SkeletonSpec
 
 __all__ = ["Model", "SPECIFIC_TENSION", "as_frames"]
@@ -647,11 +647,40 @@ def _hold_polynomial(p: MusclePolynomial, held: Mapping[str, float]) -> MusclePo
     )
 
 
+def _hold_regions(p: MuscleRegions, held: Mapping[str, float]) -> MuscleRegions:
+    """``p`` with the held coordinates replaced by their values.
+
+    Switches that become constants fix their bit of the table and are dropped.
+    """
+    switches = [_hold_polynomial(s, held) for s in p.switches]
+    table = np.asarray(p.table, int)
+    keep = []
+    for b, s in enumerate(switches):
+        if s.coordinates:
+            keep.append(b)
+            continue
+        bit = int(float(np.sum(s.coefficients)) >= 0)
+        codes = np.arange(2 ** len(switches))
+        table = table.copy()
+        table[:] = table[(codes & ~(1 << b)) | (bit << b)]  # the held bit everywhere
+    codes = np.arange(2 ** len(keep))
+    full = np.zeros(len(codes), int)
+    for n, b in enumerate(keep):
+        full |= ((codes >> n) & 1) << b
+    return MuscleRegions(
+        tuple(c for c in p.coordinates if c not in held), tuple(_hold_polynomial(pc, held) for pc in p.pieces),
+        p.roots, tuple(_hold_polynomial(rd, held) for rd in p.radicands), tuple(switches[b] for b in keep),
+        table[full],
+    )
+
+
 def _hold_length(
-    p: MusclePolynomial | MusclePiecewise, held: Mapping[str, float]
-) -> MusclePolynomial | MusclePiecewise:
+    p: MusclePolynomial | MusclePiecewise | MuscleRegions, held: Mapping[str, float]
+) -> MusclePolynomial | MusclePiecewise | MuscleRegions:
     if isinstance(p, MusclePolynomial):
         return _hold_polynomial(p, held)
+    if isinstance(p, MuscleRegions):
+        return _hold_regions(p, held)
     if p.coordinate in held:  # the piece that holds the value, as PolynomialPaths picks it
         k = int(np.searchsorted(np.asarray(p.breaks, float), held[p.coordinate], side="right"))
         return _hold_polynomial(p.pieces[k], held)

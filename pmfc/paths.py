@@ -6,8 +6,11 @@ on a 2-D batch ``Q`` of shape ``(T, M)``):
 * :class:`PolynomialPaths` -- each muscle's length is a polynomial in the
   (normalised) coordinates it crosses, as in polynomial musculotendon
   approximations, or such polynomials on intervals of one coordinate
-  (:class:`MusclePiecewise`, for moment arms that jump); its moment arms are the
-  exact derivative, so ``A = -dL/dq`` holds to rounding (inside each piece).
+  (:class:`MusclePiecewise`, for moment arms that jump), or, region by region, a
+  polynomial plus square roots of polynomials (:class:`MuscleRegions`, for paths whose
+  straight spans nearly vanish and whose wraps switch on, off or sides along surfaces
+  in posture space); its moment arms are the exact derivative, so ``A = -dL/dq`` holds
+  to rounding (inside each piece or region).
 * :class:`ConstantMomentArms` -- a constant moment-arm matrix ``A`` with the lengths
   ``L(q) = L0 - A^T q`` that it implies (for :meth:`pmfc.Model.from_arrays`).
 """
@@ -15,11 +18,14 @@ on a 2-D batch ``Q`` of shape ``(T, M)``):
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["MusclePolynomial", "MusclePiecewise", "PolynomialPaths", "ConstantMomentArms"]
+__all__ = ["MusclePolynomial", "MusclePiecewise", "MuscleRegions", "PolynomialPaths", "ConstantMomentArms"]
+
+#: Radicands below this [m²] count as this in a square root (a span of 1 µm).
+ROOT_FLOOR = 1e-12
 
 
 @dataclass(frozen=True)
@@ -84,6 +90,60 @@ class MusclePiecewise:
         return self.pieces[0].coordinates
 
 
+@dataclass(frozen=True)
+class MuscleRegions:
+    """Length of one muscle, region by region: a polynomial plus square roots of polynomials.
+
+    ``L(q) = P_r(q) + sum_{k in roots[r]} sqrt(R_k(q))`` in region ``r``, where the region
+    is ``table[sum_b 2**b * (S_b(q) >= 0)]``: the signs of the switch polynomials ``S_b``
+    index the table. A square root represents the length of a straight span whose
+    squared length ``R_k`` is smooth while the span itself nearly vanishes somewhere (two
+    attachment points passing close to each other make the length a cone there); the
+    regions represent paths that wrap over an obstacle in some postures and not in
+    others, or on one side or the other, when the switch between them is a surface in
+    posture space rather than a fixed angle. With no switches (``table == [0]``) there
+    is one region.
+
+    Attributes
+    ----------
+    coordinates : tuple of str
+        The coordinates the muscle crosses; every polynomial is over these or a subset.
+    pieces : tuple of MusclePolynomial
+        ``P_r``, one per region.
+    roots : tuple of tuple of int
+        For each region, the indices of the radicands whose square roots it adds.
+    radicands : tuple of MusclePolynomial
+        ``R_k`` [m²]; values below :data:`ROOT_FLOOR` count as that (with no moment arm).
+    switches : tuple of MusclePolynomial
+        ``S_b`` (dimensionless; only their signs matter).
+    table : ndarray of int, shape (2**len(switches),)
+        Region of each sign pattern.
+    """
+
+    coordinates: tuple[str, ...]
+    pieces: tuple[MusclePolynomial, ...]
+    roots: tuple[tuple[int, ...], ...]
+    radicands: tuple[MusclePolynomial, ...] = ()
+    switches: tuple[MusclePolynomial, ...] = ()
+    table: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=int))
+
+    def __post_init__(self) -> None:
+        table = np.asarray(self.table)
+        if len(self.roots) != len(self.pieces) or not self.pieces:
+            raise ValueError(f"{len(self.pieces)} pieces need as many root lists, got {len(self.roots)}")
+        if table.shape != (2 ** len(self.switches),):
+            raise ValueError(f"{len(self.switches)} switches need a table of {2 ** len(self.switches)} regions, "
+                             f"got shape {table.shape}")
+        if table.size and (table.min() < 0 or table.max() >= len(self.pieces)):
+            raise ValueError(f"table entries must index the {len(self.pieces)} pieces, got {table.tolist()}")
+        if any(k < 0 or k >= len(self.radicands) for r in self.roots for k in r):
+            raise ValueError(f"roots must index the {len(self.radicands)} radicands, got {self.roots}")
+        for kind, polys in (("piece", self.pieces), ("radicand", self.radicands), ("switch", self.switches)):
+            for p in polys:
+                if not set(p.coordinates) <= set(self.coordinates):
+                    raise ValueError(f"a {kind} crosses {p.coordinates}, not a subset of {self.coordinates}")
+
+
 class PolynomialPaths:
     """Muscle lengths as (piecewise) polynomials of the coordinates, moment arms as derivatives.
 
@@ -91,39 +151,57 @@ class PolynomialPaths:
     ----------
     coordinates : sequence of str
         The model's coordinates, in order.
-    polynomials : sequence of MusclePolynomial or MusclePiecewise
+    polynomials : sequence of MusclePolynomial, MusclePiecewise or MuscleRegions
         One per muscle, in the model's muscle order.
     """
 
-    def __init__(self, coordinates: Sequence[str], polynomials: Sequence[MusclePolynomial | MusclePiecewise]):
+    def __init__(
+        self, coordinates: Sequence[str],
+        polynomials: Sequence[MusclePolynomial | MusclePiecewise | MuscleRegions],
+    ):
         self.coordinates = tuple(coordinates)
         self.polynomials = tuple(polynomials)
         index = {c: i for i, c in enumerate(self.coordinates)}
         # One column per polynomial (a piece of a piecewise length is a column of its
-        # own); a column counts where its split coordinate lies in [lo, hi).
+        # own); a column counts where its split coordinate lies in [lo, hi). The
+        # polynomials of a MuscleRegions length (pieces, radicands, switches) are
+        # columns too, evaluated everywhere and combined per muscle afterwards.
         columns: list[MusclePolynomial] = []
         col_muscle, col_coord, col_lo, col_hi = [], [], [], []
+
+        def add(poly: MusclePolynomial, j: int, coord: int = 0, lo: float = -np.inf, hi: float = np.inf) -> int:
+            columns.append(poly)
+            col_muscle.append(j)
+            col_coord.append(coord)
+            col_lo.append(lo)
+            col_hi.append(hi)
+            return len(columns) - 1
+
+        regions: list[_RegionsColumns] = []
         for j, p in enumerate(self.polynomials):
             if isinstance(p, MusclePiecewise):
                 edges = np.concatenate([[-np.inf], np.asarray(p.breaks, float), [np.inf]])
                 for k, piece in enumerate(p.pieces):
-                    columns.append(piece)
-                    col_muscle.append(j)
-                    col_coord.append(index[p.coordinate])
-                    col_lo.append(edges[k])
-                    col_hi.append(edges[k + 1])
+                    add(piece, j, index[p.coordinate], edges[k], edges[k + 1])
+            elif isinstance(p, MuscleRegions):
+                pieces = [add(pc, -1) for pc in p.pieces]
+                rads = [add(rd, -1) for rd in p.radicands]
+                sw = [add(sc, -1) for sc in p.switches]
+                active = np.zeros((len(p.pieces), len(p.radicands)))
+                for r, ks in enumerate(p.roots):
+                    active[r, list(ks)] = 1.0
+                regions.append(_RegionsColumns(j, np.array(pieces, int), np.array(rads, int), np.array(sw, int),
+                                               np.asarray(p.table, int), active))
             else:
-                columns.append(p)
-                col_muscle.append(j)
-                col_coord.append(0)
-                col_lo.append(-np.inf)
-                col_hi.append(np.inf)
+                add(p, j)
+        self._regions = regions
         self._col_muscle = np.array(col_muscle, dtype=int)
         self._col_coord = np.array(col_coord, dtype=int)
         self._col_lo, self._col_hi = np.array(col_lo), np.array(col_hi)
-        # Sum of columns into muscles.
+        # Sum of columns into muscles (the columns of MuscleRegions lengths are left out).
         self._gather = np.zeros((len(columns), len(self.polynomials)))
-        self._gather[np.arange(len(columns)), self._col_muscle] = 1.0
+        plain = self._col_muscle >= 0
+        self._gather[np.flatnonzero(plain), self._col_muscle[plain]] = 1.0
         # Blocks: columns over the same normalised variables (coordinate, center,
         # scale) share one table of terms; each block is evaluated on its own, so the
         # cost is the sum over blocks of T x terms x variables.
@@ -153,6 +231,26 @@ class PolynomialPaths:
             ))
         self._n_columns = len(columns)
 
+    def _values(self, Q: np.ndarray, only: np.ndarray | None = None) -> np.ndarray:
+        """Column values (T, columns); with ``only`` (a mask of columns), blocks without any are skipped."""
+        cols = np.zeros((Q.shape[0], self._n_columns))
+        for b in self._blocks:
+            if only is not None and not only[b.columns].any():
+                continue
+            rows = b.rows(Q)
+            if rows is None:
+                cols[:, b.columns] = b.terms(b.powers(Q)) @ b.coef
+            elif rows.size:
+                cols[np.ix_(rows, b.columns)] = b.terms(b.powers(Q[rows])) @ b.coef
+        return cols
+
+    def _region_masks(self, rc: _RegionsColumns, V: np.ndarray) -> np.ndarray:
+        """(T, pieces) one-hot: the region of each frame."""
+        code = np.zeros(V.shape[0], dtype=int)
+        for b, col in enumerate(rc.switches):
+            code += (V[:, col] >= 0).astype(int) << b
+        return (rc.table[code][:, None] == np.arange(len(rc.pieces))).astype(float)
+
     def lengths(self, Q: np.ndarray) -> np.ndarray:
         """Muscle-tendon lengths.
 
@@ -165,16 +263,17 @@ class PolynomialPaths:
         -------
         ndarray, shape (T, N)
             Lengths [m]. A piecewise length uses, in each frame, the piece whose
-            interval ``[lo, hi)`` of its split coordinate holds the posture.
+            interval ``[lo, hi)`` of its split coordinate holds the posture; a
+            :class:`MuscleRegions` length the region its switches' signs pick.
         """
-        cols = np.zeros((Q.shape[0], self._n_columns))
-        for b in self._blocks:
-            rows = b.rows(Q)
-            if rows is None:
-                cols[:, b.columns] = b.terms(b.powers(Q)) @ b.coef
-            elif rows.size:
-                cols[np.ix_(rows, b.columns)] = b.terms(b.powers(Q[rows])) @ b.coef
-        return cols @ self._gather  # a piece's column is zero outside its interval
+        cols = self._values(Q)
+        out = cols @ self._gather  # a piece's column is zero outside its interval
+        for rc in self._regions:
+            W = self._region_masks(rc, cols)
+            roots = np.sqrt(np.maximum(cols[:, rc.radicands], ROOT_FLOOR))
+            out[:, rc.muscle] = np.einsum("tr,tr->t", W, cols[:, rc.pieces]) + np.einsum(
+                "tr,rk,tk->t", W, rc.active, roots)
+        return out
 
     def moment_arms(self, Q: np.ndarray) -> np.ndarray:
         """Moment arms ``A[t, i, j] = -dL_j/dq_i``, the exact derivative of :meth:`lengths`.
@@ -188,7 +287,7 @@ class PolynomialPaths:
         -------
         ndarray, shape (T, M, N)
             Moment arms [m]; a piecewise length is differentiated inside the piece that
-            holds the posture.
+            holds the posture, a :class:`MuscleRegions` length inside its region.
         """
         cols = np.zeros((Q.shape[0], len(self.coordinates), self._n_columns))
         for b in self._blocks:
@@ -204,7 +303,34 @@ class PolynomialPaths:
                     cols[:, b.coords[v], b.columns] -= dT @ b.coef
                 else:
                     cols[rows[:, None], b.coords[v], b.columns[None, :]] -= dT @ b.coef
-        return cols @ self._gather  # (T, M, C) @ (C, N); pieces are zero outside their interval
+        out = cols @ self._gather  # (T, M, C) @ (C, N); pieces are zero outside their interval
+        if self._regions:
+            need = np.zeros(self._n_columns, bool)
+            for rc in self._regions:
+                need[rc.radicands] = True
+                need[rc.switches] = True
+            V = self._values(Q, need)
+            for rc in self._regions:
+                W = self._region_masks(rc, V)
+                R = V[:, rc.radicands]
+                # -d sqrt(R)/dq = (-dR/dq) / (2 sqrt R); zero below the floor
+                g = np.where(R > ROOT_FLOOR, 0.5 / np.sqrt(np.maximum(R, ROOT_FLOOR)), 0.0)
+                use = (W @ rc.active) * g  # (T, K)
+                out[:, :, rc.muscle] = np.einsum("tr,tir->ti", W, cols[:, :, rc.pieces]) + np.einsum(
+                    "tk,tik->ti", use, cols[:, :, rc.radicands])
+        return out
+
+
+@dataclass(frozen=True)
+class _RegionsColumns:
+    """Where the polynomials of one MuscleRegions length sit among a PolynomialPaths' columns."""
+
+    muscle: int
+    pieces: np.ndarray  # (R,) columns
+    radicands: np.ndarray  # (K,) columns
+    switches: np.ndarray  # (B,) columns
+    table: np.ndarray  # (2**B,) region of each sign pattern
+    active: np.ndarray  # (R, K) 1 where region r adds sqrt(radicand k)
 
 
 @dataclass(frozen=True)

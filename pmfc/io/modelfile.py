@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ModelFileError
-from ..paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, PolynomialPaths
+from ..paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
 from ..skeleton import BodySpec, JointFunction, SkeletonSpec
 
 if TYPE_CHECKING:
@@ -139,7 +139,7 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     if not muscles:
         raise r.fail("muscles", "expected at least one muscle")
     mnames, pcsa, fmax, const_rows, rest = [], [], [], [], []
-    polys: list[MusclePolynomial | MusclePiecewise] = []
+    polys: list[MusclePolynomial | MusclePiecewise | MuscleRegions] = []
     for j, m in enumerate(muscles):
         w = f"muscles[{j}]"
         mnames.append(r.get(m, "name", w, kind=str))
@@ -163,11 +163,13 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
             if np.any(np.diff(breaks) <= 0):
                 raise r.fail(f"{lw}.breaks", f"must increase [rad], got {breaks.tolist()}")
             polys.append(MusclePiecewise(split, breaks, pieces))
+        elif kind == "regions":
+            polys.append(_read_regions(r, ln, lw, cindex))
         elif kind == "constant":
             const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (len(cnames),)))
             rest.append(r.number(ln, "rest_length", lw, default=0.0))
         else:
-            raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise' or 'constant', got {kind!r}")
+            raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise', 'regions' or 'constant', got {kind!r}")
     if polys and const_rows:
         raise r.fail("muscles", "all muscles must use the same length type")
     if polys:
@@ -210,6 +212,55 @@ def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolyno
         raise r.fail(f"{lw}.exponents", "exponents must be non-negative integers")
     coef = r.array(r.get(ln, "coefficients", lw), f"{lw}.coefficients", (exps.shape[0],))
     return MusclePolynomial(tuple(mc), center, scale, exps, coef)
+
+
+def _read_regions(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
+    mc = r.get(ln, "coordinates", lw, kind=list)
+    for k, c in enumerate(mc):
+        if c not in cindex:
+            raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {list(cindex)}")
+
+    def polys(key: str, required: bool) -> tuple[MusclePolynomial, ...]:
+        raw = r.get(ln, key, lw, kind=list) if required else r.get(ln, key, lw, [], list)
+        out = []
+        for k, pc in enumerate(raw):
+            pw = f"{lw}.{key}[{k}]"
+            poly = _read_polynomial(r, pc.get("length", pc) if key == "pieces" and isinstance(pc, dict) else pc,
+                                    f"{pw}.length" if key == "pieces" else pw, cindex)
+            if not set(poly.coordinates) <= set(mc):
+                raise r.fail(f"{pw}.coordinates", f"must be among the crossed coordinates {mc}")
+            out.append(poly)
+        return tuple(out)
+
+    pieces = polys("pieces", True)
+    if not pieces:
+        raise r.fail(f"{lw}.pieces", "expected at least one piece")
+    radicands = polys("radicands", False)
+    switches = polys("switches", False)
+    roots = []
+    for k, pc in enumerate(r.get(ln, "pieces", lw, kind=list)):
+        ks = r.array(r.get(pc, "roots", f"{lw}.pieces[{k}]", []), f"{lw}.pieces[{k}].roots", (None,), dtype=int)
+        if np.any((ks < 0) | (ks >= len(radicands))):
+            raise r.fail(f"{lw}.pieces[{k}].roots", f"must index the {len(radicands)} radicands, got {ks.tolist()}")
+        roots.append(tuple(int(x) for x in ks))
+    table = r.array(r.get(ln, "table", lw, [0]), f"{lw}.table", (2 ** len(switches),), dtype=int)
+    if np.any((table < 0) | (table >= len(pieces))):
+        raise r.fail(f"{lw}.table", f"must index the {len(pieces)} pieces, got {table.tolist()}")
+    return MuscleRegions(tuple(mc), pieces, tuple(roots), radicands, switches, table)
+
+
+def _regions_doc(p: MuscleRegions) -> dict[str, Any]:
+    doc: dict[str, Any] = {
+        "type": "regions", "coordinates": list(p.coordinates),
+        "pieces": [{"length": _polynomial_doc(pc), "roots": list(ks)}
+                   for pc, ks in zip(p.pieces, p.roots, strict=True)],
+    }
+    if p.radicands:
+        doc["radicands"] = [_polynomial_doc(rd) for rd in p.radicands]
+    if p.switches:
+        doc["switches"] = [_polynomial_doc(sw) for sw in p.switches]
+        doc["table"] = _l(p.table)
+    return doc
 
 
 def _polynomial_doc(p: MusclePolynomial) -> dict[str, Any]:
@@ -362,7 +413,9 @@ def model_to_dict(model: Model) -> dict:
             entry["fmax"] = float(model.fmax[j])
         if isinstance(paths, PolynomialPaths):
             p = paths.polynomials[j]
-            if isinstance(p, MusclePiecewise):
+            if isinstance(p, MuscleRegions):
+                entry["length"] = _regions_doc(p)
+            elif isinstance(p, MusclePiecewise):
                 entry["length"] = {
                     "type": "piecewise", "coordinate": p.coordinate, "breaks": _l(p.breaks),
                     "pieces": [_polynomial_doc(pc) for pc in p.pieces],
