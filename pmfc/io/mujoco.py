@@ -20,7 +20,12 @@ Python package (the pip extra ``pmfc[mujoco]``) and builds a :class:`pmfc.Model`
   arms ``-dL/dq = -(ten_J C)`` (MuJoCo's tendon Jacobian, exact for its wrapping
   geometry) are sampled over the range of motion of the coordinates each muscle crosses
   and fitted by :func:`pmfc.io.pathfit.fit_sampled_paths`, the same machinery as the
-  OpenSim importer. (MuJoCo's ``actuator_moment`` is ``+dL/dq``, the opposite sign of
+  OpenSim importer. Where a polynomial misses a moment arm by more than 1 mm, the
+  spatial tendon's own structure is used too (``structured``): the squared lengths of
+  its spans and the quantities whose signs decide how MuJoCo wraps each span over a
+  sphere or cylinder (a port of the decisions of MuJoCo's ``mju_wrap``) give a
+  :class:`~pmfc.paths.MuscleRegions` length, kept where it is better. (MuJoCo's
+  ``actuator_moment`` is ``+dL/dq``, the opposite sign of
   pmfc's moment arm.)
 * **Skeleton**: the compiled model's bodies, joint axes and anchors, inertial data
   (MuJoCo's, so inertias computed from meshes are included) and sites as markers, in
@@ -417,6 +422,216 @@ class _Sampler:
         assert A is not None
         return L, A[:, list(coords), :]
 
+    def structure(self, j: int) -> _TendonStructure | None:
+        """Spans and wraps of muscle ``j``'s tendon (:class:`pmfc.io.pathfit.PathStructure`)."""
+        return _tendon_structure(self, j)
+
+
+# -- the structure of spatial tendons: spans and wraps ------------------------------------
+_STRAIGHT, _WRAP0, _WRAP1, _INSIDE = 0, 1, 2, 3
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _wrap_decisions(
+    p0: np.ndarray, p1: np.ndarray, side: np.ndarray | None, r: float, sphere: bool, inside: bool,
+) -> dict[str, np.ndarray]:
+    """Smooth values whose signs decide how MuJoCo wraps a span over a sphere or cylinder.
+
+    ``p0``, ``p1`` (S, 3) are the span's end points and ``side`` its side site in the
+    geom's frame (cylinder: their z components are ignored). MuJoCo (``mju_wrap`` and
+    ``wrap_circle``/``wrap_inside`` in ``engine_util_misc.c``) works in the plane of
+    ``p0``, ``p1`` and the centre (sphere) or across the axis (cylinder): no wrap if an
+    end point is inside the circle, or if the segment misses the circle and (with a
+    side site) passes on the side site's side; otherwise the tangent pair whose arc
+    midpoint is nearer the side site (without one: the shorter chord). With the side
+    site inside the geom, the span wraps on the inside unless the segment crosses the
+    circle. The values are written without MuJoCo's normalisations (each is MuJoCo's
+    times a positive factor), so that they are smooth functions of the posture:
+    ``in0``, ``in1`` (end points outside), ``a0``, ``a1`` (the nearest point of the line
+    lies past ``p0``, before ``p1``), ``margin`` (the line misses the circle), ``sdot0``,
+    ``sdot1``, ``sdot`` (the side site's side of the nearest point of the segment, when
+    that is ``p0``, ``p1`` or inside) and ``sides`` (tangent pair 0 rather than 1).
+    """
+    if not sphere:
+        p0, p1 = p0 * [1.0, 1.0, 0.0], p1 * [1.0, 1.0, 0.0]
+        side = None if side is None else side * [1.0, 1.0, 0.0]
+    dif = p1 - p0
+    dd = _dot(dif, dif)
+    sq0, sq1 = _dot(p0, p0), _dot(p1, p1)
+    D = {"in0": sq0 - r * r, "in1": sq1 - r * r, "a0": -_dot(dif, p0), "a1": _dot(dif, p1)}
+    D["margin"] = sq0 * dd - D["a0"] ** 2 - r * r * dd  # dd (|nearest point of the line|^2 - r^2)
+    if inside:
+        return D
+    if side is not None:
+        D["sdot0"], D["sdot1"] = _dot(side, p0), _dot(side, p1)
+        D["sdot"] = _dot(side, dd[:, None] * p0 + D["a0"][:, None] * dif)
+    # the two tangent pairs, in 3-D: n = p0 x p1 spans MuJoCo's plane (sphere), z for a cylinder
+    n = np.cross(p0, p1) if sphere else np.tile([0.0, 0.0, 1.0], (len(p0), 1))
+    nu = np.linalg.norm(n, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s0, s1 = np.sqrt(sq0 - r * r), np.sqrt(sq1 - r * r)  # NaN with an end point inside: no wrap then
+        c = r * r * (p0 / sq0[:, None] + p1 / sq1[:, None])
+        t0 = r * s0[:, None] * np.cross(p0, n) / sq0[:, None]
+        t1 = r * s1[:, None] * np.cross(p1, n) / sq1[:, None]
+        if side is None:  # the shorter chord: |chord_1|^2 - |chord_0|^2 = -4 (nu d).u / nu^2
+            D["sides"] = -_dot(r * r * (p0 / sq0[:, None] - p1 / sq1[:, None]), t0 + t1)
+        else:  # n_0 = c + w, n_1 = c - w with w = (t0 - t1) / nu: nearer the side site
+            A, B = nu[:, None] * c + (t0 - t1), nu[:, None] * c - (t0 - t1)
+            D["sides"] = _dot(np.linalg.norm(B, axis=1)[:, None] * A - np.linalg.norm(A, axis=1)[:, None] * B, side)
+    return D
+
+
+def _wrap_state(bits: Mapping[str, np.ndarray], inside: bool, has_side: bool, merge_sides: bool) -> np.ndarray:
+    """MuJoCo's wrap state from the signs (True: >= 0) of :func:`_wrap_decisions`' values."""
+    out = bits["in0"] & bits["in1"]
+    if inside:
+        crosses = bits["a0"] & bits["a1"] & ~bits["margin"]
+        return np.where(out & ~crosses, _INSIDE, _STRAIGHT)
+    a_lo, a_hi = ~bits["a0"], ~bits["a1"]
+    intersect = ~a_lo & ~a_hi & ~bits["margin"]
+    if has_side:
+        sdot = np.where(a_lo, bits["sdot0"], np.where(a_hi, bits["sdot1"], bits["sdot"]))
+        straight = ~out | (~intersect & sdot)
+    else:
+        straight = ~out | ~intersect
+    wrapped = np.full(len(out), _WRAP1) if merge_sides else np.where(bits["sides"], _WRAP0, _WRAP1)
+    return np.where(straight, _STRAIGHT, wrapped)
+
+
+class _TendonStructure:
+    """One muscle's spatial tendon as spans and wraps (a :class:`pmfc.io.pathfit.PathStructure`).
+
+    Radicands are the squared lengths (times the gear squared) of the spans between
+    consecutive sites, straight or over a wrap geom; the decision values are those of
+    :func:`_wrap_decisions` for each wrap; a region is the tuple of the wraps' states
+    (code ``sum_g state_g 4**g``) and a span over a geom adds its square root where the
+    geom leaves it straight.
+    """
+
+    def __init__(self, sampler: _Sampler, j: int, spans: list[tuple[int, int, int, int]], names: list[str]):
+        self.s, self.j = sampler, j
+        self.spans = spans  # (site a, site b, geom or -1, side site or -1)
+        m = sampler.m
+        self.gear2 = float(sampler.gear[j]) ** 2
+        self.radicand_names = [f"{names[0]}:{names[1 + 2 * k]}-{names[2 + 2 * k]}" for k in range(len(spans))]
+        self.geoms: list[tuple[int, bool, bool, str]] = []  # (span, inside, has side, geom name)
+        self.decision_names: list[str] = []
+        self.side_decisions: list[bool] = []
+        self._slices: list[slice] = []
+        d = sampler.mj.MjData(m)
+        sampler.mj.mj_kinematics(m, d)
+        for k, (_, _, g, side) in enumerate(spans):
+            if g < 0:
+                continue
+            r = float(m.geom_size[g][0])
+            inside = bool(side >= 0 and np.linalg.norm(
+                d.geom_xmat[g].reshape(3, 3).T @ (d.site_xpos[side] - d.geom_xpos[g])) < r)
+            gname = sampler.mj.mj_id2name(m, sampler.mj.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"
+            keys = ["in0", "in1", "a0", "a1", "margin"]
+            if not inside:
+                keys += (["sdot0", "sdot1", "sdot"] if side >= 0 else []) + ["sides"]
+            start = len(self.decision_names)
+            self.decision_names += [f"{gname}.{key}" for key in keys]
+            self.side_decisions += [key == "sides" for key in keys]
+            self._slices.append(slice(start, len(self.decision_names)))
+            self.geoms.append((k, inside, side >= 0, gname))
+        self._keys = [[n.split(".")[-1] for n in self.decision_names[sl]] for sl in self._slices]
+
+    def sample(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Radicands (S, K), their derivatives (S, M, K) and decision values (S, B) at ``Q`` (S, M)."""
+        mj, m, d = self.s.mj, self.s.m, self.s.d
+        P = self.s.joints.qpos(m, Q)
+        Cq = self.s.joints.coupling(m, Q)
+        S, K = len(Q), len(self.spans)
+        R, dR = np.empty((S, K)), np.empty((S, Q.shape[1], K))
+        sites = sorted({x for a, b, _, sd in self.spans for x in (a, b, sd) if x >= 0})
+        geoms = sorted({g for _, _, g, _ in self.spans if g >= 0})
+        xs = {x: np.empty((S, 3)) for x in sites}
+        gp = {g: np.empty((S, 3)) for g in geoms}
+        gm = {g: np.empty((S, 3, 3)) for g in geoms}
+        jac = np.empty((3, m.nv))
+        for t in range(S):
+            d.qpos[:] = P[t]
+            mj.mj_kinematics(m, d)
+            mj.mj_comPos(m, d)
+            J = {}
+            for x in sites:
+                xs[x][t] = d.site_xpos[x]
+            for g in geoms:
+                gp[g][t] = d.geom_xpos[g]
+                gm[g][t] = d.geom_xmat[g].reshape(3, 3)
+            for k, (a, b, _, _) in enumerate(self.spans):
+                for x in (a, b):
+                    if x not in J:
+                        mj.mj_jacSite(m, d, jac, None, x)
+                        J[x] = jac @ Cq[t]
+                v = d.site_xpos[a] - d.site_xpos[b]
+                R[t, k] = self.gear2 * (v @ v)
+                dR[t, :, k] = 2.0 * self.gear2 * v @ (J[a] - J[b])
+        D = np.empty((S, len(self.decision_names)))
+        for (k, inside, _, _), sl, keys in zip(self.geoms, self._slices, self._keys, strict=True):
+            a, b, g, side = self.spans[k]
+
+            def local(x: np.ndarray, g: int = g) -> np.ndarray:
+                return np.einsum("sji,sj->si", gm[g], x - gp[g])
+
+            sphere = int(m.geom_type[g]) == int(mj.mjtGeom.mjGEOM_SPHERE)
+            vals = _wrap_decisions(local(xs[a]), local(xs[b]), local(xs[side]) if side >= 0 else None,
+                                   float(m.geom_size[g][0]), sphere, inside)
+            D[:, sl] = np.column_stack([vals[key] for key in keys])
+        return R, dR, D
+
+    def states(self, signs: np.ndarray, merge_sides: bool) -> np.ndarray:
+        """Each wrap's state (S, G) from the decision signs (S, B)."""
+        out = np.empty((len(signs), len(self.geoms)), int)
+        for n, ((_, inside, side, _), sl, keys) in enumerate(zip(self.geoms, self._slices, self._keys, strict=True)):
+            bits = {key: signs[:, sl][:, i] for i, key in enumerate(keys)}
+            out[:, n] = _wrap_state(bits, inside, side, merge_sides)
+        return out
+
+    def regions(self, signs: np.ndarray, merge_sides: bool) -> np.ndarray:
+        """Region codes ``sum_g state_g 4**g`` (S,)."""
+        return self.states(np.asarray(signs, bool), merge_sides) @ (4 ** np.arange(len(self.geoms)))
+
+    def roots(self, code: int) -> tuple[int, ...]:
+        """Spans that are straight in region ``code``: plain spans, and spans over a geom left straight."""
+        state = {k: (int(code) // 4**n) % 4 for n, (k, _, _, _) in enumerate(self.geoms)}
+        return tuple(k for k in range(len(self.spans)) if state.get(k, _STRAIGHT) == _STRAIGHT)
+
+
+def _tendon_structure(sampler: _Sampler, j: int) -> _TendonStructure | None:
+    """The structure of muscle ``j``'s tendon, or ``None`` for a path it does not describe."""
+    mj, m = sampler.mj, sampler.m
+    t = int(sampler.tendons[j])
+    if int(m.tendon_num[t]) < 2 or int(m.wrap_type[m.tendon_adr[t]]) != int(mj.mjtWrap.mjWRAP_SITE):
+        return None
+    items = [(int(m.wrap_type[w]), int(m.wrap_objid[w]), int(m.wrap_prm[w]))
+             for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t])]
+    site_t, geom_t = int(mj.mjtWrap.mjWRAP_SITE), (int(mj.mjtWrap.mjWRAP_SPHERE), int(mj.mjtWrap.mjWRAP_CYLINDER))
+    spans, k = [], 0
+    while k < len(items) - 1:
+        if items[k][0] != site_t:
+            return None
+        if items[k + 1][0] == site_t:
+            spans.append((items[k][1], items[k + 1][1], -1, -1))
+            k += 1
+        elif items[k + 1][0] in geom_t and k + 2 < len(items) and items[k + 2][0] == site_t:
+            side = items[k + 1][2]
+            if side >= 0 and m.site_bodyid[side] != m.geom_bodyid[items[k + 1][1]]:
+                return None  # a side site that moves relative to its geom: not described
+            spans.append((items[k][1], items[k + 2][1], items[k + 1][1], side))
+            k += 2
+        else:
+            return None  # pulleys, or a geom not between two sites
+    tname = mj.mj_id2name(m, mj.mjtObj.mjOBJ_TENDON, t) or f"tendon{t}"
+    sname = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_SITE, a) or f"site{a}" for a, b, _, _ in spans]
+    ename = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_SITE, b) or f"site{b}" for a, b, _, _ in spans]
+    names = [tname] + [x for pair in zip(sname, ename, strict=True) for x in pair]
+    return _TendonStructure(sampler, j, spans, names)
+
 
 class Reference:
     """MuJoCo itself at a pmfc model's postures, for cross-checks.
@@ -613,6 +828,7 @@ def load(
     crossing_tol: float = 1e-7,
     jump_tol: float | None = 0.5e-3,
     separable: bool = True,
+    structured: bool = True,
     specific_tension: float = SPECIFIC_TENSION,
     seed: int = 0,
 ) -> Model:
@@ -676,6 +892,13 @@ def load(
         Fit lengths that are sums of functions of separate groups of coordinates (a
         biceps' shoulder span and elbow span) without mixed terms between the groups
         (:func:`pmfc.io.pathfit.fit_sampled_paths`); found by sampling.
+    structured : bool
+        For a muscle whose polynomial misses a held-out moment arm by more than 1 mm,
+        also fit its length as square roots of its straight spans plus polynomials, one
+        per region of its wraps (:class:`pmfc.paths.MuscleRegions`, with switches fitted
+        to the quantities whose signs decide MuJoCo's wrapping;
+        :func:`pmfc.io.pathfit.fit_regions`), and keep that where it is better on
+        held-out postures.
     specific_tension : float
         ``eps`` [N/m²]: ``pcsa = fmax / eps``.
 
@@ -788,7 +1011,7 @@ def load(
     polys, stats = fit_sampled_paths(
         sampler, joints.pmfc_names, mnames, rng, max_degree=max_degree, samples=samples, holdout=holdout,
         length_weight=length_weight, crossing_tol=crossing_tol, jump_tol=jump_tol, seed=seed,
-        separable=separable,
+        separable=separable, structured=structured,
     )
     from .. import __version__
 
@@ -810,7 +1033,7 @@ def load(
             "settings": {
                 "max_degree": max_degree, "samples": samples, "holdout": holdout,
                 "length_weight": length_weight, "crossing_tol_m": crossing_tol,
-                "jump_tol_m": jump_tol, "separable": separable, "seed": seed,
+                "jump_tol_m": jump_tol, "separable": separable, "structured": structured, "seed": seed,
             },
             "holdout_summary": holdout_summary(stats),
             "muscles": stats,

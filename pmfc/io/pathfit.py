@@ -30,11 +30,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..paths import MusclePiecewise, MusclePolynomial, PolynomialPaths
+from ..paths import ROOT_FLOOR, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
 
 __all__ = [
     "total_degree_exponents", "block_exponents", "design_matrices", "PathFit", "fit_path", "PathSampler",
-    "fit_sampled_paths", "holdout_summary", "FIT_METHOD",
+    "fit_sampled_paths", "holdout_summary", "FIT_METHOD", "PathStructure", "fit_regions",
 ]
 
 #: Residual scales below which no sample is down-weighted [m]: lengths, moment arms.
@@ -42,6 +42,10 @@ _SIGMA_FLOOR_LENGTH = 1e-5
 _SIGMA_FLOOR_ARM = 1e-4
 #: Huber threshold in robust standard deviations.
 _HUBER_C = 3.0
+#: Ridge of the fits of regions' pieces (relative to unit-norm columns).
+_REGION_RIDGE = 1e-12
+#: Largest moment-arm error [m] of a region's piece at the training postures outside it.
+_EXTRAPOLATION_LIMIT = 0.1
 #: Held-out scores closer than this are equally good when choosing the degree [m].
 _SCORE_FLOOR = 1e-9
 
@@ -172,7 +176,7 @@ class PathFit:
 
 def _robust_lstsq(
     M: np.ndarray, b: np.ndarray, groups: np.ndarray, floors: np.ndarray,
-    w0: np.ndarray | None = None, iters: int = 6,
+    w0: np.ndarray | None = None, iters: int = 6, ridge: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Huber-reweighted least squares; returns the coefficients and the row weights.
 
@@ -182,7 +186,7 @@ def _robust_lstsq(
     """
     w = np.ones_like(b) if w0 is None else w0
     sw = np.sqrt(w)
-    coef = _lstsq(M * sw[:, None], b * sw)
+    coef = _lstsq(M * sw[:, None], b * sw, ridge)
     for _ in range(iters):
         r = np.abs(M @ coef - b)
         sigma = np.empty_like(b)
@@ -196,19 +200,22 @@ def _robust_lstsq(
             break
         w = w_new
         sw = np.sqrt(w)
-        coef = _lstsq(M * sw[:, None], b * sw)
+        coef = _lstsq(M * sw[:, None], b * sw, ridge)
     return coef, w
 
 
-def _lstsq(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _lstsq(M: np.ndarray, b: np.ndarray, ridge: float = 0.0) -> np.ndarray:
     """Least squares: the (column-scaled) normal equations where they are well conditioned.
 
     For large designs the normal equations are ten times faster than an SVD; they are
     used only when their reciprocal condition number is above 1e-12 (then the solution
     agrees with the SVD's to about 1e-4 of the residual's scale or better), otherwise
-    :func:`numpy.linalg.lstsq` solves the problem.
+    :func:`numpy.linalg.lstsq` solves the problem. With ``ridge > 0`` the normal
+    equations of the unit-norm columns get ``ridge`` added to their diagonal and are
+    always solved so (a fit on part of its basis' box, where some combinations of the
+    columns are nearly invisible).
     """
-    if M.shape[1] < 200:
+    if M.shape[1] < 200 and ridge <= 0:
         return np.linalg.lstsq(M, b, rcond=None)[0]
     import warnings
 
@@ -218,6 +225,9 @@ def _lstsq(M: np.ndarray, b: np.ndarray) -> np.ndarray:
     d[d == 0] = 1.0
     Ms = M / d
     G = Ms.T @ Ms
+    if ridge > 0:
+        G[np.diag_indices_from(G)] += ridge
+        return sl.solve(G, Ms.T @ b, assume_a="pos", check_finite=False) / d
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", sl.LinAlgWarning)
@@ -281,6 +291,8 @@ def fit_path(
     degree_step: int = 2,
     degrees: Sequence[int] | None = None,
     blocks: Sequence[Sequence[int]] | None = None,
+    ridge: float = 0.0,
+    sample_weight: Any = None,
 ) -> PathFit:
     """Fit one muscle's length polynomial to lengths and moment arms jointly.
 
@@ -336,6 +348,12 @@ def fit_path(
         contributions to the length add up (:func:`block_exponents`): the basis then
         has no mixed terms between groups, and the degree is per group. One group of
         all coordinates (a full total-degree basis) by default.
+    ridge : float
+        Added to the diagonal of the normal equations of the unit-norm columns (for
+        samples that cover only part of the box; see ``_lstsq``); 0: plain least squares.
+    sample_weight : array_like, shape (S,) or (S, 2), optional
+        Weight of each training sample's rows (1 by default); with two columns, of its
+        length row and of its moment-arm rows.
 
     Returns
     -------
@@ -384,6 +402,11 @@ def fit_path(
     groups = np.concatenate([np.zeros(len(L), int), np.ones(len(L) * C, int)])
     floors = np.array([w * _SIGMA_FLOOR_LENGTH, _SIGMA_FLOOR_ARM])
     b = np.concatenate([w * L] + [A[:, i] for i in range(C)])
+    row_scale = None
+    if sample_weight is not None:
+        sw = np.sqrt(np.asarray(sample_weight, float).reshape(len(L), -1))
+        row_scale = np.concatenate([sw[:, 0]] + [sw[:, -1]] * C)
+        b = b * row_scale
     fits = []
     weights = None
     best, since_best = np.inf, 0
@@ -391,10 +414,12 @@ def fit_path(
         E = basis(d)
         V, dV = design_matrices(X, E, scale)
         M = np.vstack([w * V] + [-dV[i] for i in range(C)])
+        if row_scale is not None:
+            M *= row_scale[:, None]
         if robust:
-            coef, weights = _robust_lstsq(M, b, groups, floors, weights)
+            coef, weights = _robust_lstsq(M, b, groups, floors, weights, ridge=ridge)
         else:
-            coef = _lstsq(M, b)
+            coef = _lstsq(M, b, ridge)
         Vt, dVt = design_matrices(Xt, E, scale)
         eL, eA = _errors(coef, Vt, dVt, Lt, At)
         score = _score(eL, eA, w, trim)
@@ -438,7 +463,10 @@ FIT_METHOD = (
     "total-degree polynomial in x = (q - center) / scale on [-1, 1], least squares on "
     "lengths and moment arms jointly (Huber-reweighted), degree chosen on held-out "
     "postures; one polynomial per interval of a coordinate where the moment arm jumps at "
-    "fixed angles"
+    "fixed angles; with a described path structure, where the polynomial misses a "
+    "held-out moment arm by more than 1 mm: square roots of fitted squared span lengths "
+    "plus one polynomial per wrapping region, regions picked by the signs of fitted "
+    "switch polynomials, kept where better on held-out postures"
 )
 
 
@@ -647,7 +675,9 @@ def fit_sampled_paths(
     crosses: np.ndarray | None = None,
     separable: bool = False,
     separable_tol: float = 1e-7,
-) -> tuple[list[MusclePolynomial | MusclePiecewise], dict[str, dict[str, Any]]]:
+    structured: bool = False,
+    structure_tol: float = 1e-3,
+) -> tuple[list[MusclePolynomial | MusclePiecewise | MuscleRegions], dict[str, dict[str, Any]]]:
     """Fit every muscle's length from a sampler: crossings, groups, jumps, fits.
 
     Parameters
@@ -689,10 +719,19 @@ def fit_sampled_paths(
         groups (``blocks`` of :func:`fit_path`).
     separable_tol : float
         That threshold [m].
+    structured : bool
+        For a muscle whose polynomial misses a held-out moment arm by more than
+        ``structure_tol`` [m], and whose sampler describes its path
+        (``sampler.structure(j)``, a :class:`PathStructure`), also fit square roots of
+        its spans and regions of its wraps (:func:`fit_regions`) and keep that where it
+        is better on the held-out postures. Each such fit draws from a generator of its
+        own (seeded by ``seed`` and the muscle), so the other fits do not change.
+    structure_tol : float
+        That threshold [m].
 
     Returns
     -------
-    polynomials : list of MusclePolynomial or MusclePiecewise
+    polynomials : list of MusclePolynomial, MusclePiecewise or MuscleRegions
         One per muscle, in ``muscles`` order (each over the coordinates it crosses).
     stats : dict
         Held-out accuracy per muscle name (see :class:`PathFit`).
@@ -702,7 +741,7 @@ def fit_sampled_paths(
     groups: dict[tuple[int, ...], list[int]] = {}
     for j in range(len(muscles)):
         groups.setdefault(tuple(np.flatnonzero(crosses[:, j]).tolist()), []).append(j)
-    polys: list[MusclePolynomial | MusclePiecewise | None] = [None] * len(muscles)
+    polys: list[MusclePolynomial | MusclePiecewise | MuscleRegions | None] = [None] * len(muscles)
     stats: dict[str, dict] = {}
     for g, (idx, which) in enumerate(sorted(groups.items())):
         idx_l = list(idx)
@@ -745,6 +784,18 @@ def fit_sampled_paths(
             )
             polys[j] = fit.polynomial
             stats[muscles[j]] = fit.stats
+            structure = sampler.structure(j) if structured and hasattr(sampler, "structure") else None
+            if structure is not None and len(idx_l) > 0 and fit.stats["moment_arm_max_m"] > structure_tol:
+                regions, rstats = fit_regions(
+                    sampler, structure, j, idx_l, names, (Q, L[:, k], A[:, :, k], Qt, Lt[:, k], At[:, :, k]),
+                    fit.polynomial, rng=np.random.default_rng([seed, 7907, j]), max_degree=max_degree,
+                    length_weight=length_weight, blocks=fit_kwargs.get("blocks"), seed=seed + j,
+                )
+                if regions is not None:
+                    polys[j] = regions
+                    stats[muscles[j]] = {**rstats, "polynomial": fit.stats}
+                else:
+                    stats[muscles[j]] = {**fit.stats, "structure": rstats}
     return [p for p in polys if p is not None], stats
 
 
@@ -813,3 +864,417 @@ def holdout_summary(stats: dict[str, dict[str, Any]]) -> dict[str, Any]:
         "moment_arm_max_m": max(s["moment_arm_max_m"] for s in stats.values()),
         "worst_moment_arm": max(stats, key=lambda m: stats[m]["moment_arm_max_m"]),
     }
+
+
+# -- structured lengths: square roots of spans, regions of wrapping -------------------------
+class PathStructure(Protocol):
+    """What a source knows about one muscle's path beyond its length (for :func:`fit_regions`).
+
+    A path is a chain of spans. A straight span between attachment points on bodies that
+    move relative to each other has a smooth *squared* length (a radicand), while its
+    length is a cone where the points pass close to each other. A wrapping obstacle
+    bends a span in some postures and not in others, or around one side or the other:
+    the *regions*, which the signs of smooth *decision values* tell apart.
+
+    Attributes
+    ----------
+    radicand_names : list of str
+        One per radicand (squared span length [m²]).
+    decision_names : list of str
+        One per decision value.
+    side_decisions : list of bool
+        For each decision value, whether it only tells the two sides of a wrap apart
+        (it is left out when the sides are merged into one region).
+    """
+
+    radicand_names: list[str]
+    decision_names: list[str]
+    side_decisions: list[bool]
+
+    def sample(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Radicands, their derivatives and decision values at postures ``Q`` (S, M).
+
+        Returns ``R`` (S, K) [m²], ``dR/dq`` (S, M, K) about every model coordinate and
+        ``D`` (S, B) (NaN where a value does not matter).
+        """
+        ...
+
+    def regions(self, signs: np.ndarray, merge_sides: bool) -> np.ndarray:
+        """Region codes (S,) of the sign patterns ``signs`` (S, B) (True: value >= 0)."""
+        ...
+
+    def roots(self, code: int) -> tuple[int, ...]:
+        """The radicands whose square roots the length has in region ``code``."""
+        ...
+
+
+def _poly_eval(poly: MusclePolynomial, names: Sequence[str], Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Value (S,) and ``-d/dq`` (S, C) of one polynomial at postures ``Q`` over ``names``."""
+    pp = PolynomialPaths(names, [poly])
+    return pp.lengths(Q)[:, 0], pp.moment_arms(Q)[:, :, 0]
+
+
+def _fit_values(
+    names: Sequence[str], lo: np.ndarray, hi: np.ndarray, Q: np.ndarray, v: np.ndarray, Qh: np.ndarray,
+    vh: np.ndarray, max_degree: int,
+) -> tuple[MusclePolynomial, int, float]:
+    """Least-squares polynomial of values only; the degree with the smallest held-out RMS."""
+    center, scale = (lo + hi) / 2, (hi - lo) / 2
+    X, Xh = (Q - center) / scale, (Qh - center) / scale
+    best: tuple[float, int, np.ndarray, np.ndarray] | None = None
+    for d in range(max_degree % 4 or 4, max_degree + 1, 4):
+        E = total_degree_exponents(len(names), d)
+        if 2 * len(E) > len(v):
+            break
+        V, _ = design_matrices(X, E, scale)
+        coef = _lstsq(V, v)
+        rms = float(np.sqrt(np.mean((design_matrices(Xh, E, scale)[0] @ coef - vh) ** 2)))
+        if best is None or rms < 0.9 * best[0]:
+            best = (rms, d, E, coef)
+    if best is None:
+        E = total_degree_exponents(len(names), 1)
+        coef = _lstsq(design_matrices(X, E, scale)[0], v)
+        best = (float("nan"), 1, E, coef)
+    rms, d, E, coef = best
+    return MusclePolynomial(tuple(names), center, scale, E, coef), d, rms
+
+
+def _structure_dependence(
+    structure: PathStructure, base: np.ndarray, lo: np.ndarray, hi: np.ndarray, idx: list[int],
+    rng: np.random.Generator, n_bases: int = 4, n_steps: int = 7,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which coordinates (positions in ``idx``) move each radicand (C, K) and decision value (C, B).
+
+    Also returns the decision values at ``base`` (B,).
+    """
+    C = len(idx)
+    R0, _, D0 = structure.sample(base[None, :])
+    dep_r = np.zeros((C, R0.shape[1]), bool)
+    dep_d = np.zeros((C, D0.shape[1]), bool)
+    bases = [base.copy()]
+    for _ in range(n_bases - 1):
+        b = base.copy()
+        b[idx] = lo + (hi - lo) * rng.random(C)
+        bases.append(b)
+    for pos, i in enumerate(idx):
+        Q = np.vstack([np.tile(b, (n_steps, 1)) for b in bases])
+        Q[:, i] = np.tile(np.linspace(lo[pos], hi[pos], n_steps), len(bases))
+        R, _, D = structure.sample(Q)
+        R, D = R.reshape(len(bases), n_steps, -1), D.reshape(len(bases), n_steps, -1)
+        scale_r = np.maximum(np.abs(R).max(axis=(0, 1)), 1e-300)
+        dep_r[pos] = (np.ptp(R, axis=1).max(axis=0) / scale_r) > 1e-9
+        with np.errstate(invalid="ignore"):
+            span = np.nanmax(np.abs(D - D[:, :1]), axis=1)
+            scale_d = np.nanmax(np.abs(D), axis=(0, 1))
+        dep_d[pos] = np.nan_to_num(np.nanmax(span, axis=0) / np.maximum(scale_d, 1e-300)) > 1e-9
+    return dep_r, dep_d, D0[0]
+
+
+def _holdout_score(err: np.ndarray) -> tuple[float, float]:
+    """(share of |errors| within 1 mm, RMS of errors clipped at 10 mm) [m]."""
+    e = np.abs(err)
+    return float(np.mean(e <= 1e-3)), float(np.sqrt(np.mean(np.minimum(e, 1e-2) ** 2)))
+
+
+def fit_regions(
+    sampler: PathSampler,
+    structure: PathStructure,
+    j: int,
+    idx: Sequence[int],
+    names: Sequence[str],
+    group: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    plain: MusclePolynomial,
+    *,
+    rng: np.random.Generator,
+    max_degree: int = 14,
+    length_weight: float = 0.1,
+    blocks: Sequence[Sequence[int]] | None = None,
+    structure_samples: int = 4096,
+    region_samples: int = 1500,
+    seed: int = 0,
+) -> tuple[MuscleRegions | None, dict[str, Any]]:
+    """Fit one muscle's length as a :class:`~pmfc.paths.MuscleRegions`, if that beats ``plain``.
+
+    The radicands and decision values of ``structure`` are fitted by polynomials over
+    the coordinates that move them (on a Chebyshev grid of about ``structure_samples``
+    postures, degree up to 16 chosen on random held-out postures; radicands with their
+    gradients). Then three forms are fitted and compared with the plain polynomial
+    ``plain`` on the group's held-out postures (``group``): regions with each wrap's
+    sides apart, regions with the sides of a wrap merged, and one region (the square
+    roots of the spans that are straight in most postures plus a polynomial). In each
+    region the length less its square roots is fitted by :func:`fit_path` on the
+    group's training postures inside the region (and, for regions with fewer than
+    ``region_samples`` of them, Sobol postures in the region's bounding box), with the
+    regions of the postures given by ``structure`` itself; held-out postures then take
+    their region from the fitted switches, as the model will. The form with the most
+    held-out moment-arm entries within 1 mm (then the smallest RMS of the errors
+    clipped at 10 mm) is kept.
+
+    Parameters
+    ----------
+    sampler : PathSampler
+        Lengths and moment arms.
+    structure : PathStructure
+        Radicands, decision values and regions of muscle ``j``.
+    j : int
+        The muscle (index into the sampler's muscles).
+    idx : sequence of int
+        The model coordinates the muscle crosses; ``names`` their names.
+    group : tuple of ndarray
+        ``(Q, L, A, Qt, Lt, At)``: the group's training and held-out postures (S, M)
+        with the muscle's lengths (S,) and moment arms (S, C) about ``idx``.
+    plain : MusclePolynomial
+        The plain fit to beat.
+    rng : numpy.random.Generator
+        Random postures.
+    max_degree, length_weight, blocks :
+        Passed on to :func:`fit_path` for the pieces.
+    structure_samples, region_samples : int
+        Grid size for radicands and switches; training postures wanted per region.
+    seed : int
+        Seed of the Sobol points.
+
+    Returns
+    -------
+    regions : MuscleRegions or None
+        The structured length, or ``None`` where the plain polynomial is as good.
+    stats : dict
+        ``variant`` (the form kept: ``"regions"``, ``"regions, sides merged"``,
+        ``"roots"`` or ``"plain"``), the held-out score of each form tried
+        (``holdout_by_variant``: share within 1 mm and clipped RMS [m]), the radicands
+        and switches (names, degrees, held-out RMS; for switches the share of held-out
+        postures whose sign is wrong) and, for the form kept, each region's code,
+        training postures, degree and roots, and its share of held-out postures in the
+        wrong region.
+    """
+    idx = list(idx)
+    names = list(names)
+    Q, L, A, Qt, Lt, At = group
+    C = len(idx)
+    lo, hi = sampler.lo[idx], sampler.hi[idx]
+    base = sampler.default.copy()
+    stats: dict[str, Any] = {}
+    dep_r, dep_d, D0 = _structure_dependence(structure, base, lo, hi, idx, rng)
+    if not (dep_r.any() or dep_d.any()):
+        return None, {"variant": "plain", "reason": "no radicand or decision value moves"}
+    # radicands and decision values, each over the coordinates that move it: one grid
+    # (and held-out set) per such set of coordinates
+    sets: dict[tuple[int, ...], list[tuple[str, int]]] = {}
+    for k in range(dep_r.shape[1]):
+        if dep_r[:, k].any():
+            sets.setdefault(tuple(np.flatnonzero(dep_r[:, k]).tolist()), []).append(("r", k))
+    for bb in range(dep_d.shape[1]):
+        if dep_d[:, bb].any():
+            sets.setdefault(tuple(np.flatnonzero(dep_d[:, bb]).tolist()), []).append(("d", bb))
+    radicands: dict[int, MusclePolynomial] = {}
+    switches: dict[int, MusclePolynomial] = {}
+    fixed_sign = np.nan_to_num(D0, nan=-1.0) >= 0
+    rstats, sstats = {}, {}
+    for n_set, (dep_set, items) in enumerate(sorted(sets.items())):
+        dep = list(dep_set)
+        dnames = [names[p] for p in dep]
+        dlo, dhi = lo[dep], hi[dep]
+        dcoords = [idx[p] for p in dep]
+        Xg = _training_points(len(dep), structure_samples, seed + n_set)
+        Qg = np.tile(base, (len(Xg), 1))
+        Qg[:, dcoords] = (dlo + dhi) / 2 + (dhi - dlo) / 2 * Xg
+        Qh = np.tile(base, (1000, 1))
+        Qh[:, dcoords] = dlo + (dhi - dlo) * rng.random((1000, len(dep)))
+        Rg, dRg, Dg = structure.sample(Qg)
+        Rh, dRh, Dh = structure.sample(Qh)
+        for kind, k in items:
+            if kind == "r":
+                nm = structure.radicand_names[k]
+                f = fit_path(dnames, dlo, dhi, Qg[:, dcoords], Rg[:, k], -dRg[:, dcoords, k], Q_test=Qh[:, dcoords],
+                             lengths_test=Rh[:, k], moment_arms_test=-dRh[:, dcoords, k], degrees=[8, 12, 16],
+                             length_weight=1.0, robust=False, trim=0.0)
+                radicands[k] = f.polynomial
+                rstats[nm] = {"coordinates": dnames, "degree": f.degree, "value_rms_m2": f.stats["length_rms_m"],
+                              "min_sqrt_m": float(np.sqrt(max(0.0, Rg[:, k].min())))}
+                continue
+            nm = structure.decision_names[k]
+            v = np.concatenate([Dg[:, k], Dh[:, k]])
+            ok = np.isfinite(v)
+            if not ok.any():
+                continue
+            if not (v[ok].min() < 0 <= v[ok].max()):
+                fixed_sign[k] = bool(np.median(v[ok]) >= 0)
+                continue
+            okg, okh = np.isfinite(Dg[:, k]), np.isfinite(Dh[:, k])
+            sc = float(np.nanmax(np.abs(v)))
+            poly, d, rms = _fit_values(dnames, dlo, dhi, Qg[okg][:, dcoords], Dg[okg, k] / sc,
+                                       Qh[okh][:, dcoords], Dh[okh, k] / sc, 16)
+            switches[k] = poly
+            wrong = float(np.mean((_poly_eval(poly, dnames, Qh[okh][:, dcoords])[0] >= 0) != (Dh[okh, k] >= 0)))
+            sstats[nm] = {"coordinates": dnames, "degree": d, "holdout_rms": rms, "holdout_sign_wrong": wrong}
+    stats["radicands"] = rstats
+    stats["switches"] = sstats
+    # samples for the pieces: the group's training postures and held-out ones of their own
+    Qp = np.tile(base, (region_samples, 1))
+    Qp[:, idx] = lo + (hi - lo) * rng.random((region_samples, C))
+    Lp, Ap = sampler.sample(Qp, idx, [j])
+    Lp, Ap = Lp[:, 0], Ap[:, :, 0]
+    D_train = structure.sample(Q)[2]
+    D_p = structure.sample(Qp)[2]
+    D_t = structure.sample(Qt)[2]
+
+    def rad_terms(Qx: np.ndarray, ks: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        S = np.zeros(len(Qx))
+        SA = np.zeros((len(Qx), C))
+        for k in ks:
+            v, a = _poly_eval(radicands[k], names, Qx[:, idx])
+            r = np.sqrt(np.maximum(v, ROOT_FLOOR))
+            S += r
+            SA += np.where(v > ROOT_FLOOR, 0.5 / r, 0.0)[:, None] * a
+        return S, SA
+
+    def signs_of(D: np.ndarray) -> np.ndarray:
+        s = np.nan_to_num(D, nan=-1.0) >= 0
+        s[:, ~np.isfinite(D).any(axis=0)] = False
+        for b in range(D.shape[1]):
+            if b not in switches:
+                s[:, b] = fixed_sign[b]
+        return s
+
+    plain_paths = PolynomialPaths(names, [plain])
+    scores = {"plain": _holdout_score(plain_paths.moment_arms(Qt[:, idx])[:, :, 0] - At)}
+    variants: list[tuple[str, bool | None]] = [("regions", False)]
+    if any(structure.side_decisions[b] for b in switches):
+        variants.append(("regions, sides merged", True))
+    variants.append(("roots", None))
+    best: tuple[str, MuscleRegions, dict[str, Any]] | None = None
+    for label, merge in variants:
+        if merge is None:  # one region: the spans straight in most postures
+            codes_tr = np.zeros(len(Q), int)
+            codes_p = np.zeros(len(Qp), int)
+            true_codes = structure.regions(signs_of(D_train), False)
+            counts: dict[int, int] = {}
+            for c in true_codes:
+                for k in structure.roots(int(c)):
+                    counts[k] = counts.get(k, 0) + 1
+            roots_of = {0: tuple(k for k in sorted(radicands) if counts.get(k, 0) >= len(Q) / 2)}
+        else:
+            codes_tr = structure.regions(signs_of(D_train), merge)
+            codes_p = structure.regions(signs_of(D_p), merge)
+            roots_of = {int(c): tuple(k for k in structure.roots(int(c)) if k in radicands)
+                        for c in set(codes_tr.tolist()) | set(codes_p.tolist())}
+        codes = sorted(roots_of, key=lambda c: -int(np.sum(codes_tr == c) + np.sum(codes_p == c)))
+        pieces, region_stats = [], []
+        for code in codes:
+            sel, selp = np.flatnonzero(codes_tr == code), np.flatnonzero(codes_p == code)
+            out = np.flatnonzero(codes_tr != code)
+            Qr, Lr, Ar = Q[sel], L[sel], A[sel]
+            if merge is not None and len(sel) < region_samples:
+                from scipy.stats import qmc
+
+                pts = np.vstack([Q[sel][:, idx], Qp[selp][:, idx]])
+                blo = np.maximum(lo, pts.min(axis=0) - (hi - lo) / 8)
+                bhi = np.minimum(hi, pts.max(axis=0) + (hi - lo) / 8)
+                sobol = qmc.Sobol(d=C, scramble=True, seed=seed + 7919 * (code + 1))
+                for _ in range(4):  # up to 4 x 4096 postures in the region's bounding box
+                    U = sobol.random(4096)
+                    Qx = np.tile(base, (len(U), 1))
+                    Qx[:, idx] = blo + (bhi - blo) * (1 - np.cos(np.pi * U)) / 2
+                    inside = structure.regions(signs_of(structure.sample(Qx)[2]), merge) == code
+                    if inside.any():
+                        Lx, Ax = sampler.sample(Qx[inside], idx, [j])
+                        Qr, Lr, Ar = np.vstack([Qr, Qx[inside]]), np.r_[Lr, Lx[:, 0]], np.vstack([Ar, Ax[:, :, 0]])
+                    if len(Lr) >= region_samples:
+                        break
+            if len(Lr) < 10:
+                continue
+            S, SA = rad_terms(Qr, roots_of[code])
+            Sp, SAp = rad_terms(Qp[selp], roots_of[code])
+            Qte, Rte, RAte = Qp[selp], Lp[selp] - Sp, Ap[selp] - SAp
+            if len(selp) < 20:  # too few held-out postures in the region: hold out some training ones
+                te = rng.permutation(len(Lr))[: max(5, len(Lr) // 6)]
+                Qte, Rte, RAte = Qr[te], Lr[te] - S[te], Ar[te] - SA[te]
+            # at most half as many terms as training postures
+            cand = [d for d in range(max_degree % 4 or 4, max_degree + 1, 4)
+                    if 2 * len(_basis_of(C, d, blocks)) <= len(Lr)] or [1]
+            # a posture the switches misplace near the region gets the piece's
+            # extrapolation: keep it within _EXTRAPOLATION_LIMIT of the path's moment
+            # arms at the training postures outside the region but near it (within 0.1
+            # of the normalised box), lowering the degree if need be
+            from scipy.spatial import cKDTree
+
+            Xn = (Q[:, idx] - (lo + hi) / 2) / ((hi - lo) / 2)
+            near = out[cKDTree(Xn[sel]).query(Xn[out])[0] < 0.1] if len(sel) and len(out) else out[:0]
+            So, SAo = rad_terms(Q[near], roots_of[code])
+            while True:
+                f = fit_path(names, lo, hi, Qr[:, idx], Lr - S, Ar - SA, Q_test=Qte[:, idx], lengths_test=Rte,
+                             moment_arms_test=RAte, degrees=cand, length_weight=length_weight, blocks=blocks,
+                             trim=0.0, ridge=_REGION_RIDGE)
+                if not len(near) or f.degree <= cand[0]:
+                    break
+                e_out = np.abs(_poly_eval(f.polynomial, names, Q[near][:, idx])[1] + SAo - A[near]).max()
+                if e_out <= _EXTRAPOLATION_LIMIT:
+                    break
+                cand = [d for d in cand if d < f.degree]
+            pieces.append((code, f.polynomial))
+            region_stats.append({"code": int(code), "train_samples": int(len(Lr)), "degree": f.degree,
+                                 "roots": [structure.radicand_names[k] for k in roots_of[code]]})
+        if not pieces:
+            continue
+        sw = [b for b in sorted(switches) if merge is not None and not (merge and structure.side_decisions[b])]
+        used = sorted({k for code, _ in pieces for k in roots_of[code]})
+        piece_index = {code: r for r, (code, _) in enumerate(pieces)}
+        table = np.zeros(2 ** len(sw), int)
+        if sw:
+            pats = ((np.arange(2 ** len(sw))[:, None] >> np.arange(len(sw))) & 1).astype(bool)
+            full = np.tile(fixed_sign, (len(pats), 1))
+            full[:, sw] = pats
+            pcodes = structure.regions(full, bool(merge))
+            table = np.array([piece_index.get(int(c), 0) for c in pcodes], int)
+
+        regions = MuscleRegions(
+            tuple(names), tuple(p for _, p in pieces),
+            tuple(tuple(used.index(k) for k in roots_of[code]) for code, _ in pieces),
+            tuple(radicands[k] for k in used), tuple(switches[b] for b in sw), table,
+        )
+        paths = PolynomialPaths(names, [regions])
+        At_fit = paths.moment_arms(Qt[:, idx])[:, :, 0]
+        scores[label] = _holdout_score(At_fit - At)
+        detail: dict[str, Any] = {"regions": region_stats, "switches_used": [structure.decision_names[b] for b in sw]}
+        if merge is not None:
+            true_t = structure.regions(signs_of(D_t), merge)
+            code_of_piece = np.array([c for c, _ in pieces])
+            # the region the switches pick, as the model evaluates them
+            fit_codes = code_of_piece[table[_switch_codes(regions, names, Qt[:, idx])]] if sw else \
+                np.full(len(Qt), code_of_piece[0])
+            detail["holdout_wrong_region"] = float(np.mean(fit_codes != true_t))
+        if best is None or scores[label] > scores[best[0]]:
+            best = (label, regions, detail)
+    stats["holdout_by_variant"] = {k: {"within_1mm": v[0], "clipped_rms_m": v[1]} for k, v in scores.items()}
+    if best is None or not scores[best[0]] > scores["plain"]:
+        stats["variant"] = "plain"
+        return None, stats
+    label, regions, detail = best
+    stats["variant"] = label
+    stats.update(detail)
+    paths = PolynomialPaths(names, [regions])
+    eL = paths.lengths(Qt[:, idx])[:, 0] - Lt
+    eA = np.abs(paths.moment_arms(Qt[:, idx])[:, :, 0] - At)
+    stats.update({
+        "coordinates": names, "degree": max(r["degree"] for r in detail["regions"]),
+        "holdout_samples": int(len(Lt)),
+        "length_rms_m": float(np.sqrt(np.mean(eL**2))), "length_median_m": float(np.median(np.abs(eL))),
+        "length_max_m": float(np.abs(eL).max()), "moment_arm_rms_m": float(np.sqrt(np.mean(eA**2))),
+        "moment_arm_median_m": float(np.median(eA)), "moment_arm_p90_m": float(np.percentile(eA, 90)),
+        "moment_arm_max_m": float(eA.max()),
+        "moment_arm_max_by_coordinate_m": {c: float(eA[:, i].max()) for i, c in enumerate(names)},
+    })
+    return regions, stats
+
+
+def _basis_of(C: int, d: int, blocks: Sequence[Sequence[int]] | None) -> np.ndarray:
+    """The exponents :func:`fit_path` uses for degree ``d``."""
+    return total_degree_exponents(C, d) if blocks is None or len(blocks) == 1 else block_exponents(C, d, blocks)
+
+
+def _switch_codes(regions: MuscleRegions, names: Sequence[str], Q: np.ndarray) -> np.ndarray:
+    """Sign-pattern codes of a MuscleRegions' switches at postures ``Q`` over ``names``."""
+    code = np.zeros(len(Q), int)
+    for b, s in enumerate(regions.switches):
+        code += (_poly_eval(s, names, Q)[0] >= 0).astype(int) << b
+    return code
