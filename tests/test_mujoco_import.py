@@ -222,3 +222,41 @@ def test_import_mujoco_command(toy_path, tmp_path, capsys):
     assert model.metadata["held_joints"] == pytest.approx({"finger": np.radians(40.0)})
     assert main(["import-mujoco", str(toy_path), "--coordinates", "shouldr"]) == 1
     assert "unknown joints ['shouldr']" in capsys.readouterr().err
+
+
+def test_tendon_structure_matches_mujoco_wrapping(myoarm, upper_limb):
+    """The port of MuJoCo's wrap decisions says which geoms each shoulder tendon wraps over
+    where MuJoCo does, and the straight spans' square roots add up to MuJoCo's length."""
+    ref = pm.Reference(myoarm, upper_limb)
+    smp = ref._sampler
+    Q = _random(upper_limb, 400, seed=11)
+    m, d = ref.m, smp.d
+    P = ref.joints.qpos(m, Q)
+    checked = 0
+    for mu in ("DELT1", "DELT2", "SUPSP", "TMAJ", "PECM2", "LAT3", "CORB", "TRIlong", "BIClong"):
+        j = upper_limb.muscle_index(mu)
+        st = smp.structure(j)
+        assert st is not None, mu
+        R, dR, D = st.sample(Q)
+        states = st.states(np.nan_to_num(D, nan=-1.0) >= 0, False)
+        t = int(smp.tendons[j])
+        for s in range(len(Q)):
+            d.qpos[:] = P[s]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_tendon(m, d)
+            objs = set(d.wrap_obj[d.ten_wrapadr[t]:d.ten_wrapadr[t] + d.ten_wrapnum[t]].tolist())
+            for n, (k, _, _, _) in enumerate(st.geoms):
+                assert (st.spans[k][2] in objs) == (states[s, n] != 0), (mu, s, n)
+            code = int(states[s] @ (4 ** np.arange(len(st.geoms))))
+            if code == 0:  # all straight: the length is the sum of the spans' lengths
+                assert np.sqrt(R[s, list(st.roots(0))]).sum() == pytest.approx(d.ten_length[t], abs=1e-12)
+                checked += 1
+        # the radicands' derivatives are those of the squared span lengths
+        h = 1e-6
+        for i in range(3):
+            dq = np.zeros(upper_limb.n_coordinates)
+            dq[i] = h
+            fd = (st.sample(Q[:5] + dq)[0] - st.sample(Q[:5] - dq)[0]) / (2 * h)
+            np.testing.assert_allclose(dR[:5, i], fd, atol=1e-9)
+    assert checked > 1000

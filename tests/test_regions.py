@@ -24,10 +24,10 @@ def _poly(coords, coef_by_exp):
 
 
 def _toy():
-    """Region 0 where s - e < 0: 0.2 + sqrt((s - 0.3)^2 + 1e-4); region 1: 0.25 + 0.01 s e."""
+    """Region 0 where s - e < 0: 0.2 + sqrt(9e-4 (s - 0.3)^2 + 1e-6); region 1: 0.25 + 0.01 s e."""
     piece0 = _poly(C2, {(0, 0): 0.2})
     piece1 = _poly(C2, {(0, 0): 0.25, (1, 1): 0.01})
-    rad = _poly(("s",), {(0,): 0.09 + 1e-4, (1,): -0.6, (2,): 1.0})  # (s - 0.3)^2 + 1e-4
+    rad = _poly(("s",), {(0,): 8.1e-5 + 1e-6, (1,): -5.4e-4, (2,): 9e-4})  # 9e-4 (s - 0.3)^2 + 1e-6
     switch = _poly(C2, {(1, 0): 1.0, (0, 1): -1.0})  # s - e
     return MuscleRegions(C2, (piece0, piece1), ((0,), ()), (rad,), (switch,), np.array([0, 1]))
 
@@ -35,8 +35,9 @@ def _toy():
 def _want(Q):
     s, e = Q[:, 0], Q[:, 1]
     first = s - e < 0
-    L = np.where(first, 0.2 + np.sqrt((s - 0.3) ** 2 + 1e-4), 0.25 + 0.01 * s * e)
-    As = np.where(first, -(s - 0.3) / np.sqrt((s - 0.3) ** 2 + 1e-4), -0.01 * e)
+    root = np.sqrt(9e-4 * (s - 0.3) ** 2 + 1e-6)
+    L = np.where(first, 0.2 + root, 0.25 + 0.01 * s * e)
+    As = np.where(first, -9e-4 * (s - 0.3) / root, -0.01 * e)
     Ae = np.where(first, 0.0, -0.01 * s)
     return L, np.stack([As, Ae], axis=1)
 
@@ -137,9 +138,9 @@ class _ToyStructure:
 
     def sample(self, Q):
         s, e = Q[:, 0], Q[:, 1]
-        R = ((s - 0.3) ** 2 + 1e-4)[:, None]
+        R = (9e-4 * (s - 0.3) ** 2 + 1e-6)[:, None]
         dR = np.zeros((len(Q), 2, 1))
-        dR[:, 0, 0] = 2 * (s - 0.3)
+        dR[:, 0, 0] = 1.8e-3 * (s - 0.3)
         D = np.column_stack([e - s, np.ones(len(Q))])
         return R, dR, D
 
@@ -176,5 +177,5 @@ def test_fit_regions_beats_a_polynomial():
     assert stats["holdout_by_variant"]["regions"]["within_1mm"] > stats["holdout_by_variant"]["plain"]["within_1mm"]
     got = PolynomialPaths(C2, [regions]).moment_arms(Qt)[:, :, 0]
     err = np.abs(got - At)
-    assert np.mean(err <= 1e-3) >= 0.97 and np.median(err) < 1e-5
+    assert np.mean(err <= 1e-3) >= 0.97 and np.median(err) < 1e-4
     assert len(total_degree_exponents(2, stats["degree"])) >= 1

@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import ModelFileError
 from ..paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
 from ..skeleton import BodySpec, JointFunction, SkeletonSpec
+from .pathfit import total_degree_exponents
 
 if TYPE_CHECKING:
     from ..model import Model
@@ -207,7 +208,13 @@ def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolyno
     C = len(mc)
     center = r.array(r.get(ln, "center", lw), f"{lw}.center", (C,))
     scale = r.array(r.get(ln, "scale", lw), f"{lw}.scale", (C,), positive=True)
-    exps = r.array(r.get(ln, "exponents", lw), f"{lw}.exponents", (None, C), dtype=int)
+    if "exponents" not in ln and "degree" in ln:  # the total-degree basis, in its standard order
+        d = ln["degree"]
+        if not isinstance(d, int) or isinstance(d, bool) or d < 0:
+            raise r.fail(f"{lw}.degree", f"expected a non-negative integer, got {d!r}")
+        exps = total_degree_exponents(C, d)
+    else:
+        exps = r.array(r.get(ln, "exponents", lw), f"{lw}.exponents", (None, C), dtype=int)
     if np.any(exps < 0):
         raise r.fail(f"{lw}.exponents", "exponents must be non-negative integers")
     coef = r.array(r.get(ln, "coefficients", lw), f"{lw}.coefficients", (exps.shape[0],))
@@ -264,10 +271,16 @@ def _regions_doc(p: MuscleRegions) -> dict[str, Any]:
 
 
 def _polynomial_doc(p: MusclePolynomial) -> dict[str, Any]:
-    return {
-        "type": "polynomial", "coordinates": list(p.coordinates), "center": _l(p.center),
-        "scale": _l(p.scale), "exponents": _l(p.exponents), "coefficients": _l(p.coefficients),
-    }
+    doc: dict[str, Any] = {"type": "polynomial", "coordinates": list(p.coordinates), "center": _l(p.center),
+                           "scale": _l(p.scale)}
+    E = np.asarray(p.exponents)
+    d = int(E.sum(axis=1).max()) if E.size else 0
+    if len(E) and np.array_equal(E, total_degree_exponents(E.shape[1], d)):
+        doc["degree"] = d  # the total-degree basis: its exponents need not be listed
+    else:
+        doc["exponents"] = _l(E)
+    doc["coefficients"] = _l(p.coefficients)
+    return doc
 
 
 def _read_couplings(r: _Reader, sk: Any, cindex: dict) -> dict[str, JointFunction]:

@@ -23,6 +23,7 @@ into pieces, and fits each muscle. Nothing here needs OpenSim or MuJoCo.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import combinations_with_replacement
@@ -46,6 +47,8 @@ _HUBER_C = 3.0
 _REGION_RIDGE = 1e-12
 #: Largest moment-arm error [m] of a region's piece at the training postures outside it.
 _EXTRAPOLATION_LIMIT = 0.1
+#: Weight of the training postures outside a region in the fit of its piece.
+_OUTSIDE_WEIGHT = 1e-4
 #: Held-out scores closer than this are equally good when choosing the degree [m].
 _SCORE_FLOOR = 1e-9
 
@@ -917,26 +920,31 @@ def _poly_eval(poly: MusclePolynomial, names: Sequence[str], Q: np.ndarray) -> t
 def _fit_values(
     names: Sequence[str], lo: np.ndarray, hi: np.ndarray, Q: np.ndarray, v: np.ndarray, Qh: np.ndarray,
     vh: np.ndarray, max_degree: int,
-) -> tuple[MusclePolynomial, int, float]:
-    """Least-squares polynomial of values only; the degree with the smallest held-out RMS."""
+) -> tuple[MusclePolynomial, int, float, float]:
+    """Least-squares polynomial of a decision value (values only).
+
+    The degree is the smallest (of 4, 8, ...) whose share of held-out postures with the
+    wrong sign is within 0.001 of the best degree's. Returns the polynomial, its degree,
+    held-out RMS and share of wrong signs.
+    """
     center, scale = (lo + hi) / 2, (hi - lo) / 2
     X, Xh = (Q - center) / scale, (Qh - center) / scale
-    best: tuple[float, int, np.ndarray, np.ndarray] | None = None
+    fits: list[tuple[float, float, int, np.ndarray, np.ndarray]] = []
     for d in range(max_degree % 4 or 4, max_degree + 1, 4):
         E = total_degree_exponents(len(names), d)
         if 2 * len(E) > len(v):
             break
-        V, _ = design_matrices(X, E, scale)
-        coef = _lstsq(V, v)
-        rms = float(np.sqrt(np.mean((design_matrices(Xh, E, scale)[0] @ coef - vh) ** 2)))
-        if best is None or rms < 0.9 * best[0]:
-            best = (rms, d, E, coef)
-    if best is None:
+        coef = _lstsq(design_matrices(X, E, scale)[0], v)
+        ph = design_matrices(Xh, E, scale)[0] @ coef
+        fits.append((float(np.mean((ph >= 0) != (vh >= 0))), float(np.sqrt(np.mean((ph - vh) ** 2))), d, E, coef))
+    if not fits:
         E = total_degree_exponents(len(names), 1)
         coef = _lstsq(design_matrices(X, E, scale)[0], v)
-        best = (float("nan"), 1, E, coef)
-    rms, d, E, coef = best
-    return MusclePolynomial(tuple(names), center, scale, E, coef), d, rms
+        ph = design_matrices(Xh, E, scale)[0] @ coef
+        fits.append((float(np.mean((ph >= 0) != (vh >= 0))), float(np.sqrt(np.mean((ph - vh) ** 2))), 1, E, coef))
+    least = min(f[0] for f in fits)
+    wrong, rms, d, E, coef = next(f for f in fits if f[0] <= least + 1e-3)
+    return MusclePolynomial(tuple(names), center, scale, E, coef), d, rms, wrong
 
 
 def _structure_dependence(
@@ -963,10 +971,11 @@ def _structure_dependence(
         R, D = R.reshape(len(bases), n_steps, -1), D.reshape(len(bases), n_steps, -1)
         scale_r = np.maximum(np.abs(R).max(axis=(0, 1)), 1e-300)
         dep_r[pos] = (np.ptp(R, axis=1).max(axis=0) / scale_r) > 1e-9
-        with np.errstate(invalid="ignore"):
+        with warnings.catch_warnings(), np.errstate(invalid="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: values that never matter
             span = np.nanmax(np.abs(D - D[:, :1]), axis=1)
             scale_d = np.nanmax(np.abs(D), axis=(0, 1))
-        dep_d[pos] = np.nan_to_num(np.nanmax(span, axis=0) / np.maximum(scale_d, 1e-300)) > 1e-9
+            dep_d[pos] = np.nan_to_num(np.nanmax(span, axis=0) / np.maximum(scale_d, 1e-300)) > 1e-9
     return dep_r, dep_d, D0[0]
 
 
@@ -1008,7 +1017,11 @@ def fit_regions(
     regions of the postures given by ``structure`` itself; held-out postures then take
     their region from the fitted switches, as the model will. The form with the most
     held-out moment-arm entries within 1 mm (then the smallest RMS of the errors
-    clipped at 10 mm) is kept.
+    clipped at 10 mm) is kept, among those whose largest error on every held-out
+    posture is below the plain fit's or 0.1 m. Each piece is fitted with the training
+    postures outside its region at a small weight (so that it stays near the path
+    there), at a degree that keeps it within 0.1 m of the path's moment arms near the
+    region (where the switches may misplace a posture).
 
     Parameters
     ----------
@@ -1041,7 +1054,8 @@ def fit_regions(
     stats : dict
         ``variant`` (the form kept: ``"regions"``, ``"regions, sides merged"``,
         ``"roots"`` or ``"plain"``), the held-out score of each form tried
-        (``holdout_by_variant``: share within 1 mm and clipped RMS [m]), the radicands
+        (``holdout_by_variant``: share within 1 mm, clipped RMS and the largest error on
+        all held-out postures [m]), the radicands
         and switches (names, degrees, held-out RMS; for switches the share of held-out
         postures whose sign is wrong) and, for the form kept, each region's code,
         training postures, degree and roots, and its share of held-out postures in the
@@ -1085,9 +1099,19 @@ def fit_regions(
         for kind, k in items:
             if kind == "r":
                 nm = structure.radicand_names[k]
-                f = fit_path(dnames, dlo, dhi, Qg[:, dcoords], Rg[:, k], -dRg[:, dcoords, k], Q_test=Qh[:, dcoords],
-                             lengths_test=Rh[:, k], moment_arms_test=-dRh[:, dcoords, k], degrees=[8, 12, 16],
-                             length_weight=1.0, robust=False, trim=0.0)
+                # the smallest degree whose square root's moment arms are within 0.1 mm
+                # (p99 0.01 mm) on the held-out postures, or the best of them
+                root_h = 2.0 * np.sqrt(np.maximum(Rh[:, k], ROOT_FLOOR))[:, None]
+                tried = []
+                for deg in (8, 12, 16):
+                    f = fit_path(dnames, dlo, dhi, Qg[:, dcoords], Rg[:, k], -dRg[:, dcoords, k],
+                                 Q_test=Qh[:, dcoords], lengths_test=Rh[:, k], moment_arms_test=-dRh[:, dcoords, k],
+                                 degrees=[deg], length_weight=1.0, robust=False, trim=0.0)
+                    e = np.abs(_poly_eval(f.polynomial, dnames, Qh[:, dcoords])[1] + dRh[:, dcoords, k]) / root_h
+                    tried.append((float(e.max()), f))
+                    if e.max() <= 1e-4 and np.percentile(e, 99) <= 1e-5:
+                        break
+                f = tried[-1][1] if tried[-1][0] <= 1e-4 else min(tried, key=lambda t: t[0])[1]
                 radicands[k] = f.polynomial
                 rstats[nm] = {"coordinates": dnames, "degree": f.degree, "value_rms_m2": f.stats["length_rms_m"],
                               "min_sqrt_m": float(np.sqrt(max(0.0, Rg[:, k].min())))}
@@ -1102,10 +1126,9 @@ def fit_regions(
                 continue
             okg, okh = np.isfinite(Dg[:, k]), np.isfinite(Dh[:, k])
             sc = float(np.nanmax(np.abs(v)))
-            poly, d, rms = _fit_values(dnames, dlo, dhi, Qg[okg][:, dcoords], Dg[okg, k] / sc,
-                                       Qh[okh][:, dcoords], Dh[okh, k] / sc, 16)
+            poly, d, rms, wrong = _fit_values(dnames, dlo, dhi, Qg[okg][:, dcoords], Dg[okg, k] / sc,
+                                              Qh[okh][:, dcoords], Dh[okh, k] / sc, 16)
             switches[k] = poly
-            wrong = float(np.mean((_poly_eval(poly, dnames, Qh[okh][:, dcoords])[0] >= 0) != (Dh[okh, k] >= 0)))
             sstats[nm] = {"coordinates": dnames, "degree": d, "holdout_rms": rms, "holdout_sign_wrong": wrong}
     stats["radicands"] = rstats
     stats["switches"] = sstats
@@ -1138,6 +1161,11 @@ def fit_regions(
 
     plain_paths = PolynomialPaths(names, [plain])
     scores = {"plain": _holdout_score(plain_paths.moment_arms(Qt[:, idx])[:, :, 0] - At)}
+    # the largest error on all held-out postures (the group's and the pieces'): a form
+    # whose tail is worse than the plain fit's and than _EXTRAPOLATION_LIMIT is not kept
+    Q_all, A_all = np.vstack([Qt, Qp]), np.vstack([At, Ap])
+    tails = {"plain": float(np.abs(plain_paths.moment_arms(Q_all[:, idx])[:, :, 0] - A_all).max())}
+    tail_limit = max(tails["plain"], _EXTRAPOLATION_LIMIT)
     variants: list[tuple[str, bool | None]] = [("regions", False)]
     if any(structure.side_decisions[b] for b in switches):
         variants.append(("regions, sides merged", True))
@@ -1201,10 +1229,16 @@ def fit_regions(
             Xn = (Q[:, idx] - (lo + hi) / 2) / ((hi - lo) / 2)
             near = out[cKDTree(Xn[sel]).query(Xn[out])[0] < 0.1] if len(sel) and len(out) else out[:0]
             So, SAo = rad_terms(Q[near], roots_of[code])
+            # and everywhere else, the training postures outside the region with a tiny
+            # weight keep the piece from running away (by more than some cm)
+            Sx, SAx = rad_terms(Q[out], roots_of[code])
+            Qf = np.vstack([Qr, Q[out]])
+            Rf, RAf = np.r_[Lr - S, L[out] - Sx], np.vstack([Ar - SA, A[out] - SAx])
+            wf = np.r_[np.ones(len(Lr)), np.full(len(out), _OUTSIDE_WEIGHT)]
             while True:
-                f = fit_path(names, lo, hi, Qr[:, idx], Lr - S, Ar - SA, Q_test=Qte[:, idx], lengths_test=Rte,
+                f = fit_path(names, lo, hi, Qf[:, idx], Rf, RAf, Q_test=Qte[:, idx], lengths_test=Rte,
                              moment_arms_test=RAte, degrees=cand, length_weight=length_weight, blocks=blocks,
-                             trim=0.0, ridge=_REGION_RIDGE)
+                             trim=0.0, ridge=_REGION_RIDGE, sample_weight=wf)
                 if not len(near) or f.degree <= cand[0]:
                     break
                 e_out = np.abs(_poly_eval(f.polynomial, names, Q[near][:, idx])[1] + SAo - A[near]).max()
@@ -1235,6 +1269,7 @@ def fit_regions(
         paths = PolynomialPaths(names, [regions])
         At_fit = paths.moment_arms(Qt[:, idx])[:, :, 0]
         scores[label] = _holdout_score(At_fit - At)
+        tails[label] = float(np.abs(paths.moment_arms(Q_all[:, idx])[:, :, 0] - A_all).max())
         detail: dict[str, Any] = {"regions": region_stats, "switches_used": [structure.decision_names[b] for b in sw]}
         if merge is not None:
             true_t = structure.regions(signs_of(D_t), merge)
@@ -1243,9 +1278,10 @@ def fit_regions(
             fit_codes = code_of_piece[table[_switch_codes(regions, names, Qt[:, idx])]] if sw else \
                 np.full(len(Qt), code_of_piece[0])
             detail["holdout_wrong_region"] = float(np.mean(fit_codes != true_t))
-        if best is None or scores[label] > scores[best[0]]:
+        if tails[label] <= tail_limit and (best is None or scores[label] > scores[best[0]]):
             best = (label, regions, detail)
-    stats["holdout_by_variant"] = {k: {"within_1mm": v[0], "clipped_rms_m": v[1]} for k, v in scores.items()}
+    stats["holdout_by_variant"] = {k: {"within_1mm": v[0], "clipped_rms_m": v[1], "max_m": tails[k]}
+                                   for k, v in scores.items()}
     if best is None or not scores[best[0]] > scores["plain"]:
         stats["variant"] = "plain"
         return None, stats
