@@ -195,6 +195,7 @@ class PolynomialPaths:
             else:
                 add(p, j)
         self._regions = regions
+        self._stack_regions(regions)
         self._col_muscle = np.array(col_muscle, dtype=int)
         self._col_coord = np.array(col_coord, dtype=int)
         self._col_lo, self._col_hi = np.array(col_lo), np.array(col_hi)
@@ -224,19 +225,19 @@ class PolynomialPaths:
             for k, col in enumerate(cols):
                 for e, c in zip(columns[col].exponents, columns[col].coefficients, strict=True):
                     coef[rows[tuple(int(x) for x in e)], k] += c
+            needed = np.flatnonzero(np.isin(np.array(cols, dtype=int), self._rg_need))
             self._blocks.append(_Block(
                 coords=np.array([v[0] for v in key], dtype=int),
                 center=np.array([v[1] for v in key]), scale=np.array([v[2] for v in key]),
                 exponents=exps, coef=coef, columns=np.array(cols, dtype=int), interval=interval,
+                needed=needed if needed.size else None,
             ))
         self._n_columns = len(columns)
 
-    def _values(self, Q: np.ndarray, only: np.ndarray | None = None) -> np.ndarray:
-        """Column values (T, columns); with ``only`` (a mask of columns), blocks without any are skipped."""
+    def _values(self, Q: np.ndarray) -> np.ndarray:
+        """Column values (T, columns)."""
         cols = np.zeros((Q.shape[0], self._n_columns))
         for b in self._blocks:
-            if only is not None and not only[b.columns].any():
-                continue
             rows = b.rows(Q)
             if rows is None:
                 cols[:, b.columns] = b.terms(b.powers(Q)) @ b.coef
@@ -244,12 +245,46 @@ class PolynomialPaths:
                 cols[np.ix_(rows, b.columns)] = b.terms(b.powers(Q[rows])) @ b.coef
         return cols
 
-    def _region_masks(self, rc: _RegionsColumns, V: np.ndarray) -> np.ndarray:
-        """(T, pieces) one-hot: the region of each frame."""
-        code = np.zeros(V.shape[0], dtype=int)
-        for b, col in enumerate(rc.switches):
-            code += (V[:, col] >= 0).astype(int) << b
-        return (rc.table[code][:, None] == np.arange(len(rc.pieces))).astype(float)
+    def _stack_regions(self, regions: list[_RegionsColumns]) -> None:
+        """The MuscleRegions lengths' columns as padded arrays, to combine them all at once."""
+        n = len(regions)
+        nb = max((len(rc.switches) for rc in regions), default=0)
+        npc = max((len(rc.pieces) for rc in regions), default=1)
+        nk = max((len(rc.radicands) for rc in regions), default=0)
+        self._rg_muscles = np.array([rc.muscle for rc in regions], dtype=int)
+        self._rg_switches = np.zeros((n, nb), dtype=int)
+        self._rg_switch_on = np.zeros((n, nb), dtype=bool)
+        self._rg_pieces = np.zeros((n, npc), dtype=int)
+        self._rg_radicands = np.zeros((n, nk), dtype=int)
+        self._rg_active = np.zeros((n, npc, nk))
+        offsets: list[int] = []
+        tables: list[np.ndarray] = []
+        start = 0
+        for r, rc in enumerate(regions):
+            self._rg_switches[r, :len(rc.switches)] = rc.switches
+            self._rg_switch_on[r, :len(rc.switches)] = True
+            self._rg_pieces[r, :len(rc.pieces)] = rc.pieces
+            self._rg_radicands[r, :len(rc.radicands)] = rc.radicands
+            self._rg_active[r, :len(rc.pieces), :len(rc.radicands)] = rc.active
+            offsets.append(start)
+            tables.append(rc.table)
+            start += len(rc.table)
+        self._rg_offsets = np.array(offsets, dtype=int)
+        self._rg_table = np.concatenate(tables) if tables else np.zeros(0, dtype=int)
+        need = np.zeros(0, dtype=int)
+        if regions:
+            need = np.unique(np.concatenate([np.r_[rc.radicands, rc.switches] for rc in regions]).astype(int))
+        self._rg_need = need
+
+    def _regions_of(self, V: np.ndarray) -> np.ndarray:
+        """(T, R): the piece each MuscleRegions length uses in each frame, from column values ``V``."""
+        bits = (V[:, self._rg_switches] >= 0) & self._rg_switch_on  # (T, R, B)
+        code = (bits.astype(int) << np.arange(bits.shape[2])).sum(axis=2)
+        return self._rg_table[self._rg_offsets + code]
+
+    def _region_roots(self, piece: np.ndarray) -> np.ndarray:
+        """(T, R, K): 1 where the frame's piece adds the square root of radicand k."""
+        return self._rg_active[np.arange(len(self._rg_muscles)), piece]
 
     def lengths(self, Q: np.ndarray) -> np.ndarray:
         """Muscle-tendon lengths.
@@ -268,11 +303,12 @@ class PolynomialPaths:
         """
         cols = self._values(Q)
         out = cols @ self._gather  # a piece's column is zero outside its interval
-        for rc in self._regions:
-            W = self._region_masks(rc, cols)
-            roots = np.sqrt(np.maximum(cols[:, rc.radicands], ROOT_FLOOR))
-            out[:, rc.muscle] = np.einsum("tr,tr->t", W, cols[:, rc.pieces]) + np.einsum(
-                "tr,rk,tk->t", W, rc.active, roots)
+        if self._regions:
+            piece = self._regions_of(cols)  # (T, R)
+            pc = np.take_along_axis(self._rg_pieces[None, :, :], piece[:, :, None], axis=2)[:, :, 0]
+            roots = np.sqrt(np.maximum(cols[:, self._rg_radicands], ROOT_FLOOR))  # (T, R, K)
+            use = self._region_roots(piece)
+            out[:, self._rg_muscles] = np.take_along_axis(cols, pc, axis=1) + (use * roots).sum(axis=2)
         return out
 
     def moment_arms(self, Q: np.ndarray) -> np.ndarray:
@@ -290,11 +326,14 @@ class PolynomialPaths:
             holds the posture, a :class:`MuscleRegions` length inside its region.
         """
         cols = np.zeros((Q.shape[0], len(self.coordinates), self._n_columns))
+        V = np.zeros((Q.shape[0], self._n_columns)) if self._regions else None
         for b in self._blocks:
             rows = b.rows(Q)
             if rows is not None and rows.size == 0:
                 continue
             P = b.powers(Q if rows is None else Q[rows])
+            if V is not None and b.needed is not None:  # values of radicands and switches
+                V[:, b.columns[b.needed]] = b.terms(P) @ b.coef[:, b.needed]
             for v in range(len(b.coords)):
                 e = b.exponents[:, v]
                 dP = e * P[:, v, np.maximum(e - 1, 0)]  # d x^e / dx
@@ -304,20 +343,18 @@ class PolynomialPaths:
                 else:
                     cols[rows[:, None], b.coords[v], b.columns[None, :]] -= dT @ b.coef
         out = cols @ self._gather  # (T, M, C) @ (C, N); pieces are zero outside their interval
-        if self._regions:
-            need = np.zeros(self._n_columns, bool)
-            for rc in self._regions:
-                need[rc.radicands] = True
-                need[rc.switches] = True
-            V = self._values(Q, need)
-            for rc in self._regions:
-                W = self._region_masks(rc, V)
-                R = V[:, rc.radicands]
-                # -d sqrt(R)/dq = (-dR/dq) / (2 sqrt R); zero below the floor
-                g = np.where(R > ROOT_FLOOR, 0.5 / np.sqrt(np.maximum(R, ROOT_FLOOR)), 0.0)
-                use = (W @ rc.active) * g  # (T, K)
-                out[:, :, rc.muscle] = np.einsum("tr,tir->ti", W, cols[:, :, rc.pieces]) + np.einsum(
-                    "tk,tik->ti", use, cols[:, :, rc.radicands])
+        if V is not None:
+            T = Q.shape[0]
+            piece = self._regions_of(V)  # (T, R)
+            pc = np.take_along_axis(self._rg_pieces[None, :, :], piece[:, :, None], axis=2)[:, :, 0]
+            R = V[:, self._rg_radicands]  # (T, R, K)
+            # -d sqrt(R)/dq = (-dR/dq) / (2 sqrt R); zero below the floor
+            g = np.where(R > ROOT_FLOOR, 0.5 / np.sqrt(np.maximum(R, ROOT_FLOOR)), 0.0)
+            use = self._region_roots(piece) * g  # (T, R, K)
+            t = np.arange(T)[:, None]
+            arms = cols[t, :, pc]  # (T, R, M)
+            arms = arms + np.einsum("trk,trkm->trm", use, cols[t[:, :, None], :, self._rg_radicands[None]])
+            out[:, :, self._rg_muscles] = arms.transpose(0, 2, 1)
         return out
 
 
@@ -344,6 +381,7 @@ class _Block:
     coef: np.ndarray  # (K, columns)
     columns: np.ndarray  # (columns,) indices into the PolynomialPaths' columns
     interval: tuple[int, float, float]  # (coordinate, lo, hi): where the columns hold
+    needed: np.ndarray | None = None  # positions of the columns whose values moment_arms needs
 
     def rows(self, Q: np.ndarray) -> np.ndarray | None:
         """Frames inside the block's interval (``None``: every frame)."""
