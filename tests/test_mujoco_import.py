@@ -198,10 +198,14 @@ def test_upper_limb_moment_arms_match_mujoco(comparison, upper_limb):
     distal = [upper_limb.coordinate_index(c) for c in ("elbow_flexion", "pro_sup", "deviation", "flexion")]
     e_distal = np.abs(A - want)[:, distal][:, crosses[distal]]
     assert np.percentile(e_distal, 99) <= 1e-3
-    # Shoulder: MuJoCo's wraps make some lengths kink or jump (DELT1's by ~15 mm at
-    # extreme postures); most entries are still within 1 mm.
-    assert np.median(err) <= 1e-4
-    assert np.mean(err <= 1e-3) >= 0.93
+    # Shoulder: MuJoCo's wraps switch on, off and sides along surfaces of posture space,
+    # where its lengths jump (DELT1's by up to 10 cm) or kink; the regions of the
+    # shoulder muscles' lengths follow them, and 98 % of the entries are within 1 mm.
+    shoulder = [upper_limb.coordinate_index(c) for c in ("elv_angle", "shoulder_elv", "shoulder_rot")]
+    e_sh = np.abs(A - want)[:, shoulder][:, crosses[shoulder]]
+    assert np.percentile(e_sh, 90) <= 2e-4 and np.mean(e_sh <= 1e-3) >= 0.97
+    assert np.median(err) <= 1e-5
+    assert np.mean(err <= 1e-3) >= 0.99
 
 
 def test_import_mujoco_command(toy_path, tmp_path, capsys):
@@ -245,7 +249,7 @@ def test_tendon_structure_matches_mujoco_wrapping(myoarm, upper_limb):
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             mujoco.mj_tendon(m, d)
-            objs = set(d.wrap_obj[d.ten_wrapadr[t]:d.ten_wrapadr[t] + d.ten_wrapnum[t]].tolist())
+            objs = set(np.ravel(d.wrap_obj)[d.ten_wrapadr[t]:d.ten_wrapadr[t] + d.ten_wrapnum[t]].tolist())
             for n, (k, _, _, _) in enumerate(st.geoms):
                 assert (st.spans[k][2] in objs) == (states[s, n] != 0), (mu, s, n)
             code = int(states[s] @ (4 ** np.arange(len(st.geoms))))

@@ -141,7 +141,11 @@ TRIPLE = {"BRA": 0.5, "BRD": 0.5, "FCU": 1.3}
 #: Directions of change of non-target muscles (+1 up, -1 down) held by the plans, and the
 #: sign of the device torque at a joint (+1 assist in the positive sense).
 DIRECTIONS = {
-    "BRA x0.5": ({"BIClong": -1, "BICshort": -1, "BRD": -1, "DELT1": +1}, {"elbow_flexion": +1}),
+    # With TRIlong's shoulder moment arms fitted to MuJoCo's at this posture (they were
+    # 9 and 14 mm short before the square-root fit), the shoulder rotators and TRIlong,
+    # not DELT1, take up BIClong's share.
+    "BRA x0.5": ({"BIClong": -1, "BICshort": -1, "BRD": -1, "INFSP": -1, "SUBSC": -1, "TRIlong": +1},
+                 {"elbow_flexion": +1}),
     "A": ({"ECRL": +1, "EDCL": -1}, {"deviation": +1}),
     "B": ({"ECRL": -1, "EDCL": +1}, {"deviation": -1}),
     "C": ({"BIClong": -1, "BICshort": -1}, {"elbow_flexion": +1}),
