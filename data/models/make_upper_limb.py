@@ -9,8 +9,8 @@ the repository root after changing the importer::
 
     python data/models/make_upper_limb.py            # needs pmfc[mujoco,myo-sim]
 
-It takes about 15 minutes on 2 cores; the import is deterministic for a given myo-sim
-and MuJoCo.
+It takes about 10 minutes on 2 cores (432 s for the bundled file); the import is
+deterministic for a given myo-sim and MuJoCo.
 The accuracy against MuJoCo itself at random postures goes into the metadata
 (``accuracy_vs_mujoco``).
 """
@@ -84,6 +84,10 @@ CHANGES = (
     "MoBL muscles under their MoBL names (FDS5->FDSL ... EDC2->EDCI). Muscle lengths are "
     "polynomial fits of MuJoCo's tendon lengths and tendon-Jacobian moment arms over the "
     "range of motion (sums of functions of separate joint groups where the path allows); "
+    "where a polynomial misses a moment arm by more than 1 mm (15 shoulder muscles, BRD), "
+    "square roots of fitted squared span lengths plus one polynomial per region of the "
+    "tendon's wraps, regions picked by polynomials fitted to the quantities whose signs "
+    "decide MuJoCo's wrapping; "
     "rigid bodies, inertias (MuJoCo's, meshes included), gravity and markers from the "
     "compiled model, turned into OpenSim's y-up frame. Muscle dynamics, passive forces, "
     "contacts and meshes are not included."
