@@ -895,19 +895,54 @@ class PathStructure(Protocol):
     side_decisions: list[bool]
 
     def sample(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Radicands, their derivatives and decision values at postures ``Q`` (S, M).
+        """Radicands, their derivatives and decision values.
 
-        Returns ``R`` (S, K) [m²], ``dR/dq`` (S, M, K) about every model coordinate and
-        ``D`` (S, B) (NaN where a value does not matter).
+        Parameters
+        ----------
+        Q : ndarray, shape (S, M)
+            Postures [rad] (all of the model's coordinates).
+
+        Returns
+        -------
+        R : ndarray, shape (S, K)
+            Radicands [m²].
+        dR : ndarray, shape (S, M, K)
+            ``dR/dq`` about every model coordinate [m²/rad].
+        D : ndarray, shape (S, B)
+            Decision values (NaN where a value does not matter).
         """
         ...
 
     def regions(self, signs: np.ndarray, merge_sides: bool) -> np.ndarray:
-        """Region codes (S,) of the sign patterns ``signs`` (S, B) (True: value >= 0)."""
+        """Region codes of sign patterns.
+
+        Parameters
+        ----------
+        signs : ndarray of bool, shape (S, B)
+            True where a decision value is >= 0.
+        merge_sides : bool
+            Give the two sides of a wrap one region (the side decisions are ignored).
+
+        Returns
+        -------
+        ndarray of int, shape (S,)
+            The region codes.
+        """
         ...
 
     def roots(self, code: int) -> tuple[int, ...]:
-        """The radicands whose square roots the length has in region ``code``."""
+        """The radicands whose square roots the length has in a region.
+
+        Parameters
+        ----------
+        code : int
+            A region code of :meth:`regions`.
+
+        Returns
+        -------
+        tuple of int
+            Radicand indices.
+        """
         ...
 
 
@@ -1032,7 +1067,9 @@ def fit_regions(
     j : int
         The muscle (index into the sampler's muscles).
     idx : sequence of int
-        The model coordinates the muscle crosses; ``names`` their names.
+        The model coordinates the muscle crosses.
+    names : sequence of str
+        Their names.
     group : tuple of ndarray
         ``(Q, L, A, Qt, Lt, At)``: the group's training and held-out postures (S, M)
         with the muscle's lengths (S,) and moment arms (S, C) about ``idx``.
