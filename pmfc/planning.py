@@ -165,6 +165,41 @@ class Verification:
     hand_error: float = 0.0
 
 
+def _verification_errors(model: Model, est_forces: np.ndarray, A: np.ndarray, forces: np.ndarray, idx: np.ndarray,
+                         wanted: np.ndarray, tau_task: np.ndarray, tau_human: np.ndarray, tau_assist: np.ndarray,
+                         device_forces: np.ndarray, ts: TorqueSet) -> tuple[np.ndarray, ...]:
+    """The re-solve check's errors of ``n`` plans at once (``Verification``'s fields), and the capacity.
+
+    ``est_forces`` (n, N) are the estimator's forces for ``tau_human`` (n, M), ``A`` its
+    moment arms ((M, N) or (n, M, N)); ``forces`` (n, N), ``wanted`` (n, T) at muscles
+    ``idx``, ``device_forces`` (n, K) of the device torque set ``ts``. Returns arrays over
+    the plans: ``(forces_error, target_error, balance_error, device_error, cap)`` with
+    ``cap = max_i sum_j |A_ij| fmax_j + 1`` [N·m].
+    """
+    fmax = model.fmax
+    ferr = np.max(np.abs(est_forces - forces) / fmax, axis=1)
+    # Target errors relative to the wanted force, counting the estimator's own certified
+    # accuracy (1e-9 fmax): a target of a nearly idle muscle cannot be checked closer.
+    e = np.maximum(np.abs(est_forces[:, idx] - wanted) - 1e-9 * fmax[idx], 0.0)
+    terr = np.max(np.where(wanted > 0, e / np.where(wanted > 0, wanted, 1.0), e / fmax[idx]), axis=1, initial=0.0)
+    cap = np.max(np.abs(A * fmax).sum(axis=-1), axis=-1) + 1.0
+    cap = np.broadcast_to(cap, ferr.shape)
+    balance = np.maximum(np.max(np.abs(tau_human + tau_assist - tau_task), axis=1),
+                         np.max(np.abs(np.matmul(A, forces[..., None])[..., 0] - tau_human), axis=1))
+    P = device_forces
+    dev = np.maximum.reduce([
+        np.max(np.abs(P @ ts.E.T - tau_assist), axis=1, initial=0.0),
+        np.max(np.maximum(ts.lower - P, 0.0), axis=1, initial=0.0),
+        np.max(np.maximum(P - ts.upper, 0.0), axis=1, initial=0.0)])
+    return ferr, terr, balance, dev, cap
+
+
+def _verification_ok(ferr: Any, terr: Any, balance: Any, dev: Any, cap: Any, check_targets: bool = True) -> Any:
+    """``Verification.ok``'s tolerances (elementwise): see :class:`Verification`."""
+    ok = (ferr <= 1e-6) & (balance <= 1e-9 * cap) & (dev <= 1e-8 * (cap + 1.0))
+    return ok & (terr <= 1e-6) if check_targets else ok
+
+
 @dataclass(frozen=True, repr=False)
 class Plan:
     """A plan: the assist torque and the wearer's resulting muscle forces.
@@ -262,19 +297,12 @@ class Plan:
         """The verification against ``est``, the estimate of ``tau_human`` (one frame)."""
         assert self._model is not None and self._torque_set is not None
         model, ts = self._model, self._torque_set
-        fmax = model.fmax
-        ferr = float(np.max(np.abs(est.forces - self.forces) / fmax))
-        # Target error relative to the wanted force, counting the estimator's own certified
-        # accuracy (1e-9 fmax): a target of a nearly idle muscle cannot be checked closer.
-        terr = 0.0
-        for t in self.targets:
-            j = self.muscles.index(t.muscle)
-            e = max(abs(est.forces[j] - t.wanted) - 1e-9 * fmax[j], 0.0)
-            terr = max(terr, e / t.wanted if t.wanted > 0 else e / fmax[j])
-        A = np.asarray(est.moment_arms)
-        cap = np.abs(A * fmax).sum(axis=1) + 1.0
-        balance = float(max(np.max(np.abs(self.tau_human + self.tau_assist - self.tau_task)),
-                            np.max(np.abs(A @ self.forces - self.tau_human))))
+        wanted = np.array([t.wanted for t in self.targets])
+        idx = np.array([self.muscles.index(t.muscle) for t in self.targets], dtype=int)
+        e = _verification_errors(model, est.forces[None], est.moment_arms, self.forces[None], idx, wanted[None],
+                                 self.tau_task[None], self.tau_human[None], self.tau_assist[None],
+                                 np.asarray(self.device_forces)[None], ts)
+        ferr, terr, balance, dev, cap = (float(v[0]) for v in e)
         hand = 0.0
         if self.hand_force is not None:
             if self._hand_bounds is None or self._tau_given is None:
@@ -285,15 +313,8 @@ class Plan:
             hand = float(max(np.max(np.maximum(lo - F, 0.0)), np.max(np.maximum(F - hi, 0.0)),
                              0.0 if norm is None else max(float(np.linalg.norm(F)) - norm, 0.0)))
             task = float(np.max(np.abs(self.tau_task - self._tau_given - J.T @ F)))
-            hand = max(hand, task / cap.max())  # bounds in N, the task relative to the capacity
-        dev = float(max(
-            np.max(np.abs(ts.E @ self.device_forces - self.tau_assist), initial=0.0),
-            np.max(np.maximum(ts.lower - self.device_forces, 0.0), initial=0.0),
-            np.max(np.maximum(self.device_forces - ts.upper, 0.0), initial=0.0),
-        ))
-        ok = ferr <= 1e-6 and balance <= 1e-9 * cap.max() and dev <= 1e-8 * (cap.max() + 1.0) and hand <= 1e-9
-        if self.status == "feasible":
-            ok = ok and terr <= 1e-6
+            hand = max(hand, task / cap)  # bounds in N, the task relative to the capacity
+        ok = bool(_verification_ok(ferr, terr, balance, dev, cap, self.status == "feasible")) and hand <= 1e-9
         return Verification(ferr, float(terr), balance, dev, bool(ok), hand)
 
     def table(self) -> str:
@@ -1019,6 +1040,97 @@ def _three(x: Any, what: str) -> np.ndarray:
     return v
 
 
+@dataclass
+class _Setup:
+    """The planner's data of one task (posture, task torque, device, objective, hand force).
+
+    Built once by :meth:`build` and shared by :func:`plan` and :func:`pmfc.sweep` (whose
+    points of one task differ only in their targets). With a hand force, ``ts`` carries
+    its three columns ``-J^T`` after the device's ``n_device`` actuators:
+    ``B a + E p - J^T F = tau_task``.
+    """
+
+    model: Model
+    q: np.ndarray
+    tau: np.ndarray
+    nominal: Estimate
+    device: TorqueDevice
+    ts: TorqueSet
+    n_device: int
+    J: np.ndarray | None  # (3, M) hand Jacobian, when the hand force is a variable
+    hand: tuple[np.ndarray, np.ndarray, float | None] | None
+    B: np.ndarray  # (M, N) A diag(fmax)
+    c: np.ndarray  # (N,) the wearer's cost weights (fmax / (sigma PCSA))^2
+    H: np.ndarray  # (N, M) h(nu) = H nu
+    a0: np.ndarray  # (N,) nominal activations
+    Qp: np.ndarray  # (K, K) the assist term of the objective
+    ideal: bool  # unbounded unit-column device: its joints leave the balance
+    sc: np.ndarray  # (K,) actuator force scales (about |bound|)
+
+    @classmethod
+    def build(cls, model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, device: TorqueDevice | None,
+              nontarget: str, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None) -> _Setup:
+        fmax = model.fmax
+        dev = device if device is not None else IdealDevice()
+        ts = dev.torque_set(model, q)
+        n_device = ts.E.shape[1]
+        J = None
+        if hand is not None:  # the wearer's hand force F: B a + E p - J^T F = tau_task
+            J = model.hand_jacobian(q)
+            ts = TorqueSet(np.hstack([ts.E, -J.T]), np.concatenate([ts.lower, hand[0]]),
+                           np.concatenate([ts.upper, hand[1]]), ts.actuators + ("F_x", "F_y", "F_z"), ts.notes)
+        K = ts.E.shape[1]
+        B = np.asarray(nominal.moment_arms) * fmax
+        c = (fmax / (model.specific_tension * model.pcsa)) ** 2
+        Qp = np.zeros((K, K))
+        if nontarget == "min_assist":  # the device's torque only, not the hand's
+            Qp[:n_device, :n_device] = ts.E[:, :n_device].T @ ts.E[:, :n_device]
+        # An ideal device (unit columns, unbounded) leaves the torque of its joints free:
+        # those balance rows and actuators leave the QP (a smaller, better-conditioned one).
+        ideal = bool(not np.any(np.isfinite(ts.lower)) and not np.any(np.isfinite(ts.upper))
+                     and np.all(np.sum(ts.E != 0, axis=0) == 1) and np.all(np.abs(ts.E).sum(axis=0) == 1)
+                     and nontarget != "min_assist")
+        # Actuator forces scaled to about [-1, 1] (the solver's variables).
+        bound = np.maximum(np.where(np.isfinite(ts.lower), np.abs(ts.lower), 0.0),
+                           np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
+        sc = np.where(bound > 0, bound, 1.0)
+        return cls(model, q, tau, nominal, dev, ts, n_device, J, hand, B, c, (B / (2.0 * c)).T,
+                   np.asarray(nominal.activations), Qp, ideal, sc)
+
+    @property
+    def cap(self) -> float:
+        """The largest torque the muscles can make at a joint, plus 1 [N·m] (the balance's scale)."""
+        return float((np.abs(self.B).sum(axis=1) + 1.0).max())
+
+    def weights(self, idx: np.ndarray, nontarget: str) -> np.ndarray:
+        """The non-target objective's weights ``w`` of ``sum_k w_k (a_k - a0_k)^2`` (zero on the targets)."""
+        N = self.B.shape[1]
+        nt = np.setdiff1d(np.arange(N), idx)
+        w_a = np.zeros(N)
+        if nontarget in ("min_change", "relative"):
+            w_a[nt] = 1.0 if nontarget == "min_change" else 1.0 / np.maximum(self.a0[nt], 0.01) ** 2
+        return w_a
+
+    def problem(self, fixed: dict[int, float], w: np.ndarray, ref: np.ndarray) -> _Problem | None:
+        """The scaled problem for targets ``fixed`` (muscle -> activation); None when they are inconsistent."""
+        M, ts, B, H, tau = self.B.shape[0], self.ts, self.B, self.H, self.tau
+        system = _free_targets(H, fixed)
+        if system is None:
+            nu_p, Z = np.zeros(M), np.eye(M)
+        else:
+            _, nu_p, Z, consistent, _ = system
+            if not consistent:
+                return None
+        if self.ideal:  # joints with free torque drop out of the balance; the rest get none
+            rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
+            return _Problem(B[rows], _clean(H @ Z, H), H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)),
+                            np.zeros(0), np.zeros(0), fixed, w, ref, np.zeros((0, 0)), np.zeros(0))
+        sc = self.sc
+        return _Problem(B, _clean(H @ Z, H), H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc,
+                        fixed, w, ref, sc[:, None] * self.Qp * sc[None, :], sc,
+                        None if self.hand is None else self.hand[2], self.c)
+
+
 def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
     device: TorqueDevice | None, nontarget: str, relax: bool | float, exact: bool,
@@ -1029,19 +1141,9 @@ def _plan_one(
         nominal = estimate(model, q, tau)
     fmax = model.fmax
     idx, desired, labels = resolve_targets(targets, model.muscles, nominal.forces, fmax)
-    dev = device if device is not None else IdealDevice()
-    ts = dev.torque_set(model, q)
-    n_device = ts.E.shape[1]
-    J = None
-    if hand is not None:  # the wearer's hand force F: B a + E p - J^T F = tau_task
-        J = model.hand_jacobian(q)
-        ts = TorqueSet(np.hstack([ts.E, -J.T]), np.concatenate([ts.lower, hand[0]]),
-                       np.concatenate([ts.upper, hand[1]]), ts.actuators + ("F_x", "F_y", "F_z"), ts.notes)
-    M, N, K = model.n_coordinates, model.n_muscles, ts.E.shape[1]
-    B = np.asarray(nominal.moment_arms) * fmax
-    c = (fmax / (model.specific_tension * model.pcsa)) ** 2
-    H = (B / (2.0 * c)).T
-    a0 = np.asarray(nominal.activations)
+    setup = _Setup.build(model, q, tau, nominal, device, nontarget, hand)
+    dev, ts, n_device, J = setup.device, setup.ts, setup.n_device, setup.J
+    N, B, H, a0, Qp = model.n_muscles, setup.B, setup.H, setup.a0, setup.Qp
     alpha = desired / fmax[idx]
     reasons: list[str] = []
     over = [model.muscles[j] for j, al in zip(idx, alpha, strict=True) if al > 1.0 + _TOL]
@@ -1049,41 +1151,9 @@ def _plan_one(
         reasons.append("target beyond fmax: " + ", ".join(
             f"{m} wants {d:.4g} N > fmax {fmax[model.muscle_index(m)]:.4g} N"
             for m, d in zip([model.muscles[j] for j in idx], desired, strict=True) if m in over))
-
-    # The non-target objective Phi(a, p) = sum_k w_k (a_k - a0_k)^2 + p^T Qp p.
-    nt = np.setdiff1d(np.arange(N), idx)
-    w_a = np.zeros(N)
-    if nontarget in ("min_change", "relative"):
-        w_a[nt] = 1.0 if nontarget == "min_change" else 1.0 / np.maximum(a0[nt], 0.01) ** 2
-    Qp = np.zeros((K, K))
-    if nontarget == "min_assist":  # the device's torque only, not the hand's
-        Qp[:n_device, :n_device] = ts.E[:, :n_device].T @ ts.E[:, :n_device]
+    w_a = setup.weights(idx, nontarget)
     stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
-    # An ideal device (unit columns, unbounded) leaves the torque of its joints free:
-    # those balance rows and actuators leave the QP (a smaller, better-conditioned one).
-    ideal = (not np.any(np.isfinite(ts.lower)) and not np.any(np.isfinite(ts.upper))
-             and np.all(np.sum(ts.E != 0, axis=0) == 1) and np.all(np.abs(ts.E).sum(axis=0) == 1)
-             and nontarget != "min_assist")
-
-    def problem(fixed: dict[int, float], w: np.ndarray, ref: np.ndarray) -> _Problem | None:
-        """The scaled problem; None when the free targets' equalities are inconsistent."""
-        system = _free_targets(H, fixed)
-        if system is None:
-            nu_p, Z = np.zeros(M), np.eye(M)
-        else:
-            _, nu_p, Z, consistent, _ = system
-            if not consistent:
-                return None
-        if ideal:  # joints with free torque drop out of the balance; the rest get none
-            rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
-            return _Problem(B[rows], _clean(H @ Z, H), H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)),
-                            np.zeros(0), np.zeros(0), fixed, w, ref, np.zeros((0, 0)), np.zeros(0))
-        # Actuator forces scaled to about [-1, 1] (the solver's variables).
-        bound = np.maximum(np.where(np.isfinite(ts.lower), np.abs(ts.lower), 0.0),
-                           np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
-        sc = np.where(bound > 0, bound, 1.0)
-        return _Problem(B, _clean(H @ Z, H), H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc, ts.upper / sc,
-                        fixed, w, ref, sc[:, None] * Qp * sc[None, :], sc, None if hand is None else hand[2], c)
+    problem = setup.problem
 
     def soft_guess() -> np.ndarray | None:
         """A pattern from a local descent on the soft-target problem (a heuristic).

@@ -82,7 +82,7 @@ import qpsolvers
 from scipy.optimize import linprog
 
 from . import planning as _pl
-from .device import Device, IdealDevice, LinearDevice, TorqueSet
+from .device import Device, IdealDevice, LinearDevice
 from .errors import CertificationError, InfeasibleTorqueError, NoDynamicsError, UnknownMuscleError
 from .estimation import Estimate, estimate
 from .model import Model
@@ -299,56 +299,21 @@ class _Task:
                  device: Any, nontarget: str, exact: bool, max_nodes: int):
         self.model, self.q, self.tau, self.nominal = model, q, tau, nominal
         self.specs, self.device, self.nontarget, self.exact, self.max_nodes = specs, device, nontarget, exact, max_nodes
-        fmax = model.fmax
-        self.fmax = fmax
+        self.fmax = model.fmax
         self.idx = np.array([s.index for s in specs], dtype=int)
-        dev = device if device is not None else IdealDevice()
-        self.dev = dev
-        self.ts: TorqueSet = dev.torque_set(model, q)
-        ts = self.ts
-        M, N, K = model.n_coordinates, model.n_muscles, ts.E.shape[1]
-        self.M, self.N, self.K = M, N, K
-        self.B = np.asarray(nominal.moment_arms) * fmax
-        c = (fmax / (model.specific_tension * model.pcsa)) ** 2
-        self.H = (self.B / (2.0 * c)).T
-        self.a0 = np.asarray(nominal.activations)
-        nt = np.setdiff1d(np.arange(N), self.idx)
-        self.w_a = np.zeros(N)
-        if nontarget in ("min_change", "relative"):
-            self.w_a[nt] = 1.0 if nontarget == "min_change" else 1.0 / np.maximum(self.a0[nt], 0.01) ** 2
-        self.Qp = np.zeros((K, K))
-        if nontarget == "min_assist":
-            self.Qp = ts.E.T @ ts.E
-        self.ideal = (not np.any(np.isfinite(ts.lower)) and not np.any(np.isfinite(ts.upper))
-                      and np.all(np.sum(ts.E != 0, axis=0) == 1) and np.all(np.abs(ts.E).sum(axis=0) == 1)
-                      and nontarget != "min_assist")
-        bound = np.maximum(np.where(np.isfinite(ts.lower), np.abs(ts.lower), 0.0),
-                           np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
-        self.sc = np.where(bound > 0, bound, 1.0)
-        self.cap = float((np.abs(self.B).sum(axis=1) + 1.0).max())
+        # The planner's own setup (pmfc.plan builds the same): one problem builder for both.
+        self.setup = setup = _pl._Setup.build(model, q, tau, nominal, device, nontarget)
+        self.dev, self.ts, self.B, self.H, self.a0 = setup.device, setup.ts, setup.B, setup.H, setup.a0
+        self.Qp, self.ideal, self.sc, self.cap = setup.Qp, setup.ideal, setup.sc, setup.cap
+        self.M, self.N, self.K = model.n_coordinates, model.n_muscles, setup.ts.E.shape[1]
+        self.w_a = setup.weights(self.idx, nontarget)
         self.nominal_pattern = np.asarray(nominal.active_set).astype(np.int8)
         self._free_cache: dict[tuple, Any] = {}
 
-    # The planner's problem for given target activations (mirrors pmfc.planning._plan_one).
     def problem(self, alpha: np.ndarray) -> _pl._Problem | None:
+        """The planner's problem for target activations ``alpha`` (None if the targets are inconsistent)."""
         fixed = {int(j): float(a) for j, a in zip(self.idx, alpha, strict=True)}
-        system = _pl._free_targets(self.H, fixed)
-        M, ts = self.M, self.ts
-        if system is None:
-            nu_p, Z = np.zeros(M), np.eye(M)
-        else:
-            _, nu_p, Z, consistent, _ = system
-            if not consistent:
-                return None
-        H, B, tau = self.H, self.B, self.tau
-        if self.ideal:
-            rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
-            HZ = _pl._clean(H @ Z, H)  # as the planner: rounding-level entries are exact zeros
-            return _pl._Problem(B[rows], HZ, H @ nu_p, Z, nu_p, tau[rows], np.zeros((len(rows), 0)), np.zeros(0),
-                                np.zeros(0), fixed, self.w_a, self.a0, np.zeros((0, 0)), np.zeros(0))
-        sc = self.sc
-        return _pl._Problem(B, _pl._clean(H @ Z, H), H @ nu_p, Z, nu_p, tau, ts.E * sc, ts.lower / sc,
-                            ts.upper / sc, fixed, self.w_a, self.a0, sc[:, None] * self.Qp * sc[None, :], sc)
+        return self.setup.problem(fixed, self.w_a, self.a0)
 
     def sig(self, alpha: np.ndarray) -> tuple:
         return tuple(_pl._target_state(float(a)) for a in alpha)
@@ -997,25 +962,16 @@ def _certify(task: _Task, res: _Result, alpha: np.ndarray, desired: np.ndarray, 
     ok = np.flatnonzero(res.status == "feasible")
     if ok.size == 0:
         return
-    model, fmax = task.model, task.fmax
+    model = task.model
     for lo in range(0, ok.size, 20000):
         sel = ok[lo:lo + 20000]
         tau_h = task.tau[None, :] - res.tau_assist[sel]
         est = estimate(model, task.q, tau_h)
-        fe = np.asarray(est.forces).reshape(len(sel), -1)
-        ferr = np.max(np.abs(fe - res.forces[sel]) / fmax, axis=1)
-        fT = fe[:, task.idx]
-        e = np.maximum(np.abs(fT - desired[sel]) - 1e-9 * fmax[task.idx], 0.0)
-        terr = np.max(np.where(desired[sel] > 0, e / np.where(desired[sel] > 0, desired[sel], 1.0),
-                               e / fmax[task.idx]), axis=1)
-        ts = task.ts
-        P = res.device_forces[sel]
-        dev = np.maximum.reduce([
-            np.max(np.abs(P @ ts.E.T - res.tau_assist[sel]), axis=1, initial=0.0),
-            np.max(np.maximum(ts.lower - P, 0.0), axis=1, initial=0.0),
-            np.max(np.maximum(P - ts.upper, 0.0), axis=1, initial=0.0)])
-        balance = np.max(np.abs(res.tau_assist[sel] + tau_h - task.tau), axis=1)
-        good = (ferr <= 1e-6) & (terr <= 1e-6) & (balance <= 1e-9 * task.cap) & (dev <= 1e-8 * (task.cap + 1.0))
+        ferr, terr, balance, dev, cap = _pl._verification_errors(
+            model, np.asarray(est.forces).reshape(len(sel), -1), np.asarray(est.moment_arms), res.forces[sel],
+            task.idx, desired[sel], np.broadcast_to(task.tau, tau_h.shape), tau_h, res.tau_assist[sel],
+            res.device_forces[sel], task.ts)
+        good = _pl._verification_ok(ferr, terr, balance, dev, cap)
         res.verr[sel] = ferr
         for i in sel[~good]:  # re-planned by pmfc.plan itself, which raises if its plan fails too
             targets = {s.muscle: s.spec(vals[i, k]) for k, s in enumerate(task.specs)}

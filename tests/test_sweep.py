@@ -210,10 +210,29 @@ def test_dask_and_thread_pool_give_the_in_process_result():
     here = sweep(ARM, **kw).assign_attrs(seconds=0.0)
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
         on_dask = sweep(ARM, executor=client, **kw).assign_attrs(seconds=0.0)
-    xr.testing.assert_identical(here, on_dask)
+    _assert_same_result(here, on_dask)
     with ThreadPoolExecutor(2) as ex:
         threads = sweep(ARM, executor=ex, **kw).assign_attrs(seconds=0.0)
-    xr.testing.assert_identical(here, threads)
+    _assert_same_result(here, threads)
+
+
+def _assert_same_result(a, b):
+    """The same sweep result: every label, verdict and method identical, numbers to rounding.
+
+    BLAS called from several threads at once may sum in another order, so floats can
+    differ in their last bits (seen once on a loaded machine); 1e-12 of each variable's
+    scale is far below any tolerance the sweep certifies to.
+    """
+    assert set(a.data_vars) == set(b.data_vars) and a.attrs == b.attrs
+    xr.testing.assert_identical(a.coords.to_dataset(), b.coords.to_dataset())
+    for name in a.data_vars:
+        x, y = a[name], b[name]
+        assert x.dims == y.dims and x.attrs == y.attrs, name
+        if x.dtype.kind == "f":
+            scale = max(1.0, float(np.nanmax(np.abs(x.values), initial=0.0)))
+            np.testing.assert_allclose(y.values, x.values, rtol=0, atol=1e-12 * scale, err_msg=name)
+        else:
+            np.testing.assert_array_equal(y.values, x.values, err_msg=name)
 
 
 def test_save_and_load_round_trip(tmp_path):
