@@ -835,6 +835,8 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
             return
         hit = cand[task.tree_covers(tree, alpha[cand])]
         res.status[hit], res.method[hit], res.reason[hit] = "infeasible", "proof-reused", tree.reason
+        # Each point's own diagnosis: it depends on alpha only through an inconsistency of the
+        # free targets, and inconsistent points were decided before any proof (same signature).
         res.reasons[hit] = "; ".join(task.diagnose(tree.alpha0))
         pending[hit] = False
         done(np.isin(np.arange(n), hit))

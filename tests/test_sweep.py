@@ -55,6 +55,15 @@ def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, 
             assert float(pt.verification_error) <= 1e-6
         else:
             assert np.all(np.isnan(pt.forces.values))
+            # The point's own diagnosis (also where it came from a proof reused from another
+            # point): lines that pmfc.plan gives there, in its order (it adds its nearest plan's).
+            method, mine = str(pt.method.values), str(pt.reasons.values)
+            if method == "fmax":
+                assert p.reasons[0].startswith("target beyond fmax") and mine.startswith("target beyond fmax")
+            else:
+                kept = "; ".join(r for r in p.reasons if r in mine)  # the sweep leaves out nearest-plan lines
+                assert mine and kept == mine, (targets, method, mine, p.reasons)
+            checked["reused"] = checked.get("reused", 0) + (method == "proof-reused")
     return checked
 
 
@@ -90,6 +99,7 @@ def test_random_sample_matches_single_plan_calls(name):
     assert checked["feasible"] > 0
     if device is not None:
         assert checked["infeasible"] > 0 and (res.status == "infeasible").any()
+        assert checked["reused"] > 0  # reused proofs' reasons were compared too
     # The fast path decided most points without a search of their own (closed form or a reused proof).
     assert int(res.method.isin(["region", "proof-reused", "fmax"]).sum()) > res.feasible.size // 2
 
