@@ -516,8 +516,12 @@ def _silence_highs_banner() -> None:
         os.close(devnull)
 
 
-def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
-    """Solve a node; None when it is infeasible (confirmed by HiGHS's LP)."""
+def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = True) -> _Node | None:
+    """Solve a node; None when it is infeasible (confirmed by HiGHS's LP).
+
+    With ``confirm=False`` (a first guess or a local move, whose failure prunes nothing)
+    None also stands for "DAQP found no solution": no LP, no fallback solvers.
+    """
     problem: Any
     problem, a_const, L, const = _node_qp(pb, states)
     stats["nodes"] += 1
@@ -542,6 +546,8 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict) -> _Node | None:
         sol = None  # an answer off its own constraints is no answer: ask HiGHS
     by_daqp = sol is not None and sol.found and sol.x is not None
     if sol is None or not sol.found or sol.x is None:
+        if not confirm:
+            return None
         if not _lp_feasible(problem):
             stats["pruned_infeasible"] += 1
             return None
@@ -841,7 +847,7 @@ def _local_improve(pb: _Problem, pattern: np.ndarray, node: _Node, stats: dict,
             trial = pattern.copy()
             trial[k] = s
             try:
-                cand = _solve_node(pb, trial, stats)
+                cand = _solve_node(pb, trial, stats, confirm=False)
             except _NodeFailure:  # a move we cannot evaluate is a move not taken
                 continue
             if cand is not None and cand.value < node.value - 1e-12 * max(1.0, abs(node.value)):
@@ -1165,7 +1171,7 @@ def _plan_one(
         start = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
         soft = soft_problem()
         try:
-            node = _solve_node(soft, start, stats)
+            node = _solve_node(soft, start, stats, confirm=False)
             if node is None:
                 return None
             _, pattern = _local_improve(soft, start, node, stats, max_moves=4 * N)
@@ -1191,7 +1197,7 @@ def _plan_one(
                     g = g.copy()
                     g[list(pb.fixed)] = root[list(pb.fixed)]
                 try:
-                    node = _solve_node(pb, g, stats)
+                    node = _solve_node(pb, g, stats, confirm=False)
                 except _NodeFailure:
                     node = None
                 if node is not None:

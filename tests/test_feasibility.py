@@ -12,24 +12,16 @@ from scipy.optimize import linprog
 
 import pmfc
 from pmfc import feasibility, planning
+from pmfc.targets import resolve_targets
 
 
 def _problem(model, q, tau, targets, device):
-    """The planner's scaled problem (as pmfc.plan builds it) and the data decide() takes."""
-    caught = {}
-    real = planning._solve_node
-
-    def spy(pb, states, stats):
-        if pb.fixed and "pb" not in caught:
-            caught["pb"] = pb
-        return real(pb, states, stats)
-
-    planning._solve_node = spy
-    try:
-        pmfc.plan(model, q, tau, targets, device=device)
-    finally:
-        planning._solve_node = real
-    return caught.get("pb")
+    """The planner's scaled problem (the one pmfc.plan builds) and the data decide() takes."""
+    nominal = pmfc.estimate(model, q, tau)
+    idx, desired, _ = resolve_targets(targets, model.muscles, nominal.forces, model.fmax)
+    setup = planning._Setup.build(model, q, tau, nominal, device, "min_change")
+    fixed = {int(j): float(d / model.fmax[j]) for j, d in zip(idx, desired, strict=True)}
+    return setup.problem(fixed, setup.weights(idx, "min_change"), setup.a0)
 
 
 def _args(pb):
