@@ -60,15 +60,16 @@ size (1e-9). "undecided" (the box limit) hands the question back to the pattern 
 
 from __future__ import annotations
 
+import ctypes
 import itertools
 import warnings
 from dataclasses import dataclass
 from typing import Any
 
+import daqp
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
-from scipy.linalg import solve_triangular
 from scipy.optimize import linprog
 
 ZERO, FREE, SAT = -1, 0, 1
@@ -133,6 +134,7 @@ class _Search:
                 self.P_a = self.P_a - SQ @ SQ.T
         self.scale = 1.0 + float(np.sum(c)) + float(np.abs(self.g).sum())  # bounds |f| on the box
         self.cache: dict[tuple[float, ...], tuple[float, np.ndarray | None]] = {}
+        self._m_data: tuple[np.ndarray, ...] | None = None
         self._laws: dict[bytes, dict[str, Any] | None] = {}
         self.tried: set[bytes] = set()
 
@@ -150,15 +152,21 @@ class _Search:
             a = np.clip(self.g / (2.0 * self.c), 0.0, 1.0)
             self.cache[key] = (self.f(a), a)
             return self.cache[key]
-        prob = qpsolvers.Problem(np.diag(2.0 * self.c), -self.g, None, None, self.BZ.T.copy(), np.asarray(s, float),
-                                 np.zeros(N), np.ones(N))
+        # DAQP called directly (the same problem qpsolvers would pass it, without its per-call
+        # set-up): box rows 0 <= a <= 1, then the D equality rows Z^T B a = s.
+        if self._m_data is None:
+            self._m_data = (np.diag(2.0 * self.c), -self.g, np.ascontiguousarray(self.BZ.T),
+                            np.concatenate([np.zeros(N, dtype=ctypes.c_int), np.full(self.D, 5, dtype=ctypes.c_int)]))
+        Hm, fm, Am, sense = self._m_data
+        bupper = np.concatenate([np.ones(N), np.asarray(s, dtype=float)])
+        blower = np.concatenate([np.zeros(N), np.full(self.D, -1e30)])
         out: tuple[float, np.ndarray | None] = (np.inf, None)
         try:
-            sol = qpsolvers.solve_problem(prob, solver="daqp", primal_tol=1e-11)
+            x, _, exitflag, _ = daqp.solve(Hm, fm, Am, bupper, blower, sense, primal_tol=1e-11)
         except Exception:  # noqa: BLE001 - no value: the box is split, never pruned on it
-            sol = None
-        if sol is not None and sol.found and sol.x is not None:
-            a = np.clip(np.asarray(sol.x), 0.0, 1.0)
+            exitflag = 0
+        if exitflag > 0:
+            a = np.clip(np.asarray(x), 0.0, 1.0)
             # An upper bound of m(s) only at a point that makes s (to rounding): else no value.
             if np.abs(self.BZ.T @ a - s).max(initial=0.0) <= 1e-11 * (1.0 + np.abs(s).max(initial=0.0)):
                 out = (self.f(a), a)
@@ -229,7 +237,7 @@ class _Search:
         P0[:N, :N] = self.P_a
         rv = mv.copy()
         if self.R is not None:  # q(v) = |R^-T v|^2 / 2
-            rv -= 0.5 * np.sum(solve_triangular(self.R, V.T, trans="T") ** 2, axis=0)
+            rv -= 0.5 * np.sum(_forward(self.R, V.T) ** 2, axis=0)
         q = np.concatenate([-self.g, np.zeros(K), -rv])
         A = np.zeros((J + T + D + 1, n))
         A[:J, :N], A[:J, N:N + K] = B, E
@@ -333,6 +341,18 @@ class _Search:
         lb = np.concatenate([lo, self.p_lo])
         ub = np.concatenate([hi, self.p_hi])
         return _lp_feasible(A, b, lb, ub, G, h)
+
+
+def _forward(R: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """``R^-T V`` for an upper-triangular ``R`` by forward substitution (as LAPACK's trsm, backward stable).
+
+    ``R`` is small (D <= J): a loop over its rows costs microseconds, where a LAPACK call
+    through SciPy costs its fixed overhead (and, on a loaded machine, its threads' waits).
+    """
+    X = np.empty_like(V, dtype=float)
+    for i in range(R.shape[0]):
+        X[i] = (V[i] - R[:i, i] @ X[:i]) / R[i, i]
+    return X
 
 
 class _Empty(Exception):

@@ -1141,13 +1141,17 @@ def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
     device: TorqueDevice | None, nontarget: str, relax: bool | float, exact: bool,
     max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None,
-    nominal: Estimate | None = None, verify: bool = True,
+    nominal: Estimate | None = None, verify: bool = True, setup: _Setup | None = None,
 ) -> Plan:
+    """One frame's plan; ``setup`` (built for the same task, device, objective and hand force) is reused."""
+    if setup is not None:
+        nominal = setup.nominal
     if nominal is None:
         nominal = estimate(model, q, tau)
     fmax = model.fmax
     idx, desired, labels = resolve_targets(targets, model.muscles, nominal.forces, fmax)
-    setup = _Setup.build(model, q, tau, nominal, device, nontarget, hand)
+    if setup is None:
+        setup = _Setup.build(model, q, tau, nominal, device, nontarget, hand)
     dev, ts, n_device, J = setup.device, setup.ts, setup.n_device, setup.J
     N, B, H, a0, Qp = model.n_muscles, setup.B, setup.H, setup.a0, setup.Qp
     alpha = desired / fmax[idx]

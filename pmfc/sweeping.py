@@ -895,7 +895,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
                 continue
         try:
             p = _pl._plan_one(model, q, tau, targets, device, ctx["nontarget"], False, ctx["exact"], budget,
-                              warm, None, nominal=nominal, verify=False)
+                              warm, None, nominal=nominal, verify=False, setup=task.setup)
         except RuntimeError as e:
             if isinstance(e, CertificationError):
                 raise
@@ -978,7 +978,7 @@ def _certify(task: _Task, res: _Result, alpha: np.ndarray, desired: np.ndarray, 
         for i in sel[~good]:  # re-planned by pmfc.plan itself, which raises if its plan fails too
             targets = {s.muscle: s.spec(vals[i, k]) for k, s in enumerate(task.specs)}
             p = _pl._plan_one(model, task.q, task.tau, targets, task.device, ctx["nontarget"], False, ctx["exact"],
-                              task.max_nodes, None, None, nominal=task.nominal)
+                              task.max_nodes, None, None, nominal=task.nominal, setup=task.setup)
             if not p.feasible:
                 raise CertificationError(f"sweep point {i}: the sweep's plan failed its re-solve check and "
                                          "pmfc.plan calls the point infeasible")
