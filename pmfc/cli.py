@@ -354,6 +354,25 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
 
 
 # -- plan -------------------------------------------------------------------------------
+def _nontarget(args: argparse.Namespace, model: Any) -> Any:
+    """``--nontarget``, or the weights of ``--weight NAME=W`` (the weighted change)."""
+    if not args.weight:
+        return args.nontarget
+    if args.nontarget != "min_change":
+        raise ValueError(f"--weight weights min_change; it cannot go with --nontarget {args.nontarget}")
+    weights = {}
+    for text in args.weight:
+        name, sep, value = (t.strip() for t in text.partition("="))
+        try:
+            w = float(value) if sep else None
+        except ValueError:
+            w = None
+        if w is None:
+            raise ValueError(f"--weight: expected NAME=W with a number W >= 0, got {text!r}")
+        weights[model.muscles[_resolve(name, model.muscles, "muscle")]] = w
+    return weights
+
+
 def _parse_target(text: str, model: Any) -> tuple[str, Any]:
     """``NAME=RATIO``, ``NAME=120N`` (a force) or ``NAME=0.2act`` (an activation)."""
     from .targets import Activation, Force
@@ -419,6 +438,9 @@ def _add_plan(sub: Any) -> None:
     p.add_argument("--relax", action="store_true", help="return the nearest plan when the targets cannot be met")
     p.add_argument("--nontarget", default="min_change", choices=("min_change", "relative", "min_assist"),
                    help="what to minimise among the plans that hit the targets (default min_change)")
+    p.add_argument("--weight", action="append", default=[], metavar="NAME=W",
+                   help="weight a non-target muscle's change (min_change weighted; others weigh 1, 0 leaves a "
+                        "muscle free); repeat for several")
     p.add_argument("--exact", action="store_true", help="search every pattern for the global optimum")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--plot", metavar="FILE.png", type=Path, help="draw the rate of change of every muscle (Fig. 7)")
@@ -435,7 +457,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     model, q, tau, force = _task(args)
     targets = dict(_parse_target(t, model) for t in args.target)
     device = _load_device_arg(args.device, model) if args.device else None
-    result = plan(model, q, tau, targets, device=device, relax=args.relax, nontarget=args.nontarget,
+    result = plan(model, q, tau, targets, device=device, relax=args.relax, nontarget=_nontarget(args, model),
                   exact=args.exact)
     assert not isinstance(result, list)
     if args.plot is not None:
@@ -580,6 +602,9 @@ def _add_sweep(sub: Any) -> None:
     p.add_argument("--device", help="bundled device name or device file (default: an ideal device on every joint)")
     p.add_argument("--nontarget", default="min_change", choices=("min_change", "relative", "min_assist"),
                    help="what to minimise among the plans that hit the targets (default min_change)")
+    p.add_argument("--weight", action="append", default=[], metavar="NAME=W",
+                   help="weight a non-target muscle's change (min_change weighted; others weigh 1, 0 leaves a "
+                        "muscle free); repeat for several")
     p.add_argument("-o", "--output", metavar="OUT.nc", type=Path, help="write the result (netCDF; .zarr for zarr)")
     p.add_argument("--plot", metavar="FILE.png", type=Path,
                    help="draw the feasibility map over the last two swept dimensions")
@@ -626,7 +651,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                                  f"(30:120:19), got {value!r}") from None
             postures[model.coordinates[_resolve(name, model.coordinates, "coordinate")]] = angles
     t0 = time.perf_counter()
-    res = sweep(model, postures=postures, targets=targets, device=device, nontarget=args.nontarget,
+    res = sweep(model, postures=postures, targets=targets, device=device, nontarget=_nontarget(args, model),
                 progress=None if sys.stderr.isatty() else False, **kwargs)  # a bar after 2 s, on a terminal
     elapsed = time.perf_counter() - t0
     status = np.asarray(res["status"].values).astype(str)

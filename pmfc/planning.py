@@ -74,7 +74,7 @@ from scipy.optimize import linprog
 
 from . import feasibility, kkt
 from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
-from .errors import CertificationError
+from .errors import CertificationError, UnknownMuscleError
 from .estimation import Estimate, estimate
 from .model import Model, as_frames
 from .targets import resolve_targets
@@ -83,6 +83,44 @@ __all__ = ["Plan", "TargetResult", "Verification", "HandForceBounds", "plan", "N
 
 #: Non-target objectives ``nontarget=`` accepts (see :func:`plan`).
 NONTARGET_OBJECTIVES = ("min_change", "relative", "min_assist")
+
+
+def _check_nontarget(model: Model, nontarget: Any) -> str | np.ndarray:
+    """``nontarget=`` checked: one of :data:`NONTARGET_OBJECTIVES`, or per-muscle weights ``(N,)``.
+
+    A mapping ``{muscle: weight}`` gives the weighted change: weights are dimensionless,
+    finite and >= 0, and muscles it does not name weigh 1.
+    """
+    if isinstance(nontarget, str):
+        if nontarget not in NONTARGET_OBJECTIVES:
+            raise ValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES} or a mapping muscle -> weight, "
+                             f"got {nontarget!r}")
+        return nontarget
+    if isinstance(nontarget, np.ndarray) and nontarget.shape == (model.n_muscles,) and nontarget.dtype.kind == "f":
+        return nontarget  # already checked (a batch passes it on)
+    if not isinstance(nontarget, Mapping):
+        raise ValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES} or a mapping muscle -> weight, "
+                         f"got {type(nontarget).__name__}")
+    w = np.ones(model.n_muscles)
+    for name, val in nontarget.items():
+        if name not in model.muscles:
+            raise UnknownMuscleError(name, model.muscles)
+        try:
+            v = float(val)
+        except (TypeError, ValueError):
+            raise ValueError(f"nontarget[{name!r}] must be a weight (a number >= 0), got {val!r}") from None
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"nontarget[{name!r}] must be a finite weight >= 0, got {v}")
+        w[model.muscle_index(name)] = v
+    return w
+
+
+def _nontarget_label(nontarget: str | np.ndarray, muscles: tuple[str, ...]) -> str:
+    """A one-line name of the non-target objective (for reports and file attributes)."""
+    if isinstance(nontarget, str):
+        return nontarget
+    named = {m: float(w) for m, w in zip(muscles, nontarget, strict=True) if w != 1.0}
+    return "weighted " + ", ".join(f"{m}={w:g}" for m, w in named.items()) if named else "weighted (all 1)"
 
 ZERO, FREE, SAT, OPEN = -1, 0, 1, 2
 _STATE_NAMES = {ZERO: "zero", FREE: "free", SAT: "saturated"}
@@ -869,7 +907,7 @@ def plan(
     *,
     device: TorqueDevice | None = None,
     hand_force: Any = None,
-    nontarget: str = "min_change",
+    nontarget: str | Mapping[str, float] = "min_change",
     relax: bool | float = False,
     exact: bool = False,
     max_nodes: int = 200_000,
@@ -904,11 +942,14 @@ def plan(
         certified by Clarabel). It enters the task as
         ``tau_task + J_hand(q)^T F``; the model needs a skeleton with a hand point.
         ``None`` (default): no such force.
-    nontarget : {"min_change", "relative", "min_assist"}
+    nontarget : {"min_change", "relative", "min_assist"} or mapping
         What to minimise among the plans that hit the targets:
         ``"min_change"``: ``sum_k ((f_k - f0_k) / fmax_k)^2`` over the non-targets;
         ``"relative"``: ``sum_k ((f_k - f0_k) / max(f0_k, 0.01 fmax_k))^2``;
-        ``"min_assist"``: ``sum_i tau_assist,i^2`` [N²·m²].
+        ``"min_assist"``: ``sum_i tau_assist,i^2`` [N²·m²];
+        a mapping ``{muscle: w}``: ``sum_k w_k ((f_k - f0_k) / fmax_k)^2`` over the
+        non-targets, with dimensionless weights ``w_k >= 0`` (1 for muscles not named;
+        0 leaves a muscle free to change).
     relax : bool or float
         If the targets cannot be met, return the nearest plan instead (Gallagher, Ding
         & Ueda 2013): minimise ``w * sum_j ((f_j - f_d,j) / max(f_d,j, 0.01 fmax_j))^2``
@@ -957,8 +998,7 @@ def plan(
     'infeasible'
     """
     hand = _hand_bounds(hand_force)
-    if nontarget not in NONTARGET_OBJECTIVES:
-        raise ValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES}, got {nontarget!r}")
+    objective = _check_nontarget(model, nontarget)
     Q, q_batch = model.check_posture(q)
     Tau, tau_batch = as_frames(tau_task, model.n_coordinates, "tau_task", model.coordinates)
     if q_batch or tau_batch:
@@ -973,7 +1013,7 @@ def plan(
         out, warm = [], None
         for t in range(T):
             try:
-                p = _plan_one(model, Q[t], Tau[t], targets, device, nontarget, relax, exact, max_nodes, warm, hand,
+                p = _plan_one(model, Q[t], Tau[t], targets, device, objective, relax, exact, max_nodes, warm, hand,
                               nominal=nominal.frame(t), verify=False)
             except Exception as e:
                 e.add_note(f"while planning frame {t} of {T}")
@@ -982,7 +1022,7 @@ def plan(
             out.append(p)
         _verify_batch(model, out)
         return out
-    return _plan_one(model, Q[0], Tau[0], targets, device, nontarget, relax, exact, max_nodes, None, hand)
+    return _plan_one(model, Q[0], Tau[0], targets, device, objective, relax, exact, max_nodes, None, hand)
 
 
 @dataclass(frozen=True)
@@ -1075,7 +1115,8 @@ class _Setup:
 
     @classmethod
     def build(cls, model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, device: TorqueDevice | None,
-              nontarget: str, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None) -> _Setup:
+              nontarget: str | np.ndarray, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None,
+              ) -> _Setup:
         fmax = model.fmax
         dev = device if device is not None else IdealDevice()
         ts = dev.torque_set(model, q)
@@ -1089,13 +1130,14 @@ class _Setup:
         B = np.asarray(nominal.moment_arms) * fmax
         c = (fmax / (model.specific_tension * model.pcsa)) ** 2
         Qp = np.zeros((K, K))
-        if nontarget == "min_assist":  # the device's torque only, not the hand's
+        min_assist = isinstance(nontarget, str) and nontarget == "min_assist"
+        if min_assist:  # the device's torque only, not the hand's
             Qp[:n_device, :n_device] = ts.E[:, :n_device].T @ ts.E[:, :n_device]
         # An ideal device (unit columns, unbounded) leaves the torque of its joints free:
         # those balance rows and actuators leave the QP (a smaller, better-conditioned one).
         ideal = bool(not np.any(np.isfinite(ts.lower)) and not np.any(np.isfinite(ts.upper))
                      and np.all(np.sum(ts.E != 0, axis=0) == 1) and np.all(np.abs(ts.E).sum(axis=0) == 1)
-                     and nontarget != "min_assist")
+                     and not min_assist)
         # Actuator forces scaled to about [-1, 1] (the solver's variables).
         bound = np.maximum(np.where(np.isfinite(ts.lower), np.abs(ts.lower), 0.0),
                            np.where(np.isfinite(ts.upper), np.abs(ts.upper), 0.0))
@@ -1108,12 +1150,14 @@ class _Setup:
         """The largest torque the muscles can make at a joint, plus 1 [N·m] (the balance's scale)."""
         return float((np.abs(self.B).sum(axis=1) + 1.0).max())
 
-    def weights(self, idx: np.ndarray, nontarget: str) -> np.ndarray:
+    def weights(self, idx: np.ndarray, nontarget: str | np.ndarray) -> np.ndarray:
         """The non-target objective's weights ``w`` of ``sum_k w_k (a_k - a0_k)^2`` (zero on the targets)."""
         N = self.B.shape[1]
         nt = np.setdiff1d(np.arange(N), idx)
         w_a = np.zeros(N)
-        if nontarget in ("min_change", "relative"):
+        if not isinstance(nontarget, str):  # per-muscle weights (checked by _check_nontarget)
+            w_a[nt] = nontarget[nt]
+        elif nontarget in ("min_change", "relative"):
             w_a[nt] = 1.0 if nontarget == "min_change" else 1.0 / np.maximum(self.a0[nt], 0.01) ** 2
         return w_a
 
@@ -1139,7 +1183,7 @@ class _Setup:
 
 def _plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any],
-    device: TorqueDevice | None, nontarget: str, relax: bool | float, exact: bool,
+    device: TorqueDevice | None, nontarget: str | np.ndarray, relax: bool | float, exact: bool,
     max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None,
     nominal: Estimate | None = None, verify: bool = True, setup: _Setup | None = None,
 ) -> Plan:

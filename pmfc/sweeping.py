@@ -296,7 +296,7 @@ class _Task:
     """One posture and task torque: the planner's setup, shared by every target point of it."""
 
     def __init__(self, model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, specs: list[_TargetSpec],
-                 device: Any, nontarget: str, exact: bool, max_nodes: int):
+                 device: Any, nontarget: str | np.ndarray, exact: bool, max_nodes: int):
         self.model, self.q, self.tau, self.nominal = model, q, tau, nominal
         self.specs, self.device, self.nontarget, self.exact, self.max_nodes = specs, device, nontarget, exact, max_nodes
         self.fmax = model.fmax
@@ -997,7 +997,7 @@ def sweep(
     tau: Any = None,
     device: IdealDevice | LinearDevice | Device | None = None,
     grid: str = "product",
-    nontarget: str = "min_change",
+    nontarget: str | Mapping[str, float] = "min_change",
     exact: bool = False,
     max_nodes: int = 20_000,
     fast: bool = True,
@@ -1041,8 +1041,9 @@ def sweep(
         arrays (rows of ``postures``/``tau``, entries of ``loads`` and of each target)
         are zipped into one dimension ``point``; all must have the same length (or be
         scalars).
-    nontarget : {"min_change", "relative", "min_assist"}
-        The non-target objective, as for :func:`pmfc.plan`.
+    nontarget : {"min_change", "relative", "min_assist"} or mapping
+        The non-target objective, as for :func:`pmfc.plan` (a mapping muscle -> weight
+        for the weighted change).
     exact : bool
         As for :func:`pmfc.plan`: the global optimum of the non-target objective at every
         point, by ``pmfc.plan``'s exhaustive search at each (no fast path).
@@ -1106,8 +1107,7 @@ def sweep(
 
     if grid not in ("product", "list"):
         raise ValueError(f"grid must be 'product' or 'list', got {grid!r}")
-    if nontarget not in _pl.NONTARGET_OBJECTIVES:
-        raise ValueError(f"nontarget must be one of {_pl.NONTARGET_OBJECTIVES}, got {nontarget!r}")
+    objective = _pl._check_nontarget(model, nontarget)
     if loads is not None and tau is not None:
         raise ValueError("give loads= (hand loads [N], through the model's dynamics) or tau= (task torques [N·m]), "
                          "not both")
@@ -1188,7 +1188,8 @@ def sweep(
     ts0 = (device if device is not None else IdealDevice()).torque_set(model, Qt[0])
     actuators = ts0.actuators
     ctx = {"model": model, "device": device, "specs": specs, "Q": Qt, "TAU": TAUt, "values": values,
-           "nontarget": nontarget, "exact": bool(exact), "max_nodes": int(max_nodes), "fast": bool(fast),
+           "nontarget": objective, "nontarget_label": _pl._nontarget_label(objective, model.muscles),
+           "exact": bool(exact), "max_nodes": int(max_nodes), "fast": bool(fast),
            "warm": bool(warm),
            "actuators": actuators}
     # Chunks: whole tasks where there are several, else blocks of the one task's points.
@@ -1297,7 +1298,7 @@ def _assemble(xr: Any, model: Model, ctx: dict, specs: list[_TargetSpec], p_axes
         "forces": v(forces, ("muscle",), {"units": "N"}),
         "ratios": v(ratios, ("muscle",), {"units": "1", "long_name": "forces / nominal forces"}),
         "states": v(states, ("muscle",), {"long_name": "-1 zero, 0 free, 1 saturated"}),
-        "nontarget_change": v(nontarget, (), {"long_name": f"non-target objective ({ctx['nontarget']})"}),
+        "nontarget_change": v(nontarget, (), {"long_name": f"non-target objective ({ctx['nontarget_label']})"}),
         "device_forces": v(devf, ("actuator",), {"units": "N·m" if device is None or
                                                  isinstance(device, IdealDevice) else "N"}),
         "verification_error": v(verr, (), {"units": "fmax", "long_name": "re-solve check: max |f - f_est| / fmax"}),
@@ -1331,7 +1332,7 @@ def _assemble(xr: Any, model: Model, ctx: dict, specs: list[_TargetSpec], p_axes
         else:
             coords[s.dim] = (("point",) if list_mode else (s.dim,), s.values, {"units": unit})
     attrs = {"model": model.name, "device": repr(device) if device is not None else "IdealDevice(joints=all)",
-             "nontarget": ctx["nontarget"], "exact": int(ctx["exact"]), "max_nodes": ctx["max_nodes"],
+             "nontarget": ctx["nontarget_label"], "exact": int(ctx["exact"]), "max_nodes": ctx["max_nodes"],
              "fast": int(ctx["fast"]), "warm": int(ctx["warm"]),
              "targets": ", ".join(f"{s.muscle} ({s.kind})" for s in specs),
              "seconds": elapsed, **{f"n_{k}": int(v_) for k, v_ in totals.items()},

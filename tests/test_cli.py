@@ -171,6 +171,24 @@ def test_plan_errors_name_the_muscle(capsys):
     assert "carries no force in the nominal state" in capsys.readouterr().err
 
 
+def test_plan_weights_are_the_library_weighted_change(capsys):
+    args = ["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9", "--device",
+            "orthosis4", "--json"]
+    assert main(args + ["--weight", "BICshort=10", "--weight", "BRA=0"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    ref = pmfc.plan(model, q, model.joint_torques(q, hand_force=[0.0, -19.8, 0.0]), {"BIClong": 0.9},
+                    device=pmfc.load_device("orthosis4"), nontarget={"BICshort": 10.0, "BRA": 0.0})
+    np.testing.assert_allclose(out["tau_assist_Nm"], ref.tau_assist, atol=1e-12)
+    assert main(args + ["--weight", "BICshrt=10"]) == 1
+    assert "did you mean 'BICshort'" in capsys.readouterr().err
+    assert main(args + ["--weight", "BICshort"]) == 1
+    assert "expected NAME=W" in capsys.readouterr().err
+    assert main(args + ["--weight", "BICshort=2", "--nontarget", "relative"]) == 1
+    assert "cannot go with --nontarget relative" in capsys.readouterr().err
+
+
 def test_demo_runs_the_seed_scenario(capsys, tmp_path):
     assert main(["demo", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

@@ -114,6 +114,45 @@ def test_relaxed_plan_is_nearest_and_says_how_far():
     assert err < none
 
 
+@pytest.mark.parametrize("device", [None, "linear"])
+def test_weighted_nontarget_change(device):
+    # One target on three joints leaves two free directions: the weights choose among the plans.
+    model, tau = random_model(3, M=3, N=10)
+    q = np.zeros(3)
+    if device == "linear":
+        device = pmfc.LinearDevice(np.random.default_rng(5).normal(0.0, 0.04, (3, 4)), -40.0, 40.0)
+    f0 = pmfc.estimate(model, q, tau).forces
+    t = model.muscles[int(np.argmax(f0))]
+    plain = pmfc.plan(model, q, tau, {t: 0.6}, device=device)
+    assert plain.feasible
+    # all weights 1 is the default objective
+    ones = pmfc.plan(model, q, tau, {t: 0.6}, device=device, nontarget={m: 1.0 for m in model.muscles})
+    np.testing.assert_allclose(ones.forces, plain.forces, atol=1e-9 * model.fmax.max())
+    # the non-target that changed most, weighted 50x, changes less; the objective reported is the weighted one
+    change = np.nan_to_num(np.abs(plain.forces - f0) / model.fmax)
+    change[model.muscle_index(t)] = 0.0
+    k = int(np.argmax(change))
+    assert change[k] > 0.05  # the premise: a non-target that had to move
+    w = pmfc.plan(model, q, tau, {t: 0.6}, device=device, nontarget={model.muscles[k]: 50.0})
+    assert w.feasible and w.verify().ok and w.certificate["pattern_qp_optimal"]
+    assert abs(w.forces[k] - f0[k]) / model.fmax[k] < 0.5 * change[k]
+    weights = np.ones(model.n_muscles)
+    weights[k], weights[model.muscle_index(t)] = 50.0, 0.0
+    assert w.nontarget_change == pytest.approx(np.sum(weights * ((w.forces - f0) / model.fmax) ** 2), rel=1e-9)
+    # and it is no worse in its own measure than the unweighted plan (both optimal within their pattern)
+    assert w.nontarget_change <= np.sum(weights * ((plain.forces - f0) / model.fmax) ** 2) + 1e-12
+
+
+def test_weighted_nontarget_errors_name_the_muscle():
+    model, tau = random_model(3, M=3, N=10)
+    with pytest.raises(pmfc.errors.UnknownMuscleError, match="m10.*m1"):
+        pmfc.plan(model, np.zeros(3), tau, {"m1": 0.5}, nontarget={"m10": 2.0})
+    with pytest.raises(ValueError, match=r"nontarget\['m2'\] must be a finite weight >= 0, got -1"):
+        pmfc.plan(model, np.zeros(3), tau, {"m1": 0.5}, nontarget={"m2": -1.0})
+    with pytest.raises(ValueError, match=r"nontarget\['m2'\] must be a weight"):
+        pmfc.plan(model, np.zeros(3), tau, {"m1": 0.5}, nontarget={"m2": "heavy"})
+
+
 def test_bounded_device_limits_hold_and_are_reported():
     model, tau = random_model(8, M=2, N=6)
     f0 = pmfc.estimate(model, np.zeros(2), tau).forces

@@ -36,14 +36,14 @@ def flat_points(result, dims):
     return result.stack(pt=dims)
 
 
-def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, tol, rng):
+def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, tol, rng, nontarget="min_change"):
     flat = flat_points(result, dims)
     n = flat.sizes["pt"]
     checked = {"feasible": 0, "infeasible": 0}
     for k in rng.choice(n, min(sample, n), replace=False):
         pt = flat.isel(pt=int(k))
         targets = {m: float(pt[d]) for m, d in zip(names, dims, strict=True)}
-        p = pmfc.plan(model, q, tau, targets, device=device)
+        p = pmfc.plan(model, q, tau, targets, device=device, nontarget=nontarget)
         status = str(pt.status.values)
         assert status in ("feasible", "infeasible"), (targets, status, str(pt.reasons.values))
         assert p.feasible == bool(pt.feasible), (targets, p.status, status, p.reasons, str(pt.reasons.values))
@@ -117,18 +117,23 @@ def exact_daqp(monkeypatch):
     monkeypatch.setattr(qpsolvers, "solve_problem", solve)
 
 
-def test_warm_false_gives_single_plan_calls_where_optima_are_not_unique(exact_daqp):
+@pytest.mark.parametrize("nontarget", ["min_change", "weighted"])
+def test_warm_false_gives_single_plan_calls_where_optima_are_not_unique(exact_daqp, nontarget):
     # Three joints, two targets: one free direction, and the non-target objective can have
     # several local optima across patterns. warm=False makes every point a single call's answer.
     model, tau, device, active = random_linear(M=3, N=10, K=5, pmax=60.0, seed=4)
     g = np.linspace(0.5, 1.5, 6)
     targets = {active[0]: g, active[1]: g}
-    res = sweep(model, postures=np.zeros(3), tau=tau, targets=targets, device=device, warm=False, progress=False)
+    objective = nontarget if nontarget == "min_change" else {active[2]: 20.0, active[3]: 0.0}
+    res = sweep(model, postures=np.zeros(3), tau=tau, targets=targets, device=device, warm=False, progress=False,
+                nontarget=objective)
     assert not res.warm_started.any()
     dims = [f"gamma_{m}" for m in targets]
     checked = assert_matches_plans(model, res, np.zeros(3), tau, dims, list(targets), device, sample=10,
-                                   tol=1e-9, rng=np.random.default_rng(3))
+                                   tol=1e-9, rng=np.random.default_rng(3), nontarget=objective)
     assert checked["feasible"] > 0
+    if nontarget == "weighted":
+        assert res.attrs["nontarget"] == f"weighted {active[2]}=20, {active[3]}=0"
 
 
 def test_one_target_over_postures_matches_plans(monkeypatch):
