@@ -134,7 +134,7 @@ def test_devices_lists_the_bundled_devices(capsys):
     assert "orthosis4: 4 pneumatic muscles on r_shoulder_elev, r_elbow_flex (fits model arm26)" in out
     assert main(["devices", "--json"]) == 0
     rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
-    assert rows["ding2008"]["model"] is None and len(rows["ding2008"]["actuators"]) == 8
+    assert rows["ding2008"]["model"] == "upper_limb" and len(rows["ding2008"]["actuators"]) == 8
 
 
 def test_plan_matches_the_library(capsys, tmp_path):

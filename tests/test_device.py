@@ -33,8 +33,11 @@ def ding2008() -> Device:
 
 
 def working_postures(device: Device, n: int) -> np.ndarray:
+    """Random postures in the file's working range (the model's range for the coordinates it leaves out)."""
     doc = json.loads((pmfc.bundled.device_path(device.name)).read_text())
-    lo, hi = np.array([doc["working_range"][c] for c in device.kinematic_coordinates]).T
+    model = pmfc.load_model(doc["model"])
+    lo, hi = np.array([doc["working_range"].get(c, model.ranges[model.coordinate_index(c)])
+                       for c in device.kinematic_coordinates]).T
     return lo + (hi - lo) * RNG.random((n, len(lo)))
 
 
@@ -42,8 +45,9 @@ def test_bundled_devices_are_listed_and_name_their_model(orthosis4: Device, ding
     assert {"orthosis4", "ding2008"} <= set(list_devices())
     assert orthosis4.model == "arm26" and orthosis4.n_actuators == 4
     assert orthosis4.coordinates == pmfc.load_model("arm26").coordinates
-    assert ding2008.n_actuators == 8
+    assert ding2008.n_actuators == 8 and ding2008.model == "upper_limb"
     assert ding2008.coordinates == ("elbow_flexion", "pro_sup", "deviation", "flexion")
+    assert ding2008.kinematic_coordinates == pmfc.load_model("upper_limb").coordinates
     with pytest.raises(UnknownNameError, match="orthosis4"):
         load_device("orthosis5")
 
@@ -73,13 +77,14 @@ def test_orthosis4_pairs_are_antagonists_over_the_working_range(orthosis4: Devic
 
 
 def test_ding2008_acts_on_each_dof_in_both_directions(ding2008: Device) -> None:
+    n = len(ding2008.kinematic_coordinates)
     for q in working_postures(ding2008, 10):
         ts = ding2008.torque_limits(q)
-        for i in range(4):
+        for c in ding2008.coordinates:
             for sign in (1.0, -1.0):
-                tau = np.zeros(4)
-                tau[i] = sign * 0.2  # [N·m]
-                assert ts.contains(tau), (ding2008.kinematic_coordinates[i], sign, q)
+                tau = np.zeros(n)
+                tau[ding2008.kinematic_coordinates.index(c)] = sign * 0.2  # [N·m]
+                assert ts.contains(tau), (c, sign, q)
 
 
 def test_the_seed_numbers_hold(orthosis4: Device) -> None:
@@ -256,8 +261,31 @@ def test_an_overstretched_actuator_makes_the_posture_unusable(arm26: pmfc.Model,
 
 
 def test_device_posture_needs_the_device_coordinates(arm26: pmfc.Model, ding2008: Device) -> None:
-    with pytest.raises(ValueError, match="elbow_flexion"):
+    with pytest.raises(ValueError, match="needs coordinate 'elv_angle', which the model does not have"):
         ding2008.torque_set(arm26, SEED_Q)
+
+
+def test_a_device_on_its_own_skeleton(arm26: pmfc.Model) -> None:
+    """A ``skeleton`` block instead of ``model``: the device's own frame (a hinge about +z here)."""
+    def body(name: str, parent: str, coordinate: str | None, translation: list[float]) -> dict:
+        return {"name": name, "parent": parent, "joint": "revolute" if coordinate else "fixed",
+                **({"coordinate": coordinate, "axis": [0, 0, 1]} if coordinate else {}),
+                "translation": translation, "mass": 0.0, "com": [0.0, 0.0, 0.0], "inertia": np.zeros((3, 3)).tolist()}
+
+    doc = {"format": "pmfc-device", "version": 1, "name": "hinge",
+           "skeleton": {"coordinates": [{"name": "r_elbow_flex", "range": [0.0, 2.0]}],
+                        "bodies": [body("upper", "ground", None, [0.0, 0.0, 0.0]),
+                                   body("fore", "upper", "r_elbow_flex", [0.0, -0.3, 0.0])]},
+           "actuators": [{"name": "flexor", "path": [{"body": "upper", "point": [0.03, -0.1, 0.0]},
+                                                     {"body": "fore", "point": [0.03, -0.05, 0.0]}],
+                          "free_length": [0.25, 0.15]}]}
+    d = device_from_dict(doc, "hinge.json")
+    assert d.model is None and d.kinematic_coordinates == ("r_elbow_flex",)
+    # At 90° the line runs from (0.03, 0.2) to (0.05, 0.03) about the hinge: E = |x1 y2 - x2 y1| / l
+    E = d.moment_arms([np.pi / 2])[0, 0]
+    assert E == pytest.approx(abs(0.03 * 0.03 - 0.05 * 0.2) / np.hypot(0.02, 0.17), rel=1e-9)
+    ts = d.torque_set(arm26, SEED_Q)  # matched to the model's coordinates by name
+    assert ts.E[1, 0] == pytest.approx(E, rel=1e-12) and ts.E[0, 0] == 0.0
 
 
 def test_device_file_errors_name_the_field(arm26: pmfc.Model, orthosis4: Device) -> None:
