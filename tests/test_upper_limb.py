@@ -205,6 +205,133 @@ def test_seed_triple_with_fcu(ul, seed):
     assert plan.tau_assist[ul.coordinate_index("elbow_flexion")] > 0
 
 
+# -- the seed's scenarios with the bundled ding2008 ------------------------------------------
+#: Each ding2008 actuator's intended DoFs with the sign of its moment arm about them, and
+#: the MoBL muscle that pulls the same way at the seed posture.
+DING_ROLES = {
+    "elbow_flexor": ({"elbow_flexion": +1}, "BRA"),
+    "elbow_extensor": ({"elbow_flexion": -1}, "TRIlong"),
+    "pronator": ({"pro_sup": +1}, "PQ"),
+    "supinator": ({"pro_sup": -1}, "SUP"),
+    "wrist_palmar_radial": ({"flexion": +1, "deviation": -1}, "FCR"),
+    "wrist_palmar_ulnar": ({"flexion": +1, "deviation": +1}, "FCU"),
+    "wrist_dorsal_radial": ({"flexion": -1, "deviation": -1}, "ECRL"),
+    "wrist_dorsal_ulnar": ({"flexion": -1, "deviation": +1}, "ECU"),
+}
+#: Verdicts with ding2008 (measured; see the README) and the sign of its elbow assist.
+DING_SCENARIOS = {
+    ("palm down", "BRA x0.5"): (SCENARIOS["BRA x0.5"], "feasible", +1),
+    **{("palm down", n): (SCENARIOS[n], "feasible", sign) for n, sign in
+       (("A", -1), ("B", +1), ("C", +1), ("D", +1), ("E", +1))},
+    ("palm up", "BRA x0.5"): (SCENARIOS["BRA x0.5"], "feasible", +1),
+    ("palm up", "BRA x0.5, BRD x0.5, FCU x1.3"): (TRIPLE, "feasible", +1),
+}
+PALMS = {"palm down": SEED_POSTURE_DEG, "palm up": SUPINATED}
+
+
+@pytest.fixture(scope="module")
+def ding() -> pmfc.Device:
+    return pmfc.load_device("ding2008")
+
+
+def _segment_lines(ul) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """World end points of each cuffed segment's long axis at q = 0 (elbow straight, forearm neutral)."""
+    names = ["humerus_r", "ulna_r", "lunate_r", "3proxph_r"]
+    pos, _ = ul.skeleton.point_kinematics(np.zeros(7), names, np.zeros((4, 3)))
+    shoulder, elbow, wrist, mcp = pos
+    return {"humerus_r": (shoulder, elbow), "ulna_r": (elbow, wrist), "radius_r": (elbow, wrist),
+            "thirdmc_r": (wrist, mcp)}
+
+
+def test_ding2008_is_fitted_to_upper_limb(ul, ding, seed):
+    assert ding.model == "upper_limb" and ding.kinematic_coordinates == ul.coordinates
+    assert ding.coordinates == ("elbow_flexion", "pro_sup", "deviation", "flexion")
+    assert set(ding.actuators) == set(DING_ROLES)
+    q = seed[0]
+    E, A = ding.moment_arms(q), ul.moment_arms(q)
+    for k, a in enumerate(ding.actuators):
+        roles, muscle = DING_ROLES[a]
+        for c in ul.coordinates:
+            e = E[ul.coordinate_index(c), k]
+            if c in roles:  # the intended sense, at least 4 mm, as its muscle counterpart's
+                assert roles[c] * e > 0.004, (a, c, e)
+                assert np.sign(A[ul.coordinate_index(c), ul.muscle_index(muscle)]) == roles[c], (a, muscle, c)
+            else:
+                assert abs(e) < 1e-12, (a, c, e)
+    # the same senses everywhere in the working range (the coordinates it does not act on at the seed)
+    rng = np.random.default_rng(11)
+    Q = np.tile(q, (60, 1))
+    for c, (lo, hi) in ding.working_range.items():
+        Q[:, ul.coordinate_index(c)] = lo + (hi - lo) * rng.random(60)
+    EQ = ding.moment_arms(Q)
+    for k, a in enumerate(ding.actuators):
+        for c, sign in DING_ROLES[a][0].items():
+            assert np.all(sign * EQ[:, ul.coordinate_index(c), k] > 0), (a, c)
+    # the cuffs: every path point 2-6 cm from its segment's long axis
+    lines = _segment_lines(ul)
+    for pam in ding.pams:
+        pos, _ = ul.skeleton.point_kinematics(np.zeros(7), pam.bodies, pam.points)
+        for b, x in zip(pam.bodies, pos, strict=True):
+            s, t = lines[b]
+            d = t - s
+            off = np.linalg.norm(x - s - (x - s) @ d / (d @ d) * d)
+            assert 0.02 <= off <= 0.06, (pam.name, b, off)
+    # the seed posture is inside the working range: every actuator can pull 0-60 N there
+    ts = ding.torque_set(ul, q)
+    np.testing.assert_array_equal(ts.lower, 0.0)
+    np.testing.assert_array_equal(ts.upper, 60.0)
+
+
+@pytest.mark.parametrize("key", list(DING_SCENARIOS), ids=[f"{p}-{n}" for p, n in DING_SCENARIOS])
+def test_seed_scenarios_with_ding2008(ul, ding, key):
+    palm, _ = key
+    targets, verdict, elbow_sign = DING_SCENARIOS[key]
+    q, tau, est = _posture(ul, PALMS[palm])
+    plan = pmfc.plan(ul, q, tau, targets, device=ding)
+    assert plan.status == verdict, plan.reasons
+    assert plan.verify().ok
+    for m, ratio in targets.items():
+        j = ul.muscle_index(m)
+        assert plan.forces[j] == pytest.approx(ratio * est.forces[j], rel=1e-6)
+    shoulder = [ul.coordinate_index(c) for c in ("elv_angle", "shoulder_elv", "shoulder_rot")]
+    assert np.all(plan.tau_assist[shoulder] == 0.0)  # the device has no shoulder actuators
+    E = ding.moment_arms(q)
+    np.testing.assert_allclose(E @ plan.device_forces, plan.tau_assist, atol=1e-9)
+    assert np.all((plan.device_forces >= -1e-9) & (plan.device_forces <= 60.0 + 1e-9))
+    assert plan.pressures is not None and np.all((plan.pressures >= 0) & (plan.pressures <= 0.4e6))
+    assert np.sign(plan.tau_assist[ul.coordinate_index("elbow_flexion")]) == elbow_sign
+
+
+def test_the_elbow_flexors_lever_sets_table_ii_c_to_e(ul, ding, seed):
+    """C-E need ~2.7 N·m from the elbow flexor (README): at 45 N (2.5 N·m) they are infeasible."""
+    q, tau, _ = seed
+    ts = ding.torque_set(ul, q)
+    k = ding.actuators.index("elbow_flexor")
+    assert 60.0 * ts.E[ul.coordinate_index("elbow_flexion"), k] > 3.2  # [N·m]
+    upper = ts.upper.copy()
+    upper[k] = 45.0
+    weaker = pmfc.LinearDevice(ts.E, ts.lower, upper, actuators=ts.actuators)
+    for name in ("C", "D", "E"):
+        plan = pmfc.plan(ul, q, tau, SCENARIOS[name], device=weaker)
+        assert plan.status == "infeasible", name
+        assert any("elbow_flexor at upper bound" in r for r in plan.reasons), plan.reasons
+        assert pmfc.plan(ul, q, tau, SCENARIOS[name], device=ding).feasible
+
+
+def test_ding2008_palm_up_is_outside_its_pronation_range(ul, ding):
+    """Palm up the pair's straight lines have crossed the pro_sup axis: neutral's lengths, roles swapped."""
+    lo, hi = ding.working_range["pro_sup"]
+    assert (math.degrees(lo), math.degrees(hi)) == pytest.approx((0.0, 90.0), abs=1e-3)
+    up = np.radians([SUPINATED[c] for c in ul.coordinates])
+    neutral = np.radians([{**SUPINATED, "pro_sup": 0.0}[c] for c in ul.coordinates])
+    k = [ding.actuators.index("pronator"), ding.actuators.index("supinator")]
+    np.testing.assert_allclose(ding.lengths(up)[k], ding.lengths(neutral)[k], atol=1e-5)
+    e_up = ding.moment_arms(up)[ul.coordinate_index("pro_sup"), k]
+    e_neutral = ding.moment_arms(neutral)[ul.coordinate_index("pro_sup"), k]
+    assert e_up[0] < 0 < e_up[1] and e_neutral[1] < 0 < e_neutral[0]
+    np.testing.assert_allclose(e_up, -e_neutral, atol=1e-4)
+
+
 # -- arm2d -------------------------------------------------------------------------------------
 def test_arm2d_is_the_sagittal_reduction(ul, arm2d):
     assert arm2d.coordinates == ("shoulder_elv", "elbow_flexion")

@@ -12,8 +12,9 @@ Prints
    of motion: median and 90th percentile of |difference| and the sign agreement, over
    the entries where either model's moment arm exceeds 2 mm; with ``--opensim N`` also
    at N random postures computed by OpenSim itself (needs ``opensim``);
-3. the seed's scenarios on upper_limb (ideal device): verdict, target ratios reached,
-   the largest changes of other muscles, beside what Ding et al. (2008) report.
+3. the seed's scenarios on upper_limb (ideal device, and the bundled ding2008): verdict,
+   target ratios reached, the largest changes of other muscles, the assist, beside what
+   Ding et al. (2008) report.
 """
 
 from __future__ import annotations
@@ -156,8 +157,10 @@ def compare_with_mobl(model: pmfc.Model, n_opensim: int) -> None:
 
 
 def scenarios(model: pmfc.Model) -> None:
-    print("3. the seed's scenarios on upper_limb, ideal device at all 7 joints")
+    print("3. the seed's scenarios on upper_limb: an ideal device at all 7 joints, and the bundled ding2008")
     print(f"   {SEED_POSTURE_NOTE}")
+    devices = (("ideal device at all 7 joints", None),
+               ("ding2008 (8 pneumatic muscles on upper_limb's segments)", pmfc.load_device("ding2008")))
     for label, deg in (("palm down", SEED_POSTURE_DEG), ("palm up", SUPINATED_DEG)):
         q = seed_posture(model, deg)
         tau = model.joint_torques(q, hand_force=HAND_FORCE)
@@ -165,28 +168,39 @@ def scenarios(model: pmfc.Model) -> None:
         print(f"   {label}: posture {deg} (deg); task torque {np.round(tau, 2).tolist()} N·m")
         loaded = [(model.muscles[j], f0[j]) for j in np.argsort(-f0) if f0[j] > 0.5]
         print("   nominal forces [N]:", ", ".join(f"{m} {f:.1f}" for m, f in loaded))
-        print("   | scenario | verdict (pmfc) | targets reached (ratio) | largest other changes | assist [N·m] "
-              "| paper |")
-        print("   | --- | --- | --- | --- | --- | --- |")
-        for name, (targets, paper) in SCENARIOS.items():
-            if not targets:
-                continue
-            try:
-                p = pmfc.plan(model, q, tau, targets)
-            except pmfc.targets.TargetError as e:
-                print(f"   | {name} | undefined: {str(e).split(',')[0]} | | | | {paper} |")
-                continue
-            ok = p.verify().ok
-            reached = ", ".join(f"{m} {p.forces[model.muscle_index(m)] / f0[model.muscle_index(m)]:.3f}"
-                                for m in targets)
-            other = [j for j in range(model.n_muscles)
-                     if model.muscles[j] not in targets and max(f0[j], p.forces[j]) > 1.0]
-            change = sorted(other, key=lambda j: -abs(p.forces[j] - f0[j]))[:4]
-            notes = ", ".join(f"{model.muscles[j]} {f0[j]:.0f}→{p.forces[j]:.0f} N" for j in change)
-            assist = ", ".join(f"{c} {t:+.2f}" for c, t in zip(model.coordinates, p.tau_assist, strict=True)
-                               if abs(t) > 0.01)
-            print(f"   | {name} | {p.status}{'' if ok else ' (re-solve check FAILED)'} | {reached} | {notes} | "
-                  f"{assist} | {paper} |")
+        for device_label, device in devices:
+            print(f"   {device_label}:")
+            print("   | scenario | verdict (pmfc) | targets reached (ratio) | largest other changes | assist [N·m] "
+                  "| paper |")
+            print("   | --- | --- | --- | --- | --- | --- |")
+            for name, (targets, paper) in SCENARIOS.items():
+                if targets:
+                    _scenario_row(model, q, tau, f0, name, targets, paper, device)
+
+
+def _scenario_row(model: pmfc.Model, q: np.ndarray, tau: np.ndarray, f0: np.ndarray, name: str, targets: dict,
+                  paper: str, device: pmfc.Device | None) -> None:
+    try:
+        p = pmfc.plan(model, q, tau, targets, device=device)
+    except pmfc.targets.TargetError as e:
+        print(f"   | {name} | undefined: {str(e).split(',')[0]} | | | | {paper} |")
+        return
+    if not p.feasible:
+        why = "; ".join(r for r in p.reasons if "wanted" in r or "limits hit" in r)
+        print(f"   | {name} | {p.status} | {why} | | | {paper} |")
+        return
+    ok = p.verify().ok
+    reached = ", ".join(f"{m} {p.forces[model.muscle_index(m)] / f0[model.muscle_index(m)]:.3f}" for m in targets)
+    other = [j for j in range(model.n_muscles)
+             if model.muscles[j] not in targets and max(f0[j], p.forces[j]) > 1.0]
+    change = sorted(other, key=lambda j: -abs(p.forces[j] - f0[j]))[:4]
+    notes = ", ".join(f"{model.muscles[j]} {f0[j]:.0f}→{p.forces[j]:.0f} N" for j in change)
+    assist = ", ".join(f"{c} {t:+.2f}" for c, t in zip(model.coordinates, p.tau_assist, strict=True) if abs(t) > 0.01)
+    if device is not None:
+        assist += "; actuators " + ", ".join(f"{a} {f:.1f} N" for a, f in zip(p.actuators, p.device_forces,
+                                                                             strict=True) if f > 0.05)
+    print(f"   | {name} | {p.status}{'' if ok else ' (re-solve check FAILED)'} | {reached} | {notes} | "
+          f"{assist} | {paper} |")
 
 
 def main(argv: list[str] | None = None) -> int:
