@@ -19,7 +19,9 @@ orthonormal and ``nu_p`` orthogonal to it. Split the wearer's torque as
 ``m`` is convex in ``s``, and for every ``a`` in the box ``f(a) >= m(Z^T B a)``. Equality
 holds exactly when ``a`` is the wearer's optimum for the torque ``B a`` *and* its
 multiplier lies in ``L``, i.e. when the wearer's own answer to ``B a`` meets the
-targets (the multiplier of ``w`` is ``U^T nu = U^T nu_p``). So targets are reachable iff
+targets (the multiplier of ``w`` is ``U^T nu = U^T nu_p``). Targets at zero or
+saturated take no part in ``L``: their rows ``a_j = alpha_j`` hold them. So targets are
+reachable iff
 
 .. math::
 
@@ -41,10 +43,11 @@ beyond ``q``. A box is pruned when the bound is positive; the bound is the conve
 point and multipliers, so solver tolerances cannot make it optimistic. Where the
 wearer's pattern (each muscle at zero, free or saturated) is the same at every vertex of
 a box, ``m`` is one quadratic on the whole box and the wearer's answer is affine in ``s``
-there: one LP finds a plan in the box if there is one. (It never prunes: its rows pass
-through ``inv(K_F)``, whose rounding can hide a thin feasible set; the bound does.) The
-pattern at each bound's point is also tried over its whole region (one LP), which finds
-most plans at once. Boxes are
+there: one LP in the free multipliers and the actuators finds a plan in the box if there
+is one. (It never prunes: that one pattern holds on the whole box is known only to the
+vertex test's tolerance; the bound decides.) The pattern at each bound's point is also
+tried over its whole region (one LP), which finds most plans at once; patterns whose
+``K_F`` is singular (fewer free muscles than free multipliers) are tried the same way. Boxes are
 split at the middle of the edge along which the envelope errs most (``m - q``'s
 curvature times the edge squared, in the pattern at the bound's point). A vertex outside
 ``m``'s domain (no activations make that ``s``) gives no bound: such a box is first
@@ -61,6 +64,7 @@ size (1e-9). "undecided" (the box limit) hands the question back to the pattern 
 from __future__ import annotations
 
 import ctypes
+import heapq
 import itertools
 import warnings
 from dataclasses import dataclass
@@ -76,6 +80,7 @@ ZERO, FREE, SAT = -1, 0, 1
 _REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
 _ACT_TOL = 1e-9  # an activation this close to 0 or 1 is at the bound
 _REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
+_MAX_TIGHTEN = 50  # boxes shrunk to their balance (vertices outside m's domain) before "undecided"
 
 
 @dataclass(frozen=True)
@@ -105,6 +110,10 @@ class _Search:
     def __init__(self, B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.ndarray,
                  p_lo: np.ndarray, p_hi: np.ndarray, tau: np.ndarray, idx: np.ndarray, alpha: np.ndarray):
         self.B, self.c, self.Z, self.E = B, c, Z, E
+        # Targets at zero or saturated (alpha at 0 or 1) are held by their rows a_j = alpha_j
+        # alone: the multipliers L are those of the free targets (Z, nu_p).
+        self.fixed_state = (alpha <= _ACT_TOL) | (alpha >= 1.0 - _ACT_TOL)
+        alpha = np.where(alpha <= _ACT_TOL, 0.0, np.where(alpha >= 1.0 - _ACT_TOL, 1.0, alpha))
         self.p_lo, self.p_hi, self.tau, self.idx, self.alpha = p_lo, p_hi, tau, idx, alpha
         self.N, self.K, self.D = B.shape[1], E.shape[1], Z.shape[1]
         self.g = B.T @ nu_p  # f(a) = sum c a^2 - g^T a
@@ -317,30 +326,39 @@ class _Search:
         """``s = s_tau + W t`` for the rows of ``T``."""
         return self.s_tau + T @ self.W.T
 
-    def balances(self, law: dict[str, Any], lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> bool:
-        """Whether some ``t`` (in the box ``[lo, hi]``, else in the pattern's whole region) balances.
+    def balances(self, pattern: np.ndarray, lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> bool:
+        """Whether the wearer's answer in one pattern balances somewhere (with ``t`` in ``[lo, hi]`` if given).
 
-        The targets need no rows: their moment arms are orthogonal to Z, so h_T = g_T / 2c_T
-        = alpha_T whatever s (rows of rounding-level entries, scaled up, would break that).
+        An LP in the free multipliers and the actuators, ``x = [y, p]``, built from the
+        data alone (no inverse, so a pattern with a singular ``K_F`` is as good as any):
+        with ``h(y) = (g + BZ y) / 2c`` each muscle's activation is ``h`` (free), 0 or 1,
+        its state's inequalities hold, ``B a(y) + E p = tau``, and ``lo <= BW^T a(y) <= hi``.
+        The targets take their own states; free targets need no row (``BZ_T = 0``:
+        ``h_T = alpha_T`` for every ``y``). True only on HiGHS's verdict that a point exists:
+        the pattern is then a plan.
         """
-        As, a0 = law["As"] @ self.W, law["a0"] + law["As"] @ self.s_tau  # a(t) = As t + a0
-        A = np.hstack([self.B @ As, self.E])
-        b = self.tau - self.B @ a0
-        G = h = None
-        if lo is None or hi is None:  # the region's own inequalities on t
-            Hs, h0 = law["Hs"] @ self.W, law["h0"] + law["Hs"] @ self.s_tau
-            free, zero, sat = law["free"], law["zero"], law["sat"]
-            Gs = np.vstack([Hs[free], -Hs[free], Hs[zero], -Hs[sat]])
-            G = np.hstack([Gs, np.zeros((len(Gs), self.K))])
-            h = np.concatenate([1.0 - h0[free], h0[free], -h0[zero], h0[sat] - 1.0])
-            keep = np.abs(Gs).max(axis=1, initial=0.0) > 1e-12  # rows of a muscle that s cannot move
-            if np.any(h[~keep] < -_REGION_TOL):
-                return False
-            G, h = G[keep], h[keep]
-            lo, hi = np.full(self.r, -np.inf), np.full(self.r, np.inf)
-        lb = np.concatenate([lo, self.p_lo])
-        ub = np.concatenate([hi, self.p_hi])
-        return _lp_feasible(A, b, lb, ub, G, h)
+        pat = pattern.astype(np.int8).copy()
+        pat[self.idx] = np.where(self.fixed_state, np.where(self.alpha >= 0.5, SAT, ZERO), FREE)
+        free, zero, sat = pat == FREE, pat == ZERO, pat == SAT
+        hY, h0 = self.BZ / (2.0 * self.c)[:, None], self.g / (2.0 * self.c)
+        Af = np.where(free[:, None], hY, 0.0)  # a(y) = Af y + af
+        af = np.where(free, h0, np.where(sat, 1.0, 0.0))
+        K = self.K
+        A = np.hstack([self.B @ Af, self.E])
+        b = self.tau - self.B @ af
+        Gy = [hY[free], -hY[free], hY[zero], -hY[sat]]
+        hh = [1.0 - h0[free], h0[free], -h0[zero], h0[sat] - 1.0]
+        if lo is not None and hi is not None and self.r:
+            BW = self.BZ @ self.W
+            T_ = BW.T @ Af  # t(y) = T_ y + t0
+            t0 = BW.T @ af
+            Gy += [T_, -T_]
+            hh += [hi - t0, t0 - lo]
+        Gs = np.vstack(Gy)
+        G = np.hstack([Gs, np.zeros((len(Gs), K))])
+        lb = np.concatenate([np.full(self.D, -np.inf), self.p_lo])
+        ub = np.concatenate([np.full(self.D, np.inf), self.p_hi])
+        return _lp_verdict(A, b, lb, ub, G, np.concatenate(hh)) is True
 
 
 def _forward(R: np.ndarray, V: np.ndarray) -> np.ndarray:
@@ -424,7 +442,9 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     tau : numpy.ndarray
         ``(J,)`` task torque [N·m].
     idx : numpy.ndarray
-        Target muscles' indices; every target must be free (``0 < alpha < 1``).
+        Target muscles' indices. Free targets (``0 < alpha < 1``) define ``nu_p`` and
+        ``Z``; a target at zero or saturated (``alpha`` within 1e-9 of 0 or 1) is held by
+        the constraint ``a_j = alpha_j`` alone (the wearer's optimum then has it there).
     alpha : numpy.ndarray
         Their target activations.
     max_boxes : int
@@ -443,12 +463,15 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     lo0, hi0 = root
     width0 = np.where(hi0 - lo0 > 0, hi0 - lo0, 1.0)
     tol = 1e-9 * S.scale
-    stack = [(lo0, hi0, True)]
-    boxes = exact = 0
-    while stack:
+    # Best first: the box whose parent's bound is least (a plan, where there is one, lies in
+    # boxes whose bound is <= 0). An infeasible verdict needs every box pruned whatever the order.
+    order = itertools.count()
+    heap: list[tuple[float, int, np.ndarray, np.ndarray, bool]] = [(-np.inf, next(order), lo0, hi0, True)]
+    boxes = exact = tightened = 0
+    while heap:
         if boxes >= max_boxes:
             return Decision("undecided", None, boxes, exact)
-        lo, hi, tight = stack.pop()
+        parent_bound, _, lo, hi, tight = heapq.heappop(heap)
         boxes += 1
         curv = None
         Tv = np.array(list(itertools.product(*zip(lo.tolist(), hi.tolist(), strict=True))), dtype=float)
@@ -457,21 +480,29 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         mv = np.array([v for v, _ in vals])
         if not tight and not np.all(np.isfinite(mv)):
             # A vertex outside m's domain gives no bound: first shrink the box to the balance.
+            # Where that keeps happening (the balance hugs the domain's boundary: 2 r + 1 LPs
+            # a box and little pruning) the pattern search is the better tool: "undecided".
+            tightened += 1
+            if tightened > _MAX_TIGHTEN:
+                return Decision("undecided", None, boxes, exact)
             shrunk = S.tighten(lo, hi)
             if shrunk == "infeasible":
                 continue
             if not isinstance(shrunk, str):
-                stack.append((shrunk[0], shrunk[1], True))
+                heapq.heappush(heap, (parent_bound, next(order), shrunk[0], shrunk[1], True))
                 continue
         first = vals[0][1]
         if first is not None and all(a is not None and np.array_equal(_pattern(a), _pattern(first)) for _, a in vals):
-            law = S.affine(_pattern(first))
-            if law is not None and S.covers(law, V):  # one quadratic m on the box: a plan is an LP away
+            pat = _pattern(first)
+            law = S.affine(pat)
+            # One quadratic m on the box (or a singular pattern at every vertex): a plan is an LP away.
+            if law is None or S.covers(law, V):
                 exact += 1
-                if S.balances(law, lo, hi):
-                    return Decision("feasible", law["pattern"], boxes, exact)
-                # No pruning on that LP: its rows go through inv(K_F), whose rounding can
-                # make a thin feasible set look empty. The bound below decides the box.
+                if S.balances(pat, lo, hi):
+                    return Decision("feasible", pat, boxes, exact)
+                # No pruning on that LP: that one pattern holds on the whole box is known
+                # only to the vertex test's tolerance. The bound below decides the box.
+        bound = parent_bound
         if np.all(np.isfinite(mv)):
             bound, a = S.lower_bound(V, mv)
             if bound > tol:
@@ -483,7 +514,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                     law = S.affine(pat)
                     if pat.tobytes() not in S.tried:
                         S.tried.add(pat.tobytes())
-                        if law is not None and S.balances(law):
+                        if S.balances(pat):
                             return Decision("feasible", pat, boxes, exact)
                     if law is not None:  # split where the envelope errs most
                         curv = np.diag(law["curvature"])
@@ -496,6 +527,6 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         mid = 0.5 * (lo[k] + hi[k])
         upper_lo, lower_hi = lo.copy(), hi.copy()
         upper_lo[k] = lower_hi[k] = mid
-        stack.append((upper_lo, hi, False))
-        stack.append((lo, lower_hi, False))
+        heapq.heappush(heap, (bound, next(order), upper_lo, hi, False))
+        heapq.heappush(heap, (bound, next(order), lo, lower_hi, False))
     return Decision("infeasible", None, boxes, exact)

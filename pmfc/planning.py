@@ -44,7 +44,7 @@ through a null-space basis of their equalities, so they hold to rounding.
 
 The default (``exact=False``) first tries the nominal (or previous frame's) pattern and
 a pattern from a descent on the soft-target problem. If neither is a plan and the device
-is bounded (finite actuator limits, free targets, no norm-bounded hand force), the
+is bounded (finite actuator limits, no norm-bounded hand force), the
 question goes to :func:`pmfc.feasibility.decide`, a branch and bound over the wearer's
 torque whose bounds tighten quadratically with the box size: it proves infeasibility,
 or returns a pattern that is a plan. Elsewhere, or where it reaches its limit, the
@@ -835,13 +835,13 @@ def _branch_and_bound(
 def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_Node, np.ndarray] | None, bool]:
     """The bounded-device verdict of :func:`pmfc.feasibility.decide`: ``(plan node or None, proven infeasible)``.
 
-    It applies to finite actuator bounds, free targets and no norm-bounded hand force;
+    It applies to finite actuator bounds and no norm-bounded hand force (targets at zero or
+    saturated are held by their rows);
     elsewhere, and when it is undecided, the pattern search decides. An infeasible verdict
     sets ``stats["proof"] = "torque boxes"``.
     """
     if (pb.c is None or pb.E.shape[1] == 0 or pb.hand_norm is not None or not pb.fixed
-            or not (np.all(np.isfinite(pb.p_lo)) and np.all(np.isfinite(pb.p_hi)))
-            or any(_target_state(al) != FREE for al in pb.fixed.values())):
+            or not (np.all(np.isfinite(pb.p_lo)) and np.all(np.isfinite(pb.p_hi)))):
         return None, False
     idx = np.array(list(pb.fixed), dtype=int)
     alpha = np.array([pb.fixed[j] for j in idx])
@@ -853,7 +853,7 @@ def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_No
         return None, True
     if d.verdict == "feasible" and d.pattern is not None:
         states = d.pattern.astype(np.int8).copy()
-        states[idx] = FREE
+        states[idx] = [_target_state(al) for al in alpha]
         try:
             node = _solve_node(pb, states, stats)
         except _NodeFailure:

@@ -100,6 +100,55 @@ def test_verdict_agrees_with_the_exhaustive_pattern_search(seed, N, M, K, n_t):
         assert planning._solve_node(pb, states, stats) is not None
 
 
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.integers(6, 12), st.integers(2, 4), st.integers(2, 5), st.integers(0, 2),
+       st.sampled_from(["zero", "saturated"]))
+def test_zero_and_saturated_targets_agree_with_the_exhaustive_search(seed, N, M, K, n_free, held):
+    """A target switched off (ratio 0) or at full activation, beside free ones: held by its row a_j = alpha_j."""
+    model, tau, targets, device = _random_case(seed, N, M, K, n_free + 1)
+    if len(targets) < n_free + 1:
+        return  # fewer loaded muscles than targets
+    name = next(iter(targets))
+    targets[name] = 0.0 if held == "zero" else pmfc.Activation(1.0)
+    q = np.zeros(M)
+    pb = _problem(model, q, tau, targets, device)
+    if pb is None:
+        return  # inconsistent free targets: no search
+    d = feasibility.decide(*_args(pb))
+    exact = pmfc.plan(model, q, tau, targets, device=device, exact=True)
+    # "undecided" (rare: test_zero_and_saturated_targets_are_mostly_decided) hands over to the pattern search
+    assert d.verdict == "undecided" or (d.verdict == "feasible") == exact.feasible, (d, exact.status)
+    if d.verdict == "feasible":  # the pattern, with the targets' states, is a plan
+        states = d.pattern.copy()
+        states[list(pb.fixed)] = [planning._target_state(al) for al in pb.fixed.values()]
+        stats = {"nodes": 0, "pruned_infeasible": 0}
+        assert planning._solve_node(pb, states, stats) is not None
+    fast = pmfc.plan(model, q, tau, targets, device=device)
+    assert fast.status == exact.status and (not fast.feasible or fast.verify().ok)
+
+
+def test_zero_and_saturated_targets_are_mostly_decided():
+    """60 random cases as above: the torque search decides nearly all of them (measured: all 59 with targets)."""
+    rng = np.random.default_rng(1)
+    verdicts = []
+    for i in range(60):
+        seed, N, M, K, n_free = (int(rng.integers(2**32)), int(rng.integers(6, 13)), int(rng.integers(2, 5)),
+                                 int(rng.integers(2, 6)), int(rng.integers(0, 3)))
+        model, tau, targets, device = _random_case(seed, N, M, K, n_free + 1)
+        if len(targets) < n_free + 1:
+            continue
+        targets[next(iter(targets))] = 0.0 if i % 2 == 0 else pmfc.Activation(1.0)
+        pb = _problem(model, np.zeros(M), tau, targets, device)
+        if pb is None:
+            continue
+        d = feasibility.decide(*_args(pb), max_boxes=2000)
+        exact = pmfc.plan(model, np.zeros(M), tau, targets, device=device, exact=True)
+        assert d.verdict == "undecided" or (d.verdict == "feasible") == exact.feasible, (i, d, exact.status)
+        verdicts.append(d.verdict)
+    assert len(verdicts) >= 50 and verdicts.count("undecided") <= 2, verdicts
+    assert 0 < verdicts.count("feasible") < verdicts.count("infeasible")  # both kinds were decided
+
+
 def test_a_plan_that_the_pattern_search_could_not_decide():
     """A 50 x 7 case of the benchmark: 99,000 pattern nodes (131 s) before; now a box proof."""
     rng = np.random.default_rng(0)
