@@ -260,7 +260,7 @@ def test_save_and_load_round_trip(tmp_path):
 
 
 def test_save_and_load_zarr(tmp_path):
-    pytest.importorskip("zarr", reason="zarr is not installed (extra 'sweep')")
+    pytest.importorskip("zarr", reason="zarr is not installed (extras 'sweep' and 'test')")
     res = sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": [0.9, 1.1]}, progress=False)
     xr.testing.assert_identical(res, load(save(res, tmp_path / "sweep.zarr")))
 
