@@ -80,7 +80,7 @@ ZERO, FREE, SAT = -1, 0, 1
 _REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
 _ACT_TOL = 1e-9  # an activation this close to 0 or 1 is at the bound
 _REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
-_MAX_TIGHTEN = 50  # boxes shrunk to their balance (vertices outside m's domain) before "undecided"
+_MAX_TIGHTEN = 200  # boxes shrunk to their balance (vertices outside m's domain) before "undecided"
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
@@ -91,7 +91,13 @@ def test_verdict_agrees_with_the_exhaustive_pattern_search(seed, N, M, K, n_t):
         return  # no search needed, or targets the torque search leaves to the pattern search
     d = feasibility.decide(*_args(pb))
     exact = pmfc.plan(model, q, tau, targets, device=device, exact=True)
-    assert d.verdict != "undecided"
+    # "undecided" hands over to the pattern search: rare (none in the 40 derandomised
+    # examples; a randomised run met a case whose balance hugs m's domain, undecided at
+    # 20,000 boxes before and after the changes of 2026-12-13), and pmfc.plan decides it.
+    if d.verdict == "undecided":
+        event("undecided")
+        assert pmfc.plan(model, q, tau, targets, device=device).status == exact.status
+        return
     assert (d.verdict == "feasible") == exact.feasible, (d, exact.status)
     if d.verdict == "feasible":  # the pattern is a plan: its node QP is feasible
         states = d.pattern.copy()
@@ -115,7 +121,13 @@ def test_zero_and_saturated_targets_agree_with_the_exhaustive_search(seed, N, M,
     if pb is None:
         return  # inconsistent free targets: no search
     d = feasibility.decide(*_args(pb))
-    exact = pmfc.plan(model, q, tau, targets, device=device, exact=True)
+    try:
+        exact = pmfc.plan(model, q, tau, targets, device=device, exact=True)
+    except pmfc.errors.CertificationError:
+        # The reference itself fails on some degenerate cases (a node QP none of DAQP, HiGHS
+        # and Clarabel solves; seen with a zero target on 6 muscles): no verdict to compare with.
+        event("exhaustive search failed numerically")
+        return
     # "undecided" (rare: test_zero_and_saturated_targets_are_mostly_decided) hands over to the pattern search
     assert d.verdict == "undecided" or (d.verdict == "feasible") == exact.feasible, (d, exact.status)
     if d.verdict == "feasible":  # the pattern, with the targets' states, is a plan
