@@ -557,7 +557,7 @@ def _silence_highs_banner() -> None:
 def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = True) -> _Node | None:
     """Solve a node; None when it is infeasible (confirmed by HiGHS's LP).
 
-    With ``confirm=False`` (a first guess or a local move, whose failure prunes nothing)
+    With ``confirm=False`` (a local move, whose failure prunes nothing: a move not taken)
     None also stands for "DAQP found no solution": no LP, no fallback solvers.
     """
     problem: Any
@@ -1219,7 +1219,7 @@ def _plan_one(
         start = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
         soft = soft_problem()
         try:
-            node = _solve_node(soft, start, stats, confirm=False)
+            node = _solve_node(soft, start, stats)
             if node is None:
                 return None
             _, pattern = _local_improve(soft, start, node, stats, max_moves=4 * N)
@@ -1245,7 +1245,7 @@ def _plan_one(
                     g = g.copy()
                     g[list(pb.fixed)] = root[list(pb.fixed)]
                 try:
-                    node = _solve_node(pb, g, stats, confirm=False)
+                    node = _solve_node(pb, g, stats)
                 except _NodeFailure:
                     node = None
                 if node is not None:
