@@ -18,6 +18,7 @@ about the centre of mass [kg·m²]). Markers are points fixed in bodies.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -238,7 +239,9 @@ class Skeleton:
             raise ValueError(f"dependent coordinates {unused} drive no joint of the skeleton")
         self._where = where
         self.model = model
-        self.data = model.createData()
+        # Pinocchio's Data is a scratch buffer of every computation: one per thread, so that
+        # threads (a sweep on a thread pool or dask's threaded workers) never share one.
+        self._local = threading.local()
         # Pinocchio q index, model coordinate and function (None: identity) of each joint.
         self._jq = np.array([model.joints[j].idx_q for j, _, _ in joints], dtype=int)
         self._jk = np.array([k for _, k, _ in joints], dtype=int)
@@ -254,7 +257,23 @@ class Skeleton:
             jid, T = where[spec.hand_body]
             placement = T * pin.SE3(np.eye(3), np.asarray(spec.hand_point, float))
             self.hand_frame = model.addFrame(pin.Frame("hand", jid, placement, pin.FrameType.OP_FRAME))
-            self.data = model.createData()
+
+    @property
+    def data(self) -> Any:
+        """The calling thread's ``pinocchio.Data`` of the skeleton's model (created on first use)."""
+        data = getattr(self._local, "data", None)
+        if data is None:
+            data = self._local.data = self.model.createData()
+        return data
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_local"]  # thread-local scratch: not pickled, made anew where unpickled
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
 
     @property
     def total_mass(self) -> float:

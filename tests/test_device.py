@@ -373,3 +373,29 @@ def test_limits_outside_the_working_range_say_so(orthosis4: Device) -> None:
     assert not any("working range" in n for n in inside)
     outside = orthosis4.torque_limits(np.radians([0.0, 0.0])).notes  # elbow straight: flexor over-stretched
     assert "outside the device's working range: r_elbow_flex 0° not in [20°, 110°]" in outside[2]
+
+
+def test_device_kinematics_are_safe_to_use_from_several_threads():
+    """Threads (a sweep on a thread pool or dask's threaded workers) once shared Pinocchio's
+    scratch data: a thread switch between a forward-kinematics call and the read of its
+    result gave another posture's actuator lengths (37 of 400 here with a shared buffer)."""
+    import sys
+    from concurrent.futures import ThreadPoolExecutor
+
+    model, dev = pmfc.load_model("arm26"), pmfc.load_device("orthosis4")
+    rng = np.random.default_rng(0)
+    lo, hi = model.ranges[:, 0], model.ranges[:, 1]
+    Q = lo + (hi - lo) * rng.random((400, model.n_coordinates))
+
+    def work(rows):
+        return [dev.lengths(dev.device_posture(model, q)) for q in rows]
+
+    serial = work(Q)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # a switch between any two Python steps
+    try:
+        with ThreadPoolExecutor(4) as ex:
+            threaded = [r for part in ex.map(work, np.array_split(Q, 16)) for r in part]
+    finally:
+        sys.setswitchinterval(interval)
+    assert sum(not np.array_equal(a, b) for a, b in zip(serial, threaded, strict=True)) == 0
