@@ -97,7 +97,9 @@ def _check_nontarget(model: Model, nontarget: Any) -> str | np.ndarray:
                              f"got {nontarget!r}")
         return nontarget
     if isinstance(nontarget, np.ndarray) and nontarget.shape == (model.n_muscles,) and nontarget.dtype.kind == "f":
-        return nontarget  # already checked (a batch passes it on)
+        if not np.all(np.isfinite(nontarget) & (nontarget >= 0)):  # per-muscle weights, in the model's order
+            raise ValueError("nontarget weights must be finite and >= 0, one per muscle")
+        return nontarget
     if not isinstance(nontarget, Mapping):
         raise ValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES} or a mapping muscle -> weight, "
                          f"got {type(nontarget).__name__}")
