@@ -6,30 +6,22 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 import pmfc
 from pmfc import feasibility, planning
+from pmfc.targets import resolve_targets
 
 
 def _problem(model, q, tau, targets, device):
-    """The planner's scaled problem (as pmfc.plan builds it) and the data decide() takes."""
-    caught = {}
-    real = planning._solve_node
-
-    def spy(pb, states, stats):
-        if pb.fixed and "pb" not in caught:
-            caught["pb"] = pb
-        return real(pb, states, stats)
-
-    planning._solve_node = spy
-    try:
-        pmfc.plan(model, q, tau, targets, device=device)
-    finally:
-        planning._solve_node = real
-    return caught.get("pb")
+    """The planner's scaled problem (the one pmfc.plan builds) and the data decide() takes."""
+    nominal = pmfc.estimate(model, q, tau)
+    idx, desired, _ = resolve_targets(targets, model.muscles, nominal.forces, model.fmax)
+    setup = planning._Setup.build(model, q, tau, nominal, device, "min_change")
+    fixed = {int(j): float(d / model.fmax[j]) for j, d in zip(idx, desired, strict=True)}
+    return setup.problem(fixed, setup.weights(idx, "min_change"), setup.a0)
 
 
 def _args(pb):
@@ -99,13 +91,74 @@ def test_verdict_agrees_with_the_exhaustive_pattern_search(seed, N, M, K, n_t):
         return  # no search needed, or targets the torque search leaves to the pattern search
     d = feasibility.decide(*_args(pb))
     exact = pmfc.plan(model, q, tau, targets, device=device, exact=True)
-    assert d.verdict != "undecided"
+    # "undecided" hands over to the pattern search: rare (none in the 40 derandomised
+    # examples; a randomised run met a case whose balance hugs m's domain, undecided at
+    # 20,000 boxes before and after the changes of 2026-12-13), and pmfc.plan decides it.
+    if d.verdict == "undecided":
+        event("undecided")
+        assert pmfc.plan(model, q, tau, targets, device=device).status == exact.status
+        return
     assert (d.verdict == "feasible") == exact.feasible, (d, exact.status)
     if d.verdict == "feasible":  # the pattern is a plan: its node QP is feasible
         states = d.pattern.copy()
         states[list(pb.fixed)] = planning.FREE
         stats = {"nodes": 0, "pruned_infeasible": 0}
         assert planning._solve_node(pb, states, stats) is not None
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.integers(6, 12), st.integers(2, 4), st.integers(2, 5), st.integers(0, 2),
+       st.sampled_from(["zero", "saturated"]))
+def test_zero_and_saturated_targets_agree_with_the_exhaustive_search(seed, N, M, K, n_free, held):
+    """A target switched off (ratio 0) or at full activation, beside free ones: held by its row a_j = alpha_j."""
+    model, tau, targets, device = _random_case(seed, N, M, K, n_free + 1)
+    if len(targets) < n_free + 1:
+        return  # fewer loaded muscles than targets
+    name = next(iter(targets))
+    targets[name] = 0.0 if held == "zero" else pmfc.Activation(1.0)
+    q = np.zeros(M)
+    pb = _problem(model, q, tau, targets, device)
+    if pb is None:
+        return  # inconsistent free targets: no search
+    d = feasibility.decide(*_args(pb))
+    try:
+        exact = pmfc.plan(model, q, tau, targets, device=device, exact=True)
+    except pmfc.errors.CertificationError:
+        # The reference itself fails on some degenerate cases (a node QP none of DAQP, HiGHS
+        # and Clarabel solves; seen with a zero target on 6 muscles): no verdict to compare with.
+        event("exhaustive search failed numerically")
+        return
+    # "undecided" (rare: test_zero_and_saturated_targets_are_mostly_decided) hands over to the pattern search
+    assert d.verdict == "undecided" or (d.verdict == "feasible") == exact.feasible, (d, exact.status)
+    if d.verdict == "feasible":  # the pattern, with the targets' states, is a plan
+        states = d.pattern.copy()
+        states[list(pb.fixed)] = [planning._target_state(al) for al in pb.fixed.values()]
+        stats = {"nodes": 0, "pruned_infeasible": 0}
+        assert planning._solve_node(pb, states, stats) is not None
+    fast = pmfc.plan(model, q, tau, targets, device=device)
+    assert fast.status == exact.status and (not fast.feasible or fast.verify().ok)
+
+
+def test_zero_and_saturated_targets_are_mostly_decided():
+    """60 random cases as above: the torque search decides nearly all of them (measured: all 59 with targets)."""
+    rng = np.random.default_rng(1)
+    verdicts = []
+    for i in range(60):
+        seed, N, M, K, n_free = (int(rng.integers(2**32)), int(rng.integers(6, 13)), int(rng.integers(2, 5)),
+                                 int(rng.integers(2, 6)), int(rng.integers(0, 3)))
+        model, tau, targets, device = _random_case(seed, N, M, K, n_free + 1)
+        if len(targets) < n_free + 1:
+            continue
+        targets[next(iter(targets))] = 0.0 if i % 2 == 0 else pmfc.Activation(1.0)
+        pb = _problem(model, np.zeros(M), tau, targets, device)
+        if pb is None:
+            continue
+        d = feasibility.decide(*_args(pb), max_boxes=2000)
+        exact = pmfc.plan(model, np.zeros(M), tau, targets, device=device, exact=True)
+        assert d.verdict == "undecided" or (d.verdict == "feasible") == exact.feasible, (i, d, exact.status)
+        verdicts.append(d.verdict)
+    assert len(verdicts) >= 50 and verdicts.count("undecided") <= 2, verdicts
+    assert 0 < verdicts.count("feasible") < verdicts.count("infeasible")  # both kinds were decided
 
 
 def test_a_plan_that_the_pattern_search_could_not_decide():

@@ -36,14 +36,14 @@ def flat_points(result, dims):
     return result.stack(pt=dims)
 
 
-def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, tol, rng):
+def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, tol, rng, nontarget="min_change"):
     flat = flat_points(result, dims)
     n = flat.sizes["pt"]
     checked = {"feasible": 0, "infeasible": 0}
     for k in rng.choice(n, min(sample, n), replace=False):
         pt = flat.isel(pt=int(k))
         targets = {m: float(pt[d]) for m, d in zip(names, dims, strict=True)}
-        p = pmfc.plan(model, q, tau, targets, device=device)
+        p = pmfc.plan(model, q, tau, targets, device=device, nontarget=nontarget)
         status = str(pt.status.values)
         assert status in ("feasible", "infeasible"), (targets, status, str(pt.reasons.values))
         assert p.feasible == bool(pt.feasible), (targets, p.status, status, p.reasons, str(pt.reasons.values))
@@ -55,6 +55,15 @@ def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, 
             assert float(pt.verification_error) <= 1e-6
         else:
             assert np.all(np.isnan(pt.forces.values))
+            # The point's own diagnosis (also where it came from a proof reused from another
+            # point): lines that pmfc.plan gives there, in its order (it adds its nearest plan's).
+            method, mine = str(pt.method.values), str(pt.reasons.values)
+            if method == "fmax":
+                assert p.reasons[0].startswith("target beyond fmax") and mine.startswith("target beyond fmax")
+            else:
+                kept = "; ".join(r for r in p.reasons if r in mine)  # the sweep leaves out nearest-plan lines
+                assert mine and kept == mine, (targets, method, mine, p.reasons)
+            checked["reused"] = checked.get("reused", 0) + (method == "proof-reused")
     return checked
 
 
@@ -90,6 +99,7 @@ def test_random_sample_matches_single_plan_calls(name):
     assert checked["feasible"] > 0
     if device is not None:
         assert checked["infeasible"] > 0 and (res.status == "infeasible").any()
+        assert checked["reused"] > 0  # reused proofs' reasons were compared too
     # The fast path decided most points without a search of their own (closed form or a reused proof).
     assert int(res.method.isin(["region", "proof-reused", "fmax"]).sum()) > res.feasible.size // 2
 
@@ -107,18 +117,23 @@ def exact_daqp(monkeypatch):
     monkeypatch.setattr(qpsolvers, "solve_problem", solve)
 
 
-def test_warm_false_gives_single_plan_calls_where_optima_are_not_unique(exact_daqp):
+@pytest.mark.parametrize("nontarget", ["min_change", "weighted"])
+def test_warm_false_gives_single_plan_calls_where_optima_are_not_unique(exact_daqp, nontarget):
     # Three joints, two targets: one free direction, and the non-target objective can have
     # several local optima across patterns. warm=False makes every point a single call's answer.
     model, tau, device, active = random_linear(M=3, N=10, K=5, pmax=60.0, seed=4)
     g = np.linspace(0.5, 1.5, 6)
     targets = {active[0]: g, active[1]: g}
-    res = sweep(model, postures=np.zeros(3), tau=tau, targets=targets, device=device, warm=False, progress=False)
+    objective = nontarget if nontarget == "min_change" else {active[2]: 20.0, active[3]: 0.0}
+    res = sweep(model, postures=np.zeros(3), tau=tau, targets=targets, device=device, warm=False, progress=False,
+                nontarget=objective)
     assert not res.warm_started.any()
     dims = [f"gamma_{m}" for m in targets]
     checked = assert_matches_plans(model, res, np.zeros(3), tau, dims, list(targets), device, sample=10,
-                                   tol=1e-9, rng=np.random.default_rng(3))
+                                   tol=1e-9, rng=np.random.default_rng(3), nontarget=objective)
     assert checked["feasible"] > 0
+    if nontarget == "weighted":
+        assert res.attrs["nontarget"] == f"weighted {active[2]}=20, {active[3]}=0"
 
 
 def test_one_target_over_postures_matches_plans(monkeypatch):
@@ -210,10 +225,29 @@ def test_dask_and_thread_pool_give_the_in_process_result():
     here = sweep(ARM, **kw).assign_attrs(seconds=0.0)
     with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as client:
         on_dask = sweep(ARM, executor=client, **kw).assign_attrs(seconds=0.0)
-    xr.testing.assert_identical(here, on_dask)
+    _assert_same_result(here, on_dask)
     with ThreadPoolExecutor(2) as ex:
         threads = sweep(ARM, executor=ex, **kw).assign_attrs(seconds=0.0)
-    xr.testing.assert_identical(here, threads)
+    _assert_same_result(here, threads)
+
+
+def _assert_same_result(a, b):
+    """The same sweep result: every label, verdict and method identical, numbers to rounding.
+
+    BLAS called from several threads at once may sum in another order, so floats can
+    differ in their last bits (seen once on a loaded machine); 1e-12 of each variable's
+    scale is far below any tolerance the sweep certifies to.
+    """
+    assert set(a.data_vars) == set(b.data_vars) and a.attrs == b.attrs
+    xr.testing.assert_identical(a.coords.to_dataset(), b.coords.to_dataset())
+    for name in a.data_vars:
+        x, y = a[name], b[name]
+        assert x.dims == y.dims and x.attrs == y.attrs, name
+        if x.dtype.kind == "f":
+            scale = max(1.0, float(np.nanmax(np.abs(x.values), initial=0.0)))
+            np.testing.assert_allclose(y.values, x.values, rtol=0, atol=1e-12 * scale, err_msg=name)
+        else:
+            np.testing.assert_array_equal(y.values, x.values, err_msg=name)
 
 
 def test_save_and_load_round_trip(tmp_path):
@@ -226,7 +260,7 @@ def test_save_and_load_round_trip(tmp_path):
 
 
 def test_save_and_load_zarr(tmp_path):
-    pytest.importorskip("zarr", reason="zarr is not installed (extra 'sweep')")
+    pytest.importorskip("zarr", reason="zarr is not installed (extras 'sweep' and 'test')")
     res = sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": [0.9, 1.1]}, progress=False)
     xr.testing.assert_identical(res, load(save(res, tmp_path / "sweep.zarr")))
 
