@@ -42,23 +42,28 @@ beyond ``q``. A box is pruned when the bound is positive; the bound is the conve
 (first-order) inequality at the QP's answer, minimised over the box, which holds for any
 point and multipliers, so solver tolerances cannot make it optimistic. Where the
 wearer's pattern (each muscle at zero, free or saturated) is the same at every vertex of
-a box, ``m`` is one quadratic on the whole box and the wearer's answer is affine in ``s``
-there: one LP in the free multipliers and the actuators finds a plan in the box if there
-is one. (It never prunes: that one pattern holds on the whole box is known only to the
-vertex test's tolerance; the bound decides.) The pattern at each bound's point is also
-tried over its whole region (one LP), which finds most plans at once; patterns whose
-``K_F`` is singular (fewer free muscles than free multipliers) are tried the same way. Boxes are
-split at the middle of the edge along which the envelope errs most (``m - q``'s
-curvature times the edge squared, in the pattern at the bound's point). A vertex outside
-``m``'s domain (no activations make that ``s``) gives no bound: such a box is first
-shrunk to the bounding box of its balance (LPs).
+a box, ``m`` is one quadratic on the whole box and the wearer's answer is affine in
+``s`` there: one LP in the free multipliers and the actuators finds a plan in the box if
+there is one. Its "no plan" prunes the box only where the region holds at every vertex
+with a margin of 1e-7 (in activation) and the pattern's affine answer agrees with the
+vertices' minimisers to 1e-9; elsewhere that one pattern holds on the whole box is known
+only to the vertex test's tolerance, and the bound decides. Such exact boxes are where
+the search used to stall: near the verdict's boundary the gap's minimum is tiny and the
+envelope's error shrinks only with the box, while the LP decides the box at once. The
+pattern at each bound's point is also tried over its whole region (one LP), which finds
+most plans at once; patterns whose ``K_F`` is singular (fewer free muscles than free
+multipliers) are tried the same way. Boxes are split at the middle of the edge along
+which the envelope errs most (``m - q``'s curvature times the edge squared, in the
+pattern at the bound's point). A vertex outside ``m``'s domain (no activations make that
+``s``) gives no bound: such a box is first shrunk to the bounding box of its balance
+(LPs).
 
 The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
 then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
 to the solvers' rounding: boxes are pruned on bounds above 1e-9 of the gap's scale, the
 vertex values of ``m`` come from points that make their ``s`` to 1e-11, and a box's
-balance is called empty only on HiGHS's verdict for the feasibility LP with rows at unit
-size (1e-9). "undecided" (the box limit) hands the question back to the pattern search.
+balance (or an exact box's pattern LP) is called empty only on HiGHS's verdict for the
+feasibility LP with rows at unit size (1e-9). "undecided" (the box limit) hands the question back to the pattern search.
 """
 
 from __future__ import annotations
@@ -80,6 +85,7 @@ ZERO, FREE, SAT = -1, 0, 1
 _REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
 _ACT_TOL = 1e-9  # an activation this close to 0 or 1 is at the bound
 _REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
+_INTERIOR = 1e-7  # margin of a region test that lets an exact box be pruned on its LP
 _MAX_TIGHTEN = 200  # boxes shrunk to their balance (vertices outside m's domain) before "undecided"
 
 
@@ -322,6 +328,21 @@ class _Search:
         return bool(np.all(h[:, free] >= -_REGION_TOL) and np.all(h[:, free] <= 1.0 + _REGION_TOL)
                     and np.all(h[:, zero] <= _REGION_TOL) and np.all(h[:, sat] >= 1.0 - _REGION_TOL))
 
+    @staticmethod
+    def inside(law: dict[str, Any], V: np.ndarray, A: np.ndarray) -> bool:
+        """Whether the pattern's region holds every vertex with a margin, its law agreeing with the minimisers ``A``.
+
+        Then the box lies inside the region (it is convex) by far more than rounding, and
+        the wearer's answer on the box is the law's: the box holds a plan iff the
+        pattern's LP finds one in it.
+        """
+        h = V @ law["Hs"].T + law["h0"]
+        free, zero, sat = law["free"], law["zero"], law["sat"]
+        a = np.where(free, h, np.where(sat, 1.0, 0.0))
+        return bool(np.all(h[:, free] >= _INTERIOR) and np.all(h[:, free] <= 1.0 - _INTERIOR)
+                    and np.all(h[:, zero] <= -_INTERIOR) and np.all(h[:, sat] >= 1.0 + _INTERIOR)
+                    and np.abs(a - A).max(initial=0.0) <= 1e-9)
+
     def points(self, T: np.ndarray) -> np.ndarray:
         """``s = s_tau + W t`` for the rows of ``T``."""
         return self.s_tau + T @ self.W.T
@@ -500,8 +521,11 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 exact += 1
                 if S.balances(pat, lo, hi):
                     return Decision("feasible", pat, boxes, exact)
-                # No pruning on that LP: that one pattern holds on the whole box is known
-                # only to the vertex test's tolerance. The bound below decides the box.
+                # Pruned on that LP only where the region holds with a margin (else that one
+                # pattern holds on the whole box is known only to the vertex test's
+                # tolerance, and the bound below decides the box).
+                if law is not None and S.inside(law, V, np.array([a for _, a in vals])):
+                    continue
         bound = parent_bound
         if np.all(np.isfinite(mv)):
             bound, a = S.lower_bound(V, mv)

@@ -286,3 +286,83 @@ def test_random_planted_plans_are_never_called_infeasible():
         verdicts.append(feasibility.decide(*args, max_boxes=2000).verdict)
     assert "infeasible" not in verdicts
     assert verdicts.count("feasible") >= 30, verdicts  # found, not only "undecided"
+
+
+def _bench_trajectory_frame(frame, T=300):
+    """Frame ``frame`` of the bounded-device trajectory of tests/benchmarks/bench_plan.py."""
+    rng = np.random.default_rng(0)
+    M, N, K = 7, 50, 8
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+    taus = [(rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T for _ in range(2)]
+    s = np.linspace(0.0, 1.0, T)[:, None]
+    Tau = (1 - s) * taus[0] + s * taus[1]
+    f0 = pmfc.estimate(model, np.zeros((T, M)), Tau).forces
+    active = np.flatnonzero(np.all(f0 > 1e-3 * model.fmax, axis=0))
+    targets = {model.muscles[j]: r for j, r in zip(active[:3], (0.9, 1.1, 0.95), strict=True)}
+    return model, Tau[frame], targets, device
+
+
+@pytest.mark.parametrize("frame", [196, 197])
+def test_exact_boxes_are_pruned_on_their_pattern_lp(frame):
+    """Frames where the verdict is barely infeasible: most boxes hold one pattern, whose LP decides them.
+
+    Before exact boxes were pruned on that LP, both frames stayed undecided at 5,000 and
+    20,000 boxes and the pattern search reached 50,000 nodes (238 s); measured after:
+    1,021 and 1,051 boxes, about 1 s each.
+    """
+    model, tau, targets, device = _bench_trajectory_frame(frame)
+    pb = _problem(model, np.zeros(7), tau, targets, device)
+    d = feasibility.decide(*_args(pb), max_boxes=5000)
+    assert d.verdict == "infeasible", d
+    p = pmfc.plan(model, np.zeros(7), tau, targets, device=device)
+    assert p.status == "infeasible" and p.certificate["proof"] == "torque boxes"
+
+
+def test_an_exact_box_is_pruned_only_inside_its_region():
+    """The margin test: a vertex on the region's boundary (or a law off the minimisers) keeps the box."""
+    model, tau, targets, device = _random_case(3)
+    pb = _problem(model, np.zeros(4), tau, targets, device)
+    S = feasibility._Search(*_args(pb))
+    lo, hi = S.root_box()
+    mid = 0.5 * (lo + hi)
+    V = S.points(np.array(list(itertools.product(*zip(mid - 1e-6, mid + 1e-6, strict=True)))))
+    minimisers = np.array([S.m(v)[1] for v in V])
+    law = S.affine(feasibility._pattern(minimisers[0]))
+    assert law is not None and S.covers(law, V)
+    assert S.inside(law, V, minimisers)
+    assert not S.inside(law, V, minimisers + 1e-8)  # the law must be the minimisers' own
+    h = V @ law["Hs"].T + law["h0"]
+    k = int(np.flatnonzero(law["free"])[0])
+    shifted = dict(law, h0=law["h0"] - (h[:, k].min() - 0.5e-7) * (np.arange(S.N) == k))
+    assert not S.inside(shifted, V, np.where(shifted["free"], V @ law["Hs"].T + shifted["h0"], minimisers))
+
+
+def test_pattern_search_splits_nodes_no_solver_decides(monkeypatch):
+    """A node QP no solver decides is split on an open muscle, not an error; the verdicts stand.
+
+    Every other node with open muscles fails; the torque search is left out.
+    """
+    solve = planning._solve_node
+    split = 0
+    for seed in range(12):
+        model, tau, targets, device = _random_case(seed, N=8, M=3, K=3, n_t=2)
+        q = np.zeros(3)
+        want = pmfc.plan(model, q, tau, targets, device=device, exact=True).status
+        calls = itertools.count()
+
+        def flaky(pb, states, stats, confirm=True, calls=calls):
+            if np.any(states == planning.OPEN) and next(calls) % 2 == 0:
+                raise planning._NodeFailure("no solver decides this node (test)")
+            return solve(pb, states, stats, confirm=confirm)
+
+        with monkeypatch.context() as mp:
+            mp.setattr(planning, "_solve_node", flaky)
+            mp.setattr(feasibility, "decide", lambda *a, **k: feasibility.Decision("undecided", None, 0, 0))
+            p = pmfc.plan(model, q, tau, targets, device=device)
+        assert p.status == want, seed
+        if p.feasible:
+            assert p.verify().ok
+        split += p.certificate.get("unsolved_nodes", 0) > 0
+    assert split >= 5  # measured: 7 of the 12 cases reach the pattern search
