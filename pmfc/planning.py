@@ -63,6 +63,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -604,7 +605,9 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = T
             ("highs", {"output_flag": False, "time_limit": 0.5}), ("clarabel", {}))
         for name, opts in fallbacks:
             try:
-                cand = qpsolvers.solve_problem(sparse, solver=name, **opts)
+                with warnings.catch_warnings():  # Clarabel warns of every status it reports
+                    warnings.simplefilter("ignore")
+                    cand = qpsolvers.solve_problem(sparse, solver=name, **opts)
             except Exception:  # noqa: BLE001 - try the next one
                 continue
             if cand is None or cand.x is None or not np.all(np.isfinite(cand.x)):
@@ -804,15 +807,33 @@ def _pattern_of(pb: _Problem, node: _Node) -> np.ndarray:
 def _branch_and_bound(
     pb: _Problem, root: np.ndarray, *, exhaustive: bool, stats: dict, max_nodes: int,
 ) -> tuple[_Node, np.ndarray] | None:
-    """Depth-first branch and bound over the open muscles' states: (best node, its pattern)."""
+    """Depth-first branch and bound over the open muscles' states: (best node, its pattern).
+
+    A node no solver can decide is split on an open muscle unsolved (its three children
+    cover it); a leaf that stays undecided raises :class:`_NodeFailure` at the end, unless
+    a plan was found (and, with ``exhaustive``, even then: the plan may not be the best).
+    """
     best: tuple[_Node, np.ndarray] | None = None
     stack = [root.copy()]
+    failure: _NodeFailure | None = None
     while stack:
         if stats["nodes"] >= max_nodes:
             stats["truncated"] = True
             break
         states = stack.pop()
-        node = _solve_node(pb, states, stats)
+        try:
+            node = _solve_node(pb, states, stats)
+        except _NodeFailure as e:
+            stats["unsolved_nodes"] = stats.get("unsolved_nodes", 0) + 1
+            open_ = np.flatnonzero(states == OPEN)
+            if open_.size == 0:
+                failure = e
+                continue
+            for s in (ZERO, SAT, FREE):
+                child = states.copy()
+                child[open_[0]] = s
+                stack.append(child)
+            continue
         if node is None:
             continue
         if best is not None and node.value >= best[0].value - 1e-12 * max(1.0, abs(best[0].value)):
@@ -831,6 +852,8 @@ def _branch_and_bound(
             child = states.copy()
             child[k] = s
             stack.append(child)
+    if failure is not None and (best is None or exhaustive) and not stats.get("truncated"):
+        raise failure
     return best
 
 
