@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import pmfc
+from pmfc import feasibility
 
 COORDINATES = ("elv_angle", "shoulder_elv", "shoulder_rot", "elbow_flexion", "pro_sup", "deviation", "flexion")
 MOBL_MUSCLES = (
@@ -307,7 +308,7 @@ def test_seed_scenarios_with_ding2008(ul, ding, key):
 
 
 def test_the_elbow_flexors_lever_sets_table_ii_c_to_e(ul, ding, seed):
-    """C-E need ~2.7 N·m from the elbow flexor (README): at 45 N (2.5 N·m) they are infeasible."""
+    """C-E need ~2.9 N·m from the elbow flexor (README): at 45 N (2.5 N·m) they are infeasible."""
     q, tau, _ = seed
     ts = ding.torque_set(ul, q)
     k = ding.actuators.index("elbow_flexor")
@@ -320,6 +321,27 @@ def test_the_elbow_flexors_lever_sets_table_ii_c_to_e(ul, ding, seed):
         assert plan.status == "infeasible", name
         assert any("elbow_flexor at upper bound" in r for r in plan.reasons), plan.reasons
         assert pmfc.plan(ul, q, tau, SCENARIOS[name], device=ding).feasible
+
+
+@pytest.mark.parametrize("rating", [52.09, 52.12])
+def test_ratings_at_the_verdicts_boundary_are_decided(ul, ding, seed, rating, monkeypatch):
+    """Just below D's least flexor rating (52.15 N, README): both searches decide, alike.
+
+    Measured before exact boxes were pruned on their pattern's LP and pattern-search nodes
+    no solver decides were split: the torque search was undecided after 5,000 boxes and
+    the pattern search raised after 11 s.
+    """
+    q, tau, _ = seed
+    ts = ding.torque_set(ul, q)
+    upper = ts.upper.copy()
+    upper[ding.actuators.index("elbow_flexor")] = rating
+    device = pmfc.LinearDevice(ts.E, ts.lower, upper, actuators=ts.actuators)
+    plan = pmfc.plan(ul, q, tau, SCENARIOS["D"], device=device)
+    assert plan.certificate.get("proof") == "torque boxes" or plan.feasible
+    with monkeypatch.context() as mp:  # the pattern search alone
+        mp.setattr(feasibility, "decide", lambda *a, **k: feasibility.Decision("undecided", None, 0, 0))
+        alone = pmfc.plan(ul, q, tau, SCENARIOS["D"], device=device)
+    assert alone.status == plan.status
 
 
 def test_ding2008_palm_up_is_outside_its_pronation_range(ul, ding):
