@@ -1,0 +1,412 @@
+"""Spatial tendons wrapped over spheres and cylinders, evaluated as MuJoCo does.
+
+A path is a chain of *sites* (points fixed in bodies); between two consecutive sites
+there may be a *wrap object*: a sphere or a cylinder (axis: the geom's local z) fixed in
+a body, with an optional *side site*. This is MuJoCo's spatial tendon, and the functions
+here follow its algorithm (``mju_wrap``, ``wrap_circle`` and ``wrap_inside`` of
+``engine_util_misc.c``; length and Jacobian as ``mj_tendon`` in ``engine_core_smooth.c``),
+vectorised over postures:
+
+* the two sites are expressed in the geom's frame; a sphere wraps in the plane through
+  its centre and the two sites, a cylinder across its axis (in its local x-y plane);
+* in that plane the span stays straight if a site lies inside the circle, or if the
+  straight segment misses the circle and (with a side site) passes on the side site's
+  side of the centre; otherwise it follows one of the two tangent pairs (the one whose
+  chord midpoint points towards the side site, without a side site the shorter chord;
+  a pair whose tangent lines cross is penalised, and if the chosen pair's tangent lines
+  cross the span stays straight), with the arc between the tangent points;
+* a side site inside the geom (nearer its centre than the radius, in 3-D, as MuJoCo 3
+  decides it) asks for an *inside* wrap: the path touches the circle
+  at one point from inside, found by Newton's method on MuJoCo's equation (or at the
+  point in the middle direction where that fails), unless the segment crosses the circle;
+* on a cylinder the tangent points' heights are interpolated along the path length and
+  the arc becomes a helix.
+
+The length is the sum of the straight pieces and arcs; its Jacobian is MuJoCo's
+``ten_J``: for each straight piece, its unit vector times the difference of the
+Jacobians of its end points, the tangent points moving with the wrap geom's body (arcs
+and pieces within one body add nothing).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["WrapObject", "wrap", "BodyFrames", "path_kinematics"]
+
+#: MuJoCo's ``mjMINVAL``: smaller numbers count as zero in its wrapping code.
+MINVAL = 1e-15
+
+
+@dataclass(frozen=True)
+class WrapObject:
+    """A sphere or cylinder that a span between two sites wraps over.
+
+    Attributes
+    ----------
+    kind : {"sphere", "cylinder"}
+        The surface; a cylinder's axis is the local z axis (it is infinitely long, as in
+        MuJoCo's wrapping).
+    body : str
+        The body the geom is fixed in.
+    position : ndarray, shape (3,)
+        Centre of the geom in the body frame [m].
+    rotation : ndarray, shape (3, 3)
+        Columns: the geom's local axes in the body frame, dimensionless.
+    radius : float
+        Radius [m].
+    side : (str, ndarray of shape (3,)) or None
+        The side site: a body and a point in its frame [m]. Outside the circle it picks
+        the side the path wraps on; inside it, it asks for an inside wrap.
+    """
+
+    kind: str
+    body: str
+    position: np.ndarray
+    rotation: np.ndarray
+    radius: float
+    side: tuple[str, np.ndarray] | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("sphere", "cylinder"):
+            raise ValueError(f"a wrap object is a 'sphere' or a 'cylinder', got {self.kind!r}")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"a wrap object's radius must be positive [m], got {self.radius}")
+        R = np.asarray(self.rotation, float)
+        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ValueError("a wrap object's rotation must be a proper 3x3 rotation matrix")
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _normalize(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vectors and norms of the rows of ``v``; a row shorter than MINVAL becomes (1, 0, ...)."""
+    n = np.sqrt(_dot(v, v))
+    small = n < MINVAL
+    default = np.zeros(v.shape[-1])
+    default[0] = 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(small[..., None], default, v / np.where(small, 1.0, n)[..., None])
+    return u, n
+
+
+def _intersect(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, p4: np.ndarray) -> np.ndarray:
+    """Whether the 2-D segments p1-p2 and p3-p4 cross (MuJoCo's ``is_intersect``)."""
+    det = (p4[:, 1] - p3[:, 1]) * (p2[:, 0] - p1[:, 0]) - (p4[:, 0] - p3[:, 0]) * (p2[:, 1] - p1[:, 1])
+    ok = np.abs(det) >= MINVAL
+    det = np.where(ok, det, 1.0)
+    a = ((p4[:, 0] - p3[:, 0]) * (p1[:, 1] - p3[:, 1]) - (p4[:, 1] - p3[:, 1]) * (p1[:, 0] - p3[:, 0])) / det
+    b = ((p2[:, 0] - p1[:, 0]) * (p1[:, 1] - p3[:, 1]) - (p2[:, 1] - p1[:, 1]) * (p1[:, 0] - p3[:, 0])) / det
+    return ok & (a >= 0) & (a <= 1) & (b >= 0) & (b <= 1)
+
+
+def _circle(d0: np.ndarray, d1: np.ndarray, sd: np.ndarray | None, r: float
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """2-D wrap of the segment d0-d1 (N, 2) over the circle of radius r at the origin.
+
+    Returns the arc length (N,), -1 where the span stays straight, and the tangent
+    points (N, 2) each.
+    """
+    sq0, sq1, sqr = _dot(d0, d0), _dot(d1, d1), r * r
+    dif = d1 - d0
+    dd = _dot(dif, dif)
+    straight = (sq0 < sqr) | (sq1 < sqr) | (dd < MINVAL)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.clip(-_dot(dif, d0) / dd, 0.0, 1.0)
+        near = a[:, None] * dif + d0
+        miss = _dot(near, near) > sqr
+        if sd is not None:
+            miss &= _dot(sd, near) >= 0
+        straight |= miss
+        s0, s1 = np.sqrt(sq0 - sqr), np.sqrt(sq1 - sqr)
+        sols, good = [], []
+        for sgn in (1.0, -1.0):
+            t0 = np.column_stack([(d0[:, 0] * sqr + sgn * r * d0[:, 1] * s0) / sq0,
+                                  (d0[:, 1] * sqr - sgn * r * d0[:, 0] * s0) / sq0])
+            t1 = np.column_stack([(d1[:, 0] * sqr - sgn * r * d1[:, 1] * s1) / sq1,
+                                  (d1[:, 1] * sqr + sgn * r * d1[:, 0] * s1) / sq1])
+            if sd is not None:
+                g = _dot(_normalize(t0 + t1)[0], sd)
+            else:
+                g = -_dot(t0 - t1, t0 - t1)
+            g = np.where(_intersect(d0, t0, d1, t1), -10000.0, g)
+            sols.append((t0, t1))
+            good.append(g)
+    first = good[0] > good[1]
+    p0 = np.where(first[:, None], sols[0][0], sols[1][0])
+    p1 = np.where(first[:, None], sols[0][1], sols[1][1])
+    straight |= _intersect(d0, p0, d1, p1)
+    # the arc: angle in [0, pi] between the tangent points, the long way round where
+    # the turning sense says so (MuJoCo's length_circle)
+    u0, u1 = _normalize(p0)[0], _normalize(p1)[0]
+    angle = np.arccos(np.clip(_dot(u0, u1), -1.0, 1.0))
+    cross = p0[:, 1] * p1[:, 0] - p0[:, 0] * p1[:, 1]
+    ind = ~first
+    flip = ((cross > 0) & ind) | ((cross < 0) & ~ind)
+    angle = np.where(flip, 2 * np.pi - angle, angle)
+    wlen = np.where(straight, -1.0, r * angle)
+    return wlen, p0, p1
+
+
+def _asin(x: np.ndarray) -> np.ndarray:
+    return np.arcsin(np.clip(x, -1.0, 1.0))
+
+
+def _inside(d0: np.ndarray, d1: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """2-D inside wrap (MuJoCo's ``wrap_inside``): length 0 or -1 (N,) and the contact point (N, 2)."""
+    len0, len1 = np.sqrt(_dot(d0, d0)), np.sqrt(_dot(d1, d1))
+    dif = d1 - d0
+    dd = _dot(dif, dif)
+    straight = (len0 <= r) | (len1 <= r) | (len0 < MINVAL) | (len1 < MINVAL)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = -_dot(dif, d0) / np.where(dd > MINVAL, dd, 1.0)
+        tmp = d0 + a[:, None] * dif
+        straight |= (dd > MINVAL) & (a > 0) & (a < 1) & (np.sqrt(_dot(tmp, tmp)) <= r)
+        # default where the iteration is not used or fails: the middle direction
+        pnt = r * _normalize(0.5 * (d0 + d1))[0]
+        A, B = r / len0, r / len1
+        cosG = (len0 * len0 + len1 * len1 - dd) / (2 * len0 * len1)
+        straight |= cosG < -1 + MINVAL
+        G = np.arccos(np.clip(cosG, -1.0, 1.0))
+        z = np.full(len(d0), 1 - 1e-7)
+
+        def fun(z: np.ndarray) -> np.ndarray:
+            return _asin(A * z) + _asin(B * z) - 2 * _asin(z) + G
+
+        f = fun(z)
+        # MuJoCo 3.17 also solves where f > 0 at the start (the root then lies between
+        # the start and 1; older sources keep the default point there): Newton's
+        # steps go right for those rows, halving the distance to 1 where they overshoot.
+        right = f > 0
+        done = straight | (cosG > 1 - MINVAL)
+        solved = np.zeros(len(d0), bool)
+        active = ~done
+        for _ in range(20):
+            conv = active & (np.abs(f) <= 1e-6)
+            solved |= conv
+            active &= ~conv
+            if not active.any():
+                break
+            df = (A / np.maximum(MINVAL, np.sqrt(1 - z * z * A * A))
+                  + B / np.maximum(MINVAL, np.sqrt(1 - z * z * B * B))
+                  - 2 / np.maximum(MINVAL, np.sqrt(1 - z * z)))
+            bad = active & (df > -MINVAL)
+            z1 = z - f / np.where(bad, -1.0, df)
+            z1 = np.where(right & (z1 >= 1), 0.5 * (z + 1), z1)
+            bad |= active & ~right & (z1 > z)
+            active &= ~bad
+            z = np.where(active, z1, z)
+            f = np.where(active, fun(z), f)
+            active &= right | ~(f > 1e-6)
+        # rows still active after 20 updates count as not converged (MuJoCo checks the
+        # tolerance before each update only): they keep the default point
+        ccw = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0] > 0
+        vec = _normalize(np.where(ccw[:, None], d0, d1))[0]
+        ang = _asin(z) - _asin(np.where(ccw, A, B) * z)
+        c, s = np.cos(ang), np.sin(ang)
+        rot = r * np.column_stack([c * vec[:, 0] - s * vec[:, 1], s * vec[:, 0] + c * vec[:, 1]])
+        pnt = np.where(solved[:, None], rot, pnt)
+    return np.where(straight, -1.0, 0.0), pnt
+
+
+def wrap(
+    x0: np.ndarray, x1: np.ndarray, xpos: np.ndarray, xmat: np.ndarray, radius: float, kind: str,
+    side: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Wrap the spans x0-x1 over a sphere or cylinder (MuJoCo's ``mju_wrap``), vectorised.
+
+    Parameters
+    ----------
+    x0, x1 : ndarray, shape (N, 3)
+        The span's end points (sites), world frame [m].
+    xpos : ndarray, shape (N, 3)
+        The geom's centre, world frame [m].
+    xmat : ndarray, shape (N, 3, 3)
+        The geom's orientation (columns: its axes in the world frame).
+    radius : float
+        The geom's radius [m].
+    kind : {"sphere", "cylinder"}
+        The surface (a cylinder's axis is its local z).
+    side : ndarray, shape (N, 3), optional
+        The side site, world frame [m].
+
+    Returns
+    -------
+    wlen : ndarray, shape (N,)
+        Length over the geom between the two tangent points [m]: the arc (a helix on a
+        cylinder), 0 for an inside wrap, -1 where the span stays straight.
+    t0, t1 : ndarray, shape (N, 3)
+        The tangent points (world frame [m]) nearer ``x0`` and ``x1``; undefined (any
+        value) where ``wlen`` is -1.
+    """
+    x0, x1, xpos, xmat = (np.asarray(v, float) for v in (x0, x1, xpos, xmat))
+    N = len(x0)
+    p0 = np.einsum("nji,nj->ni", xmat, x0 - xpos)
+    p1 = np.einsum("nji,nj->ni", xmat, x1 - xpos)
+    straight = (np.sqrt(_dot(p0, p0)) < MINVAL) | (np.sqrt(_dot(p1, p1)) < MINVAL)
+    if kind == "sphere":
+        a0 = _normalize(p0)[0]
+        normal, nrm = _normalize(np.cross(p0, p1))
+        par = nrm < MINVAL
+        if par.any():  # p0, p1 parallel: another normal, from the largest component of a0
+            ab = np.abs(a0[par])
+            i = np.zeros(len(ab), int)
+            i[(ab[:, 1] > ab[:, 0]) & (ab[:, 1] > ab[:, 2])] = 1
+            i[(ab[:, 2] > ab[:, 0]) & (ab[:, 2] > ab[:, 1])] = 2
+            alt = np.ones((len(ab), 3))
+            alt[np.arange(len(ab)), i] = 0.0
+            normal[par] = _normalize(np.cross(a0[par], alt))[0]
+        a1 = _normalize(np.cross(normal, a0))[0]
+    elif kind == "cylinder":
+        a0 = np.tile([1.0, 0.0, 0.0], (N, 1))
+        a1 = np.tile([0.0, 1.0, 0.0], (N, 1))
+    else:
+        raise ValueError(f"a wrap object is a 'sphere' or a 'cylinder', got {kind!r}")
+    d0 = np.column_stack([_dot(p0, a0), _dot(p0, a1)])
+    d1 = np.column_stack([_dot(p1, a0), _dot(p1, a1)])
+    r = float(radius)
+    if side is not None:
+        s = np.einsum("nji,nj->ni", xmat, np.asarray(side, float) - xpos)
+        # the side site's direction in the plane, on the circle; a side site inside the
+        # geom (its 3-D distance from the centre below the radius) asks for an inside wrap
+        sd = r * _normalize(np.column_stack([_dot(s, a0), _dot(s, a1)]))[0]
+        out = np.sqrt(_dot(s, s)) >= r
+        wlen, pa, pb = np.full(N, -1.0), np.zeros((N, 2)), np.zeros((N, 2))
+        if out.any():
+            wlen[out], pa[out], pb[out] = _circle(d0[out], d1[out], sd[out], r)
+        if (~out).any():
+            wlen[~out], pa[~out] = _inside(d0[~out], d1[~out], r)
+            pb[~out] = pa[~out]
+    else:
+        wlen, pa, pb = _circle(d0, d1, None, r)
+    wlen = np.where(straight, -1.0, wlen)
+    res0 = a0 * pa[:, :1] + a1 * pa[:, 1:]
+    res1 = a0 * pb[:, :1] + a1 * pb[:, 1:]
+    if kind == "cylinder":  # heights interpolated along the path; the arc becomes a helix
+        L0 = np.sqrt((p0[:, 0] - res0[:, 0]) ** 2 + (p0[:, 1] - res0[:, 1]) ** 2)
+        L1 = np.sqrt((p1[:, 0] - res1[:, 0]) ** 2 + (p1[:, 1] - res1[:, 1]) ** 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            total = L0 + wlen + L1
+            res0[:, 2] = p0[:, 2] + (p1[:, 2] - p0[:, 2]) * L0 / total
+            res1[:, 2] = p0[:, 2] + (p1[:, 2] - p0[:, 2]) * (L0 + wlen) / total
+        height = np.abs(res1[:, 2] - res0[:, 2])
+        wlen = np.where(wlen < 0, -1.0, np.sqrt(np.maximum(wlen, 0.0) ** 2 + height ** 2))
+    t0 = np.einsum("nij,nj->ni", xmat, res0) + xpos
+    t1 = np.einsum("nij,nj->ni", xmat, res1) + xpos
+    return wlen, t0, t1
+
+
+@dataclass(frozen=True)
+class BodyFrames:
+    """Poses and Jacobians of body frames at a batch of postures.
+
+    Attributes
+    ----------
+    index : mapping of str to int
+        Position of each body in the arrays.
+    rotation : ndarray, shape (T, B, 3, 3)
+        Columns: each body's axes in the world frame.
+    origin : ndarray, shape (T, B, 3)
+        Each body frame's origin, world frame [m].
+    linear : ndarray, shape (T, B, 3, n)
+        Jacobian of the origin's velocity [m per unit of each coordinate].
+    angular : ndarray, shape (T, B, 3, n)
+        Jacobian of the body's angular velocity, world frame [rad per unit].
+    """
+
+    index: Mapping[str, int]
+    rotation: np.ndarray
+    origin: np.ndarray
+    linear: np.ndarray
+    angular: np.ndarray
+
+    def point(self, body: str, p: np.ndarray) -> np.ndarray:
+        """World positions (T, 3) of a point ``p`` [m] fixed in ``body``."""
+        b = self.index[body]
+        return np.einsum("tij,j->ti", self.rotation[:, b], np.asarray(p, float)) + self.origin[:, b]
+
+    def jacobian(self, body: str, x: np.ndarray) -> np.ndarray:
+        """Jacobians (T, 3, n) of points moving with ``body`` that are at ``x`` (T, 3) now."""
+        b = self.index[body]
+        r = x - self.origin[:, b]  # v = v_o + w x r = v_o - r x w
+        Ja = self.angular[:, b]
+        cross = np.stack([r[:, 1, None] * Ja[:, 2] - r[:, 2, None] * Ja[:, 1],
+                          r[:, 2, None] * Ja[:, 0] - r[:, 0, None] * Ja[:, 2],
+                          r[:, 0, None] * Ja[:, 1] - r[:, 1, None] * Ja[:, 0]], axis=1)
+        return self.linear[:, b] - cross
+
+
+def path_kinematics(
+    frames: BodyFrames, sites: Sequence[tuple[str, np.ndarray]], wraps: Sequence[WrapObject | None],
+    jacobian: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Length and Jacobian of a spatial tendon at a batch of postures (MuJoCo's ``mj_tendon``).
+
+    Parameters
+    ----------
+    frames : BodyFrames
+        The poses (and Jacobians) of every body that ``sites`` and ``wraps`` name.
+    sites : sequence of (str, ndarray of shape (3,))
+        The path's sites in order: body and point in its frame [m].
+    wraps : sequence of WrapObject or None
+        ``len(sites) - 1`` entries: the wrap object of the span from site ``k`` to site
+        ``k + 1``, or ``None`` for a straight span.
+    jacobian : bool
+        Whether to compute the Jacobian.
+
+    Returns
+    -------
+    length : ndarray, shape (T,)
+        The tendon length [m].
+    jac : ndarray, shape (T, n), or None
+        ``d length / d coordinates`` (MuJoCo's ``ten_J``), ``None`` without ``jacobian``.
+    wrapped : ndarray of bool, shape (T, W)
+        For each wrap object, whether the span wraps over it.
+    """
+    if len(wraps) != len(sites) - 1:
+        raise ValueError(f"{len(sites)} sites need {len(sites) - 1} wrap entries, got {len(wraps)}")
+    X = [frames.point(b, p) for b, p in sites]
+    T = X[0].shape[0]
+    n = frames.linear.shape[-1]
+    L = np.zeros(T)
+    J = np.zeros((T, n)) if jacobian else None
+    states = []
+
+    def piece(a: np.ndarray, ba: str, b: np.ndarray, bb: str, rows: np.ndarray | None = None) -> None:
+        """A straight piece from a (on body ba) to b (on bb), where ``rows`` (all if None)."""
+        nonlocal L
+        v = b - a
+        length = np.sqrt(_dot(v, v))
+        L += length if rows is None else np.where(rows, length, 0.0)
+        if J is not None and ba != bb:
+            u = _normalize(v)[0]
+            dJ = frames.jacobian(bb, b) - frames.jacobian(ba, a)
+            g = np.einsum("ti,tin->tn", u, dJ)
+            J[:] += g if rows is None else np.where(rows[:, None], g, 0.0)
+
+    for k, w in enumerate(wraps):
+        (ba, _), (bb, _) = sites[k], sites[k + 1]
+        if w is None:
+            piece(X[k], ba, X[k + 1], bb)
+            continue
+        bg = frames.index[w.body]
+        xmat = np.einsum("tij,jk->tik", frames.rotation[:, bg], np.asarray(w.rotation, float))
+        xpos = frames.point(w.body, w.position)
+        side = None if w.side is None else frames.point(w.side[0], w.side[1])
+        wlen, t0, t1 = wrap(X[k], X[k + 1], xpos, xmat, w.radius, w.kind, side)
+        on = wlen >= 0
+        states.append(on)
+        piece(X[k], ba, X[k + 1], bb, ~on)
+        if on.any():
+            t0 = np.where(on[:, None], t0, X[k])
+            t1 = np.where(on[:, None], t1, X[k + 1])
+            piece(X[k], ba, t0, w.body, on)
+            L += np.where(on, wlen, 0.0)
+            piece(t1, w.body, X[k + 1], bb, on)
+    wrapped = np.column_stack(states) if states else np.zeros((T, 0), bool)
+    return L, J, wrapped
