@@ -15,7 +15,15 @@ from typing import Any
 import numpy as np
 
 from .errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
-from .paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
+from .paths import (
+    ConstantMomentArms,
+    Length,
+    MuscleGeometric,
+    MusclePiecewise,
+    MusclePolynomial,
+    MuscleRegions,
+    PolynomialPaths,
+)
 from .skeleton import BodySpec, Skeleton, SkeletonSpec
 
 __all__ = ["Model", "SPECIFIC_TENSION", "as_frames"]
@@ -345,14 +353,21 @@ class Model:
         if not keep:
             raise ValueError(f"no muscle crosses the free coordinates {list(free)}")
         new_paths: PolynomialPaths | ConstantMomentArms
+        skeleton = None if self.skeleton_spec is None else _hold_skeleton(self.skeleton_spec, held)
         if isinstance(paths, PolynomialPaths):
-            new_paths = PolynomialPaths(free, [_hold_length(paths.polynomials[j], held) for j in keep])
+            lengths = [_hold_length(paths.polynomials[j], held) for j in keep]
+            # geometric lengths are evaluated on the sub-model's skeleton: the held joints
+            # fixed at their values, the bodies (and the points fixed in them) unchanged
+            sub = None
+            if any(isinstance(p, MuscleGeometric) for p in lengths):
+                assert skeleton is not None and paths.skeleton is not None
+                sub = Skeleton(skeleton, free, np.asarray(paths.skeleton.model.gravity.linear))
+            new_paths = PolynomialPaths(free, lengths, skeleton=sub)
         else:
             hi_idx = [self.coordinate_index(c) for c in held]
             hv = np.array(list(held.values()))
             L0 = paths.L0[keep] - (hv @ paths.A[np.ix_(hi_idx, keep)] if hi_idx else 0.0)
             new_paths = ConstantMomentArms(paths.A[np.ix_(fi, keep)], L0)
-        skeleton = None if self.skeleton_spec is None else _hold_skeleton(self.skeleton_spec, held)
         meta = dict(self.metadata)
         previous = dict(meta.get("reduced", {}))
         meta["reduced"] = {
@@ -674,9 +689,9 @@ def _hold_regions(p: MuscleRegions, held: Mapping[str, float]) -> MuscleRegions:
     )
 
 
-def _hold_length(
-    p: MusclePolynomial | MusclePiecewise | MuscleRegions, held: Mapping[str, float]
-) -> MusclePolynomial | MusclePiecewise | MuscleRegions:
+def _hold_length(p: Length, held: Mapping[str, float]) -> Length:
+    if isinstance(p, MuscleGeometric):  # the path itself is unchanged; the skeleton holds the joints
+        return MuscleGeometric(tuple(c for c in p.coordinates if c not in held), p.sites, p.wraps, p.gear)
     if isinstance(p, MusclePolynomial):
         return _hold_polynomial(p, held)
     if isinstance(p, MuscleRegions):

@@ -10,7 +10,9 @@ on a 2-D batch ``Q`` of shape ``(T, M)``):
   polynomial plus square roots of polynomials (:class:`MuscleRegions`, for paths whose
   straight spans nearly vanish and whose wraps switch on, off or sides along surfaces
   in posture space); its moment arms are the exact derivative, so ``A = -dL/dq`` holds
-  to rounding (inside each piece or region).
+  to rounding (inside each piece or region). A muscle can also be its exact path over
+  the skeleton (:class:`MuscleGeometric`: sites and wrapping spheres and cylinders, as a
+  MuJoCo spatial tendon, :mod:`pmfc.wrapping`), evaluated on the paths' skeleton.
 * :class:`ConstantMomentArms` -- a constant moment-arm matrix ``A`` with the lengths
   ``L(q) = L0 - A^T q`` that it implies (for :meth:`pmfc.Model.from_arrays`).
 """
@@ -22,7 +24,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["MusclePolynomial", "MusclePiecewise", "MuscleRegions", "PolynomialPaths", "ConstantMomentArms"]
+from .skeleton import Skeleton
+from .wrapping import WrapObject, path_kinematics
+
+__all__ = ["MusclePolynomial", "MusclePiecewise", "MuscleRegions", "MuscleGeometric", "PolynomialPaths",
+           "ConstantMomentArms"]
 
 #: Radicands below this [m²] count as this in a square root (a span of 1 µm).
 ROOT_FLOOR = 1e-12
@@ -144,6 +150,58 @@ class MuscleRegions:
                     raise ValueError(f"a {kind} crosses {p.coordinates}, not a subset of {self.coordinates}")
 
 
+@dataclass(frozen=True)
+class MuscleGeometric:
+    """Length of one muscle as its path over the skeleton: sites, and wraps between them.
+
+    The path runs through the sites in order; the span from site ``k`` to site ``k + 1``
+    is straight, or wraps over ``wraps[k]`` (a sphere or cylinder fixed in a body, with an
+    optional side site) as a MuJoCo spatial tendon does (:func:`pmfc.wrapping.wrap`). The
+    length is ``gear`` times the path's; moment arms are ``-gear`` times its Jacobian
+    (MuJoCo's ``ten_J``, through the skeleton's couplings), about the crossed coordinates
+    (zero about the others). It is evaluated on the skeleton of the
+    :class:`PolynomialPaths` that holds it.
+
+    Attributes
+    ----------
+    coordinates : tuple of str
+        The coordinates the muscle crosses.
+    sites : tuple of (str, ndarray of shape (3,))
+        Body and point in its frame [m] of each site, at least two.
+    wraps : tuple of WrapObject or None
+        ``len(sites) - 1`` entries: the wrap object of each span, ``None`` for straight.
+    gear : float
+        Factor from the path length to the muscle-tendon length (MuJoCo's actuator
+        gear), positive.
+    """
+
+    coordinates: tuple[str, ...]
+    sites: tuple[tuple[str, np.ndarray], ...]
+    wraps: tuple[WrapObject | None, ...]
+    gear: float = 1.0
+
+    def __post_init__(self) -> None:
+        if len(self.sites) < 2:
+            raise ValueError(f"a geometric path needs at least two sites, got {len(self.sites)}")
+        if len(self.wraps) != len(self.sites) - 1:
+            raise ValueError(f"{len(self.sites)} sites need {len(self.sites) - 1} wrap entries, got {len(self.wraps)}")
+        if not (np.isfinite(self.gear) and self.gear > 0):
+            raise ValueError(f"gear must be a positive number, got {self.gear}")
+
+    def bodies(self) -> set[str]:
+        """The bodies that the sites, wrap geoms and side sites are fixed in."""
+        out = {b for b, _ in self.sites}
+        for w in self.wraps:
+            if w is not None:
+                out.add(w.body)
+                if w.side is not None:
+                    out.add(w.side[0])
+        return out
+
+
+Length = MusclePolynomial | MusclePiecewise | MuscleRegions | MuscleGeometric
+
+
 class PolynomialPaths:
     """Muscle lengths as (piecewise) polynomials of the coordinates, moment arms as derivatives.
 
@@ -151,17 +209,42 @@ class PolynomialPaths:
     ----------
     coordinates : sequence of str
         The model's coordinates, in order.
-    polynomials : sequence of MusclePolynomial, MusclePiecewise or MuscleRegions
+    polynomials : sequence of MusclePolynomial, MusclePiecewise, MuscleRegions or MuscleGeometric
         One per muscle, in the model's muscle order.
+    skeleton : Skeleton, optional
+        The skeleton (over ``coordinates``) that :class:`MuscleGeometric` lengths are
+        evaluated on; required when there are any.
+
+    Raises
+    ------
+    ValueError
+        For geometric lengths without a skeleton, a skeleton over other coordinates, or
+        a geometric length on a body the skeleton lacks.
     """
 
-    def __init__(
-        self, coordinates: Sequence[str],
-        polynomials: Sequence[MusclePolynomial | MusclePiecewise | MuscleRegions],
-    ):
+    def __init__(self, coordinates: Sequence[str], polynomials: Sequence[Length], skeleton: Skeleton | None = None):
         self.coordinates = tuple(coordinates)
         self.polynomials = tuple(polynomials)
+        self.skeleton = skeleton
         index = {c: i for i, c in enumerate(self.coordinates)}
+        self._geometric = [j for j, p in enumerate(self.polynomials) if isinstance(p, MuscleGeometric)]
+        if self._geometric:
+            if skeleton is None:
+                raise ValueError("geometric muscle lengths need the skeleton they are evaluated on")
+            if tuple(skeleton.coordinates) != self.coordinates:
+                raise ValueError(f"the skeleton's coordinates {list(skeleton.coordinates)} are not the paths' "
+                                 f"{list(self.coordinates)}")
+            known = set(skeleton.body_names())
+            for j in self._geometric:
+                geo = self.polynomials[j]
+                assert isinstance(geo, MuscleGeometric)
+                missing = sorted(geo.bodies() - known)
+                if missing:
+                    raise ValueError(f"muscle {j}'s path names bodies {missing} that the skeleton lacks")
+            self._geo_bodies = sorted(set().union(*(self._geo(j).bodies() for j in self._geometric)))
+            self._geo_mask = np.zeros((len(self._geometric), len(self.coordinates)))
+            for n, j in enumerate(self._geometric):
+                self._geo_mask[n, [index[c] for c in self._geo(j).coordinates]] = 1.0
         # One column per polynomial (a piece of a piecewise length is a column of its
         # own); a column counts where its split coordinate lies in [lo, hi). The
         # polynomials of a MuscleRegions length (pieces, radicands, switches) are
@@ -192,6 +275,8 @@ class PolynomialPaths:
                     active[r, list(ks)] = 1.0
                 regions.append(_RegionsColumns(j, np.array(pieces, int), np.array(rads, int), np.array(sw, int),
                                                np.asarray(p.table, int), active))
+            elif isinstance(p, MuscleGeometric):
+                continue  # evaluated on the skeleton
             else:
                 add(p, j)
         self._regions = regions
@@ -233,6 +318,25 @@ class PolynomialPaths:
                 needed=needed if needed.size else None,
             ))
         self._n_columns = len(columns)
+
+    def _geo(self, j: int) -> MuscleGeometric:
+        p = self.polynomials[j]
+        assert isinstance(p, MuscleGeometric)
+        return p
+
+    def _geometric_paths(self, Q: np.ndarray, jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Lengths (T, G) and moment arms (T, M, G) of the geometric lengths."""
+        assert self.skeleton is not None
+        frames = self.skeleton.body_frames(Q, self._geo_bodies)
+        L = np.empty((len(Q), len(self._geometric)))
+        A = np.empty((len(Q), len(self.coordinates), len(self._geometric))) if jacobian else None
+        for n, j in enumerate(self._geometric):
+            geo = self._geo(j)
+            length, J, _ = path_kinematics(frames, geo.sites, geo.wraps, jacobian)
+            L[:, n] = geo.gear * length
+            if A is not None and J is not None:
+                A[:, :, n] = -geo.gear * J * self._geo_mask[n]
+        return L, A
 
     def _values(self, Q: np.ndarray) -> np.ndarray:
         """Column values (T, columns)."""
@@ -299,7 +403,8 @@ class PolynomialPaths:
         ndarray, shape (T, N)
             Lengths [m]. A piecewise length uses, in each frame, the piece whose
             interval ``[lo, hi)`` of its split coordinate holds the posture; a
-            :class:`MuscleRegions` length the region its switches' signs pick.
+            :class:`MuscleRegions` length the region its switches' signs pick; a
+            :class:`MuscleGeometric` length is its path's, on the skeleton.
         """
         cols = self._values(Q)
         out = cols @ self._gather  # a piece's column is zero outside its interval
@@ -309,6 +414,8 @@ class PolynomialPaths:
             roots = np.sqrt(np.maximum(cols[:, self._rg_radicands], ROOT_FLOOR))  # (T, R, K)
             use = self._region_roots(piece)
             out[:, self._rg_muscles] = np.take_along_axis(cols, pc, axis=1) + (use * roots).sum(axis=2)
+        if self._geometric:
+            out[:, self._geometric] = self._geometric_paths(Q, False)[0]
         return out
 
     def moment_arms(self, Q: np.ndarray) -> np.ndarray:
@@ -323,7 +430,8 @@ class PolynomialPaths:
         -------
         ndarray, shape (T, M, N)
             Moment arms [m]; a piecewise length is differentiated inside the piece that
-            holds the posture, a :class:`MuscleRegions` length inside its region.
+            holds the posture, a :class:`MuscleRegions` length inside its region; a
+            :class:`MuscleGeometric` length's are its path's Jacobian (as MuJoCo's).
         """
         cols = np.zeros((Q.shape[0], len(self.coordinates), self._n_columns))
         V = np.zeros((Q.shape[0], self._n_columns)) if self._regions else None
@@ -355,6 +463,8 @@ class PolynomialPaths:
             arms = cols[t, :, pc]  # (T, R, M)
             arms = arms + np.einsum("trk,trkm->trm", use, cols[t[:, :, None], :, self._rg_radicands[None]])
             out[:, :, self._rg_muscles] = arms.transpose(0, 2, 1)
+        if self._geometric:
+            out[:, :, self._geometric] = self._geometric_paths(Q, True)[1]
         return out
 
 

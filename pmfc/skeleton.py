@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .wrapping import BodyFrames
+
 __all__ = ["BodySpec", "JointFunction", "SkeletonSpec", "Skeleton"]
 
 
@@ -563,3 +565,51 @@ class Skeleton:
             lin = Jj[:3] - np.cross(r[:, None], Jj[3:], axis=0)
             jac[k] = lin[:, self._perm] if C is None else lin @ C
         return pos, jac
+
+    def body_frames(self, Q: np.ndarray, bodies: Sequence[str]) -> BodyFrames:
+        """Poses of body frames and their Jacobians at a batch of postures.
+
+        Parameters
+        ----------
+        Q : ndarray, shape (T, M)
+            Postures [rad], in model coordinate order.
+        bodies : sequence of str
+            The bodies (``"ground"`` or body names), B of them.
+
+        Returns
+        -------
+        BodyFrames
+            Rotations (T, B, 3, 3), origins (T, B, 3) [m] and the world-frame Jacobians of
+            the origins' velocities and of the bodies' angular velocities (T, B, 3, M)
+            [m/rad, rad/rad], in model coordinate order (through the couplings).
+
+        Raises
+        ------
+        KeyError
+            For an unknown body.
+        """
+        Q = np.atleast_2d(np.asarray(Q, float))
+        bodies = list(bodies)
+        where = [self._where[b] for b in bodies]
+        T, B, M = len(Q), len(bodies), len(self.coordinates)
+        R, origin = np.empty((T, B, 3, 3)), np.empty((T, B, 3))
+        lin, ang = np.zeros((T, B, 3, M)), np.zeros((T, B, 3, M))
+        ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        for t in range(T):
+            q = Q[t]
+            pin.computeJointJacobians(self.model, self.data, self._pin_vector(q))
+            C = self.coupling_matrix(q) if self.coupled else None
+            for k, (jid, X) in enumerate(where):
+                oMi = self.data.oMi[jid]
+                oMb = oMi * X
+                R[t, k], origin[t, k] = oMb.rotation, oMb.translation
+                if jid == 0:
+                    continue  # welded to the world: no motion
+                Jj = pin.getJointJacobian(self.model, self.data, jid, ref)
+                r = origin[t, k] - oMi.translation
+                Jl = Jj[:3] - np.cross(r[:, None], Jj[3:], axis=0)
+                if C is None:
+                    lin[t, k], ang[t, k] = Jl[:, self._perm], Jj[3:, self._perm]
+                else:
+                    lin[t, k], ang[t, k] = Jl @ C, Jj[3:] @ C
+        return BodyFrames({b: k for k, b in enumerate(bodies)}, R, origin, lin, ang)

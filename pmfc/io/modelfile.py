@@ -14,8 +14,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ModelFileError
-from ..paths import ConstantMomentArms, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
-from ..skeleton import BodySpec, JointFunction, SkeletonSpec
+from ..paths import (
+    ConstantMomentArms,
+    Length,
+    MuscleGeometric,
+    MusclePiecewise,
+    MusclePolynomial,
+    MuscleRegions,
+    PolynomialPaths,
+)
+from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
+from ..wrapping import WrapObject
 from .pathfit import total_degree_exponents
 
 if TYPE_CHECKING:
@@ -140,7 +149,7 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     if not muscles:
         raise r.fail("muscles", "expected at least one muscle")
     mnames, pcsa, fmax, const_rows, rest = [], [], [], [], []
-    polys: list[MusclePolynomial | MusclePiecewise | MuscleRegions] = []
+    polys: list[Length] = []
     for j, m in enumerate(muscles):
         w = f"muscles[{j}]"
         mnames.append(r.get(m, "name", w, kind=str))
@@ -166,21 +175,16 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
             polys.append(MusclePiecewise(split, breaks, pieces))
         elif kind == "regions":
             polys.append(_read_regions(r, ln, lw, cindex))
+        elif kind == "geometric":
+            polys.append(_read_geometric(r, ln, lw, cindex))
         elif kind == "constant":
             const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (len(cnames),)))
             rest.append(r.number(ln, "rest_length", lw, default=0.0))
         else:
-            raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise', 'regions' or 'constant', got {kind!r}")
+            raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise', 'regions', 'geometric' or 'constant', "
+                                            f"got {kind!r}")
     if polys and const_rows:
         raise r.fail("muscles", "all muscles must use the same length type")
-    if polys:
-        paths: PolynomialPaths | ConstantMomentArms = PolynomialPaths(cnames, polys)
-    else:
-        paths = ConstantMomentArms(np.array(const_rows).T, np.array(rest))
-    if any(f is None for f in fmax) and not all(f is None for f in fmax):
-        raise r.fail("muscles", "give fmax for every muscle or for none")
-    fmax_arr = None if fmax[0] is None else np.array(fmax)
-
     gravity = doc.get("gravity")
     if gravity is not None:
         gravity = r.array(gravity, "gravity", (3,))
@@ -189,6 +193,27 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
         skeleton = _read_skeleton(r, doc["skeleton"], cindex)
         if gravity is None:
             raise r.fail("gravity", "is missing (a model with a skeleton needs gravity [m/s²])")
+    if polys:
+        skel = None
+        geometric = [j for j, p in enumerate(polys) if isinstance(p, MuscleGeometric)]
+        if geometric:
+            if skeleton is None:
+                raise r.fail(f"muscles[{geometric[0]}].length", "a geometric length needs the model's skeleton")
+            bodies = {b.name for b in skeleton.bodies} | {"ground"}
+            for j in geometric:
+                unknown = sorted(polys[j].bodies() - bodies)  # type: ignore[union-attr]
+                if unknown:
+                    raise r.fail(f"muscles[{j}].length", f"names bodies {unknown} that the skeleton lacks")
+            try:
+                skel = Skeleton(skeleton, cnames, np.zeros(3) if gravity is None else gravity)
+            except ValueError as e:
+                raise ModelFileError(str(path), "skeleton", str(e)) from e
+        paths: PolynomialPaths | ConstantMomentArms = PolynomialPaths(cnames, polys, skeleton=skel)
+    else:
+        paths = ConstantMomentArms(np.array(const_rows).T, np.array(rest))
+    if any(f is None for f in fmax) and not all(f is None for f in fmax):
+        raise r.fail("muscles", "give fmax for every muscle or for none")
+    fmax_arr = None if fmax[0] is None else np.array(fmax)
     try:
         return Model(
             name, cnames, mnames, np.array(pcsa), paths,
@@ -254,6 +279,59 @@ def _read_regions(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
     if np.any((table < 0) | (table >= len(pieces))):
         raise r.fail(f"{lw}.table", f"must index the {len(pieces)} pieces, got {table.tolist()}")
     return MuscleRegions(tuple(mc), pieces, tuple(roots), radicands, switches, table)
+
+
+def _read_geometric(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleGeometric:
+    mc = r.get(ln, "coordinates", lw, kind=list)
+    for k, c in enumerate(mc):
+        if c not in cindex:
+            raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {list(cindex)}")
+
+    def point(d: Any, where: str) -> tuple[str, np.ndarray]:
+        return r.get(d, "body", where, kind=str), r.array(r.get(d, "point", where), f"{where}.point", (3,))
+
+    raw_sites = r.get(ln, "sites", lw, kind=list)
+    if len(raw_sites) < 2:
+        raise r.fail(f"{lw}.sites", f"expected at least two sites, got {len(raw_sites)}")
+    sites = tuple(point(sd, f"{lw}.sites[{k}]") for k, sd in enumerate(raw_sites))
+    raw_wraps = r.get(ln, "wraps", lw, [None] * (len(sites) - 1), list)
+    if len(raw_wraps) != len(sites) - 1:
+        raise r.fail(f"{lw}.wraps", f"expected {len(sites) - 1} entries (one per span, null for straight), "
+                                    f"got {len(raw_wraps)}")
+    wraps: list[WrapObject | None] = []
+    for k, w in enumerate(raw_wraps):
+        ww = f"{lw}.wraps[{k}]"
+        if w is None:
+            wraps.append(None)
+            continue
+        kind = r.get(w, "kind", ww, kind=str)
+        if kind not in ("sphere", "cylinder"):
+            raise r.fail(f"{ww}.kind", f"expected 'sphere' or 'cylinder', got {kind!r}")
+        R = r.array(r.get(w, "rotation", ww, np.eye(3).tolist()), f"{ww}.rotation", (3, 3))
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise r.fail(f"{ww}.rotation", "must be a proper rotation matrix")
+        side = r.get(w, "side", ww, None, dict)
+        wraps.append(WrapObject(
+            kind, r.get(w, "body", ww, kind=str), r.array(r.get(w, "position", ww), f"{ww}.position", (3,)), R,
+            r.number(w, "radius", ww, positive=True), None if side is None else point(side, f"{ww}.side"),
+        ))
+    gear = r.number(ln, "gear", lw, positive=True, default=1.0)
+    return MuscleGeometric(tuple(mc), sites, tuple(wraps), gear)
+
+
+def _geometric_doc(p: MuscleGeometric) -> dict[str, Any]:
+    def wrap_doc(w: WrapObject) -> dict[str, Any]:
+        doc: dict[str, Any] = {"kind": w.kind, "body": w.body, "position": _l(w.position),
+                               "rotation": _l(w.rotation), "radius": float(w.radius)}
+        if w.side is not None:
+            doc["side"] = {"body": w.side[0], "point": _l(w.side[1])}
+        return doc
+
+    return {
+        "type": "geometric", "coordinates": list(p.coordinates), "gear": float(p.gear),
+        "sites": [{"body": b, "point": _l(pt)} for b, pt in p.sites],
+        "wraps": [None if w is None else wrap_doc(w) for w in p.wraps],
+    }
 
 
 def _regions_doc(p: MuscleRegions) -> dict[str, Any]:
@@ -428,6 +506,8 @@ def model_to_dict(model: Model) -> dict:
             p = paths.polynomials[j]
             if isinstance(p, MuscleRegions):
                 entry["length"] = _regions_doc(p)
+            elif isinstance(p, MuscleGeometric):
+                entry["length"] = _geometric_doc(p)
             elif isinstance(p, MusclePiecewise):
                 entry["length"] = {
                     "type": "piecewise", "coordinate": p.coordinate, "breaks": _l(p.breaks),

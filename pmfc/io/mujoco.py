@@ -57,8 +57,9 @@ from typing import Any
 import numpy as np
 
 from ..model import SPECIFIC_TENSION, Model
-from ..paths import PolynomialPaths
+from ..paths import Length, MuscleGeometric, PolynomialPaths
 from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
+from ..wrapping import WrapObject
 from ._frames import inv as _inv
 from ._frames import rot as _rot
 from ._frames import tf as _tf
@@ -633,6 +634,43 @@ def _tendon_structure(sampler: _Sampler, j: int) -> _TendonStructure | None:
     return _TendonStructure(sampler, j, spans, names)
 
 
+def _geometric_path(mj: Any, m: Any, build: _SkeletonBuild, t: int, gear: float,
+                    coordinates: Sequence[str]) -> MuscleGeometric | None:
+    """Tendon ``t`` as a :class:`~pmfc.paths.MuscleGeometric` on the pmfc skeleton, or ``None``.
+
+    Only spatial tendons of sites with spheres and cylinders between two sites are
+    described (no pulleys).
+    """
+    site_t = int(mj.mjtWrap.mjWRAP_SITE)
+    kinds = {int(mj.mjtWrap.mjWRAP_SPHERE): "sphere", int(mj.mjtWrap.mjWRAP_CYLINDER): "cylinder"}
+    items = [(int(m.wrap_type[w]), int(m.wrap_objid[w]), int(m.wrap_prm[w]))
+             for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t])]
+    if len(items) < 2 or items[0][0] != site_t or items[-1][0] != site_t:
+        return None
+
+    def point(b: int, p: Any) -> tuple[str, np.ndarray]:
+        return build.pmfc_body[b], (_inv(build.body_frames[b]) @ np.append(np.asarray(p, float), 1.0))[:3]
+
+    sites: list[tuple[str, np.ndarray]] = []
+    wraps: list[WrapObject | None] = []
+    pending: WrapObject | None = None
+    for k, (tp, obj, prm) in enumerate(items):
+        if tp == site_t:
+            if sites:
+                wraps.append(pending)
+            pending = None
+            sites.append(point(int(m.site_bodyid[obj]), m.site_pos[obj]))
+        elif tp in kinds and pending is None and items[k - 1][0] == site_t and items[k + 1][0] == site_t:
+            b = int(m.geom_bodyid[obj])
+            X = _inv(build.body_frames[b])
+            side = None if prm < 0 else point(int(m.site_bodyid[prm]), m.site_pos[prm])
+            pending = WrapObject(kinds[tp], build.pmfc_body[b], (X @ np.append(m.geom_pos[obj], 1.0))[:3],
+                                 X[:3, :3] @ _quat(m.geom_quat[obj]), float(m.geom_size[obj][0]), side)
+        else:
+            return None  # pulleys, joints, or a geom not between two sites
+    return MuscleGeometric(tuple(coordinates), tuple(sites), tuple(wraps), float(gear))
+
+
 class Reference:
     """MuJoCo itself at a pmfc model's postures, for cross-checks.
 
@@ -807,6 +845,26 @@ def _check_skeleton(
     return {"postures": n_postures, "max_body_position_error_m": pos_err, "max_inverse_dynamics_error_Nm": tau_err}
 
 
+def _check_geometric(
+    sampler: _Sampler, skeleton: Skeleton, polys: Sequence[Any], stats: dict[str, Any], mnames: Sequence[str],
+    lo: np.ndarray, hi: np.ndarray, n: int, rng: np.random.Generator,
+) -> None:
+    """Held-out accuracy of the geometric lengths against MuJoCo, into ``stats``."""
+    which = [j for j, p in enumerate(polys) if isinstance(p, MuscleGeometric)]
+    Q = lo + (hi - lo) * rng.random((n, len(lo)))
+    paths = PolynomialPaths(skeleton.coordinates, [polys[j] for j in which], skeleton=skeleton)
+    L, A = paths.lengths(Q), paths.moment_arms(Q)
+    Lm, Am = sampler.sample(Q, range(len(lo)), which)
+    for n_, j in enumerate(which):
+        eL, eA = np.abs(L[:, n_] - Lm[:, n_]), np.abs(A[:, :, n_] - Am[:, :, n_])
+        stats[mnames[j]].update({
+            "holdout_samples": len(Q), "length_rms_m": float(np.sqrt(np.mean(eL ** 2))),
+            "length_median_m": float(np.median(eL)), "length_max_m": float(eL.max()),
+            "moment_arm_rms_m": float(np.sqrt(np.mean(eA ** 2))), "moment_arm_median_m": float(np.median(eA)),
+            "moment_arm_p90_m": float(np.quantile(eA, 0.9)), "moment_arm_max_m": float(eA.max()),
+        })
+
+
 def load(
     source: Any,
     *,
@@ -829,6 +887,7 @@ def load(
     jump_tol: float | None = 0.5e-3,
     separable: bool = True,
     structured: bool = True,
+    geometric: str = "off",
     specific_tension: float = SPECIFIC_TENSION,
     seed: int = 0,
 ) -> Model:
@@ -899,6 +958,12 @@ def load(
         to the quantities whose signs decide MuJoCo's wrapping;
         :func:`pmfc.io.pathfit.fit_regions`), and keep that where it is better on
         held-out postures.
+    geometric : {"off", "misses", "all"}
+        Where to use the tendon's exact path instead of a fitted length
+        (:class:`pmfc.paths.MuscleGeometric`, evaluated on the pmfc skeleton as MuJoCo
+        does): nowhere, for muscles whose fitted length misses a held-out moment arm by
+        more than 1 mm, or for every muscle. Only tendons of sites with spheres and
+        cylinders between sites are described; others keep the fit.
     specific_tension : float
         ``eps`` [N/m²]: ``pcsa = fmax / eps``.
 
@@ -1008,11 +1073,26 @@ def load(
     tendons = np.array([m.actuator_trnid[a, 0] for a in acts])
     gear = np.array([m.actuator_gear[a, 0] for a in acts])
     sampler = _Sampler(mj, m, joints, tendons, gear, lo_a, hi_a, default_a)
-    polys, stats = fit_sampled_paths(
+    fitted, stats = fit_sampled_paths(
         sampler, joints.pmfc_names, mnames, rng, max_degree=max_degree, samples=samples, holdout=holdout,
         length_weight=length_weight, crossing_tol=crossing_tol, jump_tol=jump_tol, seed=seed,
         separable=separable, structured=structured,
     )
+    polys: list[Length] = list(fitted)
+    if geometric not in ("off", "misses", "all"):
+        raise ValueError(f"geometric must be 'off', 'misses' or 'all', got {geometric!r}")
+    paths_skeleton = None
+    if geometric != "off":
+        for j, mu in enumerate(mnames):
+            if geometric == "misses" and stats[mu]["moment_arm_max_m"] <= 1e-3:
+                continue
+            geo = _geometric_path(mj, m, build, int(tendons[j]), float(gear[j]), polys[j].coordinates)
+            if geo is not None:
+                polys[j] = geo
+                stats[mu] = {"variant": "geometric", "fit": stats[mu]}
+        if any(isinstance(p, MuscleGeometric) for p in polys):
+            paths_skeleton = Skeleton(build.spec, joints.pmfc_names, gravity)
+            _check_geometric(sampler, paths_skeleton, polys, stats, mnames, lo_a, hi_a, holdout, rng)
     from .. import __version__
 
     metadata: dict[str, Any] = {
@@ -1033,7 +1113,8 @@ def load(
             "settings": {
                 "max_degree": max_degree, "samples": samples, "holdout": holdout,
                 "length_weight": length_weight, "crossing_tol_m": crossing_tol,
-                "jump_tol_m": jump_tol, "separable": separable, "structured": structured, "seed": seed,
+                "jump_tol_m": jump_tol, "separable": separable, "structured": structured, "geometric": geometric,
+                "seed": seed,
             },
             "holdout_summary": holdout_summary(stats),
             "muscles": stats,
@@ -1051,7 +1132,8 @@ def load(
     })
     return Model(
         name or (Path(source).stem if isinstance(source, (str, Path)) else "mujoco"),
-        joints.pmfc_names, mnames, np.array(forces) / specific_tension, PolynomialPaths(joints.pmfc_names, polys),
+        joints.pmfc_names, mnames, np.array(forces) / specific_tension,
+        PolynomialPaths(joints.pmfc_names, polys, skeleton=paths_skeleton),
         ranges=np.column_stack([lo_a, hi_a]), default_posture=default_a, fmax=np.array(forces),
         specific_tension=specific_tension, gravity=gravity, skeleton=build.spec, metadata=metadata,
     )
