@@ -605,7 +605,7 @@ class Skeleton:
                 R[t, k], origin[t, k] = oMb.rotation, oMb.translation
                 if jid == 0:
                     continue  # welded to the world: no motion
-                Jj = pin.getJointJacobian(self.model, self.data, jid, ref)
+                Jj = np.reshape(pin.getJointJacobian(self.model, self.data, jid, ref), (6, -1))
                 r = origin[t, k] - oMi.translation
                 Jl = Jj[:3] - np.cross(r[:, None], Jj[3:], axis=0)
                 if C is None:

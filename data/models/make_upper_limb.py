@@ -191,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
         src, name="upper_limb", coordinates=list(COORDINATES), muscles=[MYOARM_NAME.get(m, m) for m in MOBL_MUSCLES],
         names=names, flip=["deviation_r"], ranges={"deviation": DEVIATION_RANGE}, fmax=fix["fmax"], hand=HAND,
         world_rotation=WORLD_ROTATION, samples=args.samples, max_degree=args.max_degree,
+        # muscles whose polynomial misses a held-out moment arm by more than 1 mm (the
+        # shoulder's wrapping ones) use their exact MuJoCo path on pmfc's skeleton instead
+        structured=False, geometric="misses",
     )
     t_fit = time.perf_counter() - t0
     import mujoco

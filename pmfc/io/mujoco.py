@@ -989,6 +989,8 @@ def load(
         and inverse dynamics at random states.
     """
     mj = _import_mujoco()
+    if geometric not in ("off", "misses", "all"):
+        raise ValueError(f"geometric must be 'off', 'misses' or 'all', got {geometric!r}")
     where = str(source) if isinstance(source, (str, Path)) else "<MjModel>"
     m = _compiled(mj, source)
     fixed = dict(fixed or {})
@@ -1079,8 +1081,6 @@ def load(
         separable=separable, structured=structured,
     )
     polys: list[Length] = list(fitted)
-    if geometric not in ("off", "misses", "all"):
-        raise ValueError(f"geometric must be 'off', 'misses' or 'all', got {geometric!r}")
     paths_skeleton = None
     if geometric != "off":
         for j, mu in enumerate(mnames):
