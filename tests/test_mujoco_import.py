@@ -264,3 +264,81 @@ def test_tendon_structure_matches_mujoco_wrapping(myoarm, upper_limb):
             fd = (st.sample(Q[:5] + dq)[0] - st.sample(Q[:5] - dq)[0]) / (2 * h)
             np.testing.assert_allclose(dR[:5, i], fd, atol=1e-9)
     assert checked > 1000
+
+
+def _mujoco_path(m, t):
+    """Tendon ``t`` of a compiled model as sites and wraps in MuJoCo's own body frames."""
+    from pmfc.wrapping import WrapObject
+
+    bname = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in range(m.nbody)]
+    kinds = {int(mujoco.mjtWrap.mjWRAP_SPHERE): "sphere", int(mujoco.mjtWrap.mjWRAP_CYLINDER): "cylinder"}
+    sites, wraps, pending = [], [], None
+    for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t]):
+        tp, obj, prm = int(m.wrap_type[w]), int(m.wrap_objid[w]), int(m.wrap_prm[w])
+        if tp == int(mujoco.mjtWrap.mjWRAP_SITE):
+            if sites:
+                wraps.append(pending)
+            pending = None
+            sites.append((bname[m.site_bodyid[obj]], np.array(m.site_pos[obj])))
+        else:
+            side = None if prm < 0 else (bname[m.site_bodyid[prm]], np.array(m.site_pos[prm]))
+            pending = WrapObject(kinds[tp], bname[m.geom_bodyid[obj]], np.array(m.geom_pos[obj]),
+                                 pm._quat(m.geom_quat[obj]), float(m.geom_size[obj][0]), side)
+    return sites, wraps
+
+
+def test_wrapping_port_matches_mujoco_tendons(myoarm, upper_limb):
+    """With MuJoCo's own body poses and Jacobians, pmfc.wrapping gives MuJoCo's ten_length and
+    ten_J for every MyoArm muscle (spheres, cylinders, side sites, inside wraps)."""
+    from pmfc.wrapping import BodyFrames, path_kinematics
+
+    m = myoarm
+    ref = pm.Reference(m, upper_limb)
+    Q = _random(upper_limb, 300, seed=21)
+    P = ref.joints.qpos(m, ref._full_postures(Q))
+    d = mujoco.MjData(m)
+    T = len(Q)
+    R, X = np.empty((T, m.nbody, 3, 3)), np.empty((T, m.nbody, 3))
+    Jl, Ja = np.empty((T, m.nbody, 3, m.nv)), np.empty((T, m.nbody, 3, m.nv))
+    TL, TJ = np.empty((T, m.ntendon)), np.empty((T, m.ntendon, m.nv))
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for s in range(T):
+        d.qpos[:] = P[s]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_tendon(m, d)
+        TL[s], TJ[s] = d.ten_length, pm._dense_tendon_jacobian(m, d, mujoco)
+        R[s], X[s] = d.xmat.reshape(-1, 3, 3), d.xpos
+        for b in range(m.nbody):
+            mujoco.mj_jacBody(m, d, jp, jr, b)
+            Jl[s, b], Ja[s, b] = jp, jr
+    frames = BodyFrames({mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b): b for b in range(m.nbody)}, R, X, Jl, Ja)
+    wrapped = inside = 0
+    for mu in upper_limb.muscles:
+        a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, upper_limb.metadata["mujoco"]["actuators"][mu])
+        t = int(m.actuator_trnid[a, 0])
+        sites, wraps = _mujoco_path(m, t)
+        L, J, on = path_kinematics(frames, sites, wraps)
+        np.testing.assert_allclose(L, TL[:, t], atol=1e-12, err_msg=mu)
+        # the inside wraps' contact point comes from a Newton iteration that stops at MuJoCo's
+        # tolerance (1e-6 on its equation); elsewhere the Jacobians agree to rounding
+        np.testing.assert_allclose(J, TJ[:, t], atol=2e-8, err_msg=mu)
+        wrapped += int(on.sum())
+        inside += sum(w is not None and w.side is not None and np.linalg.norm(w.side[1] - w.position) < w.radius
+                      for w in wraps)
+    assert wrapped > 5000 and inside > 0
+
+
+def test_toy_geometric_paths_are_mujocos(toy_path):
+    """geometric='all': the toy's paths on pmfc's skeleton are MuJoCo's, to rounding."""
+    model = pm.load(toy_path, coordinates=["shoulder", "elbow"], fixed={"finger": 0.7}, flip=["elbow"],
+                    hand="hand_site", world_rotation=R_YUP, samples=100, holdout=50, max_degree=4,
+                    geometric="all")
+    assert all(p.__class__.__name__ == "MuscleGeometric" for p in model.paths.polynomials)
+    assert model.metadata["path_fit"]["muscles"]["extensor"]["variant"] == "geometric"
+    ref = pm.Reference(toy_path, model)
+    Q = _random(model, 200, seed=9)
+    np.testing.assert_allclose(model.muscle_lengths(Q), ref.lengths(Q), atol=1e-12)
+    np.testing.assert_allclose(model.moment_arms(Q), ref.moment_arms(Q), atol=1e-12)
+    with pytest.raises(ValueError, match="geometric must be"):
+        pm.load(toy_path, geometric="yes")
