@@ -199,13 +199,16 @@ def test_upper_limb_moment_arms_match_mujoco(comparison, upper_limb):
     e_distal = np.abs(A - want)[:, distal][:, crosses[distal]]
     assert np.percentile(e_distal, 99) <= 1e-3
     # Shoulder: MuJoCo's wraps switch on, off and sides along surfaces of posture space,
-    # where its lengths jump (DELT1's by up to 10 cm) or kink; the regions of the
-    # shoulder muscles' lengths follow them, and 98 % of the entries are within 1 mm.
+    # where its lengths jump (DELT1's by up to 10 cm) or kink; the 16 muscles whose fit
+    # missed 1 mm follow MuJoCo's own paths on pmfc's skeleton ("geometric"), exact there.
+    geo = [j for j, p in enumerate(upper_limb.paths.polynomials) if p.__class__.__name__ == "MuscleGeometric"]
+    assert len(geo) == 16
+    assert np.abs(A - want)[:, :, geo].max() <= 1e-7
     shoulder = [upper_limb.coordinate_index(c) for c in ("elv_angle", "shoulder_elv", "shoulder_rot")]
     e_sh = np.abs(A - want)[:, shoulder][:, crosses[shoulder]]
-    assert np.percentile(e_sh, 90) <= 2e-4 and np.mean(e_sh <= 1e-3) >= 0.97
+    assert np.percentile(e_sh, 99) <= 2e-4 and e_sh.max() <= 1e-3
     assert np.median(err) <= 1e-5
-    assert np.mean(err <= 1e-3) >= 0.99
+    assert err.max() <= 1e-3
 
 
 def test_import_mujoco_command(toy_path, tmp_path, capsys):
