@@ -148,10 +148,11 @@ class _Search:
                 SQ = S_[:, None] * Q_
                 self.P_a = self.P_a - SQ @ SQ.T
         self.scale = 1.0 + float(np.sum(c)) + float(np.abs(self.g).sum())  # bounds |f| on the box
-        self.cache: dict[tuple[float, ...], tuple[float, np.ndarray | None]] = {}
+        self.cache: dict[bytes, tuple[float, np.ndarray | None]] = {}
         self._m_data: tuple[np.ndarray, ...] | None = None
         self._laws: dict[bytes, dict[str, Any] | None] = {}
         self.tried: set[bytes] = set()
+        self.last_active: np.ndarray | None = None
 
     def f(self, a: np.ndarray) -> float:
         return float(self.c @ a**2 - self.g @ a)
@@ -159,7 +160,7 @@ class _Search:
     # -- m(s): the wearer's least cost with the Z-part of the torque fixed ---------------
     def m(self, s: np.ndarray) -> tuple[float, np.ndarray | None]:
         """``(upper bound of m(s), its minimiser)``; ``(inf, None)`` outside m's domain or unsolved."""
-        key = tuple(float(v) for v in s)
+        key = np.asarray(s, dtype=float).tobytes()
         if key in self.cache:
             return self.cache[key]
         N = self.N
@@ -236,8 +237,12 @@ class _Search:
         return out_lo, out_hi
 
     # -- bounds ----------------------------------------------------------------------------
-    def lower_bound(self, V: np.ndarray, mv: np.ndarray) -> tuple[float, np.ndarray | None]:
+    def lower_bound(self, V: np.ndarray, mv: np.ndarray,
+                    warm: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
         """A valid lower bound of ``f(a) - m(s)`` on the box with vertices ``V``, and the QP's ``a``.
+
+        ``warm`` (DAQP's sense flags of the box rows) starts the QP from a parent box's
+        active set; its active set is left in ``last_active``.
 
         ``m = q + (m - q)`` with ``q(s) = s^T G s / 2`` its least curvature; ``m - q`` is
         convex and lies below the concave envelope of its vertex values (weights
@@ -264,23 +269,37 @@ class _Search:
         lb = np.concatenate([np.zeros(N), self.p_lo, np.zeros(nV)])
         ub = np.concatenate([np.ones(N), self.p_hi, np.ones(nV)])
         P = P0 + _REG * np.eye(n)  # strictly convex for DAQP
-        sol = None
-        # DAQP first; on the degenerate boxes it gives up on, the interior-point Clarabel
-        # (the bound below holds for any point and multipliers: an inexact solve costs tightness only).
-        for solver in ("daqp", "clarabel"):
-            prob = qpsolvers.Problem(P, q, None, None, A, b, lb, ub)
-            if solver == "clarabel":
-                prob = qpsolvers.Problem(sp.csc_matrix(P), q, None, None, sp.csc_matrix(A), b, lb, ub)
+        # DAQP first (called directly: box rows, then the equality rows); on the degenerate
+        # boxes it gives up on, the interior-point Clarabel (the bound below holds for any
+        # point and multipliers: an inexact solve costs tightness only).
+        found: tuple[np.ndarray, np.ndarray] | None = None
+        sense = np.concatenate([np.zeros(n, dtype=ctypes.c_int), np.full(len(b), 5, dtype=ctypes.c_int)])
+        if warm is not None:
+            sense[:n] = warm
+        try:
+            x_, _, exitflag, info = daqp.solve(
+                P, q, A, np.concatenate([ub, b]), np.concatenate([lb, np.full(len(b), -1e30)]), sense)
+            if exitflag <= 0 and warm is not None:
+                sense[:n] = 0
+                x_, _, exitflag, info = daqp.solve(
+                    P, q, A, np.concatenate([ub, b]), np.concatenate([lb, np.full(len(b), -1e30)]), sense)
+            if exitflag > 0:
+                lam = np.asarray(info["lam"])
+                found = (np.asarray(x_), lam[n:])
+                self.last_active = np.where(lam[:n] > 0, 1, np.where(lam[:n] < 0, 3, 0)).astype(ctypes.c_int)
+        except Exception:  # noqa: BLE001 - Clarabel, or decided below
+            found = None
+        if found is None:
+            prob = qpsolvers.Problem(sp.csc_matrix(P), q, None, None, sp.csc_matrix(A), b, lb, ub)
             try:
                 with warnings.catch_warnings():  # Clarabel warns of every status it reports
                     warnings.simplefilter("ignore")
-                    sol = qpsolvers.solve_problem(prob, solver=solver)
-            except Exception:  # noqa: BLE001 - the next solver, or decided below
-                sol = None
-            if sol is not None and sol.found and sol.x is not None and sol.y is not None:
-                break
-            sol = None
-        if sol is None:
+                    sol = qpsolvers.solve_problem(prob, solver="clarabel")
+                if sol.found and sol.x is not None and sol.y is not None:
+                    found = (np.asarray(sol.x), np.asarray(sol.y))
+            except Exception:  # noqa: BLE001 - decided below
+                found = None
+        if found is None:
             if not _lp_feasible(A, b, lb, ub):
                 return np.inf, None
             return -np.inf, None
@@ -288,8 +307,8 @@ class _Search:
         # A x = b and any multipliers y,
         #   phi(x) >= phi(x^) + (grad phi(x^) + A^T y)^T (x - x^) - y^T (b - A x^),
         # and the linear term's least value over the box is a sum of endpoint minima.
-        x = np.clip(np.asarray(sol.x), lb, ub)
-        y = np.asarray(sol.y)
+        x = np.clip(found[0], lb, ub)
+        y = found[1]
         best = -np.inf
         phi = float(0.5 * x @ P0 @ x + q @ x)
         for yy in (y, -y):  # either sign convention of the multipliers: both bounds are valid
@@ -489,10 +508,12 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     order = itertools.count()
     heap: list[tuple[float, int, np.ndarray, np.ndarray, bool]] = [(-np.inf, next(order), lo0, hi0, True)]
     boxes = exact = tightened = 0
+    warms: dict[int, np.ndarray] = {}
     while heap:
         if boxes >= max_boxes:
             return Decision("undecided", None, boxes, exact)
-        parent_bound, _, lo, hi, tight = heapq.heappop(heap)
+        parent_bound, box_id, lo, hi, tight = heapq.heappop(heap)
+        child_warm = None
         boxes += 1
         curv = None
         Tv = np.array(list(itertools.product(*zip(lo.tolist(), hi.tolist(), strict=True))), dtype=float)
@@ -528,7 +549,10 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                     continue
         bound = parent_bound
         if np.all(np.isfinite(mv)):
-            bound, a = S.lower_bound(V, mv)
+            S.last_active = None
+            bound, a = S.lower_bound(V, mv, warms.pop(box_id, None))
+            if S.last_active is not None:
+                child_warm = S.last_active
             if bound > tol:
                 continue
             if a is not None:  # the bound's point: is its wearer's pattern a plan somewhere?
@@ -551,6 +575,9 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         mid = 0.5 * (lo[k] + hi[k])
         upper_lo, lower_hi = lo.copy(), hi.copy()
         upper_lo[k] = lower_hi[k] = mid
-        heapq.heappush(heap, (bound, next(order), upper_lo, hi, False))
-        heapq.heappush(heap, (bound, next(order), lo, lower_hi, False))
+        for child in ((upper_lo, hi), (lo, lower_hi)):
+            cid = next(order)
+            if child_warm is not None:  # the parent's active set starts the child's bound QP
+                warms[cid] = child_warm
+            heapq.heappush(heap, (bound, cid, child[0], child[1], False))
     return Decision("infeasible", None, boxes, exact)
