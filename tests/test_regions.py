@@ -10,7 +10,7 @@ import pytest
 import pmfc
 from pmfc.errors import ModelFileError
 from pmfc.io.modelfile import model_from_dict, model_to_dict
-from pmfc.io.pathfit import _training_points, fit_path, fit_regions, total_degree_exponents
+from pmfc.io.pathfit import _training_points, fit_path, fit_regions
 from pmfc.paths import ROOT_FLOOR, MusclePolynomial, MuscleRegions, PolynomialPaths
 
 C2 = ("s", "e")
@@ -97,6 +97,15 @@ def test_regions_file_round_trip_and_errors(tmp_path):
         (("table",), [0, 5], "table"),
         (("pieces", 0, "roots"), [3], "pieces\\[0\\].roots"),
         (("radicands", 0, "coordinates"), ["e", "x"], "radicands\\[0\\].coordinates"),
+        (("radicands", 0, "type"), "piecewise", "radicands\\[0\\].type.*'polynomial'"),
+        (("pieces", 0), {"coordinates": ["e"], "center": [0], "scale": [1], "degree": 1, "coefficients": [0, 1]},
+         "pieces\\[0\\].coordinates': unknown field"),
+        (("pieces", 0, "root"), [0], "pieces\\[0\\].root': unknown field; did you mean 'roots'"),
+        (("pieces", 0, "roots"), [0, 0], "pieces\\[0\\].roots.*twice"),
+        (("pieces", 0, "length", "exponents"), [[0], [1]], "pieces\\[0\\].length.degree.*not both"),
+        (("coordinates",), ["e", "e"], "length.coordinates\\[1\\].*twice"),
+        (("table",), [0.5, 1], "table.*integers"),
+        (("switch",), [], "length.switch': unknown field; did you mean 'switches'"),
     ):
         bad = json.loads(json.dumps(doc))
         node = bad["muscles"][0]["length"]
@@ -119,8 +128,10 @@ def test_regions_reduce_holds_switches():
         sub_e = model.reduce(["e"], {"s": held})
         reg = sub_e.paths.polynomials[0]
         assert isinstance(reg, MuscleRegions) and len(reg.switches) == 1  # s - e still moves with e
-        sub_both = model.reduce(["e"], {"s": held}).paths.polynomials[0]
-        assert reg.coordinates == ("e",) and sub_both.table.shape == (2,)
+        assert reg.coordinates == ("e",)
+        Qe = np.column_stack([np.full(len(s), held), s[:, 0]])
+        np.testing.assert_allclose(sub_e.muscle_lengths(s), model.muscle_lengths(Qe), atol=1e-15)
+        np.testing.assert_allclose(sub_e.moment_arms(s)[:, 0], model.moment_arms(Qe)[:, 1], atol=1e-12)
     only_s = MuscleRegions(C2, _toy().pieces, _toy().roots, _toy().radicands,
                            (_poly(("s",), {(1,): 1.0, (0,): -0.1}),), np.array([0, 1]))
     m2 = _model(only_s, plain=False)
@@ -178,4 +189,3 @@ def test_fit_regions_beats_a_polynomial():
     got = PolynomialPaths(C2, [regions]).moment_arms(Qt)[:, :, 0]
     err = np.abs(got - At)
     assert np.mean(err <= 1e-3) >= 0.97 and np.median(err) < 1e-4
-    assert len(total_degree_exponents(2, stats["degree"])) >= 1

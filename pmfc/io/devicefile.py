@@ -78,13 +78,13 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
         else:
             raise r.fail("model", "is missing: a device without its own skeleton must name the model it fits")
 
-    _known_fields(r, doc, "", _TOP_FIELDS)
+    r.known(doc, "", _TOP_FIELDS)
     chain = kinematics if isinstance(kinematics, Skeleton) else kinematics.skeleton
     bodies_known = set(chain.body_names())
     acts = []
     for k, a in enumerate(r.get(doc, "actuators", "", kind=list)):
         w = f"actuators[{k}]"
-        _known_fields(r, a, w, _ACTUATOR_FIELDS)
+        r.known(a, w, _ACTUATOR_FIELDS)
         aname = r.get(a, "name", w, kind=str)
         path_pts = r.get(a, "path", w, kind=list)
         if len(path_pts) < 2:
@@ -132,19 +132,6 @@ _TOP_FIELDS = ("format", "version", "name", "model", "skeleton", "coordinates", 
                "working_range", "defaults", "actuators")
 _ACTUATOR_FIELDS = ("name", "path", "free_length", "stiffness", "pressure_max", "force_min", "force_max",
                     "diameter")
-
-
-def _known_fields(r: _Reader, d: Any, where: str, known: tuple[str, ...]) -> None:
-    """A field the format does not have is a typo, not a default: name it."""
-    if not isinstance(d, dict):
-        return
-    from ..errors import close_names
-
-    for key in d:
-        if key not in known:
-            hint = close_names(key, known)
-            raise r.fail(f"{where}.{key}" if where else key, "unknown field" +
-                         (f"; did you mean {', '.join(map(repr, hint))}?" if hint else f"; expected one of {known}"))
 
 
 def read_device(path: str | Path, kinematics: Model | Skeleton | None = None) -> Device:

@@ -50,6 +50,18 @@ class _Reader:
             raise self.fail(field, f"expected {names}, got {type(v).__name__}")
         return v
 
+    def known(self, d: Any, where: str, fields: tuple[str, ...]) -> None:
+        """A field the format does not have is a typo, not a default: name it."""
+        if not isinstance(d, dict):
+            return
+        from ..errors import close_names
+
+        for key in d:
+            if key not in fields:
+                hint = close_names(key, fields)
+                raise self.fail(f"{where}.{key}" if where else key, "unknown field" + (
+                    f"; did you mean {', '.join(map(repr, hint))}?" if hint else f"; expected one of {fields}"))
+
     def array(
         self, v: Any, field: str, shape: tuple, *, positive: bool = False, dtype: Any = float,
         finite: bool = True,
@@ -62,6 +74,8 @@ class _Reader:
             raise self.fail(field, f"expected shape {shape}, got {a.shape}")
         if dtype is float and (np.any(np.isnan(a)) or (finite and not np.all(np.isfinite(a)))):
             raise self.fail(field, "must be finite numbers")
+        if dtype is int and not np.array_equal(np.asarray(v, dtype=float), a):
+            raise self.fail(field, f"expected integers, got {v!r:.80}")
         if positive and np.any(a <= 0):
             raise self.fail(field, "must be positive")
         return a
@@ -200,11 +214,29 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
         raise ModelFileError(str(path), "<model>", str(e)) from e
 
 
-def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolynomial:
+_POLYNOMIAL_FIELDS = ("type", "coordinates", "center", "scale", "exponents", "degree", "coefficients")
+_REGIONS_FIELDS = ("type", "coordinates", "pieces", "radicands", "switches", "table")
+
+
+def _read_coordinates(r: _Reader, ln: Any, lw: str, cindex: dict) -> list[str]:
+    """A length's crossed coordinates: known to the model, each once."""
     mc = r.get(ln, "coordinates", lw, kind=list)
     for k, c in enumerate(mc):
         if c not in cindex:
             raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {list(cindex)}")
+        if c in mc[:k]:
+            raise r.fail(f"{lw}.coordinates[{k}]", f"{c!r} is listed twice")
+    return mc
+
+
+def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolynomial:
+    r.known(ln, lw, _POLYNOMIAL_FIELDS)
+    kind = r.get(ln, "type", lw, "polynomial", str)
+    if kind != "polynomial":
+        raise r.fail(f"{lw}.type", f"expected 'polynomial' here, got {kind!r}")
+    if "exponents" in ln and "degree" in ln:
+        raise r.fail(f"{lw}.degree", "give either 'degree' (the total-degree basis) or 'exponents', not both")
+    mc = _read_coordinates(r, ln, lw, cindex)
     C = len(mc)
     center = r.array(r.get(ln, "center", lw), f"{lw}.center", (C,))
     scale = r.array(r.get(ln, "scale", lw), f"{lw}.scale", (C,), positive=True)
@@ -222,18 +254,18 @@ def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolyno
 
 
 def _read_regions(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
-    mc = r.get(ln, "coordinates", lw, kind=list)
-    for k, c in enumerate(mc):
-        if c not in cindex:
-            raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {list(cindex)}")
+    r.known(ln, lw, _REGIONS_FIELDS)
+    mc = _read_coordinates(r, ln, lw, cindex)
 
     def polys(key: str, required: bool) -> tuple[MusclePolynomial, ...]:
         raw = r.get(ln, key, lw, kind=list) if required else r.get(ln, key, lw, [], list)
         out = []
         for k, pc in enumerate(raw):
             pw = f"{lw}.{key}[{k}]"
-            poly = _read_polynomial(r, pc.get("length", pc) if key == "pieces" and isinstance(pc, dict) else pc,
-                                    f"{pw}.length" if key == "pieces" else pw, cindex)
+            if key == "pieces":  # {"length": polynomial, "roots": [...]}
+                r.known(pc, pw, ("length", "roots"))
+                pc, pw = r.get(pc, "length", pw, kind=dict), f"{pw}.length"
+            poly = _read_polynomial(r, pc, pw, cindex)
             if not set(poly.coordinates) <= set(mc):
                 raise r.fail(f"{pw}.coordinates", f"must be among the crossed coordinates {mc}")
             out.append(poly)
@@ -249,6 +281,8 @@ def _read_regions(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
         ks = r.array(r.get(pc, "roots", f"{lw}.pieces[{k}]", []), f"{lw}.pieces[{k}].roots", (None,), dtype=int)
         if np.any((ks < 0) | (ks >= len(radicands))):
             raise r.fail(f"{lw}.pieces[{k}].roots", f"must index the {len(radicands)} radicands, got {ks.tolist()}")
+        if len(set(ks.tolist())) < len(ks):
+            raise r.fail(f"{lw}.pieces[{k}].roots", f"lists a radicand twice: {ks.tolist()}")
         roots.append(tuple(int(x) for x in ks))
     table = r.array(r.get(ln, "table", lw, [0]), f"{lw}.table", (2 ** len(switches),), dtype=int)
     if np.any((table < 0) | (table >= len(pieces))):

@@ -608,6 +608,8 @@ def _tendon_structure(sampler: _Sampler, j: int) -> _TendonStructure | None:
     t = int(sampler.tendons[j])
     if int(m.tendon_num[t]) < 2 or int(m.wrap_type[m.tendon_adr[t]]) != int(mj.mjtWrap.mjWRAP_SITE):
         return None
+    if float(sampler.gear[j]) <= 0.0:  # the square roots are |gear| |span|: a negative gear is not described
+        return None
     items = [(int(m.wrap_type[w]), int(m.wrap_objid[w]), int(m.wrap_prm[w]))
              for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t])]
     site_t, geom_t = int(mj.mjtWrap.mjWRAP_SITE), (int(mj.mjtWrap.mjWRAP_SPHERE), int(mj.mjtWrap.mjWRAP_CYLINDER))
