@@ -316,12 +316,11 @@ def _read_regions(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
 
 
 def _read_geometric(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleGeometric:
-    mc = r.get(ln, "coordinates", lw, kind=list)
-    for k, c in enumerate(mc):
-        if c not in cindex:
-            raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {list(cindex)}")
+    r.known(ln, lw, ("type", "coordinates", "gear", "sites", "wraps"))
+    mc = _read_coordinates(r, ln, lw, cindex)
 
     def point(d: Any, where: str) -> tuple[str, np.ndarray]:
+        r.known(d, where, ("body", "point"))
         return r.get(d, "body", where, kind=str), r.array(r.get(d, "point", where), f"{where}.point", (3,))
 
     raw_sites = r.get(ln, "sites", lw, kind=list)
@@ -338,6 +337,7 @@ def _read_geometric(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleGeometr
         if w is None:
             wraps.append(None)
             continue
+        r.known(w, ww, ("kind", "body", "position", "rotation", "radius", "side"))
         kind = r.get(w, "kind", ww, kind=str)
         if kind not in ("sphere", "cylinder"):
             raise r.fail(f"{ww}.kind", f"expected 'sphere' or 'cylinder', got {kind!r}")
