@@ -142,10 +142,10 @@ TRIPLE = {"BRA": 0.5, "BRD": 0.5, "FCU": 1.3}
 #: Directions of change of non-target muscles (+1 up, -1 down) held by the plans, and the
 #: sign of the device torque at a joint (+1 assist in the positive sense).
 DIRECTIONS = {
-    # With TRIlong's shoulder moment arms fitted to MuJoCo's at this posture (they were
-    # 9 and 14 mm short before the square-root fit), the shoulder rotators and TRIlong,
-    # not DELT1, take up BIClong's share.
-    "BRA x0.5": ({"BIClong": -1, "BICshort": -1, "BRD": -1, "INFSP": -1, "SUBSC": -1, "TRIlong": +1},
+    # With the shoulder muscles' paths MuJoCo's own (geometric), INFSP, TRIlong and the
+    # pectoralis take up BIClong's share at the shoulder (with the earlier fits, which
+    # missed TRIlong's shoulder moment arms by 9 and 14 mm here, DELT1 or SUBSC did).
+    "BRA x0.5": ({"BIClong": -1, "BICshort": -1, "BRD": -1, "INFSP": -1, "TRIlong": +1, "PECM2": +1},
                  {"elbow_flexion": +1}),
     "A": ({"ECRL": +1, "EDCL": -1}, {"deviation": +1}),
     "B": ({"ECRL": -1, "EDCL": +1}, {"deviation": -1}),
@@ -323,13 +323,14 @@ def test_the_elbow_flexors_lever_sets_table_ii_c_to_e(ul, ding, seed):
         assert pmfc.plan(ul, q, tau, SCENARIOS[name], device=ding).feasible
 
 
-@pytest.mark.parametrize("rating", [52.09, 52.12])
+@pytest.mark.parametrize("rating", [50.80, 50.84])
 def test_ratings_at_the_verdicts_boundary_are_decided(ul, ding, seed, rating, monkeypatch):
-    """Just below D's least flexor rating (52.15 N, README): both searches decide, alike.
+    """Just below D's least flexor rating (50.86 N, README): both searches decide, alike.
 
-    Measured before exact boxes were pruned on their pattern's LP and pattern-search nodes
-    no solver decides were split: the torque search was undecided after 5,000 boxes and
-    the pattern search raised after 11 s.
+    Measured (on the earlier fit of upper_limb, whose boundary was at 52.15 N) before exact
+    boxes were pruned on their pattern's LP and pattern-search nodes no solver decides were
+    split: the torque search was undecided after 5,000 boxes and the pattern search raised
+    after 11 s.
     """
     q, tau, _ = seed
     ts = ding.torque_set(ul, q)

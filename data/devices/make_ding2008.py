@@ -43,8 +43,8 @@ turns the forearm the other way (the pronator supinates) -- the device as if str
 on palm up; a worn device cannot move between the two.
 
 The elbow flexor's lever is set by what Table II needs: with BRA and BRD halved (C-E),
-plans at the seed posture need at least 2.9 N·m from it (3.2 N·m for the FCU case, palm
-up; found by bisection on its rating, with upper_limb's structured shoulder paths), more
+plans at the seed posture need at least 2.8-2.9 N·m from it (3.0 N·m for the FCU case,
+palm up; found by bisection on its rating, with upper_limb's geometric shoulder paths), more
 than 60 N on orthosis4's geometry (3.7 cm at 90°, 2.2 N·m) makes. Here it has 5.6 cm at
 90° (3.3 N·m at 60 N); the price is the elbow range (a ~30 % contraction covers 60° with
 this lever) and a weak flexor near 120° (1.0 cm).
