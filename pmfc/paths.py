@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .skeleton import Skeleton
-from .wrapping import WrapObject, path_kinematics
+from .wrapping import SpatialTendons, WrapObject
 
 __all__ = ["MusclePolynomial", "MusclePiecewise", "MuscleRegions", "MuscleGeometric", "PolynomialPaths",
            "ConstantMomentArms"]
@@ -245,6 +245,11 @@ class PolynomialPaths:
             self._geo_mask = np.zeros((len(self._geometric), len(self.coordinates)))
             for n, j in enumerate(self._geometric):
                 self._geo_mask[n, [index[c] for c in self._geo(j).coordinates]] = 1.0
+            # all geometric paths evaluated together; moment arms -gear * ten_J about the
+            # crossed coordinates
+            self._tendons = SpatialTendons([(self._geo(j).sites, self._geo(j).wraps) for j in self._geometric])
+            self._geo_gear = np.array([self._geo(j).gear for j in self._geometric])
+            self._geo_arm = -self._geo_gear[:, None] * self._geo_mask  # (G, M)
         # One column per polynomial (a piece of a piecewise length is a column of its
         # own); a column counts where its split coordinate lies in [lo, hi). The
         # polynomials of a MuscleRegions length (pieces, radicands, switches) are
@@ -328,15 +333,9 @@ class PolynomialPaths:
         """Lengths (T, G) and moment arms (T, M, G) of the geometric lengths."""
         assert self.skeleton is not None
         frames = self.skeleton.body_frames(Q, self._geo_bodies)
-        L = np.empty((len(Q), len(self._geometric)))
-        A = np.empty((len(Q), len(self.coordinates), len(self._geometric))) if jacobian else None
-        for n, j in enumerate(self._geometric):
-            geo = self._geo(j)
-            length, J, _ = path_kinematics(frames, geo.sites, geo.wraps, jacobian)
-            L[:, n] = geo.gear * length
-            if A is not None and J is not None:
-                A[:, :, n] = -geo.gear * J * self._geo_mask[n]
-        return L, A
+        length, J, _ = self._tendons.evaluate(frames, jacobian)
+        A = None if J is None else (J * self._geo_arm).transpose(0, 2, 1)
+        return length * self._geo_gear, A
 
     def _values(self, Q: np.ndarray) -> np.ndarray:
         """Column values (T, columns)."""

@@ -592,24 +592,34 @@ class Skeleton:
         bodies = list(bodies)
         where = [self._where[b] for b in bodies]
         T, B, M = len(Q), len(bodies), len(self.coordinates)
+        nv = self.model.nv
         R, origin = np.empty((T, B, 3, 3)), np.empty((T, B, 3))
-        lin, ang = np.zeros((T, B, 3, M)), np.zeros((T, B, 3, M))
+        joint_origin = np.zeros((T, B, 3))
+        Jj = np.zeros((T, B, 6, nv))  # world-aligned joint Jacobians (zero for the world)
+        # the joint configurations and couplings of all postures at once (the functions
+        # are vectorised); Pinocchio per posture; the algebra on the Jacobians batched
+        X = np.zeros((T, self.model.nq))
+        C = np.zeros((T, nv, M)) if self.coupled else None
+        for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
+            X[:, jq] = Q[:, k] if f is None else f.evaluate(Q[:, k])
+            if C is not None:
+                C[:, jq, k] = 1.0 if f is None else f.evaluate(Q[:, k], 1)
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        data, model = self.data, self.model
         for t in range(T):
-            q = Q[t]
-            pin.computeJointJacobians(self.model, self.data, self._pin_vector(q))
-            C = self.coupling_matrix(q) if self.coupled else None
-            for k, (jid, X) in enumerate(where):
-                oMi = self.data.oMi[jid]
-                oMb = oMi * X
+            pin.computeJointJacobians(model, data, X[t])
+            for k, (jid, Xb) in enumerate(where):
+                oMi = data.oMi[jid]
+                oMb = oMi * Xb
                 R[t, k], origin[t, k] = oMb.rotation, oMb.translation
                 if jid == 0:
                     continue  # welded to the world: no motion
-                Jj = np.reshape(pin.getJointJacobian(self.model, self.data, jid, ref), (6, -1))
-                r = origin[t, k] - oMi.translation
-                Jl = Jj[:3] - np.cross(r[:, None], Jj[3:], axis=0)
-                if C is None:
-                    lin[t, k], ang[t, k] = Jl[:, self._perm], Jj[3:, self._perm]
-                else:
-                    lin[t, k], ang[t, k] = Jl @ C, Jj[3:] @ C
+                joint_origin[t, k] = oMi.translation
+                Jj[t, k] = pin.getJointJacobian(model, data, jid, ref)
+        r = origin - joint_origin
+        Jl = Jj[:, :, :3] - np.cross(r[:, :, :, None], Jj[:, :, 3:], axis=2)
+        if C is None:
+            lin, ang = Jl[..., self._perm], Jj[:, :, 3:, self._perm]
+        else:
+            lin, ang = Jl @ C[:, None], Jj[:, :, 3:] @ C[:, None]
         return BodyFrames({b: k for k, b in enumerate(bodies)}, R, origin, lin, ang)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["WrapObject", "wrap", "BodyFrames", "path_kinematics"]
+__all__ = ["WrapObject", "wrap", "BodyFrames", "SpatialTendons", "path_kinematics"]
 
 #: MuJoCo's ``mjMINVAL``: smaller numbers count as zero in its wrapping code.
 MINVAL = 1e-15
@@ -105,12 +105,12 @@ def _intersect(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, p4: np.ndarray) -
     return ok & (a >= 0) & (a <= 1) & (b >= 0) & (b <= 1)
 
 
-def _circle(d0: np.ndarray, d1: np.ndarray, sd: np.ndarray | None, r: float
+def _circle(d0: np.ndarray, d1: np.ndarray, sd: np.ndarray | None, r: float | np.ndarray
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """2-D wrap of the segment d0-d1 (N, 2) over the circle of radius r at the origin.
 
-    Returns the arc length (N,), -1 where the span stays straight, and the tangent
-    points (N, 2) each.
+    ``r`` is one radius or one per row (N,). Returns the arc length (N,), -1 where the
+    span stays straight, and the tangent points (N, 2) each.
     """
     sq0, sq1, sqr = _dot(d0, d0), _dot(d1, d1), r * r
     dif = d1 - d0
@@ -157,8 +157,12 @@ def _asin(x: np.ndarray) -> np.ndarray:
     return np.arcsin(np.clip(x, -1.0, 1.0))
 
 
-def _inside(d0: np.ndarray, d1: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
-    """2-D inside wrap (MuJoCo's ``wrap_inside``): length 0 or -1 (N,) and the contact point (N, 2)."""
+def _inside(d0: np.ndarray, d1: np.ndarray, r: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """2-D inside wrap (MuJoCo's ``wrap_inside``): length 0 or -1 (N,) and the contact point (N, 2).
+
+    ``r`` is one radius or one per row (N,).
+    """
+    rc = np.asarray(r, float)[..., None]  # for the points
     len0, len1 = np.sqrt(_dot(d0, d0)), np.sqrt(_dot(d1, d1))
     dif = d1 - d0
     dd = _dot(dif, dif)
@@ -168,7 +172,7 @@ def _inside(d0: np.ndarray, d1: np.ndarray, r: float) -> tuple[np.ndarray, np.nd
         tmp = d0 + a[:, None] * dif
         straight |= (dd > MINVAL) & (a > 0) & (a < 1) & (np.sqrt(_dot(tmp, tmp)) <= r)
         # default where the iteration is not used or fails: the middle direction
-        pnt = r * _normalize(0.5 * (d0 + d1))[0]
+        pnt = rc * _normalize(0.5 * (d0 + d1))[0]
         A, B = r / len0, r / len1
         cosG = (len0 * len0 + len1 * len1 - dd) / (2 * len0 * len1)
         straight |= cosG < -1 + MINVAL
@@ -209,13 +213,13 @@ def _inside(d0: np.ndarray, d1: np.ndarray, r: float) -> tuple[np.ndarray, np.nd
         vec = _normalize(np.where(ccw[:, None], d0, d1))[0]
         ang = _asin(z) - _asin(np.where(ccw, A, B) * z)
         c, s = np.cos(ang), np.sin(ang)
-        rot = r * np.column_stack([c * vec[:, 0] - s * vec[:, 1], s * vec[:, 0] + c * vec[:, 1]])
+        rot = rc * np.column_stack([c * vec[:, 0] - s * vec[:, 1], s * vec[:, 0] + c * vec[:, 1]])
         pnt = np.where(solved[:, None], rot, pnt)
     return np.where(straight, -1.0, 0.0), pnt
 
 
 def wrap(
-    x0: np.ndarray, x1: np.ndarray, xpos: np.ndarray, xmat: np.ndarray, radius: float, kind: str,
+    x0: np.ndarray, x1: np.ndarray, xpos: np.ndarray, xmat: np.ndarray, radius: float | np.ndarray, kind: str,
     side: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wrap the spans x0-x1 over a sphere or cylinder (MuJoCo's ``mju_wrap``), vectorised.
@@ -228,10 +232,10 @@ def wrap(
         The geom's centre, world frame [m].
     xmat : ndarray, shape (N, 3, 3)
         The geom's orientation (columns: its axes in the world frame).
-    radius : float
-        The geom's radius [m].
+    radius : float or ndarray of shape (N,)
+        The geom's radius [m], one for all rows or one per row.
     kind : {"sphere", "cylinder"}
-        The surface (a cylinder's axis is its local z).
+        The surface (a cylinder's axis is its local z), the same for all rows.
     side : ndarray, shape (N, 3), optional
         The side site, world frame [m].
 
@@ -269,18 +273,18 @@ def wrap(
         raise ValueError(f"a wrap object is a 'sphere' or a 'cylinder', got {kind!r}")
     d0 = np.column_stack([_dot(p0, a0), _dot(p0, a1)])
     d1 = np.column_stack([_dot(p1, a0), _dot(p1, a1)])
-    r = float(radius)
+    r = np.broadcast_to(np.asarray(radius, float), (N,))
     if side is not None:
         s = np.einsum("nji,nj->ni", xmat, np.asarray(side, float) - xpos)
         # the side site's direction in the plane, on the circle; a side site inside the
         # geom (its 3-D distance from the centre below the radius) asks for an inside wrap
-        sd = r * _normalize(np.column_stack([_dot(s, a0), _dot(s, a1)]))[0]
+        sd = r[:, None] * _normalize(np.column_stack([_dot(s, a0), _dot(s, a1)]))[0]
         out = np.sqrt(_dot(s, s)) >= r
         wlen, pa, pb = np.full(N, -1.0), np.zeros((N, 2)), np.zeros((N, 2))
         if out.any():
-            wlen[out], pa[out], pb[out] = _circle(d0[out], d1[out], sd[out], r)
+            wlen[out], pa[out], pb[out] = _circle(d0[out], d1[out], sd[out], r[out])
         if (~out).any():
-            wlen[~out], pa[~out] = _inside(d0[~out], d1[~out], r)
+            wlen[~out], pa[~out] = _inside(d0[~out], d1[~out], r[~out])
             pb[~out] = pa[~out]
     else:
         wlen, pa, pb = _circle(d0, d1, None, r)
@@ -333,12 +337,181 @@ class BodyFrames:
     def jacobian(self, body: str, x: np.ndarray) -> np.ndarray:
         """Jacobians (T, 3, n) of points moving with ``body`` that are at ``x`` (T, 3) now."""
         b = self.index[body]
-        r = x - self.origin[:, b]  # v = v_o + w x r = v_o - r x w
-        Ja = self.angular[:, b]
-        cross = np.stack([r[:, 1, None] * Ja[:, 2] - r[:, 2, None] * Ja[:, 1],
-                          r[:, 2, None] * Ja[:, 0] - r[:, 0, None] * Ja[:, 2],
-                          r[:, 0, None] * Ja[:, 1] - r[:, 1, None] * Ja[:, 0]], axis=1)
-        return self.linear[:, b] - cross
+        return _point_jacobian(self.origin[:, b], self.linear[:, b], self.angular[:, b], x)
+
+
+def _point_jacobian(origin: np.ndarray, linear: np.ndarray, angular: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Jacobians (..., 3, n) of points at ``x`` (..., 3) moving with frames at ``origin`` (..., 3).
+
+    ``linear`` and ``angular`` (..., 3, n) are the frames' Jacobians.
+    """
+    r = x - origin  # v = v_o + w x r = v_o - r x w
+    Ja = angular
+    cross = np.stack([r[..., 1, None] * Ja[..., 2, :] - r[..., 2, None] * Ja[..., 1, :],
+                      r[..., 2, None] * Ja[..., 0, :] - r[..., 0, None] * Ja[..., 2, :],
+                      r[..., 0, None] * Ja[..., 1, :] - r[..., 1, None] * Ja[..., 0, :]], axis=-2)
+    return linear - cross
+
+
+Path = tuple[Sequence[tuple[str, np.ndarray]], Sequence["WrapObject | None"]]
+
+
+class SpatialTendons:
+    """Several spatial tendons, evaluated together at a batch of postures (MuJoCo's ``mj_tendon``).
+
+    The index arrays over all tendons' sites, spans and wrap objects are built once here;
+    :meth:`evaluate` then computes every site's world position in one product, all
+    straight pieces at once and the wraps in one :func:`wrap` call per kind of surface
+    and presence of a side site, and sums the pieces into tendons. Each tendon's result
+    is that of :func:`path_kinematics` on its own.
+
+    Parameters
+    ----------
+    paths : sequence of (sites, wraps)
+        Per tendon, its sites in order (body and point in its frame [m]) and
+        ``len(sites) - 1`` entries: the wrap object of each span, ``None`` for straight.
+
+    Raises
+    ------
+    ValueError
+        For a tendon whose number of wrap entries is not one less than its sites'.
+    """
+
+    def __init__(self, paths: Sequence[Path]):
+        bodies: dict[str, int] = {}
+        pt_body: list[int] = []
+        pts: list[np.ndarray] = []
+
+        def point(b: str, p: np.ndarray) -> int:
+            pt_body.append(bodies.setdefault(b, len(bodies)))
+            pts.append(np.asarray(p, float))
+            return len(pts) - 1
+
+        span_a, span_b, span_path, span_wrap = [], [], [], []
+        wraps: list[WrapObject] = []
+        w_a, w_b, w_path, w_centre, w_side = [], [], [], [], []
+        for i, (sites, wr) in enumerate(paths):
+            if len(wr) != len(sites) - 1:
+                raise ValueError(f"{len(sites)} sites need {len(sites) - 1} wrap entries, got {len(wr)}")
+            idx = [point(b, p) for b, p in sites]
+            for k, w in enumerate(wr):
+                span_a.append(idx[k])
+                span_b.append(idx[k + 1])
+                span_path.append(i)
+                span_wrap.append(-1 if w is None else len(wraps))
+                if w is not None:
+                    wraps.append(w)
+                    w_a.append(idx[k])
+                    w_b.append(idx[k + 1])
+                    w_path.append(i)
+                    w_centre.append(point(w.body, w.position))
+                    w_side.append(-1 if w.side is None else point(w.side[0], w.side[1]))
+        self.n_paths = len(paths)
+        #: the wrap objects, tendon by tendon and span by span (the columns of ``wrapped``)
+        self.wraps = tuple(wraps)
+        #: the tendon of each wrap object
+        self.wrap_path = np.array(w_path, dtype=int)
+        self._bodies = list(bodies)
+        self._pt_body = np.array(pt_body, dtype=int)
+        self._pts = np.array(pts, float).reshape(len(pts), 3)
+        W = len(wraps)
+        wa, wb = np.array(w_a, dtype=int), np.array(w_b, dtype=int)
+        self._w_a, self._w_b = wa, wb
+        self._w_centre, self._w_side = np.array(w_centre, dtype=int), np.array(w_side, dtype=int)
+        self._w_body = np.array([bodies[w.body] for w in wraps], dtype=int)
+        self._w_rot = np.array([np.asarray(w.rotation, float) for w in wraps]).reshape(W, 3, 3)
+        self._w_radius = np.array([float(w.radius) for w in wraps])
+        # wraps grouped by surface and side site: one wrap() call each
+        self._groups = []
+        for kind in ("sphere", "cylinder"):
+            for sided in (True, False):
+                g = np.array([k for k, w in enumerate(wraps) if w.kind == kind and (w.side is not None) == sided],
+                             dtype=int)
+                if g.size:
+                    self._groups.append((kind, sided, g))
+        # straight pieces: every span's chord (used where it does not wrap), and for each
+        # wrap object the pieces from the first site to its first tangent point and from
+        # the second tangent point to the second site (used where it wraps)
+        span_wrap_a = np.array(span_wrap, dtype=int)
+        self._span_a, self._span_b = np.array(span_a, dtype=int), np.array(span_b, dtype=int)
+        self._span_wrap = np.where(span_wrap_a < 0, W, span_wrap_a)  # W: a column that never wraps
+        sb = np.concatenate([self._pt_body[self._span_a], self._pt_body[wa], self._w_body]).astype(int)
+        eb = np.concatenate([self._pt_body[self._span_b], self._w_body, self._pt_body[wb]]).astype(int)
+        piece_path = np.concatenate([np.array(span_path, dtype=int), self.wrap_path, self.wrap_path]).astype(int)
+        P = len(piece_path)
+        self._piece_gather = np.zeros((P, len(paths)))
+        self._piece_gather[np.arange(P), piece_path] = 1.0
+        self._wrap_gather = np.zeros((W, len(paths)))
+        self._wrap_gather[np.arange(W), self.wrap_path] = 1.0
+        # pieces between two bodies move the length (within one body they add nothing)
+        self._moving = np.flatnonzero(sb != eb)
+        self._mv_start, self._mv_end = sb[self._moving], eb[self._moving]
+        self._mv_gather = self._piece_gather[self._moving]
+
+    def evaluate(self, frames: BodyFrames, jacobian: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Lengths and Jacobians of the tendons at a batch of postures.
+
+        Parameters
+        ----------
+        frames : BodyFrames
+            The poses (and Jacobians) of every body that the tendons name.
+        jacobian : bool
+            Whether to compute the Jacobians.
+
+        Returns
+        -------
+        length : ndarray, shape (T, P)
+            The tendon lengths [m].
+        jac : ndarray, shape (T, P, n), or None
+            ``d length / d coordinates`` of each tendon (MuJoCo's ``ten_J``), ``None``
+            without ``jacobian``.
+        wrapped : ndarray of bool, shape (T, W)
+            For each wrap object (in the order of :attr:`wraps`), whether its span wraps.
+
+        Raises
+        ------
+        KeyError
+            For a body that ``frames`` lacks.
+        """
+        bi = np.array([frames.index[b] for b in self._bodies], dtype=int)
+        pb = bi[self._pt_body]
+        X = np.einsum("tpij,pj->tpi", frames.rotation[:, pb], self._pts) + frames.origin[:, pb]
+        T, W = X.shape[0], len(self.wraps)
+        wlen = np.full((T, W), -1.0)
+        T0, T1 = np.zeros((T, W, 3)), np.zeros((T, W, 3))
+        if W:
+            xmat = np.einsum("twij,wjk->twik", frames.rotation[:, bi[self._w_body]], self._w_rot)
+            xpos = X[:, self._w_centre]
+            for kind, sided, g in self._groups:
+                N = T * len(g)
+                side = X[:, self._w_side[g]].reshape(N, 3) if sided else None
+                wl, t0, t1 = wrap(X[:, self._w_a[g]].reshape(N, 3), X[:, self._w_b[g]].reshape(N, 3),
+                                  xpos[:, g].reshape(N, 3), xmat[:, g].reshape(N, 3, 3),
+                                  np.tile(self._w_radius[g], T), kind, side)
+                wlen[:, g] = wl.reshape(T, len(g))
+                T0[:, g], T1[:, g] = t0.reshape(T, len(g), 3), t1.reshape(T, len(g), 3)
+        on = wlen >= 0
+        Xa, Xb = X[:, self._w_a], X[:, self._w_b]
+        T0 = np.where(on[:, :, None], T0, Xa)
+        T1 = np.where(on[:, :, None], T1, Xb)
+        start = np.concatenate([X[:, self._span_a], Xa, T1], axis=1)
+        end = np.concatenate([X[:, self._span_b], T0, Xb], axis=1)
+        used = np.concatenate([~np.concatenate([on, np.zeros((T, 1), bool)], axis=1)[:, self._span_wrap], on, on],
+                              axis=1)
+        v = end - start
+        length = np.where(used, np.sqrt(_dot(v, v)), 0.0) @ self._piece_gather
+        length += np.where(on, wlen, 0.0) @ self._wrap_gather
+        J = None
+        if jacobian:
+            m = self._moving
+            u = _normalize(v[:, m])[0]
+            bs, be = bi[self._mv_start], bi[self._mv_end]
+            dJ = (_point_jacobian(frames.origin[:, be], frames.linear[:, be], frames.angular[:, be], end[:, m])
+                  - _point_jacobian(frames.origin[:, bs], frames.linear[:, bs], frames.angular[:, bs], start[:, m]))
+            g = np.where(used[:, m, None], np.einsum("tpi,tpin->tpn", u, dJ), 0.0)
+            J = np.einsum("tpn,pk->tkn", g, self._mv_gather)
+        return length, J, on
 
 
 def path_kinematics(
@@ -346,6 +519,8 @@ def path_kinematics(
     jacobian: bool = True,
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Length and Jacobian of a spatial tendon at a batch of postures (MuJoCo's ``mj_tendon``).
+
+    One tendon of :class:`SpatialTendons`.
 
     Parameters
     ----------
@@ -368,45 +543,5 @@ def path_kinematics(
     wrapped : ndarray of bool, shape (T, W)
         For each wrap object, whether the span wraps over it.
     """
-    if len(wraps) != len(sites) - 1:
-        raise ValueError(f"{len(sites)} sites need {len(sites) - 1} wrap entries, got {len(wraps)}")
-    X = [frames.point(b, p) for b, p in sites]
-    T = X[0].shape[0]
-    n = frames.linear.shape[-1]
-    L = np.zeros(T)
-    J = np.zeros((T, n)) if jacobian else None
-    states = []
-
-    def piece(a: np.ndarray, ba: str, b: np.ndarray, bb: str, rows: np.ndarray | None = None) -> None:
-        """A straight piece from a (on body ba) to b (on bb), where ``rows`` (all if None)."""
-        nonlocal L
-        v = b - a
-        length = np.sqrt(_dot(v, v))
-        L += length if rows is None else np.where(rows, length, 0.0)
-        if J is not None and ba != bb:
-            u = _normalize(v)[0]
-            dJ = frames.jacobian(bb, b) - frames.jacobian(ba, a)
-            g = np.einsum("ti,tin->tn", u, dJ)
-            J[:] += g if rows is None else np.where(rows[:, None], g, 0.0)
-
-    for k, w in enumerate(wraps):
-        (ba, _), (bb, _) = sites[k], sites[k + 1]
-        if w is None:
-            piece(X[k], ba, X[k + 1], bb)
-            continue
-        bg = frames.index[w.body]
-        xmat = np.einsum("tij,jk->tik", frames.rotation[:, bg], np.asarray(w.rotation, float))
-        xpos = frames.point(w.body, w.position)
-        side = None if w.side is None else frames.point(w.side[0], w.side[1])
-        wlen, t0, t1 = wrap(X[k], X[k + 1], xpos, xmat, w.radius, w.kind, side)
-        on = wlen >= 0
-        states.append(on)
-        piece(X[k], ba, X[k + 1], bb, ~on)
-        if on.any():
-            t0 = np.where(on[:, None], t0, X[k])
-            t1 = np.where(on[:, None], t1, X[k + 1])
-            piece(X[k], ba, t0, w.body, on)
-            L += np.where(on, wlen, 0.0)
-            piece(t1, w.body, X[k + 1], bb, on)
-    wrapped = np.column_stack(states) if states else np.zeros((T, 0), bool)
-    return L, J, wrapped
+    L, J, wrapped = SpatialTendons([(sites, wraps)]).evaluate(frames, jacobian)
+    return L[:, 0], None if J is None else J[:, 0], wrapped
