@@ -615,7 +615,7 @@ class Skeleton:
                 if jid == 0:
                     continue  # welded to the world: no motion
                 joint_origin[t, k] = oMi.translation
-                Jj[t, k] = pin.getJointJacobian(model, data, jid, ref)
+                Jj[t, k] = np.reshape(pin.getJointJacobian(model, data, jid, ref), (6, -1))
         r = origin - joint_origin
         Jl = Jj[:, :, :3] - np.cross(r[:, :, :, None], Jj[:, :, 3:], axis=2)
         if C is None:

@@ -8,7 +8,7 @@ import pytest
 import pmfc
 from pmfc.paths import MuscleGeometric, PolynomialPaths
 from pmfc.skeleton import BodySpec, Skeleton, SkeletonSpec
-from pmfc.wrapping import WrapObject, wrap
+from pmfc.wrapping import SpatialTendons, WrapObject, path_kinematics, wrap
 
 I3 = np.eye(3)
 
@@ -193,3 +193,55 @@ def test_geometric_model_file_round_trip_and_reduce(tmp_path):
     d["muscles"][0]["length"]["sites"][0]["body"] = "nowhere"
     with pytest.raises(pmfc.ModelFileError, match="nowhere"):
         pmfc.io.modelfile.model_from_dict(d)
+
+
+def test_wrap_takes_one_radius_per_row():
+    """Rows with different radii (one call) give what one call per radius gives."""
+    rng = np.random.default_rng(5)
+    N = 400
+    x0, x1 = rng.normal(size=(N, 3)) * 0.1, rng.normal(size=(N, 3)) * 0.1
+    side = rng.normal(size=(N, 3)) * 0.06  # some inside the geom: inside wraps too
+    r = rng.choice([0.02, 0.04, 0.07], size=N)
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))
+    xpos, xmat = np.zeros((N, 3)), np.repeat(R[None], N, axis=0)
+    for kind in ("sphere", "cylinder"):
+        for s in (None, side):
+            wl, t0, t1 = wrap(x0, x1, xpos, xmat, r, kind, s)
+            assert (wl > 0).any() and (wl < 0).any()
+            for radius in np.unique(r):
+                k = r == radius
+                w1, u0, u1 = wrap(x0[k], x1[k], xpos[k], xmat[k], float(radius), kind, None if s is None else s[k])
+                np.testing.assert_array_equal(wl[k], w1)
+                on = w1 >= 0
+                np.testing.assert_array_equal(t0[k][on], u0[on])
+                np.testing.assert_array_equal(t1[k][on], u1[on])
+
+
+def test_upper_limb_geometric_muscles_together_equal_each_alone():
+    """The batched evaluation of all geometric muscles equals path_kinematics muscle by muscle."""
+    model = pmfc.load_model("upper_limb")
+    paths = model.paths
+    assert isinstance(paths, PolynomialPaths)
+    geo = [j for j, p in enumerate(paths.polynomials) if isinstance(p, MuscleGeometric)]
+    assert len(geo) >= 10
+    rng = np.random.default_rng(11)
+    lo, hi = model.ranges[:, 0], model.ranges[:, 1]
+    Q = lo + (hi - lo) * rng.random((300, len(lo)))
+    L, A = model.muscle_lengths(Q), model.moment_arms(Q)
+    muscles = [paths.polynomials[j] for j in geo]
+    tendons = SpatialTendons([(m.sites, m.wraps) for m in muscles])
+    bodies = sorted(set().union(*(m.bodies() for m in muscles)))
+    frames = model.skeleton.body_frames(Q, bodies)
+    _, _, wrapped = tendons.evaluate(frames)
+    index = {c: i for i, c in enumerate(model.coordinates)}
+    for n, (j, m) in enumerate(zip(geo, muscles, strict=True)):
+        length, jac, on = path_kinematics(frames, m.sites, m.wraps)
+        np.testing.assert_allclose(L[:, j], m.gear * length, rtol=0, atol=1e-12)
+        crossed = [index[c] for c in m.coordinates]
+        np.testing.assert_allclose(A[:, crossed, j], -m.gear * jac[:, crossed], rtol=0, atol=1e-12)
+        others = np.setdiff1d(np.arange(len(index)), crossed)
+        assert np.all(A[:, others, j] == 0)
+        np.testing.assert_array_equal(wrapped[:, tendons.wrap_path == n], on)
+    # the postures exercise both sides of the wrapping decisions
+    assert wrapped.any(axis=0).sum() >= 10 and (~wrapped).any(axis=0).sum() >= 10
