@@ -161,14 +161,21 @@ def test_zero_and_saturated_targets_are_mostly_decided():
     assert 0 < verdicts.count("feasible") < verdicts.count("infeasible")  # both kinds were decided
 
 
-def test_a_plan_that_the_pattern_search_could_not_decide():
-    """A 50 x 7 case of the benchmark: 99,000 pattern nodes (131 s) before; now a box proof."""
+def _bench_problem():
+    """The model, device, 200 task torques and the generator of tests/benchmarks/bench_plan.py."""
     rng = np.random.default_rng(0)
     M, N, K = 7, 50, 8
     A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
     model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
     device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
     taus = [(rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T for _ in range(200)]
+    return model, device, taus, rng
+
+
+def test_a_plan_that_the_pattern_search_could_not_decide():
+    """A 50 x 7 case of the benchmark: 99,000 pattern nodes (131 s) before; now a box proof."""
+    model, device, taus, rng = _bench_problem()
+    M = 7
     jobs = []
     for t in taus[:12]:
         f0 = pmfc.estimate(model, np.zeros(M), t).forces
@@ -290,12 +297,8 @@ def test_random_planted_plans_are_never_called_infeasible():
 
 def _bench_trajectory_frame(frame, T=300):
     """Frame ``frame`` of the bounded-device trajectory of tests/benchmarks/bench_plan.py."""
-    rng = np.random.default_rng(0)
-    M, N, K = 7, 50, 8
-    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
-    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
-    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
-    taus = [(rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T for _ in range(2)]
+    model, device, taus, _ = _bench_problem()
+    M = 7
     s = np.linspace(0.0, 1.0, T)[:, None]
     Tau = (1 - s) * taus[0] + s * taus[1]
     f0 = pmfc.estimate(model, np.zeros((T, M)), Tau).forces
