@@ -7,6 +7,11 @@ Prints the median time of ``moment_arms`` and ``muscle_lengths`` for one random 
 ``Skeleton.body_frames`` and the batched geometric evaluation
 (``SpatialTendons.evaluate``) on their own. Postures are uniform in the model's ranges
 (seed 0). To compare with another checkout, run it with that checkout on ``PYTHONPATH``.
+
+Beside it, the straightforward alternative: MuJoCo itself computing the same moment
+arms (``pmfc.io.mujoco.Reference.moment_arms``: the MyoArm's kinematics, tendons and
+actuator moments per posture, projected onto the 7 coordinates), with the ratio; it
+needs the ``myo-sim`` extra and is left out without it.
 """
 
 from __future__ import annotations
@@ -47,14 +52,25 @@ def main() -> None:
     geo = [p for p in paths.polynomials if isinstance(p, MuscleGeometric)]
     bodies = sorted(set().union(*(g.bodies() for g in geo)))
     tendons = SpatialTendons([(g.sites, g.wraps) for g in geo])
+    try:
+        from pmfc.io import mujoco as pm
+
+        reference = pm.Reference(pm.myo_sim_model("myoarm_r"), model)
+    except ImportError:
+        reference = None
     for T, n in ((1, args.calls), (args.frames, 5)):
         Q = lo + (hi - lo) * rng.random((T, len(lo)))
         frames = model.skeleton.body_frames(Q, bodies)
+        t_arms = median_ms(lambda Q=Q: model.moment_arms(Q), n)
         print(f"{T} postures (median of {n} calls): "
-              f"moment_arms {median_ms(lambda Q=Q: model.moment_arms(Q), n):.3f} ms, "
+              f"moment_arms {t_arms:.3f} ms, "
               f"muscle_lengths {median_ms(lambda Q=Q: model.muscle_lengths(Q), n):.3f} ms, "
               f"body_frames {median_ms(lambda Q=Q: model.skeleton.body_frames(Q, bodies), n):.3f} ms, "
               f"geometric paths with Jacobians {median_ms(lambda frames=frames: tendons.evaluate(frames), n):.3f} ms")
+        if reference is not None:
+            t_mj = median_ms(lambda Q=Q: reference.moment_arms(Q), n)
+            print(f"  MuJoCo's own moment arms (Reference.moment_arms): {t_mj:.3f} ms; "
+                  f"pmfc is {t_mj / t_arms:.2f}x its speed")
 
 
 if __name__ == "__main__":
