@@ -1262,15 +1262,18 @@ def _plan_one(
         guess[list(pb.fixed)] = root[list(pb.fixed)]
         found = None
         if not exact:
-            for g in (guess, *guesses):
+            for n_guess, g in enumerate((guess, *guesses)):
                 if callable(g):
                     g = g()
                     if g is None:
                         continue
                     g = g.copy()
                     g[list(pb.fixed)] = root[list(pb.fixed)]
+                # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
+                # where a degenerate pattern must stay the plan it was; the nominal
+                # pattern of a cold start is only a guess (the searches below decide).
                 try:
-                    node = _solve_node(pb, g, stats)
+                    node = _solve_node(pb, g, stats, confirm=not (n_guess == 0 and warm is None))
                 except _NodeFailure:
                     node = None
                 if node is not None:
