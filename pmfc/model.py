@@ -171,6 +171,11 @@ class Model:
         self._paths = paths
         self.gravity = None if gravity is None else _readonly(gravity)
         self.skeleton_spec = skeleton
+        geo_skeleton = getattr(paths, "skeleton", None)
+        if geo_skeleton is not None and geo_skeleton.spec is not skeleton:
+            # the file writer and reduce() use the model's skeleton: it must be the paths'
+            raise ValueError("geometric muscle paths are evaluated on a skeleton: give the model that skeleton "
+                             "(skeleton= the paths' skeleton's spec)")
         self._skeleton: Skeleton | None = None
         self.metadata: dict[str, Any] = dict(metadata or {})
         self._muscle_index = {m: j for j, m in enumerate(self.muscles)}

@@ -158,9 +158,9 @@ class MuscleGeometric:
     is straight, or wraps over ``wraps[k]`` (a sphere or cylinder fixed in a body, with an
     optional side site) as a MuJoCo spatial tendon does (:func:`pmfc.wrapping.wrap`). The
     length is ``gear`` times the path's; moment arms are ``-gear`` times its Jacobian
-    (MuJoCo's ``ten_J``, through the skeleton's couplings), about the crossed coordinates
-    (zero about the others). It is evaluated on the skeleton of the
-    :class:`PolynomialPaths` that holds it.
+    (MuJoCo's ``ten_J``, through the skeleton's couplings), exactly ``-dL/dq`` about every
+    coordinate (``coordinates`` names those it depends on). It is evaluated on the skeleton
+    of the :class:`PolynomialPaths` that holds it.
 
     Attributes
     ----------
@@ -242,14 +242,11 @@ class PolynomialPaths:
                 if missing:
                     raise ValueError(f"muscle {j}'s path names bodies {missing} that the skeleton lacks")
             self._geo_bodies = sorted(set().union(*(self._geo(j).bodies() for j in self._geometric)))
-            self._geo_mask = np.zeros((len(self._geometric), len(self.coordinates)))
-            for n, j in enumerate(self._geometric):
-                self._geo_mask[n, [index[c] for c in self._geo(j).coordinates]] = 1.0
-            # all geometric paths evaluated together; moment arms -gear * ten_J about the
-            # crossed coordinates
+            # all geometric paths evaluated together; moment arms -gear * ten_J (exact about
+            # every coordinate: zero about those a path does not cross)
             self._tendons = SpatialTendons([(self._geo(j).sites, self._geo(j).wraps) for j in self._geometric])
             self._geo_gear = np.array([self._geo(j).gear for j in self._geometric])
-            self._geo_arm = -self._geo_gear[:, None] * self._geo_mask  # (G, M)
+            self._geo_arm = -self._geo_gear[:, None] * np.ones((1, len(self.coordinates)))  # (G, M)
         # One column per polynomial (a piece of a piecewise length is a column of its
         # own); a column counts where its split coordinate lies in [lo, hi). The
         # polynomials of a MuscleRegions length (pieces, radicands, switches) are

@@ -1,5 +1,9 @@
 """Spatial tendons wrapped over spheres and cylinders, evaluated as MuJoCo does.
 
+Ported from MuJoCo 3.17 and checked against it (``tests/test_mujoco_import.py``): where
+MuJoCo's versions differ (the test that a side site is inside, the inside wrap's Newton
+start), the behaviour is 3.17's, as noted below.
+
 A path is a chain of *sites* (points fixed in bodies); between two consecutive sites
 there may be a *wrap object*: a sphere or a cylinder (axis: the geom's local z) fixed in
 a body, with an optional *side site*. This is MuJoCo's spatial tendon, and the functions

@@ -293,7 +293,7 @@ def _mujoco_path(m, t):
 def test_wrapping_port_matches_mujoco_tendons(myoarm, upper_limb):
     """With MuJoCo's own body poses and Jacobians, pmfc.wrapping gives MuJoCo's ten_length and
     ten_J for every MyoArm muscle (spheres, cylinders, side sites, inside wraps)."""
-    from pmfc.wrapping import BodyFrames, path_kinematics
+    from pmfc.wrapping import BodyFrames, path_kinematics, wrap
 
     m = myoarm
     ref = pm.Reference(m, upper_limb)
@@ -327,8 +327,15 @@ def test_wrapping_port_matches_mujoco_tendons(myoarm, upper_limb):
         # tolerance (1e-6 on its equation); elsewhere the Jacobians agree to rounding
         np.testing.assert_allclose(J, TJ[:, t], atol=2e-8, err_msg=mu)
         wrapped += int(on.sum())
-        inside += sum(w is not None and w.side is not None and np.linalg.norm(w.side[1] - w.position) < w.radius
-                      for w in wraps)
+        # inside wraps that happened: MuJoCo's wrap length over the geom is 0 there
+        xs = [frames.point(b, p) for b, p in sites]
+        for span, w in enumerate(wraps):
+            if w is None or w.side is None:
+                continue
+            xmat = np.einsum("tij,jk->tik", frames.rotation[:, frames.index[w.body]], w.rotation)
+            wlen, _, _ = wrap(xs[span], xs[span + 1], frames.point(w.body, w.position), xmat, w.radius,
+                              w.kind, frames.point(*w.side))
+            inside += int(np.sum(wlen == 0.0))
     assert wrapped > 5000 and inside > 0
 
 
@@ -345,3 +352,15 @@ def test_toy_geometric_paths_are_mujocos(toy_path):
     np.testing.assert_allclose(model.moment_arms(Q), ref.moment_arms(Q), atol=1e-12)
     with pytest.raises(ValueError, match="geometric must be"):
         pm.load(toy_path, geometric="yes")
+
+
+def test_a_negative_gear_keeps_its_fit(tmp_path):
+    """A tendon whose actuator has a negative gear is not described geometrically: it keeps its fit."""
+    path = tmp_path / "neg.xml"
+    path.write_text(MJCF.replace('<muscle name="flexor" tendon="ta" force="300"/>',
+                                 '<muscle name="flexor" tendon="ta" force="300" gear="-1"/>'))
+    model = pm.load(path, coordinates=["shoulder", "elbow"], fixed={"finger": 0.7}, flip=["elbow"],
+                    hand="hand_site", world_rotation=R_YUP, samples=100, holdout=50, max_degree=4,
+                    geometric="all")
+    kinds = dict(zip(model.muscles, (p.__class__.__name__ for p in model.paths.polynomials), strict=True))
+    assert kinds["flexor"] != "MuscleGeometric" and kinds["extensor"] == "MuscleGeometric"

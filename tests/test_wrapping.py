@@ -165,6 +165,13 @@ def test_geometric_paths_need_their_skeleton():
     bad = MuscleGeometric(geo.coordinates, (("ground", np.zeros(3)), ("nowhere", np.zeros(3))), (None,))
     with pytest.raises(ValueError, match="lacks"):
         PolynomialPaths(("sh", "el"), [bad], skeleton=skel)
+    # the model's skeleton must be the one the paths are evaluated on (the file writer and
+    # reduce use the model's): none, or another, is an error
+    paths = PolynomialPaths(("sh", "el"), [geo], skeleton=skel)
+    other, _ = _arm()
+    for spec in (None, other.spec):
+        with pytest.raises(ValueError, match="give the model that skeleton"):
+            pmfc.Model("arm", ("sh", "el"), ["m"], [1e-4], paths, gravity=[0, -9.81, 0], skeleton=spec)
 
 
 def test_geometric_model_file_round_trip_and_reduce(tmp_path):
@@ -241,7 +248,8 @@ def test_upper_limb_geometric_muscles_together_equal_each_alone():
         crossed = [index[c] for c in m.coordinates]
         np.testing.assert_allclose(A[:, crossed, j], -m.gear * jac[:, crossed], rtol=0, atol=1e-12)
         others = np.setdiff1d(np.arange(len(index)), crossed)
-        assert np.all(A[:, others, j] == 0)
+        # about the coordinates it does not list, the exact Jacobian is zero (to rounding)
+        assert np.abs(A[:, others, j]).max(initial=0.0) <= 1e-12
         np.testing.assert_array_equal(wrapped[:, tendons.wrap_path == n], on)
     # the postures exercise both sides of the wrapping decisions
     assert wrapped.any(axis=0).sum() >= 10 and (~wrapped).any(axis=0).sum() >= 10

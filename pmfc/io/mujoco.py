@@ -649,6 +649,8 @@ def _geometric_path(mj: Any, m: Any, build: _SkeletonBuild, t: int, gear: float,
              for w in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t])]
     if len(items) < 2 or items[0][0] != site_t or items[-1][0] != site_t:
         return None
+    if gear <= 0.0:  # MuscleGeometric's gear is positive: such a tendon keeps its fit
+        return None
 
     def point(b: int, p: Any) -> tuple[str, np.ndarray]:
         return build.pmfc_body[b], (_inv(build.body_frames[b]) @ np.append(np.asarray(p, float), 1.0))[:3]
