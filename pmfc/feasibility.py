@@ -63,7 +63,8 @@ then feasible, and certifies the plan as usual. The verdict "infeasible" is a pr
 to the solvers' rounding: boxes are pruned on bounds above 1e-9 of the gap's scale, the
 vertex values of ``m`` come from points that make their ``s`` to 1e-11, and a box's
 balance (or an exact box's pattern LP) is called empty only on HiGHS's verdict for the
-feasibility LP with rows at unit size (1e-9). "undecided" (the box limit) hands the question back to the pattern search.
+feasibility LP with rows at unit size (1e-9). "undecided" (the box limit) hands the
+question back to the pattern search.
 """
 
 from __future__ import annotations
@@ -276,13 +277,12 @@ class _Search:
         sense = np.concatenate([np.zeros(n, dtype=ctypes.c_int), np.full(len(b), 5, dtype=ctypes.c_int)])
         if warm is not None:
             sense[:n] = warm
+        bupper, blower = np.concatenate([ub, b]), np.concatenate([lb, np.full(len(b), -1e30)])
         try:
-            x_, _, exitflag, info = daqp.solve(
-                P, q, A, np.concatenate([ub, b]), np.concatenate([lb, np.full(len(b), -1e30)]), sense)
-            if exitflag <= 0 and warm is not None:
+            x_, _, exitflag, info = daqp.solve(P, q, A, bupper, blower, sense)
+            if exitflag <= 0 and warm is not None:  # a cold start before Clarabel
                 sense[:n] = 0
-                x_, _, exitflag, info = daqp.solve(
-                    P, q, A, np.concatenate([ub, b]), np.concatenate([lb, np.full(len(b), -1e30)]), sense)
+                x_, _, exitflag, info = daqp.solve(P, q, A, bupper, blower, sense)
             if exitflag > 0:
                 lam = np.asarray(info["lam"])
                 found = (np.asarray(x_), lam[n:])
