@@ -94,8 +94,8 @@ def _add_import_mujoco(sub: Any) -> None:
         description=(
             "Import a MuJoCo model with pmfc.io.mujoco (needs the extra 'pmfc[mujoco]') and write it as a "
             "pmfc model file: hinge joints become coordinates, actuators with tendons muscles, and their "
-            "lengths and moment arms are fitted by polynomials. The held-out fit errors are printed and "
-            "stored in the file's metadata."
+            "lengths and moment arms are fitted by polynomials (or, with --geometric, kept as MuJoCo's exact "
+            "paths). The held-out fit errors are printed and stored in the file's metadata."
         ),
         epilog="example: pmfc import-mujoco arm.xml --coordinates shoulder,elbow --fixed finger=40 "
                "--hand hand_site -o arm.json",
@@ -114,6 +114,10 @@ def _add_import_mujoco(sub: Any) -> None:
     p.add_argument("--max-degree", type=int, metavar="D", help="largest polynomial degree tried (default 20)")
     p.add_argument("--samples", type=int, metavar="N", help="training postures per muscle group (default 1600)")
     p.add_argument("--holdout", type=int, metavar="N", help="held-out postures per muscle group (default 400)")
+    p.add_argument("--geometric", choices=("off", "misses", "all"),
+                   help="where to keep MuJoCo's exact tendon path (sites, spheres, cylinders) instead of a fitted "
+                        "length: nowhere (default), muscles whose fit misses a held-out moment arm by > 1 mm, or "
+                        "every muscle (slower to evaluate, exact)")
     p.set_defaults(func=_cmd_import_mujoco)
 
 
@@ -125,7 +129,7 @@ def _cmd_import_mujoco(args: argparse.Namespace) -> int:
     def names(text: str | None) -> list[str] | None:
         return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
 
-    kwargs: dict[str, Any] = {k: getattr(args, k) for k in ("name", "max_degree", "samples", "holdout")
+    kwargs: dict[str, Any] = {k: getattr(args, k) for k in ("name", "max_degree", "samples", "holdout", "geometric")
                               if getattr(args, k) is not None}
     for key in ("coordinates", "muscles", "flip"):
         if getattr(args, key) is not None:

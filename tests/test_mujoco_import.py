@@ -229,6 +229,14 @@ def test_import_mujoco_command(toy_path, tmp_path, capsys):
     assert model.metadata["held_joints"] == pytest.approx({"finger": np.radians(40.0)})
     assert main(["import-mujoco", str(toy_path), "--coordinates", "shouldr"]) == 1
     assert "unknown joints ['shouldr']" in capsys.readouterr().err
+    # --geometric all: every muscle is MuJoCo's exact path, as load(geometric="all") makes it
+    assert main(["import-mujoco", str(toy_path), "--coordinates", "shoulder,elbow", "--fixed", "finger=40",
+                 "--flip", "elbow", "--samples", "100", "--holdout", "50", "--max-degree", "4",
+                 "--geometric", "all", "-o", str(out)]) == 0
+    geo = pmfc.Model.from_file(out)
+    assert all(p.__class__.__name__ == "MuscleGeometric" for p in geo.paths.polynomials)
+    ref = pm.Reference(toy_path, geo)
+    np.testing.assert_allclose(geo.moment_arms(Q), ref.moment_arms(Q), atol=1e-12)
 
 
 def test_tendon_structure_matches_mujoco_wrapping(myoarm, upper_limb):
