@@ -296,7 +296,16 @@ def estimate(
     if not isinstance(model, Model):
         raise TypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
     Q, q_batch = model.check_posture(q)
-    A = model.paths.moment_arms(Q)  # (1 or T, M, N)
+    return _estimate_model(model, Q, q_batch, model.paths.moment_arms(Q), tau, exponent=exponent, solver=solver,
+                           tol=tol)
+
+
+def _estimate_model(model: Model, Q: np.ndarray, q_batch: bool, A: np.ndarray, tau: Any, *, exponent: float = 2.0,
+                    solver: str | None = None, tol: float = kkt.DEFAULT_TOL) -> Estimate:
+    """:func:`estimate` with the moment arms ``A`` (1 or T, M, N) at the checked postures ``Q`` given.
+
+    For a re-solve at a posture whose moment arms are already known (a plan's check).
+    """
     return _estimate(
         A, tau, q=Q, q_batch=q_batch, pcsa=model.pcsa, fmax=model.fmax,
         specific_tension=model.specific_tension, muscles=model.muscles,

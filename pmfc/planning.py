@@ -76,7 +76,7 @@ from scipy.optimize import linprog
 from . import feasibility, kkt
 from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
 from .errors import CertificationError, UnknownMuscleError
-from .estimation import Estimate, estimate
+from .estimation import Estimate, _estimate_model, estimate
 from .model import Model, as_frames
 from .targets import resolve_targets
 
@@ -332,7 +332,10 @@ class Plan:
         """
         if self._model is None or self._torque_set is None:
             raise ValueError("this plan carries no model to verify against")
-        return self._compare(estimate(self._model, self.q, self.tau_human))
+        # the estimator at the plan's posture, with the moment arms its nominal state used there
+        Q, _ = self._model.check_posture(self.q)
+        A = np.asarray(self.nominal.moment_arms)[None]
+        return self._compare(_estimate_model(self._model, Q, False, A, self.tau_human))
 
     def _compare(self, est: Estimate) -> Verification:
         """The verification against ``est``, the estimate of ``tau_human`` (one frame)."""
@@ -1534,7 +1537,9 @@ def _verify_batch(model: Model, plans: list[Plan]) -> None:
     todo = [p for p in plans if "verification" in p.certificate and p.certificate["verification"] is None]
     if not todo:
         return
-    est = estimate(model, np.array([p.q for p in todo]), np.array([p.tau_human for p in todo]))
+    Q, _ = model.check_posture(np.array([p.q for p in todo]))
+    A = np.array([p.nominal.moment_arms for p in todo])  # the postures' moment arms, as planned with
+    est = _estimate_model(model, Q, True, A, np.array([p.tau_human for p in todo]))
     for k, p in enumerate(todo):
         try:
             _record_verification(p, p._compare(est.frame(k)))
