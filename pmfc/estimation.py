@@ -301,15 +301,17 @@ def estimate(
 
 
 def _estimate_model(model: Model, Q: np.ndarray, q_batch: bool, A: np.ndarray, tau: Any, *, exponent: float = 2.0,
-                    solver: str | None = None, tol: float = kkt.DEFAULT_TOL) -> Estimate:
+                    solver: str | None = None, tol: float = kkt.DEFAULT_TOL,
+                    eta0: np.ndarray | None = None) -> Estimate:
     """:func:`estimate` with the moment arms ``A`` (1 or T, M, N) at the checked postures ``Q`` given.
 
-    For a re-solve at a posture whose moment arms are already known (a plan's check).
+    For a re-solve at a posture whose moment arms are already known (a plan's check);
+    ``eta0`` (T, M) starts the Newton method (see :func:`_estimate`).
     """
     return _estimate(
         A, tau, q=Q, q_batch=q_batch, pcsa=model.pcsa, fmax=model.fmax,
         specific_tension=model.specific_tension, muscles=model.muscles,
-        coordinates=model.coordinates, exponent=exponent, solver=solver, tol=tol,
+        coordinates=model.coordinates, exponent=exponent, solver=solver, tol=tol, eta0=eta0,
     )
 
 
@@ -384,9 +386,13 @@ def estimate_from_arrays(
 def _estimate(
     A: np.ndarray, tau: Any, *, q: np.ndarray, q_batch: bool, pcsa: np.ndarray, fmax: np.ndarray,
     specific_tension: float, muscles: tuple[str, ...], coordinates: tuple[str, ...],
-    exponent: float, solver: str | None, tol: float,
+    exponent: float, solver: str | None, tol: float, eta0: np.ndarray | None = None,
 ) -> Estimate:
-    """Solve, certify and package; ``A`` has shape (1 or T, M, N)."""
+    """Solve, certify and package; ``A`` has shape (1 or T, M, N).
+
+    ``eta0`` (T, M) [N/m²], optional, starts the Newton method at these joint multipliers
+    (a re-solve near a known answer); the answer is certified the same way.
+    """
     r = float(exponent)
     if not np.isfinite(r) or r <= 1.0:
         raise ValueError(f"exponent must be a finite number > 1, got {exponent}")
@@ -450,7 +456,11 @@ def _estimate(
     for name in _fallbacks(first, r):
         if todo.size == 0:
             break
-        a_t, nu_t, _ = get_solver(name, r)(B_of(todo), Tau[todo], c, r)
+        if name == "newton" and eta0 is not None and np.all(np.isfinite(np.asarray(eta0, float)[todo])):
+            nu0 = 2.0 * np.asarray(eta0, float)[todo] / specific_tension ** r
+            a_t, nu_t, _, _ = solve_newton(B_of(todo), Tau[todo], c, r, nu0=nu0, cap=cap[todo])
+        else:
+            a_t, nu_t, _ = get_solver(name, r)(B_of(todo), Tau[todo], c, r)
         todo = accept(todo, a_t, nu_t, name)
         if todo.size and not checked_capacity:
             checked_capacity = True

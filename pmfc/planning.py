@@ -332,10 +332,13 @@ class Plan:
         """
         if self._model is None or self._torque_set is None:
             raise ValueError("this plan carries no model to verify against")
-        # the estimator at the plan's posture, with the moment arms its nominal state used there
+        # The estimator at the plan's posture, with the moment arms its nominal state used
+        # there, its Newton method started at the plan's multipliers: whatever the start,
+        # its answer is the wearer's optimum for tau_human, certified by its KKT residuals.
         Q, _ = self._model.check_posture(self.q)
         A = np.asarray(self.nominal.moment_arms)[None]
-        return self._compare(_estimate_model(self._model, Q, False, A, self.tau_human))
+        est = _estimate_model(self._model, Q, False, A, self.tau_human, eta0=np.asarray(self.eta)[None])
+        return self._compare(est)
 
     def _compare(self, est: Estimate) -> Verification:
         """The verification against ``est``, the estimate of ``tau_human`` (one frame)."""
@@ -1539,7 +1542,8 @@ def _verify_batch(model: Model, plans: list[Plan]) -> None:
         return
     Q, _ = model.check_posture(np.array([p.q for p in todo]))
     A = np.array([p.nominal.moment_arms for p in todo])  # the postures' moment arms, as planned with
-    est = _estimate_model(model, Q, True, A, np.array([p.tau_human for p in todo]))
+    est = _estimate_model(model, Q, True, A, np.array([p.tau_human for p in todo]),
+                          eta0=np.array([p.eta for p in todo]))
     for k, p in enumerate(todo):
         try:
             _record_verification(p, p._compare(est.frame(k)))

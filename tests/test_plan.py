@@ -299,3 +299,24 @@ def test_rate_of_change_plot_renders(tmp_path):
     out = tmp_path / "fig7.png"
     rate_of_change(p).figure.savefig(out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 5000
+
+
+def test_the_resolve_check_does_not_depend_on_its_start():
+    """Plan.verify re-solves from the plan's multipliers: a wrong plan fails, any start passes a right one."""
+    import dataclasses
+
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    p = pmfc.plan(model, q, tau, {"BIClong": 0.5, "TRIlat": 1.3})
+    assert p.verify().ok
+    # forces off the wearer's optimum for tau_human: caught
+    j = int(np.argmax(np.where(np.isin(model.muscles, ["BIClong", "TRIlat"]), 0.0, p.forces)))
+    assert p.forces[j] > 10.0
+    forces = p.forces.copy()
+    forces[j] *= 1.01
+    assert not dataclasses.replace(p, forces=forces).verify().ok
+    # another start (zero, or far off) reaches the same certified answer
+    for eta in (np.zeros_like(p.eta), -3.0 * p.eta, p.eta + 1e9):
+        v = dataclasses.replace(p, eta=eta).verify()
+        assert v.ok and v.forces_error <= 1e-9
