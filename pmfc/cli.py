@@ -116,7 +116,7 @@ def _add_import_mujoco(sub: Any) -> None:
     p.add_argument("--holdout", type=int, metavar="N", help="held-out postures per muscle group (default 400)")
     p.add_argument("--geometric", choices=("off", "misses", "all"),
                    help="where to keep MuJoCo's exact tendon path (sites, spheres, cylinders) instead of a fitted "
-                        "length: nowhere (default), muscles whose fit misses a held-out moment arm by > 1 mm, or "
+                        "length: nowhere, muscles whose fit misses a held-out moment arm by > 1 mm (default), or "
                         "every muscle (slower to evaluate, exact)")
     p.set_defaults(func=_cmd_import_mujoco)
 

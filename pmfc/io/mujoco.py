@@ -24,9 +24,11 @@ Python package (the pip extra ``pmfc[mujoco]``) and builds a :class:`pmfc.Model`
   spatial tendon's own structure is used too (``structured``): the squared lengths of
   its spans and the quantities whose signs decide how MuJoCo wraps each span over a
   sphere or cylinder (a port of the decisions of MuJoCo's ``mju_wrap``) give a
-  :class:`~pmfc.paths.MuscleRegions` length, kept where it is better. (MuJoCo's
-  ``actuator_moment`` is ``+dL/dq``, the opposite sign of
-  pmfc's moment arm.)
+  :class:`~pmfc.paths.MuscleRegions` length, kept where it is better. A muscle whose fit
+  still misses 1 mm keeps the tendon's exact path (``geometric="misses"``, the default:
+  :class:`~pmfc.paths.MuscleGeometric`, MuJoCo's wrapping evaluated on the pmfc skeleton
+  by :mod:`pmfc.wrapping`). (MuJoCo's ``actuator_moment`` is ``+dL/dq``, the opposite
+  sign of pmfc's moment arm.)
 * **Skeleton**: the compiled model's bodies, joint axes and anchors, inertial data
   (MuJoCo's, so inertias computed from meshes are included) and sites as markers, in
   pmfc's frame convention (:mod:`pmfc.skeleton`), with the model's gravity;
@@ -891,7 +893,7 @@ def load(
     jump_tol: float | None = 0.5e-3,
     separable: bool = True,
     structured: bool = True,
-    geometric: str = "off",
+    geometric: str = "misses",
     specific_tension: float = SPECIFIC_TENSION,
     seed: int = 0,
 ) -> Model:
@@ -965,9 +967,11 @@ def load(
     geometric : {"off", "misses", "all"}
         Where to use the tendon's exact path instead of a fitted length
         (:class:`pmfc.paths.MuscleGeometric`, evaluated on the pmfc skeleton as MuJoCo
-        does): nowhere, for muscles whose fitted length misses a held-out moment arm by
-        more than 1 mm, or for every muscle. Only tendons of sites with spheres and
-        cylinders between sites are described; others keep the fit.
+        does): nowhere, for muscles whose fitted length (polynomial, or regions with
+        ``structured``) misses a held-out moment arm by more than 1 mm (the default: exact
+        where a fit is not, at a higher cost per evaluation), or for every muscle. Only
+        tendons of sites with spheres and cylinders between sites are described; others
+        keep the fit.
     specific_tension : float
         ``eps`` [N/m²]: ``pcsa = fmax / eps``.
 
