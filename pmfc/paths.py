@@ -246,7 +246,6 @@ class PolynomialPaths:
             # every coordinate: zero about those a path does not cross)
             self._tendons = SpatialTendons([(self._geo(j).sites, self._geo(j).wraps) for j in self._geometric])
             self._geo_gear = np.array([self._geo(j).gear for j in self._geometric])
-            self._geo_arm = -self._geo_gear[:, None] * np.ones((1, len(self.coordinates)))  # (G, M)
         # One column per polynomial (a piece of a piecewise length is a column of its
         # own); a column counts where its split coordinate lies in [lo, hi). The
         # polynomials of a MuscleRegions length (pieces, radicands, switches) are
@@ -331,7 +330,7 @@ class PolynomialPaths:
         assert self.skeleton is not None
         frames = self.skeleton.body_frames(Q, self._geo_bodies)
         length, J, _ = self._tendons.evaluate(frames, jacobian)
-        A = None if J is None else (J * self._geo_arm).transpose(0, 2, 1)
+        A = None if J is None else (-self._geo_gear[:, None] * J).transpose(0, 2, 1)
         return length * self._geo_gear, A
 
     def _values(self, Q: np.ndarray) -> np.ndarray:

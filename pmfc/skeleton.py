@@ -284,13 +284,25 @@ class Skeleton:
 
     def _pin_vector(self, x: np.ndarray) -> np.ndarray:
         """Pinocchio configuration of a posture (dependent coordinates from their functions)."""
-        out = np.zeros(self.model.nq)
         if not self.coupled:
+            out = np.zeros(self.model.nq)
             out[self._perm] = x
             return out
+        return self._pin_vectors(np.asarray(x, float)[None])[0]
+
+    def _pin_vectors(self, Q: np.ndarray) -> np.ndarray:
+        """Pinocchio configurations (T, nq) of postures ``Q`` (T, M) [rad], the joint functions vectorised."""
+        X = np.zeros((len(Q), self.model.nq))
         for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
-            out[jq] = x[k] if f is None else float(f.evaluate(x[k]))
-        return out
+            X[:, jq] = Q[:, k] if f is None else f.evaluate(Q[:, k])
+        return X
+
+    def _coupling_matrices(self, Q: np.ndarray) -> np.ndarray:
+        """:meth:`coupling_matrix` of postures ``Q`` (T, M) [rad] at once: (T, nv, M)."""
+        C = np.zeros((len(Q), self.model.nv, len(self.coordinates)))
+        for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
+            C[:, jq, k] = 1.0 if f is None else f.evaluate(Q[:, k], 1)
+        return C
 
     def coupling_matrix(self, q: np.ndarray) -> np.ndarray:
         """``C = d q_all / d q`` for one posture: Pinocchio velocities per model coordinate speed.
@@ -306,10 +318,7 @@ class Skeleton:
             Column ``i`` holds the Pinocchio joint speeds [rad/s] that a unit speed of
             model coordinate ``i`` gives (one 1 per column without couplings).
         """
-        C = np.zeros((self.model.nv, len(self.coordinates)))
-        for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
-            C[jq, k] = 1.0 if f is None else float(f.evaluate(q[k], 1))
-        return C
+        return self._coupling_matrices(np.asarray(q, float)[None])[0]
 
     def _bias_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """``(d²phi/dq²) qd²``: the Pinocchio accelerations of the couplings at zero ``qdd``."""
@@ -591,19 +600,15 @@ class Skeleton:
         Q = np.atleast_2d(np.asarray(Q, float))
         bodies = list(bodies)
         where = [self._where[b] for b in bodies]
-        T, B, M = len(Q), len(bodies), len(self.coordinates)
+        T, B = len(Q), len(bodies)
         nv = self.model.nv
         R, origin = np.empty((T, B, 3, 3)), np.empty((T, B, 3))
         joint_origin = np.zeros((T, B, 3))
         Jj = np.zeros((T, B, 6, nv))  # world-aligned joint Jacobians (zero for the world)
         # the joint configurations and couplings of all postures at once (the functions
         # are vectorised); Pinocchio per posture; the algebra on the Jacobians batched
-        X = np.zeros((T, self.model.nq))
-        C = np.zeros((T, nv, M)) if self.coupled else None
-        for jq, k, f in zip(self._jq, self._jk, self._jf, strict=True):
-            X[:, jq] = Q[:, k] if f is None else f.evaluate(Q[:, k])
-            if C is not None:
-                C[:, jq, k] = 1.0 if f is None else f.evaluate(Q[:, k], 1)
+        X = self._pin_vectors(Q)
+        C = self._coupling_matrices(Q) if self.coupled else None
         ref = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         data, model = self.data, self.model
         for t in range(T):
