@@ -965,18 +965,19 @@ def _fit_values(
     center, scale = (lo + hi) / 2, (hi - lo) / 2
     X, Xh = (Q - center) / scale, (Qh - center) / scale
     fits: list[tuple[float, float, int, np.ndarray, np.ndarray]] = []
-    for d in range(max_degree % 4 or 4, max_degree + 1, 4):
+
+    def fit(d: int) -> None:
         E = total_degree_exponents(len(names), d)
-        if 2 * len(E) > len(v):
-            break
         coef = _lstsq(design_matrices(X, E, scale)[0], v)
         ph = design_matrices(Xh, E, scale)[0] @ coef
         fits.append((float(np.mean((ph >= 0) != (vh >= 0))), float(np.sqrt(np.mean((ph - vh) ** 2))), d, E, coef))
-    if not fits:
-        E = total_degree_exponents(len(names), 1)
-        coef = _lstsq(design_matrices(X, E, scale)[0], v)
-        ph = design_matrices(Xh, E, scale)[0] @ coef
-        fits.append((float(np.mean((ph >= 0) != (vh >= 0))), float(np.sqrt(np.mean((ph - vh) ** 2))), 1, E, coef))
+
+    for d in range(max_degree % 4 or 4, max_degree + 1, 4):
+        if 2 * len(total_degree_exponents(len(names), d)) > len(v):
+            break
+        fit(d)
+    if not fits:  # too few postures for degree 4: a linear one
+        fit(1)
     least = min(f[0] for f in fits)
     wrong, rms, d, E, coef = next(f for f in fits if f[0] <= least + 1e-3)
     return MusclePolynomial(tuple(names), center, scale, E, coef), d, rms, wrong
