@@ -73,11 +73,8 @@ class KKTReport:
 
     def worst(self) -> np.ndarray:
         """Largest residual (per frame for a batch)."""
-        return np.max(
-            np.stack([np.asarray(x, float) for x in (
-                self.primal, self.bounds, self.stationarity, self.dual, self.complementarity)]),
-            axis=0,
-        )
+        return np.maximum.reduce([np.asarray(x, float) for x in (
+            self.primal, self.bounds, self.stationarity, self.dual, self.complementarity)])
 
     @property
     def ok(self) -> bool:
@@ -185,8 +182,8 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
         cap = np.abs(B).sum(axis=-1)
         cap = np.where(cap > 0, cap, 1.0)
     res = (a @ B.T if shared else np.einsum("tmn,tn->tm", B, a)) - tau
-    primal = np.max(np.abs(res) / cap, axis=1)
-    bounds = np.max(np.maximum(0.0, np.maximum(-a, a - 1.0)), axis=1)
+    primal = (np.abs(res) / cap).max(axis=1)
+    bounds = np.maximum(-a, a - 1.0).max(axis=1).clip(0.0)
     g = gradient(a, c, r)
     s = nu @ B if shared else np.einsum("tmn,tm->tn", B, nu)
     rc = r * c
@@ -195,11 +192,11 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
     lo = a <= active_tol
     up = (a >= 1.0 - active_tol) & ~lo
     free = ~lo & ~up
-    stationarity = np.max(np.where(free, np.abs(a - a_hat), 0.0), axis=1)
-    dual = np.max(np.where(lo, a_hat, np.where(up, np.maximum(0.0, 1.0 - a_hat), 0.0)), axis=1)
-    mu_lo = np.where(lo, np.maximum(0.0, -s) / rc, 0.0)
-    mu_up = np.where(up, np.maximum(0.0, s - g) / rc, 0.0)
-    comp = np.max(mu_lo * np.abs(a) + mu_up * np.abs(1.0 - a), axis=1)
+    stationarity = (np.abs(a - a_hat) * free).max(axis=1)
+    dual = np.maximum(a_hat * lo, (1.0 - a_hat).clip(0.0) * up).max(axis=1)
+    mu_lo = (-s).clip(0.0) * lo / rc
+    mu_up = (s - g).clip(0.0) * up / rc
+    comp = (mu_lo * np.abs(a) + mu_up * np.abs(1.0 - a)).max(axis=1)
     state = np.zeros(a.shape, dtype=np.int8)
     state[lo] = ZERO
     state[up] = SATURATED

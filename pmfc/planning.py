@@ -60,6 +60,7 @@ verdict).
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import os
 import sys
@@ -68,6 +69,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import daqp
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
@@ -424,8 +426,20 @@ class _Node:
     y: np.ndarray
     a: np.ndarray
     p: np.ndarray
-    states: np.ndarray | None = None  # the node's states, when DAQP solved it (with ``kkt``)
-    kkt: dict[str, float] | None = None  # DAQP's primal and dual residuals and duality gap
+    states: np.ndarray | None = None  # the node's states, when DAQP solved it (with ``solution``)
+    solution: Any = None  # DAQP's qpsolvers.Solution (its residuals: ``kkt``)
+
+    @functools.cached_property
+    def kkt(self) -> dict[str, float] | None:
+        """DAQP's primal and dual residuals and duality gap; None without DAQP's answer."""
+        sol = self.solution
+        if sol is None:
+            return None
+        try:
+            return {"primal": float(sol.primal_residual()), "dual": float(sol.dual_residual()),
+                    "gap": float(sol.duality_gap())}
+        except Exception:  # noqa: BLE001 - a solution without duals: re-solved if needed
+            return None
 
 
 def _target_state(alpha: float) -> int:
@@ -529,14 +543,13 @@ class _NodeFailure(CertificationError):
 
 def _violation(problem: Any, x: np.ndarray) -> float:
     """Largest violation of a node's constraints at ``x``, each row scaled by its largest entry."""
-    worst = float(np.max(np.maximum(problem.lb - x, 0.0), initial=0.0))
-    worst = max(worst, float(np.max(np.maximum(x - problem.ub, 0.0), initial=0.0)))
+    worst = max(0.0, float((problem.lb - x).max(initial=0.0)), float((x - problem.ub).max(initial=0.0)))
     for M, v, eq in ((problem.A, problem.b, True), (problem.G, problem.h, False)):
         if M is None or M.shape[0] == 0:
             continue
         r = M @ x - v
-        r = np.abs(r) if eq else np.maximum(r, 0.0)
-        worst = max(worst, float(np.max(r / np.maximum(np.abs(M).max(axis=1, initial=0.0), 1.0), initial=0.0)))
+        r = np.abs(r) if eq else r
+        worst = max(worst, float((r / np.abs(M).max(axis=1, initial=1.0)).max(initial=0.0)))
     return worst
 
 
@@ -585,10 +598,7 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = T
             return None
         value = float(0.5 * zc @ problem.P @ zc + problem.q @ zc + const)
         return _Node(value, zc[:D], a_const + L @ zc, zc[len(zc) - K:])
-    try:
-        sol = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
-    except Exception:  # noqa: BLE001 - a backend failure is decided by the LP below
-        sol = None
+    sol = _daqp(problem)
     if sol is not None and sol.found and sol.x is not None and _violation(problem, sol.x) > 1e-10:
         sol = None  # an answer off its own constraints is no answer: ask HiGHS
     by_daqp = sol is not None and sol.found and sol.x is not None
@@ -634,14 +644,44 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = T
             stats["inexact_nodes"] = stats.get("inexact_nodes", 0) + 1
     z: np.ndarray = np.asarray(sol.x)
     value = float(0.5 * z @ problem.P @ z + problem.q @ z + const)
-    kkt = None  # DAQP's own residuals only (a fallback's are re-measured by _pattern_kkt)
-    if by_daqp:
-        try:
-            kkt = {"primal": float(sol.primal_residual()), "dual": float(sol.dual_residual()),
-                   "gap": float(sol.duality_gap())}
-        except Exception:  # noqa: BLE001 - a fallback's solution without duals: re-solved if needed
-            kkt = None
-    return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0), states.copy(), kkt)
+    # DAQP's own residuals only (a fallback's are re-measured by _pattern_kkt).
+    return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0), states.copy(),
+                 sol if by_daqp else None)
+
+
+#: DAQP's settings for node QPs (a test may ask for a tighter dual tolerance here).
+_DAQP_OPTIONS: dict[str, float] = {"primal_tol": 1e-11}
+
+
+def _daqp(problem: Any) -> Any:
+    """DAQP's solution of a node QP (a ``qpsolvers.Solution``), or None where DAQP raised.
+
+    DAQP is called directly on the form qpsolvers would give it (bound rows, then the
+    inequalities, then the equalities), without qpsolvers' per-call checks and copies,
+    with :data:`_DAQP_OPTIONS`.
+    """
+    P, q, G, h, A, b, lb, ub = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b, problem.lb, problem.ub
+    n, mi, me = q.size, 0 if G is None else G.shape[0], 0 if A is None else A.shape[0]
+    Atot = np.empty((mi + me, n))
+    if mi:
+        Atot[:mi] = G
+    if me:
+        Atot[mi:] = A
+    bupper = np.concatenate([ub, h if mi else np.zeros(0), b if me else np.zeros(0)])
+    blower = np.concatenate([lb, np.full(mi + me, -1e30)])
+    sense = np.zeros(n + mi + me, dtype=ctypes.c_int)
+    sense[n + mi:] = 5
+    try:
+        x, obj, exitflag, info = daqp.solve(P, q, Atot, bupper, blower, sense, **_DAQP_OPTIONS)
+    except Exception:  # noqa: BLE001 - a backend failure is decided by the LP
+        return None
+    sol = qpsolvers.Solution(problem)
+    sol.found = exitflag > 0
+    if sol.found:
+        lam = np.asarray(info["lam"])
+        sol.x, sol.obj = np.asarray(x), obj
+        sol.z_box, sol.z, sol.y = lam[:n], lam[n:n + mi], lam[n + mi:]
+    return sol
 
 
 def _socp_data(problem: Any, pb: _Problem) -> tuple[Any, np.ndarray, Any, np.ndarray, list[Any], int]:
@@ -789,11 +829,8 @@ def _pattern_kkt(pb: _Problem, pattern: np.ndarray, node: _Node | None = None) -
             return nan
         return {"primal": float(sol.r_prim), "dual": float(sol.r_dual),
                 "gap": float(abs(sol.obj_val - sol.obj_val_dual))}
-    try:
-        sol = qpsolvers.solve_problem(problem, solver="daqp", primal_tol=1e-11)
-    except Exception:  # noqa: BLE001 - reported as not available
-        return nan
-    if not sol.found or sol.x is None:
+    sol = _daqp(problem)
+    if sol is None or not sol.found or sol.x is None:
         return nan
     return {"primal": float(sol.primal_residual()), "dual": float(sol.dual_residual()),
             "gap": float(sol.duality_gap())}
@@ -912,9 +949,12 @@ def _local_improve(pb: _Problem, pattern: np.ndarray, node: _Node, stats: dict,
             elif s in (ZERO, SAT) and abs(h[k] - (0.0 if s == ZERO else 1.0)) <= _TOL:
                 moves.append((k, FREE))
         improved = False
-        for k, s in moves:
+        # All the moves at once first (one QP for what single moves take in turn), then each.
+        tries = ([moves] if len(moves) > 1 else []) + [[m] for m in moves]
+        for group in tries:
             trial = pattern.copy()
-            trial[k] = s
+            for k, s in group:
+                trial[k] = s
             try:
                 cand = _solve_node(pb, trial, stats, confirm=False)
             except _NodeFailure:  # a move we cannot evaluate is a move not taken
@@ -1452,9 +1492,23 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         if K:
             x_node = x
             r = tau - B @ a
-            if not (x_node.shape == ts.lower.shape and np.all(x_node >= ts.lower) and np.all(x_node <= ts.upper)
-                    and np.abs(ts.E @ x_node - r).max(initial=0.0) <= 1e-12 * (1.0 + np.abs(r).max(initial=0.0))):
-                x = _bounded_lsq(ts.E, r, ts.lower, ts.upper)
+
+            def balances(xx: np.ndarray) -> bool:
+                return bool(xx.shape == ts.lower.shape and np.all(xx >= ts.lower) and np.all(xx <= ts.upper)
+                            and np.abs(ts.E @ xx - r).max(initial=0.0) <= 1e-12 * (1.0 + np.abs(r).max(initial=0.0)))
+
+            if not balances(x_node):
+                # The node's forces polished: its bounds kept, the least change of the others
+                # that balances; bounded least squares where that leaves the box.
+                x = x_node
+                if x.shape == ts.lower.shape:
+                    near = 1e-9 * np.maximum(1.0, np.abs(x))
+                    x = np.where(x <= ts.lower + near, ts.lower, np.where(x >= ts.upper - near, ts.upper, x))
+                    inside = (x > ts.lower) & (x < ts.upper)
+                    if inside.any():
+                        x[inside] += np.linalg.lstsq(ts.E[:, inside], r - ts.E @ x, rcond=None)[0]
+                if not balances(x):
+                    x = _bounded_lsq(ts.E, r, ts.lower, ts.upper)
             if hand_norm is not None and np.linalg.norm(x[n_device:]) > hand_norm:
                 # The box solution left the ball: keep the node's hand force, balance with the device.
                 F = x_node[n_device:]

@@ -78,7 +78,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import qpsolvers
 from scipy.optimize import linprog
 
 from . import planning as _pl
@@ -470,10 +469,7 @@ class _Task:
         prob = _pl._node_qp(pb, pattern)[0]
         if prob.P.shape[0] == 0:
             return np.zeros(0) if _pl._violation(prob, np.zeros(0)) <= 1e-10 else None
-        try:
-            sol = qpsolvers.solve_problem(prob, solver="daqp", primal_tol=1e-11)
-        except Exception:  # noqa: BLE001 - the planner's own search decides then
-            return None
+        sol = _pl._daqp(prob)  # None where DAQP raised: the planner's own search decides then
         if sol is None or not sol.found or sol.x is None or _pl._violation(prob, sol.x) > 1e-10:
             return None
         return np.asarray(sol.x)
@@ -503,10 +499,7 @@ class _Task:
                 if _pl._violation(prob, np.zeros(0)) <= 1e-10:
                     node = _pl._Node(0.0, np.zeros(0), _pl._node_qp(pb, st)[1].copy(), np.zeros(0))
             else:
-                try:
-                    sol = qpsolvers.solve_problem(prob, solver="daqp", primal_tol=1e-11)
-                except Exception:  # noqa: BLE001 - decided by the LP below
-                    sol = None
+                sol = _pl._daqp(prob)  # None where DAQP raised: decided by the LP below
                 if sol is not None and sol.found and sol.x is not None and _pl._violation(prob, sol.x) <= 1e-10:
                     _, a_const, L, _ = _pl._node_qp(pb, st)
                     D, _, K = pb.sizes

@@ -203,6 +203,33 @@ def test_degenerate_dual_converges():
                                    atol=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_single_frame_newton_gives_the_batched_answers(seed):
+    # One frame with r = 2 runs an unbatched copy of the iteration (speed); it must give
+    # the batched one's answers. Loads up to beyond the capacity, cold and warm starts,
+    # and the kink step (no free muscle at the start).
+    from pmfc.solvers.newton import solve_newton
+
+    rng = np.random.default_rng(seed)
+    M, N = int(rng.integers(1, 5)), int(rng.integers(3, 12))
+    B = rng.normal(0, 1.0, (M, N)) * (rng.uniform(size=(M, N)) < 0.7)
+    c = rng.uniform(0.2, 3.0, N)
+    for load in (1e-6, 0.3, 0.9, 1.5):
+        tau = B @ (load * rng.uniform(0, 1, N))
+        starts = [None, rng.normal(0, 1, M), np.full(M, -1e3)]  # the last: every muscle at zero
+        for nu0 in starts:
+            one = solve_newton(B, tau[None], c, nu0=None if nu0 is None else nu0[None])
+            two = solve_newton(B, np.stack([tau, tau]), c, nu0=None if nu0 is None else np.stack([nu0, nu0]))
+            assert one[2][0] == two[2][0], (load, nu0)
+            if one[2][0]:  # (beyond the capacity neither converges)
+                # Rounding (dot against einsum) may tip a line search on a flat stretch, so
+                # the paths, not the answers, may differ; multipliers only along directions
+                # no free muscle sees: certified alike.
+                np.testing.assert_allclose(one[0][0], two[0][0], rtol=0, atol=1e-12)
+                rep, _, _ = kkt.certify(B, tau[None], one[0], c, 2.0, one[1])
+                assert rep.ok, rep
+
+
 @pytest.mark.parametrize("r", [1.2, 1.5, 3.0, 4.0, 10.0])
 def test_newton_handles_any_exponent_and_load(r):
     """Found in review: for r > 2 the Newton iteration stalled at small loads (the

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import qpsolvers
 import xarray as xr
 
 import pmfc
+import pmfc.planning as _pl
 import pmfc.plot
 from pmfc.errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
 from pmfc.sweeping import METHODS, STATUSES, load, save, sweep
@@ -107,14 +107,7 @@ def test_random_sample_matches_single_plan_calls(name):
 @pytest.fixture
 def exact_daqp(monkeypatch):
     """pmfc.plan's DAQP calls asked for an exact optimum (dual tolerance 1e-14, not DAQP's default)."""
-    orig = qpsolvers.solve_problem
-
-    def solve(problem, solver=None, **kw):
-        if solver == "daqp":
-            kw.setdefault("dual_tol", 1e-14)
-        return orig(problem, solver=solver, **kw)
-
-    monkeypatch.setattr(qpsolvers, "solve_problem", solve)
+    monkeypatch.setitem(_pl._DAQP_OPTIONS, "dual_tol", 1e-14)
 
 
 @pytest.mark.parametrize("nontarget", ["min_change", "weighted"])
@@ -148,14 +141,7 @@ def test_one_target_over_postures_matches_plans(monkeypatch):
     assert res.feasible.dims == ("q_r_elbow_flex", "gamma_BIClong")
     for tol in (1e-6, 1e-9):
         if tol == 1e-9:
-            orig = qpsolvers.solve_problem
-
-            def exact_daqp(problem, solver=None, _orig=orig, **kw):
-                if solver == "daqp":
-                    kw.setdefault("dual_tol", 1e-14)
-                return _orig(problem, solver=solver, **kw)
-
-            monkeypatch.setattr(qpsolvers, "solve_problem", exact_daqp)
+            monkeypatch.setitem(_pl._DAQP_OPTIONS, "dual_tol", 1e-14)
         rng = np.random.default_rng(1)
         for a, e in enumerate(elbow):
             q = np.array([0.0, e])

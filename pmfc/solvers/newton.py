@@ -92,6 +92,12 @@ def solve_newton(
     """
     T, M = tau.shape
     shared = B.ndim == 2
+    if T == 1 and r == 2.0 and M > 0:
+        Bs = B if shared else B[0]
+        capv = np.abs(Bs).sum(axis=1) if cap is None else np.broadcast_to(cap, (T, M))[0]
+        a1, nu1, ok, it = _solve_one(Bs, tau[0], c, None if nu0 is None else np.asarray(nu0, float)[0], tol,
+                                     max_iter, np.where(capv > 0, capv, 1.0))
+        return a1[None], nu1[None], np.array([ok]), np.array([it])
     if cap is None:
         cap = np.abs(B).sum(axis=-1)
         cap = np.where(cap > 0, cap, 1.0)
@@ -196,6 +202,76 @@ def solve_newton(
         _final_step(B if shared else B[rough], tau[rough], c, r, nu, a, rough, cap[rough],
                     h0scale[rough])
     return a, nu, converged, iterations
+
+
+def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | None, tol: float, max_iter: int,
+               cap: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, int]:
+    """:func:`solve_newton` for one frame and ``r = 2`` (the same steps, unbatched).
+
+    Per frame the batched method's bookkeeping dominates a small problem's time; this
+    is its iteration on plain vectors: the same residual test, Levenberg term, kink step
+    along the gradient, Armijo test with the residual rule, and final undamped step.
+    """
+    M = B.shape[0]
+    w = 1.0 / (2.0 * c)  # a = clip(w s, 0, 1)
+    eyeM = np.eye(M)
+    if nu is None:  # least-norm start: all muscles free, no bounds
+        H0 = (B * w) @ B.T
+        tr0 = float(np.trace(H0)) / M
+        nu = np.linalg.lstsq(H0 + 1e-12 * tr0 * eyeM, tau, rcond=None)[0]
+    else:
+        tr0 = float(np.sum(B * B * w)) / M
+        nu = np.array(nu, dtype=float)
+    h0 = tr0 + 1e-300
+
+    def response(nu_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s_ = nu_ @ B
+        return s_, np.clip(s_ * w, 0.0, 1.0)
+
+    s, a = response(nu)
+    converged, it = False, 0
+    for it in range(max_iter + 1):  # noqa: B007 (the count is returned)
+        g = tau - B @ a
+        res = float(np.max(np.abs(g) / cap))
+        if res <= tol:
+            converged = True
+            break
+        if it == max_iter or not np.all(np.isfinite(nu)):
+            break
+        raw = s * w
+        da = np.where((raw > 0.0) & (raw < 1.0), w, 0.0)
+        H = (B * da) @ B.T
+        trH = float(np.trace(H))
+        d = np.linalg.solve(H + (1e-10 * trH / M + 1e-14 * h0) * eyeM, g)
+        if trH <= 1e-12 * M * h0:  # no free muscle: step along g to the first kink
+            d = _kink_step(B, s[None], g[None], 2.0 * c, d[None])[0]
+        D0 = float(nu @ tau - np.sum(s * a - c * a * a))
+        Dscale = abs(D0) + abs(float(nu @ tau)) + 1e-300
+        slope = float(g @ d)
+        step = 1.0
+        for _ in range(60):
+            trial = nu + step * d
+            st, at = response(trial)
+            Dt = float(trial @ tau - np.sum(st * at - c * at * at))
+            gain = step * slope
+            ok = Dt >= D0 + 1e-4 * gain
+            if not ok and gain <= 1e-12 * Dscale:
+                ok = float(np.max(np.abs(tau - B @ at) / cap)) < res
+            if ok:
+                nu, s, a = trial, st, at
+                break
+            step *= 0.5
+    if converged and res > 1e-14:  # the final undamped step, kept where it lowers the residual
+        raw = s * w
+        da = np.where((raw > 0.0) & (raw < 1.0), w, 0.0)
+        H = (B * da) @ B.T
+        d = np.linalg.solve(H + (1e-15 * float(np.trace(H)) / M + 1e-16 * h0) * eyeM, g)
+        trial = nu + d
+        _, at = response(trial)
+        after = float(np.max(np.abs(tau - B @ at) / cap))
+        if np.isfinite(after) and after <= res:
+            nu, a = trial, at
+    return a, nu, converged, it
 
 
 def _hessian(Bi: np.ndarray, da: np.ndarray, outer: np.ndarray | None) -> np.ndarray:
