@@ -414,6 +414,22 @@ def _estimate(
     cap = np.broadcast_to(np.where(cap > 0, cap, 1.0), (T, M))
     c = (fmax / (specific_tension * pcsa)) ** r
     N = len(muscles)
+    if T == 1 and not batch and (solver is None or solver == "newton"):
+        # One frame: Newton's answer certified and packaged without the batch bookkeeping;
+        # anything it does not certify takes the general way below.
+        nu0 = None if eta0 is None else 2.0 * np.asarray(eta0, float)[:1] / specific_tension ** r
+        if nu0 is None or np.all(np.isfinite(nu0)):
+            a_t, nu_t, _, _ = solve_newton(B[0], Tau, c, r, nu0=nu0, cap=cap)
+            if np.all(np.isfinite(a_t)):
+                a_t = np.clip(a_t, 0.0, 1.0)
+                rep, nu_t, st = kkt.certify(B[0], Tau, a_t, c, r, nu_t, tol=tol, cap=cap)
+                if rep.worst()[0] <= tol:
+                    forces = a_t[0] * fmax
+                    return Estimate(
+                        muscles, coordinates, _ro(Q[0]), _ro(Tau[0]), _ro(A[0]), _ro(forces), _ro(a_t[0]),
+                        _ro(specific_tension ** r * nu_t[0] / 2.0), _ro(st[0]),
+                        float(np.sum((forces / pcsa) ** r)), rep.frame(0), "newton", r, _ro(pcsa), _ro(fmax),
+                    )
 
     a = np.full((T, N), np.nan)
     nu = np.full((T, M), np.nan)

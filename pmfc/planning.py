@@ -220,20 +220,19 @@ def _verification_errors(model: Model, est_forces: np.ndarray, A: np.ndarray, fo
     ``cap = max_i sum_j |A_ij| fmax_j + 1`` [N·m].
     """
     fmax = model.fmax
-    ferr = np.max(np.abs(est_forces - forces) / fmax, axis=1)
+    ferr = (np.abs(est_forces - forces) / fmax).max(axis=1)
     # Target errors relative to the wanted force, counting the estimator's own certified
     # accuracy (1e-9 fmax): a target of a nearly idle muscle cannot be checked closer.
     e = np.maximum(np.abs(est_forces[:, idx] - wanted) - 1e-9 * fmax[idx], 0.0)
-    terr = np.max(np.where(wanted > 0, e / np.where(wanted > 0, wanted, 1.0), e / fmax[idx]), axis=1, initial=0.0)
-    cap = np.max(np.abs(A * fmax).sum(axis=-1), axis=-1) + 1.0
-    cap = np.broadcast_to(cap, ferr.shape)
-    balance = np.maximum(np.max(np.abs(tau_human + tau_assist - tau_task), axis=1),
-                         np.max(np.abs(np.matmul(A, forces[..., None])[..., 0] - tau_human), axis=1))
+    terr = np.where(wanted > 0, e / np.where(wanted > 0, wanted, 1.0), e / fmax[idx]).max(axis=1, initial=0.0)
+    cap = np.broadcast_to(np.abs(A * fmax).sum(axis=-1).max(axis=-1) + 1.0, ferr.shape)
+    balance = np.maximum(np.abs(tau_human + tau_assist - tau_task).max(axis=1),
+                         np.abs(np.matmul(A, forces[..., None])[..., 0] - tau_human).max(axis=1))
     P = device_forces
     dev = np.maximum.reduce([
-        np.max(np.abs(P @ ts.E.T - tau_assist), axis=1, initial=0.0),
-        np.max(np.maximum(ts.lower - P, 0.0), axis=1, initial=0.0),
-        np.max(np.maximum(P - ts.upper, 0.0), axis=1, initial=0.0)])
+        np.abs(P @ ts.E.T - tau_assist).max(axis=1, initial=0.0),
+        (ts.lower - P).max(axis=1, initial=0.0),
+        (P - ts.upper).max(axis=1, initial=0.0)])
     return ferr, terr, balance, dev, cap
 
 
@@ -417,6 +416,20 @@ class _Problem:
     def sizes(self) -> tuple[int, int, int]:
         return self.H.shape[1], self.B.shape[1], self.E.shape[1]
 
+    @functools.cached_property
+    def fixed_mask(self) -> np.ndarray:
+        """(N,) whether a muscle is a target."""
+        mask = np.zeros(self.B.shape[1], dtype=bool)
+        mask[list(self.fixed)] = True
+        return mask
+
+    @functools.cached_property
+    def fixed_alpha(self) -> np.ndarray:
+        """(N,) the targets' activations (0 elsewhere)."""
+        alpha = np.zeros(self.B.shape[1])
+        alpha[list(self.fixed)] = list(self.fixed.values())
+        return alpha
+
 
 @dataclass
 class _Node:
@@ -458,39 +471,47 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     map ``a = a_const + L z`` and the objective's constant.
     """
     D, N, K = pb.sizes
-    J = pb.B.shape[0]
+    H, h_off, W = pb.H, pb.h_off, pb.w
     op = np.flatnonzero(states == OPEN)
-    nz = D + len(op) + K
-    a_const = np.zeros(N)
-    L = np.zeros((N, nz))
-    L[op, D + np.arange(len(op))] = 1.0
-    fixed_free = np.array([j for j in pb.fixed if states[j] == FREE], dtype=int)
-    is_ff = np.zeros(N, dtype=bool)
-    is_ff[fixed_free] = True
-    a_const[fixed_free] = [pb.fixed[j] for j in fixed_free]  # h_j(nu) = alpha_j holds through nu_p and Z
-    free = np.flatnonzero((states == FREE) & ~is_ff)  # a_j = h_j in [0, 1]
-    zero = np.flatnonzero(states == ZERO)  # a_j = 0, h_j <= 0
-    sat = np.flatnonzero(states == SAT)  # a_j = 1, h_j >= 1
-    a_const[free] = pb.h_off[free]
-    L[free, :D] = pb.H[free]
+    n_op = len(op)
+    nz = D + n_op + K
+    is_ff = pb.fixed_mask & (states == FREE)  # h_j(nu) = alpha_j holds through nu_p and Z
+    free = (states == FREE) & ~is_ff  # a_j = h_j in [0, 1]
+    zero = states == ZERO  # a_j = 0, h_j <= 0
+    sat = states == SAT  # a_j = 1, h_j >= 1
+    a_const = np.where(is_ff, pb.fixed_alpha, 0.0)
+    a_const[free] = h_off[free]
     a_const[sat] = 1.0
-    # Inequalities on y, muscle by muscle (a free muscle's upper bound, then its lower one).
-    rows_j = np.concatenate([free, free, zero, sat])
-    order = np.lexsort((np.repeat([0, 1, 0, 0], [len(free), len(free), len(zero), len(sat)]), rows_j))
-    Gy = np.concatenate([pb.H[free], -pb.H[free], pb.H[zero], -pb.H[sat]])[order]
-    h_all = np.concatenate([1.0 - pb.h_off[free], pb.h_off[free], -pb.h_off[zero], pb.h_off[sat] - 1.0])[order]
-    G_full = np.zeros((len(rows_j), nz))
-    G_full[:, :D] = Gy
-    Ep = np.zeros((J, nz))
-    Ep[:, D + len(op):] = pb.E
-    A = pb.B @ L + Ep
+    HF = H[free]
+    L = np.zeros((N, nz))
+    L[op, D + np.arange(n_op)] = 1.0
+    L[free, :D] = HF
+    # Inequalities on y, muscle by muscle: a free muscle's upper bound h_j <= 1, then its
+    # lower one -h_j <= 0; h_j <= 0 at zero; -h_j <= -1 saturated.
+    count = 2 * free + zero + sat
+    rows = np.repeat(np.arange(N), count)
+    sign = np.repeat(np.where(sat, -1.0, 1.0), count)
+    offset = np.repeat(np.where(free, 1.0, np.where(sat, -1.0, 0.0)), count)
+    second = np.cumsum(count)[free] - 1  # each free muscle's lower bound
+    sign[second], offset[second] = -1.0, 0.0
+    G = np.zeros((len(rows), nz))
+    G[:, :D] = sign[:, None] * H[rows]
+    h = offset - sign * h_off[rows]
+    A = np.empty((pb.B.shape[0], nz))
+    A[:, :D] = pb.B[:, free] @ HF
+    A[:, D:D + n_op] = pb.B[:, op]
+    A[:, D + n_op:] = pb.E
     b = pb.tau - pb.B @ a_const
-    W = pb.w
     d = a_const - pb.ref
-    P = 2.0 * (L.T * W) @ L
-    P[D + len(op):, D + len(op):] += 2.0 * pb.Qp
-    qv = 2.0 * L.T @ (W * d)
-    const = float(np.sum(W * d * d))
+    Wd = W * d
+    P = np.zeros((nz, nz))
+    P[:D, :D] = 2.0 * (HF.T * W[free]) @ HF
+    P[D + np.arange(n_op), D + np.arange(n_op)] = 2.0 * W[op]
+    P[D + n_op:, D + n_op:] = 2.0 * pb.Qp
+    qv = np.zeros(nz)
+    qv[:D] = 2.0 * HF.T @ Wd[free]
+    qv[D:D + n_op] = 2.0 * Wd[op]
+    const = float(Wd @ d)
     # DAQP, the node solver, is exact for strictly convex QPs: a tiny proximal term on
     # the variables the objective leaves flat makes it so. The multipliers y always get
     # it: a direction the objective reaches only through rounding (a null-space basis
@@ -498,12 +519,11 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     flat = np.diag(P) <= 0.0
     P[flat, flat] = _REG
     P[np.arange(D), np.arange(D)] += _REG
-    lb = np.concatenate([np.full(D, -np.inf), np.zeros(len(op)), pb.p_lo])
-    ub = np.concatenate([np.full(D, np.inf), np.ones(len(op)), pb.p_hi])
-    G = G_full if len(rows_j) else None
-    h = h_all if len(rows_j) else None
+    lb = np.concatenate([np.full(D, -np.inf), np.zeros(n_op), pb.p_lo])
+    ub = np.concatenate([np.full(D, np.inf), np.ones(n_op), pb.p_hi])
+    ineq: tuple[Any, Any] = (G, h) if len(rows) else (None, None)
     eq: tuple[Any, Any] = (A, b) if A.shape[0] else (None, None)
-    return qpsolvers.Problem(P, qv, G, h, *eq, lb, ub), a_const, L, const
+    return qpsolvers.Problem(P, qv, ineq[0], ineq[1], eq[0], eq[1], lb, ub), a_const, L, const
 
 
 def _lp_feasible(problem: Any) -> bool:
@@ -1224,7 +1244,8 @@ class _Setup:
     def weights(self, idx: np.ndarray, nontarget: str | np.ndarray) -> np.ndarray:
         """The non-target objective's weights ``w`` of ``sum_k w_k (a_k - a0_k)^2`` (zero on the targets)."""
         N = self.B.shape[1]
-        nt = np.setdiff1d(np.arange(N), idx)
+        nt = np.ones(N, dtype=bool)
+        nt[idx] = False
         w_a = np.zeros(N)
         if not isinstance(nontarget, str):  # per-muscle weights (checked by _check_nontarget)
             w_a[nt] = nontarget[nt]
@@ -1439,10 +1460,11 @@ def _free_targets(
     if not free_t:
         return None
     HT, rhs = H[free_t], np.array([fixed[j] for j in free_t])
-    nu_p = np.linalg.lstsq(HT, rhs, rcond=None)[0]
-    resid = float(np.max(np.abs(HT @ nu_p - rhs)))
-    _, sv, Vt = np.linalg.svd(HT)
+    U, sv, Vt = np.linalg.svd(HT)
     rank = int(np.sum(sv > 1e-12 * sv[0]))
+    # The least-norm solution on the same numerical rank as the null space Z: nu_p ⊥ Z.
+    nu_p = Vt[:rank].T @ ((U[:, :rank].T @ rhs) / sv[:rank])
+    resid = float(np.abs(HT @ nu_p - rhs).max())
     return free_t, nu_p, Vt[rank:].T, resid <= 1e-10 * max(rhs.max(), 1e-3), resid
 
 
@@ -1505,7 +1527,7 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
                     near = 1e-9 * np.maximum(1.0, np.abs(x))
                     x = np.where(x <= ts.lower + near, ts.lower, np.where(x >= ts.upper - near, ts.upper, x))
                     inside = (x > ts.lower) & (x < ts.upper)
-                    if inside.any():
+                    if inside.any() and not balances(x):
                         x[inside] += np.linalg.lstsq(ts.E[:, inside], r - ts.E @ x, rcond=None)[0]
                 if not balances(x):
                     x = _bounded_lsq(ts.E, r, ts.lower, ts.upper)

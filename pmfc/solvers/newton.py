@@ -23,6 +23,7 @@ capacity) or that do not converge are reported as not converged.
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 __all__ = ["solve_newton", "response_activations"]
 
@@ -210,7 +211,8 @@ def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | N
 
     Per frame the batched method's bookkeeping dominates a small problem's time; this
     is its iteration on plain vectors: the same residual test, Levenberg term, kink step
-    along the gradient, Armijo test with the residual rule, and final undamped step.
+    along the gradient, Armijo test with the residual rule, and final undamped step. The
+    damped system is solved by Cholesky (LAPACK ``posv``; it is positive definite).
     """
     M = B.shape[0]
     w = 1.0 / (2.0 * c)  # a = clip(w s, 0, 1)
@@ -218,7 +220,10 @@ def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | N
     if nu is None:  # least-norm start: all muscles free, no bounds
         H0 = (B * w) @ B.T
         tr0 = float(np.trace(H0)) / M
-        nu = np.linalg.lstsq(H0 + 1e-12 * tr0 * eyeM, tau, rcond=None)[0]
+        K0 = H0 + 1e-12 * tr0 * eyeM  # positive definite unless no muscle acts at all
+        _, nu, info = dposv(K0, tau)
+        if info != 0:
+            nu = np.linalg.lstsq(K0, tau, rcond=None)[0]
     else:
         tr0 = float(np.sum(B * B * w)) / M
         nu = np.array(nu, dtype=float)
@@ -226,49 +231,54 @@ def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | N
 
     def response(nu_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s_ = nu_ @ B
-        return s_, np.clip(s_ * w, 0.0, 1.0)
+        return s_, np.minimum(np.maximum(s_ * w, 0.0), 1.0)
+
+    def dual(nu_: np.ndarray, s_: np.ndarray, a_: np.ndarray) -> float:
+        return float(nu_ @ tau - (s_ @ a_ - c @ (a_ * a_)))
+
+    def newton_step(s_: np.ndarray, g_: np.ndarray, lev: float, floor: float) -> tuple[np.ndarray, float]:
+        raw = s_ * w
+        H = (B * ((raw > 0.0) & (raw < 1.0)) * w) @ B.T
+        trH = float(np.trace(H))
+        K = H + (lev * trH / M + floor * h0) * eyeM
+        _, d_, info = dposv(K, g_)
+        if info != 0:
+            d_ = np.linalg.solve(K, g_)
+        return d_, trH
 
     s, a = response(nu)
-    converged, it = False, 0
+    converged, it, g, res = False, 0, tau, np.inf
     for it in range(max_iter + 1):  # noqa: B007 (the count is returned)
         g = tau - B @ a
-        res = float(np.max(np.abs(g) / cap))
+        res = float((np.abs(g) / cap).max())
         if res <= tol:
             converged = True
             break
-        if it == max_iter or not np.all(np.isfinite(nu)):
+        if it == max_iter or not np.isfinite(nu).all():
             break
-        raw = s * w
-        da = np.where((raw > 0.0) & (raw < 1.0), w, 0.0)
-        H = (B * da) @ B.T
-        trH = float(np.trace(H))
-        d = np.linalg.solve(H + (1e-10 * trH / M + 1e-14 * h0) * eyeM, g)
+        d, trH = newton_step(s, g, 1e-10, 1e-14)
         if trH <= 1e-12 * M * h0:  # no free muscle: step along g to the first kink
             d = _kink_step(B, s[None], g[None], 2.0 * c, d[None])[0]
-        D0 = float(nu @ tau - np.sum(s * a - c * a * a))
+        D0 = dual(nu, s, a)
         Dscale = abs(D0) + abs(float(nu @ tau)) + 1e-300
         slope = float(g @ d)
         step = 1.0
         for _ in range(60):
             trial = nu + step * d
             st, at = response(trial)
-            Dt = float(trial @ tau - np.sum(st * at - c * at * at))
             gain = step * slope
-            ok = Dt >= D0 + 1e-4 * gain
+            ok = dual(trial, st, at) >= D0 + 1e-4 * gain
             if not ok and gain <= 1e-12 * Dscale:
-                ok = float(np.max(np.abs(tau - B @ at) / cap)) < res
+                ok = float((np.abs(tau - B @ at) / cap).max()) < res
             if ok:
                 nu, s, a = trial, st, at
                 break
             step *= 0.5
     if converged and res > 1e-14:  # the final undamped step, kept where it lowers the residual
-        raw = s * w
-        da = np.where((raw > 0.0) & (raw < 1.0), w, 0.0)
-        H = (B * da) @ B.T
-        d = np.linalg.solve(H + (1e-15 * float(np.trace(H)) / M + 1e-16 * h0) * eyeM, g)
+        d, _ = newton_step(s, g, 1e-15, 1e-16)
         trial = nu + d
         _, at = response(trial)
-        after = float(np.max(np.abs(tau - B @ at) / cap))
+        after = float((np.abs(tau - B @ at) / cap).max())
         if np.isfinite(after) and after <= res:
             nu, a = trial, at
     return a, nu, converged, it
