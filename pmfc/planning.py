@@ -135,6 +135,8 @@ _TOL = 1e-9
 _REG = 1e-10
 #: Boxes the torque-space search may take before the pattern search gets the question.
 _TORQUE_BOXES = 5000
+#: Steps of the pattern iteration that guesses a plan's pattern before the soft-target descent.
+_RELAXED_STEPS = 3
 
 
 @dataclass(frozen=True)
@@ -283,7 +285,11 @@ class Plan:
         [Pa] that makes ``device_forces`` at this posture (``device.pressures``).
     certificate : dict
         Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
-        fallbacks, ``torque_boxes`` of :mod:`pmfc.feasibility` and ``proof`` when it
+        fallbacks, ``relaxed_qps`` of the pattern iteration, ``first_pattern``: which step
+        found the first pattern of the returned plan (the nearest plan's where the
+        targets cannot be met) -- ``"nominal"`` or ``"warm start"``, ``"pattern
+        iteration"``, ``"soft targets"``, ``"torque search"``, ``"pattern search"`` --,
+        ``torque_boxes`` of :mod:`pmfc.feasibility` and ``proof`` when it
         proved the verdict), ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within
         its pattern: primal, dual, duality gap) and ``pattern_qp_optimal`` (they are at
         most 1e-7, 1e-6, 1e-6: the plan is optimal within its pattern), the non-target
@@ -1327,30 +1333,72 @@ def _plan_one(
         # First guess: the warm-start (previous frame's) or nominal pattern, targets fixed.
         guess = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
         guess[list(pb.fixed)] = root[list(pb.fixed)]
+
+        def relaxed_guess() -> tuple[np.ndarray, _Node] | None:
+            """A solvable pattern by pattern iteration from the first guess (a heuristic).
+
+            The first guess's QP without its pattern's inequalities gives multipliers whose
+            own pattern is the next guess; taken while DAQP solves none of them, for at most
+            _RELAXED_STEPS steps. Often one step finds the targets' pattern.
+            """
+            g = guess
+            D = pb.sizes[0]
+            for _ in range(_RELAXED_STEPS):
+                prob, _, _, _ = _node_qp(pb, g)
+                sol = _daqp(qpsolvers.Problem(prob.P, prob.q, None, None, prob.A, prob.b, prob.lb, prob.ub))
+                stats["relaxed_qps"] = stats.get("relaxed_qps", 0) + 1
+                if sol is None or not sol.found or sol.x is None:
+                    return None
+                h = pb.H @ np.asarray(sol.x)[:D] + pb.h_off
+                nxt = np.where(h <= 0.0, ZERO, np.where(h >= 1.0, SAT, FREE)).astype(np.int8)
+                nxt[list(pb.fixed)] = root[list(pb.fixed)]
+                if np.array_equal(nxt, g):
+                    return None
+                g = nxt
+                try:
+                    node = _solve_node(pb, g, stats, confirm=False)
+                except _NodeFailure:
+                    node = None
+                if node is not None:
+                    return g, node
+            return None
+
         found = None
         if not exact:
-            for n_guess, g in enumerate((guess, *guesses)):
+            names = ("warm start" if warm is not None else "nominal", "pattern iteration",
+                     *("soft targets",) * len(guesses))
+            for n_guess, g in enumerate((guess, relaxed_guess, *guesses)):
+                node = None
                 if callable(g):
                     g = g()
                     if g is None:
                         continue
-                    g = g.copy()
-                    g[list(pb.fixed)] = root[list(pb.fixed)]
+                    if isinstance(g, tuple):  # a pattern with its solved node
+                        g, node = g
+                    else:
+                        g = g.copy()
+                        g[list(pb.fixed)] = root[list(pb.fixed)]
                 # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
                 # where a degenerate pattern must stay the plan it was; the nominal
                 # pattern of a cold start is only a guess (the searches below decide).
-                try:
-                    node = _solve_node(pb, g, stats, confirm=not (n_guess == 0 and warm is None))
-                except _NodeFailure:
-                    node = None
+                if node is None:
+                    try:
+                        node = _solve_node(pb, g, stats, confirm=not (n_guess == 0 and warm is None))
+                    except _NodeFailure:
+                        node = None
                 if node is not None:
                     found = (node, g)
+                    stats["first_pattern"] = names[n_guess]
                     break
         proven = False
         if found is None and not exact:
             found, proven = _torque_search(pb, stats, max_nodes)
+            if found is not None:
+                stats["first_pattern"] = "torque search"
         if found is None and not proven:
             found = _branch_and_bound(pb, root, exhaustive=exact, stats=stats, max_nodes=max_nodes)
+            if found is not None:
+                stats["first_pattern"] = "pattern search"
             if stats["truncated"]:
                 searched = ("the torque-space search and then the pattern search"
                             if "torque_boxes" in stats else "the pattern search")

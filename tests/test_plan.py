@@ -320,3 +320,29 @@ def test_the_resolve_check_does_not_depend_on_its_start():
     for eta in (np.zeros_like(p.eta), -3.0 * p.eta, p.eta + 1e9):
         v = dataclasses.replace(p, eta=eta).verify()
         assert v.ok and v.forces_error <= 1e-9
+
+
+def test_pattern_iteration_finds_the_targets_pattern_in_few_qps():
+    """Where the nominal pattern cannot hit the targets, the pattern iteration's guess (one QP
+    without the pattern's inequalities, then its multipliers' own pattern) finds a plan's
+    pattern in a step or two, before the soft-target descent; the plan is certified as ever
+    and its verdict is the exhaustive search's."""
+    rng = np.random.default_rng(0)
+    M, N, K = 7, 50, 8
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+    q = np.zeros(M)
+    used = 0
+    for _ in range(12):
+        tau = (rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T
+        f0 = pmfc.estimate(model, q, tau).forces
+        chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
+        targets = {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}
+        p = pmfc.plan(model, q, tau, targets, device=device)
+        if not p.feasible or p.certificate["first_pattern"] == "nominal":
+            continue
+        assert p.verify().ok
+        used += p.certificate["first_pattern"] == "pattern iteration"
+        assert p.certificate["relaxed_qps"] <= 3
+    assert used >= 3
