@@ -69,7 +69,6 @@ question back to the pattern search.
 
 from __future__ import annotations
 
-import ctypes
 import heapq
 import itertools
 import warnings
@@ -80,7 +79,8 @@ import daqp
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
-from scipy.optimize import linprog
+
+from .solvers.highs import solve_lp
 
 ZERO, FREE, SAT = -1, 0, 1
 _REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
@@ -154,6 +154,7 @@ class _Search:
         self._laws: dict[bytes, dict[str, Any] | None] = {}
         self.tried: set[bytes] = set()
         self.last_active: np.ndarray | None = None
+        self._bound_cache: dict[int, tuple[np.ndarray, ...]] = {}
 
     def f(self, a: np.ndarray) -> float:
         return float(self.c @ a**2 - self.g @ a)
@@ -173,7 +174,7 @@ class _Search:
         # set-up): box rows 0 <= a <= 1, then the D equality rows Z^T B a = s.
         if self._m_data is None:
             self._m_data = (np.diag(2.0 * self.c), -self.g, np.ascontiguousarray(self.BZ.T),
-                            np.concatenate([np.zeros(N, dtype=ctypes.c_int), np.full(self.D, 5, dtype=ctypes.c_int)]))
+                            np.concatenate([np.zeros(N, dtype=np.intc), np.full(self.D, 5, dtype=np.intc)]))
         Hm, fm, Am, sense = self._m_data
         bupper = np.concatenate([np.ones(N), np.asarray(s, dtype=float)])
         blower = np.concatenate([np.zeros(N), np.full(self.D, -1e30)])
@@ -220,7 +221,6 @@ class _Search:
         # "infeasible" under presolve is not trusted); the bounds are widened past HiGHS's
         # default 1e-7 tolerances so that no point of the balance falls outside.
         verdict = _lp_verdict(A, b, lb, ub, G, hh)
-        bounds = list(zip(lb.tolist(), ub.tolist(), strict=True))
         if verdict is False:
             return "infeasible"
         if verdict is None:
@@ -228,16 +228,45 @@ class _Search:
         out_lo, out_hi = np.zeros(self.r), np.zeros(self.r)
         for i in range(self.r):
             for sign, out in ((1.0, out_lo), (-1.0, out_hi)):
-                res = linprog(sign * rows[i], A_ub=G, b_ub=hh, A_eq=A, b_eq=b, bounds=bounds, method="highs")
-                if res.status != 0:
+                res = solve_lp(sign * rows[i], lb, ub, A_ub=G, b_ub=hh, A_eq=A, b_eq=b)
+                if res.status != "optimal" or res.fun is None:
                     return "undecided"
-                v = sign * float(res.fun)
+                v = sign * res.fun
                 out[i] = v - 1e-6 * (1.0 + abs(v)) * sign
         if lo is not None and hi is not None:
             out_lo, out_hi = np.maximum(out_lo, lo), np.minimum(out_hi, hi)
         return out_lo, out_hi
 
     # -- bounds ----------------------------------------------------------------------------
+    def _bound_data(self, nV: int) -> tuple[np.ndarray, ...]:
+        """The parts of :meth:`lower_bound`'s QP in ``x = [a, p, lambda]`` that do not depend on the box.
+
+        ``(P0, P, A, b, lb, ub, bupper, blower, sense)`` for boxes of ``nV`` vertices: the
+        objective's Hessian without and with the proximal term, the equality rows with the
+        vertices' block left zero, their right-hand side, the bounds, and DAQP's form of the
+        rows (box rows, then equalities). Callers copy ``A`` and ``sense`` before filling them.
+        """
+        data = self._bound_cache.get(nV)
+        if data is None:
+            B, E, N, K, D = self.B, self.E, self.N, self.K, self.D
+            n = N + K + nV
+            J, T = B.shape[0], len(self.idx)
+            P0 = np.zeros((n, n))
+            P0[:N, :N] = self.P_a
+            A = np.zeros((J + T + D + 1, n))
+            A[:J, :N], A[:J, N:N + K] = B, E
+            A[J + np.arange(T), self.idx] = 1.0
+            A[J + T:J + T + D, :N] = self.BZ.T
+            A[-1, N + K:] = 1.0
+            b = np.concatenate([self.tau, self.alpha, np.zeros(D), [1.0]])
+            lb = np.concatenate([np.zeros(N), self.p_lo, np.zeros(nV)])
+            ub = np.concatenate([np.ones(N), self.p_hi, np.ones(nV)])
+            sense = np.concatenate([np.zeros(n, dtype=np.intc), np.full(len(b), 5, dtype=np.intc)])
+            data = (P0, P0 + _REG * np.eye(n), A, b, lb, ub, np.concatenate([ub, b]),
+                    np.concatenate([lb, np.full(len(b), -1e30)]), sense)
+            self._bound_cache[nV] = data
+        return data
+
     def lower_bound(self, V: np.ndarray, mv: np.ndarray,
                     warm: np.ndarray | None = None) -> tuple[float, np.ndarray | None]:
         """A valid lower bound of ``f(a) - m(s)`` on the box with vertices ``V``, and the QP's ``a``.
@@ -250,34 +279,24 @@ class _Search:
         ``lambda``), while ``f(a) - q(Z^T B a)`` stays convex. ``(inf, None)`` when the box
         holds no point of the balance (HiGHS's verdict).
         """
-        B, E, N, K, D = self.B, self.E, self.N, self.K, self.D
+        N, K, D = self.N, self.K, self.D
         nV = len(V)
         n = N + K + nV
-        J, T = B.shape[0], len(self.idx)
-        P0 = np.zeros((n, n))
-        P0[:N, :N] = self.P_a
+        J, T = self.B.shape[0], len(self.idx)
+        P0, P, A0, b, lb, ub, bupper, blower, sense0 = self._bound_data(nV)
         rv = mv.copy()
         if self.R is not None:  # q(v) = |R^-T v|^2 / 2
             rv -= 0.5 * np.sum(_forward(self.R, V.T) ** 2, axis=0)
         q = np.concatenate([-self.g, np.zeros(K), -rv])
-        A = np.zeros((J + T + D + 1, n))
-        A[:J, :N], A[:J, N:N + K] = B, E
-        A[J + np.arange(T), self.idx] = 1.0
-        A[J + T:J + T + D, :N] = self.BZ.T
+        A = A0.copy()
         A[J + T:J + T + D, N + K:] = -V.T
-        A[-1, N + K:] = 1.0
-        b = np.concatenate([self.tau, self.alpha, np.zeros(D), [1.0]])
-        lb = np.concatenate([np.zeros(N), self.p_lo, np.zeros(nV)])
-        ub = np.concatenate([np.ones(N), self.p_hi, np.ones(nV)])
-        P = P0 + _REG * np.eye(n)  # strictly convex for DAQP
         # DAQP first (called directly: box rows, then the equality rows); on the degenerate
         # boxes it gives up on, the interior-point Clarabel (the bound below holds for any
         # point and multipliers: an inexact solve costs tightness only).
         found: tuple[np.ndarray, np.ndarray] | None = None
-        sense = np.concatenate([np.zeros(n, dtype=ctypes.c_int), np.full(len(b), 5, dtype=ctypes.c_int)])
+        sense = sense0.copy()
         if warm is not None:
             sense[:n] = warm
-        bupper, blower = np.concatenate([ub, b]), np.concatenate([lb, np.full(len(b), -1e30)])
         try:
             x_, _, exitflag, info = daqp.solve(P, q, A, bupper, blower, sense)
             if exitflag <= 0 and warm is not None:  # a cold start before Clarabel
@@ -286,7 +305,7 @@ class _Search:
             if exitflag > 0:
                 lam = np.asarray(info["lam"])
                 found = (np.asarray(x_), lam[n:])
-                self.last_active = np.where(lam[:n] > 0, 1, np.where(lam[:n] < 0, 3, 0)).astype(ctypes.c_int)
+                self.last_active = np.where(lam[:n] > 0, 1, np.where(lam[:n] < 0, 3, 0)).astype(np.intc)
         except Exception:  # noqa: BLE001 - Clarabel, or decided below
             found = None
         if found is None:
@@ -446,13 +465,11 @@ def _lp_verdict(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
         Gub, hub = scaled(G, h, False)
     except _Empty:
         return False
-    bounds = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi)
-              for lo, hi in zip(lb.tolist(), ub.tolist(), strict=True)]
-    for method, options in (("highs", {"presolve": False}), ("highs", {}), ("highs-ipm", {})):
-        res = linprog(np.zeros(A.shape[1]), A_ub=Gub, b_ub=hub, A_eq=Aeq, b_eq=beq, bounds=bounds, method=method,
-                      options={"primal_feasibility_tolerance": 1e-9, **options})
-        if res.status in (0, 2):
-            return res.status == 0
+    for method, presolve in (("highs", False), ("highs", True), ("highs-ipm", True)):
+        res = solve_lp(np.zeros(A.shape[1]), lb, ub, A_ub=Gub, b_ub=hub, A_eq=Aeq, b_eq=beq, method=method,
+                       presolve=presolve, primal_tol=1e-9)
+        if res.status in ("optimal", "infeasible"):
+            return res.status == "optimal"
     return None
 
 

@@ -60,10 +60,7 @@ verdict).
 
 from __future__ import annotations
 
-import ctypes
 import functools
-import os
-import sys
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -73,13 +70,13 @@ import daqp
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
-from scipy.optimize import linprog
 
 from . import feasibility, kkt
 from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
 from .errors import CertificationError, UnknownMuscleError
 from .estimation import Estimate, _estimate_model, estimate
 from .model import Model, as_frames
+from .solvers.highs import silence_banner, solve_lp
 from .targets import resolve_targets
 
 __all__ = ["Plan", "TargetResult", "Verification", "HandForceBounds", "plan", "NONTARGET_OBJECTIVES"]
@@ -539,9 +536,6 @@ def _lp_feasible(problem: Any) -> bool:
     (set to 1e-9) means the same for every row: a row of small moment arms must not
     pass a point that violates it by a large multiple of its own scale.
     """
-    bounds = list(zip(problem.lb, problem.ub, strict=True))
-    bounds = [(None if not np.isfinite(lo) else lo, None if not np.isfinite(hi) else hi) for lo, hi in bounds]
-
     def scaled(M: Any, v: Any) -> tuple[Any, Any]:
         if M is None or M.shape[0] == 0:
             return None, None
@@ -551,16 +545,13 @@ def _lp_feasible(problem: Any) -> bool:
 
     G, h = scaled(problem.G, problem.h)
     A, b = scaled(problem.A, problem.b)
-    res = linprog(np.zeros(len(bounds)), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method="highs",
-                  options={"presolve": False, "primal_feasibility_tolerance": 1e-9})
-    if res.status in (0, 2):  # solved / proved infeasible
-        return res.status == 0
-    for method, options in (("highs", {}), ("highs-ipm", {}), ("highs-ds", {"presolve": False})):  # with presolve
-        res = linprog(np.zeros(len(bounds)), A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=bounds, method=method,
-                      options={"primal_feasibility_tolerance": 1e-9, **options})
-        if res.status in (0, 2):
-            return res.status == 0
-    raise _NodeFailure(f"HiGHS could not decide whether a node is feasible ({res.message})")
+    # Without presolve first; then with it, by interior point, and by dual simplex.
+    for method, presolve in (("highs", False), ("highs", True), ("highs-ipm", True), ("highs-ds", False)):
+        res = solve_lp(np.zeros(len(problem.lb)), problem.lb, problem.ub, A_ub=G, b_ub=h, A_eq=A, b_eq=b,
+                       method=method, presolve=presolve, primal_tol=1e-9)
+        if res.status in ("optimal", "infeasible"):  # solved / proved infeasible
+            return res.status == "optimal"
+    raise _NodeFailure(f"HiGHS could not decide whether a node is feasible ({res.status})")
 
 
 class _NodeFailure(CertificationError):
@@ -577,29 +568,6 @@ def _violation(problem: Any, x: np.ndarray) -> float:
         r = np.abs(r) if eq else r
         worst = max(worst, float((r / np.abs(M).max(axis=1, initial=1.0)).max(initial=0.0)))
     return worst
-
-
-@functools.cache
-def _silence_highs_banner() -> None:
-    """Construct one HiGHS instance with stdout closed.
-
-    highspy prints its banner, once per process, on the first construction, whatever
-    the options (qpsolvers cannot pass them earlier); a library must not write to its
-    user's stdout.
-    """
-    try:
-        import highspy
-    except ImportError:  # pragma: no cover - qpsolvers then has no HiGHS backend either
-        return
-    sys.stdout.flush()
-    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
 
 
 def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = True) -> _Node | None:
@@ -636,7 +604,7 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = T
             return None
         # DAQP gives up on some degenerate nodes: HiGHS's active-set QP is as exact,
         # Clarabel (interior point) the last resort.
-        _silence_highs_banner()
+        silence_banner()
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
         sparse = qpsolvers.Problem(*(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m
                                      for m in (problem.P, problem.q, problem.G, problem.h, problem.A,
@@ -695,7 +663,7 @@ def _daqp(problem: Any) -> Any:
         Atot[mi:] = A
     bupper = np.concatenate([ub, h if mi else np.zeros(0), b if me else np.zeros(0)])
     blower = np.concatenate([lb, np.full(mi + me, -1e30)])
-    sense = np.zeros(n + mi + me, dtype=ctypes.c_int)
+    sense = np.zeros(n + mi + me, dtype=np.intc)
     sense[n + mi:] = 5
     try:
         x, obj, exitflag, info = daqp.solve(P, q, Atot, bupper, blower, sense, **_DAQP_OPTIONS)
@@ -812,7 +780,7 @@ def _least_hand_force(problem: Any, pb: _Problem) -> tuple[np.ndarray, float] | 
     P[np.arange(n - 3, n), np.arange(n - 3, n)] = pb.p_scale[-3:] ** 2
     dense = (P, np.zeros(n), problem.G, problem.h, problem.A, problem.b, problem.lb, problem.ub)
     qp = qpsolvers.Problem(*(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m for m in dense))
-    _silence_highs_banner()
+    silence_banner()
     attempts: tuple[tuple[str, dict[str, Any]], ...] = (("highs", {"output_flag": False}), ("clarabel", {}))
     for solver, opts in attempts:
         try:

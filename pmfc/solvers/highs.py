@@ -1,0 +1,119 @@
+"""Small linear programmes by HiGHS, called through highspy directly.
+
+The planner and :mod:`pmfc.feasibility` ask HiGHS many small questions (is a node's
+polytope empty? how far does a box's balance reach?). Through
+``scipy.optimize.linprog`` each costs about a millisecond of set-up and option checks;
+here one HiGHS instance per thread takes the model and answers in a fraction of that.
+The methods are those of ``linprog``'s ``method=``: ``"highs"`` (HiGHS chooses),
+``"highs-ds"`` (dual simplex) and ``"highs-ipm"`` (interior point).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import threading
+from dataclasses import dataclass
+
+import highspy
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["LPResult", "solve_lp", "silence_banner"]
+
+_SOLVERS = {"highs": "choose", "highs-ds": "simplex", "highs-ipm": "ipm"}
+_local = threading.local()
+
+
+@dataclass(frozen=True)
+class LPResult:
+    """HiGHS's answer: ``status`` ``"optimal"``, ``"infeasible"`` or anything else it said."""
+
+    status: str
+    x: np.ndarray | None
+    fun: float | None
+
+
+@functools.cache
+def silence_banner() -> None:
+    """Construct one HiGHS instance with stdout closed.
+
+    highspy prints its banner, once per process, on the first construction, whatever
+    the options; a library must not write to its user's stdout.
+    """
+    sys.stdout.flush()
+    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _instance() -> highspy.Highs:
+    """The calling thread's HiGHS instance (a model is passed anew for each question)."""
+    h = getattr(_local, "highs", None)
+    if h is None:
+        silence_banner()
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        _local.highs = h
+    return h
+
+
+def solve_lp(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray | None = None,
+             b_ub: np.ndarray | None = None, A_eq: np.ndarray | None = None, b_eq: np.ndarray | None = None,
+             method: str = "highs", presolve: bool = True, primal_tol: float | None = None) -> LPResult:
+    """``min c^T x`` s.t. ``A_ub x <= b_ub``, ``A_eq x = b_eq``, ``lb <= x <= ub`` (infinite bounds allowed).
+
+    Parameters
+    ----------
+    c, lb, ub : ndarray, shape (n,)
+        Costs and variable bounds (``±inf`` for none).
+    A_ub, b_ub, A_eq, b_eq : ndarray, optional
+        Dense inequality and equality rows.
+    method : str
+        ``"highs"``, ``"highs-ds"`` or ``"highs-ipm"``, as in ``scipy.optimize.linprog``.
+    presolve : bool
+        HiGHS's presolve.
+    primal_tol : float, optional
+        HiGHS's primal feasibility tolerance (its default, 1e-7, otherwise).
+
+    Returns
+    -------
+    LPResult
+        ``x`` and ``fun`` where the status is ``"optimal"``.
+    """
+    n = len(c)
+    blocks = [M for M in (A_ub, A_eq) if M is not None and M.shape[0]]
+    rows = np.vstack(blocks) if blocks else np.zeros((0, n))
+    m_ub = 0 if A_ub is None else A_ub.shape[0]
+    m_eq = 0 if A_eq is None else A_eq.shape[0]
+    lower = np.concatenate([np.full(m_ub, -np.inf), b_eq if m_eq else np.zeros(0)])
+    upper = np.concatenate([b_ub if m_ub else np.zeros(0), b_eq if m_eq else np.zeros(0)])
+    csc = sp.csc_matrix(rows)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = n, rows.shape[0]
+    lp.col_cost_ = np.asarray(c, float)
+    lp.col_lower_, lp.col_upper_ = np.asarray(lb, float), np.asarray(ub, float)
+    lp.row_lower_, lp.row_upper_ = lower, upper
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n, rows.shape[0]
+    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = csc.indptr, csc.indices, csc.data
+    h = _instance()
+    h.clearModel()
+    h.setOptionValue("solver", _SOLVERS[method])
+    h.setOptionValue("presolve", "on" if presolve else "off")
+    h.setOptionValue("primal_feasibility_tolerance", 1e-7 if primal_tol is None else float(primal_tol))
+    h.passModel(lp)
+    h.run()
+    status = h.getModelStatus()
+    if status == highspy.HighsModelStatus.kOptimal:
+        x = np.asarray(h.getSolution().col_value)
+        return LPResult("optimal", x, float(h.getInfo().objective_function_value))
+    if status == highspy.HighsModelStatus.kInfeasible:
+        return LPResult("infeasible", None, None)
+    return LPResult(h.modelStatusToString(status), None, None)

@@ -1,0 +1,69 @@
+"""pmfc.solvers.highs: HiGHS called directly gives linprog's answers, per thread, silently."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from pmfc.solvers.highs import solve_lp
+
+
+def random_lp(seed):
+    rng = np.random.default_rng(seed)
+    n, m_ub, m_eq = int(rng.integers(2, 9)), int(rng.integers(0, 8)), int(rng.integers(0, 3))
+    A_ub, A_eq = rng.normal(size=(m_ub, n)), rng.normal(size=(m_eq, n))
+    x0 = rng.uniform(-1, 1, n)  # feasible for half of the seeds
+    shift = 0.0 if seed % 2 == 0 else 5.0
+    b_ub = A_ub @ x0 + rng.uniform(0, 1, m_ub)
+    b_eq = A_eq @ x0 + shift
+    lb = np.where(rng.uniform(size=n) < 0.3, -np.inf, -1.0)
+    ub = np.where(rng.uniform(size=n) < 0.3, np.inf, 1.0)
+    return rng.normal(size=n), lb, ub, A_ub, b_ub, A_eq, b_eq
+
+
+@pytest.mark.parametrize("method", ["highs", "highs-ds", "highs-ipm"])
+def test_solve_lp_agrees_with_linprog(method):
+    agree = {"optimal": 0, "infeasible": 0}
+    for seed in range(40):
+        c, lb, ub, A_ub, b_ub, A_eq, b_eq = random_lp(seed)
+        ref = linprog(c, A_ub=A_ub if len(b_ub) else None, b_ub=b_ub if len(b_ub) else None,
+                      A_eq=A_eq if len(b_eq) else None, b_eq=b_eq if len(b_eq) else None,
+                      bounds=list(zip(np.where(np.isfinite(lb), lb, None), np.where(np.isfinite(ub), ub, None),
+                                      strict=True)), method=method)
+        got = solve_lp(c, lb, ub, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, method=method)
+        if ref.status == 0:
+            assert got.status == "optimal", (seed, got.status)
+            assert got.fun == pytest.approx(ref.fun, rel=1e-7, abs=1e-7)
+            assert np.all(A_ub @ got.x <= b_ub + 1e-7) and np.allclose(A_eq @ got.x, b_eq, atol=1e-7)
+            agree["optimal"] += 1
+        elif ref.status == 2:
+            assert got.status == "infeasible", (seed, got.status)
+            agree["infeasible"] += 1
+    assert agree["optimal"] >= 5 and agree["infeasible"] >= 5, agree
+
+
+def test_solve_lp_in_threads_gives_each_its_own_answer():
+    problems = [random_lp(s) for s in range(0, 40, 2)]  # the feasible ones
+
+    def one(pr):
+        c, lb, ub, A_ub, b_ub, A_eq, b_eq = pr
+        return solve_lp(c, lb, ub, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq).fun
+
+    problems = [pr for pr in problems if one(pr) is not None]  # some are unbounded
+    assert len(problems) >= 8
+    alone = [one(pr) for pr in problems]
+    with ThreadPoolExecutor(4) as ex:
+        together = list(ex.map(one, problems * 5))
+    assert together == pytest.approx(alone * 5, rel=1e-9, abs=1e-12)
+
+
+def test_highs_writes_nothing_to_stdout():
+    code = ("import numpy as np; from pmfc.solvers.highs import solve_lp; "
+            "print(solve_lp(np.ones(2), np.zeros(2), np.ones(2)).status)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out == "optimal\n"
