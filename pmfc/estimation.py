@@ -411,7 +411,9 @@ def _estimate(
     Q = q
     B = A * fmax  # scaled moment arms [N·m per activation], (1 or T, M, N)
     cap = np.abs(B).sum(axis=2)
-    cap = np.broadcast_to(np.where(cap > 0, cap, 1.0), (T, M))
+    cap = np.where(cap > 0, cap, 1.0)
+    if cap.shape[0] != T:
+        cap = np.broadcast_to(cap, (T, M))
     c = (fmax / (specific_tension * pcsa)) ** r
     N = len(muscles)
     if T == 1 and not batch and (solver is None or solver == "newton"):
@@ -428,7 +430,7 @@ def _estimate(
                     return Estimate(
                         muscles, coordinates, _ro(Q[0]), _ro(Tau[0]), _ro(A[0]), _ro(forces), _ro(a_t[0]),
                         _ro(specific_tension ** r * nu_t[0] / 2.0), _ro(st[0]),
-                        float(np.sum((forces / pcsa) ** r)), rep.frame(0), "newton", r, _ro(pcsa), _ro(fmax),
+                        float(((forces / pcsa) ** r).sum()), rep.frame(0), "newton", r, _ro(pcsa), _ro(fmax),
                     )
 
     a = np.full((T, N), np.nan)

@@ -420,6 +420,11 @@ class _Problem:
         return self.H.shape[1], self.B.shape[1], self.E.shape[1]
 
     @functools.cached_property
+    def signed_rows(self) -> np.ndarray:
+        """(2N, D) the rows ``H_j`` and ``-H_j`` of every muscle, interleaved (a node's inequalities)."""
+        return np.stack([self.H, -self.H], axis=1).reshape(2 * self.H.shape[0], self.H.shape[1])
+
+    @functools.cached_property
     def fixed_mask(self) -> np.ndarray:
         """(N,) whether a muscle is a target."""
         mask = np.zeros(self.B.shape[1], dtype=bool)
@@ -490,16 +495,15 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     L[op, D + np.arange(n_op)] = 1.0
     L[free, :D] = HF
     # Inequalities on y, muscle by muscle: a free muscle's upper bound h_j <= 1, then its
-    # lower one -h_j <= 0; h_j <= 0 at zero; -h_j <= -1 saturated.
-    count = 2 * free + zero + sat
-    rows = np.repeat(np.arange(N), count)
-    sign = np.repeat(np.where(sat, -1.0, 1.0), count)
-    offset = np.repeat(np.where(free, 1.0, np.where(sat, -1.0, 0.0)), count)
-    second = np.cumsum(count)[free] - 1  # each free muscle's lower bound
-    sign[second], offset[second] = -1.0, 0.0
-    G = np.zeros((len(rows), nz))
-    G[:, :D] = sign[:, None] * H[rows]
-    h = offset - sign * h_off[rows]
+    # lower one -h_j <= 0; h_j <= 0 at zero; -h_j <= -1 saturated. Rows of the template
+    # [H_j; -H_j] (interleaved), with right-hand sides (free) - h_off_j and h_off_j - (sat).
+    take = np.empty(2 * N, dtype=bool)
+    take[0::2], take[1::2] = free | zero, free | sat
+    rhs = np.empty(2 * N)
+    rhs[0::2], rhs[1::2] = free - h_off, h_off - sat
+    h = rhs[take]
+    G = np.zeros((len(h), nz))
+    G[:, :D] = pb.signed_rows[take]
     A = np.empty((pb.B.shape[0], nz))
     A[:, :D] = pb.B[:, free] @ HF
     A[:, D:D + n_op] = pb.B[:, op]
@@ -519,12 +523,14 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     # the variables the objective leaves flat makes it so. The multipliers y always get
     # it: a direction the objective reaches only through rounding (a null-space basis
     # entry of 1e-16) must not send y to 1e14, where rounding breaks the free targets.
-    flat = np.diag(P) <= 0.0
-    P[flat, flat] = _REG
-    P[np.arange(D), np.arange(D)] += _REG
+    diag = P.diagonal().copy()
+    diag[diag <= 0.0] = _REG
+    diag[:D] += _REG
+    ar = np.arange(nz)
+    P[ar, ar] = diag
     lb = np.concatenate([np.full(D, -np.inf), np.zeros(n_op), pb.p_lo])
     ub = np.concatenate([np.full(D, np.inf), np.ones(n_op), pb.p_hi])
-    ineq: tuple[Any, Any] = (G, h) if len(rows) else (None, None)
+    ineq: tuple[Any, Any] = (G, h) if len(h) else (None, None)
     eq: tuple[Any, Any] = (A, b) if A.shape[0] else (None, None)
     return qpsolvers.Problem(P, qv, ineq[0], ineq[1], eq[0], eq[1], lb, ub), a_const, L, const
 
@@ -928,20 +934,14 @@ def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_No
 def _local_improve(pb: _Problem, pattern: np.ndarray, node: _Node, stats: dict,
                    max_moves: int) -> tuple[_Node, np.ndarray]:
     """Move to neighbouring patterns (one muscle across a boundary) while Phi drops."""
-    N = pb.sizes[1]
     for _ in range(max_moves):
         h = pb.H @ node.y + pb.h_off
-        moves = []
-        for k in range(N):
-            if k in pb.fixed:
-                continue
-            s = pattern[k]
-            if s == FREE and h[k] <= _TOL:
-                moves.append((k, ZERO))
-            elif s == FREE and h[k] >= 1.0 - _TOL:
-                moves.append((k, SAT))
-            elif s in (ZERO, SAT) and abs(h[k] - (0.0 if s == ZERO else 1.0)) <= _TOL:
-                moves.append((k, FREE))
+        free, other = pattern == FREE, ~pb.fixed_mask
+        to_zero = free & (h <= _TOL) & other
+        to_sat = free & (h >= 1.0 - _TOL) & ~to_zero & other
+        to_free = (((pattern == ZERO) & (np.abs(h) <= _TOL)) | ((pattern == SAT) & (np.abs(h - 1.0) <= _TOL))) & other
+        target = np.where(to_zero, ZERO, np.where(to_sat, SAT, FREE))
+        moves = [(int(k), int(target[k])) for k in np.flatnonzero(to_zero | to_sat | to_free)]
         improved = False
         # All the moves at once first (one QP for what single moves take in turn), then each.
         tries = ([moves] if len(moves) > 1 else []) + [[m] for m in moves]
