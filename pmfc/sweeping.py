@@ -78,13 +78,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linprog
 
 from . import planning as _pl
 from .device import Device, IdealDevice, LinearDevice
 from .errors import CertificationError, InfeasibleTorqueError, NoDynamicsError, UnknownMuscleError
 from .estimation import Estimate, estimate
 from .model import Model
+from .solvers.highs import solve_lp
 from .targets import Activation, Force, TargetError
 
 __all__ = ["sweep", "save", "load", "STATUSES", "METHODS"]
@@ -554,8 +554,8 @@ class _Task:
         h = self._vec(prob.h, mg)
         b = self._vec(prob.b, ma)
         c = np.concatenate([h, b, -b, -lb[fl], ub[fu]])
-        res = linprog(c, A_eq=Aeq, b_eq=beq, bounds=(0, None), method="highs")
-        if res.status != 0 or res.fun >= -_CERT_MARGIN:
+        res = solve_lp(c, np.zeros(len(c)), np.full(len(c), np.inf), A_eq=Aeq, b_eq=beq)
+        if res.status != "optimal" or res.x is None or res.fun is None or res.fun >= -_CERT_MARGIN:
             return None
         x = res.x
         u, v = x[:mg], x[mg:mg + ma] - x[mg + ma:mg + 2 * ma]
