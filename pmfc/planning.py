@@ -62,7 +62,7 @@ from __future__ import annotations
 
 import functools
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -968,7 +968,7 @@ def plan(
     model: Model,
     q: Any,
     tau_task: Any,
-    targets: Mapping[str, Any],
+    targets: Mapping[str, Any] | Sequence[Mapping[str, Any]],
     *,
     device: TorqueDevice | None = None,
     hand_force: Any = None,
@@ -988,9 +988,12 @@ def plan(
     tau_task : array_like, shape (M,) or (T, M)
         Joint torques the task needs [N·m] (e.g. ``model.joint_torques(q, hand_force=...)``);
         ``tau_human + tau_assist = tau_task``.
-    targets : mapping
+    targets : mapping, or sequence of mappings (one per frame)
         Muscle name -> ratio to the nominal force (a number, ``{"BRA": 0.5}``),
-        :class:`pmfc.Force` [N] or :class:`pmfc.Activation`.
+        :class:`pmfc.Force` [N] or :class:`pmfc.Activation`. A sequence gives each
+        frame of a batch its own targets (a ramp over a motion, or independent tasks
+        planned in one call); with one posture and one task torque it makes a batch of
+        ``len(targets)`` frames of that task.
     device : IdealDevice, LinearDevice, Device, AttachedOrthosis or None
         The assist device (anything with ``torque_set(model, q)``, the
         :class:`~pmfc.device.TorqueDevice` protocol); ``None`` is an ideal device acting
@@ -1066,10 +1069,17 @@ def plan(
     objective = _check_nontarget(model, nontarget)
     Q, q_batch = model.check_posture(q)
     Tau, tau_batch = as_frames(tau_task, model.n_coordinates, "tau_task", model.coordinates)
-    if q_batch or tau_batch:
+    per_frame = _per_frame_targets(targets)
+    if q_batch or tau_batch or per_frame is not None:
         T = max(len(Q), len(Tau))
         if len(Q) not in (1, T) or len(Tau) not in (1, T):
             raise ValueError(f"q has {len(Q)} frames but tau_task has {len(Tau)}")
+        if per_frame is not None and T == 1:  # one task, a batch of target sets
+            T = len(per_frame)
+        if per_frame is not None and len(per_frame) != T:
+            raise ValueError(f"targets has {len(per_frame)} mappings (one per frame) but q and tau_task have "
+                             f"{T} frames")
+        frame_targets = per_frame if per_frame is not None else [targets] * T if isinstance(targets, Mapping) else []
         Q = np.broadcast_to(Q, (T, Q.shape[1]))
         Tau = np.broadcast_to(Tau, (T, Tau.shape[1]))
         # The nominal states and the re-solve checks of all frames are one batched estimate
@@ -1077,9 +1087,13 @@ def plan(
         nominal = estimate(model, Q, Tau)
         out, warm = [], None
         for t in range(T):
+            # A frame warm-starts from the previous one's pattern where both name the same
+            # target muscles (a trajectory, a ramp); independent tasks start cold.
+            if t and set(frame_targets[t]) != set(frame_targets[t - 1]):
+                warm = None
             try:
-                p = _plan_one(model, Q[t], Tau[t], targets, device, objective, relax, exact, max_nodes, warm, hand,
-                              nominal=nominal.frame(t), verify=False)
+                p = _plan_one(model, Q[t], Tau[t], frame_targets[t], device, objective, relax, exact, max_nodes,
+                              warm, hand, nominal=nominal.frame(t), verify=False)
             except Exception as e:
                 e.add_note(f"while planning frame {t} of {T}")
                 raise
@@ -1087,7 +1101,25 @@ def plan(
             out.append(p)
         _verify_batch(model, out)
         return out
+    assert isinstance(targets, Mapping)  # a sequence made a batch above
     return _plan_one(model, Q[0], Tau[0], targets, device, objective, relax, exact, max_nodes, None, hand)
+
+
+def _per_frame_targets(targets: Any) -> list[Mapping[str, Any]] | None:
+    """The frames' own targets when ``targets`` is a sequence of mappings; None for one mapping."""
+    if isinstance(targets, Mapping):
+        return None
+    if isinstance(targets, (str, bytes)) or not isinstance(targets, Sequence):
+        raise TypeError(f"targets must be a mapping (muscle -> ratio, pmfc.Force or pmfc.Activation) or a "
+                        f"sequence of them, one per frame; got {type(targets).__name__}")
+    seq = list(targets)
+    for t, m in enumerate(seq):
+        if not isinstance(m, Mapping):
+            raise TypeError(f"targets[{t}] must be a mapping (muscle -> ratio, pmfc.Force or pmfc.Activation), "
+                            f"got {type(m).__name__}")
+    if not seq:
+        raise ValueError("targets is an empty sequence: give one mapping per frame")
+    return seq
 
 
 @dataclass(frozen=True)
@@ -1299,8 +1331,19 @@ def _plan_one(
         for j, al in pb.fixed.items():
             root[j] = _target_state(al)
         # First guess: the warm-start (previous frame's) or nominal pattern, targets fixed.
-        guess = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
-        guess[list(pb.fixed)] = root[list(pb.fixed)]
+        # First guesses: the warm start (previous frame's) pattern, then the nominal one,
+        # targets fixed.
+        firsts = [np.asarray(nominal.active_set).astype(np.int8)]
+        if warm is not None:
+            firsts.insert(0, np.asarray(warm).astype(np.int8))
+        for g in firsts:
+            g[list(pb.fixed)] = root[list(pb.fixed)]
+        if len(firsts) == 2 and np.array_equal(firsts[0], firsts[1]):
+            firsts.pop()  # the warm start is the nominal pattern: one node, confirmed
+            names_first: tuple[str, ...] = ("warm start",)
+        else:
+            names_first = ("warm start",) * (len(firsts) - 1) + ("nominal",)
+        guess = firsts[-1]  # the pattern iteration's start
 
         def relaxed_guess() -> tuple[np.ndarray, _Node] | None:
             """A solvable pattern by pattern iteration from the first guess (a heuristic).
@@ -1333,9 +1376,8 @@ def _plan_one(
 
         found = None
         if not exact:
-            names = ("warm start" if warm is not None else "nominal", "pattern iteration",
-                     *("soft targets",) * len(guesses))
-            for n_guess, g in enumerate((guess, relaxed_guess, *guesses)):
+            names = (*names_first, "pattern iteration", *("soft targets",) * len(guesses))
+            for n_guess, g in enumerate((*firsts, relaxed_guess, *guesses)):
                 node = None
                 if callable(g):
                     g = g()
@@ -1348,10 +1390,10 @@ def _plan_one(
                         g[list(pb.fixed)] = root[list(pb.fixed)]
                 # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
                 # where a degenerate pattern must stay the plan it was; the nominal
-                # pattern of a cold start is only a guess (the searches below decide).
+                # pattern is only a guess (the searches below decide).
                 if node is None:
                     try:
-                        node = _solve_node(pb, g, stats, confirm=not (n_guess == 0 and warm is None))
+                        node = _solve_node(pb, g, stats, confirm=names[n_guess] != "nominal")
                     except _NodeFailure:
                         node = None
                 if node is not None:

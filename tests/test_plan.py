@@ -346,3 +346,46 @@ def test_pattern_iteration_finds_the_targets_pattern_in_few_qps():
         used += p.certificate["first_pattern"] == "pattern iteration"
         assert p.certificate["relaxed_qps"] <= 3
     assert used >= 3
+
+
+def test_targets_per_frame_equal_single_plans():
+    """A sequence of target mappings gives each frame its own targets (a ramp over a
+    motion; with one task, a batch of that task), each plan equal to its single call."""
+    model = pmfc.load_model("arm26")
+    device = pmfc.load_device("orthosis4")
+    Q = np.radians(np.column_stack([np.zeros(5), np.linspace(60.0, 100.0, 5)]))
+    Tau = model.joint_torques(Q, hand_force=[0.0, -19.8, 0.0])
+    ramp = [{"BIClong": g, "TRIlat": 1.0} for g in np.linspace(1.0, 1.1, 5)]
+    for dev in (None, device):
+        plans = pmfc.plan(model, Q, Tau, ramp, device=dev)
+        assert len(plans) == 5
+        for t, p in enumerate(plans):
+            one = pmfc.plan(model, Q[t], Tau[t], ramp[t], device=dev)
+            assert p.status == one.status and p.verify().ok == one.verify().ok
+            assert [x.wanted for x in p.targets] == pytest.approx([x.wanted for x in one.targets], rel=1e-12)
+            if one.feasible:
+                np.testing.assert_allclose(p.forces, one.forces, rtol=0, atol=1e-7 * model.fmax.max())
+    # one task, three target sets: a batch of three
+    plans = pmfc.plan(model, Q[2], Tau[2], [{"BIClong": 0.5}, {"BIClong": 0.8}, {"TRIlat": 1.2}])
+    assert [round(p.targets[0].achieved / p.targets[0].nominal, 9) for p in plans] == [0.5, 0.8, 1.2]
+
+
+@pytest.mark.parametrize("targets, match", [
+    ([{"BIClong": 0.5}] * 3, "targets has 3 mappings"),
+    ([{"BIClong": 0.5}, 0.5], r"targets\[1\] must be a mapping"),
+    ([], "empty sequence"),
+    ("BIClong", "targets must be a mapping"),
+])
+def test_targets_per_frame_errors(targets, match):
+    model = pmfc.load_model("arm26")
+    Q = np.radians([[0.0, 80.0], [0.0, 90.0]])
+    with pytest.raises((ValueError, TypeError), match=match):
+        pmfc.plan(model, Q, model.joint_torques(Q, hand_force=[0.0, -19.8, 0.0]), targets)
+
+
+def test_targets_per_frame_errors_name_the_frame():
+    model = pmfc.load_model("arm26")
+    Q = np.radians([[0.0, 80.0], [0.0, 90.0]])
+    with pytest.raises(pmfc.errors.UnknownMuscleError) as e:
+        pmfc.plan(model, Q, model.joint_torques(Q, hand_force=[0.0, -19.8, 0.0]), [{"BIClong": 0.5}, {"BIClng": 1.0}])
+    assert "frame 1 of 2" in "".join(getattr(e.value, "__notes__", []))

@@ -13,7 +13,8 @@ the nested way finds no proof of infeasibility and may stop at a non-plan.
 A second part times a trajectory: ``--frames`` task torques moving smoothly between two
 random tasks with the same 3 targets, planned in one batched ``pmfc.plan`` call (nominal
 states and re-solve checks batched, each frame warm-started from the previous one's
-pattern), against a loop of single-posture calls.
+pattern), against a loop of single-posture calls. The bounded device's feasible single
+plans are also planned in one batched call with a targets mapping per frame.
 """
 
 from __future__ import annotations
@@ -83,6 +84,7 @@ def main() -> None:
         jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
     q = np.zeros(7)
     pmfc.plan(model, q, *jobs[0], device=device)  # warm up imports
+    t_indep = None
     print(f"50 muscles x 7 joints, 3 targets ({args.plans} plans each)")
     for label, dev in (("ideal device", None), ("8 bounded actuators", device)):
         t0 = time.perf_counter()
@@ -109,6 +111,8 @@ def main() -> None:
             print(f"    {v}: median {np.median(tv):.2f} ms, max {tv.max():.1f} ms; torque-search boxes max {max(bv)}")
         ok_times = [x for x, w in zip(times, verdicts, strict=True) if w == "feasible"]
         t_feasible = float(np.mean(ok_times)) if ok_times else float("nan")
+        if label.startswith("8 bounded"):
+            t_indep = independent(model, dev, jobs[: args.plans], verdicts, t_feasible, args.max_nodes)
     t0 = time.perf_counter()
     nested_ok = [nested(model, device, t, tg) for t, tg in jobs[: args.nested]]
     t_nested = (time.perf_counter() - t0) / args.nested
@@ -116,7 +120,26 @@ def main() -> None:
           f"targets met: {sum(nested_ok)} of {len(nested_ok)}")
     print(f"  ratio (last pmfc row, all verdicts): pmfc is {t_nested / t_pmfc:.2f}x the nested way's speed; "
           f"feasible plans alone {t_nested / t_feasible:.0f}x (the nested way proves nothing infeasible)")
+    if t_indep is not None:
+        print(f"  the feasible ones in one call: {t_nested / t_indep:.0f}x the nested way")
     trajectory(model, device, taus, args.frames, args.max_nodes, t_nested)
+
+
+def independent(model, device, jobs, verdicts, t_single, max_nodes):
+    """The same independent plans (each its own task and targets) in one batched call, feasible ones alone."""
+    ok = [j for j, v in zip(jobs, verdicts, strict=True) if v == "feasible"]
+    if not ok:
+        return
+    Tau = np.array([t for t, _ in ok])
+    Q = np.zeros((len(ok), model.n_coordinates))
+    best = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        pmfc.plan(model, Q, Tau, [tg for _, tg in ok], device=device, max_nodes=max_nodes)
+        best = min(best, (time.perf_counter() - t0) / len(ok))
+    print(f"    the {len(ok)} feasible ones in one call (targets per frame, best of 3): {best * 1e3:.2f} ms/plan "
+          f"{1 / best:.0f} plans/s; {t_single / best:.1f}x their single calls (mean)")
+    return best
 
 
 def trajectory(model, device, taus, T, max_nodes, t_nested):
