@@ -192,10 +192,11 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
     lo = a <= active_tol
     up = (a >= 1.0 - active_tol) & ~lo
     free = ~lo & ~up
-    stationarity = (np.abs(a - a_hat) * free).max(axis=1)
-    dual = np.maximum(a_hat * lo, (1.0 - a_hat).clip(0.0) * up).max(axis=1)
-    mu_lo = (-s).clip(0.0) * lo / rc
-    mu_up = (s - g).clip(0.0) * up / rc
+    # np.where, not a product with the masks: a_hat may overflow to inf where it does not count.
+    stationarity = np.where(free, np.abs(a - a_hat), 0.0).max(axis=1)
+    dual = np.where(lo, a_hat, np.where(up, (1.0 - a_hat).clip(0.0), 0.0)).max(axis=1)
+    mu_lo = np.where(lo, (-s).clip(0.0) / rc, 0.0)
+    mu_up = np.where(up, (s - g).clip(0.0) / rc, 0.0)
     comp = (mu_lo * np.abs(a) + mu_up * np.abs(1.0 - a)).max(axis=1)
     state = np.zeros(a.shape, dtype=np.int8)
     state[lo] = ZERO
