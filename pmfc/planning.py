@@ -932,8 +932,13 @@ def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_No
 
 
 def _local_improve(pb: _Problem, pattern: np.ndarray, node: _Node, stats: dict,
-                   max_moves: int) -> tuple[_Node, np.ndarray]:
-    """Move to neighbouring patterns (one muscle across a boundary) while Phi drops."""
+                   max_moves: int, together: bool = False) -> tuple[_Node, np.ndarray]:
+    """Move to neighbouring patterns (one muscle across a boundary) while Phi drops.
+
+    With ``together``, all the moves at a pattern are tried at once first (one QP for
+    what single moves take in turn: a quick descent for a guess); the moves of a plan's
+    own descent are taken one at a time (greedy jumps can end in worse local optima).
+    """
     for _ in range(max_moves):
         h = pb.H @ node.y + pb.h_off
         free, other = pattern == FREE, ~pb.fixed_mask
@@ -943,8 +948,7 @@ def _local_improve(pb: _Problem, pattern: np.ndarray, node: _Node, stats: dict,
         target = np.where(to_zero, ZERO, np.where(to_sat, SAT, FREE))
         moves = [(int(k), int(target[k])) for k in np.flatnonzero(to_zero | to_sat | to_free)]
         improved = False
-        # All the moves at once first (one QP for what single moves take in turn), then each.
-        tries = ([moves] if len(moves) > 1 else []) + [[m] for m in moves]
+        tries = ([moves] if together and len(moves) > 1 else []) + [[m] for m in moves]
         for group in tries:
             trial = pattern.copy()
             for k, s in group:
@@ -1320,7 +1324,7 @@ def _plan_one(
             node = _solve_node(soft, start, stats)
             if node is None:
                 return None
-            _, pattern = _local_improve(soft, start, node, stats, max_moves=4 * N)
+            _, pattern = _local_improve(soft, start, node, stats, max_moves=4 * N, together=True)
         except _NodeFailure:
             return None
         return pattern

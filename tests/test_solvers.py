@@ -67,3 +67,19 @@ def test_highs_writes_nothing_to_stdout():
             "print(solve_lp(np.ones(2), np.zeros(2), np.ones(2)).status)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out == "optimal\n"
+
+
+def test_first_lps_of_many_threads_leave_stdout_open():
+    """Found in review: the banner's silencing redirects file descriptor 1; threads that
+    interleaved it could leave stdout closed for good (a later print was lost)."""
+    code = ("import sys, threading; import numpy as np; sys.setswitchinterval(1e-7)\n"
+            "from pmfc.solvers.highs import solve_lp\n"
+            "bar = threading.Barrier(8)\n"
+            "def go():\n"
+            "    bar.wait(); solve_lp(np.ones(2), np.zeros(2), np.ones(2))\n"
+            "ts = [threading.Thread(target=go) for _ in range(8)]\n"
+            "[t.start() for t in ts]; [t.join() for t in ts]\n"
+            "print('stdout open', flush=True)\n")
+    for _ in range(8):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+        assert out == "stdout open\n"

@@ -10,7 +10,6 @@ The methods are those of ``linprog``'s ``method=``: ``"highs"`` (HiGHS chooses),
 
 from __future__ import annotations
 
-import functools
 import os
 import sys
 import threading
@@ -35,22 +34,32 @@ class LPResult:
     fun: float | None
 
 
-@functools.cache
+_banner_lock = threading.Lock()
+_banner_done = False
+
+
 def silence_banner() -> None:
-    """Construct one HiGHS instance with stdout closed.
+    """Construct one HiGHS instance with stdout closed (once per process, thread-safe).
 
     highspy prints its banner, once per process, on the first construction, whatever
-    the options; a library must not write to its user's stdout.
+    the options; a library must not write to its user's stdout. The redirection of file
+    descriptor 1 is held under a lock: two threads interleaving it could leave stdout
+    closed for good.
     """
-    sys.stdout.flush()
-    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
+    global _banner_done
+    with _banner_lock:
+        if _banner_done:
+            return
+        sys.stdout.flush()
+        saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 1)
+            highspy.Highs()
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            os.close(devnull)
+        _banner_done = True
 
 
 def _instance() -> highspy.Highs:
