@@ -1334,7 +1334,6 @@ def _plan_one(
         root = np.full(N, OPEN, dtype=np.int8)
         for j, al in pb.fixed.items():
             root[j] = _target_state(al)
-        # First guess: the warm-start (previous frame's) or nominal pattern, targets fixed.
         # First guesses: the warm start (previous frame's) pattern, then the nominal one,
         # targets fixed.
         firsts = [np.asarray(nominal.active_set).astype(np.int8)]
@@ -1350,9 +1349,9 @@ def _plan_one(
         guess = firsts[-1]  # the pattern iteration's start
 
         def relaxed_guess() -> tuple[np.ndarray, _Node] | None:
-            """A solvable pattern by pattern iteration from the first guess (a heuristic).
+            """A solvable pattern by pattern iteration from the nominal pattern (a heuristic).
 
-            The first guess's QP without its pattern's inequalities gives multipliers whose
+            The pattern's QP without its inequalities gives multipliers whose
             own pattern is the next guess; taken while DAQP solves none of them, for at most
             _RELAXED_STEPS steps. Often one step finds the targets' pattern.
             """
