@@ -64,7 +64,7 @@ import functools
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import daqp
 import numpy as np
@@ -1083,7 +1083,7 @@ def plan(
         if per_frame is not None and len(per_frame) != T:
             raise ValueError(f"targets has {len(per_frame)} mappings (one per frame) but q and tau_task have "
                              f"{T} frames")
-        frame_targets = per_frame if per_frame is not None else [targets] * T if isinstance(targets, Mapping) else []
+        frame_targets = per_frame if per_frame is not None else [cast(Mapping[str, Any], targets)] * T
         Q = np.broadcast_to(Q, (T, Q.shape[1]))
         Tau = np.broadcast_to(Tau, (T, Tau.shape[1]))
         # The nominal states and the re-solve checks of all frames are one batched estimate

@@ -493,15 +493,14 @@ class _Task:
                 return "undecided", None, nodes
             st = stack.pop()
             nodes += 1
-            prob, _, _, _ = _pl._node_qp(pb, st)
+            prob, a_const, L, _ = _pl._node_qp(pb, st)
             node = None
             if prob.P.shape[0] == 0:
                 if _pl._violation(prob, np.zeros(0)) <= 1e-10:
-                    node = _pl._Node(0.0, np.zeros(0), _pl._node_qp(pb, st)[1].copy(), np.zeros(0))
+                    node = _pl._Node(0.0, np.zeros(0), a_const.copy(), np.zeros(0))
             else:
                 sol = _pl._daqp(prob)  # None where DAQP raised: decided by the LP below
                 if sol is not None and sol.found and sol.x is not None and _pl._violation(prob, sol.x) <= 1e-10:
-                    _, a_const, L, _ = _pl._node_qp(pb, st)
                     D, _, K = pb.sizes
                     x = np.asarray(sol.x)
                     node = _pl._Node(0.0, x[:D], a_const + L @ x, x[len(x) - K:] if K else np.zeros(0))
