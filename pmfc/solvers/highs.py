@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import highspy
 import numpy as np
-import scipy.sparse as sp
 
 __all__ = ["LPResult", "solve_lp", "silence_banner"]
 
@@ -98,26 +97,29 @@ def solve_lp(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray 
     """
     n = len(c)
     blocks = [M for M in (A_ub, A_eq) if M is not None and M.shape[0]]
-    rows = np.vstack(blocks) if blocks else np.zeros((0, n))
+    rows = np.vstack(blocks) if len(blocks) > 1 else blocks[0] if blocks else np.zeros((0, n))
     m_ub = 0 if A_ub is None else A_ub.shape[0]
     m_eq = 0 if A_eq is None else A_eq.shape[0]
     lower = np.concatenate([np.full(m_ub, -np.inf), b_eq if m_eq else np.zeros(0)])
     upper = np.concatenate([b_ub if m_ub else np.zeros(0), b_eq if m_eq else np.zeros(0)])
-    csc = sp.csc_matrix(rows)
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = n, rows.shape[0]
-    lp.col_cost_ = np.asarray(c, float)
-    lp.col_lower_, lp.col_upper_ = np.asarray(lb, float), np.asarray(ub, float)
-    lp.row_lower_, lp.row_upper_ = lower, upper
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n, rows.shape[0]
-    lp.a_matrix_.start_, lp.a_matrix_.index_, lp.a_matrix_.value_ = csc.indptr, csc.indices, csc.data
+    # Column-wise storage of the dense rows, by numpy (scipy.sparse's checks cost more
+    # than HiGHS's solve of these small LPs).
+    cols = np.asarray(rows, dtype=float).T
+    nonzero = cols != 0.0
+    start = np.zeros(n + 1, dtype=np.int32)
+    np.cumsum(nonzero.sum(axis=1), out=start[1:])
+    index = np.nonzero(nonzero)[1].astype(np.int32)
     h = _instance()
     h.clearModel()
     h.setOptionValue("solver", _SOLVERS[method])
     h.setOptionValue("presolve", "on" if presolve else "off")
     h.setOptionValue("primal_feasibility_tolerance", 1e-7 if primal_tol is None else float(primal_tol))
-    h.passModel(lp)
+    # The model by arrays (HighsLp's attributes would copy them element by element).
+    passed = h.passModel(n, rows.shape[0], len(index), int(highspy.MatrixFormat.kColwise),
+                         int(highspy.ObjSense.kMinimize), 0.0, np.asarray(c, float), np.asarray(lb, float),
+                         np.asarray(ub, float), lower, upper, start, index, cols[nonzero], np.zeros(n, dtype=np.int32))
+    if passed == highspy.HighsStatus.kError:
+        return LPResult("model error", None, None)
     h.run()
     status = h.getModelStatus()
     if status == highspy.HighsModelStatus.kOptimal:
