@@ -385,7 +385,8 @@ class _Search:
         """``s = s_tau + W t`` for the rows of ``T``."""
         return self.s_tau + T @ self.W.T
 
-    def balances(self, pattern: np.ndarray, lo: np.ndarray | None = None, hi: np.ndarray | None = None) -> bool:
+    def balances(self, pattern: np.ndarray, lo: np.ndarray | None = None, hi: np.ndarray | None = None,
+                 quick: bool = False) -> bool:
         """Whether the wearer's answer in one pattern balances somewhere (with ``t`` in ``[lo, hi]`` if given).
 
         An LP in the free multipliers and the actuators, ``x = [y, p]``, built from the
@@ -393,8 +394,10 @@ class _Search:
         with ``h(y) = (g + BZ y) / 2c`` each muscle's activation is ``h`` (free), 0 or 1,
         its state's inequalities hold, ``B a(y) + E p = tau``, and ``lo <= BW^T a(y) <= hi``.
         The targets take their own states; free targets need no row (``BZ_T = 0``:
-        ``h_T = alpha_T`` for every ``y``). True only on HiGHS's verdict that a point exists:
-        the pattern is then a plan.
+        ``h_T = alpha_T`` for every ``y``). True only on HiGHS's verdict that a point exists
+        (or, with ``quick``, on a point DAQP finds that meets every row to 1e-9): the pattern
+        is then a plan. With ``quick`` (a guess, whose "no" prunes nothing) DAQP's failure to
+        find a point is the answer, without HiGHS.
         """
         pat = pattern.astype(np.int8).copy()
         pat[self.idx] = np.where(self.fixed_state, np.where(self.alpha >= 0.5, SAT, ZERO), FREE)
@@ -417,6 +420,8 @@ class _Search:
         G = np.hstack([Gs, np.zeros((len(Gs), K))])
         lb = np.concatenate([np.full(self.D, -np.inf), self.p_lo])
         ub = np.concatenate([np.full(self.D, np.inf), self.p_hi])
+        if quick:
+            return _daqp_point(A, b, lb, ub, G, np.concatenate(hh))
         return _lp_verdict(A, b, lb, ub, G, np.concatenate(hh)) is True
 
 
@@ -440,6 +445,36 @@ def _lp_feasible(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                  G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool:
     """Whether ``A x = b, G x <= h, lb <= x <= ub`` may have a point: False only on HiGHS's proof."""
     return _lp_verdict(A, b, lb, ub, G, h) is not False
+
+
+def _daqp_point(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, h: np.ndarray) -> bool:
+    """Whether DAQP finds a point of ``A x = b, G x <= h, lb <= x <= ub`` (rows at unit size) meeting each to 1e-9.
+
+    The least-norm point (``min |x|^2 / 2``, strictly convex: DAQP's home ground); False
+    where DAQP reports none, raises, or its point misses a row: a guess, never a proof.
+    """
+    sa = np.abs(A).max(axis=1, initial=0.0)
+    sg = np.abs(G).max(axis=1, initial=0.0)
+    if np.any(sa <= 0.0) or np.any(sg <= 0.0):  # a constant row: the LP's own checks decide
+        return _lp_verdict(A, b, lb, ub, G, h) is True
+    A_, b_, G_, h_ = A / sa[:, None], b / sa, G / sg[:, None], h / sg
+    n, mi, me = A.shape[1], len(h_), len(b_)
+    rows = np.vstack([G_, A_])
+    upper = np.concatenate([ub, h_, b_])
+    lower = np.concatenate([lb, np.full(mi + me, -1e30)])
+    sense = np.zeros(n + mi + me, dtype=np.intc)
+    sense[n + mi:] = 5
+    try:
+        x, _, exitflag, _ = daqp.solve(np.eye(n), np.zeros(n), rows, np.where(np.isinf(upper), 1e30, upper),
+                                       np.where(np.isinf(lower), -1e30, lower), sense)
+    except Exception:  # noqa: BLE001 - no point found
+        return False
+    if exitflag <= 0:
+        return False
+    x = np.asarray(x)
+    slack = 1e-9
+    return bool(np.all(x >= lb - slack) and np.all(x <= ub + slack) and np.all(G_ @ x <= h_ + slack)
+                and np.all(np.abs(A_ @ x - b_) <= slack * (1.0 + np.abs(b_))))
 
 
 def _lp_verdict(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
@@ -579,7 +614,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                     law = S.affine(pat)
                     if pat.tobytes() not in S.tried:
                         S.tried.add(pat.tobytes())
-                        if S.balances(pat):
+                        if S.balances(pat, quick=True):
                             return Decision("feasible", pat, boxes, exact)
                     if law is not None:  # split where the envelope errs most
                         curv = np.diag(law["curvature"])
