@@ -130,10 +130,13 @@ _STATE_NAMES = {ZERO: "zero", FREE: "free", SAT: "saturated"}
 _TOL = 1e-9
 #: Proximal weight on the variables the objective does not involve (see _plan_one).
 _REG = 1e-10
-#: Boxes the torque-space search may take before the pattern search gets the question.
+#: Boxes the torque-space search may take before the pattern search gets the question
+#: (where the pattern search could enumerate every pattern; see _torque_search).
 _TORQUE_BOXES = 5000
-#: Steps of the pattern iteration that guesses a plan's pattern before the soft-target descent.
+#: Steps of the pattern iteration that guesses a plan's pattern after the nominal one.
 _RELAXED_STEPS = 3
+#: Steps of the same iteration on the soft-target problem, the next guess.
+_SOFT_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -224,7 +227,7 @@ def _verification_errors(model: Model, est_forces: np.ndarray, A: np.ndarray, fo
     # accuracy (1e-9 fmax): a target of a nearly idle muscle cannot be checked closer.
     e = np.maximum(np.abs(est_forces[:, idx] - wanted) - 1e-9 * fmax[idx], 0.0)
     terr = np.where(wanted > 0, e / np.where(wanted > 0, wanted, 1.0), e / fmax[idx]).max(axis=1, initial=0.0)
-    cap = np.broadcast_to(np.abs(A * fmax).sum(axis=-1).max(axis=-1) + 1.0, ferr.shape)
+    cap = np.zeros_like(ferr) + (np.abs(A * fmax).sum(axis=-1).max(axis=-1) + 1.0)  # (n,)
     balance = np.maximum(np.abs(tau_human + tau_assist - tau_task).max(axis=1),
                          np.abs(np.matmul(A, forces[..., None])[..., 0] - tau_human).max(axis=1))
     P = device_forces
@@ -282,9 +285,10 @@ class Plan:
         [Pa] that makes ``device_forces`` at this posture (``device.pressures``).
     certificate : dict
         Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
-        fallbacks, ``relaxed_qps`` of the pattern iteration, ``first_pattern``: which step
-        found the first pattern of the returned plan (the nearest plan's where the
-        targets cannot be met) -- ``"nominal"`` or ``"warm start"``, ``"pattern
+        fallbacks, ``relaxed_qps`` of the pattern iteration and ``soft_qps`` of its run on
+        the soft-target problem, ``first_pattern``: which step found the first pattern of
+        the returned plan (the nearest plan's where the targets cannot be met) --
+        ``"nominal"`` or ``"warm start"``, ``"pattern iteration"``, ``"soft pattern
         iteration"``, ``"soft targets"``, ``"torque search"``, ``"pattern search"`` --,
         ``torque_boxes`` of :mod:`pmfc.feasibility` and ``proof`` when it
         proved the verdict), ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within
@@ -501,14 +505,23 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     take[0::2], take[1::2] = free | zero, free | sat
     rhs = np.empty(2 * N)
     rhs[0::2], rhs[1::2] = free - h_off, h_off - sat
-    h = rhs[take]
-    G = np.zeros((len(h), nz))
+    # DAQP's layout, filled in place: rows [G; A] and bounds [ub, h, b] / [lb, -1e30...]
+    # (the problem's G, A, h, b, lb, ub are views of them; node problems are not mutated).
+    mi, me = int(take.sum()), pb.B.shape[0]
+    rows = np.zeros((mi + me, nz))
+    G, A = rows[:mi], rows[mi:]
     G[:, :D] = pb.signed_rows[take]
-    A = np.empty((pb.B.shape[0], nz))
     A[:, :D] = pb.B[:, free] @ HF
     A[:, D:D + n_op] = pb.B[:, op]
     A[:, D + n_op:] = pb.E
-    b = pb.tau - pb.B @ a_const
+    upper = np.empty(nz + mi + me)
+    lower = np.full(nz + mi + me, -1e30)
+    upper[:D], lower[:D] = np.inf, -np.inf
+    upper[D:D + n_op], lower[D:D + n_op] = 1.0, 0.0
+    upper[D + n_op:nz], lower[D + n_op:nz] = pb.p_hi, pb.p_lo
+    upper[nz:nz + mi] = rhs[take]
+    upper[nz + mi:] = pb.tau - pb.B @ a_const
+    ub, h, b, lb = upper[:nz], upper[nz:nz + mi], upper[nz + mi:], lower[:nz]
     d = a_const - pb.ref
     Wd = W * d
     P = np.zeros((nz, nz))
@@ -528,11 +541,13 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     diag[:D] += _REG
     ar = np.arange(nz)
     P[ar, ar] = diag
-    lb = np.concatenate([np.full(D, -np.inf), np.zeros(n_op), pb.p_lo])
-    ub = np.concatenate([np.full(D, np.inf), np.ones(n_op), pb.p_hi])
-    ineq: tuple[Any, Any] = (G, h) if len(h) else (None, None)
-    eq: tuple[Any, Any] = (A, b) if A.shape[0] else (None, None)
-    return qpsolvers.Problem(P, qv, ineq[0], ineq[1], eq[0], eq[1], lb, ub), a_const, L, const
+    ineq: tuple[Any, Any] = (G, h) if mi else (None, None)
+    eq: tuple[Any, Any] = (A, b) if me else (None, None)
+    problem: Any = qpsolvers.Problem(P, qv, ineq[0], ineq[1], eq[0], eq[1], lb, ub)
+    sense = np.zeros(nz + mi + me, dtype=np.intc)
+    sense[nz + mi:] = 5
+    problem.daqp_form = (rows, upper, lower, sense)  # read by _daqp
+    return problem, a_const, L, const
 
 
 def _lp_feasible(problem: Any) -> bool:
@@ -662,15 +677,19 @@ def _daqp(problem: Any) -> Any:
     """
     P, q, G, h, A, b, lb, ub = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b, problem.lb, problem.ub
     n, mi, me = q.size, 0 if G is None else G.shape[0], 0 if A is None else A.shape[0]
-    Atot = np.empty((mi + me, n))
-    if mi:
-        Atot[:mi] = G
-    if me:
-        Atot[mi:] = A
-    bupper = np.concatenate([ub, h if mi else np.zeros(0), b if me else np.zeros(0)])
-    blower = np.concatenate([lb, np.full(mi + me, -1e30)])
-    sense = np.zeros(n + mi + me, dtype=np.intc)
-    sense[n + mi:] = 5
+    form = getattr(problem, "daqp_form", None)  # a node QP of _node_qp: already in DAQP's layout
+    if form is not None:
+        Atot, bupper, blower, sense = form[0], form[1], form[2], form[3].copy()
+    else:
+        Atot = np.empty((mi + me, n))
+        if mi:
+            Atot[:mi] = G
+        if me:
+            Atot[mi:] = A
+        bupper = np.concatenate([ub, h if mi else np.zeros(0), b if me else np.zeros(0)])
+        blower = np.concatenate([lb, np.full(mi + me, -1e30)])
+        sense = np.zeros(n + mi + me, dtype=np.intc)
+        sense[n + mi:] = 5
     try:
         x, obj, exitflag, info = daqp.solve(P, q, Atot, bupper, blower, sense, **_DAQP_OPTIONS)
     except Exception:  # noqa: BLE001 - a backend failure is decided by the LP
@@ -900,6 +919,12 @@ def _branch_and_bound(
     return best
 
 
+def _torque_search_applies(pb: _Problem) -> bool:
+    """Whether :func:`_torque_search` can decide ``pb`` (finite actuator bounds, targets, no hand-force norm)."""
+    return bool(pb.c is not None and pb.E.shape[1] and pb.hand_norm is None and pb.fixed
+                and np.all(np.isfinite(pb.p_lo)) and np.all(np.isfinite(pb.p_hi)))
+
+
 def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_Node, np.ndarray] | None, bool]:
     """The bounded-device verdict of :func:`pmfc.feasibility.decide`: ``(plan node or None, proven infeasible)``.
 
@@ -908,13 +933,19 @@ def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_No
     elsewhere, and when it is undecided, the pattern search decides. An infeasible verdict
     sets ``stats["proof"] = "torque boxes"``.
     """
-    if (pb.c is None or pb.E.shape[1] == 0 or pb.hand_norm is not None or not pb.fixed
-            or not (np.all(np.isfinite(pb.p_lo)) and np.all(np.isfinite(pb.p_hi)))):
+    if not _torque_search_applies(pb):
         return None, False
+    assert pb.c is not None
     idx = np.array(list(pb.fixed), dtype=int)
     alpha = np.array([pb.fixed[j] for j in idx])
+    # The pattern search that takes an undecided question may enumerate 3^(open muscles)
+    # patterns: where that is within max_boxes it gets the question after _TORQUE_BOXES
+    # boxes; where it is not (many muscles) it could not finish, and the torque search,
+    # far faster there, keeps the whole budget.
+    n_open = pb.B.shape[1] - len(pb.fixed)
+    small = n_open * np.log(3.0) <= np.log(max(max_boxes, 1))
     d = feasibility.decide(pb.B, pb.c, pb.nu_p, pb.Z, pb.E, pb.p_lo, pb.p_hi, pb.tau, idx, alpha,
-                           max_boxes=min(max_boxes, _TORQUE_BOXES))
+                           max_boxes=min(max_boxes, _TORQUE_BOXES) if small else max_boxes)
     stats["torque_boxes"] = stats.get("torque_boxes", 0) + d.boxes
     if d.verdict == "infeasible":
         stats["proof"] = "torque boxes"
@@ -1032,8 +1063,10 @@ def plan(
         (exponential in the worst case; meant for small models and checks). The
         verdict is exact either way.
     max_nodes : int
-        Node limit of the pattern search (the torque-space search for bounded devices
-        takes at most ``min(max_nodes, 5000)`` boxes first); reaching it raises
+        Node limit of the pattern search. The torque-space search for bounded devices
+        comes first, with at most ``min(max_nodes, 5000)`` boxes where the pattern search
+        could enumerate every pattern (``3**n_open <= max_nodes``, ``n_open`` the
+        non-target muscles) and ``max_nodes`` boxes elsewhere. Reaching the limit raises
         ``RuntimeError`` rather than returning an unproven verdict.
 
     Returns
@@ -1329,8 +1362,12 @@ def _plan_one(
             return None
         return pattern
 
-    def search(pb: _Problem, guesses: tuple = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """(nu, p, pattern) of the best plan found, or None if there is none (a proof)."""
+    def search(pb: _Problem, soft_guesses: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(nu, p, pattern) of the best plan found, or None if there is none (a proof).
+
+        ``soft_guesses``: the soft-target problem's guesses follow the pattern iteration
+        (for targets held exactly; the soft problem's own search has none).
+        """
         root = np.full(N, OPEN, dtype=np.int8)
         for j, al in pb.fixed.items():
             root[j] = _target_state(al)
@@ -1348,39 +1385,50 @@ def _plan_one(
             names_first = ("warm start",) * (len(firsts) - 1) + ("nominal",)
         guess = firsts[-1]  # the pattern iteration's start
 
-        def relaxed_guess() -> tuple[np.ndarray, _Node] | None:
-            """A solvable pattern by pattern iteration from the nominal pattern (a heuristic).
+        def iterate(on: _Problem, steps: int, key: str) -> tuple[np.ndarray, _Node] | None:
+            """A solvable pattern by pattern iteration on ``on`` from the nominal pattern (a heuristic).
 
-            The pattern's QP without its inequalities gives multipliers whose
-            own pattern is the next guess; taken while DAQP solves none of them, for at most
-            _RELAXED_STEPS steps. Often one step finds the targets' pattern.
+            The pattern's QP (of ``on``) without its pattern's inequalities gives
+            multipliers whose own pattern is the next guess; each guess, targets at their
+            states, is tried on ``pb``, for at most ``steps`` steps. ``on`` is ``pb`` itself
+            or the soft-target problem, whose QPs are feasible where ``pb``'s are not.
             """
-            g = guess
-            D = pb.sizes[0]
-            for _ in range(_RELAXED_STEPS):
-                prob, _, _, _ = _node_qp(pb, g)
+            g = guess.copy()
+            if on is not pb:  # the soft problem has no fixed targets: its own start
+                g[list(pb.fixed)] = np.asarray(nominal.active_set)[list(pb.fixed)]
+            D = on.sizes[0]
+            for _ in range(steps):
+                prob, _, _, _ = _node_qp(on, g)
                 sol = _daqp(qpsolvers.Problem(prob.P, prob.q, None, None, prob.A, prob.b, prob.lb, prob.ub))
-                stats["relaxed_qps"] = stats.get("relaxed_qps", 0) + 1
+                stats[key] = stats.get(key, 0) + 1
                 if sol is None or not sol.found or sol.x is None:
                     return None
-                h = pb.H @ np.asarray(sol.x)[:D] + pb.h_off
+                h = on.H @ np.asarray(sol.x)[:D] + on.h_off
                 nxt = np.where(h <= 0.0, ZERO, np.where(h >= 1.0, SAT, FREE)).astype(np.int8)
-                nxt[list(pb.fixed)] = root[list(pb.fixed)]
+                if on is pb:
+                    nxt[list(pb.fixed)] = root[list(pb.fixed)]
                 if np.array_equal(nxt, g):
                     return None
                 g = nxt
+                trial = g.copy()
+                trial[list(pb.fixed)] = root[list(pb.fixed)]
                 try:
-                    node = _solve_node(pb, g, stats, confirm=False)
+                    node = _solve_node(pb, trial, stats, confirm=False)
                 except _NodeFailure:
                     node = None
                 if node is not None:
-                    return g, node
+                    return trial, node
             return None
 
+        guesses: list[tuple[str, Any]] = [(n, g) for n, g in zip(names_first, firsts, strict=True)]
+        guesses.append(("pattern iteration", lambda: iterate(pb, _RELAXED_STEPS, "relaxed_qps")))
+        if soft_guesses:
+            guesses.append(("soft pattern iteration", lambda: iterate(soft_problem(), _SOFT_STEPS, "soft_qps")))
+            guesses.append(("soft targets", soft_guess))
         found = None
+        torque_next = _torque_search_applies(pb)
         if not exact:
-            names = (*names_first, "pattern iteration", *("soft targets",) * len(guesses))
-            for n_guess, g in enumerate((*firsts, relaxed_guess, *guesses)):
+            for name, g in guesses:
                 node = None
                 if callable(g):
                     g = g()
@@ -1393,15 +1441,18 @@ def _plan_one(
                         g[list(pb.fixed)] = root[list(pb.fixed)]
                 # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
                 # where a degenerate pattern must stay the plan it was; the nominal
-                # pattern is only a guess (the searches below decide).
+                # pattern is only a guess where the torque search decides next. Elsewhere
+                # (the soft-target problem, ideal devices) the next resort is the pattern
+                # search, hopeless with many muscles: a nominal QP DAQP gives up on (badly
+                # scaled, e.g. weights 1e7 on soft targets near zero) goes to HiGHS.
                 if node is None:
                     try:
-                        node = _solve_node(pb, g, stats, confirm=names[n_guess] != "nominal")
+                        node = _solve_node(pb, g, stats, confirm=name != "nominal" or not torque_next)
                     except _NodeFailure:
                         node = None
                 if node is not None:
                     found = (node, g)
-                    stats["first_pattern"] = names[n_guess]
+                    stats["first_pattern"] = name
                     break
         proven = False
         if found is None and not exact:
@@ -1453,7 +1504,7 @@ def _plan_one(
 
     if not over:
         pb = problem(fixed, w_a, a0)
-        result = search(pb, guesses=(soft_guess,)) if pb is not None else None
+        result = search(pb, soft_guesses=True) if pb is not None else None
         if result is not None:
             status = "feasible"
     if result is None:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import pmfc
+import pmfc.planning as _pl
 from pmfc.targets import TargetError
 
 
@@ -346,6 +347,57 @@ def test_pattern_iteration_finds_the_targets_pattern_in_few_qps():
         used += p.certificate["first_pattern"] == "pattern iteration"
         assert p.certificate["relaxed_qps"] <= 3
     assert used >= 3
+
+
+def test_soft_pattern_iteration_guesses_where_the_targets_pattern_iteration_cannot(monkeypatch):
+    """Where the targets' own pattern iteration stops (its QP without the pattern's
+    inequalities is infeasible: the device's bounds), the same iteration on the
+    soft-target problem guesses; each guess, targets at their states, is tried as a plan.
+    Its plans are certified, and without it (no steps) the later guesses and the
+    torque-space search reach the same verdicts."""
+    rng = np.random.default_rng(0)
+    M, N, K = 7, 50, 8
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+    q = np.zeros(M)
+    jobs = []
+    for _ in range(36):
+        tau = (rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T
+        f0 = pmfc.estimate(model, q, tau).forces
+        chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
+        jobs.append((tau, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+    used = []
+    for tau, targets in jobs:
+        p = pmfc.plan(model, q, tau, targets, device=device)
+        if p.feasible and p.certificate["first_pattern"] == "soft pattern iteration":
+            assert p.verify().ok and p.certificate["pattern_qp_optimal"]
+            assert 1 <= p.certificate["soft_qps"] <= _pl._SOFT_STEPS
+            used.append((tau, targets))
+    assert len(used) >= 2
+    monkeypatch.setattr(_pl, "_SOFT_STEPS", 0)
+    for tau, targets in used:
+        p = pmfc.plan(model, q, tau, targets, device=device)
+        assert p.feasible and p.certificate["first_pattern"] != "soft pattern iteration"
+
+
+def test_nearest_plan_confirms_a_nominal_qp_daqp_gives_up_on():
+    """Regression: infeasible targets near zero weigh 1e7 in the soft-target problem, and
+    DAQP gave up on its nominal QP (feasible: the nominal state with no assist). Taken as
+    "no plan there", the nearest plan went to the pattern search over 50 muscles, which
+    hit max_nodes=200000 after 190 s and raised. The nominal guess is now confirmed (LP,
+    then HiGHS's QP) wherever the pattern search, not the torque search, comes next."""
+    rng = np.random.default_rng(1)  # the benchmark's model, seed 1 (bench_plan.problem)
+    M, N, K = 7, 50, 8
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+    tau = np.array([-0.23696729619129853, -4.54115195965133, -11.124953409590734, 6.453636206636106,
+                    -6.617220431939476, -6.67405115540286, -11.71217278252109])  # its 97th task
+    targets = {"m37": 0.9606541268387154, "m13": 1.3465932165919339, "m7": 1.2455212683740933}
+    p = pmfc.plan(model, np.zeros(M), tau, targets, device=device, relax=True, max_nodes=2000)
+    assert p.status == "relaxed" and p.certificate["proof"] == "torque boxes"
+    assert p.certificate["fallbacks"] >= 1 and p.verify().ok
 
 
 def test_targets_per_frame_equal_single_plans():

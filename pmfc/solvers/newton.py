@@ -95,7 +95,7 @@ def solve_newton(
     shared = B.ndim == 2
     if T == 1 and r == 2.0 and M > 0:
         Bs = B if shared else B[0]
-        capv = np.abs(Bs).sum(axis=1) if cap is None else np.broadcast_to(cap, (T, M))[0]
+        capv = np.abs(Bs).sum(axis=1) if cap is None else np.reshape(cap, (-1, M))[0]  # (M,), (1, M)
         a1, nu1, ok, it = _solve_one(Bs, tau[0], c, None if nu0 is None else np.asarray(nu0, float)[0], tol,
                                      max_iter, np.where(capv > 0, capv, 1.0))
         return a1[None], nu1[None], np.array([ok]), np.array([it])
