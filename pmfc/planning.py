@@ -1426,7 +1426,6 @@ def _plan_one(
             guesses.append(("soft pattern iteration", lambda: iterate(soft_problem(), _SOFT_STEPS, "soft_qps")))
             guesses.append(("soft targets", soft_guess))
         found = None
-        torque_next = _torque_search_applies(pb)
         if not exact:
             for name, g in guesses:
                 node = None
@@ -1440,14 +1439,15 @@ def _plan_one(
                         g = g.copy()
                         g[list(pb.fixed)] = root[list(pb.fixed)]
                 # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
-                # where a degenerate pattern must stay the plan it was; the nominal
-                # pattern is only a guess where the torque search decides next. Elsewhere
-                # (the soft-target problem, ideal devices) the next resort is the pattern
-                # search, hopeless with many muscles: a nominal QP DAQP gives up on (badly
-                # scaled, e.g. weights 1e7 on soft targets near zero) goes to HiGHS.
+                # where a degenerate pattern must stay the plan it was; with targets held
+                # exactly the nominal pattern is only a guess (the searches below decide).
+                # Without (the soft-target problem) it is the plan's usual pattern and the
+                # next resort the pattern search, hopeless with many muscles: a nominal QP
+                # DAQP gives up on (badly scaled: weights 1e7 on soft targets near zero)
+                # goes to HiGHS.
                 if node is None:
                     try:
-                        node = _solve_node(pb, g, stats, confirm=name != "nominal" or not torque_next)
+                        node = _solve_node(pb, g, stats, confirm=name != "nominal" or not pb.fixed)
                     except _NodeFailure:
                         node = None
                 if node is not None:
