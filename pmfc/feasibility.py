@@ -297,6 +297,7 @@ class _Search:
         sense = sense0.copy()
         if warm is not None:
             sense[:n] = warm
+        exitflag = 0
         try:
             x_, _, exitflag, info = daqp.solve(P, q, A, bupper, blower, sense)
             if exitflag <= 0 and warm is not None:  # a cold start before Clarabel
@@ -308,6 +309,11 @@ class _Search:
                 self.last_active = np.where(lam[:n] > 0, 1, np.where(lam[:n] < 0, 3, 0)).astype(np.intc)
         except Exception:  # noqa: BLE001 - Clarabel, or decided below
             found = None
+        lp_checked = False
+        if found is None and exitflag == -1:  # DAQP: no point; an empty box is HiGHS's call, before Clarabel
+            if not _lp_feasible(A, b, lb, ub):
+                return np.inf, None
+            lp_checked = True
         if found is None:
             prob = qpsolvers.Problem(sp.csc_matrix(P), q, None, None, sp.csc_matrix(A), b, lb, ub)
             try:
@@ -319,7 +325,7 @@ class _Search:
             except Exception:  # noqa: BLE001 - decided below
                 found = None
         if found is None:
-            if not _lp_feasible(A, b, lb, ub):
+            if not lp_checked and not _lp_feasible(A, b, lb, ub):
                 return np.inf, None
             return -np.inf, None
         # The objective phi (with P0, no proximal term) is convex: for every x of the box with
@@ -585,9 +591,10 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
             if not isinstance(shrunk, str):
                 heapq.heappush(heap, (parent_bound, next(order), shrunk[0], shrunk[1], True))
                 continue
-        first = vals[0][1]
-        if first is not None and all(a is not None and np.array_equal(_pattern(a), _pattern(first)) for _, a in vals):
-            pat = _pattern(first)
+        minimisers = np.array([a for _, a in vals]) if all(a is not None for _, a in vals) else None
+        pats = None if minimisers is None else _pattern(minimisers)
+        if minimisers is not None and pats is not None and np.all(pats == pats[0]):  # one pattern at every vertex
+            pat = pats[0].copy()
             law = S.affine(pat)
             # One quadratic m on the box (or a singular pattern at every vertex): a plan is an LP away.
             if law is None or S.covers(law, V):
@@ -597,7 +604,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 # Pruned on that LP only where the region holds with a margin (else that one
                 # pattern holds on the whole box is known only to the vertex test's
                 # tolerance, and the bound below decides the box).
-                if law is not None and S.inside(law, V, np.array([a for _, a in vals])):
+                if law is not None and S.inside(law, V, minimisers):
                     continue
         bound = parent_bound
         if np.all(np.isfinite(mv)):
