@@ -323,23 +323,35 @@ def test_the_resolve_check_does_not_depend_on_its_start():
         assert v.ok and v.forces_error <= 1e-9
 
 
+def _bench_model(seed: int) -> tuple[np.random.Generator, pmfc.Model, pmfc.LinearDevice]:
+    """The random 50-muscle x 7-joint model and 8-actuator device of bench_plan.problem(seed)."""
+    rng = np.random.default_rng(seed)
+    M, N, K = 7, 50, 8
+    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
+    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
+    return rng, model, pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+
+
+def _bench_jobs(rng: np.random.Generator, model: pmfc.Model, n: int) -> list[tuple[np.ndarray, dict[str, float]]]:
+    """``n`` random tasks and 3 targets (ratios 0.5-1.5 of active muscles) on ``model``."""
+    A, q, jobs = model.paths.A, np.zeros(model.n_coordinates), []
+    for _ in range(n):
+        tau = (rng.uniform(0, 0.3, model.n_muscles) ** 2 * model.fmax) @ A.T
+        f0 = pmfc.estimate(model, q, tau).forces
+        chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
+        jobs.append((tau, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+    return jobs
+
+
 def test_pattern_iteration_finds_the_targets_pattern_in_few_qps():
     """Where the nominal pattern cannot hit the targets, the pattern iteration's guess (one QP
     without the pattern's inequalities, then its multipliers' own pattern) finds a plan's
     pattern in a step or two, before the soft-target descent; the plan is certified as ever
     and its verdict is the exhaustive search's."""
-    rng = np.random.default_rng(0)
-    M, N, K = 7, 50, 8
-    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
-    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
-    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
-    q = np.zeros(M)
+    rng, model, device = _bench_model(0)
+    q = np.zeros(model.n_coordinates)
     used = 0
-    for _ in range(12):
-        tau = (rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T
-        f0 = pmfc.estimate(model, q, tau).forces
-        chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
-        targets = {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}
+    for tau, targets in _bench_jobs(rng, model, 12):
         p = pmfc.plan(model, q, tau, targets, device=device)
         if not p.feasible or p.certificate["first_pattern"] == "nominal":
             continue
@@ -355,20 +367,10 @@ def test_soft_pattern_iteration_guesses_where_the_targets_pattern_iteration_cann
     soft-target problem guesses; each guess, targets at their states, is tried as a plan.
     Its plans are certified, and without it (no steps) the later guesses and the
     torque-space search reach the same verdicts."""
-    rng = np.random.default_rng(0)
-    M, N, K = 7, 50, 8
-    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
-    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
-    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
-    q = np.zeros(M)
-    jobs = []
-    for _ in range(36):
-        tau = (rng.uniform(0, 0.3, N) ** 2 * model.fmax) @ A.T
-        f0 = pmfc.estimate(model, q, tau).forces
-        chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
-        jobs.append((tau, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+    rng, model, device = _bench_model(0)
+    q = np.zeros(model.n_coordinates)
     used = []
-    for tau, targets in jobs:
+    for tau, targets in _bench_jobs(rng, model, 36):
         p = pmfc.plan(model, q, tau, targets, device=device)
         if p.feasible and p.certificate["first_pattern"] == "soft pattern iteration":
             assert p.verify().ok and p.certificate["pattern_qp_optimal"]
@@ -385,17 +387,13 @@ def test_nearest_plan_confirms_a_nominal_qp_daqp_gives_up_on():
     """Regression: infeasible targets near zero weigh 1e7 in the soft-target problem, and
     DAQP gave up on its nominal QP (feasible: the nominal state with no assist). Taken as
     "no plan there", the nearest plan went to the pattern search over 50 muscles, which
-    hit max_nodes=200000 after 190 s and raised. The nominal guess is now confirmed (LP,
-    then HiGHS's QP) wherever the pattern search, not the torque search, comes next."""
-    rng = np.random.default_rng(1)  # the benchmark's model, seed 1 (bench_plan.problem)
-    M, N, K = 7, 50, 8
-    A = rng.normal(0.0, 0.03, (M, N)) * (rng.uniform(size=(M, N)) < 0.6)
-    model = pmfc.Model.from_arrays(A, pcsa=rng.uniform(1e-4, 2e-3, N))
-    device = pmfc.LinearDevice(rng.normal(0.0, 0.04, (M, K)), 0.0, 60.0)
+    hit max_nodes=200000 after 190 s and raised. The soft-target search now confirms its
+    nominal guess (LP, then HiGHS's QP)."""
+    _, model, device = _bench_model(1)
     tau = np.array([-0.23696729619129853, -4.54115195965133, -11.124953409590734, 6.453636206636106,
-                    -6.617220431939476, -6.67405115540286, -11.71217278252109])  # its 97th task
+                    -6.617220431939476, -6.67405115540286, -11.71217278252109])  # the seed's 97th task
     targets = {"m37": 0.9606541268387154, "m13": 1.3465932165919339, "m7": 1.2455212683740933}
-    p = pmfc.plan(model, np.zeros(M), tau, targets, device=device, relax=True, max_nodes=2000)
+    p = pmfc.plan(model, np.zeros(7), tau, targets, device=device, relax=True, max_nodes=2000)
     assert p.status == "relaxed" and p.certificate["proof"] == "torque boxes"
     assert p.certificate["fallbacks"] >= 1 and p.verify().ok
 
