@@ -50,9 +50,11 @@ vertices' minimisers to 1e-9; elsewhere that one pattern holds on the whole box 
 only to the vertex test's tolerance, and the bound decides. Such exact boxes are where
 the search used to stall: near the verdict's boundary the gap's minimum is tiny and the
 envelope's error shrinks only with the box, while the LP decides the box at once. The
-pattern at each bound's point is also tried over its whole region (one LP), which finds
-most plans at once; patterns whose ``K_F`` is singular (fewer free muscles than free
-multipliers) are tried the same way. Boxes are split at the middle of the edge along
+pattern at each bound's point is also tried over its whole region, which finds most
+plans at once: a guess, whose "no" prunes nothing, so DAQP's least-norm point of that
+LP's constraints (checked on every row to 1e-9) answers it rather than HiGHS; patterns
+whose ``K_F`` is singular (fewer free muscles than free multipliers) are tried the same
+way. Boxes are split at the middle of the edge along
 which the envelope errs most (``m - q``'s curvature times the edge squared, in the
 pattern at the bound's point). A vertex outside ``m``'s domain (no activations make that
 ``s``) gives no bound: such a box is first shrunk to the bounding box of its balance
@@ -290,9 +292,10 @@ class _Search:
         q = np.concatenate([-self.g, np.zeros(K), -rv])
         A = A0.copy()
         A[J + T:J + T + D, N + K:] = -V.T
-        # DAQP first (called directly: box rows, then the equality rows); on the degenerate
-        # boxes it gives up on, the interior-point Clarabel (the bound below holds for any
-        # point and multipliers: an inexact solve costs tightness only).
+        # DAQP first (called directly: box rows, then the equality rows); where it finds no
+        # point, HiGHS's LP says whether the box is empty (pruned) and, where it is not, the
+        # interior-point Clarabel tries (the bound below holds for any point and
+        # multipliers: an inexact solve costs tightness only).
         found: tuple[np.ndarray, np.ndarray] | None = None
         sense = sense0.copy()
         if warm is not None:
@@ -461,7 +464,9 @@ def _daqp_point(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, G:
     """
     sa = np.abs(A).max(axis=1, initial=0.0)
     sg = np.abs(G).max(axis=1, initial=0.0)
-    if np.any(sa <= 0.0) or np.any(sg <= 0.0):  # a constant row: the LP's own checks decide
+    # A row of rounding-level entries is a constant to _lp_verdict: its own checks decide.
+    if np.any(sa <= 1e-12 * max(1.0, float(sa.max(initial=0.0)))) or \
+            np.any(sg <= 1e-12 * max(1.0, float(sg.max(initial=0.0)))):
         return _lp_verdict(A, b, lb, ub, G, h) is True
     A_, b_, G_, h_ = A / sa[:, None], b / sa, G / sg[:, None], h / sg
     n, mi, me = A.shape[1], len(h_), len(b_)
@@ -480,7 +485,7 @@ def _daqp_point(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, G:
     x = np.asarray(x)
     slack = 1e-9
     return bool(np.all(x >= lb - slack) and np.all(x <= ub + slack) and np.all(G_ @ x <= h_ + slack)
-                and np.all(np.abs(A_ @ x - b_) <= slack * (1.0 + np.abs(b_))))
+                and np.all(np.abs(A_ @ x - b_) <= slack))
 
 
 def _lp_verdict(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,

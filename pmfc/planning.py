@@ -42,9 +42,11 @@ it is pruned only on HiGHS's verdict for its box relaxation or on the least hand
 its other constraints allow (a QP with its duality gap checked). Free targets are met
 through a null-space basis of their equalities, so they hold to rounding.
 
-The default (``exact=False``) first tries the nominal (or previous frame's) pattern and
-a pattern from a descent on the soft-target problem. If neither is a plan and the device
-is bounded (finite actuator limits, no norm-bounded hand force), the
+The default (``exact=False``) first tries the nominal (or previous frame's) pattern, then
+guesses by pattern iteration (a pattern's QP without its inequalities; its multipliers'
+own pattern is the next guess), on the targets' problem and then on the soft-target
+problem, then a pattern from a descent on the soft-target problem. If none is a plan
+and the device is bounded (finite actuator limits, no norm-bounded hand force), the
 question goes to :func:`pmfc.feasibility.decide`, a branch and bound over the wearer's
 torque whose bounds tighten quadratically with the box size: it proves infeasibility,
 or returns a pattern that is a plan. Elsewhere, or where it reaches its limit, the

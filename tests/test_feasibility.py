@@ -371,13 +371,19 @@ def test_pattern_search_splits_nodes_no_solver_decides(monkeypatch):
     assert split >= 5  # measured: 7 of the 12 cases reach the pattern search
 
 
-def test_daqp_point_is_a_guess_that_agrees_with_highs():
+def test_daqp_point_is_a_guess_that_agrees_with_highs(monkeypatch):
     """The torque search's quick pattern test (a pattern at a bound's point: its "no"
     prunes nothing) asks DAQP for the least-norm point instead of HiGHS: its "yes" is a
     point that meets every row to 1e-9, so HiGHS agrees; on random LPs, feasible by a
     planted point or infeasible by a contradictory pair of rows, the answers are HiGHS's."""
     rng = np.random.default_rng(5)
     seen = {True: 0, False: 0}
+    verdict = feasibility._lp_verdict
+
+    def no_lp(*args, **kwargs):
+        raise AssertionError("_daqp_point asked HiGHS (these LPs have no constant rows)")
+
+    monkeypatch.setattr(feasibility, "_lp_verdict", no_lp)
     for _ in range(300):
         n, me, mi = int(rng.integers(3, 12)), int(rng.integers(1, 5)), int(rng.integers(4, 40))
         A, G = rng.normal(size=(me, n)), rng.normal(size=(mi, n)) * rng.uniform(0.01, 100.0, (mi, 1))
@@ -391,7 +397,7 @@ def test_daqp_point_is_a_guess_that_agrees_with_highs():
             h = np.concatenate([h, [G[0] @ x0 - 1.0, -(G[0] @ x0) - 1.0]])
         b = A @ x0
         quick = feasibility._daqp_point(A, b, lb, ub, G, h)
-        exact = feasibility._lp_verdict(A, b, lb, ub, G, h)
+        exact = verdict(A, b, lb, ub, G, h)
         assert exact is not None
         assert quick == exact
         seen[quick] += 1
