@@ -477,12 +477,14 @@ def _target_state(alpha: float) -> int:
     return FREE
 
 
-def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.ndarray, np.ndarray, float]:
+def _node_qp(pb: _Problem, states: np.ndarray, inequalities: bool = True,
+             ) -> tuple[qpsolvers.Problem, np.ndarray, np.ndarray, float]:
     """The reduced QP of a node in ``z = [y (D), a_open, p (K)]``.
 
     ``states[j]`` in ZERO/FREE/SAT fixes muscle j (its activation is then 0, h_j or 1),
     OPEN relaxes it to a variable in [0, 1] with no link to ``nu``. Returns the QP, the
-    map ``a = a_const + L z`` and the objective's constant.
+    map ``a = a_const + L z`` and the objective's constant. ``inequalities=False`` leaves
+    out the states' inequalities on ``y`` (the pattern iteration's relaxed QP).
     """
     D, N, K = pb.sizes
     H, h_off, W = pb.H, pb.h_off, pb.w
@@ -505,6 +507,8 @@ def _node_qp(pb: _Problem, states: np.ndarray) -> tuple[qpsolvers.Problem, np.nd
     # [H_j; -H_j] (interleaved), with right-hand sides (free) - h_off_j and h_off_j - (sat).
     take = np.empty(2 * N, dtype=bool)
     take[0::2], take[1::2] = free | zero, free | sat
+    if not inequalities:
+        take[:] = False
     rhs = np.empty(2 * N)
     rhs[0::2], rhs[1::2] = free - h_off, h_off - sat
     # DAQP's layout, filled in place: rows [G; A] and bounds [ub, h, b] / [lb, -1e30...]
@@ -1400,8 +1404,7 @@ def _plan_one(
                 g[list(pb.fixed)] = np.asarray(nominal.active_set)[list(pb.fixed)]
             D = on.sizes[0]
             for _ in range(steps):
-                prob, _, _, _ = _node_qp(on, g)
-                sol = _daqp(qpsolvers.Problem(prob.P, prob.q, None, None, prob.A, prob.b, prob.lb, prob.ub))
+                sol = _daqp(_node_qp(on, g, inequalities=False)[0])
                 stats[key] = stats.get(key, 0) + 1
                 if sol is None or not sol.found or sol.x is None:
                     return None
@@ -1414,6 +1417,8 @@ def _plan_one(
                 g = nxt
                 trial = g.copy()
                 trial[list(pb.fixed)] = root[list(pb.fixed)]
+                if np.array_equal(trial, guess):  # the nominal guess, tried before
+                    continue
                 try:
                     node = _solve_node(pb, trial, stats, confirm=False)
                 except _NodeFailure:
