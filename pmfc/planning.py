@@ -431,6 +431,17 @@ class _Problem:
         return np.stack([self.H, -self.H], axis=1).reshape(2 * self.H.shape[0], self.H.shape[1])
 
     @functools.cached_property
+    def row_scales(self) -> np.ndarray:
+        """(2N,) the largest entry of each of ``signed_rows``, at least 1 (their violations' scale)."""
+        return np.repeat(np.maximum(np.abs(self.H).max(axis=1, initial=0.0), 1.0), 2)
+
+    @functools.cached_property
+    def outer(self) -> np.ndarray:
+        """(N, D*D) every muscle's ``H_j H_j^T``, flattened (``H^T diag(w) H = (w @ outer)``)."""
+        H = self.H
+        return (H[:, :, None] * H[:, None, :]).reshape(H.shape[0], -1)
+
+    @functools.cached_property
     def fixed_mask(self) -> np.ndarray:
         """(N,) whether a muscle is a target."""
         mask = np.zeros(self.B.shape[1], dtype=bool)
@@ -454,19 +465,13 @@ class _Node:
     a: np.ndarray
     p: np.ndarray
     states: np.ndarray | None = None  # the node's states, when DAQP solved it (with ``solution``)
-    solution: Any = None  # DAQP's qpsolvers.Solution (its residuals: ``kkt``)
+    solution: _DaqpAnswer | None = None  # DAQP's answer (its residuals: ``kkt``)
 
     @functools.cached_property
     def kkt(self) -> dict[str, float] | None:
         """DAQP's primal and dual residuals and duality gap; None without DAQP's answer."""
         sol = self.solution
-        if sol is None:
-            return None
-        try:
-            return {"primal": float(sol.primal_residual()), "dual": float(sol.dual_residual()),
-                    "gap": float(sol.duality_gap())}
-        except Exception:  # noqa: BLE001 - a solution without duals: re-solved if needed
-            return None
+        return None if sol is None else sol.residuals()
 
 
 def _target_state(alpha: float) -> int:
@@ -477,8 +482,61 @@ def _target_state(alpha: float) -> int:
     return FREE
 
 
+class _NodeQP:
+    """A node's QP, stored in DAQP's layout (:func:`_node_qp`).
+
+    ``rows = [G; A]`` (``mi`` inequalities, then the equalities), ``upper = [ub, h, b]``
+    and ``lower = [lb, -1e30...]``; ``P, q, G, h, A, b, lb, ub`` are qpsolvers' names
+    for the same data (views, ``None`` for an empty block), so the fallback solvers and
+    :class:`qpsolvers.Solution` read it as a :class:`qpsolvers.Problem`. ``row_scale``
+    is each row's largest entry, at least 1 (:func:`_violation`'s scale).
+    """
+
+    __slots__ = ("P", "q", "rows", "upper", "lower", "mi", "row_scale")
+
+    def __init__(self, P: np.ndarray, q: np.ndarray, rows: np.ndarray, upper: np.ndarray, lower: np.ndarray,
+                 mi: int, row_scale: np.ndarray) -> None:
+        self.P, self.q, self.rows, self.upper, self.lower, self.mi, self.row_scale = (
+            P, q, rows, upper, lower, mi, row_scale)
+
+    @property
+    def G(self) -> np.ndarray | None:
+        return self.rows[:self.mi] if self.mi else None
+
+    @property
+    def h(self) -> np.ndarray | None:
+        n = self.q.size
+        return self.upper[n:n + self.mi] if self.mi else None
+
+    @property
+    def A(self) -> np.ndarray | None:
+        return self.rows[self.mi:] if self.rows.shape[0] > self.mi else None
+
+    @property
+    def b(self) -> np.ndarray | None:
+        return self.upper[self.q.size + self.mi:] if self.rows.shape[0] > self.mi else None
+
+    @property
+    def lb(self) -> np.ndarray:
+        return self.lower[:self.q.size]
+
+    @property
+    def ub(self) -> np.ndarray:
+        return self.upper[:self.q.size]
+
+    def unpack(self) -> tuple[Any, ...]:
+        """The fields as ``qpsolvers.Problem.unpack`` gives them: ``(P, q, G, h, A, b, lb, ub)``."""
+        return self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub
+
+    def sense(self) -> np.ndarray:
+        """DAQP's constraint types: bounds and inequalities 0, equalities 5 (immutable)."""
+        s = np.zeros(self.upper.size, dtype=np.intc)
+        s[self.q.size + self.mi:] = 5
+        return s
+
+
 def _node_qp(pb: _Problem, states: np.ndarray, inequalities: bool = True,
-             ) -> tuple[qpsolvers.Problem, np.ndarray, np.ndarray, float]:
+             ) -> tuple[_NodeQP, np.ndarray, np.ndarray, float]:
     """The reduced QP of a node in ``z = [y (D), a_open, p (K)]``.
 
     ``states[j]`` in ZERO/FREE/SAT fixes muscle j (its activation is then 0, h_j or 1),
@@ -488,72 +546,65 @@ def _node_qp(pb: _Problem, states: np.ndarray, inequalities: bool = True,
     """
     D, N, K = pb.sizes
     H, h_off, W = pb.H, pb.h_off, pb.w
+    is_free = states == FREE
     op = np.flatnonzero(states == OPEN)
-    n_op = len(op)
+    n_op = op.size
     nz = D + n_op + K
-    is_ff = pb.fixed_mask & (states == FREE)  # h_j(nu) = alpha_j holds through nu_p and Z
-    free = (states == FREE) & ~is_ff  # a_j = h_j in [0, 1]
+    free = is_free & ~pb.fixed_mask  # a_j = h_j in [0, 1]; a free target's h_j = alpha_j holds through nu_p, Z
     zero = states == ZERO  # a_j = 0, h_j <= 0
     sat = states == SAT  # a_j = 1, h_j >= 1
-    a_const = np.where(is_ff, pb.fixed_alpha, 0.0)
-    a_const[free] = h_off[free]
-    a_const[sat] = 1.0
-    HF = H[free]
+    a_const = np.where(free, h_off, np.where(is_free, pb.fixed_alpha, np.where(sat, 1.0, 0.0)))
+    fw = np.where(free, 1.0, 0.0)
     L = np.zeros((N, nz))
+    L[:, :D] = H * fw[:, None]
     L[op, D + np.arange(n_op)] = 1.0
-    L[free, :D] = HF
     # Inequalities on y, muscle by muscle: a free muscle's upper bound h_j <= 1, then its
     # lower one -h_j <= 0; h_j <= 0 at zero; -h_j <= -1 saturated. Rows of the template
     # [H_j; -H_j] (interleaved), with right-hand sides (free) - h_off_j and h_off_j - (sat).
     take = np.empty(2 * N, dtype=bool)
-    take[0::2], take[1::2] = free | zero, free | sat
-    if not inequalities:
+    if inequalities:
+        take[0::2], take[1::2] = free | zero, free | sat
+    else:
         take[:] = False
     rhs = np.empty(2 * N)
-    rhs[0::2], rhs[1::2] = free - h_off, h_off - sat
-    # DAQP's layout, filled in place: rows [G; A] and bounds [ub, h, b] / [lb, -1e30...]
-    # (the problem's G, A, h, b, lb, ub are views of them; node problems are not mutated).
-    mi, me = int(take.sum()), pb.B.shape[0]
+    rhs[0::2], rhs[1::2] = fw - h_off, h_off - sat
+    # DAQP's layout, filled in place: rows [G; A] and bounds [ub, h, b] / [lb, -1e30...].
+    mi, me = int(np.count_nonzero(take)), pb.B.shape[0]
     rows = np.zeros((mi + me, nz))
-    G, A = rows[:mi], rows[mi:]
-    G[:, :D] = pb.signed_rows[take]
-    A[:, :D] = pb.B[:, free] @ HF
+    rows[:mi, :D] = pb.signed_rows[take]
+    A = rows[mi:]
+    A[:, :D] = (pb.B * fw) @ H  # B_free H_free
     A[:, D:D + n_op] = pb.B[:, op]
     A[:, D + n_op:] = pb.E
+    row_scale = np.empty(mi + me)
+    row_scale[:mi] = pb.row_scales[take]
+    row_scale[mi:] = np.maximum(np.abs(A).max(axis=1, initial=0.0), 1.0)
     upper = np.empty(nz + mi + me)
-    lower = np.full(nz + mi + me, -1e30)
+    lower = np.empty(nz + mi + me)
     upper[:D], lower[:D] = np.inf, -np.inf
     upper[D:D + n_op], lower[D:D + n_op] = 1.0, 0.0
     upper[D + n_op:nz], lower[D + n_op:nz] = pb.p_hi, pb.p_lo
     upper[nz:nz + mi] = rhs[take]
     upper[nz + mi:] = pb.tau - pb.B @ a_const
-    ub, h, b, lb = upper[:nz], upper[nz:nz + mi], upper[nz + mi:], lower[:nz]
+    lower[nz:] = -1e30
     d = a_const - pb.ref
     Wd = W * d
     P = np.zeros((nz, nz))
-    P[:D, :D] = 2.0 * (HF.T * W[free]) @ HF
-    P[D + np.arange(n_op), D + np.arange(n_op)] = 2.0 * W[op]
+    P[:D, :D] = (2.0 * (W * fw) @ pb.outer).reshape(D, D)  # 2 H_free^T diag(W) H_free
     P[D + n_op:, D + n_op:] = 2.0 * pb.Qp
     qv = np.zeros(nz)
-    qv[:D] = 2.0 * HF.T @ Wd[free]
+    qv[:D] = 2.0 * (Wd * fw) @ H
     qv[D:D + n_op] = 2.0 * Wd[op]
     const = float(Wd @ d)
     # DAQP, the node solver, is exact for strictly convex QPs: a tiny proximal term on
     # the variables the objective leaves flat makes it so. The multipliers y always get
     # it: a direction the objective reaches only through rounding (a null-space basis
     # entry of 1e-16) must not send y to 1e14, where rounding breaks the free targets.
-    diag = P.diagonal().copy()
+    diag = P.reshape(-1)[::nz + 1]  # a view of P's diagonal
+    diag[D:D + n_op] = 2.0 * W[op]
     diag[diag <= 0.0] = _REG
     diag[:D] += _REG
-    ar = np.arange(nz)
-    P[ar, ar] = diag
-    ineq: tuple[Any, Any] = (G, h) if mi else (None, None)
-    eq: tuple[Any, Any] = (A, b) if me else (None, None)
-    problem: Any = qpsolvers.Problem(P, qv, ineq[0], ineq[1], eq[0], eq[1], lb, ub)
-    sense = np.zeros(nz + mi + me, dtype=np.intc)
-    sense[nz + mi:] = 5
-    problem.daqp_form = (rows, upper, lower, sense)  # read by _daqp
-    return problem, a_const, L, const
+    return _NodeQP(P, qv, rows, upper, lower, mi, row_scale), a_const, L, const
 
 
 def _lp_feasible(problem: Any) -> bool:
@@ -585,15 +636,14 @@ class _NodeFailure(CertificationError):
     """A node whose constraints are feasible (HiGHS LP) but whose QP no backend solved."""
 
 
-def _violation(problem: Any, x: np.ndarray) -> float:
-    """Largest violation of a node's constraints at ``x``, each row scaled by its largest entry."""
-    worst = max(0.0, float((problem.lb - x).max(initial=0.0)), float((x - problem.ub).max(initial=0.0)))
-    for M, v, eq in ((problem.A, problem.b, True), (problem.G, problem.h, False)):
-        if M is None or M.shape[0] == 0:
-            continue
-        r = M @ x - v
-        r = np.abs(r) if eq else r
-        worst = max(worst, float((r / np.abs(M).max(axis=1, initial=1.0)).max(initial=0.0)))
+def _violation(problem: _NodeQP, x: np.ndarray) -> float:
+    """Largest violation of a node's constraints at ``x``, each row scaled by its largest entry (at least 1)."""
+    n = x.size
+    worst = max(0.0, float((problem.lower[:n] - x).max(initial=0.0)), float((x - problem.upper[:n]).max(initial=0.0)))
+    if problem.rows.shape[0]:
+        r = problem.rows @ x - problem.upper[n:]
+        r[problem.mi:] = np.abs(r[problem.mi:])
+        worst = max(worst, float((r / problem.row_scale).max()))
     return worst
 
 
@@ -619,7 +669,7 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = T
             return None
         value = float(0.5 * zc @ problem.P @ zc + problem.q @ zc + const)
         return _Node(value, zc[:D], a_const + L @ zc, zc[len(zc) - K:])
-    sol = _daqp(problem)
+    sol: Any = _daqp(problem)  # a fallback's qpsolvers.Solution below
     if sol is not None and sol.found and sol.x is not None and _violation(problem, sol.x) > 1e-10:
         sol = None  # an answer off its own constraints is no answer: ask HiGHS
     by_daqp = sol is not None and sol.found and sol.x is not None
@@ -674,39 +724,58 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = T
 _DAQP_OPTIONS: dict[str, float] = {"primal_tol": 1e-11}
 
 
-def _daqp(problem: Any) -> Any:
-    """DAQP's solution of a node QP (a ``qpsolvers.Solution``), or None where DAQP raised.
+class _DaqpAnswer:
+    """DAQP's answer to a node QP: ``found``, ``x``, ``obj`` and the multipliers ``lam``.
 
-    DAQP is called directly on the form qpsolvers would give it (bound rows, then the
-    inequalities, then the equalities), without qpsolvers' per-call checks and copies,
-    with :data:`_DAQP_OPTIONS`.
+    ``lam`` follows DAQP's rows: the bounds (``z_box``), the inequalities (``z``), the
+    equalities (``y``), qpsolvers' names. :meth:`residuals` are qpsolvers'
+    ``Solution.primal_residual``, ``dual_residual`` and ``duality_gap``.
     """
-    P, q, G, h, A, b, lb, ub = problem.P, problem.q, problem.G, problem.h, problem.A, problem.b, problem.lb, problem.ub
-    n, mi, me = q.size, 0 if G is None else G.shape[0], 0 if A is None else A.shape[0]
-    form = getattr(problem, "daqp_form", None)  # a node QP of _node_qp: already in DAQP's layout
-    if form is not None:
-        Atot, bupper, blower, sense = form[0], form[1], form[2], form[3].copy()
-    else:
-        Atot = np.empty((mi + me, n))
-        if mi:
-            Atot[:mi] = G
-        if me:
-            Atot[mi:] = A
-        bupper = np.concatenate([ub, h if mi else np.zeros(0), b if me else np.zeros(0)])
-        blower = np.concatenate([lb, np.full(mi + me, -1e30)])
-        sense = np.zeros(n + mi + me, dtype=np.intc)
-        sense[n + mi:] = 5
+
+    __slots__ = ("problem", "found", "x", "obj", "lam")
+
+    def __init__(self, problem: _NodeQP, found: bool, x: np.ndarray | None, obj: float, lam: np.ndarray | None) -> None:
+        self.problem, self.found, self.x, self.obj, self.lam = problem, found, x, obj, lam
+
+    def residuals(self) -> dict[str, float]:
+        r"""The primal and dual residuals and the duality gap, as qpsolvers defines them.
+
+        ``primal`` :math:`\max(|A x - b|_\infty, [G x - h]^+, [lb - x]^+, [x - ub]^+)`,
+        ``dual`` :math:`|P x + q + G^T z + A^T y + z_{box}|_\infty` and ``gap``
+        :math:`|x^T P x + q^T x + h^T z + b^T y + lb^T z_{box}^- + ub^T z_{box}^+|`
+        (finite bounds only).
+        """
+        pr, x, lam = self.problem, self.x, self.lam
+        assert x is not None and lam is not None
+        n, mi = x.size, pr.mi
+        r = pr.rows @ x - pr.upper[n:]
+        lb, ub = pr.lower[:n], pr.upper[:n]
+        primal = max(0.0, float(r[:mi].max(initial=0.0)), float(np.abs(r[mi:]).max(initial=0.0)),
+                     float((lb - x).max(initial=0.0)), float((x - ub).max(initial=0.0)))
+        zb, zr = lam[:n], lam[n:]
+        Px = pr.P @ x
+        dual = float(np.abs(Px + pr.q + pr.rows.T @ zr + zb).max(initial=0.0))
+        lo, hi = np.isfinite(lb), np.isfinite(ub)
+        gap = abs(float(x @ Px + pr.q @ x + pr.upper[n:] @ zr + lb[lo] @ np.minimum(zb[lo], 0.0)
+                        + ub[hi] @ np.maximum(zb[hi], 0.0)))
+        return {"primal": primal, "dual": dual, "gap": gap}
+
+
+def _daqp(problem: _NodeQP) -> _DaqpAnswer | None:
+    """DAQP's answer to a node QP, or None where DAQP raised.
+
+    DAQP is called directly on the node's own layout (bound rows, then the inequalities,
+    then the equalities), without qpsolvers' per-call checks and copies, with
+    :data:`_DAQP_OPTIONS`.
+    """
     try:
-        x, obj, exitflag, info = daqp.solve(P, q, Atot, bupper, blower, sense, **_DAQP_OPTIONS)
+        x, obj, exitflag, info = daqp.solve(problem.P, problem.q, problem.rows, problem.upper, problem.lower,
+                                            problem.sense(), **_DAQP_OPTIONS)
     except Exception:  # noqa: BLE001 - a backend failure is decided by the LP
         return None
-    sol = qpsolvers.Solution(problem)
-    sol.found = exitflag > 0
-    if sol.found:
-        lam = np.asarray(info["lam"])
-        sol.x, sol.obj = np.asarray(x), obj
-        sol.z_box, sol.z, sol.y = lam[:n], lam[n:n + mi], lam[n + mi:]
-    return sol
+    if exitflag > 0:
+        return _DaqpAnswer(problem, True, np.asarray(x), float(obj), np.asarray(info["lam"]))
+    return _DaqpAnswer(problem, False, None, float("nan"), None)
 
 
 def _socp_data(problem: Any, pb: _Problem) -> tuple[Any, np.ndarray, Any, np.ndarray, list[Any], int]:
@@ -857,8 +926,7 @@ def _pattern_kkt(pb: _Problem, pattern: np.ndarray, node: _Node | None = None) -
     sol = _daqp(problem)
     if sol is None or not sol.found or sol.x is None:
         return nan
-    return {"primal": float(sol.primal_residual()), "dual": float(sol.dual_residual()),
-            "gap": float(sol.duality_gap())}
+    return sol.residuals()
 
 
 def _inconsistency(pb: _Problem, states: np.ndarray, node: _Node) -> np.ndarray:
