@@ -38,6 +38,34 @@ def _ro(x: Any) -> np.ndarray:
     return a
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` itself (an array no one else holds) made read-only."""
+    a.setflags(write=False)
+    return a
+
+
+def _newton_frame(B: np.ndarray, Tau: np.ndarray, c: np.ndarray, r: float, cap: np.ndarray, eta0: Any,
+                  specific_tension: float, tol: float,
+                  ) -> tuple[np.ndarray, np.ndarray, kkt.KKTReport, np.ndarray] | None:
+    """One frame by Newton's method, certified: ``(a, nu, report, state)``, or None where it is not.
+
+    ``B`` (M, N), ``Tau`` (1, M), ``cap`` (1, M) as in :func:`_estimate`; ``eta0`` (1, M)
+    [N/m²] or None starts the method. The report is the frame's (scalars).
+    """
+    nu0 = None if eta0 is None else 2.0 * np.asarray(eta0, float)[:1] / specific_tension ** r
+    if nu0 is not None and not np.isfinite(nu0).all():
+        return None
+    a_t, nu_t, _, _ = solve_newton(B, Tau, c, r, nu0=nu0, cap=cap)
+    if not np.isfinite(a_t).all():
+        return None
+    a_t = np.clip(a_t, 0.0, 1.0)
+    rep, nu_t, st = kkt.certify(B, Tau, a_t, c, r, nu_t, tol=tol, cap=cap)
+    rep = rep.frame(0)
+    if rep.worst() > tol:
+        return None
+    return a_t[0], nu_t[0], rep, st[0]
+
+
 @dataclass(frozen=True, repr=False)
 class Estimate:
     """Estimated muscle forces with their certificate.
@@ -419,19 +447,15 @@ def _estimate(
     if T == 1 and not batch and (solver is None or solver == "newton"):
         # One frame: Newton's answer certified and packaged without the batch bookkeeping;
         # anything it does not certify takes the general way below.
-        nu0 = None if eta0 is None else 2.0 * np.asarray(eta0, float)[:1] / specific_tension ** r
-        if nu0 is None or np.all(np.isfinite(nu0)):
-            a_t, nu_t, _, _ = solve_newton(B[0], Tau, c, r, nu0=nu0, cap=cap)
-            if np.all(np.isfinite(a_t)):
-                a_t = np.clip(a_t, 0.0, 1.0)
-                rep, nu_t, st = kkt.certify(B[0], Tau, a_t, c, r, nu_t, tol=tol, cap=cap)
-                if rep.worst()[0] <= tol:
-                    forces = a_t[0] * fmax
-                    return Estimate(
-                        muscles, coordinates, _ro(Q[0]), _ro(Tau[0]), _ro(A[0]), _ro(forces), _ro(a_t[0]),
-                        _ro(specific_tension ** r * nu_t[0] / 2.0), _ro(st[0]),
-                        float(((forces / pcsa) ** r).sum()), rep.frame(0), "newton", r, _ro(pcsa), _ro(fmax),
-                    )
+        one = _newton_frame(B[0], Tau, c, r, cap, eta0, specific_tension, tol)
+        if one is not None:
+            a_t, nu_t, rep, st = one
+            forces = a_t * fmax
+            return Estimate(
+                muscles, coordinates, _ro(Q[0]), _ro(Tau[0]), _ro(A[0]), _frozen(forces), _frozen(a_t),
+                _frozen(specific_tension ** r * nu_t / 2.0), _frozen(st), float(((forces / pcsa) ** r).sum()), rep,
+                "newton", r, _ro(pcsa), _ro(fmax),
+            )
 
     a = np.full((T, N), np.nan)
     nu = np.full((T, M), np.nan)

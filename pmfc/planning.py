@@ -76,7 +76,7 @@ import scipy.sparse as sp
 from . import feasibility, kkt
 from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
 from .errors import CertificationError, UnknownMuscleError
-from .estimation import Estimate, _estimate_model, estimate
+from .estimation import Estimate, _estimate_model, _newton_frame, estimate
 from .model import Model, as_frames
 from .solvers.highs import silence_banner, solve_lp
 from .targets import resolve_targets
@@ -345,18 +345,29 @@ class Plan:
         # The estimator at the plan's posture, with the moment arms its nominal state used
         # there, its Newton method started at the plan's multipliers: whatever the start,
         # its answer is the wearer's optimum for tau_human, certified by its KKT residuals.
-        Q, _ = self._model.check_posture(self.q)
-        A = np.asarray(self.nominal.moment_arms)[None]
-        est = _estimate_model(self._model, Q, False, A, self.tau_human, eta0=np.asarray(self.eta)[None])
-        return self._compare(est)
+        model = self._model
+        Q, _ = model.check_posture(self.q)
+        A = np.asarray(self.nominal.moment_arms)
+        tau = np.asarray(self.tau_human, float)[None]
+        # The estimator's one-frame Newton method and certificate (those of pmfc.estimate);
+        # the general way where they do not certify.
+        B = A * model.fmax
+        cap = np.abs(B).sum(axis=1)
+        cap = np.where(cap > 0, cap, 1.0)[None]
+        one = _newton_frame(B, tau, (model.fmax / (model.specific_tension * model.pcsa)) ** 2, 2.0, cap,
+                            np.asarray(self.eta)[None], model.specific_tension, kkt.DEFAULT_TOL)
+        if one is not None:
+            return self._compare(one[0] * model.fmax, A)
+        est = _estimate_model(model, Q, False, A[None], self.tau_human, eta0=np.asarray(self.eta)[None])
+        return self._compare(np.asarray(est.forces), A)
 
-    def _compare(self, est: Estimate) -> Verification:
-        """The verification against ``est``, the estimate of ``tau_human`` (one frame)."""
+    def _compare(self, est_forces: np.ndarray, A: np.ndarray) -> Verification:
+        """The verification against ``est_forces`` (N,): the estimator's forces for ``tau_human`` at ``A``."""
         assert self._model is not None and self._torque_set is not None
         model, ts = self._model, self._torque_set
         wanted = np.array([t.wanted for t in self.targets])
         idx = np.array([self.muscles.index(t.muscle) for t in self.targets], dtype=int)
-        e = _verification_errors(model, est.forces[None], est.moment_arms, self.forces[None], idx, wanted[None],
+        e = _verification_errors(model, est_forces[None], A, self.forces[None], idx, wanted[None],
                                  self.tau_task[None], self.tau_human[None], self.tau_assist[None],
                                  np.asarray(self.device_forces)[None], ts)
         ferr, terr, balance, dev, cap = (float(v[0]) for v in e)
@@ -1809,7 +1820,7 @@ def _verify_batch(model: Model, plans: list[Plan]) -> None:
                           eta0=np.array([p.eta for p in todo]))
     for k, p in enumerate(todo):
         try:
-            _record_verification(p, p._compare(est.frame(k)))
+            _record_verification(p, p._compare(np.asarray(est.forces[k]), np.asarray(est.moment_arms[k])))
         except CertificationError as e:
             e.add_note(f"frame {plans.index(p)} of {len(plans)}")
             raise

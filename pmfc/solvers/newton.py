@@ -216,37 +216,41 @@ def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | N
     """
     M = B.shape[0]
     w = 1.0 / (2.0 * c)  # a = clip(w s, 0, 1)
-    eyeM = np.eye(M)
+    diag = slice(None, None, M + 1)  # the diagonal of a flattened M x M matrix
+    colsq = np.einsum("ij,ij->j", B, B)  # trace(B diag(d) B^T) = colsq @ d
     if nu is None:  # least-norm start: all muscles free, no bounds
-        H0 = (B * w) @ B.T
-        tr0 = float(np.trace(H0)) / M
-        K0 = H0 + 1e-12 * tr0 * eyeM  # positive definite unless no muscle acts at all
+        K0 = (B * w) @ B.T
+        tr0 = float(colsq @ w) / M
+        K0.reshape(-1)[diag] += 1e-12 * tr0  # positive definite unless no muscle acts at all
         _, nu, info = dposv(K0, tau)
         if info != 0:
             nu = np.linalg.lstsq(K0, tau, rcond=None)[0]
     else:
-        tr0 = float(np.sum(B * B * w)) / M
+        tr0 = float(colsq @ w) / M
         nu = np.array(nu, dtype=float)
     h0 = tr0 + 1e-300
 
-    def response(nu_: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def response(nu_: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s_ = nu_ @ B
-        return s_, np.minimum(np.maximum(s_ * w, 0.0), 1.0)
+        raw_ = s_ * w
+        return s_, raw_, np.minimum(np.maximum(raw_, 0.0), 1.0)
 
     def dual(nu_: np.ndarray, s_: np.ndarray, a_: np.ndarray) -> float:
         return float(nu_ @ tau - (s_ @ a_ - c @ (a_ * a_)))
 
-    def newton_step(s_: np.ndarray, g_: np.ndarray, lev: float, floor: float) -> tuple[np.ndarray, float]:
-        raw = s_ * w
-        H = (B * ((raw > 0.0) & (raw < 1.0)) * w) @ B.T
-        trH = float(np.trace(H))
-        K = H + (lev * trH / M + floor * h0) * eyeM
-        _, d_, info = dposv(K, g_)
+    def newton_step(raw_: np.ndarray, g_: np.ndarray, lev: float, floor: float) -> tuple[np.ndarray, float]:
+        dw = np.where((raw_ > 0.0) & (raw_ < 1.0), w, 0.0)
+        K = (B * dw) @ B.T
+        trH = float(colsq @ dw)
+        K.reshape(-1)[diag] += lev * trH / M + floor * h0
+        _, d_, info = dposv(K, g_, overwrite_a=1)
         if info != 0:
+            K = (B * dw) @ B.T
+            K.reshape(-1)[diag] += lev * trH / M + floor * h0
             d_ = np.linalg.solve(K, g_)
         return d_, trH
 
-    s, a = response(nu)
+    s, raw, a = response(nu)
     converged, it, g, res = False, 0, tau, np.inf
     for it in range(max_iter + 1):  # noqa: B007 (the count is returned)
         g = tau - B @ a
@@ -256,7 +260,7 @@ def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | N
             break
         if it == max_iter or not np.isfinite(nu).all():
             break
-        d, trH = newton_step(s, g, 1e-10, 1e-14)
+        d, trH = newton_step(raw, g, 1e-10, 1e-14)
         if trH <= 1e-12 * M * h0:  # no free muscle: step along g to the first kink
             d = _kink_step(B, s[None], g[None], 2.0 * c, d[None])[0]
         D0 = dual(nu, s, a)
@@ -265,19 +269,19 @@ def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | N
         step = 1.0
         for _ in range(60):
             trial = nu + step * d
-            st, at = response(trial)
+            st, rawt, at = response(trial)
             gain = step * slope
             ok = dual(trial, st, at) >= D0 + 1e-4 * gain
             if not ok and gain <= 1e-12 * Dscale:
                 ok = float((np.abs(tau - B @ at) / cap).max()) < res
             if ok:
-                nu, s, a = trial, st, at
+                nu, s, raw, a = trial, st, rawt, at
                 break
             step *= 0.5
     if converged and res > 1e-14:  # the final undamped step, kept where it lowers the residual
-        d, _ = newton_step(s, g, 1e-15, 1e-16)
+        d, _ = newton_step(raw, g, 1e-15, 1e-16)
         trial = nu + d
-        _, at = response(trial)
+        _, _, at = response(trial)
         after = float((np.abs(tau - B @ at) / cap).max())
         if np.isfinite(after) and after <= res:
             nu, a = trial, at
