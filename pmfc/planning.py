@@ -439,7 +439,10 @@ class _Problem:
     @functools.cached_property
     def signed_rows(self) -> np.ndarray:
         """(2N, D) the rows ``H_j`` and ``-H_j`` of every muscle, interleaved (a node's inequalities)."""
-        return np.stack([self.H, -self.H], axis=1).reshape(2 * self.H.shape[0], self.H.shape[1])
+        rows = np.empty((2 * self.H.shape[0], self.H.shape[1]))
+        rows[0::2] = self.H
+        np.negative(self.H, out=rows[1::2])
+        return rows
 
     @functools.cached_property
     def row_scales(self) -> np.ndarray:
@@ -558,7 +561,7 @@ def _node_qp(pb: _Problem, states: np.ndarray, inequalities: bool = True,
     D, N, K = pb.sizes
     H, h_off, W = pb.H, pb.h_off, pb.w
     is_free = states == FREE
-    op = np.flatnonzero(states == OPEN)
+    op = (states == OPEN).nonzero()[0]
     n_op = op.size
     nz = D + n_op + K
     free = is_free & ~pb.fixed_mask  # a_j = h_j in [0, 1]; a free target's h_j = alpha_j holds through nu_p, Z
@@ -568,7 +571,8 @@ def _node_qp(pb: _Problem, states: np.ndarray, inequalities: bool = True,
     fw = np.where(free, 1.0, 0.0)
     L = np.zeros((N, nz))
     L[:, :D] = H * fw[:, None]
-    L[op, D + np.arange(n_op)] = 1.0
+    if n_op:
+        L[op, D + np.arange(n_op)] = 1.0
     # Inequalities on y, muscle by muscle: a free muscle's upper bound h_j <= 1, then its
     # lower one -h_j <= 0; h_j <= 0 at zero; -h_j <= -1 saturated. Rows of the template
     # [H_j; -H_j] (interleaved), with right-hand sides (free) - h_off_j and h_off_j - (sat).
@@ -585,7 +589,8 @@ def _node_qp(pb: _Problem, states: np.ndarray, inequalities: bool = True,
     rows[:mi, :D] = pb.signed_rows[take]
     A = rows[mi:]
     A[:, :D] = (pb.B * fw) @ H  # B_free H_free
-    A[:, D:D + n_op] = pb.B[:, op]
+    if n_op:
+        A[:, D:D + n_op] = pb.B[:, op]
     A[:, D + n_op:] = pb.E
     row_scale = np.empty(mi + me)
     row_scale[:mi] = pb.row_scales[take]
@@ -605,14 +610,16 @@ def _node_qp(pb: _Problem, states: np.ndarray, inequalities: bool = True,
     P[D + n_op:, D + n_op:] = 2.0 * pb.Qp
     qv = np.zeros(nz)
     qv[:D] = 2.0 * (Wd * fw) @ H
-    qv[D:D + n_op] = 2.0 * Wd[op]
+    if n_op:
+        qv[D:D + n_op] = 2.0 * Wd[op]
     const = float(Wd @ d)
     # DAQP, the node solver, is exact for strictly convex QPs: a tiny proximal term on
     # the variables the objective leaves flat makes it so. The multipliers y always get
     # it: a direction the objective reaches only through rounding (a null-space basis
     # entry of 1e-16) must not send y to 1e14, where rounding breaks the free targets.
     diag = P.reshape(-1)[::nz + 1]  # a view of P's diagonal
-    diag[D:D + n_op] = 2.0 * W[op]
+    if n_op:
+        diag[D:D + n_op] = 2.0 * W[op]
     diag[diag <= 0.0] = _REG
     diag[:D] += _REG
     return _NodeQP(P, qv, rows, upper, lower, mi, row_scale), a_const, L, const
@@ -1411,7 +1418,8 @@ def _plan_one(
     if setup is not None:
         nominal = setup.nominal
     if nominal is None:
-        nominal = estimate(model, q, tau)
+        Q = q[None]  # checked by plan()
+        nominal = _estimate_model(model, Q, False, model.paths.moment_arms(Q), tau)
     fmax = model.fmax
     idx, desired, labels = resolve_targets(targets, model.muscles, nominal.forces, fmax)
     if setup is None:
@@ -1712,10 +1720,11 @@ def _package(model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, ts
         if K:
             x_node = x
             r = tau - B @ a
+            r_tol = 1e-12 * (1.0 + float(np.abs(r).max(initial=0.0)))
 
             def balances(xx: np.ndarray) -> bool:
-                return bool(xx.shape == ts.lower.shape and np.all(xx >= ts.lower) and np.all(xx <= ts.upper)
-                            and np.abs(ts.E @ xx - r).max(initial=0.0) <= 1e-12 * (1.0 + np.abs(r).max(initial=0.0)))
+                return bool(xx.shape == ts.lower.shape and np.abs(ts.E @ xx - r).max(initial=0.0) <= r_tol
+                            and (xx >= ts.lower).all() and (xx <= ts.upper).all())
 
             if not balances(x_node):
                 # The node's forces polished: its bounds kept, the least change of the others
