@@ -343,6 +343,70 @@ def _bench_jobs(rng: np.random.Generator, model: pmfc.Model, n: int) -> list[tup
     return jobs
 
 
+def test_node_qp_layout_and_residuals_are_qpsolvers():
+    """A node QP in DAQP's layout reads as the qpsolvers.Problem it stands for: no feasible
+    answer of HiGHS to that problem beats DAQP's; DAQP's residuals (primal, dual, gap) are
+    those qpsolvers' Solution computes from the same point and multipliers; _violation is
+    each row's violation over its largest entry (at least 1)."""
+    import qpsolvers
+    import scipy.sparse as sp
+
+    rng, model, device = _bench_model(0)
+    q = np.zeros(model.n_coordinates)
+    checked = highs = 0
+    _pl.silence_banner()
+    for tau, targets in _bench_jobs(rng, model, 16):
+        nominal = pmfc.estimate(model, q, tau)
+        setup = _pl._Setup.build(model, q, tau, nominal, device, "min_change", None)
+        idx = [model.muscle_index(m) for m in targets]
+        fixed = {j: float(g * nominal.activations[j]) for j, g in zip(idx, targets.values(), strict=True)}
+        pb = setup.problem(fixed, setup.weights(np.array(idx), "min_change"), setup.a0)
+        plan = pmfc.plan(model, q, tau, targets, device=device)
+        # the plan's own pattern (a feasible node), else the nominal one
+        base = np.asarray(plan.states if plan.feasible else nominal.active_set).astype(np.int8)
+        base[idx] = [_pl._target_state(fixed[j]) for j in idx]
+        for open_ in (0, 5):  # a full pattern, and five muscles open (a branch-and-bound node)
+            states = base.copy()
+            states[np.setdiff1d(np.arange(model.n_muscles), idx)[:open_]] = _pl.OPEN
+            problem = _pl._node_qp(pb, states)[0]
+            sol = _pl._daqp(problem)
+            if sol is None or not sol.found:
+                continue
+            n, mi = problem.q.size, problem.mi
+            # at DAQP's answer (residuals at rounding level), and at a point and multipliers
+            # off it (residuals of order one)
+            for x, lam, tol in ((sol.x, sol.lam, 1e-12), (sol.x + 0.1, sol.lam + 0.3, 0.0)):
+                ref = qpsolvers.Solution(qpsolvers.Problem(*problem.unpack()))
+                ref.found, ref.x = True, x
+                ref.z_box, ref.z, ref.y = lam[:n], lam[n:n + mi], lam[n + mi:]
+                res = _pl._DaqpAnswer(problem, True, x, 0.0, lam).residuals()
+                assert res["primal"] == pytest.approx(ref.primal_residual(), rel=1e-9, abs=tol)
+                assert res["dual"] == pytest.approx(ref.dual_residual(), rel=1e-9, abs=tol)
+                assert res["gap"] == pytest.approx(ref.duality_gap(), rel=1e-9, abs=tol)
+                assert tol or min(res.values()) > 1e-3
+            other = qpsolvers.solve_problem(qpsolvers.Problem(
+                *(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m for m in problem.unpack())),
+                solver="highs", output_flag=False, time_limit=1.0)  # its QP solver can cycle
+            P, qv = problem.P, problem.q
+            if other.x is not None and _pl._violation(problem, other.x) <= 1e-9:  # HiGHS: to 1e-5 at times
+                value = 0.5 * sol.x @ P @ sol.x + qv @ sol.x
+                assert value <= 0.5 * other.x @ P @ other.x + qv @ other.x + 1e-9 * abs(value)
+                highs += 1
+            # _violation, row by row, at a point off the constraints
+            x = sol.x + rng.normal(0.0, 0.1, n)
+            rows = [(problem.G, problem.h, False), (problem.A, problem.b, True)]
+            worst = max(0.0, float(np.max(problem.lb - x)), float(np.max(x - problem.ub)))
+            for M, v, eq in rows:
+                if M is None:
+                    continue
+                for row, rhs in zip(M, v, strict=True):
+                    r = row @ x - rhs
+                    worst = max(worst, (abs(r) if eq else r) / max(1.0, float(np.abs(row).max())))
+            assert _pl._violation(problem, x) == pytest.approx(worst, rel=1e-12)
+            checked += 1
+    assert checked >= 10 and highs >= 3
+
+
 def test_pattern_iteration_finds_the_targets_pattern_in_few_qps():
     """Where the nominal pattern cannot hit the targets, the pattern iteration's guess (one QP
     without the pattern's inequalities, then its multipliers' own pattern) finds a plan's
