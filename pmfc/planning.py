@@ -72,6 +72,7 @@ import daqp
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
+from scipy.linalg.lapack import dgesdd
 
 from . import feasibility, kkt
 from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
@@ -1666,7 +1667,9 @@ def _free_targets(
     if not free_t:
         return None
     HT, rhs = H[free_t], np.array([fixed[j] for j in free_t])
-    U, sv, Vt = np.linalg.svd(HT)
+    U, sv, Vt, info = dgesdd(HT)  # LAPACK's divide and conquer, as np.linalg.svd (half its overhead)
+    if info != 0:
+        U, sv, Vt = np.linalg.svd(HT)
     rank = int(np.sum(sv > 1e-12 * sv[0]))
     # The least-norm solution on the same numerical rank as the null space Z: nu_p ⊥ Z.
     nu_p = Vt[:rank].T @ ((U[:, :rank].T @ rhs) / sv[:rank])

@@ -139,6 +139,18 @@ def independent(model, device, jobs, verdicts, t_single, max_nodes):
         best = min(best, (time.perf_counter() - t0) / len(ok))
     print(f"    the {len(ok)} feasible ones in one call (targets per frame, best of 3): {best * 1e3:.2f} ms/plan "
           f"{1 / best:.0f} plans/s; {t_single / best:.1f}x their single calls (mean)")
+    # The single calls again, each the best of 3 in a row (the figure above times each once,
+    # after proofs that leave the caches cold, and swings with the machine's load).
+    warm = []
+    for t, tg in ok:
+        runs = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            pmfc.plan(model, np.zeros(model.n_coordinates), t, tg, device=device, max_nodes=max_nodes)
+            runs.append(time.perf_counter() - t0)
+        warm.append(min(runs))
+    print(f"    the same single calls, each best of 3 in a row: median {np.median(warm) * 1e3:.2f} ms, mean "
+          f"{np.mean(warm) * 1e3:.2f} ms ({1 / np.mean(warm):.0f} plans/s)")
     return best
 
 
