@@ -44,6 +44,19 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _scaled_problem(A: np.ndarray, fmax: np.ndarray, pcsa: np.ndarray, specific_tension: float, r: float,
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scaled problem of :mod:`pmfc.kkt` for moment arms ``A`` (T, M, N) [m].
+
+    Returns ``B = A diag(fmax)`` [N·m per unit activation], the joint capacities
+    ``cap = sum_j |B_ij|`` (T, M) [N·m] (1 where zero) and the weights
+    ``c = (fmax / (specific_tension * pcsa))^r``.
+    """
+    B = A * fmax
+    cap = np.abs(B).sum(axis=-1)
+    return B, np.where(cap > 0, cap, 1.0), (fmax / (specific_tension * pcsa)) ** r
+
+
 def _newton_frame(B: np.ndarray, Tau: np.ndarray, c: np.ndarray, r: float, cap: np.ndarray, eta0: Any,
                   specific_tension: float, tol: float,
                   ) -> tuple[np.ndarray, np.ndarray, kkt.KKTReport, np.ndarray] | None:
@@ -437,12 +450,9 @@ def _estimate(
     if A.shape[0] == 1 and q_batch and T > 1:  # one posture given as a batch of one
         A, q = np.broadcast_to(A, (T,) + A.shape[1:]), np.broadcast_to(q, (T, q.shape[1]))
     Q = q
-    B = A * fmax  # scaled moment arms [N·m per activation], (1 or T, M, N)
-    cap = np.abs(B).sum(axis=2)
-    cap = np.where(cap > 0, cap, 1.0)
+    B, cap, c = _scaled_problem(A, fmax, pcsa, specific_tension, r)
     if cap.shape[0] != T:
         cap = np.broadcast_to(cap, (T, M))
-    c = (fmax / (specific_tension * pcsa)) ** r
     N = len(muscles)
     if T == 1 and not batch and (solver is None or solver == "newton"):
         # One frame: Newton's answer certified and packaged without the batch bookkeeping;

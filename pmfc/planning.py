@@ -77,7 +77,7 @@ from scipy.linalg.lapack import dgesdd
 from . import feasibility, kkt
 from .device import Device, IdealDevice, TorqueDevice, TorqueSet, _bounded_lsq
 from .errors import CertificationError, UnknownMuscleError
-from .estimation import Estimate, _estimate_model, _newton_frame, estimate
+from .estimation import Estimate, _estimate_model, _newton_frame, _scaled_problem, estimate
 from .model import Model, as_frames
 from .solvers.highs import silence_banner, solve_lp
 from .targets import resolve_targets
@@ -352,11 +352,9 @@ class Plan:
         tau = np.asarray(self.tau_human, float)[None]
         # The estimator's one-frame Newton method and certificate (those of pmfc.estimate);
         # the general way where they do not certify.
-        B = A * model.fmax
-        cap = np.abs(B).sum(axis=1)
-        cap = np.where(cap > 0, cap, 1.0)[None]
-        one = _newton_frame(B, tau, (model.fmax / (model.specific_tension * model.pcsa)) ** 2, 2.0, cap,
-                            np.asarray(self.eta)[None], model.specific_tension, kkt.DEFAULT_TOL)
+        B, cap, c = _scaled_problem(A[None], model.fmax, model.pcsa, model.specific_tension, 2.0)
+        one = _newton_frame(B[0], tau, c, 2.0, cap, np.asarray(self.eta)[None], model.specific_tension,
+                            kkt.DEFAULT_TOL)
         if one is not None:
             return self._compare(one[0] * model.fmax, A)
         est = _estimate_model(model, Q, False, A[None], self.tau_human, eta0=np.asarray(self.eta)[None])
@@ -544,7 +542,7 @@ class _NodeQP:
         return self.P, self.q, self.G, self.h, self.A, self.b, self.lb, self.ub
 
     def sense(self) -> np.ndarray:
-        """DAQP's constraint types: bounds and inequalities 0, equalities 5 (immutable)."""
+        """DAQP's constraint types: bounds and inequalities 0, equalities 5 (a new array: DAQP writes into it)."""
         s = np.zeros(self.upper.size, dtype=np.intc)
         s[self.q.size + self.mi:] = 5
         return s

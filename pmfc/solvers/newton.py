@@ -243,10 +243,8 @@ def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | N
         K = (B * dw) @ B.T
         trH = float(colsq @ dw)
         K.reshape(-1)[diag] += lev * trH / M + floor * h0
-        _, d_, info = dposv(K, g_, overwrite_a=1)
+        _, d_, info = dposv(K, g_)
         if info != 0:
-            K = (B * dw) @ B.T
-            K.reshape(-1)[diag] += lev * trH / M + floor * h0
             d_ = np.linalg.solve(K, g_)
         return d_, trH
 
