@@ -1,0 +1,98 @@
+"""Single-plan time of this checkout against an earlier revision, interleaved in one process.
+
+    python tests/benchmarks/ab_plan.py REV [--device bounded|ideal] [--plans 20] [--rounds 9]
+
+``bench_plan.py``'s model, tasks and targets; the feasible plans among the first
+``--plans`` tasks are each timed ``--rounds`` times, this checkout's ``pmfc`` and the
+revision's (``git archive REV pmfc``, imported as ``pmfc_rev``) one right after the other,
+so that the machine's load, which on a shared VM can swing by 1.7x between two runs of
+``bench_plan.py``, hits both alike. Prints each side's median and mean of the per-plan
+best times (plans/s on the mean) and the median and range of the per-plan ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+import types
+
+import numpy as np
+
+import pmfc
+
+HERE = pathlib.Path(__file__).resolve().parent
+
+
+def revision_package(rev: str, where: pathlib.Path) -> types.ModuleType:
+    """The ``pmfc`` package of git revision ``rev``, unpacked below ``where`` and imported as ``pmfc_rev``."""
+    root = HERE.parent.parent
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev, "pmfc"], check=True, capture_output=True).stdout
+    tar = where / "pmfc.tar"
+    tar.write_bytes(archive)
+    with tarfile.open(tar) as t:
+        t.extractall(where, filter="data")
+    (where / "pmfc").rename(where / "pmfc_rev")  # its own imports are relative
+    sys.path.insert(0, str(where))
+    import pmfc_rev  # noqa: PLC0415
+
+    return pmfc_rev
+
+
+def bench_module(package: str) -> types.ModuleType:
+    """``bench_plan.py`` with ``pmfc`` replaced by ``package`` (its model and tasks from that package)."""
+    src = (HERE / "bench_plan.py").read_text().replace("import pmfc\n", f"import {package} as pmfc\n")
+    mod = types.ModuleType(f"bench_plan_{package}")
+    exec(compile(src, f"bench_plan ({package})", "exec"), mod.__dict__)  # noqa: S102
+    return mod
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("rev", help="git revision to compare with (e.g. a commit hash)")
+    ap.add_argument("--device", choices=("bounded", "ideal"), default="bounded")
+    ap.add_argument("--plans", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=9)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        old = revision_package(args.rev, pathlib.Path(tmp))
+        sides, problems = {}, {}
+        for name, package in (("this checkout", "pmfc"), (args.rev, "pmfc_rev")):
+            problems[name] = bench_module(package).problem()  # (model, device, taus, rng)
+            model_, device_ = problems[name][:2]
+            sides[name] = (sys.modules[package], model_, device_ if args.device == "bounded" else None)
+        model, device, taus, rng = problems["this checkout"]
+        device = device if args.device == "bounded" else None
+        q = np.zeros(model.n_coordinates)
+        jobs = []
+        for t in taus[: args.plans]:  # the tasks and targets of bench_plan.py (the same rng draws)
+            f0 = pmfc.estimate(model, q, t).forces
+            chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
+            jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+        feasible = [(t, tg) for t, tg in jobs if pmfc.plan(model, q, t, tg, device=device).feasible]
+        times = {name: np.full((args.rounds, len(feasible)), np.inf) for name in sides}
+        order = list(sides)
+        for r in range(args.rounds):
+            for k, (t, tg) in enumerate(feasible):
+                for name in order if r % 2 else order[::-1]:
+                    pk, m, d = sides[name]
+                    t0 = time.perf_counter()
+                    pk.plan(m, q, t, tg, device=d)
+                    times[name][r, k] = time.perf_counter() - t0
+        print(f"{len(feasible)} feasible plans of {len(jobs)} ({args.device} device), best of {args.rounds} each; "
+              f"{old.__name__} from {args.rev}")
+        best = {name: v.min(axis=0) for name, v in times.items()}
+        for name, b in best.items():
+            print(f"  {name}: median {np.median(b) * 1e3:.3f} ms, mean {b.mean() * 1e3:.3f} ms "
+                  f"({1 / b.mean():.0f} plans/s)")
+        ratio = best["this checkout"] / best[args.rev]
+        print(f"  this checkout / {args.rev} per plan: median {np.median(ratio):.3f}, "
+              f"range {ratio.min():.2f}-{ratio.max():.2f}")
+
+
+if __name__ == "__main__":
+    main()
