@@ -74,7 +74,7 @@ def _newton_frame(B: np.ndarray, Tau: np.ndarray, c: np.ndarray, r: float, cap: 
     a_t = np.clip(a_t, 0.0, 1.0)
     rep, nu_t, st = kkt.certify(B, Tau, a_t, c, r, nu_t, tol=tol, cap=cap)
     rep = rep.frame(0)
-    if rep.worst() > tol:
+    if not rep.worst() <= tol:  # NaN residuals certify nothing
         return None
     return a_t[0], nu_t[0], rep, st[0]
 

@@ -732,7 +732,8 @@ def _solve_node(pb: _Problem, states: np.ndarray, stats: dict, confirm: bool = T
             stats["inexact_nodes"] = stats.get("inexact_nodes", 0) + 1
     z: np.ndarray = np.asarray(sol.x)
     value = float(0.5 * z @ problem.P @ z + problem.q @ z + const)
-    # DAQP's own residuals only (a fallback's are re-measured by _pattern_kkt).
+    # DAQP's own answer only (its residuals: _Node.kkt); a fallback's qpsolvers.Solution is
+    # not kept, and _pattern_kkt re-solves that pattern by DAQP.
     return _Node(value, z[:D], a_const + L @ z, z[len(z) - K:] if K else np.zeros(0), states.copy(),
                  sol if by_daqp else None)
 
