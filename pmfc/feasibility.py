@@ -141,18 +141,21 @@ class _Search:
         self.G = np.zeros((self.D, self.D))
         self.P_a = np.diag(2.0 * c)
         self.R: np.ndarray | None = None
+        self.Rit = np.zeros((0, 0))  # R^-T, by triangular solves: q(v) = |R^-T v|^2 / 2
         if self.D:
             Q_, R_ = np.linalg.qr(X)
             sv = np.linalg.svd(R_, compute_uv=False)
-            if sv.min() > 1e-5 * sv.max():  # q(v) to ~cond^2 eps: kept far below the pruning tolerance
+            if sv.min() > 1e-5 * sv.max():  # q(v) to ~cond eps relative: far below the pruning tolerance
                 self.R = R_
+                self.Rit = _forward(R_, np.eye(self.D))
                 Ri = np.linalg.inv(R_)
-                self.G = Ri @ Ri.T  # for the split rule only; q itself by triangular solves
+                self.G = Ri @ Ri.T  # for the split rule only
                 SQ = S_[:, None] * Q_
                 self.P_a = self.P_a - SQ @ SQ.T
         self.scale = 1.0 + float(np.sum(c)) + float(np.abs(self.g).sum())  # bounds |f| on the box
         self.cache: dict[bytes, tuple[float, np.ndarray | None]] = {}
         self._m_data: tuple[np.ndarray, ...] | None = None
+        self._m_sense = np.zeros(0, dtype=np.intc)  # DAQP's states of m's rows: the next solve's start
         self._laws: dict[bytes, dict[str, Any] | None] = {}
         self.tried: set[bytes] = set()
         self.last_active: np.ndarray | None = None
@@ -173,19 +176,36 @@ class _Search:
             self.cache[key] = (self.f(a), a)
             return self.cache[key]
         # DAQP called directly (the same problem qpsolvers would pass it, without its per-call
-        # set-up): box rows 0 <= a <= 1, then the D equality rows Z^T B a = s.
+        # set-up): box rows 0 <= a <= 1, then the D equality rows Z^T B a = s. Each solve
+        # starts from the last one's active set (the vertices asked for in turn are a box's:
+        # neighbours); the QP is strictly convex, so the start changes the work, not the answer.
         if self._m_data is None:
             self._m_data = (np.diag(2.0 * self.c), -self.g, np.ascontiguousarray(self.BZ.T),
-                            np.concatenate([np.zeros(N, dtype=np.intc), np.full(self.D, 5, dtype=np.intc)]))
-        Hm, fm, Am, sense = self._m_data
-        bupper = np.concatenate([np.ones(N), np.asarray(s, dtype=float)])
-        blower = np.concatenate([np.zeros(N), np.full(self.D, -1e30)])
+                            np.concatenate([np.ones(N), np.zeros(self.D)]),
+                            np.concatenate([np.zeros(N), np.full(self.D, -1e30)]))
+            self._m_sense = np.concatenate([np.zeros(N, dtype=np.intc), np.full(self.D, 5, dtype=np.intc)])
+        Hm, fm, Am, upper, blower = self._m_data
+        bupper = upper.copy()
+        bupper[N:] = s
         out: tuple[float, np.ndarray | None] = (np.inf, None)
-        try:
-            x, _, exitflag, _ = daqp.solve(Hm, fm, Am, bupper, blower, sense, primal_tol=1e-11)
-        except Exception:  # noqa: BLE001 - no value: the box is split, never pruned on it
-            exitflag = 0
+        sense = self._m_sense.copy()
+        warm = bool(sense[:N].any())
+        while True:
+            try:
+                x, _, exitflag, info = daqp.solve(Hm, fm, Am, bupper, blower, sense, primal_tol=1e-11)
+            except Exception:  # noqa: BLE001 - no value: the box is split, never pruned on it
+                exitflag = 0
+            if exitflag > 0 or not warm:
+                break
+            warm = False  # the warm start failed: a cold one
+            sense = self._m_sense.copy()
+            sense[:N] = 0
         if exitflag > 0:
+            lam = np.asarray(info["lam"])[:N]
+            nxt = self._m_sense[:N]  # the box rows' states for the next solve (the equalities stay 5)
+            nxt[:] = 0
+            nxt[lam > 0] = 1
+            nxt[lam < 0] = 3
             a = np.clip(np.asarray(x), 0.0, 1.0)
             # An upper bound of m(s) only at a point that makes s (to rounding): else no value.
             if np.abs(self.BZ.T @ a - s).max(initial=0.0) <= 1e-11 * (1.0 + np.abs(s).max(initial=0.0)):
@@ -288,7 +308,7 @@ class _Search:
         P0, P, A0, b, lb, ub, bupper, blower, sense0 = self._bound_data(nV)
         rv = mv.copy()
         if self.R is not None:  # q(v) = |R^-T v|^2 / 2
-            rv -= 0.5 * np.sum(_forward(self.R, V.T) ** 2, axis=0)
+            rv -= 0.5 * np.sum((self.Rit @ V.T) ** 2, axis=0)
         q = np.concatenate([-self.g, np.zeros(K), -rv])
         A = A0.copy()
         A[J + T:J + T + D, N + K:] = -V.T
@@ -309,7 +329,10 @@ class _Search:
             if exitflag > 0:
                 lam = np.asarray(info["lam"])
                 found = (np.asarray(x_), lam[n:])
-                self.last_active = np.where(lam[:n] > 0, 1, np.where(lam[:n] < 0, 3, 0)).astype(np.intc)
+                active = np.zeros(n, dtype=np.intc)  # DAQP's states: 1 at the upper bound, 3 at the lower
+                active[lam[:n] > 0] = 1
+                active[lam[:n] < 0] = 3
+                self.last_active = active
         except Exception:  # noqa: BLE001 - Clarabel, or decided below
             found = None
         lp_checked = False
@@ -338,11 +361,14 @@ class _Search:
         x = np.clip(found[0], lb, ub)
         y = found[1]
         best = -np.inf
-        phi = float(0.5 * x @ P0 @ x + q @ x)
-        for yy in (y, -y):  # either sign convention of the multipliers: both bounds are valid
-            d = P0 @ x + q + A.T @ yy
-            lin = np.minimum(d * (lb - x), d * (ub - x)).sum()
-            best = max(best, phi + float(lin) - float(yy @ (b - A @ x)))
+        Px = P0 @ x
+        phi = float(0.5 * x @ Px + q @ x)
+        grad, Ay, lo_x, hi_x = Px + q, A.T @ y, lb - x, ub - x
+        ry = float(y @ (b - A @ x))
+        for sign in (1.0, -1.0):  # either sign convention of the multipliers: both bounds are valid
+            d = grad + sign * Ay
+            lin = np.minimum(d * lo_x, d * hi_x).sum()
+            best = max(best, phi + float(lin) - sign * ry)
         return best, x[:N]
 
     # -- one pattern ------------------------------------------------------------------------
@@ -437,8 +463,7 @@ class _Search:
 def _forward(R: np.ndarray, V: np.ndarray) -> np.ndarray:
     """``R^-T V`` for an upper-triangular ``R`` by forward substitution (as LAPACK's trsm, backward stable).
 
-    ``R`` is small (D <= J): a loop over its rows costs microseconds, where a LAPACK call
-    through SciPy costs its fixed overhead (and, on a loaded machine, its threads' waits).
+    ``R`` is small (D <= J): a loop over its rows. A search forms ``R^-T`` once with it.
     """
     X = np.empty_like(V, dtype=float)
     for i in range(R.shape[0]):
@@ -572,6 +597,8 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     heap: list[tuple[float, int, np.ndarray, np.ndarray, bool]] = [(-np.inf, next(order), lo0, hi0, True)]
     boxes = exact = tightened = 0
     warms: dict[int, np.ndarray] = {}
+    # Which end of each edge every vertex takes (lo False, hi True), in itertools.product's order.
+    corners = np.array(list(itertools.product((False, True), repeat=S.r)), dtype=bool).reshape(2**S.r, S.r)
     while heap:
         if boxes >= max_boxes:
             return Decision("undecided", None, boxes, exact)
@@ -579,8 +606,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         child_warm = None
         boxes += 1
         curv = None
-        Tv = np.array(list(itertools.product(*zip(lo.tolist(), hi.tolist(), strict=True))), dtype=float)
-        V = S.points(Tv.reshape(len(Tv), S.r))  # the box's vertices in s
+        V = S.points(np.where(corners, hi, lo))  # the box's vertices in s
         vals = [S.m(v) for v in V]
         mv = np.array([v for v, _ in vals])
         if not tight and not np.all(np.isfinite(mv)):

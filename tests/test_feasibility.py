@@ -80,6 +80,30 @@ def test_lower_bound_never_exceeds_the_gap():
     assert checked >= 20
 
 
+def test_m_does_not_depend_on_the_order_of_its_solves():
+    """m(s) starts each DAQP solve from the last one's active set: the answers are those of cold solves."""
+    model, tau, targets, device = _random_case(3)
+    pb = _problem(model, np.zeros(4), tau, targets, device)
+    assert pb is not None
+    root = feasibility._Search(*_args(pb)).root_box()
+    assert not isinstance(root, str)
+    lo, hi = root
+    rng = np.random.default_rng(1)
+    S0 = feasibility._Search(*_args(pb))
+    points = S0.points(lo + rng.uniform(size=(40, S0.r)) * (hi - lo))
+    warm = [S0.m(s) for s in points]
+    solved = 0
+    for s, (value, a) in zip(points, warm, strict=True):
+        cold = feasibility._Search(*_args(pb)).m(s)  # a fresh search: a cold start
+        assert (value == np.inf) == (cold[0] == np.inf)
+        if a is not None and cold[1] is not None:
+            assert abs(value - cold[0]) <= 1e-12 * S0.scale
+            assert np.abs(a - cold[1]).max() <= 1e-9
+            solved += 1
+    assert solved >= 30
+    assert S0._m_sense[:S0.N].any()  # the later solves did start warm
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 2**32 - 1), st.integers(6, 12), st.integers(2, 4), st.integers(2, 5), st.integers(1, 3))
 def test_verdict_agrees_with_the_exhaustive_pattern_search(seed, N, M, K, n_t):

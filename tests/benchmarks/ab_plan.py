@@ -1,13 +1,16 @@
 """Single-plan time of this checkout against an earlier revision, interleaved in one process.
 
-    python tests/benchmarks/ab_plan.py REV [--device bounded|ideal] [--plans 20] [--rounds 9]
+    python tests/benchmarks/ab_plan.py REV [--device bounded|ideal] [--verdict feasible|infeasible]
+                                           [--plans 20] [--rounds 9]
 
-``bench_plan.py``'s model, tasks and targets; the feasible plans among the first
-``--plans`` tasks are each timed ``--rounds`` times, this checkout's ``pmfc`` and the
-revision's (``git archive REV pmfc``, imported as ``pmfc_rev``) one right after the other,
-so that the machine's load, which on a shared VM can swing by 1.7x between two runs of
-``bench_plan.py``, hits both alike. Prints each side's median and mean of the per-plan
-best times (plans/s on the mean) and the median and range of the per-plan ratios.
+``bench_plan.py``'s model, tasks and targets; the plans among the first ``--plans`` tasks
+with the chosen verdict (``infeasible``: the proofs) are each timed ``--rounds`` times,
+this checkout's ``pmfc`` and the revision's (``git archive REV pmfc``, imported as
+``pmfc_rev``) one right after the other, so that the machine's load, which on a shared VM
+can swing by 1.7x between two runs of ``bench_plan.py``, hits both alike. Prints each
+side's median and mean of the per-plan best times (plans/s on the mean), the median and
+range of the per-plan ratios, and where the two sides' search statistics (pattern nodes,
+torque-search boxes) differ.
 """
 
 from __future__ import annotations
@@ -55,6 +58,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("rev", help="git revision to compare with (e.g. a commit hash)")
     ap.add_argument("--device", choices=("bounded", "ideal"), default="bounded")
+    ap.add_argument("--verdict", choices=("feasible", "infeasible"), default="feasible")
     ap.add_argument("--plans", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=9)
     args = ap.parse_args()
@@ -73,25 +77,33 @@ def main() -> None:
             f0 = pmfc.estimate(model, q, t).forces
             chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
             jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
-        feasible = [(t, tg) for t, tg in jobs if pmfc.plan(model, q, t, tg, device=device).feasible]
-        times = {name: np.full((args.rounds, len(feasible)), np.inf) for name in sides}
+        chosen = [(t, tg) for t, tg in jobs if pmfc.plan(model, q, t, tg, device=device).status == args.verdict]
+        times = {name: np.full((args.rounds, len(chosen)), np.inf) for name in sides}
+        work: dict[str, list[tuple[int, int]]] = {name: [] for name in sides}
         order = list(sides)
         for r in range(args.rounds):
-            for k, (t, tg) in enumerate(feasible):
+            for k, (t, tg) in enumerate(chosen):
                 for name in order if r % 2 else order[::-1]:
                     pk, m, d = sides[name]
                     t0 = time.perf_counter()
-                    pk.plan(m, q, t, tg, device=d)
+                    p = pk.plan(m, q, t, tg, device=d)
                     times[name][r, k] = time.perf_counter() - t0
-        print(f"{len(feasible)} feasible plans of {len(jobs)} ({args.device} device), best of {args.rounds} each; "
-              f"{old.__name__} from {args.rev}")
+                    if r == 0:
+                        work[name].append((p.certificate["nodes"], p.certificate.get("torque_boxes", 0)))
+        print(f"{len(chosen)} {args.verdict} plans of {len(jobs)} ({args.device} device), best of {args.rounds} "
+              f"each; {old.__name__} from {args.rev}")
         best = {name: v.min(axis=0) for name, v in times.items()}
         for name, b in best.items():
             print(f"  {name}: median {np.median(b) * 1e3:.3f} ms, mean {b.mean() * 1e3:.3f} ms "
                   f"({1 / b.mean():.0f} plans/s)")
         ratio = best["this checkout"] / best[args.rev]
         print(f"  this checkout / {args.rev} per plan: median {np.median(ratio):.3f}, "
-              f"range {ratio.min():.2f}-{ratio.max():.2f}")
+              f"range {ratio.min():.2f}-{ratio.max():.2f}; total {best['this checkout'].sum() * 1e3:.1f} ms "
+              f"vs {best[args.rev].sum() * 1e3:.1f} ms ({best['this checkout'].sum() / best[args.rev].sum():.3f})")
+        differ = [(k, a, b) for k, (a, b) in enumerate(zip(work["this checkout"], work[args.rev], strict=True))
+                  if a != b]
+        print(f"  search statistics (nodes, boxes) differ in {len(differ)} of {len(chosen)} plans"
+              + "".join(f"; plan {k}: {a} vs {b}" for k, a, b in differ[:5]))
 
 
 if __name__ == "__main__":
