@@ -481,20 +481,42 @@ def _lp_feasible(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
     return _lp_verdict(A, b, lb, ub, G, h) is not False
 
 
+def _unit_rows(M: np.ndarray | None, v: np.ndarray | None, eq: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Rows ``M x = v`` (``eq``) or ``M x <= v`` at unit size (largest entry 1).
+
+    A row of rounding-level entries (at most 1e-12 of the largest) is a constant: checked
+    (``_Empty`` where it fails by more than 1e-9 of the right-hand sides' scale), then
+    dropped. ``(None, None)`` where no row is left.
+    """
+    if M is None or v is None or M.shape[0] == 0:
+        return None, None
+    s = np.abs(M).max(axis=1, initial=0.0)
+    flat = s <= 1e-12 * max(1.0, float(s.max(initial=0.0)))
+    slack = 1e-9 * (1.0 + float(np.abs(v).max(initial=0.0)))
+    if np.any(np.abs(v[flat]) > slack if eq else v[flat] < -slack):
+        raise _Empty
+    if flat.any():
+        M, v, s = M[~flat], v[~flat], s[~flat]
+    return (M / s[:, None], v / s) if M.shape[0] else (None, None)
+
+
 def _daqp_point(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, h: np.ndarray) -> bool:
     """Whether DAQP finds a point of ``A x = b, G x <= h, lb <= x <= ub`` (rows at unit size) meeting each to 1e-9.
 
     The least-norm point (``min |x|^2 / 2``, strictly convex: DAQP's home ground); False
     where DAQP reports none, raises, or its point misses a row: a guess, never a proof.
+    Rows of rounding-level entries are constants, checked and dropped as
+    :func:`_lp_verdict` does (the free targets' rows of a pattern's LP are such rows).
     """
-    sa = np.abs(A).max(axis=1, initial=0.0)
-    sg = np.abs(G).max(axis=1, initial=0.0)
-    # A row of rounding-level entries is a constant to _lp_verdict: its own checks decide.
-    if np.any(sa <= 1e-12 * max(1.0, float(sa.max(initial=0.0)))) or \
-            np.any(sg <= 1e-12 * max(1.0, float(sg.max(initial=0.0)))):
-        return _lp_verdict(A, b, lb, ub, G, h) is True
-    A_, b_, G_, h_ = A / sa[:, None], b / sa, G / sg[:, None], h / sg
-    n, mi, me = A.shape[1], len(h_), len(b_)
+    try:
+        A_, b_ = _unit_rows(A, b, True)
+        G_, h_ = _unit_rows(G, h, False)
+    except _Empty:
+        return False
+    n = A.shape[1]
+    A_, b_ = (np.zeros((0, n)), np.zeros(0)) if A_ is None or b_ is None else (A_, b_)
+    G_, h_ = (np.zeros((0, n)), np.zeros(0)) if G_ is None or h_ is None else (G_, h_)
+    mi, me = len(h_), len(b_)
     rows = np.vstack([G_, A_])
     upper = np.concatenate([ub, h_, b_])
     lower = np.concatenate([lb, np.full(mi + me, -1e30)])
@@ -517,23 +539,12 @@ def _lp_verdict(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                 G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool | None:
     """HiGHS's verdict on ``A x = b, G x <= h, lb <= x <= ub``; None when no method decides.
 
-    Rows are scaled to unit size (1e-9 tolerance); a row of rounding-level entries is a constant.
+    Rows are scaled to unit size (1e-9 tolerance); a row of rounding-level entries is a
+    constant (:func:`_unit_rows`).
     """
-    def scaled(M: np.ndarray | None, v: np.ndarray | None, eq: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """Rows at unit size; a row of rounding-level entries is a constant: checked, then dropped."""
-        if M is None or v is None or M.shape[0] == 0:
-            return None, None
-        s = np.abs(M).max(axis=1, initial=0.0)
-        flat = s <= 1e-12 * max(1.0, float(s.max(initial=0.0)))
-        slack = 1e-9 * (1.0 + float(np.abs(v).max(initial=0.0)))
-        if np.any(np.abs(v[flat]) > slack if eq else v[flat] < -slack):
-            raise _Empty
-        M, v, s = M[~flat], v[~flat], s[~flat]
-        return (M / s[:, None], v / s) if M.shape[0] else (None, None)
-
     try:
-        Aeq, beq = scaled(A, b, True)
-        Gub, hub = scaled(G, h, False)
+        Aeq, beq = _unit_rows(A, b, True)
+        Gub, hub = _unit_rows(G, h, False)
     except _Empty:
         return False
     for method, presolve in (("highs", False), ("highs", True), ("highs-ipm", True)):

@@ -399,13 +399,15 @@ def test_daqp_point_is_a_guess_that_agrees_with_highs(monkeypatch):
     """The torque search's quick pattern test (a pattern at a bound's point: its "no"
     prunes nothing) asks DAQP for the least-norm point instead of HiGHS: its "yes" is a
     point that meets every row to 1e-9, so HiGHS agrees; on random LPs, feasible by a
-    planted point or infeasible by a contradictory pair of rows, the answers are HiGHS's."""
+    planted point or infeasible by a contradictory pair of rows, the answers are HiGHS's.
+    Rows of rounding-level entries (a pattern's rows of its free targets) are constants it
+    checks itself: an unmet one makes the answer "no", as it does for HiGHS."""
     rng = np.random.default_rng(5)
     seen = {True: 0, False: 0}
     verdict = feasibility._lp_verdict
 
     def no_lp(*args, **kwargs):
-        raise AssertionError("_daqp_point asked HiGHS (these LPs have no constant rows)")
+        raise AssertionError("_daqp_point asked HiGHS")
 
     monkeypatch.setattr(feasibility, "_lp_verdict", no_lp)
     for _ in range(300):
@@ -420,6 +422,11 @@ def test_daqp_point_is_a_guess_that_agrees_with_highs(monkeypatch):
             G = np.vstack([G, G[:1], -G[:1]])
             h = np.concatenate([h, [G[0] @ x0 - 1.0, -(G[0] @ x0) - 1.0]])
         b = A @ x0
+        if rng.uniform() < 0.4:  # constant rows: 1e-17 x <= 0.5 holds, 1e-17 x <= -0.5 does not
+            flat = 1e-17 * rng.normal(size=(2, n))
+            G = np.vstack([G, flat[:1]])
+            h = np.concatenate([h, [0.5 if rng.uniform() < 0.8 else -0.5]])
+            A, b = np.vstack([A, flat[1:]]), np.concatenate([b, [0.0]])
         quick = feasibility._daqp_point(A, b, lb, ub, G, h)
         exact = verdict(A, b, lb, ub, G, h)
         assert exact is not None
