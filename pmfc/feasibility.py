@@ -52,9 +52,9 @@ the search used to stall: near the verdict's boundary the gap's minimum is tiny 
 envelope's error shrinks only with the box, while the LP decides the box at once. The
 pattern at each bound's point is also tried over its whole region, which finds most
 plans at once: a guess, whose "no" prunes nothing, so DAQP's least-norm point of that
-LP's constraints (checked on every row to 1e-9) answers it rather than HiGHS; patterns
-whose ``K_F`` is singular (fewer free muscles than free multipliers) are tried the same
-way. Boxes are split at the middle of the edge along
+LP's constraints (checked on every row to 1e-9) answers it, and HiGHS only confirms a
+"yes" (once per search: it ends it); patterns whose ``K_F`` is singular (fewer free
+muscles than free multipliers) are tried the same way. Boxes are split at the middle of the edge along
 which the envelope errs most (``m - q``'s curvature times the edge squared, in the
 pattern at the bound's point). A vertex outside ``m``'s domain (no activations make that
 ``s``) gives no bound: such a box is first shrunk to the bounding box of its balance
@@ -141,11 +141,13 @@ class _Search:
         self.G = np.zeros((self.D, self.D))
         self.P_a = np.diag(2.0 * c)
         self.R: np.ndarray | None = None
-        self.Rit = np.zeros((0, 0))  # R^-T, by triangular solves: q(v) = |R^-T v|^2 / 2
+        self.Rit = np.zeros((0, 0))  # R^-T (formed once by triangular solves): q(v) = |R^-T v|^2 / 2
         if self.D:
             Q_, R_ = np.linalg.qr(X)
             sv = np.linalg.svd(R_, compute_uv=False)
-            if sv.min() > 1e-5 * sv.max():  # q(v) to ~cond eps relative: far below the pruning tolerance
+            # q(v) through the explicit R^-T: ~cond^2 eps relative a priori (measured ~1e-11 at
+            # cond 1e5), far below the pruning tolerance.
+            if sv.min() > 1e-5 * sv.max():
                 self.R = R_
                 self.Rit = _forward(R_, np.eye(self.D))
                 Ri = np.linalg.inv(R_)
@@ -195,21 +197,21 @@ class _Search:
                 x, _, exitflag, info = daqp.solve(Hm, fm, Am, bupper, blower, sense, primal_tol=1e-11)
             except Exception:  # noqa: BLE001 - no value: the box is split, never pruned on it
                 exitflag = 0
-            if exitflag > 0 or not warm:
+            if exitflag > 0:
+                a = np.clip(np.asarray(x), 0.0, 1.0)
+                # An upper bound of m(s) only at a point that makes s (to rounding): else no value.
+                if np.abs(self.BZ.T @ a - s).max(initial=0.0) <= 1e-11 * (1.0 + np.abs(s).max(initial=0.0)):
+                    out = (self.f(a), a)
+                    lam = np.asarray(info["lam"])[:N]
+                    nxt = self._m_sense[:N]  # the box rows' states for the next solve (the equalities stay 5)
+                    nxt[:] = 0
+                    nxt[lam > 0] = 1
+                    nxt[lam < 0] = 3
+            if out[1] is not None or not warm:
                 break
-            warm = False  # the warm start failed: a cold one
+            warm = False  # no value from the warm start: a cold one
             sense = self._m_sense.copy()
             sense[:N] = 0
-        if exitflag > 0:
-            lam = np.asarray(info["lam"])[:N]
-            nxt = self._m_sense[:N]  # the box rows' states for the next solve (the equalities stay 5)
-            nxt[:] = 0
-            nxt[lam > 0] = 1
-            nxt[lam < 0] = 3
-            a = np.clip(np.asarray(x), 0.0, 1.0)
-            # An upper bound of m(s) only at a point that makes s (to rounding): else no value.
-            if np.abs(self.BZ.T @ a - s).max(initial=0.0) <= 1e-11 * (1.0 + np.abs(s).max(initial=0.0)):
-                out = (self.f(a), a)
         self.cache[key] = out
         return out
 
@@ -429,22 +431,24 @@ class _Search:
         with ``h(y) = (g + BZ y) / 2c`` each muscle's activation is ``h`` (free), 0 or 1,
         its state's inequalities hold, ``B a(y) + E p = tau``, and ``lo <= BW^T a(y) <= hi``.
         The targets take their own states; free targets need no row (``BZ_T = 0``:
-        ``h_T = alpha_T`` for every ``y``). True only on HiGHS's verdict that a point exists
-        (or, with ``quick``, on a point DAQP finds that meets every row to 1e-9): the pattern
-        is then a plan. With ``quick`` (a guess, whose "no" prunes nothing) DAQP's failure to
-        find a point is the answer, without HiGHS.
+        ``h_T = alpha_T`` for every ``y``). True only on HiGHS's verdict that a point exists:
+        the pattern is then a plan. With ``quick`` (a guess, whose "no" prunes nothing) DAQP's
+        least-norm point answers first: where it finds none meeting every row to 1e-9 the
+        answer is "no" without HiGHS, and its "yes" is HiGHS's to confirm.
         """
         pat = pattern.astype(np.int8).copy()
         pat[self.idx] = np.where(self.fixed_state, np.where(self.alpha >= 0.5, SAT, ZERO), FREE)
         free, zero, sat = pat == FREE, pat == ZERO, pat == SAT
+        rows = free.copy()  # the free muscles' rows 0 <= h_j <= 1, free targets left out (constants)
+        rows[self.idx[~self.fixed_state]] = False
         hY, h0 = self.BZ / (2.0 * self.c)[:, None], self.g / (2.0 * self.c)
         Af = np.where(free[:, None], hY, 0.0)  # a(y) = Af y + af
         af = np.where(free, h0, np.where(sat, 1.0, 0.0))
         K = self.K
         A = np.hstack([self.B @ Af, self.E])
         b = self.tau - self.B @ af
-        Gy = [hY[free], -hY[free], hY[zero], -hY[sat]]
-        hh = [1.0 - h0[free], h0[free], -h0[zero], h0[sat] - 1.0]
+        Gy = [hY[rows], -hY[rows], hY[zero], -hY[sat]]
+        hh = [1.0 - h0[rows], h0[rows], -h0[zero], h0[sat] - 1.0]
         if lo is not None and hi is not None and self.r:
             BW = self.BZ @ self.W
             T_ = BW.T @ Af  # t(y) = T_ y + t0
@@ -455,13 +459,14 @@ class _Search:
         G = np.hstack([Gs, np.zeros((len(Gs), K))])
         lb = np.concatenate([np.full(self.D, -np.inf), self.p_lo])
         ub = np.concatenate([np.full(self.D, np.inf), self.p_hi])
-        if quick:
-            return _daqp_point(A, b, lb, ub, G, np.concatenate(hh))
-        return _lp_verdict(A, b, lb, ub, G, np.concatenate(hh)) is True
+        h = np.concatenate(hh)
+        if quick and not _daqp_point(A, b, lb, ub, G, h):
+            return False
+        return _lp_verdict(A, b, lb, ub, G, h) is True
 
 
 def _forward(R: np.ndarray, V: np.ndarray) -> np.ndarray:
-    """``R^-T V`` for an upper-triangular ``R`` by forward substitution (as LAPACK's trsm, backward stable).
+    """``R^-T V`` for an upper-triangular ``R`` by forward substitution (as LAPACK's trsm).
 
     ``R`` is small (D <= J): a loop over its rows. A search forms ``R^-T`` once with it.
     """

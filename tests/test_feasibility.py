@@ -397,9 +397,10 @@ def test_pattern_search_splits_nodes_no_solver_decides(monkeypatch):
 
 def test_daqp_point_is_a_guess_that_agrees_with_highs(monkeypatch):
     """The torque search's quick pattern test (a pattern at a bound's point: its "no"
-    prunes nothing) asks DAQP for the least-norm point instead of HiGHS: its "yes" is a
-    point that meets every row to 1e-9, so HiGHS agrees; on random LPs, feasible by a
-    planted point or infeasible by a contradictory pair of rows, the answers are HiGHS's.
+    prunes nothing) asks DAQP for the least-norm point first: its "yes" is a point that
+    meets every row to 1e-9 (rows contradicting each other by about 1e-9 can pass, which
+    is why ``balances`` has HiGHS confirm a "yes"); on random LPs, feasible by a planted
+    point or infeasible by a contradictory pair of rows, the answers are HiGHS's.
     Rows of rounding-level entries (a pattern's rows of its free targets) are constants it
     checks itself: an unmet one makes the answer "no", as it does for HiGHS."""
     rng = np.random.default_rng(5)

@@ -75,8 +75,8 @@ def main() -> None:
         jobs = []
         for t in taus[: args.plans]:  # the tasks and targets of bench_plan.py (the same rng draws)
             f0 = pmfc.estimate(model, q, t).forces
-            chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
-            jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+            muscles = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
+            jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in muscles}))
         chosen = [(t, tg) for t, tg in jobs if pmfc.plan(model, q, t, tg, device=device).status == args.verdict]
         times = {name: np.full((args.rounds, len(chosen)), np.inf) for name in sides}
         work: dict[str, list[tuple[int, int]]] = {name: [] for name in sides}
