@@ -54,9 +54,9 @@ pattern at each bound's point is also tried over its whole region, which finds m
 plans at once: a guess, whose "no" prunes nothing, so DAQP's least-norm point of that
 LP's constraints (checked on every row to 1e-9) answers it, and HiGHS only confirms a
 "yes" (once per search: it ends it); patterns whose ``K_F`` is singular (fewer free
-muscles than free multipliers) are tried the same way. Boxes are split at the middle of the edge along
-which the envelope errs most (``m - q``'s curvature times the edge squared, in the
-pattern at the bound's point). A vertex outside ``m``'s domain (no activations make that
+muscles than free multipliers) are tried the same way. Boxes are split at the middle of
+the edge along which the envelope errs most (``m - q``'s curvature times the edge
+squared, in the pattern at the bound's point). A vertex outside ``m``'s domain (no activations make that
 ``s``) gives no bound: such a box is first shrunk to the bounding box of its balance
 (LPs).
 
@@ -511,7 +511,7 @@ def _daqp_point(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, G:
     The least-norm point (``min |x|^2 / 2``, strictly convex: DAQP's home ground); False
     where DAQP reports none, raises, or its point misses a row: a guess, never a proof.
     Rows of rounding-level entries are constants, checked and dropped as
-    :func:`_lp_verdict` does (the free targets' rows of a pattern's LP are such rows).
+    :func:`_lp_verdict` does (:func:`_unit_rows`).
     """
     try:
         A_, b_ = _unit_rows(A, b, True)
