@@ -56,9 +56,9 @@ LP's constraints (checked on every row to 1e-9) answers it, and HiGHS only confi
 "yes" (once per search: it ends it); patterns whose ``K_F`` is singular (fewer free
 muscles than free multipliers) are tried the same way. Boxes are split at the middle of
 the edge along which the envelope errs most (``m - q``'s curvature times the edge
-squared, in the pattern at the bound's point). A vertex outside ``m``'s domain (no activations make that
-``s``) gives no bound: such a box is first shrunk to the bounding box of its balance
-(LPs).
+squared, in the pattern at the bound's point). A vertex outside ``m``'s domain (no
+activations make that ``s``) gives no bound: such a box is first shrunk to the bounding
+box of its balance (LPs).
 
 The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
 then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
