@@ -401,8 +401,9 @@ def test_daqp_point_is_a_guess_that_agrees_with_highs(monkeypatch):
     meets every row to 1e-9 (rows contradicting each other by about 1e-9 can pass, which
     is why ``balances`` has HiGHS confirm a "yes"); on random LPs, feasible by a planted
     point or infeasible by a contradictory pair of rows, the answers are HiGHS's.
-    Rows of rounding-level entries (a pattern's rows of its free targets) are constants it
-    checks itself: an unmet one makes the answer "no", as it does for HiGHS."""
+    Rows of rounding-level entries (such as a free target's rows ``0 <= h_j <= 1``, which
+    ``balances`` now leaves out) are constants it checks itself: an unmet one makes the
+    answer "no", as it does for HiGHS."""
     rng = np.random.default_rng(5)
     seen = {True: 0, False: 0}
     verdict = feasibility._lp_verdict
