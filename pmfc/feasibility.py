@@ -88,6 +88,8 @@ ZERO, FREE, SAT = -1, 0, 1
 _REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
 _ACT_TOL = 1e-9  # an activation this close to 0 or 1 is at the bound
 _REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
+_SIGNS = np.array([[1.0], [-1.0]])  # both sign conventions of a solver's multipliers, as rows
+_amax = np.maximum.reduce  # the largest entry of a non-empty array: one ufunc call, without np.max's wrapper
 _INTERIOR = 1e-7  # margin of a region test that lets an exact box be pruned on its LP
 _MAX_TIGHTEN = 200  # boxes shrunk to their balance (vertices outside m's domain) before "undecided"
 
@@ -158,10 +160,12 @@ class _Search:
         self.cache: dict[bytes, tuple[float, np.ndarray | None]] = {}
         self._m_data: tuple[np.ndarray, ...] | None = None
         self._m_sense = np.zeros(0, dtype=np.intc)  # DAQP's states of m's rows: the next solve's start
+        self._m_warm = False  # whether _m_sense holds an earlier solve's active set
         self._laws: dict[bytes, dict[str, Any] | None] = {}
         self.tried: set[bytes] = set()
         self.last_active: np.ndarray | None = None
         self._bound_cache: dict[int, tuple[np.ndarray, ...]] = {}
+        self._q_head = np.concatenate([-self.g, np.zeros(self.K)])  # the bound QP's linear term on [a, p]
 
     def f(self, a: np.ndarray) -> float:
         return float(self.c @ a**2 - self.g @ a)
@@ -169,7 +173,7 @@ class _Search:
     # -- m(s): the wearer's least cost with the Z-part of the torque fixed ---------------
     def m(self, s: np.ndarray) -> tuple[float, np.ndarray | None]:
         """``(upper bound of m(s), its minimiser)``; ``(inf, None)`` outside m's domain or unsolved."""
-        key = np.asarray(s, dtype=float).tobytes()
+        key = s.tobytes()  # s: a float array (a box's vertex, or BZ^T a)
         if key in self.cache:
             return self.cache[key]
         N = self.N
@@ -191,22 +195,26 @@ class _Search:
         bupper[N:] = s
         out: tuple[float, np.ndarray | None] = (np.inf, None)
         sense = self._m_sense.copy()
-        warm = bool(sense[:N].any())
+        warm = self._m_warm
+        # Each check below is one ufunc call (np.clip and the reductions' wrappers cost more
+        # than the arithmetic at these sizes).
+        tol = 1e-11 * (1.0 + _amax(np.abs(s)))
         while True:
             try:
                 x, _, exitflag, info = daqp.solve(Hm, fm, Am, bupper, blower, sense, primal_tol=1e-11)
             except Exception:  # noqa: BLE001 - no value: the box is split, never pruned on it
                 exitflag = 0
             if exitflag > 0:
-                a = np.clip(np.asarray(x), 0.0, 1.0)
+                a = np.minimum(np.maximum(x, 0.0), 1.0)
                 # An upper bound of m(s) only at a point that makes s (to rounding): else no value.
-                if np.abs(self.BZ.T @ a - s).max(initial=0.0) <= 1e-11 * (1.0 + np.abs(s).max(initial=0.0)):
+                if _amax(np.abs(Am @ a - s)) <= tol:
                     out = (self.f(a), a)
-                    lam = np.asarray(info["lam"])[:N]
+                    lam = info["lam"][:N]
                     nxt = self._m_sense[:N]  # the box rows' states for the next solve (the equalities stay 5)
                     nxt[:] = 0
                     nxt[lam > 0] = 1
                     nxt[lam < 0] = 3
+                    self._m_warm = True
             if out[1] is not None or not warm:
                 break
             warm = False  # no value from the warm start: a cold one
@@ -308,10 +316,12 @@ class _Search:
         n = N + K + nV
         J, T = self.B.shape[0], len(self.idx)
         P0, P, A0, b, lb, ub, bupper, blower, sense0 = self._bound_data(nV)
-        rv = mv.copy()
         if self.R is not None:  # q(v) = |R^-T v|^2 / 2
-            rv -= 0.5 * np.sum((self.Rit @ V.T) ** 2, axis=0)
-        q = np.concatenate([-self.g, np.zeros(K), -rv])
+            Y = V @ self.Rit.T
+            rv = mv - 0.5 * (Y * Y).sum(axis=1)
+        else:
+            rv = mv
+        q = np.concatenate((self._q_head, -rv))
         A = A0.copy()
         A[J + T:J + T + D, N + K:] = -V.T
         # DAQP first (called directly: box rows, then the equality rows); where it finds no
@@ -329,8 +339,8 @@ class _Search:
                 sense[:n] = 0
                 x_, _, exitflag, info = daqp.solve(P, q, A, bupper, blower, sense)
             if exitflag > 0:
-                lam = np.asarray(info["lam"])
-                found = (np.asarray(x_), lam[n:])
+                lam = info["lam"]
+                found = (x_, lam[n:])
                 active = np.zeros(n, dtype=np.intc)  # DAQP's states: 1 at the upper bound, 3 at the lower
                 active[lam[:n] > 0] = 1
                 active[lam[:n] < 0] = 3
@@ -360,18 +370,15 @@ class _Search:
         # A x = b and any multipliers y,
         #   phi(x) >= phi(x^) + (grad phi(x^) + A^T y)^T (x - x^) - y^T (b - A x^),
         # and the linear term's least value over the box is a sum of endpoint minima.
-        x = np.clip(found[0], lb, ub)
+        x = np.minimum(np.maximum(found[0], lb), ub)
         y = found[1]
-        best = -np.inf
         Px = P0 @ x
         phi = float(0.5 * x @ Px + q @ x)
-        grad, Ay, lo_x, hi_x = Px + q, A.T @ y, lb - x, ub - x
         ry = float(y @ (b - A @ x))
-        for sign in (1.0, -1.0):  # either sign convention of the multipliers: both bounds are valid
-            d = grad + sign * Ay
-            lin = np.minimum(d * lo_x, d * hi_x).sum()
-            best = max(best, phi + float(lin) - sign * ry)
-        return best, x[:N]
+        # Either sign convention of the multipliers (rows +1, -1): both bounds are valid.
+        d = (Px + q) + _SIGNS * (A.T @ y)
+        lin = np.minimum(d * (lb - x), d * (ub - x)).sum(axis=1)
+        return max(phi + float(lin[0]) - ry, phi + float(lin[1]) + ry), x[:N]
 
     # -- one pattern ------------------------------------------------------------------------
     def affine(self, pattern: np.ndarray) -> dict[str, Any] | None:
@@ -383,7 +390,9 @@ class _Search:
         BZf = self.BZ[free]
         K_f = (BZf.T / (2.0 * self.c[free])) @ BZf  # (D, D)
         law: dict[str, Any] | None = None
-        if not self.D or np.linalg.matrix_rank(K_f) == self.D:
+        # numpy's matrix_rank test (singular values above the largest times D eps), inline.
+        sv = np.linalg.svd(K_f, compute_uv=False) if self.D else np.zeros(0)
+        if not self.D or bool((sv > sv[0] * self.D * np.finfo(float).eps).all()):
             Ki = np.linalg.inv(K_f) if self.D else np.zeros((0, 0))
             # s = BZ_sat^T 1 + BZ_f^T (2 C_f)^-1 (g_f + BZ_f y)  =>  y = Ki (s - s0)
             s0 = self.BZ[sat].sum(axis=0) + BZf.T @ (self.g[free] / (2.0 * self.c[free]))
@@ -561,7 +570,8 @@ def _lp_verdict(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
 
 
 def _pattern(a: np.ndarray) -> np.ndarray:
-    return np.where(a <= _ACT_TOL, ZERO, np.where(a >= 1.0 - _ACT_TOL, SAT, FREE)).astype(np.int8)
+    """Each activation's state: ZERO (-1) within 1e-9 of 0, SAT (1) within 1e-9 of 1, else FREE (0)."""
+    return (a >= 1.0 - _ACT_TOL).astype(np.int8) - (a <= _ACT_TOL)
 
 
 def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.ndarray, p_lo: np.ndarray,
@@ -625,7 +635,8 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         V = S.points(np.where(corners, hi, lo))  # the box's vertices in s
         vals = [S.m(v) for v in V]
         mv = np.array([v for v, _ in vals])
-        if not tight and not np.all(np.isfinite(mv)):
+        finite = bool(np.isfinite(mv).all())
+        if not tight and not finite:
             # A vertex outside m's domain gives no bound: first shrink the box to the balance.
             # Where that keeps happening (the balance hugs the domain's boundary: 2 r + 1 LPs
             # a box and little pruning) the pattern search is the better tool: "undecided".
@@ -640,7 +651,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 continue
         minimisers = np.array([a for _, a in vals]) if all(a is not None for _, a in vals) else None
         pats = None if minimisers is None else _pattern(minimisers)
-        if minimisers is not None and pats is not None and np.all(pats == pats[0]):  # one pattern at every vertex
+        if minimisers is not None and pats is not None and (pats == pats[0]).all():  # one pattern at every vertex
             pat = pats[0].copy()
             law = S.affine(pat)
             # One quadratic m on the box (or a singular pattern at every vertex): a plan is an LP away.
@@ -654,7 +665,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 if law is not None and S.inside(law, V, minimisers):
                     continue
         bound = parent_bound
-        if np.all(np.isfinite(mv)):
+        if finite:
             S.last_active = None
             bound, a = S.lower_bound(V, mv, warms.pop(box_id, None))
             if S.last_active is not None:
@@ -674,10 +685,11 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                         curv = np.diag(law["curvature"])
         if S.r == 0:  # a single point that is neither pruned nor decided
             return Decision("undecided", None, boxes, exact)
-        k = int(np.argmax((hi - lo) / width0))
         if curv is not None:
             k = int(np.argmax(np.abs(curv) * (hi - lo) ** 2))
             curv = None
+        else:
+            k = int(np.argmax((hi - lo) / width0))
         mid = 0.5 * (lo[k] + hi[k])
         upper_lo, lower_hi = lo.copy(), hi.copy()
         upper_lo[k] = lower_hi[k] = mid
