@@ -60,6 +60,12 @@ squared, in the pattern at the bound's point). A vertex outside ``m``'s domain (
 activations make that ``s``) gives no bound: such a box is first shrunk to the bounding
 box of its balance (LPs).
 
+Searches of a batch's frames in turn (a motion, a sweep) pass the split tree on: each
+replays the last proof's splits below the root unexamined where their bounds were
+clearly negative and bounds only the rest (``decide(..., replay=)``, :class:`SplitTree`), which leaves the
+verdict sound whatever the tree (of a problem of the same sizes) and, on close problems,
+examines about half the boxes.
+
 The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
 then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
 to the solvers' rounding: boxes are pruned on bounds above 1e-9 of the gap's scale, the
@@ -91,6 +97,7 @@ _REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
 _SIGNS = np.array([[1.0], [-1.0]])  # both sign conventions of a solver's multipliers, as rows
 _amax = np.maximum.reduce  # the largest entry of a non-empty array: one ufunc call, without np.max's wrapper
 _INTERIOR = 1e-7  # margin of a region test that lets an exact box be pruned on its LP
+_REPLAY_MARGIN = 1e-7  # a replayed split is taken unexamined where the box's bound was below -1e-7 of the scale
 _MAX_TIGHTEN = 200  # boxes shrunk to their balance (vertices outside m's domain) before "undecided"
 
 
@@ -106,15 +113,108 @@ class Decision:
         ``(N,)`` muscle states (ZERO -1, FREE 0, SAT 1) of a reachable wearer's answer,
         with ``"feasible"``.
     boxes : int
-        Boxes of ``s`` examined.
+        Boxes of ``s`` examined (bounded, shrunk to their balance, found empty, or decided
+        by their pattern's LP).
     exact_boxes : int
         Boxes where one pattern held at every vertex (searched for a plan by one LP).
+    replayed : int
+        Boxes split as an earlier search split them, without being examined (``replay``).
+    tree : SplitTree or None
+        This search's splits, for the next frame's search to replay.
     """
 
     verdict: str
     pattern: np.ndarray | None
     boxes: int
     exact_boxes: int
+    replayed: int = 0
+    tree: SplitTree | None = None
+
+
+@dataclass(frozen=True)
+class SplitTree:
+    """The splits of one torque search, which the next frame's search may replay (:func:`decide`).
+
+    A box is named by its path from the root box: one entry per split above it, 0 for
+    the upper half and 1 for the lower one. Every split halves its box along one edge,
+    so the tree fits any root box: the next frame's, from its own balance.
+
+    Attributes
+    ----------
+    W : numpy.ndarray
+        ``(D, r)`` the basis of the box coordinates ``t`` the splits are in.
+    splits : dict
+        Path of each box that was split -> the edge (coordinate of ``t``) it was halved along.
+    active : dict
+        Path of each bounded box -> DAQP's states of its bound QP's box rows (a warm start).
+    bounds : dict
+        Path of each bounded box -> its lower bound of the gap, relative to the gap's scale.
+    lo, hi : numpy.ndarray
+        ``(r,)`` the root box.
+    tau, alpha : numpy.ndarray
+        The search's task torque and target activations.
+    sizes : tuple of int
+        ``(N, K, J)``: muscles, actuator variables and joints of the search's problem.
+    proof : bool
+        Whether the search ended "infeasible" (only such a tree is replayed: a feasible
+        search's stops where it met its plan).
+    size : int
+        Boxes in the tree (examined or replayed).
+    fresh : int
+        Boxes examined by the first search of this chain of replays.
+    """
+
+    W: np.ndarray
+    splits: dict[tuple[int, ...], int]
+    active: dict[tuple[int, ...], np.ndarray]
+    bounds: dict[tuple[int, ...], float]
+    lo: np.ndarray
+    hi: np.ndarray
+    tau: np.ndarray
+    alpha: np.ndarray
+    sizes: tuple[int, int, int]
+    proof: bool
+    size: int
+    fresh: int
+
+    def fits(self, sizes: tuple[int, int, int], W: np.ndarray, lo: np.ndarray, hi: np.ndarray, tau: np.ndarray,
+             alpha: np.ndarray) -> bool:
+        """Whether a search in coordinates ``W`` from the root box ``[lo, hi]`` should replay this tree.
+
+        Only a proof's tree, and only a close problem's, helps (another task's may be far
+        finer than this one needs): the same sizes, the coordinates within 0.1 entry by
+        entry, each end of the root box within 0.1 of this one's width along each edge,
+        the task torque within 10 % (in norm) and each target activation within 10 % of
+        the largest; and the tree at most 1.5 times its chain's first search's (a tree
+        coarsens only where its bounds rise past -1e-7: a chain whose problems grow harder
+        refreshes it now and then).
+
+        Parameters
+        ----------
+        sizes : tuple of int
+            ``(N, K, J)`` of the search's problem.
+        W : numpy.ndarray
+            ``(D, r)`` the search's box coordinates.
+        lo, hi : numpy.ndarray
+            ``(r,)`` its root box.
+        tau : numpy.ndarray
+            ``(J,)`` its task torque [N·m].
+        alpha : numpy.ndarray
+            Its target activations.
+
+        Returns
+        -------
+        bool
+        """
+        if (not self.proof or self.sizes != sizes or self.W.shape != W.shape or self.alpha.shape != alpha.shape
+                or self.tau.shape != tau.shape or not np.isfinite(W).all()
+                or not np.abs(self.W - W).max(initial=0.0) <= 0.1):
+            return False
+        slack = 0.1 * (self.hi - self.lo)
+        near = bool(np.all(np.abs(lo - self.lo) <= slack) and np.all(np.abs(hi - self.hi) <= slack)
+                    and np.linalg.norm(tau - self.tau) <= 0.1 * np.linalg.norm(self.tau)
+                    and np.abs(alpha - self.alpha).max(initial=0.0) <= 0.1 * np.abs(self.alpha).max(initial=0.0))
+        return near and self.size <= 1.5 * self.fresh
 
 
 class _Search:
@@ -576,7 +676,7 @@ def _pattern(a: np.ndarray) -> np.ndarray:
 
 def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.ndarray, p_lo: np.ndarray,
            p_hi: np.ndarray, tau: np.ndarray, idx: np.ndarray, alpha: np.ndarray, *,
-           max_boxes: int = 20_000) -> Decision:
+           max_boxes: int = 20_000, replay: SplitTree | None = None) -> Decision:
     r"""Decide whether the targets are reachable (see the module's docstring).
 
     Parameters
@@ -603,6 +703,17 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         Their target activations.
     max_boxes : int
         Boxes examined before the verdict is "undecided".
+    replay : SplitTree, optional
+        An earlier proof's splits (the previous frame's :attr:`Decision.tree`): a box
+        below the root that it halved where its bound was below -1e-7 of the gap's scale
+        (or had none: its vertices left m's domain) is halved along the same edge without
+        being examined; the root, the other boxes it halved (which the change may let
+        prune: the tree coarsens) and the boxes it left whole are examined as usual, from
+        that search's warm starts, and halved along its edges. Any splitting leaves the
+        verdict sound (every box that ends the search is pruned on its own bound, or
+        holds a plan); a close problem (the next frame of a motion) then skips the boxes
+        that would be split again, about half of a proof's. Ignored unless the tree fits
+        this search (:meth:`SplitTree.fits`).
 
     Returns
     -------
@@ -617,18 +728,68 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     lo0, hi0 = root
     width0 = np.where(hi0 - lo0 > 0, hi0 - lo0, 1.0)
     tol = 1e-9 * S.scale
+    sizes = (S.N, S.K, S.B.shape[0])
+    old = replay if replay is not None and replay.fits(sizes, S.W, lo0, hi0, S.tau, S.alpha) else None
+    splits: dict[tuple[int, ...], int] = {}
+    active: dict[tuple[int, ...], np.ndarray] = {}
+    bounds: dict[tuple[int, ...], float] = {}
     # Best first: the box whose parent's bound is least (a plan, where there is one, lies in
     # boxes whose bound is <= 0). An infeasible verdict needs every box pruned whatever the order.
+    # A heap entry: (parent's bound, order, lo, hi, tight, the box's path in the tree).
     order = itertools.count()
-    heap: list[tuple[float, int, np.ndarray, np.ndarray, bool]] = [(-np.inf, next(order), lo0, hi0, True)]
-    boxes = exact = tightened = 0
+    heap: list[tuple[float, int, np.ndarray, np.ndarray, bool, tuple[int, ...]]] = [
+        (-np.inf, next(order), lo0, hi0, True, ())]
+    boxes = exact = tightened = replayed = 0
     warms: dict[int, np.ndarray] = {}
     # Which end of each edge every vertex takes (lo False, hi True), in itertools.product's order.
     corners = np.array(list(itertools.product((False, True), repeat=S.r)), dtype=bool).reshape(2**S.r, S.r)
+
+    replayed_paths: list[tuple[int, ...]] = []
+
+    def old_edge(path: tuple[int, ...]) -> int | None:
+        """The edge the earlier search halved this box along, if it did."""
+        k = old.splits.get(path) if old is not None else None
+        return k if k is not None and 0 <= k < S.r else None
+
+    def done(verdict: str, pattern: np.ndarray | None = None) -> Decision:
+        # A replayed box keeps its old bound moved by the least change of its halves' bounds
+        # since then (deepest first, so that a change climbs the tree): where the problem
+        # grew easier, that rises past -1e-7 and the next search examines the box.
+        was = old.bounds if old is not None else {}
+        for path in sorted(replayed_paths, key=len, reverse=True):
+            moved = [bounds[h] - was[h] for h in (path + (0,), path + (1,))
+                     if h in bounds and h in was and np.isfinite(bounds[h]) and np.isfinite(was[h])]
+            if len(moved) == 2 and np.isfinite(bounds[path]):
+                bounds[path] += min(moved)
+        tree = SplitTree(S.W, splits, active, bounds, lo0, hi0, S.tau, S.alpha, sizes, verdict == "infeasible",
+                         boxes + replayed, old.fresh if old is not None else boxes)
+        return Decision(verdict, pattern, boxes, exact, replayed, tree)
+
+    def split(lo: np.ndarray, hi: np.ndarray, k: int, bound: float, path: tuple[int, ...],
+              warm: np.ndarray | None) -> None:
+        """Halve the box along edge ``k``; ``bound`` orders its halves, ``warm`` starts their bound QPs."""
+        splits[path] = k
+        upper_lo, lower_hi = lo.copy(), hi.copy()
+        upper_lo[k] = lower_hi[k] = 0.5 * (lo[k] + hi[k])
+        for side, child in enumerate(((upper_lo, hi), (lo, lower_hi))):
+            cid = next(order)
+            if warm is not None:  # the parent's active set starts the child's bound QP
+                warms[cid] = warm
+            heapq.heappush(heap, (bound, cid, child[0], child[1], False, path + (side,)))
+
     while heap:
         if boxes >= max_boxes:
-            return Decision("undecided", None, boxes, exact)
-        parent_bound, box_id, lo, hi, tight = heapq.heappop(heap)
+            return done("undecided")
+        parent_bound, box_id, lo, hi, tight, path = heapq.heappop(heap)
+        k_old = old_edge(path)
+        if path and k_old is not None and old is not None and old.bounds.get(path, -np.inf) < -_REPLAY_MARGIN:
+            # The earlier search halved this box, whose bound there was clearly negative
+            # (that bound is kept: the one it was last examined with).
+            replayed += 1
+            replayed_paths.append(path)
+            bounds[path] = old.bounds.get(path, -np.inf)
+            split(lo, hi, k_old, parent_bound, path, None)
+            continue
         child_warm = None
         boxes += 1
         curv = None
@@ -642,12 +803,12 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
             # a box and little pruning) the pattern search is the better tool: "undecided".
             tightened += 1
             if tightened > _MAX_TIGHTEN:
-                return Decision("undecided", None, boxes, exact)
+                return done("undecided")
             shrunk = S.tighten(lo, hi)
             if shrunk == "infeasible":
                 continue
-            if not isinstance(shrunk, str):
-                heapq.heappush(heap, (parent_bound, next(order), shrunk[0], shrunk[1], True))
+            if not isinstance(shrunk, str):  # the same box of the tree, smaller
+                heapq.heappush(heap, (parent_bound, next(order), shrunk[0], shrunk[1], True, path))
                 continue
         minimisers = np.array([a for _, a in vals]) if all(a is not None for _, a in vals) else None
         pats = None if minimisers is None else _pattern(minimisers)
@@ -658,7 +819,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
             if law is None or S.covers(law, V):
                 exact += 1
                 if S.balances(pat, lo, hi):
-                    return Decision("feasible", pat, boxes, exact)
+                    return done("feasible", pat)
                 # Pruned on that LP only where the region holds with a margin (else that one
                 # pattern holds on the whole box is known only to the vertex test's
                 # tolerance, and the bound below decides the box).
@@ -667,9 +828,15 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         bound = parent_bound
         if finite:
             S.last_active = None
-            bound, a = S.lower_bound(V, mv, warms.pop(box_id, None))
+            warm = warms.pop(box_id, None)
+            if warm is None and old is not None:  # a box the earlier search bounded too
+                warm = old.active.get(path)
+                if warm is not None and len(warm) != S.N + S.K + len(V):
+                    warm = None
+            bound, a = S.lower_bound(V, mv, warm)
+            bounds[path] = bound / S.scale
             if S.last_active is not None:
-                child_warm = S.last_active
+                child_warm = active[path] = S.last_active
             if bound > tol:
                 continue
             if a is not None:  # the bound's point: is its wearer's pattern a plan somewhere?
@@ -680,22 +847,16 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                     if pat.tobytes() not in S.tried:
                         S.tried.add(pat.tobytes())
                         if S.balances(pat, quick=True):
-                            return Decision("feasible", pat, boxes, exact)
+                            return done("feasible", pat)
                     if law is not None:  # split where the envelope errs most
                         curv = np.diag(law["curvature"])
         if S.r == 0:  # a single point that is neither pruned nor decided
-            return Decision("undecided", None, boxes, exact)
-        if curv is not None:
+            return done("undecided")
+        if k_old is not None:  # the earlier search's edge: its halves' splits still apply
+            k = k_old
+        elif curv is not None:
             k = int(np.argmax(np.abs(curv) * (hi - lo) ** 2))
-            curv = None
         else:
             k = int(np.argmax((hi - lo) / width0))
-        mid = 0.5 * (lo[k] + hi[k])
-        upper_lo, lower_hi = lo.copy(), hi.copy()
-        upper_lo[k] = lower_hi[k] = mid
-        for child in ((upper_lo, hi), (lo, lower_hi)):
-            cid = next(order)
-            if child_warm is not None:  # the parent's active set starts the child's bound QP
-                warms[cid] = child_warm
-            heapq.heappush(heap, (bound, cid, child[0], child[1], False))
-    return Decision("infeasible", None, boxes, exact)
+        split(lo, hi, k, bound, path, child_warm)
+    return done("infeasible")

@@ -293,11 +293,13 @@ class Plan:
         the returned plan (the nearest plan's where the targets cannot be met) --
         ``"nominal"`` or ``"warm start"``, ``"pattern iteration"``, ``"soft pattern
         iteration"``, ``"soft targets"``, ``"torque search"``, ``"pattern search"`` --,
-        ``torque_boxes`` of :mod:`pmfc.feasibility` and ``proof`` when it
-        proved the verdict), ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within
-        its pattern: primal, dual, duality gap) and ``pattern_qp_optimal`` (they are at
-        most 1e-7, 1e-6, 1e-6: the plan is optimal within its pattern), the non-target
-        objective and the :class:`Verification`.
+        ``torque_boxes`` of :mod:`pmfc.feasibility` (the boxes it examined;
+        ``torque_replayed``: the boxes of a batch's frame split as the previous frame's
+        search split them, unexamined) and ``proof`` when it proved the verdict),
+        ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within its pattern: primal,
+        dual, duality gap) and ``pattern_qp_optimal`` (they are at most 1e-7, 1e-6, 1e-6:
+        the plan is optimal within its pattern), the non-target objective and the
+        :class:`Verification`.
     """
 
     feasible: bool
@@ -1017,13 +1019,16 @@ def _torque_search_applies(pb: _Problem) -> bool:
                 and np.all(np.isfinite(pb.p_lo)) and np.all(np.isfinite(pb.p_hi)))
 
 
-def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_Node, np.ndarray] | None, bool]:
+def _torque_search(pb: _Problem, stats: dict, max_boxes: int,
+                   carry: dict[str, Any] | None = None) -> tuple[tuple[_Node, np.ndarray] | None, bool]:
     """The bounded-device verdict of :func:`pmfc.feasibility.decide`: ``(plan node or None, proven infeasible)``.
 
     It applies to finite actuator bounds and no norm-bounded hand force (targets at zero or
     saturated are held by their rows);
     elsewhere, and when it is undecided, the pattern search decides. An infeasible verdict
-    sets ``stats["proof"] = "torque boxes"``.
+    sets ``stats["proof"] = "torque boxes"``. ``carry`` (a batch's, frame to frame) holds
+    the last proof's :class:`~pmfc.feasibility.SplitTree` under ``"torque_tree"``: this
+    search replays it where it fits, and leaves its own there if it is a proof.
     """
     if not _torque_search_applies(pb):
         return None, False
@@ -1037,8 +1042,13 @@ def _torque_search(pb: _Problem, stats: dict, max_boxes: int) -> tuple[tuple[_No
     n_open = pb.B.shape[1] - len(pb.fixed)
     small = n_open * np.log(3.0) <= np.log(max(max_boxes, 1))
     d = feasibility.decide(pb.B, pb.c, pb.nu_p, pb.Z, pb.E, pb.p_lo, pb.p_hi, pb.tau, idx, alpha,
-                           max_boxes=min(max_boxes, _TORQUE_BOXES) if small else max_boxes)
+                           max_boxes=min(max_boxes, _TORQUE_BOXES) if small else max_boxes,
+                           replay=None if carry is None else carry.get("torque_tree"))
     stats["torque_boxes"] = stats.get("torque_boxes", 0) + d.boxes
+    if d.replayed:
+        stats["torque_replayed"] = stats.get("torque_replayed", 0) + d.replayed
+    if carry is not None and d.tree is not None and d.tree.proof:
+        carry["torque_tree"] = d.tree
     if d.verdict == "infeasible":
         stats["proof"] = "torque boxes"
         return None, True
@@ -1215,14 +1225,16 @@ def plan(
         # each; the search runs frame by frame, warm-started from the previous frame's pattern.
         nominal = estimate(model, Q, Tau)
         out, warm = [], None
+        carry: dict[str, Any] = {}
         for t in range(T):
-            # A frame warm-starts from the previous one's pattern where both name the same
-            # target muscles (a trajectory, a ramp); independent tasks start cold.
+            # A frame warm-starts from the previous one's pattern, and its torque search (a
+            # proof) replays the last one's splits, where both name the same target muscles
+            # (a trajectory, a ramp); independent tasks start cold.
             if t and set(frame_targets[t]) != set(frame_targets[t - 1]):
-                warm = None
+                warm, carry = None, {}
             try:
                 p = _plan_one(model, Q[t], Tau[t], frame_targets[t], device, objective, relax, exact, max_nodes,
-                              warm, hand, nominal=nominal.frame(t), verify=False)
+                              warm, hand, nominal=nominal.frame(t), verify=False, carry=carry)
             except Exception as e:
                 e.add_note(f"while planning frame {t} of {T}")
                 raise
@@ -1413,8 +1425,13 @@ def _plan_one(
     device: TorqueDevice | None, nontarget: str | np.ndarray, relax: bool | float, exact: bool,
     max_nodes: int, warm: np.ndarray | None, hand: tuple[np.ndarray, np.ndarray, float | None] | None = None,
     nominal: Estimate | None = None, verify: bool = True, setup: _Setup | None = None,
+    carry: dict[str, Any] | None = None,
 ) -> Plan:
-    """One frame's plan; ``setup`` (built for the same task, device, objective and hand force) is reused."""
+    """One frame's plan; ``setup`` (built for the same task, device, objective and hand force) is reused.
+
+    ``carry`` is a batch's state from frame to frame (the torque search's split tree,
+    :func:`_torque_search`).
+    """
     if setup is not None:
         nominal = setup.nominal
     if nominal is None:
@@ -1550,7 +1567,7 @@ def _plan_one(
                     break
         proven = False
         if found is None and not exact:
-            found, proven = _torque_search(pb, stats, max_nodes)
+            found, proven = _torque_search(pb, stats, max_nodes, carry)
             if found is not None:
                 stats["first_pattern"] = "torque search"
         if found is None and not proven:

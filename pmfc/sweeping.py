@@ -781,6 +781,9 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
     # Certified trees that could not be built in a row: after two, this task's infeasible points
     # go straight to pmfc.plan's torque-space search (a tree that fails costs _TREE_NODES nodes).
     tree_misses = 0
+    # The torque search's split tree, from point to point (with warm starts only: it changes
+    # the work of a proof, and so which plan a feasible point's search meets first).
+    carry: dict[str, Any] | None = {} if ctx["warm"] else None
 
     def accept_region(R: _Region, seed: int | None = None) -> None:
         if R.warm and not ctx["warm"]:
@@ -887,7 +890,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
                 continue
         try:
             p = _pl._plan_one(model, q, tau, targets, device, ctx["nontarget"], False, ctx["exact"], budget,
-                              warm, None, nominal=nominal, verify=False, setup=task.setup)
+                              warm, None, nominal=nominal, verify=False, setup=task.setup, carry=carry)
         except RuntimeError as e:
             if isinstance(e, CertificationError):
                 raise

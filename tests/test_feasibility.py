@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -102,6 +103,71 @@ def test_m_does_not_depend_on_the_order_of_its_solves():
             solved += 1
     assert solved >= 30
     assert S0._m_sense[:S0.N].any()  # the later solves did start warm
+
+
+def test_a_replayed_tree_keeps_the_verdict_and_skips_half_the_boxes():
+    """The next frame (task torque up 0.2 %) replays this frame's splits: the same proof, half the boxes examined.
+
+    Measured: 53 boxes fresh, 27 examined and 26 split unexamined with the replay.
+    """
+    model, tau, targets, device = _random_case(2, 14, 4, 5, 2)
+    q = np.zeros(4)
+    first = feasibility.decide(*_args(_problem(model, q, tau, targets, device)))
+    pb = _problem(model, q, 1.002 * tau, targets, device)
+    fresh = feasibility.decide(*_args(pb))
+    again = feasibility.decide(*_args(pb), replay=first.tree)
+    assert first.verdict == fresh.verdict == again.verdict == "infeasible"
+    assert fresh.replayed == 0 and again.replayed > 0 and again.boxes < 0.7 * fresh.boxes, (fresh, again)
+    assert again.tree is not None and again.tree.size == again.boxes + again.replayed
+    assert again.tree.fresh == first.boxes  # the chain's first search
+    # A tree is replayed only onto a close problem: not onto another task's (here, 50 % more torque).
+    other = feasibility.decide(*_args(_problem(model, q, 1.5 * tau, targets, device)), replay=first.tree)
+    assert other.replayed == 0
+    # Nor a feasible search's tree (it stopped where it met its plan).
+    assert feasibility.decide(*_args(pb), replay=dataclasses.replace(first.tree, proof=False)).replayed == 0
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1), st.integers(10, 16), st.integers(3, 5),
+       st.integers(2, 5), st.integers(1, 2))
+def test_any_replayed_tree_leaves_the_verdict_sound(seed_a, seed_b, N, M, K, n_t):
+    """Another problem's tree forced onto this one (every split below the root taken unexamined): a fresh verdict."""
+    cases = [_random_case(seed, N, M, K, min(n_t, M)) for seed in (seed_a, seed_b)]
+    pbs = [_problem(model, np.zeros(M), tau, targets, device) for model, tau, targets, device in cases]
+    if any(pb is None or not all(0.0 < al < 1.0 for al in pb.fixed.values()) for pb in pbs):
+        return  # no search needed, or targets the torque search leaves to the pattern search
+    da, db = (feasibility.decide(*_args(pb), max_boxes=3000) for pb in pbs)
+    if da.tree is None or db.tree is None or da.tree.W.shape != db.tree.W.shape:
+        return  # decided at the root, or boxes of another dimension
+    # Passed as a proof of this problem's (sizes, coordinates, root box, task), with no bounds
+    # (every split below the root is taken).
+    t = db.tree
+    forced = dataclasses.replace(da.tree, W=t.W, lo=t.lo, hi=t.hi, tau=t.tau, alpha=t.alpha, sizes=t.sizes,
+                                 proof=True, bounds={}, size=1, fresh=1)
+    dr = feasibility.decide(*_args(pbs[1]), max_boxes=3000, replay=forced)
+    if "undecided" in (db.verdict, dr.verdict):
+        event("undecided")
+        return
+    assert dr.verdict == db.verdict, (db, dr)
+    event(f"{dr.verdict}, {'some' if dr.replayed else 'no'} splits replayed")
+    if dr.verdict == "feasible":  # the pattern is a plan: its node QP is feasible
+        states = dr.pattern.copy()
+        states[list(pbs[1].fixed)] = planning.FREE
+        assert planning._solve_node(pbs[1], states, {"nodes": 0, "pruned_infeasible": 0}) is not None
+
+
+def test_a_batch_replays_the_last_frames_splits():
+    """pmfc.plan over frames: each proof after the first replays the last one's tree; the verdicts are single calls'."""
+    model, tau, targets, device = _random_case(2, 14, 4, 5, 2)
+    Tau = np.array([(1.0 + 0.002 * t) * tau for t in range(5)])
+    Q = np.zeros((5, 4))
+    plans = pmfc.plan(model, Q, Tau, targets, device=device)
+    assert [p.status for p in plans] == ["infeasible"] * 5
+    assert [p.status for p in plans] == [pmfc.plan(model, Q[t], Tau[t], targets, device=device).status
+                                         for t in range(5)]
+    assert all(p.certificate["proof"] == "torque boxes" for p in plans)
+    assert "torque_replayed" not in plans[0].certificate
+    assert all(p.certificate["torque_replayed"] > 0 for p in plans[1:])
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
