@@ -1,7 +1,7 @@
 """Single-plan time of this checkout against an earlier revision, interleaved in one process.
 
     python tests/benchmarks/ab_plan.py REV [--device bounded|ideal] [--verdict feasible|infeasible]
-                                           [--plans 20] [--rounds 9]
+                                           [--plans 20] [--rounds 9] [--frames START:STOP]
 
 ``bench_plan.py``'s model, tasks and targets; the plans among the first ``--plans`` tasks
 with the chosen verdict (``infeasible``: the proofs) are each timed ``--rounds`` times,
@@ -11,6 +11,11 @@ can swing by 1.7x between two runs of ``bench_plan.py``, hits both alike. Prints
 side's median and mean of the per-plan best times (plans/s on the mean), the median and
 range of the per-plan ratios, and where the two sides' search statistics (pattern nodes,
 torque-search boxes) differ.
+
+With ``--frames START:STOP`` it times instead one batched ``pmfc.plan`` call over those
+frames of ``bench_plan.py``'s 200-frame trajectory (same targets throughout; played
+backwards where START > STOP), each side ``--rounds`` times, alternating, and prints the
+best times, the verdicts and the torque-search boxes examined and replayed.
 """
 
 from __future__ import annotations
@@ -61,6 +66,7 @@ def main() -> None:
     ap.add_argument("--verdict", choices=("feasible", "infeasible"), default="feasible")
     ap.add_argument("--plans", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=9)
+    ap.add_argument("--frames", help="START:STOP of bench_plan.py's 200-frame trajectory, batched (see above)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         old = revision_package(args.rev, pathlib.Path(tmp))
@@ -69,6 +75,10 @@ def main() -> None:
             problems[name] = bench_module(package).problem()  # (model, device, taus, rng)
             model_, device_ = problems[name][:2]
             sides[name] = (sys.modules[package], model_, device_ if args.device == "bounded" else None)
+        if args.frames:
+            start, stop = (int(v) for v in args.frames.split(":"))
+            trajectory(sides, problems, slice(start, stop, 1 if start < stop else -1), args.rounds, args.rev)
+            return
         model, device, taus, rng = problems["this checkout"]
         device = device if args.device == "bounded" else None
         q = np.zeros(model.n_coordinates)
@@ -104,6 +114,34 @@ def main() -> None:
                   if a != b]
         print(f"  search statistics (nodes, boxes) differ in {len(differ)} of {len(chosen)} plans"
               + "".join(f"; plan {k}: {a} vs {b}" for k, a, b in differ[:5]))
+
+
+def trajectory(sides: dict, problems: dict, frames: slice, rounds: int, rev: str) -> None:
+    """One batched plan over ``frames`` of bench_plan.py's trajectory, each side in turn (see the docstring)."""
+    model, _, taus, _ = problems["this checkout"]
+    T = 200  # bench_plan.py's trajectory: task torques moving from its first task to its second
+    s = np.linspace(0.0, 1.0, T)[:, None]
+    Tau = ((1 - s) * taus[0] + s * taus[1])[frames]
+    Q = np.zeros((len(Tau), model.n_coordinates))
+    f0 = pmfc.estimate(model, np.zeros((T, model.n_coordinates)), (1 - s) * taus[0] + s * taus[1]).forces
+    active = np.flatnonzero(np.all(f0 > 1e-3 * model.fmax, axis=0))
+    targets = {model.muscles[j]: r for j, r in zip(active[:3], (0.9, 1.1, 0.95), strict=True)}
+    best = dict.fromkeys(sides, np.inf)
+    order = list(sides)
+    for r in range(rounds):
+        for name in order if r % 2 else order[::-1]:
+            pk, m, d = sides[name]
+            t0 = time.perf_counter()
+            plans = pk.plan(m, Q, Tau, targets, device=d)
+            best[name] = min(best[name], time.perf_counter() - t0)
+            if r == 0:
+                st = [p.status for p in plans]
+                print(f"  {name}: " + ", ".join(f"{v} {st.count(v)}" for v in sorted(set(st)))
+                      + f"; torque-search boxes {sum(p.certificate.get('torque_boxes', 0) for p in plans)}, "
+                      f"replayed {sum(p.certificate.get('torque_replayed', 0) for p in plans)}")
+    print(f"frames {frames.start}:{frames.stop} of the trajectory ({len(Tau)}), one batched call, best of {rounds}: "
+          + ", ".join(f"{name} {b:.2f} s" for name, b in best.items())
+          + f"; this checkout / {rev} {best['this checkout'] / best[rev]:.3f}")
 
 
 if __name__ == "__main__":
