@@ -64,7 +64,7 @@ Searches of a batch's frames in turn (a motion, a sweep) pass the split tree on:
 replays the last proof's splits below the root unexamined where their bounds were
 clearly negative and bounds only the rest (``decide(..., replay=)``, :class:`SplitTree`), which leaves the
 verdict sound whatever the tree (of a problem of the same sizes) and, on close problems,
-examines about half the boxes.
+examines about 0.6 of the boxes.
 
 The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
 then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
@@ -712,8 +712,8 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         that search's warm starts, and halved along its edges. Any splitting leaves the
         verdict sound (every box that ends the search is pruned on its own bound, or
         holds a plan); a close problem (the next frame of a motion) then skips the boxes
-        that would be split again, about half of a proof's. Ignored unless the tree fits
-        this search (:meth:`SplitTree.fits`).
+        that would be split again (0.44 of the trajectory benchmark's boxes). Ignored
+        unless the tree fits this search (:meth:`SplitTree.fits`).
 
     Returns
     -------
