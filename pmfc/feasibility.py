@@ -62,9 +62,9 @@ box of its balance (LPs).
 
 Searches of a batch's frames in turn (a motion, a sweep) pass the split tree on: each
 replays the last proof's splits below the root unexamined where their bounds were
-clearly negative and bounds only the rest (``decide(..., replay=)``, :class:`SplitTree`), which leaves the
-verdict sound whatever the tree (of a problem of the same sizes) and, on close problems,
-examines about 0.6 of the boxes.
+clearly negative and bounds only the rest (``decide(..., replay=)``, :class:`SplitTree`),
+which leaves the verdict sound whatever the tree (of a problem of the same sizes) and,
+on close problems, examines about 0.6 of the boxes.
 
 The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
 then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
