@@ -121,6 +121,15 @@ class Decision:
         Boxes split as an earlier search split them, without being examined (``replay``).
     tree : SplitTree or None
         This search's splits, for the next frame's search to replay.
+    root_bound : float
+        The root box's lower bound of the gap ``f(a) - m(Z^T B a)``, relative to the gap's
+        scale (NaN where no box was bounded).
+    least_gap : float
+        The least gap met at the points of the bound QPs of the boxes that were not pruned,
+        relative to the gap's scale (up to the solvers' tolerances; ``inf`` where there
+        was none): an upper bound of the gap's minimum over the balance. A proof's
+        boxes must bound the gap from below to within about this much of its minimum, so
+        ``root_bound`` against ``least_gap`` tells how far the bounds had to tighten.
     """
 
     verdict: str
@@ -129,6 +138,8 @@ class Decision:
     exact_boxes: int
     replayed: int = 0
     tree: SplitTree | None = None
+    root_bound: float = float("nan")
+    least_gap: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -745,6 +756,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     corners = np.array(list(itertools.product((False, True), repeat=S.r)), dtype=bool).reshape(2**S.r, S.r)
 
     replayed_paths: list[tuple[int, ...]] = []
+    margins = {"root": float("nan"), "least": float("inf")}  # Decision.root_bound and least_gap
 
     def old_edge(path: tuple[int, ...]) -> int | None:
         """The edge the earlier search halved this box along, if it did."""
@@ -763,7 +775,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 bounds[path] += min(moved)
         tree = SplitTree(S.W, splits, active, bounds, lo0, hi0, S.tau, S.alpha, sizes, verdict == "infeasible",
                          boxes + replayed, old.fresh if old is not None else boxes)
-        return Decision(verdict, pattern, boxes, exact, replayed, tree)
+        return Decision(verdict, pattern, boxes, exact, replayed, tree, margins["root"], margins["least"])
 
     def split(lo: np.ndarray, hi: np.ndarray, k: int, bound: float, path: tuple[int, ...],
               warm: np.ndarray | None) -> None:
@@ -835,13 +847,16 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                     warm = None
             bound, a = S.lower_bound(V, mv, warm)
             bounds[path] = bound / S.scale
+            if not path:
+                margins["root"] = bounds[path]
             if S.last_active is not None:
                 child_warm = active[path] = S.last_active
             if bound > tol:
                 continue
             if a is not None:  # the bound's point: is its wearer's pattern a plan somewhere?
-                _, a_m = S.m(S.BZ.T @ a)
+                m_a, a_m = S.m(S.BZ.T @ a)
                 if a_m is not None:
+                    margins["least"] = min(margins["least"], (S.f(a) - m_a) / S.scale)
                     pat = _pattern(a_m)
                     law = S.affine(pat)
                     if pat.tobytes() not in S.tried:

@@ -295,7 +295,10 @@ class Plan:
         iteration"``, ``"soft targets"``, ``"torque search"``, ``"pattern search"`` --,
         ``torque_boxes`` of :mod:`pmfc.feasibility` (the boxes it examined;
         ``torque_replayed``: the boxes of a batch's frame split as the previous frame's
-        search split them, unexamined) and ``proof`` when it proved the verdict),
+        search split them, unexamined; ``torque_margins``: its last search's root bound
+        of the gap and the least gap it met, relative to the gap's scale, which show how
+        near a proof's problem came to a plan: :class:`~pmfc.feasibility.Decision`) and
+        ``proof`` when it proved the verdict),
         ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within its pattern: primal,
         dual, duality gap) and ``pattern_qp_optimal`` (they are at most 1e-7, 1e-6, 1e-6:
         the plan is optimal within its pattern), the non-target objective and the
@@ -1047,6 +1050,7 @@ def _torque_search(pb: _Problem, stats: dict, max_boxes: int,
     stats["torque_boxes"] = stats.get("torque_boxes", 0) + d.boxes
     if d.replayed:
         stats["torque_replayed"] = stats.get("torque_replayed", 0) + d.replayed
+    stats["torque_margins"] = (d.root_bound, d.least_gap)
     if carry is not None and d.tree is not None and d.tree.proof:
         carry["torque_tree"] = d.tree
     if d.verdict == "infeasible":

@@ -82,11 +82,7 @@ def main() -> None:
         model, device, taus, rng = problems["this checkout"]
         device = device if args.device == "bounded" else None
         q = np.zeros(model.n_coordinates)
-        jobs = []
-        for t in taus[: args.plans]:  # the tasks and targets of bench_plan.py (the same rng draws)
-            f0 = pmfc.estimate(model, q, t).forces
-            muscles = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
-            jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in muscles}))
+        jobs = bench_module("pmfc").tasks(model, taus[: args.plans], rng)  # bench_plan.py's (the same rng draws)
         chosen = [(t, tg) for t, tg in jobs if pmfc.plan(model, q, t, tg, device=device).status == args.verdict]
         times = {name: np.full((args.rounds, len(chosen)), np.inf) for name in sides}
         work: dict[str, list[tuple[int, int]]] = {name: [] for name in sides}

@@ -40,6 +40,16 @@ def problem(seed: int = 0):
     return model, device, taus, rng
 
 
+def tasks(model, taus, rng):
+    """``(tau, targets)`` of each task: 3 of its active muscles (nominal above 1e-3 fmax), ratios in [0.5, 1.5]."""
+    jobs = []
+    for t in taus:
+        f0 = pmfc.estimate(model, np.zeros(model.n_coordinates), t).forces
+        chosen = rng.choice(np.flatnonzero(f0 > 1e-3 * model.fmax), 3, replace=False)
+        jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+    return jobs
+
+
 def nested(model, device, tau, targets):
     """Outer SLSQP over p, inner cvxpy Crowninshield (the straightforward way)."""
     A, fmax, pcsa = model.paths.A, model.fmax, model.pcsa
@@ -76,19 +86,14 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=500, help="frames of the trajectory part")
     args = ap.parse_args()
     model, device, taus, rng = problem()
-    f0s = [pmfc.estimate(model, np.zeros(7), t).forces for t in taus]
-    jobs = []
-    for t, f0 in zip(taus, f0s, strict=True):
-        active = np.flatnonzero(f0 > 1e-3 * model.fmax)
-        chosen = rng.choice(active, 3, replace=False)
-        jobs.append((t, {model.muscles[j]: float(rng.uniform(0.5, 1.5)) for j in chosen}))
+    jobs = tasks(model, taus, rng)
     q = np.zeros(7)
     pmfc.plan(model, q, *jobs[0], device=device)  # warm up imports
     t_indep = None
     print(f"50 muscles x 7 joints, 3 targets ({args.plans} plans each)")
     for label, dev in (("ideal device", None), ("8 bounded actuators", device)):
         t0 = time.perf_counter()
-        verdicts, nodes, times, boxes = [], [], [], []
+        verdicts, nodes, times, boxes, margins = [], [], [], [], []
         for t, tg in jobs[: args.plans]:
             t1 = time.perf_counter()
             try:
@@ -96,10 +101,12 @@ def main() -> None:
                 verdicts.append(p.status)
                 nodes.append(p.certificate["nodes"])
                 boxes.append(p.certificate.get("torque_boxes", 0))
+                margins.append(p.certificate.get("torque_margins"))
             except RuntimeError:  # the search limit: no verdict
                 verdicts.append("no verdict (node limit)")
                 nodes.append(args.max_nodes)
                 boxes.append(args.max_nodes)
+                margins.append(None)
             times.append(time.perf_counter() - t1)
         t_pmfc = (time.perf_counter() - t0) / args.plans
         print(f"  pmfc.plan, {label}: {t_pmfc * 1e3:9.2f} ms/plan {1 / t_pmfc:9.1f} plans/s; pattern nodes median "
@@ -109,6 +116,10 @@ def main() -> None:
             tv = np.array([x for x, w in zip(times, verdicts, strict=True) if w == v]) * 1e3
             bv = [b for b, w in zip(boxes, verdicts, strict=True) if w == v]
             print(f"    {v}: median {np.median(tv):.2f} ms, max {tv.max():.1f} ms; torque-search boxes max {max(bv)}")
+            mv = np.array([mg for mg, w in zip(margins, verdicts, strict=True) if w == v and mg is not None])
+            if v == "infeasible" and len(mv):  # how near the proofs' problems came to a plan
+                print(f"      gap relative to its scale: root bound median {np.median(mv[:, 0]):.2g}, least gap met "
+                      f"median {np.median(mv[:, 1]):.2g} (range {mv[:, 1].min():.2g} to {mv[:, 1].max():.2g})")
         ok_times = [x for x, w in zip(times, verdicts, strict=True) if w == "feasible"]
         t_feasible = float(np.mean(ok_times)) if ok_times else float("nan")
         if label.startswith("8 bounded"):
