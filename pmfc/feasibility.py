@@ -128,8 +128,8 @@ class Decision:
         The least gap met at the points of the bound QPs of the boxes that were not pruned,
         relative to the gap's scale (up to the solvers' tolerances; ``inf`` where there
         was none): an upper bound of the gap's minimum over the balance. A proof's
-        boxes must bound the gap from below to within about this much of its minimum, so
-        ``root_bound`` against ``least_gap`` tells how far the bounds had to tighten.
+        bounds, all positive, err by less than this at the box holding that minimum, so
+        ``root_bound`` against ``least_gap`` tells how far they had to tighten.
     """
 
     verdict: str

@@ -128,19 +128,18 @@ def test_a_replayed_tree_keeps_the_verdict_and_skips_half_the_boxes():
 
 
 def test_a_proof_reports_how_near_its_problem_came_to_a_plan():
-    """Decision.root_bound <= the gap at every point of the balance; least_gap is one such gap, positive in a proof."""
+    """Decision.root_bound is the root box's bound of the gap; least_gap, a gap met, is positive in a proof."""
     model, tau, targets, device = _random_case(2, 14, 4, 5, 2)
     pb = _problem(model, np.zeros(4), tau, targets, device)
     d = feasibility.decide(*_args(pb))
     assert d.verdict == "infeasible" and d.boxes > 1
     assert d.root_bound < 0.0 < d.least_gap < np.inf, d  # the root was split; a proof's gap is positive
-    # least_gap is the gap at a point of the balance: no lower than a bound of the root box.
+    # root_bound is the root box's own bound.
     S = feasibility._Search(*_args(pb))
     lo, hi = S.root_box()
     V = S.points(np.array(list(itertools.product(*zip(lo, hi, strict=True)))))
     bound, _ = S.lower_bound(V, np.array([S.m(v)[0] for v in V]))
     assert bound / S.scale == pytest.approx(d.root_bound, rel=1e-6, abs=1e-12)
-    assert d.least_gap >= d.root_bound
     # The planner passes them on.
     p = pmfc.plan(model, np.zeros(4), tau, targets, device=device)
     assert p.status == "infeasible" and p.certificate["torque_margins"] == pytest.approx((d.root_bound, d.least_gap))
