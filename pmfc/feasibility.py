@@ -756,7 +756,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     corners = np.array(list(itertools.product((False, True), repeat=S.r)), dtype=bool).reshape(2**S.r, S.r)
 
     replayed_paths: list[tuple[int, ...]] = []
-    margins = {"root": float("nan"), "least": float("inf")}  # Decision.root_bound and least_gap
+    least_gap = float("inf")  # Decision.least_gap (the root's bound is bounds[()])
 
     def old_edge(path: tuple[int, ...]) -> int | None:
         """The edge the earlier search halved this box along, if it did."""
@@ -775,7 +775,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 bounds[path] += min(moved)
         tree = SplitTree(S.W, splits, active, bounds, lo0, hi0, S.tau, S.alpha, sizes, verdict == "infeasible",
                          boxes + replayed, old.fresh if old is not None else boxes)
-        return Decision(verdict, pattern, boxes, exact, replayed, tree, margins["root"], margins["least"])
+        return Decision(verdict, pattern, boxes, exact, replayed, tree, bounds.get((), float("nan")), least_gap)
 
     def split(lo: np.ndarray, hi: np.ndarray, k: int, bound: float, path: tuple[int, ...],
               warm: np.ndarray | None) -> None:
@@ -847,8 +847,6 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                     warm = None
             bound, a = S.lower_bound(V, mv, warm)
             bounds[path] = bound / S.scale
-            if not path:
-                margins["root"] = bounds[path]
             if S.last_active is not None:
                 child_warm = active[path] = S.last_active
             if bound > tol:
@@ -856,7 +854,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
             if a is not None:  # the bound's point: is its wearer's pattern a plan somewhere?
                 m_a, a_m = S.m(S.BZ.T @ a)
                 if a_m is not None:
-                    margins["least"] = min(margins["least"], (S.f(a) - m_a) / S.scale)
+                    least_gap = min(least_gap, (S.f(a) - m_a) / S.scale)
                     pat = _pattern(a_m)
                     law = S.affine(pat)
                     if pat.tobytes() not in S.tried:
