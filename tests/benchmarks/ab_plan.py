@@ -115,14 +115,8 @@ def main() -> None:
 def trajectory(sides: dict, problems: dict, frames: slice, rounds: int, rev: str) -> None:
     """One batched plan over ``frames`` of bench_plan.py's trajectory, each side in turn (see the docstring)."""
     model, _, taus, _ = problems["this checkout"]
-    T = 200  # bench_plan.py's trajectory: task torques moving from its first task to its second
-    s = np.linspace(0.0, 1.0, T)[:, None]
-    Tau_all = (1 - s) * taus[0] + s * taus[1]
-    Tau = Tau_all[frames]
-    Q = np.zeros((len(Tau), model.n_coordinates))
-    f0 = pmfc.estimate(model, np.zeros((T, model.n_coordinates)), Tau_all).forces
-    active = np.flatnonzero(np.all(f0 > 1e-3 * model.fmax, axis=0))
-    targets = {model.muscles[j]: r for j, r in zip(active[:3], (0.9, 1.1, 0.95), strict=True)}
+    Q_all, Tau_all, targets = bench_module("pmfc").trajectory_case(model, taus, 200)  # bench_plan.py's trajectory
+    Q, Tau = Q_all[frames], Tau_all[frames]
     best = dict.fromkeys(sides, np.inf)
     order = list(sides)
     for r in range(rounds):

@@ -165,14 +165,19 @@ def independent(model, device, jobs, verdicts, t_single, max_nodes):
     return best
 
 
-def trajectory(model, device, taus, T, max_nodes, t_nested):
-    """One batched plan call over a smooth trajectory of task torques, same targets throughout."""
+def trajectory_case(model, taus, T):
+    """``(Q, Tau, targets)``: T task torques from the first task to the second, 3 muscles active throughout."""
     s = np.linspace(0.0, 1.0, T)[:, None]
     Tau = (1 - s) * taus[0] + s * taus[1]
     Q = np.zeros((T, model.n_coordinates))
     f0 = pmfc.estimate(model, Q, Tau).forces
     active = np.flatnonzero(np.all(f0 > 1e-3 * model.fmax, axis=0))
-    targets = {model.muscles[j]: r for j, r in zip(active[:3], (0.9, 1.1, 0.95), strict=True)}
+    return Q, Tau, {model.muscles[j]: r for j, r in zip(active[:3], (0.9, 1.1, 0.95), strict=True)}
+
+
+def trajectory(model, device, taus, T, max_nodes, t_nested):
+    """One batched plan call over a smooth trajectory of task torques, same targets throughout."""
+    Q, Tau, targets = trajectory_case(model, taus, T)
     print(f"trajectory of {T} frames, targets {targets}")
     for label, dev in (("ideal device", None), ("8 bounded actuators", device)):
         t0 = time.perf_counter()
