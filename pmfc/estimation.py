@@ -23,6 +23,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from . import kkt
+from ._common import freeze, readonly
 from .errors import CertificationError, InfeasibleTorqueError
 from .model import SPECIFIC_TENSION, Model, as_frames
 from .solvers import available_solvers, get_solver
@@ -32,19 +33,7 @@ from .solvers.qpsolvers_ import QP_SOLVERS
 __all__ = ["Estimate", "estimate", "estimate_from_arrays", "capacity_shortfall"]
 
 
-def _ro(x: Any) -> np.ndarray:
-    a = np.array(x)
-    a.setflags(write=False)
-    return a
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    """``a`` itself (an array no one else holds) made read-only."""
-    a.setflags(write=False)
-    return a
-
-
-def _scaled_problem(A: np.ndarray, fmax: np.ndarray, pcsa: np.ndarray, specific_tension: float, r: float,
+def scaled_problem(A: np.ndarray, fmax: np.ndarray, pcsa: np.ndarray, specific_tension: float, r: float,
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The scaled problem of :mod:`pmfc.kkt` for moment arms ``A`` (T, M, N) [m].
 
@@ -57,7 +46,7 @@ def _scaled_problem(A: np.ndarray, fmax: np.ndarray, pcsa: np.ndarray, specific_
     return B, np.where(cap > 0, cap, 1.0), (fmax / (specific_tension * pcsa)) ** r
 
 
-def _newton_frame(B: np.ndarray, Tau: np.ndarray, c: np.ndarray, r: float, cap: np.ndarray, eta0: Any,
+def newton_frame(B: np.ndarray, Tau: np.ndarray, c: np.ndarray, r: float, cap: np.ndarray, eta0: Any,
                   specific_tension: float, tol: float,
                   ) -> tuple[np.ndarray, np.ndarray, kkt.KKTReport, np.ndarray] | None:
     """One frame by Newton's method, certified: ``(a, nu, report, state)``, or None where it is not.
@@ -337,11 +326,11 @@ def estimate(
     if not isinstance(model, Model):
         raise TypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
     Q, q_batch = model.check_posture(q)
-    return _estimate_model(model, Q, q_batch, model.paths.moment_arms(Q), tau, exponent=exponent, solver=solver,
+    return estimate_at(model, Q, q_batch, model.paths.moment_arms(Q), tau, exponent=exponent, solver=solver,
                            tol=tol)
 
 
-def _estimate_model(model: Model, Q: np.ndarray, q_batch: bool, A: np.ndarray, tau: Any, *, exponent: float = 2.0,
+def estimate_at(model: Model, Q: np.ndarray, q_batch: bool, A: np.ndarray, tau: Any, *, exponent: float = 2.0,
                     solver: str | None = None, tol: float = kkt.DEFAULT_TOL,
                     eta0: np.ndarray | None = None) -> Estimate:
     """:func:`estimate` with the moment arms ``A`` (1 or T, M, N) at the checked postures ``Q`` given.
@@ -450,21 +439,22 @@ def _estimate(
     if A.shape[0] == 1 and q_batch and T > 1:  # one posture given as a batch of one
         A, q = np.broadcast_to(A, (T,) + A.shape[1:]), np.broadcast_to(q, (T, q.shape[1]))
     Q = q
-    B, cap, c = _scaled_problem(A, fmax, pcsa, specific_tension, r)
+    B, cap, c = scaled_problem(A, fmax, pcsa, specific_tension, r)
     if cap.shape[0] != T:
         cap = np.broadcast_to(cap, (T, M))
     N = len(muscles)
     if T == 1 and not batch and (solver is None or solver == "newton"):
         # One frame: Newton's answer certified and packaged without the batch bookkeeping;
         # anything it does not certify takes the general way below.
-        one = _newton_frame(B[0], Tau, c, r, cap, eta0, specific_tension, tol)
+        one = newton_frame(B[0], Tau, c, r, cap, eta0, specific_tension, tol)
         if one is not None:
             a_t, nu_t, rep, st = one
             forces = a_t * fmax
             return Estimate(
-                muscles, coordinates, _ro(Q[0]), _ro(Tau[0]), _ro(A[0]), _frozen(forces), _frozen(a_t),
-                _frozen(specific_tension ** r * nu_t / 2.0), _frozen(st), float(((forces / pcsa) ** r).sum()), rep,
-                "newton", r, _ro(pcsa), _ro(fmax),
+                muscles, coordinates, readonly(Q[0], None), readonly(Tau[0], None), readonly(A[0], None),
+                freeze(forces), freeze(a_t),
+                freeze(specific_tension ** r * nu_t / 2.0), freeze(st), float(((forces / pcsa) ** r).sum()), rep,
+                "newton", r, readonly(pcsa, None), readonly(fmax, None),
             )
 
     a = np.full((T, N), np.nan)
@@ -535,15 +525,17 @@ def _estimate(
     eta = specific_tension ** r * nu / 2.0
     counts = Counter(used.tolist())
     solver_name = next(iter(counts)) if len(counts) == 1 else ", ".join(f"{k} ({v})" for k, v in counts.items())
-    pcsa, fmax = _ro(pcsa), _ro(fmax)
+    pcsa, fmax = readonly(pcsa, None), readonly(fmax, None)
     if not batch:
         return Estimate(
-            muscles, coordinates, _ro(Q[0]), _ro(Tau[0]), _ro(A[0]), _ro(forces[0]),
-            _ro(a[0]), _ro(eta[0]), _ro(state[0]), float(objective[0]), report.frame(0),
+            muscles, coordinates, readonly(Q[0], None), readonly(Tau[0], None), readonly(A[0], None),
+            readonly(forces[0], None), readonly(a[0], None), readonly(eta[0], None), readonly(state[0], None),
+            float(objective[0]), report.frame(0),
             solver_name, r, pcsa, fmax,
         )
     return Estimate(
-        muscles, coordinates, _ro(Q if q_batch else Q[0]), _ro(Tau),
-        _ro(A if q_batch else A[0]), _ro(forces), _ro(a), _ro(eta), _ro(state),
-        _ro(objective), report, solver_name, r, pcsa, fmax,
+        muscles, coordinates, readonly(Q if q_batch else Q[0], None), readonly(Tau, None),
+        readonly(A if q_batch else A[0], None), readonly(forces, None), readonly(a, None), readonly(eta, None),
+        readonly(state, None),
+        readonly(objective, None), report, solver_name, r, pcsa, fmax,
     )

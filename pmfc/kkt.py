@@ -40,14 +40,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._common import FREE, SATURATED, ZERO
+
 __all__ = ["KKTReport", "certify", "DEFAULT_TOL", "ACTIVE_TOL", "ZERO", "FREE", "SATURATED"]
 
 #: Default tolerance of every (dimensionless) residual.
 DEFAULT_TOL = 1e-9
 #: Activation within which a muscle counts as at a bound.
 ACTIVE_TOL = 1e-9
-#: Codes of a muscle's state in ``Estimate.active_set``.
-ZERO, FREE, SATURATED = -1, 0, 1
+# ZERO, FREE, SATURATED: the codes of a muscle's state in ``Estimate.active_set``
+# (pmfc._common.MuscleState's values, imported above).
 
 
 @dataclass(frozen=True)

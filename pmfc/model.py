@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ._common import as_frames, readonly
 from .errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
 from .paths import (
     ConstantMomentArms,
@@ -30,65 +31,6 @@ __all__ = ["Model", "SPECIFIC_TENSION", "as_frames"]
 
 #: Default specific tension eps [N/m²]: ``fmax = eps * PCSA`` (DESIGN §3.1).
 SPECIFIC_TENSION = 0.7e6
-
-
-def _readonly(x: Any, dtype: Any = float) -> np.ndarray:
-    a = np.array(x, dtype=dtype)
-    a.setflags(write=False)
-    return a
-
-
-def as_frames(x: Any, width: int, name: str, names: Sequence[str] | None = None) -> tuple[np.ndarray, bool]:
-    """Validate an array of one frame ``(width,)`` or a batch ``(T, width)``.
-
-    Parameters
-    ----------
-    x : array_like, shape (width,) or (T, width)
-        The values, in any unit (postures [rad], torques [N·m], forces [N], ...); a
-        scalar is accepted when ``width`` is 1.
-    width : int
-        Number of entries of one frame.
-    name : str
-        Name of the argument, for error messages.
-    names : sequence of str, optional
-        Names of the ``width`` entries, for error messages; entries are named by
-        index by default.
-
-    Returns
-    -------
-    frames : ndarray, shape (T, width)
-        ``x`` as floats, with ``T = 1`` for a single frame (not copied where ``x``
-        already is a float array).
-    batch : bool
-        Whether ``x`` was a batch (2-D).
-
-    Raises
-    ------
-    ValueError
-        Naming ``name`` if ``x`` is not numbers, has a wrong shape or holds NaN or inf
-        (then also naming the entry, by ``names`` where given, and for a batch the frame).
-    """
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be an array of numbers, got {type(x).__name__}") from e
-    if a.ndim == 1 and a.shape[0] == width:
-        batch = False
-        a = a[None, :]
-    elif a.ndim == 2 and a.shape[1] == width:
-        batch = True
-    elif a.ndim == 0 and width == 1:
-        batch = False
-        a = a.reshape(1, 1)
-    else:
-        raise ValueError(f"{name} must have shape ({width},) or (T, {width}), got {a.shape}")
-    bad = ~np.isfinite(a)
-    if bad.any():
-        t, i = np.argwhere(bad)[0]
-        where = f"entry {i}" if names is None else repr(names[i])
-        frame = f" at frame {t}" if batch else ""
-        raise ValueError(f"{name} must be finite; {where}{frame} is {a[t, i]}")
-    return a, batch
 
 
 class Model:
@@ -151,25 +93,25 @@ class Model:
             dup = sorted({n for n in names if names.count(n) > 1})
             if dup:
                 raise ValueError(f"duplicate {kind} names: {dup}")
-        self.pcsa = _readonly(pcsa)
+        self.pcsa = readonly(pcsa)
         if self.pcsa.shape != (N,) or not np.all(np.isfinite(self.pcsa)) or np.any(self.pcsa <= 0):
             raise ValueError(f"pcsa must be {N} positive finite areas [m²], got {self.pcsa!r}")
         if not (np.isfinite(specific_tension) and specific_tension > 0):
             raise ValueError(f"specific_tension must be a positive number [N/m²], got {specific_tension}")
         self.specific_tension = float(specific_tension)
-        self.fmax = _readonly(self.specific_tension * self.pcsa if fmax is None else fmax)
+        self.fmax = readonly(self.specific_tension * self.pcsa if fmax is None else fmax)
         if self.fmax.shape != (N,) or not np.all(np.isfinite(self.fmax)) or np.any(self.fmax <= 0):
             raise ValueError(f"fmax must be {N} positive finite forces [N], got {self.fmax!r}")
         if ranges is None:
             ranges = np.tile([-np.inf, np.inf], (M, 1))
-        self.ranges = _readonly(ranges)
+        self.ranges = readonly(ranges)
         if self.ranges.shape != (M, 2) or np.any(self.ranges[:, 0] >= self.ranges[:, 1]):
             raise ValueError(f"ranges must have shape ({M}, 2) with lower < upper [rad]")
         if default_posture is None:
             default_posture = np.clip(np.zeros(M), self.ranges[:, 0], self.ranges[:, 1])
-        self.default_posture = _readonly(default_posture)
+        self.default_posture = readonly(default_posture)
         self._paths = paths
-        self.gravity = None if gravity is None else _readonly(gravity)
+        self.gravity = None if gravity is None else readonly(gravity)
         self.skeleton_spec = skeleton
         geo_skeleton = getattr(paths, "skeleton", None)
         if geo_skeleton is not None and geo_skeleton.spec is not skeleton:
