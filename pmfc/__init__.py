@@ -26,11 +26,14 @@ from .estimation import Estimate, estimate, estimate_from_arrays
 from .model import SPECIFIC_TENSION, Model
 from .orthosis import Orthosis
 from .planning import HandForceBounds, Plan, plan
+from .planning import feasibility as feasibility  # pmfc.feasibility, pmfc.sweeping, pmfc.targets:
+from .planning import sweeping as sweeping  # the modules' names before they moved into pmfc.planning
+from .planning import targets as targets
+from .planning.sweeping import load as load_sweep
+from .planning.sweeping import save as save_sweep
+from .planning.sweeping import sweep
+from .planning.targets import Activation, Force, Ratio
 from .response import response, response_forces
-from .sweeping import load as load_sweep
-from .sweeping import save as save_sweep
-from .sweeping import sweep
-from .targets import Activation, Force, Ratio
 
 __version__ = "0.1.0.dev0"
 

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from ._common import as_frames
 from .errors import CertificationError, DeviceTorqueError, PressureRangeError, UnknownCoordinateError
 
 if TYPE_CHECKING:
@@ -75,7 +76,7 @@ class TorqueSet:
         tau = np.asarray(tau, dtype=float)
         if np.any(self.lower > self.upper):
             return False
-        p = _bounded_lsq(self.E, tau, self.lower, self.upper)
+        p = bounded_lsq(self.E, tau, self.lower, self.upper)
         return bool(np.max(np.abs(self.E @ p - tau), initial=0.0) <= tol)
 
 
@@ -202,7 +203,7 @@ class LinearDevice:
         return f"LinearDevice({len(self.actuators)} actuators, joints={self.joints or 'all'})"
 
 
-def _bounded_lsq(E: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def bounded_lsq(E: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """``argmin |E x - r|`` over ``lo <= x <= hi`` (variables with ``lo == hi`` held there)."""
     from scipy.optimize import lsq_linear
 
@@ -392,18 +393,11 @@ class Device:
         return len(self.pams)
 
     def _frames(self, q: Any) -> tuple[np.ndarray, bool]:
-        Q = np.asarray(q, dtype=float)
-        batch = Q.ndim == 2
-        Q = np.atleast_2d(Q)
-        S = len(self.kinematic_coordinates)
-        if Q.ndim != 2 or Q.shape[1] != S:
-            raise ValueError(f"q must have shape ({S},) or (T, {S}) for the device's coordinates "
-                             f"{list(self.kinematic_coordinates)}, got {np.shape(q)}")
-        bad = ~np.isfinite(Q)
-        if bad.any():
-            t, i = np.argwhere(bad)[0]
-            raise ValueError(f"q[{self.kinematic_coordinates[i]}] is {Q[t, i]} (frame {t}); postures must be finite")
-        return Q, batch
+        """Posture(s) at :attr:`kinematic_coordinates` as ``(T, S)`` floats and whether ``q`` was a batch."""
+        try:
+            return as_frames(q, len(self.kinematic_coordinates), "q", self.kinematic_coordinates)
+        except ValueError as e:
+            raise ValueError(f"{e} (the device's coordinates are {list(self.kinematic_coordinates)})") from None
 
     def _geometry(self, q: np.ndarray, jac: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """Lengths (K,) and ``dl/dq`` (S, K) at one posture."""
@@ -737,7 +731,7 @@ class Device:
             raise DeviceTorqueError(coords, tau, np.full_like(tau, np.nan), [ts.notes[k] for k in np.flatnonzero(over)],
                                     tol, problem="the device cannot be used at this posture: an actuator is stretched "
                                                  "beyond its rating even at 0 Pa")
-        p_near = _bounded_lsq(ts.E, tau, lo, hi)
+        p_near = bounded_lsq(ts.E, tau, lo, hi)
         nearest = ts.E @ p_near
         if np.max(np.abs(nearest - tau)) > tol:
             at = [f"{a} at {'lower' if abs(p_near[k] - lo[k]) <= 1e-9 else 'upper'} limit "

@@ -12,15 +12,17 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 import pmfc
-from pmfc import feasibility, planning
-from pmfc.targets import resolve_targets
+from pmfc.planning import engine, feasibility
+from pmfc.planning.targets import resolve_targets
+from pmfc.planning.task import TaskSetup
+from pmfc.solvers import lp
 
 
 def _problem(model, q, tau, targets, device):
     """The planner's scaled problem (the one pmfc.plan builds) and the data decide() takes."""
     nominal = pmfc.estimate(model, q, tau)
     idx, desired, _ = resolve_targets(targets, model.muscles, nominal.forces, model.fmax)
-    setup = planning._Setup.build(model, q, tau, nominal, device, "min_change")
+    setup = TaskSetup.build(model, q, tau, nominal, device, "min_change")
     fixed = {int(j): float(d / model.fmax[j]) for j, d in zip(idx, desired, strict=True)}
     return setup.problem(fixed, setup.weights(idx, "min_change"), setup.a0)
 
@@ -49,12 +51,12 @@ def test_lower_bound_never_exceeds_the_gap():
     model, tau, targets, device = _random_case(3)
     pb = _problem(model, np.zeros(4), tau, targets, device)
     assert pb is not None
-    S = feasibility._Search(*_args(pb))
+    S = feasibility.TorqueSearch(*_args(pb))
     root = S.root_box()
     assert not isinstance(root, str)
     lo0, hi0 = root
     rng = np.random.default_rng(0)
-    A, b, lb_, ub_ = S._balance()
+    A, b, lb_, ub_ = S.balance_system()
     bounds = list(zip(lb_, ub_, strict=True))
     checked = 0
     for _ in range(30):
@@ -86,16 +88,16 @@ def test_m_does_not_depend_on_the_order_of_its_solves():
     model, tau, targets, device = _random_case(3)
     pb = _problem(model, np.zeros(4), tau, targets, device)
     assert pb is not None
-    root = feasibility._Search(*_args(pb)).root_box()
+    root = feasibility.TorqueSearch(*_args(pb)).root_box()
     assert not isinstance(root, str)
     lo, hi = root
     rng = np.random.default_rng(1)
-    S0 = feasibility._Search(*_args(pb))
+    S0 = feasibility.TorqueSearch(*_args(pb))
     points = S0.points(lo + rng.uniform(size=(40, S0.r)) * (hi - lo))
     warm = [S0.m(s) for s in points]
     solved = 0
     for s, (value, a) in zip(points, warm, strict=True):
-        cold = feasibility._Search(*_args(pb)).m(s)  # a fresh search: a cold start
+        cold = feasibility.TorqueSearch(*_args(pb)).m(s)  # a fresh search: a cold start
         assert (value == np.inf) == (cold[0] == np.inf)
         if a is not None and cold[1] is not None:
             assert abs(value - cold[0]) <= 1e-12 * S0.scale
@@ -135,7 +137,7 @@ def test_a_proof_reports_how_near_its_problem_came_to_a_plan():
     assert d.verdict == "infeasible" and d.boxes > 1
     assert d.root_bound < 0.0 < d.least_gap < np.inf, d  # the root was split; a proof's gap is positive
     # root_bound is the root box's own bound.
-    S = feasibility._Search(*_args(pb))
+    S = feasibility.TorqueSearch(*_args(pb))
     lo, hi = S.root_box()
     V = S.points(np.array(list(itertools.product(*zip(lo, hi, strict=True)))))
     bound, _ = S.lower_bound(V, np.array([S.m(v)[0] for v in V]))
@@ -170,8 +172,8 @@ def test_any_replayed_tree_leaves_the_verdict_sound(seed_a, seed_b, N, M, K, n_t
     event(f"{dr.verdict}, {'some' if dr.replayed else 'no'} splits replayed")
     if dr.verdict == "feasible":  # the pattern is a plan: its node QP is feasible
         states = dr.pattern.copy()
-        states[list(pbs[1].fixed)] = planning.FREE
-        assert planning._solve_node(pbs[1], states, {"nodes": 0, "pruned_infeasible": 0}) is not None
+        states[list(pbs[1].fixed)] = engine.FREE
+        assert engine.solve_node(pbs[1], states, {"nodes": 0, "pruned_infeasible": 0}) is not None
 
 
 def test_a_batch_replays_the_last_frames_splits():
@@ -209,9 +211,9 @@ def test_verdict_agrees_with_the_exhaustive_pattern_search(seed, N, M, K, n_t):
     assert (d.verdict == "feasible") == exact.feasible, (d, exact.status)
     if d.verdict == "feasible":  # the pattern is a plan: its node QP is feasible
         states = d.pattern.copy()
-        states[list(pb.fixed)] = planning.FREE
+        states[list(pb.fixed)] = engine.FREE
         stats = {"nodes": 0, "pruned_infeasible": 0}
-        assert planning._solve_node(pb, states, stats) is not None
+        assert engine.solve_node(pb, states, stats) is not None
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -240,9 +242,9 @@ def test_zero_and_saturated_targets_agree_with_the_exhaustive_search(seed, N, M,
     assert d.verdict == "undecided" or (d.verdict == "feasible") == exact.feasible, (d, exact.status)
     if d.verdict == "feasible":  # the pattern, with the targets' states, is a plan
         states = d.pattern.copy()
-        states[list(pb.fixed)] = [planning._target_state(al) for al in pb.fixed.values()]
+        states[list(pb.fixed)] = [engine.target_state(al) for al in pb.fixed.values()]
         stats = {"nodes": 0, "pruned_infeasible": 0}
-        assert planning._solve_node(pb, states, stats) is not None
+        assert engine.solve_node(pb, states, stats) is not None
     fast = pmfc.plan(model, q, tau, targets, device=device)
     assert fast.status == exact.status and (not fast.feasible or fast.verify().ok)
 
@@ -435,12 +437,12 @@ def test_an_exact_box_is_pruned_only_inside_its_region():
     """The margin test: a vertex on the region's boundary (or a law off the minimisers) keeps the box."""
     model, tau, targets, device = _random_case(3)
     pb = _problem(model, np.zeros(4), tau, targets, device)
-    S = feasibility._Search(*_args(pb))
+    S = feasibility.TorqueSearch(*_args(pb))
     lo, hi = S.root_box()
     mid = 0.5 * (lo + hi)
     V = S.points(np.array(list(itertools.product(*zip(mid - 1e-6, mid + 1e-6, strict=True)))))
     minimisers = np.array([S.m(v)[1] for v in V])
-    law = S.affine(feasibility._pattern(minimisers[0]))
+    law = S.affine(feasibility.activation_pattern(minimisers[0]))
     assert law is not None and S.covers(law, V)
     assert S.inside(law, V, minimisers)
     assert not S.inside(law, V, minimisers + 1e-8)  # the law must be the minimisers' own
@@ -455,7 +457,7 @@ def test_pattern_search_splits_nodes_no_solver_decides(monkeypatch):
 
     Every other node with open muscles fails; the torque search is left out.
     """
-    solve = planning._solve_node
+    solve = engine.solve_node
     split = 0
     for seed in range(12):
         model, tau, targets, device = _random_case(seed, N=8, M=3, K=3, n_t=2)
@@ -464,12 +466,12 @@ def test_pattern_search_splits_nodes_no_solver_decides(monkeypatch):
         calls = itertools.count()
 
         def flaky(pb, states, stats, confirm=True, calls=calls):
-            if np.any(states == planning.OPEN) and next(calls) % 2 == 0:
-                raise planning._NodeFailure("no solver decides this node (test)")
+            if np.any(states == engine.OPEN) and next(calls) % 2 == 0:
+                raise engine.NodeFailure("no solver decides this node (test)")
             return solve(pb, states, stats, confirm=confirm)
 
         with monkeypatch.context() as mp:
-            mp.setattr(planning, "_solve_node", flaky)
+            mp.setattr(engine, "solve_node", flaky)
             mp.setattr(feasibility, "decide", lambda *a, **k: feasibility.Decision("undecided", None, 0, 0))
             p = pmfc.plan(model, q, tau, targets, device=device)
         assert p.status == want, seed
@@ -490,12 +492,12 @@ def test_daqp_point_is_a_guess_that_agrees_with_highs(monkeypatch):
     answer "no", as it does for HiGHS."""
     rng = np.random.default_rng(5)
     seen = {True: 0, False: 0}
-    verdict = feasibility._lp_verdict
+    verdict = lp.lp_verdict
 
     def no_lp(*args, **kwargs):
-        raise AssertionError("_daqp_point asked HiGHS")
+        raise AssertionError("point_exists asked HiGHS")
 
-    monkeypatch.setattr(feasibility, "_lp_verdict", no_lp)
+    monkeypatch.setattr(lp, "lp_verdict", no_lp)
     for _ in range(300):
         n, me, mi = int(rng.integers(3, 12)), int(rng.integers(1, 5)), int(rng.integers(4, 40))
         A, G = rng.normal(size=(me, n)), rng.normal(size=(mi, n)) * rng.uniform(0.01, 100.0, (mi, 1))
@@ -513,7 +515,7 @@ def test_daqp_point_is_a_guess_that_agrees_with_highs(monkeypatch):
             G = np.vstack([G, flat[:1]])
             h = np.concatenate([h, [0.5 if rng.uniform() < 0.8 else -0.5]])
             A, b = np.vstack([A, flat[1:]]), np.concatenate([b, [0.0]])
-        quick = feasibility._daqp_point(A, b, lb, ub, G, h)
+        quick = lp.point_exists(A, b, lb, ub, G, h)
         exact = verdict(A, b, lb, ub, G, h)
         assert exact is not None
         assert quick == exact

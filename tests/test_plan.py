@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 import pmfc
-import pmfc.planning as _pl
+import pmfc.planning.planner as _planner
+from pmfc.planning import engine
+from pmfc.planning.task import TaskSetup
+from pmfc.solvers import layout
+from pmfc.solvers.highs import silence_banner
 from pmfc.targets import TargetError
 
 
@@ -354,22 +358,22 @@ def test_node_qp_layout_and_residuals_are_qpsolvers():
     rng, model, device = _bench_model(0)
     q = np.zeros(model.n_coordinates)
     checked = highs = 0
-    _pl.silence_banner()
+    silence_banner()
     for tau, targets in _bench_jobs(rng, model, 16):
         nominal = pmfc.estimate(model, q, tau)
-        setup = _pl._Setup.build(model, q, tau, nominal, device, "min_change", None)
+        setup = TaskSetup.build(model, q, tau, nominal, device, "min_change", None)
         idx = [model.muscle_index(m) for m in targets]
         fixed = {j: float(g * nominal.activations[j]) for j, g in zip(idx, targets.values(), strict=True)}
         pb = setup.problem(fixed, setup.weights(np.array(idx), "min_change"), setup.a0)
         plan = pmfc.plan(model, q, tau, targets, device=device)
         # the plan's own pattern (a feasible node), else the nominal one
         base = np.asarray(plan.states if plan.feasible else nominal.active_set).astype(np.int8)
-        base[idx] = [_pl._target_state(fixed[j]) for j in idx]
+        base[idx] = [engine.target_state(fixed[j]) for j in idx]
         for open_ in (0, 5):  # a full pattern, and five muscles open (a branch-and-bound node)
             states = base.copy()
-            states[np.setdiff1d(np.arange(model.n_muscles), idx)[:open_]] = _pl.OPEN
-            problem = _pl._node_qp(pb, states)[0]
-            sol = _pl._daqp(problem)
+            states[np.setdiff1d(np.arange(model.n_muscles), idx)[:open_]] = engine.OPEN
+            problem = engine.node_qp(pb, states)[0]
+            sol = layout.solve_daqp(problem)
             if sol is None or not sol.found:
                 continue
             n, mi = problem.q.size, problem.mi
@@ -379,7 +383,7 @@ def test_node_qp_layout_and_residuals_are_qpsolvers():
                 ref = qpsolvers.Solution(qpsolvers.Problem(*problem.unpack()))
                 ref.found, ref.x = True, x
                 ref.z_box, ref.z, ref.y = lam[:n], lam[n:n + mi], lam[n + mi:]
-                res = _pl._DaqpAnswer(problem, True, x, 0.0, lam).residuals()
+                res = layout.DaqpAnswer(problem, True, x, 0.0, lam).residuals()
                 assert res["primal"] == pytest.approx(ref.primal_residual(), rel=1e-9, abs=tol)
                 assert res["dual"] == pytest.approx(ref.dual_residual(), rel=1e-9, abs=tol)
                 assert res["gap"] == pytest.approx(ref.duality_gap(), rel=1e-9, abs=tol)
@@ -388,7 +392,7 @@ def test_node_qp_layout_and_residuals_are_qpsolvers():
                 *(sp.csc_matrix(m) if isinstance(m, np.ndarray) and m.ndim == 2 else m for m in problem.unpack())),
                 solver="highs", output_flag=False, time_limit=1.0)  # its QP solver can cycle
             P, qv = problem.P, problem.q
-            if other.x is not None and _pl._violation(problem, other.x) <= 1e-9:  # HiGHS: to 1e-5 at times
+            if other.x is not None and layout.violation(problem, other.x) <= 1e-9:  # HiGHS: to 1e-5 at times
                 value = 0.5 * sol.x @ P @ sol.x + qv @ sol.x
                 assert value <= 0.5 * other.x @ P @ other.x + qv @ other.x + 1e-9 * abs(value)
                 highs += 1
@@ -402,7 +406,7 @@ def test_node_qp_layout_and_residuals_are_qpsolvers():
                 for row, rhs in zip(M, v, strict=True):
                     r = row @ x - rhs
                     worst = max(worst, (abs(r) if eq else r) / max(1.0, float(np.abs(row).max())))
-            assert _pl._violation(problem, x) == pytest.approx(worst, rel=1e-12)
+            assert layout.violation(problem, x) == pytest.approx(worst, rel=1e-12)
             checked += 1
     assert checked >= 10 and highs >= 3
 
@@ -438,10 +442,10 @@ def test_soft_pattern_iteration_guesses_where_the_targets_pattern_iteration_cann
         p = pmfc.plan(model, q, tau, targets, device=device)
         if p.feasible and p.certificate["first_pattern"] == "soft pattern iteration":
             assert p.verify().ok and p.certificate["pattern_qp_optimal"]
-            assert 1 <= p.certificate["soft_qps"] <= _pl._SOFT_STEPS
+            assert 1 <= p.certificate["soft_qps"] <= _planner.SOFT_STEPS
             used.append((tau, targets))
     assert len(used) >= 2
-    monkeypatch.setattr(_pl, "_SOFT_STEPS", 0)
+    monkeypatch.setattr(_planner, "SOFT_STEPS", 0)
     for tau, targets in used:
         p = pmfc.plan(model, q, tau, targets, device=device)
         assert p.feasible and p.certificate["first_pattern"] != "soft pattern iteration"

@@ -11,10 +11,10 @@ import pytest
 import xarray as xr
 
 import pmfc
-import pmfc.planning as _pl
 import pmfc.plot
 from pmfc.errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
-from pmfc.sweeping import METHODS, STATUSES, load, save, sweep
+from pmfc.planning.sweeping import METHODS, STATUSES, load, save, sweep
+from pmfc.solvers import layout
 from pmfc.targets import TargetError
 
 ARM = pmfc.load_model("arm26")
@@ -107,7 +107,7 @@ def test_random_sample_matches_single_plan_calls(name):
 @pytest.fixture
 def exact_daqp(monkeypatch):
     """pmfc.plan's DAQP calls asked for an exact optimum (dual tolerance 1e-14, not DAQP's default)."""
-    monkeypatch.setitem(_pl._DAQP_OPTIONS, "dual_tol", 1e-14)
+    monkeypatch.setitem(layout.DAQP_OPTIONS, "dual_tol", 1e-14)
 
 
 @pytest.mark.parametrize("nontarget", ["min_change", "weighted"])
@@ -141,7 +141,7 @@ def test_one_target_over_postures_matches_plans(monkeypatch):
     assert res.feasible.dims == ("q_r_elbow_flex", "gamma_BIClong")
     for tol in (1e-6, 1e-9):
         if tol == 1e-9:
-            monkeypatch.setitem(_pl._DAQP_OPTIONS, "dual_tol", 1e-14)
+            monkeypatch.setitem(layout.DAQP_OPTIONS, "dual_tol", 1e-14)
         rng = np.random.default_rng(1)
         for a, e in enumerate(elbow):
             q = np.array([0.0, e])

@@ -1,96 +1,27 @@
-r"""Whether bounded device forces can make the wearer's optimum hit the targets.
+r"""Whether bounded device forces can make the wearer's optimum hit the targets: a proof either way.
 
-The planner (:mod:`pmfc.planning`) searches muscle patterns; with a bounded device its
-relaxations are weak and an infeasible verdict could take 10⁵ nodes. This module decides
-the same question by a branch and bound over the *wearer's torque* instead, whose
-relaxations tighten quadratically with the size of a region.
-
-In the planner's scaled variables (activations ``a``, torque ``B a``, the wearer's cost
-``f0(a) = sum_k c_k a_k^2``) the free targets' equalities ``h_j(nu) = alpha_j`` say
-that the joint multiplier lies in the affine set ``L = {nu_p + Z y}``, with ``Z``
-orthonormal and ``nu_p`` orthogonal to it. Split the wearer's torque as
-``tau_h = U w + Z s`` (``U`` the orthogonal complement of ``Z``) and let
-
-.. math::
-
-    f(a) = \sum_k c_k a_k^2 - \nu_p^T B a, \qquad
-    m(s) = \min_{0 \le a \le 1} \{ f(a) : Z^T B a = s \}.
-
-``m`` is convex in ``s``, and for every ``a`` in the box ``f(a) >= m(Z^T B a)``. Equality
-holds exactly when ``a`` is the wearer's optimum for the torque ``B a`` *and* its
-multiplier lies in ``L``, i.e. when the wearer's own answer to ``B a`` meets the
-targets (the multiplier of ``w`` is ``U^T nu = U^T nu_p``). Targets at zero or
-saturated take no part in ``L``: their rows ``a_j = alpha_j`` hold them. So targets are
-reachable iff
-
-.. math::
-
-    \min \{\, f(a) - m(Z^T B a) \;:\; B a + E p = \tau_{task},\ a_T = \alpha_T,\
-    0 \le a \le 1,\ p_{min} \le p \le p_{max} \,\} = 0,
-
-a difference of convex functions whose concave part lives in ``s``; the balance keeps
-``s = Z^T (tau - E p)`` in an affine set of dimension ``r = rank(Z^T E) <= D`` (``D = J
-- rank`` of the targets), and the boxes are boxes of its ``r`` coordinates ``t``.
-
-Every pattern's Hessian of ``m`` is at least ``G = (X^T X)^-1`` with ``X = (2C)^-1/2 B^T
-Z`` (all muscles free), so ``m = q + (m - q)`` with ``q(s) = s^T G s / 2`` and ``m - q``
-convex, while ``f(a) - q(Z^T B a)`` is still convex in ``a``. Over a box, ``m - q`` lies
-below the concave envelope of its values at the box's vertices; with that envelope in
-place of ``m - q`` the gap's minimum is a convex QP, a lower bound of the gap on the
-box, whose error shrinks with the square of the box and with the curvature ``m`` has
-beyond ``q``. A box is pruned when the bound is positive; the bound is the convexity
-(first-order) inequality at the QP's answer, minimised over the box, which holds for any
-point and multipliers, so solver tolerances cannot make it optimistic. Where the
-wearer's pattern (each muscle at zero, free or saturated) is the same at every vertex of
-a box, ``m`` is one quadratic on the whole box and the wearer's answer is affine in
-``s`` there: one LP in the free multipliers and the actuators finds a plan in the box if
-there is one. Its "no plan" prunes the box only where the region holds at every vertex
-with a margin of 1e-7 (in activation) and the pattern's affine answer agrees with the
-vertices' minimisers to 1e-9; elsewhere that one pattern holds on the whole box is known
-only to the vertex test's tolerance, and the bound decides. Such exact boxes are where
-the search used to stall: near the verdict's boundary the gap's minimum is tiny and the
-envelope's error shrinks only with the box, while the LP decides the box at once. The
-pattern at each bound's point is also tried over its whole region, which finds most
-plans at once: a guess, whose "no" prunes nothing, so DAQP's least-norm point of that
-LP's constraints (checked on every row to 1e-9) answers it, and HiGHS only confirms a
-"yes" (once per search: it ends it); patterns whose ``K_F`` is singular (fewer free
-muscles than free multipliers) are tried the same way. Boxes are split at the middle of
-the edge along which the envelope errs most (``m - q``'s curvature times the edge
-squared, in the pattern at the bound's point). A vertex outside ``m``'s domain (no
-activations make that ``s``) gives no bound: such a box is first shrunk to the bounding
-box of its balance (LPs).
-
-Searches of a batch's frames in turn (a motion, a sweep) pass the split tree on: each
-replays the last proof's splits below the root unexamined where their bounds were
-clearly negative and bounds only the rest (``decide(..., replay=)``, :class:`SplitTree`),
-which leaves the verdict sound whatever the tree (of a problem of the same sizes) and,
-on close problems, examines about 0.6 of the boxes.
-
-The verdict "feasible" comes with a pattern; the planner solves its node QP, which is
-then feasible, and certifies the plan as usual. The verdict "infeasible" is a proof up
-to the solvers' rounding: boxes are pruned on bounds above 1e-9 of the gap's scale, the
-vertex values of ``m`` come from points that make their ``s`` to 1e-11, and a box's
-balance (or an exact box's pattern LP) is called empty only on HiGHS's verdict for the
-feasibility LP with rows at unit size (1e-9). "undecided" (the box limit) hands the
-question back to the pattern search.
+:func:`decide` answers the planner's question for a device with finite force bounds by a
+branch and bound over the *wearer's torque* (:class:`TorqueSearch`), whose bounds of the
+gap ``f(a) - m(Z^T B a)`` tighten quadratically with a box's size: "infeasible" when
+every box is pruned (a proof), "feasible" with a pattern that is a plan, or "undecided"
+at its box limit (the pattern search then decides). A batch replays the last proof's
+:class:`SplitTree`. The method, its bounds and why they are sound: ``docs/planning.md``.
 """
 
 from __future__ import annotations
 
 import heapq
 import itertools
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
-import daqp
 import numpy as np
-import qpsolvers
-import scipy.sparse as sp
 
-from .solvers.highs import solve_lp
+from .._common import FREE, SATURATED, ZERO
+from ..solvers.highs import solve_lp
+from ..solvers.layout import clarabel_qp, daqp_solve
+from ..solvers.lp import lp_feasible, lp_verdict, point_exists
 
-ZERO, FREE, SAT = -1, 0, 1
 _REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
 _ACT_TOL = 1e-9  # an activation this close to 0 or 1 is at the bound
 _REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
@@ -110,7 +41,7 @@ class Decision:
     verdict : str
         ``"feasible"``, ``"infeasible"`` or ``"undecided"``.
     pattern : numpy.ndarray or None
-        ``(N,)`` muscle states (ZERO -1, FREE 0, SAT 1) of a reachable wearer's answer,
+        ``(N,)`` muscle states (ZERO -1, FREE 0, SATURATED 1) of a reachable wearer's answer,
         with ``"feasible"``.
     boxes : int
         Boxes of ``s`` examined (bounded, shrunk to their balance, found empty, or decided
@@ -228,7 +159,14 @@ class SplitTree:
         return near and self.size <= 1.5 * self.fresh
 
 
-class _Search:
+class TorqueSearch:
+    """The torque-space branch and bound's data and its bounds for one problem (:func:`decide` runs it).
+
+    Built from the planner's scaled problem (the arguments of :func:`decide`); it gives
+    ``f``, the value function ``m`` (:meth:`m`), the root box, each box's lower bound of
+    the gap and a pattern's affine law and balance test.
+    """
+
     def __init__(self, B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.ndarray,
                  p_lo: np.ndarray, p_hi: np.ndarray, tau: np.ndarray, idx: np.ndarray, alpha: np.ndarray):
         self.B, self.c, self.Z, self.E = B, c, Z, E
@@ -279,6 +217,7 @@ class _Search:
         self._q_head = np.concatenate([-self.g, np.zeros(self.K)])  # the bound QP's linear term on [a, p]
 
     def f(self, a: np.ndarray) -> float:
+        """``f(a) = sum_k c_k a_k^2 - nu_p^T B a`` (the wearer's cost less the fixed multiplier's work)."""
         return float(self.c @ a**2 - self.g @ a)
 
     # -- m(s): the wearer's least cost with the Z-part of the torque fixed ---------------
@@ -311,10 +250,8 @@ class _Search:
         # than the arithmetic at these sizes).
         tol = 1e-11 * (1.0 + _amax(np.abs(s)))
         while True:
-            try:
-                x, _, exitflag, info = daqp.solve(Hm, fm, Am, bupper, blower, sense, primal_tol=1e-11)
-            except Exception:  # noqa: BLE001 - no value: the box is split, never pruned on it
-                exitflag = 0
+            # No answer (exitflag 0 where DAQP raised): no value, the box is split, never pruned on it.
+            x, _, exitflag, info = daqp_solve(Hm, fm, Am, bupper, blower, sense, primal_tol=1e-11)
             if exitflag > 0:
                 a = np.minimum(np.maximum(x, 0.0), 1.0)
                 # An upper bound of m(s) only at a point that makes s (to rounding): else no value.
@@ -335,7 +272,7 @@ class _Search:
         return out
 
     # -- the root box ----------------------------------------------------------------------
-    def _balance(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def balance_system(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(A, b, lb, ub)`` of the balance in ``x = [a, p]``: ``B a + E p = tau``, ``a_T = alpha``, boxes."""
         N, K, T = self.N, self.K, len(self.idx)
         A = np.zeros((self.B.shape[0] + T, N + K))
@@ -348,13 +285,13 @@ class _Search:
     def root_box(self) -> tuple[np.ndarray, np.ndarray] | str:
         """Bounds of ``t`` over the balance with free activations; "infeasible" / "undecided"."""
         if self.r == 0:  # no t at all: one feasibility LP
-            verdict = _lp_verdict(*self._balance())
+            verdict = lp_verdict(*self.balance_system())
             return "infeasible" if verdict is False else "undecided" if verdict is None else (np.zeros(0), np.zeros(0))
         return self.tighten(None, None)
 
     def tighten(self, lo: np.ndarray | None, hi: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | str:
         """The bounding box of ``t`` over the balance (within ``[lo, hi]`` when given): 2 r LPs."""
-        A, b, lb, ub = self._balance()
+        A, b, lb, ub = self.balance_system()
         BW = self.BZ @ self.W  # t = W^T (s - s_tau) = BW^T a, as W^T s_tau = 0
         rows = np.hstack([BW.T, np.zeros((self.r, self.K))])
         G = hh = None
@@ -363,7 +300,7 @@ class _Search:
         # Emptiness is decided once, by the scaled feasibility LP (an optimisation LP's
         # "infeasible" under presolve is not trusted); the bounds are widened past HiGHS's
         # default 1e-7 tolerances so that no point of the balance falls outside.
-        verdict = _lp_verdict(A, b, lb, ub, G, hh)
+        verdict = lp_verdict(A, b, lb, ub, G, hh)
         if verdict is False:
             return "infeasible"
         if verdict is None:
@@ -443,38 +380,26 @@ class _Search:
         sense = sense0.copy()
         if warm is not None:
             sense[:n] = warm
-        exitflag = 0
-        try:
-            x_, _, exitflag, info = daqp.solve(P, q, A, bupper, blower, sense)
-            if exitflag <= 0 and warm is not None:  # a cold start before Clarabel
-                sense[:n] = 0
-                x_, _, exitflag, info = daqp.solve(P, q, A, bupper, blower, sense)
-            if exitflag > 0:
-                lam = info["lam"]
-                found = (x_, lam[n:])
-                active = np.zeros(n, dtype=np.intc)  # DAQP's states: 1 at the upper bound, 3 at the lower
-                active[lam[:n] > 0] = 1
-                active[lam[:n] < 0] = 3
-                self.last_active = active
-        except Exception:  # noqa: BLE001 - Clarabel, or decided below
-            found = None
+        x_, _, exitflag, info = daqp_solve(P, q, A, bupper, blower, sense)
+        if info is not None and exitflag <= 0 and warm is not None:  # a cold start before Clarabel
+            sense[:n] = 0
+            x_, _, exitflag, info = daqp_solve(P, q, A, bupper, blower, sense)
+        if exitflag > 0:
+            lam = info["lam"]
+            found = (x_, lam[n:])
+            active = np.zeros(n, dtype=np.intc)  # DAQP's states: 1 at the upper bound, 3 at the lower
+            active[lam[:n] > 0] = 1
+            active[lam[:n] < 0] = 3
+            self.last_active = active
         lp_checked = False
         if found is None and exitflag == -1:  # DAQP: no point; an empty box is HiGHS's call, before Clarabel
-            if not _lp_feasible(A, b, lb, ub):
+            if not lp_feasible(A, b, lb, ub):
                 return np.inf, None
             lp_checked = True
         if found is None:
-            prob = qpsolvers.Problem(sp.csc_matrix(P), q, None, None, sp.csc_matrix(A), b, lb, ub)
-            try:
-                with warnings.catch_warnings():  # Clarabel warns of every status it reports
-                    warnings.simplefilter("ignore")
-                    sol = qpsolvers.solve_problem(prob, solver="clarabel")
-                if sol.found and sol.x is not None and sol.y is not None:
-                    found = (np.asarray(sol.x), np.asarray(sol.y))
-            except Exception:  # noqa: BLE001 - decided below
-                found = None
+            found = clarabel_qp(P, q, A, b, lb, ub)
         if found is None:
-            if not lp_checked and not _lp_feasible(A, b, lb, ub):
+            if not lp_checked and not lp_feasible(A, b, lb, ub):
                 return np.inf, None
             return -np.inf, None
         # The objective phi (with P0, no proximal term) is convex: for every x of the box with
@@ -497,7 +422,7 @@ class _Search:
         key = pattern.tobytes()
         if key in self._laws:
             return self._laws[key]
-        free, sat, zero = pattern == FREE, pattern == SAT, pattern == ZERO
+        free, sat, zero = pattern == FREE, pattern == SATURATED, pattern == ZERO
         BZf = self.BZ[free]
         K_f = (BZf.T / (2.0 * self.c[free])) @ BZf  # (D, D)
         law: dict[str, Any] | None = None
@@ -557,8 +482,8 @@ class _Search:
         answer is "no" without HiGHS, and its "yes" is HiGHS's to confirm.
         """
         pat = pattern.astype(np.int8).copy()
-        pat[self.idx] = np.where(self.fixed_state, np.where(self.alpha >= 0.5, SAT, ZERO), FREE)
-        free, zero, sat = pat == FREE, pat == ZERO, pat == SAT
+        pat[self.idx] = np.where(self.fixed_state, np.where(self.alpha >= 0.5, SATURATED, ZERO), FREE)
+        free, zero, sat = pat == FREE, pat == ZERO, pat == SATURATED
         rows = free.copy()  # the free muscles' rows 0 <= h_j <= 1, free targets left out (constants)
         rows[self.idx[~self.fixed_state]] = False
         hY, h0 = self.BZ / (2.0 * self.c)[:, None], self.g / (2.0 * self.c)
@@ -580,9 +505,9 @@ class _Search:
         lb = np.concatenate([np.full(self.D, -np.inf), self.p_lo])
         ub = np.concatenate([np.full(self.D, np.inf), self.p_hi])
         h = np.concatenate(hh)
-        if quick and not _daqp_point(A, b, lb, ub, G, h):
+        if quick and not point_exists(A, b, lb, ub, G, h):
             return False
-        return _lp_verdict(A, b, lb, ub, G, h) is True
+        return lp_verdict(A, b, lb, ub, G, h) is True
 
 
 def _forward(R: np.ndarray, V: np.ndarray) -> np.ndarray:
@@ -596,92 +521,8 @@ def _forward(R: np.ndarray, V: np.ndarray) -> np.ndarray:
     return X
 
 
-class _Empty(Exception):
-    """A constraint row that no point can meet (a constant row with a nonzero right-hand side)."""
-
-
-def _lp_feasible(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-                 G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool:
-    """Whether ``A x = b, G x <= h, lb <= x <= ub`` may have a point: False only on HiGHS's proof."""
-    return _lp_verdict(A, b, lb, ub, G, h) is not False
-
-
-def _unit_rows(M: np.ndarray | None, v: np.ndarray | None, eq: bool) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Rows ``M x = v`` (``eq``) or ``M x <= v`` at unit size (largest entry 1).
-
-    A row of rounding-level entries (at most 1e-12 of the largest) is a constant: checked
-    (``_Empty`` where it fails by more than 1e-9 of the right-hand sides' scale), then
-    dropped. ``(None, None)`` where no row is left.
-    """
-    if M is None or v is None or M.shape[0] == 0:
-        return None, None
-    s = np.abs(M).max(axis=1, initial=0.0)
-    flat = s <= 1e-12 * max(1.0, float(s.max(initial=0.0)))
-    slack = 1e-9 * (1.0 + float(np.abs(v).max(initial=0.0)))
-    if np.any(np.abs(v[flat]) > slack if eq else v[flat] < -slack):
-        raise _Empty
-    if flat.any():
-        M, v, s = M[~flat], v[~flat], s[~flat]
-    return (M / s[:, None], v / s) if M.shape[0] else (None, None)
-
-
-def _daqp_point(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray, G: np.ndarray, h: np.ndarray) -> bool:
-    """Whether DAQP finds a point of ``A x = b, G x <= h, lb <= x <= ub`` (rows at unit size) meeting each to 1e-9.
-
-    The least-norm point (``min |x|^2 / 2``, strictly convex: DAQP's home ground); False
-    where DAQP reports none, raises, or its point misses a row: a guess, never a proof.
-    Rows of rounding-level entries are constants, checked and dropped as
-    :func:`_lp_verdict` does (:func:`_unit_rows`).
-    """
-    try:
-        A_, b_ = _unit_rows(A, b, True)
-        G_, h_ = _unit_rows(G, h, False)
-    except _Empty:
-        return False
-    n = A.shape[1]
-    A_, b_ = (np.zeros((0, n)), np.zeros(0)) if A_ is None or b_ is None else (A_, b_)
-    G_, h_ = (np.zeros((0, n)), np.zeros(0)) if G_ is None or h_ is None else (G_, h_)
-    mi, me = len(h_), len(b_)
-    rows = np.vstack([G_, A_])
-    upper = np.concatenate([ub, h_, b_])
-    lower = np.concatenate([lb, np.full(mi + me, -1e30)])
-    sense = np.zeros(n + mi + me, dtype=np.intc)
-    sense[n + mi:] = 5
-    try:
-        x, _, exitflag, _ = daqp.solve(np.eye(n), np.zeros(n), rows, np.where(np.isinf(upper), 1e30, upper),
-                                       np.where(np.isinf(lower), -1e30, lower), sense)
-    except Exception:  # noqa: BLE001 - no point found
-        return False
-    if exitflag <= 0:
-        return False
-    x = np.asarray(x)
-    slack = 1e-9
-    return bool(np.all(x >= lb - slack) and np.all(x <= ub + slack) and np.all(G_ @ x <= h_ + slack)
-                and np.all(np.abs(A_ @ x - b_) <= slack))
-
-
-def _lp_verdict(A: np.ndarray, b: np.ndarray, lb: np.ndarray, ub: np.ndarray,
-                G: np.ndarray | None = None, h: np.ndarray | None = None) -> bool | None:
-    """HiGHS's verdict on ``A x = b, G x <= h, lb <= x <= ub``; None when no method decides.
-
-    Rows are scaled to unit size (1e-9 tolerance); a row of rounding-level entries is a
-    constant (:func:`_unit_rows`).
-    """
-    try:
-        Aeq, beq = _unit_rows(A, b, True)
-        Gub, hub = _unit_rows(G, h, False)
-    except _Empty:
-        return False
-    for method, presolve in (("highs", False), ("highs", True), ("highs-ipm", True)):
-        res = solve_lp(np.zeros(A.shape[1]), lb, ub, A_ub=Gub, b_ub=hub, A_eq=Aeq, b_eq=beq, method=method,
-                       presolve=presolve, primal_tol=1e-9)
-        if res.status in ("optimal", "infeasible"):
-            return res.status == "optimal"
-    return None
-
-
-def _pattern(a: np.ndarray) -> np.ndarray:
-    """Each activation's state: ZERO (-1) within 1e-9 of 0, SAT (1) within 1e-9 of 1, else FREE (0)."""
+def activation_pattern(a: np.ndarray) -> np.ndarray:
+    """Each activation's state: ZERO (-1) within 1e-9 of 0, SATURATED (1) within 1e-9 of 1, else FREE (0)."""
     return (a >= 1.0 - _ACT_TOL).astype(np.int8) - (a <= _ACT_TOL)
 
 
@@ -730,7 +571,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
     -------
     Decision
     """
-    S = _Search(B, c, nu_p, Z, E, p_lo, p_hi, tau, np.asarray(idx, dtype=int), np.asarray(alpha, dtype=float))
+    S = TorqueSearch(B, c, nu_p, Z, E, p_lo, p_hi, tau, np.asarray(idx, dtype=int), np.asarray(alpha, dtype=float))
     root = S.root_box()
     if root == "infeasible":
         return Decision("infeasible", None, 0, 0)
@@ -823,7 +664,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 heapq.heappush(heap, (parent_bound, next(order), shrunk[0], shrunk[1], True, path))
                 continue
         minimisers = np.array([a for _, a in vals]) if all(a is not None for _, a in vals) else None
-        pats = None if minimisers is None else _pattern(minimisers)
+        pats = None if minimisers is None else activation_pattern(minimisers)
         if minimisers is not None and pats is not None and (pats == pats[0]).all():  # one pattern at every vertex
             pat = pats[0].copy()
             law = S.affine(pat)
@@ -855,7 +696,7 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
                 m_a, a_m = S.m(S.BZ.T @ a)
                 if a_m is not None:
                     least_gap = min(least_gap, (S.f(a) - m_a) / S.scale)
-                    pat = _pattern(a_m)
+                    pat = activation_pattern(a_m)
                     law = S.affine(pat)
                     if pat.tobytes() not in S.tried:
                         S.tried.add(pat.tobytes())

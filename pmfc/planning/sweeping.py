@@ -1,68 +1,10 @@
-r"""Batch feasibility sweeps: plans over grids of postures, loads and targets (issue 7).
+"""Feasibility sweeps: plans over grids of postures, loads and targets (:func:`sweep`), saved as netCDF.
 
-:func:`sweep` runs :func:`pmfc.plan` over the cartesian product (or a given list) of
-postures, hand loads (or task torques) and target values, and returns an
-``xarray.Dataset`` with one labelled value per point: the verdict, the assist torque,
-every muscle's force and ratio, the non-target change, the device's forces.
-
-How a sweep decides its points
-------------------------------
-Points that share a posture and a task torque (a *task*) share the nominal estimate, the
-device's torque set and the planning problem; only the target activations
-``alpha = f_d / fmax`` change, and they enter the problem affinely. The points of a task
-are visited in snake order (each one a grid neighbour of the one before), and each
-undecided point is decided in one of these ways:
-
-* **Region (closed form).** Inside one pattern of the muscles' states, with the same
-  device bounds active, the plan's QP has a solution that is an affine function of
-  ``alpha`` (one KKT system with ``1 + n_targets`` right-hand sides), and the set of
-  ``alpha`` where that solution is feasible, optimal and strictly inside its pattern is a
-  polyhedron. Every still-undecided point of the task is tested against it at once
-  (a few matrix products). A point that passes gets exactly the plan that
-  ``pmfc.plan`` finds when started from that pattern: its first guess is feasible and
-  no muscle sits at a boundary, so the search makes no move. Where the pattern is the
-  nominal one, that is what a single ``pmfc.plan`` call returns (``warm_started`` is
-  False there).
-* **Seed.** A point no region covers is tried first with one QP in its neighbour's
-  pattern (the same node problem the planner solves); if that is not a plan strictly
-  inside its pattern, ``pmfc.plan``'s own search runs there, warm-started from the
-  neighbour's pattern. Either way the answer opens a new region.
-* **Proof (block infeasibility).** Where the neighbour was infeasible, the sweep runs
-  the planner's branch and bound itself and keeps, for every pruned node, a Farkas
-  certificate of its infeasibility (from an LP). The node problems' right-hand sides
-  are affine in ``alpha``, so each certificate is a half-space of ``alpha``; a point
-  where every leaf's certificate holds (with a margin of 1e-7) is infeasible by the
-  same tree, without a solve. A tree that needs more than 500 nodes is not built (after
-  two such misses in a row, none is tried for that task): the point goes to
-  ``pmfc.plan``, whose torque-space search (:mod:`pmfc.feasibility`) proves such cases
-  faster but leaves no certificate to reuse. A point that no method decides within
-  ``max_nodes`` is ``"undecided"`` (never infeasible).
-
-What "the same as pmfc.plan" means
----------------------------------
-Verdicts are exact either way (a proof), so they are the same as single ``pmfc.plan``
-calls (up to a point whose search reaches ``max_nodes``: ``"undecided"``). Plans: where
-the targets fix the joint multipliers (as many independent targets as joints) a plan is
-unique and both agree to rounding. Elsewhere the non-target objective can have several
-local optima across patterns, and ``pmfc.plan`` returns the one its search reaches from
-its start. A single call starts from the nominal pattern; the sweep (``warm=True``,
-default) starts from the neighbour's, like ``pmfc.plan``'s own batches, so it can settle
-on another optimum (on the 50-muscle benchmark, 5 of 100 random points, up to 1.5e-3
-fmax apart; lower objective at some, higher at others); ``warm_started`` marks the points
-whose plan is not provably a single call's. ``warm=False`` accepts closed-form regions
-only in the nominal pattern and runs ``pmfc.plan`` cold elsewhere: every point is then
-a single call's answer (slower). Within a pattern the sweep's QP answers are exact (a KKT
-solve); ``pmfc.plan``'s come from DAQP at its default dual tolerance, good to about
-1e-6 fmax where the objective leaves actuator forces flat.
-
-Every feasible point is certified as :meth:`pmfc.Plan.verify` does it (the wearer's
-problem re-solved for ``tau_human`` in one batched :func:`pmfc.estimate` per task,
-forces to 1e-6·fmax, targets, torque balance, device limits); a point that fails is
-planned again by ``pmfc.plan``, which raises if its own plan fails.
-
-Infeasible points carry the reasons of the verdict (targets beyond fmax, inconsistent
-targets, joints without assist, the device limits that the certificates use) but no
-nearest plan: ``pmfc.plan(..., relax=True)`` at that point gives it.
+The points of one task (posture and task torque) are visited in snake order and decided
+by a plan's affine region (every point inside it, in closed form), a seed QP in the
+neighbour's pattern or :func:`pmfc.plan` itself, or a proof tree whose Farkas
+certificates cover the infeasible points near it; verdicts are exact, never
+interpolated. The method, and what "the same as ``pmfc.plan``" means: ``docs/planning.md``.
 """
 
 from __future__ import annotations
@@ -79,13 +21,19 @@ from typing import Any
 
 import numpy as np
 
-from . import planning as _pl
-from .device import Device, IdealDevice, LinearDevice
-from .errors import CertificationError, InfeasibleTorqueError, NoDynamicsError, UnknownMuscleError
-from .estimation import Estimate, estimate
-from .model import Model
-from .solvers.highs import solve_lp
+from .._common import FREE, SATURATED, ZERO
+from ..device import Device, IdealDevice, LinearDevice
+from ..errors import CertificationError, InfeasibleTorqueError, NoDynamicsError, UnknownMuscleError
+from ..estimation import Estimate, estimate
+from ..model import Model
+from ..solvers.highs import solve_lp
+from ..solvers.layout import solve_daqp, violation
+from .engine import OPEN, STATE_TOL, Node, NodeFailure, Problem, inconsistency, node_qp, solve_node, target_state
+from .inputs import check_nontarget, nontarget_label
+from .planner import PlanOptions, plan_one
+from .results import Plan, verification_errors, verification_ok
 from .targets import Activation, Force, TargetError
+from .task import TaskSetup, diagnose
 
 __all__ = ["sweep", "save", "load", "STATUSES", "METHODS"]
 
@@ -94,7 +42,7 @@ STATUSES = ("feasible", "infeasible", "undecided", "undefined")
 #: Values of the ``method`` variable: how each point was decided.
 METHODS = ("region", "qp", "plan", "proof", "proof-reused", "fmax", "consistency", "device", "error")
 
-_TOL = _pl._TOL
+_TOL = STATE_TOL
 #: A muscle counts as strictly inside its pattern beyond this activation margin (2x the planner's).
 _MARGIN = 2 * _TOL
 #: Margin [normalised certificate units] by which a Farkas certificate must hold at a reused point.
@@ -301,7 +249,7 @@ class _Task:
         self.fmax = model.fmax
         self.idx = np.array([s.index for s in specs], dtype=int)
         # The planner's own setup (pmfc.plan builds the same): one problem builder for both.
-        self.setup = setup = _pl._Setup.build(model, q, tau, nominal, device, nontarget)
+        self.setup = setup = TaskSetup.build(model, q, tau, nominal, device, nontarget)
         self.dev, self.ts, self.B, self.H, self.a0 = setup.device, setup.ts, setup.B, setup.H, setup.a0
         self.Qp, self.ideal, self.sc, self.cap = setup.Qp, setup.ideal, setup.sc, setup.cap
         self.M, self.N, self.K = model.n_coordinates, model.n_muscles, setup.ts.E.shape[1]
@@ -309,18 +257,18 @@ class _Task:
         self.nominal_pattern = np.asarray(nominal.active_set).astype(np.int8)
         self._free_cache: dict[tuple, Any] = {}
 
-    def problem(self, alpha: np.ndarray) -> _pl._Problem | None:
+    def problem(self, alpha: np.ndarray) -> Problem | None:
         """The planner's problem for target activations ``alpha`` (None if the targets are inconsistent)."""
         fixed = {int(j): float(a) for j, a in zip(self.idx, alpha, strict=True)}
         return self.setup.problem(fixed, self.w_a, self.a0)
 
     def sig(self, alpha: np.ndarray) -> tuple:
-        return tuple(_pl._target_state(float(a)) for a in alpha)
+        return tuple(target_state(float(a)) for a in alpha)
 
     def free_system(self, sig: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """``(free target positions, pinv, Z, rank)`` of the free targets' equalities for a signature."""
         if sig not in self._free_cache:
-            pos = np.array([t for t, s in enumerate(sig) if s == _pl.FREE], dtype=int)
+            pos = np.array([t for t, s in enumerate(sig) if s == FREE], dtype=int)
             if len(pos) == 0:
                 self._free_cache[sig] = (pos, np.zeros((self.M, 0)), np.eye(self.M), 0)
             else:
@@ -333,7 +281,7 @@ class _Task:
 
     def full_pattern(self, pattern: np.ndarray, alpha: np.ndarray) -> np.ndarray:
         st = pattern.astype(np.int8).copy()
-        st[self.idx] = [_pl._target_state(float(a)) for a in alpha]
+        st[self.idx] = [target_state(float(a)) for a in alpha]
         return st
 
     # -- the closed form of one pattern --------------------------------------------------
@@ -342,10 +290,10 @@ class _Task:
         pb = self.problem(alpha0)
         if pb is None:
             return None
-        base = _pl._node_qp(pb, states)[0]
+        base = node_qp(pb, states)[0]
         steps, perturbed = np.zeros(len(alpha0)), list[Any]()
         for t, s in enumerate(self.sig(alpha0)):
-            if s != _pl.FREE:
+            if s != FREE:
                 perturbed.append(None)
                 continue
             d = 0.5 * (0.5 - alpha0[t]) if abs(0.5 - alpha0[t]) > 1e-3 else 0.1
@@ -355,7 +303,7 @@ class _Task:
             if pb1 is None:
                 return None
             steps[t] = d
-            perturbed.append(_pl._node_qp(pb1, states)[0])
+            perturbed.append(node_qp(pb1, states)[0])
         return base, perturbed, steps
 
     @staticmethod
@@ -466,11 +414,11 @@ class _Task:
         pb = self.problem(alpha)
         if pb is None:
             return None
-        prob = _pl._node_qp(pb, pattern)[0]
+        prob = node_qp(pb, pattern)[0]
         if prob.P.shape[0] == 0:
-            return np.zeros(0) if _pl._violation(prob, np.zeros(0)) <= 1e-10 else None
-        sol = _pl._daqp(prob)  # None where DAQP raised: the planner's own search decides then
-        if sol is None or not sol.found or sol.x is None or _pl._violation(prob, sol.x) > 1e-10:
+            return np.zeros(0) if violation(prob, np.zeros(0)) <= 1e-10 else None
+        sol = solve_daqp(prob)  # None where DAQP raised: the planner's own search decides then
+        if sol is None or not sol.found or sol.x is None or violation(prob, sol.x) > 1e-10:
             return None
         return np.asarray(sol.x)
 
@@ -484,8 +432,8 @@ class _Task:
         limit = self.max_nodes if limit is None else limit
         pb = self.problem(alpha)
         assert pb is not None
-        root = np.full(self.N, _pl.OPEN, dtype=np.int8)
-        root[self.idx] = [_pl._target_state(float(a)) for a in alpha]
+        root = np.full(self.N, OPEN, dtype=np.int8)
+        root[self.idx] = [target_state(float(a)) for a in alpha]
         stack, leaves, nodes = [root], [], 0
         stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
         while stack:
@@ -493,24 +441,24 @@ class _Task:
                 return "undecided", None, nodes
             st = stack.pop()
             nodes += 1
-            prob, a_const, L, _ = _pl._node_qp(pb, st)
+            prob, a_const, L, _ = node_qp(pb, st)
             node = None
             if prob.P.shape[0] == 0:
-                if _pl._violation(prob, np.zeros(0)) <= 1e-10:
-                    node = _pl._Node(0.0, np.zeros(0), a_const.copy(), np.zeros(0))
+                if violation(prob, np.zeros(0)) <= 1e-10:
+                    node = Node(0.0, np.zeros(0), a_const.copy(), np.zeros(0))
             else:
-                sol = _pl._daqp(prob)  # None where DAQP raised: decided by the LP below
-                if sol is not None and sol.found and sol.x is not None and _pl._violation(prob, sol.x) <= 1e-10:
+                sol = solve_daqp(prob)  # None where DAQP raised: decided by the LP below
+                if sol is not None and sol.found and sol.x is not None and violation(prob, sol.x) <= 1e-10:
                     D, _, K = pb.sizes
                     x = np.asarray(sol.x)
-                    node = _pl._Node(0.0, x[:D], a_const + L @ x, x[len(x) - K:] if K else np.zeros(0))
+                    node = Node(0.0, x[:D], a_const + L @ x, x[len(x) - K:] if K else np.zeros(0))
             if node is None:
                 leaf = self._certificate(st, alpha)
                 if leaf is None:
                     # No certificate (the node may be feasible where DAQP gave up): the planner's own solve.
                     try:
-                        node = _pl._solve_node(pb, st, stats)
-                    except _pl._NodeFailure:
+                        node = solve_node(pb, st, stats)
+                    except NodeFailure:
                         return "undecided", None, nodes
                     if node is None:  # infeasible by HiGHS's LP (as in the planner) but no certificate to reuse
                         leaves.append(_Leaf(np.inf, np.zeros(len(alpha)), ()))
@@ -518,11 +466,11 @@ class _Task:
                 else:
                     leaves.append(leaf)
                     continue
-            gap = _pl._inconsistency(pb, st, node)
+            gap = inconsistency(pb, st, node)
             if gap.max() <= _TOL:
                 return "feasible", None, nodes
             k = int(np.argmax(gap))
-            for s in (_pl.ZERO, _pl.FREE, _pl.SAT):
+            for s in (ZERO, FREE, SATURATED):
                 child = st.copy()
                 child[k] = s
                 stack.append(child)
@@ -618,12 +566,12 @@ class _Task:
 
     def generic_reason(self, alpha: np.ndarray) -> str:
         fixed = {int(j): float(a) for j, a in zip(self.idx, alpha, strict=True)}
-        rs = _pl._diagnose(self.model, self.H, self.ts, fixed)
+        rs = diagnose(self.model, self.H, self.ts, fixed)
         return _short_reason(rs)
 
     def diagnose(self, alpha: np.ndarray) -> list[str]:
         fixed = {int(j): float(a) for j, a in zip(self.idx, alpha, strict=True)}
-        return _pl._diagnose(self.model, self.H, self.ts, fixed)
+        return diagnose(self.model, self.H, self.ts, fixed)
 
 
 def _short_reason(reasons: Sequence[str]) -> str:
@@ -664,11 +612,49 @@ def _snake(shape: tuple[int, ...]) -> np.ndarray:
     return np.ravel_multi_index(tuple(np.array(order).T), shape)
 
 
-def _run_chunk(ctx: dict, items: list[tuple[int, np.ndarray]], on_progress: Callable[[int], None] | None = None,
+@dataclass(frozen=True)
+class SweepContext:
+    """What every task of one :func:`sweep` shares, handed to each chunk of work (and to executors).
+
+    Attributes
+    ----------
+    model : Model
+    device : TorqueDevice or None
+        The assist device (None: ideal at every joint).
+    specs : list of _TargetSpec
+        The swept target muscles, in order.
+    Q, TAU : ndarray, shape (T, M)
+        The tasks' postures [rad] and task torques [N·m].
+    values : ndarray, shape (P, n_targets)
+        Every point's target values (ratio, N or activation, by each spec's kind).
+    nontarget : str or ndarray
+        The checked non-target objective; ``nontarget_label`` its one-line name.
+    exact, max_nodes, fast, warm
+        :func:`sweep`'s options of the same names.
+    actuators : tuple of str
+        The device's actuator names.
+    """
+
+    model: Model
+    device: Any
+    specs: list[_TargetSpec]
+    Q: np.ndarray
+    TAU: np.ndarray
+    values: np.ndarray
+    nontarget: str | np.ndarray
+    nontarget_label: str
+    exact: bool
+    max_nodes: int
+    fast: bool
+    warm: bool
+    actuators: tuple[str, ...]
+
+
+def _run_chunk(ctx: SweepContext, items: list[tuple[int, np.ndarray]], on_progress: Callable[[int], None] | None = None,
                ) -> list[tuple[int, np.ndarray, _Result, dict]]:
     """Decide the points of some tasks: ``items`` = [(task, target-point indices in visiting order)]."""
-    model: Model = ctx["model"]
-    Q, TAU, values = ctx["Q"], ctx["TAU"], ctx["values"]
+    model: Model = ctx.model
+    Q, TAU, values = ctx.Q, ctx.TAU, ctx.values
     tasks = sorted({t for t, _ in items})
     nominal: dict[int, Estimate | Exception] = {}
     try:
@@ -691,14 +677,14 @@ def _run_chunk(ctx: dict, items: list[tuple[int, np.ndarray]], on_progress: Call
     return out
 
 
-def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarray,
+def _solve_task(ctx: SweepContext, t: int, nominal: Estimate | Exception, vals: np.ndarray,
                 on_progress: Callable[[int], None] | None, hint: dict) -> tuple[_Result, dict]:
-    model: Model = ctx["model"]
-    specs: list[_TargetSpec] = ctx["specs"]
-    q, tau = ctx["Q"][t], ctx["TAU"][t]
-    device = ctx["device"]
+    model: Model = ctx.model
+    specs: list[_TargetSpec] = ctx.specs
+    q, tau = ctx.Q[t], ctx.TAU[t]
+    device = ctx.device
     n = len(vals)
-    K = len(ctx["actuators"])
+    K = len(ctx.actuators)
     res = _Result(n, model.n_muscles, model.n_coordinates, K)
     stats = {"regions": 0, "trees": 0, "plans": 0, "qps": 0, "proof_nodes": 0, "seconds": 0.0}
     t0 = time.perf_counter()
@@ -722,7 +708,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
 
     if isinstance(nominal, Exception):
         return undefined(f"the muscles cannot make the task torque: {nominal}")
-    task = _Task(model, q, tau, nominal, specs, device, ctx["nontarget"], ctx["exact"], ctx["max_nodes"])
+    task = _Task(model, q, tau, nominal, specs, device, ctx.nontarget, ctx.exact, ctx.max_nodes)
     fmax, f0 = task.fmax, np.asarray(nominal.forces)
     desired = np.empty_like(vals)
     for k, s in enumerate(specs):
@@ -766,7 +752,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
                 res.reason[i] = _short_reason(rs)
                 pending[i] = False
                 done(one(i))
-    fast = ctx["fast"] and not ctx["exact"]
+    fast = ctx.fast and not ctx.exact
     regions: list[_Region] = []
     trees: list[_Tree] = []
     sig_id: dict[Any, int] = {}  # one integer per distinct target signature (no hash collisions)
@@ -783,10 +769,10 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
     tree_misses = 0
     # The torque search's split tree, from point to point (with warm starts only: it changes
     # the work of a proof, and so which plan a feasible point's search meets first).
-    carry: dict[str, Any] | None = {} if ctx["warm"] else None
+    carry: dict[str, Any] | None = {} if ctx.warm else None
 
     def accept_region(R: _Region, seed: int | None = None) -> None:
-        if R.warm and not ctx["warm"]:
+        if R.warm and not ctx.warm:
             return  # not provably what a single pmfc.plan call returns
         mask = pending.copy()
         if seed is not None:  # the seed itself gets the closed form too (exact where DAQP is good to ~1e-7)
@@ -836,7 +822,7 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
         pending[hit] = False
         done(np.isin(np.arange(n), hit))
 
-    def record_plan(i: int, p: _pl.Plan) -> None:
+    def record_plan(i: int, p: Plan) -> None:
         res.forces[i] = p.forces
         res.tau_assist[i] = p.tau_assist
         res.device_forces[i] = p.device_forces
@@ -858,8 +844,8 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
             continue
         al = alpha[i]
         targets = {s.muscle: s.spec(vals[i, k]) for k, s in enumerate(specs)}
-        warm = last_pattern if ctx["warm"] else None
-        if fast and (warm is not None or not ctx["warm"]) and last_feasible is not False:
+        warm = last_pattern if ctx.warm else None
+        if fast and (warm is not None or not ctx.warm) and last_feasible is not False:
             # The planner's first guess, alone: one QP in the neighbour's pattern (the nominal one
             # with warm=False, where every answer must be a single pmfc.plan call's).
             pat = task.full_pattern(warm if warm is not None else task.nominal_pattern, al)
@@ -889,8 +875,8 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
                 accept_tree(tree)
                 continue
         try:
-            p = _pl._plan_one(model, q, tau, targets, device, ctx["nontarget"], False, ctx["exact"], budget,
-                              warm, None, nominal=nominal, verify=False, setup=task.setup, carry=carry)
+            p = plan_one(model, q, tau, targets, PlanOptions(device, ctx.nontarget, False, ctx.exact, budget),
+                         warm=warm, nominal=nominal, verify=False, setup=task.setup, carry=carry)
         except RuntimeError as e:
             if isinstance(e, CertificationError):
                 raise
@@ -954,7 +940,8 @@ def _solve_task(ctx: dict, t: int, nominal: Estimate | Exception, vals: np.ndarr
     return res, stats
 
 
-def _certify(task: _Task, res: _Result, alpha: np.ndarray, desired: np.ndarray, ctx: dict, vals: np.ndarray) -> None:
+def _certify(task: _Task, res: _Result, alpha: np.ndarray, desired: np.ndarray, ctx: SweepContext,
+             vals: np.ndarray) -> None:
     """The re-solve check of every feasible point (as ``Plan.verify``), batched; failures are re-planned."""
     ok = np.flatnonzero(res.status == "feasible")
     if ok.size == 0:
@@ -964,16 +951,17 @@ def _certify(task: _Task, res: _Result, alpha: np.ndarray, desired: np.ndarray, 
         sel = ok[lo:lo + 20000]
         tau_h = task.tau[None, :] - res.tau_assist[sel]
         est = estimate(model, task.q, tau_h)
-        ferr, terr, balance, dev, cap = _pl._verification_errors(
+        ferr, terr, balance, dev, cap = verification_errors(
             model, np.asarray(est.forces).reshape(len(sel), -1), np.asarray(est.moment_arms), res.forces[sel],
             task.idx, desired[sel], np.broadcast_to(task.tau, tau_h.shape), tau_h, res.tau_assist[sel],
             res.device_forces[sel], task.ts)
-        good = _pl._verification_ok(ferr, terr, balance, dev, cap)
+        good = verification_ok(ferr, terr, balance, dev, cap)
         res.verr[sel] = ferr
         for i in sel[~good]:  # re-planned by pmfc.plan itself, which raises if its plan fails too
             targets = {s.muscle: s.spec(vals[i, k]) for k, s in enumerate(task.specs)}
-            p = _pl._plan_one(model, task.q, task.tau, targets, task.device, ctx["nontarget"], False, ctx["exact"],
-                              task.max_nodes, None, None, nominal=task.nominal, setup=task.setup)
+            p = plan_one(model, task.q, task.tau, targets,
+                         PlanOptions(task.device, ctx.nontarget, False, ctx.exact, task.max_nodes),
+                         nominal=task.nominal, setup=task.setup)
             if not p.feasible:
                 raise CertificationError(f"sweep point {i}: the sweep's plan failed its re-solve check and "
                                          "pmfc.plan calls the point infeasible")
@@ -1102,7 +1090,7 @@ def sweep(
 
     if grid not in ("product", "list"):
         raise ValueError(f"grid must be 'product' or 'list', got {grid!r}")
-    objective = _pl._check_nontarget(model, nontarget)
+    objective = check_nontarget(model, nontarget)
     if loads is not None and tau is not None:
         raise ValueError("give loads= (hand loads [N], through the model's dynamics) or tau= (task torques [N·m]), "
                          "not both")
@@ -1182,11 +1170,10 @@ def sweep(
 
     ts0 = (device if device is not None else IdealDevice()).torque_set(model, Qt[0])
     actuators = ts0.actuators
-    ctx = {"model": model, "device": device, "specs": specs, "Q": Qt, "TAU": TAUt, "values": values,
-           "nontarget": objective, "nontarget_label": _pl._nontarget_label(objective, model.muscles),
-           "exact": bool(exact), "max_nodes": int(max_nodes), "fast": bool(fast),
-           "warm": bool(warm),
-           "actuators": actuators}
+    ctx = SweepContext(model=model, device=device, specs=specs, Q=Qt, TAU=TAUt, values=values,
+                       nontarget=objective, nontarget_label=nontarget_label(objective, model.muscles),
+                       exact=bool(exact), max_nodes=int(max_nodes), fast=bool(fast), warm=bool(warm),
+                       actuators=actuators)
     # Chunks: whole tasks where there are several, else blocks of the one task's points.
     n_chunks = chunks if chunks is not None else (1 if executor is None else 4 * (os.cpu_count() or 1))
     if n_chunks < 1:
@@ -1236,7 +1223,8 @@ def _progress_bar(total: int, progress: bool | None) -> Any:
     return tqdm(total=total, desc="pmfc.sweep", unit="pt", delay=0.0 if progress else 2.0, leave=False)
 
 
-def _assemble(xr: Any, model: Model, ctx: dict, specs: list[_TargetSpec], p_axes: list[_Axis], t_axis: _Axis | None,
+def _assemble(xr: Any, model: Model, ctx: SweepContext, specs: list[_TargetSpec], p_axes: list[_Axis],
+              t_axis: _Axis | None,
               tgt_arrays: list[_TargetSpec], dims: list[str], out_shape: tuple[int, ...],
               results: list, point_task: np.ndarray | None, Qt: np.ndarray, TAUt: np.ndarray, values: np.ndarray,
               actuators: tuple[str, ...], loads: Any, tau: Any, elapsed: float, device: Any, list_mode: bool) -> Any:
@@ -1293,7 +1281,7 @@ def _assemble(xr: Any, model: Model, ctx: dict, specs: list[_TargetSpec], p_axes
         "forces": v(forces, ("muscle",), {"units": "N"}),
         "ratios": v(ratios, ("muscle",), {"units": "1", "long_name": "forces / nominal forces"}),
         "states": v(states, ("muscle",), {"long_name": "-1 zero, 0 free, 1 saturated"}),
-        "nontarget_change": v(nontarget, (), {"long_name": f"non-target objective ({ctx['nontarget_label']})"}),
+        "nontarget_change": v(nontarget, (), {"long_name": f"non-target objective ({ctx.nontarget_label})"}),
         "device_forces": v(devf, ("actuator",), {"units": "N·m" if device is None or
                                                  isinstance(device, IdealDevice) else "N"}),
         "verification_error": v(verr, (), {"units": "fmax", "long_name": "re-solve check: max |f - f_est| / fmax"}),
@@ -1327,8 +1315,8 @@ def _assemble(xr: Any, model: Model, ctx: dict, specs: list[_TargetSpec], p_axes
         else:
             coords[s.dim] = (("point",) if list_mode else (s.dim,), s.values, {"units": unit})
     attrs = {"model": model.name, "device": repr(device) if device is not None else "IdealDevice(joints=all)",
-             "nontarget": ctx["nontarget_label"], "exact": int(ctx["exact"]), "max_nodes": ctx["max_nodes"],
-             "fast": int(ctx["fast"]), "warm": int(ctx["warm"]),
+             "nontarget": ctx.nontarget_label, "exact": int(ctx.exact), "max_nodes": ctx.max_nodes,
+             "fast": int(ctx.fast), "warm": int(ctx.warm),
              "targets": ", ".join(f"{s.muscle} ({s.kind})" for s in specs),
              "seconds": elapsed, **{f"n_{k}": int(v_) for k, v_ in totals.items()},
              "pmfc_sweep": "pmfc.sweep result (issue 7); see the pmfc.sweeping module docstring"}

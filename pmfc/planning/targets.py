@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import PmfcError
+from ..errors import PmfcError
 
 __all__ = ["Force", "Activation", "Ratio", "TargetError", "resolve_targets"]
 
@@ -61,10 +61,28 @@ class Activation:
     value: float
 
 
+class ResolvedTargets(NamedTuple):
+    """Targets resolved against a model and its nominal forces (:func:`resolve_targets`).
+
+    Attributes
+    ----------
+    muscles : ndarray of int, shape (n_T,)
+        Target muscles (indices into the model's muscles), in the order given.
+    desired : ndarray, shape (n_T,)
+        Desired forces [N].
+    labels : list of str
+        How each target was stated (``"x0.5"``, ``"120 N"``, ``"a=0.2"``).
+    """
+
+    muscles: np.ndarray
+    desired: np.ndarray
+    labels: list[str]
+
+
 def resolve_targets(
     targets: Mapping[str, Any], muscles: tuple[str, ...], nominal: np.ndarray, fmax: np.ndarray,
     *, zero_tol: float = 1e-6,
-) -> tuple[np.ndarray, np.ndarray, list[str]]:
+) -> ResolvedTargets:
     """Target muscles and their desired forces.
 
     Parameters
@@ -84,6 +102,9 @@ def resolve_targets(
 
     Returns
     -------
+    ResolvedTargets
+        A named tuple ``(index, desired, labels)``:
+
     index : ndarray of int, shape (n_T,)
         Target muscles, in the order given.
     desired : ndarray, shape (n_T,)
@@ -99,7 +120,7 @@ def resolve_targets(
         For a negative or non-finite target, or a ratio on a muscle whose nominal force
         is zero (use :class:`Force` or :class:`Activation` there).
     """
-    from .errors import UnknownMuscleError
+    from ..errors import UnknownMuscleError
 
     if not isinstance(targets, Mapping) or not targets:
         raise TargetError("targets must be a non-empty mapping of muscle name -> ratio, Force or Activation")
@@ -141,4 +162,4 @@ def resolve_targets(
         index.append(j)
         desired.append(d)
         labels.append(label)
-    return np.array(index, dtype=int), np.array(desired, dtype=float), labels
+    return ResolvedTargets(np.array(index, dtype=int), np.array(desired, dtype=float), labels)

@@ -1,0 +1,579 @@
+"""The plan front end: :func:`plan` over frames, one frame's search, and the plan packaged."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
+
+from .._common import FREE, SATURATED, ZERO
+from ..device import Device, TorqueDevice, TorqueSet, bounded_lsq
+from ..errors import CertificationError
+from ..estimation import Estimate, estimate, estimate_at
+from ..model import Model, as_frames
+from ..solvers.layout import solve_daqp
+from .engine import (
+    OPEN,
+    STATE_TOL,
+    Node,
+    NodeFailure,
+    Problem,
+    branch_and_bound,
+    into_ball,
+    local_improve,
+    node_qp,
+    pattern_kkt,
+    solve_node,
+    target_state,
+    torque_search,
+)
+from .inputs import check_hand_force, check_nontarget, per_frame_targets
+from .results import Plan, TargetResult, record_verification, verify_batch
+from .targets import ResolvedTargets, resolve_targets
+from .task import TaskSetup, diagnose
+
+__all__ = ["plan", "plan_one", "package_plan", "PlanOptions", "Outcome", "RELAXED_STEPS", "SOFT_STEPS"]
+
+
+#: Steps of the pattern iteration that guesses a plan's pattern after the nominal one.
+RELAXED_STEPS = 3
+
+
+#: Steps of the same iteration on the soft-target problem, the next guess.
+SOFT_STEPS = 8
+
+
+def plan(
+    model: Model,
+    q: Any,
+    tau_task: Any,
+    targets: Mapping[str, Any] | Sequence[Mapping[str, Any]],
+    *,
+    device: TorqueDevice | None = None,
+    hand_force: Any = None,
+    nontarget: str | Mapping[str, float] = "min_change",
+    relax: bool | float = False,
+    exact: bool = False,
+    max_nodes: int = 200_000,
+) -> Plan | list[Plan]:
+    r"""Plan the assist torque that makes chosen muscles carry chosen forces.
+
+    Parameters
+    ----------
+    model : Model
+        The wearer's musculoskeletal model.
+    q : array_like, shape (M,) or (T, M)
+        Posture(s) [rad].
+    tau_task : array_like, shape (M,) or (T, M)
+        Joint torques the task needs [N·m] (e.g. ``model.joint_torques(q, hand_force=...)``);
+        ``tau_human + tau_assist = tau_task``.
+    targets : mapping, or sequence of mappings (one per frame)
+        Muscle name -> ratio to the nominal force (a number, ``{"BRA": 0.5}``),
+        :class:`pmfc.Force` [N] or :class:`pmfc.Activation`. A sequence gives each
+        frame of a batch its own targets (a ramp over a motion, or independent tasks
+        planned in one call); with one posture and one task torque it makes a batch of
+        ``len(targets)`` frames of that task.
+    device : IdealDevice, LinearDevice, Device, AttachedOrthosis or None
+        The assist device (anything with ``torque_set(model, q)``, the
+        :class:`~pmfc.device.TorqueDevice` protocol); ``None`` is an ideal device acting
+        on every joint. With a
+        pneumatic :class:`~pmfc.Device` the force bounds are those its actuators can
+        pull at this posture (pressure range and rating), and the plan carries their
+        pressure commands.
+    hand_force : float, (array_like, array_like) or HandForceBounds, optional
+        Bounds of a force the wearer exerts on a handle [N], world frame, chosen by the
+        plan (the "motor task" of Ueda et al. 2010): a number ``r`` is the box
+        ``|F_i| <= r``, a pair gives ``(lower, upper)`` 3-vectors, and
+        ``pmfc.HandForceBounds(norm=r)`` the ball ``|F| <= r`` (optionally with a box;
+        the search's node problems are then second-order cone programmes, solved and
+        certified by Clarabel). It enters the task as
+        ``tau_task + J_hand(q)^T F``; the model needs a skeleton with a hand point.
+        ``None`` (default): no such force.
+    nontarget : {"min_change", "relative", "min_assist"} or mapping
+        What to minimise among the plans that hit the targets:
+        ``"min_change"``: ``sum_k ((f_k - f0_k) / fmax_k)^2`` over the non-targets;
+        ``"relative"``: ``sum_k ((f_k - f0_k) / max(f0_k, 0.01 fmax_k))^2``;
+        ``"min_assist"``: ``sum_i tau_assist,i^2`` [N²·m²];
+        a mapping ``{muscle: w}``: ``sum_k w_k ((f_k - f0_k) / fmax_k)^2`` over the
+        non-targets, with dimensionless weights ``w_k >= 0`` (1 for muscles not named;
+        0 leaves a muscle free to change).
+    relax : bool or float
+        If the targets cannot be met, return the nearest plan instead (Gallagher, Ding
+        & Ueda 2013): minimise ``w * sum_j ((f_j - f_d,j) / max(f_d,j, 0.01 fmax_j))^2``
+        over the targets plus the non-target objective, under the same constraints;
+        ``w`` is 1000 for ``True`` or the number given.
+    exact : bool
+        Search all patterns for the global optimum of the non-target objective
+        (exponential in the worst case; meant for small models and checks). The
+        verdict is exact either way.
+    max_nodes : int
+        Node limit of the pattern search. The torque-space search for bounded devices
+        comes first, with at most ``min(max_nodes, 5000)`` boxes where the pattern search
+        could enumerate every pattern (``3**n_open <= max_nodes``, ``n_open`` the
+        non-target muscles) and ``max_nodes`` boxes elsewhere. Reaching the limit raises
+        ``RuntimeError`` rather than returning an unproven verdict.
+
+    Returns
+    -------
+    Plan or list of Plan
+        One plan, or one per frame for a batch (each with the same guarantees).
+
+    Raises
+    ------
+    UnknownMuscleError
+        For a target muscle the model does not have.
+    pmfc.targets.TargetError
+        For a malformed target, or a ratio on a muscle whose nominal force is zero.
+    InfeasibleTorqueError
+        If the muscles alone cannot produce ``tau_task`` (no nominal state exists).
+    CertificationError
+        If a plan fails its re-solve check or a node problem cannot be solved (never a
+        silent answer).
+    RuntimeError
+        If the search reaches ``max_nodes`` without a verdict.
+
+    Examples
+    --------
+    >>> import numpy as np, pmfc
+    >>> model = pmfc.load_model("arm26")
+    >>> q = np.radians([0.0, 90.0])
+    >>> tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    >>> p = pmfc.plan(model, q, tau, {"BIClong": 0.5})
+    >>> p.status, p.verify().ok
+    ('feasible', True)
+    >>> round(p.targets[0].achieved / p.targets[0].nominal, 6)
+    0.5
+    >>> pmfc.plan(model, q, tau, {"BIClong": 0.5}, device=pmfc.load_device("orthosis4")).status
+    'infeasible'
+    """
+    options = PlanOptions(device, check_nontarget(model, nontarget), relax, exact, max_nodes,
+                          check_hand_force(hand_force))
+    Q, q_batch = model.check_posture(q)
+    Tau, tau_batch = as_frames(tau_task, model.n_coordinates, "tau_task", model.coordinates)
+    per_frame = per_frame_targets(targets)
+    if q_batch or tau_batch or per_frame is not None:
+        T = max(len(Q), len(Tau))
+        if len(Q) not in (1, T) or len(Tau) not in (1, T):
+            raise ValueError(f"q has {len(Q)} frames but tau_task has {len(Tau)}")
+        if per_frame is not None and T == 1:  # one task, a batch of target sets
+            T = len(per_frame)
+        if per_frame is not None and len(per_frame) != T:
+            raise ValueError(f"targets has {len(per_frame)} mappings (one per frame) but q and tau_task have "
+                             f"{T} frames")
+        frame_targets = per_frame if per_frame is not None else [cast(Mapping[str, Any], targets)] * T
+        Q = np.broadcast_to(Q, (T, Q.shape[1]))
+        Tau = np.broadcast_to(Tau, (T, Tau.shape[1]))
+        # The nominal states and the re-solve checks of all frames are one batched estimate
+        # each; the search runs frame by frame, warm-started from the previous frame's pattern.
+        nominal = estimate(model, Q, Tau)
+        out, warm = [], None
+        carry: dict[str, Any] = {}
+        for t in range(T):
+            # A frame warm-starts from the previous one's pattern, and its torque search (a
+            # proof) replays the last one's splits, where both name the same target muscles
+            # (a trajectory, a ramp); independent tasks start cold.
+            if t and set(frame_targets[t]) != set(frame_targets[t - 1]):
+                warm, carry = None, {}
+            try:
+                p = plan_one(model, Q[t], Tau[t], frame_targets[t], options, warm=warm, nominal=nominal.frame(t),
+                             verify=False, carry=carry)
+            except Exception as e:
+                e.add_note(f"while planning frame {t} of {T}")
+                raise
+            warm = p.states
+            out.append(p)
+        verify_batch(model, out)
+        return out
+    assert isinstance(targets, Mapping)  # a sequence made a batch above
+    return plan_one(model, Q[0], Tau[0], targets, options)
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """The checked options of a plan search: :func:`plan`'s keywords of the same names.
+
+    ``nontarget`` is :func:`~pmfc.planning.inputs.check_nontarget`'s answer and ``hand``
+    :func:`~pmfc.planning.inputs.check_hand_force`'s (``(lower, upper, norm)`` [N]).
+    """
+
+    device: TorqueDevice | None = None
+    nontarget: str | np.ndarray = "min_change"
+    relax: bool | float = False
+    exact: bool = False
+    max_nodes: int = 200_000
+    hand: tuple[np.ndarray, np.ndarray, float | None] | None = None
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one frame's search found, for :func:`package_plan`.
+
+    ``result`` is ``(nu, x, pattern)`` of the plan found (scaled multipliers, actuator and
+    hand forces [N], the muscles' states), or None where there is none at all.
+    """
+
+    status: str
+    reasons: list[str]
+    result: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    stats: dict
+
+
+def plan_one(
+    model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any], options: PlanOptions, *,
+    warm: np.ndarray | None = None, nominal: Estimate | None = None, verify: bool = True,
+    setup: TaskSetup | None = None, carry: dict[str, Any] | None = None,
+) -> Plan:
+    """One frame's plan; ``setup`` (built for the same task, device, objective and hand force) is reused.
+
+    ``warm`` is a pattern to try first (the previous frame's); ``carry`` is a batch's state
+    from frame to frame (the torque search's split tree, :func:`torque_search`).
+    """
+    device, nontarget, relax, exact = options.device, options.nontarget, options.relax, options.exact
+    max_nodes, hand = options.max_nodes, options.hand
+    if setup is not None:
+        nominal = setup.nominal
+    if nominal is None:
+        Q = q[None]  # checked by plan()
+        nominal = estimate_at(model, Q, False, model.paths.moment_arms(Q), tau)
+    fmax = model.fmax
+    wanted = resolve_targets(targets, model.muscles, nominal.forces, fmax)
+    idx, desired = wanted.muscles, wanted.desired
+    if setup is None:
+        setup = TaskSetup.build(model, q, tau, nominal, device, nontarget, hand)
+    dev, ts, n_device = setup.device, setup.ts, setup.n_device
+    N, H, a0, Qp = model.n_muscles, setup.H, setup.a0, setup.Qp
+    alpha = desired / fmax[idx]
+    reasons: list[str] = []
+    over = [model.muscles[j] for j, al in zip(idx, alpha, strict=True) if al > 1.0 + STATE_TOL]
+    if over:
+        reasons.append("target beyond fmax: " + ", ".join(
+            f"{m} wants {d:.4g} N > fmax {fmax[model.muscle_index(m)]:.4g} N"
+            for m, d in zip([model.muscles[j] for j in idx], desired, strict=True) if m in over))
+    w_a = setup.weights(idx, nontarget)
+    stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
+    problem = setup.problem
+
+    def soft_guess() -> np.ndarray | None:
+        """A pattern from a local descent on the soft-target problem (a heuristic).
+
+        Fully decided patterns are true plans, and the nominal pattern is feasible for the
+        soft problem whenever the device can make zero torque; moving across boundaries
+        while the weighted target error drops often ends in the targets' pattern.
+        """
+        start = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
+        soft = soft_problem()
+        try:
+            node = solve_node(soft, start, stats)
+            if node is None:
+                return None
+            _, pattern = local_improve(soft, start, node, stats, max_moves=4 * N, together=True)
+        except NodeFailure:
+            return None
+        return pattern
+
+    def search(pb: Problem, soft_guesses: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(nu, p, pattern) of the best plan found, or None if there is none (a proof).
+
+        ``soft_guesses``: the soft-target problem's guesses follow the pattern iteration
+        (for targets held exactly; the soft problem's own search has none).
+        """
+        root = np.full(N, OPEN, dtype=np.int8)
+        for j, al in pb.fixed.items():
+            root[j] = target_state(al)
+        # First guesses: the warm start (previous frame's) pattern, then the nominal one,
+        # targets fixed.
+        firsts = [np.asarray(nominal.active_set).astype(np.int8)]
+        if warm is not None:
+            firsts.insert(0, np.asarray(warm).astype(np.int8))
+        for g in firsts:
+            g[list(pb.fixed)] = root[list(pb.fixed)]
+        if len(firsts) == 2 and np.array_equal(firsts[0], firsts[1]):
+            firsts.pop()  # the warm start is the nominal pattern: one node, confirmed
+            names_first: tuple[str, ...] = ("warm start",)
+        else:
+            names_first = ("warm start",) * (len(firsts) - 1) + ("nominal",)
+        guess = firsts[-1]  # the pattern iteration's start
+
+        def iterate(on: Problem, steps: int, key: str) -> tuple[np.ndarray, Node] | None:
+            """A solvable pattern by pattern iteration on ``on`` from the nominal pattern (a heuristic).
+
+            The pattern's QP (of ``on``) without its pattern's inequalities gives
+            multipliers whose own pattern is the next guess; each guess, targets at their
+            states, is tried on ``pb``, for at most ``steps`` steps. ``on`` is ``pb`` itself
+            or the soft-target problem, whose QPs are feasible where ``pb``'s are not.
+            """
+            g = guess.copy()
+            if on is not pb:  # the soft problem has no fixed targets: its own start
+                g[list(pb.fixed)] = np.asarray(nominal.active_set)[list(pb.fixed)]
+            D = on.sizes[0]
+            for _ in range(steps):
+                sol = solve_daqp(node_qp(on, g, inequalities=False)[0])
+                stats[key] = stats.get(key, 0) + 1
+                if sol is None or not sol.found or sol.x is None:
+                    return None
+                h = on.H @ np.asarray(sol.x)[:D] + on.h_off
+                nxt = np.where(h <= 0.0, ZERO, np.where(h >= 1.0, SATURATED, FREE)).astype(np.int8)
+                if on is pb:
+                    nxt[list(pb.fixed)] = root[list(pb.fixed)]
+                if np.array_equal(nxt, g):
+                    return None
+                g = nxt
+                trial = g.copy()
+                trial[list(pb.fixed)] = root[list(pb.fixed)]
+                if np.array_equal(trial, guess):  # the nominal guess, tried before
+                    continue
+                try:
+                    node = solve_node(pb, trial, stats, confirm=False)
+                except NodeFailure:
+                    node = None
+                if node is not None:
+                    return trial, node
+            return None
+
+        guesses: list[tuple[str, Any]] = [(n, g) for n, g in zip(names_first, firsts, strict=True)]
+        guesses.append(("pattern iteration", lambda: iterate(pb, RELAXED_STEPS, "relaxed_qps")))
+        if soft_guesses:
+            guesses.append(("soft pattern iteration", lambda: iterate(soft_problem(), SOFT_STEPS, "soft_qps")))
+            guesses.append(("soft targets", soft_guess))
+        found = None
+        if not exact:
+            for name, g in guesses:
+                node = None
+                if callable(g):
+                    g = g()
+                    if g is None:
+                        continue
+                    if isinstance(g, tuple):  # a pattern with its solved node
+                        g, node = g
+                    else:
+                        g = g.copy()
+                        g[list(pb.fixed)] = root[list(pb.fixed)]
+                # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
+                # where a degenerate pattern must stay the plan it was; with targets held
+                # exactly the nominal pattern is only a guess (the searches below decide).
+                # Without (the soft-target problem) it is the plan's usual pattern and the
+                # next resort the pattern search, hopeless with many muscles: a nominal QP
+                # DAQP gives up on (badly scaled: weights 1e7 on soft targets near zero)
+                # goes to HiGHS.
+                if node is None:
+                    try:
+                        node = solve_node(pb, g, stats, confirm=name != "nominal" or not pb.fixed)
+                    except NodeFailure:
+                        node = None
+                if node is not None:
+                    found = (node, g)
+                    stats["first_pattern"] = name
+                    break
+        proven = False
+        if found is None and not exact:
+            found, proven = torque_search(pb, stats, max_nodes, carry)
+            if found is not None:
+                stats["first_pattern"] = "torque search"
+        if found is None and not proven:
+            found = branch_and_bound(pb, root, exhaustive=exact, stats=stats, max_nodes=max_nodes)
+            if found is not None:
+                stats["first_pattern"] = "pattern search"
+            if stats["truncated"]:
+                searched = ("the torque-space search and then the pattern search"
+                            if "torque_boxes" in stats else "the pattern search")
+                raise RuntimeError(
+                    f"{searched} reached max_nodes={max_nodes} without a proof; raise max_nodes "
+                    "or use fewer open muscles (exact=False)")
+        if found is None:
+            return None
+        node, pattern = found
+        if not exact:
+            node, pattern = local_improve(pb, pattern, node, stats, max_moves=4 * N)
+        k = stats["pattern_qp_kkt"] = pattern_kkt(pb, pattern, node)
+        # Optimal within its pattern (the non-target objective's certificate, issue 3.4);
+        # the plan itself is certified by its re-solve check whatever this says.
+        stats["pattern_qp_optimal"] = bool(k["primal"] <= 1e-7 and k["dual"] <= 1e-6 and abs(k["gap"]) <= 1e-6)
+        return pb.nu_p + pb.Z @ node.y, node.p * pb.p_scale, pattern
+
+    fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
+    result = None
+    status = "infeasible"
+    empty = np.flatnonzero(ts.lower > ts.upper)
+    if empty.size:  # an actuator that cannot be within its ratings here: no plan at all
+        reasons.append("the device cannot be used at this posture: " + "; ".join(
+            ts.notes[k] if ts.notes else f"{ts.actuators[k]}: {ts.lower[k]:.4g} N > {ts.upper[k]:.4g} N"
+            for k in empty))
+        return package_plan(setup, wanted, Outcome(status, reasons, None, stats))
+    # The soft-target problem: the nearest plan, and a source of first guesses.
+    wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
+    w_r, ref_r = w_a.copy(), a0.copy()
+    w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
+    ref_r[idx] = np.minimum(alpha, 1.0)
+
+    @functools.cache
+    def soft_problem() -> Problem:
+        pb = problem({}, w_r, ref_r)
+        assert pb is not None  # no fixed targets: nothing can be inconsistent
+        return pb
+
+    if not over:
+        pb = problem(fixed, w_a, a0)
+        result = search(pb, soft_guesses=True) if pb is not None else None
+        if result is not None:
+            status = "feasible"
+    if result is None:
+        reasons.extend(diagnose(model, H, ts, fixed))
+        if hand is not None:
+            reasons.append("the wearer's hand force is bounded: " + (
+                f"|F| <= {hand[2]:.4g} N" if hand[2] is not None else
+                f"{np.round(hand[0], 3).tolist()} <= F <= {np.round(hand[1], 3).tolist()} N"))
+        # The nearest plan: targets become soft (weighted relative errors).
+        result = search(soft_problem())
+        if result is None:
+            reasons.append("the device cannot even keep the task without changing any muscle: "
+                           "no plan satisfies its limits")
+        elif relax:
+            status = "relaxed"
+    out = package_plan(setup, wanted, Outcome(status, reasons, result, stats), verify=False,
+                       hand_norm=None if hand is None else hand[2])
+    if result is not None and isinstance(dev, Device):
+        # The actuator forces of the assist: the device's own certified least-effort split
+        # (the search's split is any one that balances), and their pressure commands --
+        # none for an infeasible verdict, whose numbers describe the nearest plan only.
+        dq = dev.device_posture(model, q)
+        rows = [model.coordinate_index(c) for c in dev.kinematic_coordinates]
+        forces = dev.distribute(dq, out.tau_assist[rows])
+        object.__setattr__(out, "device_forces", forces)
+        if status != "infeasible":
+            object.__setattr__(out, "pressures", dev.pressures(dq, forces))
+    if result is not None and ts.E.shape[1]:
+        x = out.device_forces if out.hand_force is None else np.concatenate([out.device_forces, out.hand_force])
+        extra = [r for r in _limit_reasons(ts, x, status, None if hand is None else hand[2], n_device)
+                 if not any(r in shown for shown in out.reasons)]  # a note the diagnosis already lists
+        object.__setattr__(out, "reasons", out.reasons + tuple(extra))
+    if result is not None and verify:
+        record_verification(out, out.verify())
+    if result is not None:  # the non-target objective at the plan
+        a, pf = out.forces / fmax, out.device_forces
+        value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp[:n_device, :n_device] @ pf)
+        out.certificate["objective"] = value
+        object.__setattr__(out, "nontarget_change", value)
+    return out
+
+
+def package_plan(setup: TaskSetup, wanted: ResolvedTargets, outcome: Outcome, *, verify: bool = True,
+                 hand_norm: float | None = None) -> Plan:
+    """Build the Plan of one frame's ``outcome``; ``setup.ts`` may carry the hand force's 3 columns ``-J^T``.
+
+    Without a plan (``outcome.result`` None) it reports the nominal state. The actuator
+    (and hand) forces are polished to balance exactly; ``verify`` runs the re-solve check
+    at once (a batch checks all its frames together instead: :func:`verify_batch`).
+    """
+    model, q, tau, nominal, ts = setup.model, setup.q, setup.tau, setup.nominal, setup.ts
+    B, H, n_device, J = setup.B, setup.H, setup.n_device, setup.J
+    idx, desired, labels = wanted
+    status, reasons, result, stats = outcome.status, outcome.reasons, outcome.result, outcome.stats
+    M, K = model.n_coordinates, ts.E.shape[1]
+    fmax = model.fmax
+    hand = None if J is None else np.zeros(3)
+    if result is None:  # no plan at all: report the nominal state
+        a = np.asarray(nominal.activations)
+        nu = np.asarray(nominal.eta) * 2.0 / model.specific_tension**2
+        p = np.zeros(n_device)
+        pattern = np.asarray(nominal.active_set).astype(np.int8)
+        tau_assist = np.zeros(M)
+    else:
+        nu, x, pattern = result
+        a = np.clip(H @ nu, 0.0, 1.0)  # the wearer's exact response to nu
+        # Actuator (and hand) forces that balance exactly: the node's own where they do (to
+        # 1e-12), else bounded least squares (the QP met its constraints to tolerance only).
+        if K:
+            x_node = x
+            r = tau - B @ a
+            r_tol = 1e-12 * (1.0 + float(np.abs(r).max(initial=0.0)))
+
+            def balances(xx: np.ndarray) -> bool:
+                return bool(xx.shape == ts.lower.shape and np.abs(ts.E @ xx - r).max(initial=0.0) <= r_tol
+                            and (xx >= ts.lower).all() and (xx <= ts.upper).all())
+
+            if not balances(x_node):
+                # The node's forces polished: its bounds kept, the least change of the others
+                # that balances; bounded least squares where that leaves the box.
+                x = x_node
+                if x.shape == ts.lower.shape:
+                    near = 1e-9 * np.maximum(1.0, np.abs(x))
+                    x = np.where(x <= ts.lower + near, ts.lower, np.where(x >= ts.upper - near, ts.upper, x))
+                    inside = (x > ts.lower) & (x < ts.upper)
+                    if inside.any() and not balances(x):
+                        x[inside] += np.linalg.lstsq(ts.E[:, inside], r - ts.E @ x, rcond=None)[0]
+                if not balances(x):
+                    x = bounded_lsq(ts.E, r, ts.lower, ts.upper)
+            if hand_norm is not None and np.linalg.norm(x[n_device:]) > hand_norm:
+                # The box solution left the ball: keep the node's hand force, balance with the device.
+                F = x_node[n_device:]
+                for _ in range(3):  # onto box and ball together (the box may exclude 0)
+                    F = into_ball(np.clip(F, ts.lower[n_device:], ts.upper[n_device:]), hand_norm)
+                x = np.concatenate([bounded_lsq(ts.E[:, :n_device], tau - B @ a - ts.E[:, n_device:] @ F,
+                                                 ts.lower[:n_device], ts.upper[:n_device]), F])
+        p = x[:n_device]
+        tau_assist = ts.E[:, :n_device] @ p if n_device else np.zeros(M)
+        if J is not None:
+            hand = x[n_device:]
+            cap = np.abs(B).sum(axis=1).max() + 1.0
+            if np.max(np.abs(B @ a + ts.E @ x - tau)) > 1e-8 * cap:
+                raise CertificationError("the plan's torques do not balance with its hand force")
+    tau_given = tau
+    tau = B @ a + tau_assist if J is not None else tau  # the task with the wearer's hand force
+    forces = a * fmax
+    tau_human = tau - tau_assist
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratios = np.where(nominal.forces > 1e-9 * fmax, forces / np.asarray(nominal.forces), np.nan)
+    tres = tuple(
+        TargetResult(model.muscles[j], lab, float(nominal.forces[j]), float(d), float(forces[j]))
+        for j, d, lab in zip(idx, desired, labels, strict=True)
+    )
+    if status != "feasible" and result is not None:
+        for t in tres:
+            if abs(t.relative_error) > 1e-6:
+                reasons.append(f"{t.muscle}: wanted {t.wanted:.4g} N ({t.label}), the nearest plan gives "
+                               f"{t.achieved:.4g} N ({100 * t.relative_error:+.2f} %)")
+    certificate = dict(stats)
+    states = np.where(a <= 0.0, ZERO, np.where(a >= 1.0, SATURATED, FREE)).astype(np.int8)
+    out = Plan(
+        feasible=status == "feasible", status=status, reasons=tuple(reasons), muscles=model.muscles,
+        coordinates=model.coordinates, q=q.copy(), tau_task=tau.copy(), tau_human=tau_human,
+        tau_assist=tau_assist, eta=model.specific_tension**2 * nu / 2.0, forces=forces, nominal=nominal,
+        ratios=ratios, targets=tres, nontarget_change=float("nan"), device_forces=p,
+        actuators=ts.actuators[:n_device], hand_force=hand,
+        states=states if result is not None else pattern, certificate=certificate, model=model,
+        torque_set=TorqueSet(ts.E[:, :n_device], ts.lower[:n_device], ts.upper[:n_device], ts.actuators[:n_device]),
+        tau_given=tau_given.copy(),
+        hand_bounds=None if J is None else (ts.lower[n_device:], ts.upper[n_device:], hand_norm),
+    )
+    if result is not None:  # a batch verifies all its frames at once (``verify_batch``)
+        certificate["verification"] = None
+        if verify:
+            record_verification(out, out.verify())
+    return out
+
+
+def _limit_reasons(ts: TorqueSet, x: np.ndarray, status: str, hand_norm: float | None, n_device: int) -> list[str]:
+    """Which actuator (and hand force) limits the plan's forces ``x`` sit at, with what sets them.
+
+    A feasible plan's actuators resting at a zero lower bound (vented, idle) are not
+    worth a line; every other bound is, and for a nearest plan also the zero ones (an
+    actuator that cannot push).
+    """
+    at, idx = [], []
+    for k in range(len(x)):
+        lo, hi = ts.lower[k], ts.upper[k]
+        if abs(x[k] - lo) < 1e-9 * max(1.0, abs(lo)) and not (status == "feasible" and lo == 0.0):
+            at.append(f"{ts.actuators[k]} at lower bound")
+            idx.append(k)
+        elif abs(x[k] - hi) < 1e-9 * max(1.0, abs(hi)):
+            at.append(f"{ts.actuators[k]} at upper bound")
+            idx.append(k)
+    F = x[n_device:]
+    if hand_norm is not None and len(F) and np.linalg.norm(F) >= hand_norm * (1 - 1e-9):
+        at.append(f"hand force at its norm bound {hand_norm:.4g} N")
+    out = ["limits hit: " + ", ".join(at)] if at else []
+    out += [ts.notes[k] for k in idx if k < len(ts.notes)]
+    return out
