@@ -6,6 +6,12 @@ matches) and ``load_<kind>(name)`` (read once, then the same object on every cal
 
 In a wheel the repository's ``data/`` folder is installed as ``pmfc/_data``; in a
 source checkout (editable install) it is read from ``data/`` beside the package.
+
+The file readers do not look models up themselves: a device file that names its model
+is read with a model resolver. :func:`load_device` hands the reader :func:`load_model`,
+and importing this module makes :func:`load_model` the readers' default resolver
+(:func:`pmfc.io.devicefile.set_default_model_resolver`), so that
+``pmfc.io.devicefile.read_device(path)`` attaches a device to the bundled model it names.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import UnknownNameError
+from .io.devicefile import read_device, set_default_model_resolver
 from .model import Model
 
 if TYPE_CHECKING:
@@ -63,9 +70,7 @@ def _load(folder: str, name: str) -> Any:
     if folder == "models":
         return Model.from_file(model_path(name))
     if folder == "devices":
-        from .io.devicefile import read_device
-
-        return read_device(device_path(name))
+        return read_device(device_path(name), resolve_model=load_model)
     from .io.orthosisfile import read_orthosis
 
     return read_orthosis(orthosis_path(name))
@@ -113,6 +118,9 @@ def load_model(name: str) -> Model:
         The model. Models are immutable, so repeated calls return the same object.
     """
     return _load("models", name)
+
+
+set_default_model_resolver(load_model)  # what a device file's "model" names: a bundled model
 
 
 def model_info(name: str) -> dict:

@@ -43,11 +43,12 @@ from typing import Any
 
 import numpy as np
 
+from ._common import readonly
 from .control import PIDGains, SinusoidalExercise, TrackingMetrics
 from .coupling import AttachedOrthosis
 from .errors import InfeasibleTorqueError
 from .estimation import estimate
-from .model import Model, _readonly
+from .model import Model
 from .orthosis import Orthosis
 from .planning import Plan
 from .simulation import Exercise, SimulationResult, simulate
@@ -286,21 +287,64 @@ def check(
     NoDynamicsError
         If the model has no skeleton.
     """
+    plans = _plans_of(plan, tol, target_tol, trajectory)
+    system = _attach(orthosis, plans)
+    model = system.model
+    planned = _planned(plans, system, trajectory, float(duration), dt)
+    sim = simulate(
+        system, planned.exercise, duration=float(duration), muscle_forces=planned.sources[0],
+        external_torque=planned.sources[1], motor_feedforward=planned.sources[2], gains=gains, q0=planned.Q[0],
+        qd0=planned.V[0], dt=planned.dt, rtol=rtol, atol=atol, on_range="stop", interpolation="cubic",
+    )
+    t = np.asarray(sim.t)
+    rows = np.zeros(t.size, int) if planned.static else np.arange(t.size)  # the plan of each output time
+    Qp, Vp, Ap = planned.Q[rows], planned.V[rows], planned.A[rows]  # the planned motion at the output times
+    targets = _targets(plans, model, Qp, planned.tau[rows] - system.to_model(np.asarray(sim.interaction_torque)),
+                       rows)
+
+    plans_ok, reasons = _plan_reasons(plans, planned.times)
+    reasons += _motor_findings(system, sim)
+    if sim.stopped:
+        reasons.append(f"the motion left the range of motion: {sim.stopped}")
+    drift = np.abs(np.asarray(sim.q) - Qp).max(axis=0)
+    reasons += _drift_findings(sim, Qp, drift, model.coordinates, tol, "posture" if planned.static else "trajectory")
+    reasons += targets.findings(t, target_tol)
+
+    ro = readonly
+    return Check(
+        ok=not reasons, reasons=tuple(reasons), drift=ro(drift), metrics=sim.metrics(), tol=float(tol),
+        target_tol=float(target_tol), coordinates=model.coordinates, joints=system.coordinates,
+        muscles=model.muscles, t=ro(t), q=ro(sim.q), q_planned=ro(Qp), motor_torque=ro(sim.motor_torque),
+        motor_command=ro(sim.motor_command),
+        motor_planned=ro(system.motor_torque(Qp, Vp, Ap, planned.assist[rows])),
+        torque_limits=ro(np.asarray(system.orthosis.torque_limits, float)), forces_planned=ro(planned.forces[rows]),
+        forces_needed=ro(targets.needed), target_muscles=targets.muscles, target_error=ro(targets.error),
+        plans_ok=ro(plans_ok, bool), plans=plans, simulation=sim,
+    )
+
+
+def _plans_of(plan: Plan | Sequence[Plan], tol: float, target_tol: float, trajectory: Exercise | None,
+              ) -> tuple[Plan, ...]:
+    """The plans as a tuple, checked against the tolerances and the trajectory (one plan without, several with)."""
     plans = (plan,) if isinstance(plan, Plan) else tuple(plan)
     if not plans or not all(isinstance(p, Plan) for p in plans):
         raise ValueError("plan must be a Plan or a non-empty sequence of Plans (pmfc.plan(...))")
     for name, v in (("tol", tol), ("target_tol", target_tol)):
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive number, got {v}")
-    static = trajectory is None
-    if static and len(plans) != 1:
+    if trajectory is None and len(plans) != 1:
         raise ValueError(f"{len(plans)} plans need trajectory=... (the motion they were made along)")
-    if not static and len(plans) < 2:
+    if trajectory is not None and len(plans) < 2:
         raise ValueError("a trajectory needs a plan per frame (at least two); check one plan without trajectory")
-    model = plans[0]._model  # the plan's own model: a Plan keeps it for verify()
+    return plans
+
+
+def _attach(orthosis: Orthosis | AttachedOrthosis, plans: Sequence[Plan]) -> AttachedOrthosis:
+    """The orthosis worn by the plans' model (an Orthosis is attached to it), checked to fit the plans."""
     if isinstance(orthosis, AttachedOrthosis):
         system = orthosis
     elif isinstance(orthosis, Orthosis):
+        model = plans[0].model  # the plan's own model: a Plan keeps it for verify()
         if model is None:
             raise ValueError("this plan carries no model; pass orthosis=orthosis.attach(model)")
         system = orthosis.attach(model)
@@ -314,18 +358,54 @@ def check(
     if len(set(int(i) for i in system.index)) != model.n_coordinates:
         raise ValueError(f"the orthosis drives {list(system.coordinates)} but model {model.name!r} has "
                          f"{list(model.coordinates)}: check needs every coordinate driven")
-    idx = np.asarray(system.index)
+    return system
 
+
+@dataclass(frozen=True)
+class _Planned:
+    """What the plans ask, one row per plan (``P`` rows, model order unless said).
+
+    ``Q, V, A`` the planned motion [rad, rad/s, rad/s²] (zero velocity and acceleration
+    for a static posture); ``tau`` the task torque [N·m]; ``forces`` the muscle forces [N];
+    ``assist`` the assist torque [N·m]; ``load`` the task's load, ``tau - ID_arm(Q, V, A)``
+    [N·m]. ``exercise`` the motion for the controller (orthosis joints), ``dt`` the output
+    period [s], ``times`` the plans' times along a trajectory [s] (``None``: static).
+    """
+
+    static: bool
+    exercise: Exercise
+    dt: float
+    times: np.ndarray | None
+    Q: np.ndarray
+    V: np.ndarray
+    A: np.ndarray
+    tau: np.ndarray
+    forces: np.ndarray
+    assist: np.ndarray
+    load: np.ndarray
+    index: np.ndarray
+
+    @property
+    def sources(self) -> tuple[Any, Any, Any]:
+        """:func:`simulate`'s ``muscle_forces``, ``external_torque`` (``-load``) and ``motor_feedforward``."""
+        if self.static:
+            return self.forces[0], -self.load[0], self.assist[0, self.index]
+        return self.forces, -self.load, self.assist[:, self.index]
+
+
+def _planned(plans: Sequence[Plan], system: AttachedOrthosis, trajectory: Exercise | None, duration: float,
+             dt: float | None) -> _Planned:
+    """The plans' arrays and motion: at one posture, or along ``trajectory`` (checked to pass their postures)."""
+    idx = np.asarray(system.index)
     Q = np.array([p.q for p in plans])
-    Tau = np.array([p.tau_task for p in plans])
-    if static:
+    times = None
+    if trajectory is None:
         grid_dt = 0.01 if dt is None else float(dt)
         exercise: Exercise = SinusoidalExercise(center=Q[0, idx], amplitude=0.0, frequency=0.0)
         V = A = np.zeros_like(Q)
     else:
-        assert trajectory is not None
         exercise = trajectory
-        times = np.linspace(0.0, float(duration), len(plans))
+        times = np.linspace(0.0, duration, len(plans))
         grid_dt = float(times[1] - times[0])
         if dt is not None and abs(float(dt) - grid_dt) > 1e-12 * max(1.0, grid_dt):
             raise ValueError(f"along a trajectory the outputs are the plans' frames, {grid_dt:.6g} s apart; got "
@@ -340,25 +420,82 @@ def check(
                 f"duration={duration}"
             )
         V, A = system.to_model(Vo), system.to_model(Ao)
+    tau = np.array([p.tau_task for p in plans])
+    load = tau - np.atleast_2d(system.model.joint_torques(Q, V, A))
+    return _Planned(trajectory is None, exercise, grid_dt, times, Q, V, A, tau, np.array([p.forces for p in plans]),
+                    np.array([p.tau_assist for p in plans]), load, idx)
 
-    # The task's load as an external joint torque, the plan's forces and assist (per frame).
-    load = Tau - np.atleast_2d(model.joint_torques(Q, V, A))
-    F = np.array([p.forces for p in plans])
-    assist = np.array([p.tau_assist for p in plans])
-    sources: tuple[Any, Any, Any] = (F[0], -load[0], assist[0, idx]) if static else (F, -load, assist[:, idx])
-    sim = simulate(
-        system, exercise, duration=float(duration), muscle_forces=sources[0], external_torque=sources[1],
-        motor_feedforward=sources[2], gains=gains, q0=Q[0], qd0=V[0], dt=grid_dt, rtol=rtol, atol=atol,
-        on_range="stop", interpolation="cubic",
-    )
-    t = np.asarray(sim.t)
-    n = t.size
-    rows = np.zeros(n, int) if static else np.arange(n)  # the plan of each output time
-    Qp, Vp, Ap = Q[rows], V[rows], A[rows]  # the planned motion at the output times
 
-    # What the wearer would need with the assist delivered, and the targets in it.
-    delivered = system.to_model(np.asarray(sim.interaction_torque))
-    needed, no_muscles = _needed_forces(model, Qp, Tau[rows] - delivered)
+def _motor_findings(system: AttachedOrthosis, sim: SimulationResult) -> list[str]:
+    """One reason per motor whose command went beyond its torque limit (beyond the feedback's rounding)."""
+    limits = np.asarray(system.orthosis.torque_limits, float)
+    command = np.asarray(sim.motor_command)
+    t, n = np.asarray(sim.t), len(sim.t)
+    over = np.abs(command) > limits * (1 + _LIMIT_RTOL) + _LIMIT_RTOL
+    out = []
+    for j, (oj, c) in enumerate(zip(system.orthosis.coordinates, system.coordinates, strict=True)):
+        sat = np.flatnonzero(over[:, j])
+        if sat.size:
+            k, peak = int(sat[0]), int(sat[np.argmax(np.abs(command[sat, j]))])
+            out.append(
+                f"motor torque limit: {oj} ({c}) needs {abs(command[k, j]):.4g} N·m > {limits[j]:.4g} N·m at "
+                f"t = {t[k]:.4g} s (beyond it at {sat.size} of {n} output times, up to {abs(command[peak, j]):.4g} "
+                f"N·m at t = {t[peak]:.4g} s)"
+            )
+    return out
+
+
+def _drift_findings(sim: SimulationResult, Qp: np.ndarray, drift: np.ndarray, coordinates: Sequence[str],
+                    tol: float, what: str) -> list[str]:
+    """One reason per coordinate that drifted beyond ``tol`` [rad] from the planned ``what``."""
+    t, q = np.asarray(sim.t), np.asarray(sim.q)
+    out = []
+    for i in np.flatnonzero(drift > tol):
+        k = int(np.argmax(np.abs(q[:, i] - Qp[:, i])))
+        out.append(f"drift: {coordinates[int(i)]} off the planned {what} by {drift[i]:.3g} rad "
+                   f"({math.degrees(drift[i]):.3g}°) at t = {t[k]:.4g} s (tolerance {tol:g} rad)")
+    return out
+
+
+@dataclass(frozen=True)
+class _Targets:
+    """The forces the wearer would need with the assist delivered, and the plans' targets in them.
+
+    ``needed`` (T, N) [N], NaN rows at ``no_muscles`` (frames the muscles cannot make);
+    ``wanted`` (T, n) the targets' forces [N] and ``error`` (T, n) their relative errors,
+    columns ``muscles`` (labels ``labels``, model muscle indices ``cols``).
+    """
+
+    muscles: tuple[str, ...]
+    labels: tuple[str, ...]
+    cols: list[int]
+    needed: np.ndarray
+    no_muscles: np.ndarray
+    wanted: np.ndarray
+    error: np.ndarray
+
+    def findings(self, t: np.ndarray, target_tol: float) -> list[str]:
+        """Where the muscles could not make the torque, and each target missed by more than ``target_tol``."""
+        out = []
+        if self.no_muscles.size:
+            out.append("the muscles cannot make the torque the task leaves them with the assist delivered at "
+                       + _when(t, self.no_muscles))
+        for a, m in enumerate(self.muscles):
+            bad = np.flatnonzero(np.abs(self.error[:, a]) > target_tol)
+            if bad.size:
+                k = int(bad[np.argmax(np.abs(self.error[bad, a]))])
+                out.append(
+                    f"target {m} ({self.labels[a]}): with the assist delivered the wearer would need "
+                    f"{self.needed[k, self.cols[a]]:.4g} N, the target is {self.wanted[k, a]:.4g} N "
+                    f"({100 * self.error[k, a]:+.3g} %) at t = {t[k]:.4g} s "
+                    f"({bad.size} of {t.size} output times beyond {100 * target_tol:g} %)"
+                )
+        return out
+
+
+def _targets(plans: Sequence[Plan], model: Model, Qp: np.ndarray, tau_left: np.ndarray, rows: np.ndarray) -> _Targets:
+    """Crowninshield's forces for ``tau_left`` [N·m] at ``Qp`` and the targets' errors (``rows``: plan per time)."""
+    needed, no_muscles = _needed_forces(model, Qp, tau_left)
     target_muscles = tuple(tr.muscle for tr in plans[0].targets)
     labels = tuple(tr.label for tr in plans[0].targets)
     for k, p in enumerate(plans):
@@ -371,51 +508,4 @@ def check(
     with np.errstate(invalid="ignore", divide="ignore"):
         terr = np.where(wanted > 0, (needed[:, cols] - wanted) / np.where(wanted > 0, wanted, 1.0),
                         (needed[:, cols] - wanted) / fmax)
-
-    # Findings.
-    plans_ok, reasons = _plan_reasons(plans, None if static else np.linspace(0.0, float(duration), len(plans)))
-    limits = np.asarray(system.orthosis.torque_limits, float)
-    command = np.asarray(sim.motor_command)
-    # A motor at its limit is a finding once the command exceeds it beyond the feedback's rounding.
-    over = np.abs(command) > limits * (1 + _LIMIT_RTOL) + _LIMIT_RTOL
-    for j, (oj, c) in enumerate(zip(system.orthosis.coordinates, system.coordinates, strict=True)):
-        sat = np.flatnonzero(over[:, j])
-        if sat.size:
-            k, peak = int(sat[0]), int(sat[np.argmax(np.abs(command[sat, j]))])
-            reasons.append(
-                f"motor torque limit: {oj} ({c}) needs {abs(command[k, j]):.4g} N·m > {limits[j]:.4g} N·m at "
-                f"t = {t[k]:.4g} s (beyond it at {sat.size} of {n} output times, up to {abs(command[peak, j]):.4g} "
-                f"N·m at t = {t[peak]:.4g} s)"
-            )
-    if sim.stopped:
-        reasons.append(f"the motion left the range of motion: {sim.stopped}")
-    drift = np.abs(np.asarray(sim.q) - Qp).max(axis=0)
-    what = "posture" if static else "trajectory"
-    for i in np.flatnonzero(drift > tol):
-        k = int(np.argmax(np.abs(np.asarray(sim.q)[:, i] - Qp[:, i])))
-        reasons.append(f"drift: {model.coordinates[i]} off the planned {what} by {drift[i]:.3g} rad "
-                       f"({math.degrees(drift[i]):.3g}°) at t = {t[k]:.4g} s (tolerance {tol:g} rad)")
-    if no_muscles.size:
-        reasons.append("the muscles cannot make the torque the task leaves them with the assist delivered at "
-                       + _when(t, no_muscles))
-    for a, m in enumerate(target_muscles):
-        bad = np.flatnonzero(np.abs(terr[:, a]) > target_tol)
-        if bad.size:
-            k = int(bad[np.argmax(np.abs(terr[bad, a]))])
-            reasons.append(
-                f"target {m} ({labels[a]}): with the assist delivered the wearer would need "
-                f"{needed[k, cols[a]]:.4g} N, the target is {wanted[k, a]:.4g} N ({100 * terr[k, a]:+.3g} %) "
-                f"at t = {t[k]:.4g} s "
-                f"({bad.size} of {n} output times beyond {100 * target_tol:g} %)"
-            )
-
-    ro = _readonly
-    return Check(
-        ok=not reasons, reasons=tuple(reasons), drift=ro(drift), metrics=sim.metrics(), tol=float(tol),
-        target_tol=float(target_tol), coordinates=model.coordinates, joints=system.coordinates,
-        muscles=model.muscles, t=ro(t), q=ro(sim.q), q_planned=ro(Qp), motor_torque=ro(sim.motor_torque),
-        motor_command=ro(command), motor_planned=ro(system.motor_torque(Qp, Vp, Ap, assist[rows])),
-        torque_limits=ro(limits), forces_planned=ro(F[rows]), forces_needed=ro(needed),
-        target_muscles=target_muscles, target_error=ro(terr), plans_ok=ro(plans_ok, bool), plans=plans,
-        simulation=sim,
-    )
+    return _Targets(target_muscles, labels, cols, needed, no_muscles, wanted, terr)

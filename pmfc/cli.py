@@ -379,7 +379,7 @@ def _nontarget(args: argparse.Namespace, model: Any) -> Any:
 
 def _parse_target(text: str, model: Any) -> tuple[str, Any]:
     """``NAME=RATIO``, ``NAME=120N`` (a force) or ``NAME=0.2act`` (an activation)."""
-    from .targets import Activation, Force
+    from .planning.targets import Activation, Force
 
     if "=" not in text:
         raise ValueError(f"--target: expected NAME=RATIO, NAME=FORCEN or NAME=ACTIVATIONact, got {text!r}")
@@ -404,7 +404,7 @@ def _load_device_arg(spec: str, model: Any) -> Any:
     """
     import json
 
-    from .bundled import list_devices, load_device
+    from .bundled import list_devices, load_device, load_model
     from .io.devicefile import read_device
 
     if spec in list_devices() or not (spec.endswith(".json") or Path(spec).exists()):
@@ -415,7 +415,7 @@ def _load_device_arg(spec: str, model: Any) -> Any:
         except (OSError, ValueError):
             doc = {}
         own = isinstance(doc, dict) and ("model" in doc or "skeleton" in doc)
-        device = read_device(spec, kinematics=None if own else model)
+        device = read_device(spec, kinematics=None if own else model, resolve_model=load_model)
     if device.model is not None and device.model != model.name:
         raise ValueError(f"device {device.name!r} fits model {device.model!r}, not {model.name!r} "
                          f"(give --model {device.model})")
@@ -631,7 +631,7 @@ def _posture_ranges(text: str) -> tuple[str, list[tuple[str, str]]]:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .sweeping import save, sweep
+    from .planning.sweeping import save, sweep
 
     args.posture, ranges = _posture_ranges(args.posture)
     model, q, tau, force = _task(args)

@@ -6,7 +6,8 @@ Control (:func:`computed_torque`): PID computed torque on the orthosis' own mode
 (normal), ``k > 1`` (assistive) or ``k < 1`` (resistive), five levels each
 (:data:`ASSISTIVE_GAINS`, :data:`RESISTIVE_GAINS`), switched at given times (the
 paper's ``t1``, ``t2``). The desired motion is any callable
-``exercise(t) -> (q_d, qd_d, qdd_d)``, for example a :class:`SinusoidalExercise`.
+``exercise(t) -> (q_d, qd_d, qdd_d)``, for example a :class:`SinusoidalExercise`;
+:func:`schedule` turns a list of modes into switch times and gains.
 :func:`tracking_metrics` gives the metrics of Ali & Tokhi (RMSE, maximum absolute
 error, maximum absolute torque) per joint. :func:`pmfc.simulation.simulate` runs the
 controller on the coupled arm + orthosis.
@@ -21,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .model import _readonly
+from ._common import broadcast_frames, readonly
 from .orthosis import Orthosis
 
 __all__ = [
@@ -32,6 +33,7 @@ __all__ = [
     "PIDGains",
     "computed_torque",
     "Mode",
+    "schedule",
     "TrackingMetrics",
     "tracking_metrics",
 ]
@@ -205,12 +207,15 @@ def computed_torque(
     """
     Q, batch = orthosis.check_posture(q)
     T = Q.shape[0]
+
+    def frames(x: Any, name: str) -> np.ndarray:
+        return broadcast_frames(x, T, 2, name, orthosis.coordinates)
+
     M = orthosis.mass_matrix(Q)
-    h = orthosis.nonlinear_effects(Q, orthosis._frames(qd, T, "qd"))
+    h = orthosis.nonlinear_effects(Q, frames(qd, "qd"))
     a = (
-        orthosis._frames(qdd_desired, T, "qdd_desired") + gains.kp * orthosis._frames(error, T, "error")
-        + gains.kv * orthosis._frames(error_rate, T, "error_rate")
-        + gains.ki * orthosis._frames(error_integral, T, "error_integral")
+        frames(qdd_desired, "qdd_desired") + gains.kp * frames(error, "error")
+        + gains.kv * frames(error_rate, "error_rate") + gains.ki * frames(error_integral, "error_integral")
     )
     out = np.einsum("tij,tj->ti", M, a) + h
     return out if batch else out[0]
@@ -294,8 +299,33 @@ class Mode:
         return "normal" if self.kind == "normal" else f"{self.kind} {self.level} (gain {self.gain:g})"
 
 
-def _schedule(modes: Any, duration: float) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
-    """Switch times (first 0) and gains from ``None`` or ``[(t, Mode or gain), ...]``."""
+def schedule(modes: Any, duration: float) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+    """A mode schedule as switch times, mode gains and labels (what :func:`pmfc.simulation.simulate` runs).
+
+    Parameters
+    ----------
+    modes : sequence of (float, Mode or float), or None
+        ``[(t, Mode or gain), ...]``: each entry starts at its time [s] (increasing,
+        within ``[0, duration]``); a gain is a dimensionless number >= 0. Normal mode
+        (gain 1) before the first entry; ``None`` or empty: normal mode throughout.
+    duration : float
+        The simulated time [s] the switch times must lie in.
+
+    Returns
+    -------
+    times : ndarray, shape (S,)
+        Switch times [s], increasing, the first 0.
+    gains : ndarray, shape (S,)
+        The mode gain from each switch time on (dimensionless).
+    labels : tuple of str
+        Each mode as text (``"normal"``, ``"assistive 3 (gain 1.3)"``, ``"gain 1.2"``).
+
+    Raises
+    ------
+    ValueError
+        For an entry that is not a pair, not a Mode or gain, a negative or non-finite
+        gain, a time outside ``[0, duration]`` or times that do not increase.
+    """
     if modes is None:
         return np.zeros(1), np.ones(1), ("normal",)
     times: list[float] = []
@@ -398,7 +428,7 @@ def tracking_metrics(error: Any, torque: Any, *, coordinates: Sequence[str] | No
     if len(names) != E.shape[1]:
         raise ValueError(f"coordinates has {len(names)} names for {E.shape[1]} joints")
     return TrackingMetrics(
-        names, _readonly(np.sqrt(np.mean(E**2, axis=0))), _readonly(np.max(np.abs(E), axis=0)),
-        _readonly(np.max(np.abs(Tq), axis=0)), int(E.shape[0]),
+        names, readonly(np.sqrt(np.mean(E**2, axis=0))), readonly(np.max(np.abs(E), axis=0)),
+        readonly(np.max(np.abs(Tq), axis=0)), int(E.shape[0]),
     )
 

@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ._common import as_frames, broadcast_frames, readonly
 from .device import TorqueSet
 from .errors import RangeOfMotionError
-from .model import Model, _readonly, as_frames
-from .orthosis import Z_AXIS, Orthosis, OrthosisParams, _broadcast_frames
+from .model import Model
+from .orthosis import Z_AXIS, Orthosis, OrthosisParams
 
 __all__ = ["AttachedOrthosis"]
 
@@ -78,7 +79,7 @@ class AttachedOrthosis:
         idx = np.array([model.coordinate_index(c) for c in coords])
         self.model = model
         self.coordinates: tuple[str, ...] = coords
-        self.index = _readonly(idx, int)
+        self.index = readonly(idx, int)
         misalign = np.full(2, np.nan)
         origin = orthosis.origin
         g = orthosis.params.gravity
@@ -106,7 +107,7 @@ class AttachedOrthosis:
                     )
                 if k == 0:
                     origin = sk.data.oMi[jid].translation.copy()
-        self.axis_misalignment = _readonly(misalign)
+        self.axis_misalignment = readonly(misalign)
         self.orthosis = Orthosis(
             OrthosisParams(orthosis.params.name, orthosis.params.links, g, orthosis.params.description,
                            dict(orthosis.params.metadata)),
@@ -149,7 +150,7 @@ class AttachedOrthosis:
 
     def _frames(self, x: Any, T: int, name: str) -> np.ndarray:
         """A model-order vector (or ``None``: zeros) as ``(T, M)`` frames."""
-        return _broadcast_frames(x, T, self.model.n_coordinates, name, self.model.coordinates)
+        return broadcast_frames(x, T, self.model.n_coordinates, name, self.model.coordinates)
 
     def _pick(self, x: Any, T: int, name: str) -> np.ndarray:
         """The orthosis joints of a model-order vector, as ``(T, 2)`` frames."""

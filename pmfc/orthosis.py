@@ -38,8 +38,9 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ._common import as_frames, broadcast_frames, readonly
 from .errors import RangeOfMotionError
-from .model import Model, _readonly, as_frames
+from .model import Model
 from .skeleton import BodySpec, Skeleton, SkeletonSpec
 
 if TYPE_CHECKING:
@@ -57,18 +58,6 @@ __all__ = [
 #: The orthosis axis: both joints turn about the world's lateral axis.
 Z_AXIS = np.array([0.0, 0.0, 1.0])
 Z_AXIS.setflags(write=False)
-
-
-def _broadcast_frames(x: Any, T: int, width: int, name: str, names: Sequence[str] | None = None) -> np.ndarray:
-    """``x`` as ``(T, width)`` floats: ``None`` is zeros, one frame is repeated (validated by ``as_frames``)."""
-    if x is None:
-        return np.zeros((T, width))
-    X, _ = as_frames(x, width, name, names)
-    if X.shape[0] == 1 and T > 1:
-        X = np.repeat(X, T, axis=0)
-    if X.shape[0] != T:
-        raise ValueError(f"{name} has {X.shape[0]} frames but q has {T}")
-    return X
 
 
 # -- parameters -----------------------------------------------------------------------
@@ -328,7 +317,7 @@ class Orthosis:
     def __init__(self, params: OrthosisParams, *, origin: Any = None):
         _validate_params(params)
         self.params = params
-        self.origin = _readonly(np.zeros(3) if origin is None else origin)
+        self.origin = readonly(np.zeros(3) if origin is None else origin)
         if self.origin.shape != (3,) or not np.all(np.isfinite(self.origin)):
             raise ValueError(f"origin must be 3 finite coordinates [m], got {origin!r}")
         up, fore = params.links
@@ -351,8 +340,8 @@ class Orthosis:
             hand_point=np.array([0.0, -fore.length, 0.0]),
         )
         self.skeleton = Skeleton(spec, (up.joint, fore.joint), np.array([0.0, -params.gravity, 0.0]))
-        self._ranges = _readonly([[-ln.extension, ln.flexion] for ln in params.links])
-        self._limits = _readonly([ln.torque_limit for ln in params.links])
+        self._ranges = readonly([[-ln.extension, ln.flexion] for ln in params.links])
+        self._limits = readonly([ln.torque_limit for ln in params.links])
 
     # -- construction -------------------------------------------------------------
     @classmethod
@@ -413,7 +402,7 @@ class Orthosis:
     @property
     def gravity(self) -> np.ndarray:
         """Gravity in the world frame, ``(0, -g, 0)`` [m/s²]."""
-        return _readonly([0.0, -self.params.gravity, 0.0])
+        return readonly([0.0, -self.params.gravity, 0.0])
 
     @property
     def total_mass(self) -> float:
@@ -458,11 +447,30 @@ class Orthosis:
         return Q, batch
 
     def _frames(self, x: Any, T: int, name: str) -> np.ndarray:
-        return _broadcast_frames(x, T, 2, name, self.coordinates)
+        """A joint-order vector (or ``None``: zeros) as ``(T, 2)`` frames, entries named by joint."""
+        return broadcast_frames(x, T, 2, name, self.coordinates)
 
     # -- dynamics (Pinocchio) -------------------------------------------------------
-    def _mass_and_effects(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``M(q)`` and ``V qd + G`` for one unchecked state (the simulation's hot path)."""
+    def mass_and_effects(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``M(q)`` and ``V(q, qd) qd + G(q)`` at one state, unchecked (the simulation's hot path).
+
+        Unlike :meth:`mass_matrix` and :meth:`nonlinear_effects` nothing is validated: no
+        range, shape or finiteness check, for callers that already did (:func:`pmfc.simulation.simulate`).
+
+        Parameters
+        ----------
+        q : ndarray, shape (2,)
+            Joint angles [rad], float.
+        qd : ndarray, shape (2,)
+            Joint velocities [rad/s], float.
+
+        Returns
+        -------
+        M : ndarray, shape (2, 2)
+            ``M(q)`` [kg·m²].
+        h : ndarray, shape (2,)
+            ``V qd + G`` [N·m].
+        """
         return self.skeleton.mass_matrix(q), self.skeleton.nonlinear_effects(q, qd)
 
     def mass_matrix(self, q: Any) -> np.ndarray:

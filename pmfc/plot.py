@@ -93,7 +93,7 @@ def rate_of_change(plan: Plan, *, ax: Any = None) -> Any:
     ax.bar(x[defined & is_t], change[defined & is_t], color="tab:red", label="target")
     idle = ~defined
     if idle.any():
-        act = plan.forces[idle] / plan._model.fmax[idle] if plan._model is not None else np.zeros(idle.sum())
+        act = plan.forces[idle] / plan.model.fmax[idle] if plan.model is not None else np.zeros(idle.sum())
         ax.bar(x[idle], act, color="none", edgecolor="grey", hatch="//", label="idle in nominal (activation)")
     for m, t in targets.items():
         if t.nominal > 0:
@@ -164,6 +164,39 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
         than one value.
     """
     plt = _pyplot()
+    ds, x, y = _map_plane(result, x, y, select)
+    status = ds["status"].transpose(y, x).values.astype(str)
+    reason = ds["reason"].transpose(y, x).values.astype(str)
+    xl, xf = _axis_label(x)
+    yl, yf = _axis_label(y)
+    xv = (ds[x].values if x in ds.coords else np.arange(ds.sizes[x])) * xf
+    yv = (ds[y].values if y in ds.coords else np.arange(ds.sizes[y])) * yf
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.5, 4.5))
+    from matplotlib.colors import ListedColormap
+
+    code = np.where(status == "feasible", 1.0, np.where(status == "infeasible", 0.0, 0.5))
+    ax.pcolormesh(xv, yv, code, cmap=ListedColormap(["#e8b4b4", "#d9d9d9", "#8fd18f"]), vmin=0, vmax=1,
+                  shading="nearest")
+    odd = (status == "undecided") | (status == "undefined")
+    if odd.any():
+        ax.contourf(xv, yv, odd.astype(float), levels=[0.5, 1.5], colors="none", hatches=["xx"])
+    feas = status == "feasible"
+    if feas.any() and (~feas).any() and min(code.shape) >= 2:
+        ax.contour(xv, yv, feas.astype(float), levels=[0.5], colors="k", linewidths=1.5)
+    written = _write_side_reasons(ax, status, reason) if annotate and (status == "infeasible").any() else {}
+    ax.set_xlabel(xl)
+    ax.set_ylabel(yl)
+    n_odd = int(odd.sum())
+    ax.set_title(f"feasible: {int(feas.sum())} of {feas.size} points"
+                 + (f" ({n_odd} undecided/undefined, hatched)" if n_odd else ""), fontsize=9)
+    ax.pmfc_reasons = written
+    ax.figure.tight_layout()
+    return ax
+
+
+def _map_plane(result: Any, x: str | None, y: str | None, select: Any) -> tuple[Any, str, str]:
+    """The sweep result reduced to the plane ``(x, y)`` (``select`` applied, the others squeezed), and ``x, y``."""
     ds = result
     inner = {"muscle", "joint", "actuator"}
     dims = [d for d in ds["feasible"].dims if d not in inner]
@@ -187,54 +220,37 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
     if extra:
         raise ValueError(f"dimensions {extra} have several values: pick one with select={{name: index}}")
     ds = ds.squeeze([d for d in dims if d not in (x, y)], drop=True) if len(dims) > 2 else ds
-    status = ds["status"].transpose(y, x).values.astype(str)
-    reason = ds["reason"].transpose(y, x).values.astype(str)
-    xl, xf = _axis_label(x)
-    yl, yf = _axis_label(y)
-    xv = (ds[x].values if x in ds.coords else np.arange(ds.sizes[x])) * xf
-    yv = (ds[y].values if y in ds.coords else np.arange(ds.sizes[y])) * yf
-    if ax is None:
-        _, ax = plt.subplots(figsize=(5.5, 4.5))
-    from matplotlib.colors import ListedColormap
+    return ds, x, y
 
-    code = np.where(status == "feasible", 1.0, np.where(status == "infeasible", 0.0, 0.5))
-    ax.pcolormesh(xv, yv, code, cmap=ListedColormap(["#e8b4b4", "#d9d9d9", "#8fd18f"]), vmin=0, vmax=1,
-                  shading="nearest")
-    odd = (status == "undecided") | (status == "undefined")
-    if odd.any():
-        ax.contourf(xv, yv, odd.astype(float), levels=[0.5, 1.5], colors="none", hatches=["xx"])
+
+def _write_side_reasons(ax: Any, status: np.ndarray, reason: np.ndarray) -> dict[str, str]:
+    """Write, on each side of the feasible region, the most common reason of the infeasible points there.
+
+    A point's side is where it lies from the feasible points' centre (the map's centre
+    when none is feasible), by the larger of its offsets. Returns side -> reason written.
+    """
     feas = status == "feasible"
-    if feas.any() and (~feas).any() and min(code.shape) >= 2:
-        ax.contour(xv, yv, feas.astype(float), levels=[0.5], colors="k", linewidths=1.5)
+    iy, ix = np.nonzero(status == "infeasible")
+    if feas.any():
+        fy, fx = np.nonzero(feas)
+        cy, cx = fy.mean(), fx.mean()
+    else:
+        cy, cx = (status.shape[0] - 1) / 2, (status.shape[1] - 1) / 2
+    dx = (ix - cx) / max(status.shape[1], 1)
+    dy = (iy - cy) / max(status.shape[0], 1)
+    side = np.where(np.abs(dx) >= np.abs(dy), np.where(dx < 0, "left", "right"),
+                    np.where(dy < 0, "bottom", "top"))
     written: dict[str, str] = {}
-    if annotate and (status == "infeasible").any():
-        iy, ix = np.nonzero(status == "infeasible")
-        if feas.any():
-            fy, fx = np.nonzero(feas)
-            cy, cx = fy.mean(), fx.mean()
-        else:
-            cy, cx = (code.shape[0] - 1) / 2, (code.shape[1] - 1) / 2
-        dx = (ix - cx) / max(code.shape[1], 1)
-        dy = (iy - cy) / max(code.shape[0], 1)
-        side = np.where(np.abs(dx) >= np.abs(dy), np.where(dx < 0, "left", "right"),
-                        np.where(dy < 0, "bottom", "top"))
-        for sname in ("left", "right", "bottom", "top"):
-            rs = [r for r, s_ in zip(reason[iy, ix], side, strict=True) if s_ == sname and r]
-            if not rs:
-                continue
-            common = max(set(rs), key=rs.count)
-            written[sname] = common
-            px, py, rot, ha, va = _SIDES[sname]
-            ax.text(px, py, common, transform=ax.transAxes, rotation=rot, ha=ha, va=va, fontsize=7,
-                    wrap=True, bbox={"boxstyle": "round", "fc": "white", "alpha": 0.7, "lw": 0})
-    ax.set_xlabel(xl)
-    ax.set_ylabel(yl)
-    n_odd = int(odd.sum())
-    ax.set_title(f"feasible: {int(feas.sum())} of {feas.size} points"
-                 + (f" ({n_odd} undecided/undefined, hatched)" if n_odd else ""), fontsize=9)
-    ax.pmfc_reasons = written
-    ax.figure.tight_layout()
-    return ax
+    for sname in ("left", "right", "bottom", "top"):
+        rs = [r for r, s_ in zip(reason[iy, ix], side, strict=True) if s_ == sname and r]
+        if not rs:
+            continue
+        common = max(set(rs), key=rs.count)
+        written[sname] = common
+        px, py, rot, ha, va = _SIDES[sname]
+        ax.text(px, py, common, transform=ax.transAxes, rotation=rot, ha=ha, va=va, fontsize=7,
+                wrap=True, bbox={"boxstyle": "round", "fc": "white", "alpha": 0.7, "lw": 0})
+    return written
 
 
 def _axes_grid(plt: Any, axes: Any, n: int, width: float = 7.5, height: float = 2.1) -> list[Any]:

@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from .control import PIDGains, TrackingMetrics, _schedule, tracking_metrics
+from ._common import as_frames, readonly
+from .control import PIDGains, TrackingMetrics, schedule, tracking_metrics
 from .coupling import AttachedOrthosis
 from .errors import RangeOfMotionError
-from .model import _readonly, as_frames
 
 __all__ = ["feedforward_muscle_forces", "SimulationResult", "simulate", "RANGE_POLICIES", "INTERPOLATIONS"]
 
@@ -89,7 +89,7 @@ def feedforward_muscle_forces(
         raise ValueError("feedforward_muscle_forces needs an orthosis that drives every model coordinate")
     tt = np.atleast_1d(np.asarray(t, float))
     q_d, qd_d, qdd_d = (np.atleast_2d(x) for x in exercise(tt))
-    times, gains, _ = _schedule(modes, float(tt.max()) if tt.size else 0.0)
+    times, gains, _ = schedule(modes, float(tt.max()) if tt.size else 0.0)
     k = _gain_at(times, gains, tt)
     Q = system.to_model(q_d)  # every model coordinate is an orthosis joint
     tau_h = system.human_torque(Q, system.to_model(qd_d), system.to_model(qdd_d), gain=k, hand_force=hand_force)
@@ -384,35 +384,109 @@ def simulate(
     RuntimeError
         If the integrator fails.
     """
-    from scipy.integrate import solve_ivp
-
     if on_range not in RANGE_POLICIES:
         raise ValueError(f"on_range must be one of {RANGE_POLICIES}, got {on_range!r}")
-    model = system.model
-    sk = model.skeleton  # raises NoDynamicsError
-    orth = system.orthosis
-    M_, J, N = model.n_coordinates, 2, model.n_muscles
-    idx = np.asarray(system.index)
-    gains = gains if gains is not None else PIDGains.critically_damped(n_joints=J)
-    if gains.kp.shape != (J,):
-        raise ValueError(f"gains must have {J} entries per gain, got {gains.kp.shape[0]}")
-    grid = _time_grid(float(duration), float(dt))
-    times, mode_gains, labels = _schedule(modes, float(duration))
-    if interpolation not in INTERPOLATIONS:
-        raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
-    forces = _source(muscle_forces, N, grid, "muscle_forces", "N", interpolation)
-    feedforward = _source(motor_feedforward, J, grid, "motor_feedforward", "N·m", interpolation)
-    external = _source(external_torque, M_, grid, "external_torque", "N·m", interpolation)
-    F_hand = None
-    if hand_force is not None:
-        F_hand, _ = as_frames(hand_force, 3, "hand_force")
-        if F_hand.shape[0] != 1:
-            raise ValueError("hand_force must be one constant force, shape (3,)")
-        F_hand = F_hand[0]
-        if sk.hand_frame is None:
-            raise ValueError(f"model {model.name!r} has no hand point, so hand_force cannot be applied")
-    limits = np.asarray(orth.torque_limits) if limit_torque else np.full(J, np.inf)
+    gains = gains if gains is not None else PIDGains.critically_damped(n_joints=2)
+    dyn = _Dynamics.build(system, exercise, gains, duration, dt, modes, interpolation, limit_torque,
+                          muscle_forces=muscle_forces, motor_feedforward=motor_feedforward,
+                          external_torque=external_torque, hand_force=hand_force)
+    y0 = _initial_state(system, exercise, q0, qd0)
+    run = _integrate(dyn, y0, float(duration), on_range, method=method, rtol=rtol, atol=atol,
+                     max_step=float(dt) if max_step is None else max_step)
+    return _result(dyn, run)
 
+
+class _Dynamics:
+    """The coupled system under the controller: ``state`` at one time and state, ``rhs`` for the integrator.
+
+    Built (and every input validated) by :meth:`build`; the state ``y`` is
+    ``(q, qd, int e)``, model order for ``q, qd`` and orthosis order for ``int e``.
+    """
+
+    def __init__(self, system: AttachedOrthosis, exercise: Exercise, gains: PIDGains, grid: np.ndarray,
+                 modes: tuple[np.ndarray, np.ndarray, tuple[str, ...]], limits: np.ndarray,
+                 sources: tuple[Source | None, Source | None, Source | None], hand_force: np.ndarray | None):
+        model = system.model
+        self.system, self.exercise, self.gains, self.grid, self.limits = system, exercise, gains, grid, limits
+        self.times, self.mode_gains, self.labels = modes
+        self.forces, self.feedforward, self.external = sources
+        self.hand_force = hand_force
+        self.sk, self.paths, self.orth = model.skeleton, model.paths, system.orthosis
+        self.idx = np.asarray(system.index)
+        self.oo = np.ix_(self.idx, self.idx)
+        self.M = model.n_coordinates
+        self.zero_j, self.zero_m, self.zero_n = np.zeros(2), np.zeros(self.M), np.zeros(model.n_muscles)
+
+    @classmethod
+    def build(cls, system: AttachedOrthosis, exercise: Exercise, gains: PIDGains, duration: float, dt: float,
+              modes: Any, interpolation: str, limit_torque: bool, *, muscle_forces: Any, motor_feedforward: Any,
+              external_torque: Any, hand_force: Any) -> _Dynamics:
+        """Validate :func:`simulate`'s inputs (in its documented order of errors) and build the dynamics."""
+        model = system.model
+        sk = model.skeleton  # raises NoDynamicsError
+        J = 2
+        if gains.kp.shape != (J,):
+            raise ValueError(f"gains must have {J} entries per gain, got {gains.kp.shape[0]}")
+        grid = _time_grid(float(duration), float(dt))
+        sched = schedule(modes, float(duration))
+        if interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
+        sources = (
+            _source(muscle_forces, model.n_muscles, grid, "muscle_forces", "N", interpolation),
+            _source(motor_feedforward, J, grid, "motor_feedforward", "N·m", interpolation),
+            _source(external_torque, model.n_coordinates, grid, "external_torque", "N·m", interpolation),
+        )
+        F_hand = None
+        if hand_force is not None:
+            F, _ = as_frames(hand_force, 3, "hand_force")
+            if F.shape[0] != 1:
+                raise ValueError("hand_force must be one constant force, shape (3,)")
+            F_hand = F[0]
+            if sk.hand_frame is None:
+                raise ValueError(f"model {model.name!r} has no hand point, so hand_force cannot be applied")
+        limits = np.asarray(system.orthosis.torque_limits) if limit_torque else np.full(J, np.inf)
+        return cls(system, exercise, gains, grid, sched, limits, sources, F_hand)
+
+    def state(self, t: float, y: np.ndarray, k: float, A_q: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """``(qdd, e, tau, tau_ff, command, tau_m, interaction, f, tau_ext)`` at one state (``A_q``: A(q) if known)."""
+        M_, idx, sk, g = self.M, self.idx, self.sk, self.gains
+        q, qd, eps = y[:M_], y[M_:2 * M_], y[2 * M_:]
+        qo, vo = q[idx], qd[idx]
+        Mo, ho = self.orth.mass_and_effects(qo, vo)
+        q_d, v_d, a_d = self.exercise(t)
+        e, ed = q_d - qo, v_d - vo
+        tau = Mo @ (a_d + g.kp * e + g.kv * ed + g.ki * eps) + ho
+        ff = self.feedforward(t, q, qd) if self.feedforward is not None else self.zero_j
+        command = k * tau + ff
+        tau_m = np.clip(command, -self.limits, self.limits)
+        f = self.forces(t, q, qd) if self.forces is not None else self.zero_n
+        ext = self.external(t, q, qd) if self.external is not None else self.zero_m
+        Mc = sk.mass_matrix(q)
+        Mc[self.oo] += Mo
+        rhs_tau = ext - sk.nonlinear_effects(q, qd)
+        rhs_tau[idx] += tau_m - ho
+        if self.forces is not None:
+            rhs_tau += (self.paths.moment_arms(q[None])[0] if A_q is None else A_q) @ f
+        if self.hand_force is not None:
+            rhs_tau += sk.hand_jacobian(q).T @ self.hand_force
+        qdd = np.linalg.solve(Mc, rhs_tau)
+        return qdd, e, tau, ff, command, tau_m, tau_m - Mo @ qdd[idx] - ho, f, ext
+
+    def rhs(self, k: float) -> Callable[[float, np.ndarray], np.ndarray]:
+        """``dy/dt = (qd, qdd, e)`` under the mode gain ``k``, for :func:`scipy.integrate.solve_ivp`."""
+        M_ = self.M
+
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            qdd, e, *_ = self.state(t, y, k)
+            return np.concatenate([y[M_:2 * M_], qdd, e])
+        return rhs
+
+
+def _initial_state(system: AttachedOrthosis, exercise: Exercise, q0: Any, qd0: Any) -> np.ndarray:
+    """``y(0) = (q0, qd0, 0)``: the exercise's at ``t = 0`` unless given, checked against the ranges."""
+    model = system.model
+    idx = np.asarray(system.index)
+    M_, J = model.n_coordinates, 2
     q_d0, v_d0, _ = (np.asarray(x, float) for x in exercise(0.0))
     if q_d0.shape != (J,):
         raise ValueError(f"exercise(t) must give {J} angles, got shape {q_d0.shape}")
@@ -421,97 +495,86 @@ def simulate(
     v_init = np.zeros(M_)
     v_init[idx] = v_d0
     if q0 is not None:
-        q_init, _ = as_frames(q0, M_, "q0", model.coordinates)
-        q_init = q_init[0]
+        q_init = as_frames(q0, M_, "q0", model.coordinates)[0][0]
     if qd0 is not None:
-        v_init, _ = as_frames(qd0, M_, "qd0", model.coordinates)
-        v_init = v_init[0]
+        v_init = as_frames(qd0, M_, "qd0", model.coordinates)[0][0]
     system.check_posture(q_init, "q0")
+    return np.concatenate([q_init, v_init, np.zeros(J)])
 
-    lo = np.array(model.ranges[:, 0], float)
-    hi = np.array(model.ranges[:, 1], float)
-    lo[idx] = np.maximum(lo[idx], orth.ranges[:, 0])
-    hi[idx] = np.minimum(hi[idx], orth.ranges[:, 1])
-    paths = model.paths
-    zero_j, zero_m, zero_n = np.zeros(J), np.zeros(M_), np.zeros(N)
 
-    oo = np.ix_(idx, idx)
+class _RangeEvents:
+    """Leaving a range as integrator events: one terminal event per finite bound, ``> 0`` inside.
 
-    def state(t: float, y: np.ndarray, k: float, A_q: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-        """``(qdd, e, tau, tau_ff, command, tau_m, interaction, f, tau_ext)`` at one state (``A_q``: A(q) if known)."""
-        q, qd, eps = y[:M_], y[M_:2 * M_], y[2 * M_:]
-        qo, vo = q[idx], qd[idx]
-        Mo, ho = orth._mass_and_effects(qo, vo)
-        q_d, v_d, a_d = exercise(t)
-        e, ed = q_d - qo, v_d - vo
-        tau = Mo @ (a_d + gains.kp * e + gains.kv * ed + gains.ki * eps) + ho
-        ff = feedforward(t, q, qd) if feedforward is not None else zero_j
-        command = k * tau + ff
-        tau_m = np.clip(command, -limits, limits)
-        f = forces(t, q, qd) if forces is not None else zero_n
-        ext = external(t, q, qd) if external is not None else zero_m
-        Mc = sk.mass_matrix(q)
-        Mc[oo] += Mo
-        rhs_tau = ext - sk.nonlinear_effects(q, qd)
-        rhs_tau[idx] += tau_m - ho
-        if forces is not None:
-            rhs_tau += (paths.moment_arms(q[None])[0] if A_q is None else A_q) @ f
-        if F_hand is not None:
-            rhs_tau += sk.hand_jacobian(q).T @ F_hand
-        qdd = np.linalg.solve(Mc, rhs_tau)
-        return qdd, e, tau, ff, command, tau_m, tau_m - Mo @ qdd[idx] - ho, f, ext
+    The bounds are the model's ranges, at the orthosis joints narrowed to the orthosis'.
+    """
 
-    def rhs_factory(k: float) -> Callable[[float, np.ndarray], np.ndarray]:
-        def rhs(t: float, y: np.ndarray) -> np.ndarray:
-            qdd, e, *_ = state(t, y, k)
-            return np.concatenate([y[M_:2 * M_], qdd, e])
-        return rhs
+    def __init__(self, system: AttachedOrthosis):
+        model, orth = system.model, system.orthosis
+        self.idx = np.asarray(system.index)
+        self.coordinates, self.joints = model.coordinates, orth.coordinates
+        self.lo = np.array(model.ranges[:, 0], float)
+        self.hi = np.array(model.ranges[:, 1], float)
+        self.lo[self.idx] = np.maximum(self.lo[self.idx], orth.ranges[:, 0])
+        self.hi[self.idx] = np.minimum(self.hi[self.idx], orth.ranges[:, 1])
+        self.events: list[Callable[[float, np.ndarray], float]] = []
+        self.bounds_of: list[int] = []  # the coordinate of each event
+        for i in range(self.lo.size):
+            for side, b in ((-1, self.lo[i]), (1, self.hi[i])):
+                if np.isfinite(b):
+                    def ev(t: float, y: np.ndarray, i: int = i, side: int = side, b: float = b) -> float:
+                        return float(side * (b - y[i]) + 1e-9)
+                    ev.terminal = True  # type: ignore[attr-defined]
+                    ev.direction = -1  # type: ignore[attr-defined]
+                    self.events.append(ev)
+                    self.bounds_of.append(i)
 
-    # Leaving a range: one terminal event per finite bound (coordinate i, side), sign > 0 inside.
-    events, bounds_of = [], []
-    for i in range(M_):
-        for side, b in ((-1, lo[i]), (1, hi[i])):
-            if np.isfinite(b):
-                def ev(t: float, y: np.ndarray, i: int = i, side: int = side, b: float = b) -> float:
-                    return float(side * (b - y[i]) + 1e-9)
-                ev.terminal = True  # type: ignore[attr-defined]
-                ev.direction = -1  # type: ignore[attr-defined]
-                events.append(ev)
-                bounds_of.append(i)
-
-    def left_range(sol: Any) -> RangeOfMotionError:
+    def error(self, sol: Any) -> RangeOfMotionError:
+        """The range that ``sol`` (a solution stopped by an event) left, as an error naming it and the time."""
         hit = next(e for e, te in enumerate(sol.t_events) if len(te))
-        i = bounds_of[hit]
+        i = self.bounds_of[hit]
         also = ""
-        if i in idx:
-            also = f"orthosis joint {orth.coordinates[int(np.flatnonzero(idx == i)[0])]!r}"
-        return RangeOfMotionError(model.coordinates[i], sol.y_events[hit][0][i], lo[i], hi[i],
+        if i in self.idx:
+            also = f"orthosis joint {self.joints[int(np.flatnonzero(self.idx == i)[0])]!r}"
+        return RangeOfMotionError(self.coordinates[i], sol.y_events[hit][0][i], self.lo[i], self.hi[i],
                                   time=float(sol.t_events[hit][0]), argument="simulation", also=also)
 
-    seg_ends = np.append(times, float(duration))
-    y = np.concatenate([q_init, v_init, np.zeros(J)])
+
+@dataclass(frozen=True)
+class _Run:
+    """What :func:`_integrate` gives: the states at the output frames reached, and how it went."""
+
+    Y: np.ndarray  # (n_out, 2M + 2)
+    nfev: int
+    stopped: str
+
+
+def _integrate(dyn: _Dynamics, y: np.ndarray, duration: float, on_range: str, *, method: str, rtol: float,
+               atol: float, max_step: float) -> _Run:
+    """Integrate mode segment by mode segment (restarting at each switch), sampled at ``dyn.grid``."""
+    from scipy.integrate import solve_ivp
+
+    ranges = _RangeEvents(dyn.system)
+    grid = dyn.grid
+    seg_ends = np.append(dyn.times, duration)
     Y = np.empty((grid.size, y.size))
     filled = np.zeros(grid.size, bool)
     nfev = 0
     stopped = ""
-    for s in range(times.size):
+    for s in range(dyn.times.size):
         a, b = float(seg_ends[s]), float(seg_ends[s + 1])
         if b <= a:
             continue
-        sol = solve_ivp(
-            rhs_factory(float(mode_gains[s])), (a, b), y, method=method, rtol=rtol, atol=atol,
-            max_step=dt if max_step is None else max_step, dense_output=True, events=events or None,
-        )
+        sol = solve_ivp(dyn.rhs(float(dyn.mode_gains[s])), (a, b), y, method=method, rtol=rtol, atol=atol,
+                        max_step=max_step, dense_output=True, events=ranges.events or None)
         if sol.status == -1:
             raise RuntimeError(f"the integrator failed between t = {a:.6g} and {b:.6g} s: {sol.message}")
         nfev += int(sol.nfev)
-        end = float(sol.t[-1])
-        pick = (grid >= a) & (grid <= end) & ~filled
+        pick = (grid >= a) & (grid <= float(sol.t[-1])) & ~filled
         Y[pick] = sol.sol(grid[pick]).T
         filled |= pick
         y = sol.y[:, -1]
         if sol.status == 1:  # a range event
-            err = left_range(sol)
+            err = ranges.error(sol)
             if on_range == "raise":
                 raise err
             also = f" ({err.also})" if err.also else ""
@@ -520,23 +583,29 @@ def simulate(
             break
     n_out = int(filled.sum())
     assert filled[:n_out].all() and (stopped or n_out == grid.size)
+    return _Run(Y[:n_out], nfev, stopped)
 
-    # Quantities at the output frames.
-    grid, Y = grid[:n_out], Y[:n_out]
+
+def _result(dyn: _Dynamics, run: _Run) -> SimulationResult:
+    """The signals at the output frames reached (the states re-evaluated there) as a :class:`SimulationResult`."""
+    system, model, M_, idx = dyn.system, dyn.system.model, dyn.M, dyn.idx
+    Y = run.Y
+    grid = dyn.grid[:Y.shape[0]]
     Qs, Vs, Es = Y[:, :M_], Y[:, M_:2 * M_], Y[:, 2 * M_:]
-    k_t = _gain_at(times, mode_gains, grid)
-    qd_t, vd_t, ad_t = (np.atleast_2d(x) for x in exercise(grid))
-    A = paths.moment_arms(Qs)
-    at_frames = [state(float(t), Y[n], float(k_t[n]), A[n]) for n, t in enumerate(grid)]
+    k_t = _gain_at(dyn.times, dyn.mode_gains, grid)
+    qd_t, vd_t, ad_t = (np.atleast_2d(x) for x in dyn.exercise(grid))
+    A = dyn.paths.moment_arms(Qs)
+    at_frames = [dyn.state(float(t), Y[n], float(k_t[n]), A[n]) for n, t in enumerate(grid)]
     qdd, _, tau_c, tau_ff, command, tau_m, inter, Fm, ext = (np.array(x) for x in zip(*at_frames, strict=True))
-    ro = _readonly
+    ro = readonly
     return SimulationResult(
         t=ro(grid), coordinates=system.coordinates, model_coordinates=model.coordinates,
         muscles=model.muscles, q=ro(Qs), qd=ro(Vs), qdd=ro(qdd), q_desired=ro(qd_t),
         qd_desired=ro(vd_t), qdd_desired=ro(ad_t), error=ro(qd_t - Qs[:, idx]),
         error_rate=ro(vd_t - Vs[:, idx]), error_integral=ro(Es), gain=ro(k_t),
         controller_torque=ro(tau_c), feedforward_torque=ro(tau_ff), motor_command=ro(command),
-        motor_torque=ro(tau_m), saturated=ro(np.abs(command) > limits, bool), interaction_torque=ro(inter),
+        motor_torque=ro(tau_m), saturated=ro(np.abs(command) > dyn.limits, bool), interaction_torque=ro(inter),
         muscle_forces=ro(Fm), muscle_torque=ro(np.einsum("tij,tj->ti", A, Fm)), external_torque=ro(ext),
-        switch_times=tuple(float(x) for x in times), modes=labels, gains=gains, nfev=nfev, stopped=stopped,
+        switch_times=tuple(float(x) for x in dyn.times), modes=dyn.labels, gains=dyn.gains, nfev=run.nfev,
+        stopped=run.stopped,
     )

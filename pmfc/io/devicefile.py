@@ -3,31 +3,73 @@
 The format is documented field by field in ``data/devices/README.md``. Reading checks
 every field and raises :class:`~pmfc.errors.ModelFileError` naming the file and the
 field (``actuators[2].free_length``) with what was expected.
+
+A device's actuators are attached to a kinematic chain: the one the caller gives
+(``kinematics=``), the document's own ``skeleton`` block, or the model the document
+names (``model``), which the reader does not look up itself: a *model resolver*
+(``resolve_model=``, a callable ``name -> Model``) turns the name into a model. Without
+one, the default resolver is used (:func:`set_default_model_resolver`); ``import pmfc``
+installs :func:`pmfc.load_model` there, so by default a document's ``model`` names a
+bundled model, as in ``pmfc.load_device``.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import ModelFileError
-from .modelfile import _load_json, _read_skeleton, _Reader
+from ._json import Reader, load_json, read_skeleton
 
 if TYPE_CHECKING:
     from ..device import Device
     from ..model import Model
     from ..skeleton import Skeleton
 
-__all__ = ["read_device", "device_from_dict", "device_to_dict", "write_device", "FORMAT", "VERSION"]
+__all__ = [
+    "read_device", "device_from_dict", "device_to_dict", "write_device", "set_default_model_resolver",
+    "ModelResolver", "FORMAT", "VERSION",
+]
 
 FORMAT = "pmfc-device"
 VERSION = 1
 
+#: A model resolver: the model a device document names (its ``model`` field), by name.
+ModelResolver = Callable[[str], "Model"]
 
-def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skeleton | None = None) -> Device:
+_default_resolver: ModelResolver | None = None
+
+
+def set_default_model_resolver(resolve_model: ModelResolver | None) -> ModelResolver | None:
+    """Set the resolver used when a reader is given none (``resolve_model=None``).
+
+    ``import pmfc`` sets :func:`pmfc.load_model` (the bundled models); this module
+    itself knows no models.
+
+    Parameters
+    ----------
+    resolve_model : callable or None
+        ``resolve_model(name) -> Model``, raising ``KeyError`` (for example
+        :class:`~pmfc.errors.UnknownNameError`) for a name it does not know; ``None``:
+        no default, so a document that names a model needs ``resolve_model=`` or
+        ``kinematics=``.
+
+    Returns
+    -------
+    callable or None
+        The resolver it replaces.
+    """
+    global _default_resolver
+    previous, _default_resolver = _default_resolver, resolve_model
+    return previous
+
+
+def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skeleton | None = None, *,
+                     resolve_model: ModelResolver | None = None) -> Device:
     """Build a :class:`~pmfc.Device` from a parsed device document (validating it).
 
     Parameters
@@ -38,7 +80,13 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
         Where the document came from, for error messages.
     kinematics : Model or Skeleton, optional
         The chain to attach the actuators to. By default the document's own
-        ``skeleton`` if it has one, else the bundled model it names (``model``).
+        ``skeleton`` if it has one, else the model it names (``model``), found by
+        ``resolve_model``.
+    resolve_model : callable, optional
+        ``resolve_model(name) -> Model`` for the document's ``model`` (used only when
+        neither ``kinematics`` nor a ``skeleton`` block gives the chain); a ``KeyError``
+        from it is reported as a bad ``model`` field. The default resolver by default
+        (:func:`set_default_model_resolver`: the bundled models, :func:`pmfc.load_model`).
 
     Returns
     -------
@@ -47,40 +95,70 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
     Raises
     ------
     ModelFileError
-        Naming ``path`` and the offending field, for any invalid field.
+        Naming ``path`` and the offending field, for any invalid field, and for a
+        ``model`` that the resolver does not know (or no resolver at all).
     """
-    from ..bundled import list_models, load_model
-    from ..device import PAM_DEFAULTS, Device, PneumaticMuscle
+    from ..device import Device
     from ..skeleton import Skeleton
 
-    r = _Reader(str(path))
+    r = Reader(str(path))
     name = r.header(doc, FORMAT, VERSION)
     model_name = r.get(doc, "model", "", None, str)
+    defaults = _defaults(r, doc)
+    if kinematics is None:
+        kinematics = _kinematics(r, doc, model_name, resolve_model)
+    r.known(doc, "", _TOP_FIELDS)
+    chain = kinematics if isinstance(kinematics, Skeleton) else kinematics.skeleton
+    acts = _actuators(r, doc, set(chain.body_names()), defaults)
+    coords, working = _coordinates(r, doc, list(chain.coordinates))
+    try:
+        return Device(acts, kinematics, coordinates=coords, name=name, model=model_name,
+                      description=r.get(doc, "description", "", "", str), working_range=working)
+    except (ValueError, KeyError) as e:
+        raise ModelFileError(str(path), "<device>", str(e)) from e
+
+
+def _defaults(r: Reader, doc: dict) -> dict[str, float]:
+    """The actuators' default fields: pmfc's, overridden by the document's ``defaults``."""
+    from ..device import PAM_DEFAULTS
+
     defaults = dict(PAM_DEFAULTS)
     dd = r.get(doc, "defaults", "", {}, dict)
     for key in dd:
         if key not in PAM_DEFAULTS:
             raise r.fail(f"defaults.{key}", f"unknown field; expected one of {sorted(PAM_DEFAULTS)}")
         defaults[key] = r.number(dd, key, "defaults")
+    return defaults
 
-    if kinematics is None:
-        if "skeleton" in doc:
-            sk = r.get(doc, "skeleton", "", kind=dict)
-            cnames = [r.get(c, "name", f"skeleton.coordinates[{i}]", kind=str)
-                      for i, c in enumerate(r.get(sk, "coordinates", "skeleton", kind=list))]
-            spec = _read_skeleton(r, sk, {c: i for i, c in enumerate(cnames)})
-            kinematics = Skeleton(spec, cnames, np.zeros(3))
-        elif model_name is not None:
-            if model_name not in list_models():
-                raise r.fail("model", f"names no bundled model (have {list_models()}); give kinematics= "
-                                      "or a skeleton block")
-            kinematics = load_model(model_name)
-        else:
-            raise r.fail("model", "is missing: a device without its own skeleton must name the model it fits")
 
-    r.known(doc, "", _TOP_FIELDS)
-    chain = kinematics if isinstance(kinematics, Skeleton) else kinematics.skeleton
-    bodies_known = set(chain.body_names())
+def _kinematics(r: Reader, doc: dict, model_name: str | None, resolve_model: ModelResolver | None,
+                ) -> Model | Skeleton:
+    """The document's own chain: its ``skeleton`` block, else the model it names (by the resolver)."""
+    from ..skeleton import Skeleton
+
+    if "skeleton" in doc:
+        sk = r.get(doc, "skeleton", "", kind=dict)
+        cnames = [r.get(c, "name", f"skeleton.coordinates[{i}]", kind=str)
+                  for i, c in enumerate(r.get(sk, "coordinates", "skeleton", kind=list))]
+        spec = read_skeleton(r, sk, {c: i for i, c in enumerate(cnames)})
+        return Skeleton(spec, cnames, np.zeros(3))
+    if model_name is None:
+        raise r.fail("model", "is missing: a device without its own skeleton must name the model it fits")
+    resolve = resolve_model if resolve_model is not None else _default_resolver
+    if resolve is None:
+        raise r.fail("model", f"names model {model_name!r} but no model resolver is set; give kinematics=, "
+                              "resolve_model= or a skeleton block")
+    try:
+        return resolve(model_name)
+    except KeyError as e:  # UnknownNameError is a KeyError
+        raise r.fail("model", f"names no known model ({e}); give kinematics= or a skeleton block") from None
+
+
+def _actuators(r: Reader, doc: dict, bodies_known: set[str], defaults: dict[str, float]) -> list[Any]:
+    """The document's ``actuators`` as pneumatic muscles on the chain's bodies ``bodies_known``."""
+    from ..device import PAM_DEFAULTS, PneumaticMuscle
+    from ..errors import close_names
+
     acts = []
     for k, a in enumerate(r.get(doc, "actuators", "", kind=list)):
         w = f"actuators[{k}]"
@@ -92,8 +170,6 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
         bodies = tuple(r.get(pt, "body", f"{w}.path[{i}]", kind=str) for i, pt in enumerate(path_pts))
         for i, b in enumerate(bodies):
             if b not in bodies_known:
-                from ..errors import close_names
-
                 hint = close_names(b, bodies_known)
                 raise r.fail(f"{w}.path[{i}].body", f"unknown body {b!r}" +
                              (f"; did you mean {', '.join(map(repr, hint))}?" if hint else
@@ -108,8 +184,13 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
             raise r.fail(w, str(e)) from None
     if not acts:
         raise r.fail("actuators", "expected at least one actuator")
+    return acts
+
+
+def _coordinates(r: Reader, doc: dict, chain_coords: list[str],
+                 ) -> tuple[list[str] | None, dict[str, tuple[float, float]]]:
+    """The document's ``coordinates`` (None: all the chain's) and ``working_range`` [rad], checked on the chain."""
     coords = r.get(doc, "coordinates", "", None, list)
-    chain_coords = list(chain.coordinates)
     for i, c in enumerate(coords or []):
         if c not in chain_coords:
             raise r.fail(f"coordinates[{i}]", f"unknown coordinate {c!r}; the chain has {chain_coords}")
@@ -121,11 +202,7 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
             raise r.fail(f"working_range.{c}", f"unknown coordinate {c!r}; the chain has {chain_coords}")
         lo, hi = r.array(rg, f"working_range.{c}", (2,))
         working[c] = (float(lo), float(hi))
-    try:
-        return Device(acts, kinematics, coordinates=coords, name=name, model=model_name,
-                      description=r.get(doc, "description", "", "", str), working_range=working)
-    except (ValueError, KeyError) as e:
-        raise ModelFileError(str(path), "<device>", str(e)) from e
+    return coords, working
 
 
 _TOP_FIELDS = ("format", "version", "name", "model", "skeleton", "coordinates", "description", "provenance",
@@ -134,7 +211,8 @@ _ACTUATOR_FIELDS = ("name", "path", "free_length", "stiffness", "pressure_max", 
                     "diameter")
 
 
-def read_device(path: str | Path, kinematics: Model | Skeleton | None = None) -> Device:
+def read_device(path: str | Path, kinematics: Model | Skeleton | None = None, *,
+                resolve_model: ModelResolver | None = None) -> Device:
     """Read and validate a pmfc device file.
 
     Parameters
@@ -143,13 +221,18 @@ def read_device(path: str | Path, kinematics: Model | Skeleton | None = None) ->
         A JSON file in the ``pmfc-device`` format.
     kinematics : Model or Skeleton, optional
         The chain to attach the actuators to (see :func:`device_from_dict`).
+    resolve_model : callable, optional
+        ``resolve_model(name) -> Model`` for the model the file names, when neither
+        ``kinematics`` nor a ``skeleton`` block gives the chain (see
+        :func:`device_from_dict`); by default the default resolver, the bundled models
+        (:func:`pmfc.load_model`).
 
     Returns
     -------
     Device
     """
     path = Path(path)
-    return device_from_dict(_load_json(path), str(path), kinematics)
+    return device_from_dict(load_json(path), str(path), kinematics, resolve_model=resolve_model)
 
 
 def device_to_dict(device: Device) -> dict:
