@@ -229,23 +229,43 @@ class PolynomialPaths:
         index = {c: i for i, c in enumerate(self.coordinates)}
         self._geometric = [j for j, p in enumerate(self.polynomials) if isinstance(p, MuscleGeometric)]
         if self._geometric:
-            if skeleton is None:
-                raise ValueError("geometric muscle lengths need the skeleton they are evaluated on")
-            if tuple(skeleton.coordinates) != self.coordinates:
-                raise ValueError(f"the skeleton's coordinates {list(skeleton.coordinates)} are not the paths' "
-                                 f"{list(self.coordinates)}")
-            known = set(skeleton.body_names())
-            for j in self._geometric:
-                geo = self.polynomials[j]
-                assert isinstance(geo, MuscleGeometric)
-                missing = sorted(geo.bodies() - known)
-                if missing:
-                    raise ValueError(f"muscle {j}'s path names bodies {missing} that the skeleton lacks")
-            self._geo_bodies = sorted(set().union(*(self._geo(j).bodies() for j in self._geometric)))
-            # all geometric paths evaluated together; moment arms -gear * ten_J (exact about
-            # every coordinate: zero about those a path does not cross)
-            self._tendons = SpatialTendons([(self._geo(j).sites, self._geo(j).wraps) for j in self._geometric])
-            self._geo_gear = np.array([self._geo(j).gear for j in self._geometric])
+            self._init_geometric(skeleton)
+        columns, regions = self._init_columns(index)
+        self._regions = regions
+        self._stack_regions(regions)
+        # Sum of columns into muscles (the columns of MuscleRegions lengths are left out).
+        self._gather = np.zeros((len(columns), len(self.polynomials)))
+        plain = self._col_muscle >= 0
+        self._gather[np.flatnonzero(plain), self._col_muscle[plain]] = 1.0
+        self._init_blocks(columns, index)
+        self._n_columns = len(columns)
+
+    def _init_geometric(self, skeleton: Skeleton | None) -> None:
+        """Check the skeleton of the geometric lengths and set up their evaluation."""
+        if skeleton is None:
+            raise ValueError("geometric muscle lengths need the skeleton they are evaluated on")
+        if tuple(skeleton.coordinates) != self.coordinates:
+            raise ValueError(f"the skeleton's coordinates {list(skeleton.coordinates)} are not the paths' "
+                             f"{list(self.coordinates)}")
+        known = set(skeleton.body_names())
+        for j in self._geometric:
+            geo = self.polynomials[j]
+            assert isinstance(geo, MuscleGeometric)
+            missing = sorted(geo.bodies() - known)
+            if missing:
+                raise ValueError(f"muscle {j}'s path names bodies {missing} that the skeleton lacks")
+        self._geo_bodies = sorted(set().union(*(self._geo(j).bodies() for j in self._geometric)))
+        # all geometric paths evaluated together; moment arms -gear * ten_J (exact about
+        # every coordinate: zero about those a path does not cross)
+        self._tendons = SpatialTendons([(self._geo(j).sites, self._geo(j).wraps) for j in self._geometric])
+        self._geo_gear = np.array([self._geo(j).gear for j in self._geometric])
+
+    def _init_columns(self, index: dict[str, int]) -> tuple[list[MusclePolynomial], list[_RegionsColumns]]:
+        """The columns (polynomials) to evaluate, and the MuscleRegions lengths' columns.
+
+        Sets each column's muscle (-1 for a MuscleRegions length's), split coordinate
+        and interval (``_col_muscle``, ``_col_coord``, ``_col_lo``, ``_col_hi``).
+        """
         # One column per polynomial (a piece of a piecewise length is a column of its
         # own); a column counts where its split coordinate lies in [lo, hi). The
         # polynomials of a MuscleRegions length (pieces, radicands, switches) are
@@ -280,15 +300,13 @@ class PolynomialPaths:
                 continue  # evaluated on the skeleton
             else:
                 add(p, j)
-        self._regions = regions
-        self._stack_regions(regions)
         self._col_muscle = np.array(col_muscle, dtype=int)
         self._col_coord = np.array(col_coord, dtype=int)
         self._col_lo, self._col_hi = np.array(col_lo), np.array(col_hi)
-        # Sum of columns into muscles (the columns of MuscleRegions lengths are left out).
-        self._gather = np.zeros((len(columns), len(self.polynomials)))
-        plain = self._col_muscle >= 0
-        self._gather[np.flatnonzero(plain), self._col_muscle[plain]] = 1.0
+        return columns, regions
+
+    def _init_blocks(self, columns: list[MusclePolynomial], index: dict[str, int]) -> None:
+        """Group the columns into blocks that share a table of terms (``_blocks``)."""
         # Blocks: columns over the same normalised variables (coordinate, center,
         # scale) share one table of terms; each block is evaluated on its own, so the
         # cost is the sum over blocks of T x terms x variables.
@@ -318,7 +336,6 @@ class PolynomialPaths:
                 exponents=exps, coef=coef, columns=np.array(cols, dtype=int), interval=interval,
                 needed=needed if needed.size else None,
             ))
-        self._n_columns = len(columns)
 
     def _geo(self, j: int) -> MuscleGeometric:
         p = self.polynomials[j]

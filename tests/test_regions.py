@@ -9,8 +9,9 @@ import pytest
 
 import pmfc
 from pmfc.errors import ModelFileError
+from pmfc.io._sampling import training_points
 from pmfc.io.modelfile import model_from_dict, model_to_dict
-from pmfc.io.pathfit import _training_points, fit_path, fit_regions
+from pmfc.io.pathfit import fit_path, fit_regions
 from pmfc.paths import ROOT_FLOOR, MusclePolynomial, MuscleRegions, PolynomialPaths
 
 C2 = ("s", "e")
@@ -176,7 +177,7 @@ class _ToySampler:
 def test_fit_regions_beats_a_polynomial():
     sampler, structure = _ToySampler(), _ToyStructure()
     lo, hi = sampler.lo, sampler.hi
-    Q = lo + (hi - lo) * (_training_points(2, 900, 0) + 1) / 2
+    Q = lo + (hi - lo) * (training_points(2, 900, 0) + 1) / 2
     Qt = lo + (hi - lo) * np.random.default_rng(2).random((400, 2))
     (L, A), (Lt, At) = _want(Q), _want(Qt)
     plain = fit_path(list(C2), lo, hi, Q, L, A, Q_test=Qt, lengths_test=Lt, moment_arms_test=At, max_degree=8)

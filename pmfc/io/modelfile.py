@@ -23,8 +23,9 @@ from ..paths import (
     MuscleRegions,
     PolynomialPaths,
 )
-from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
+from ..skeleton import Skeleton, SkeletonSpec
 from ..wrapping import WrapObject
+from ._json import Reader, load_json, read_skeleton
 from .pathfit import total_degree_exponents
 
 if TYPE_CHECKING:
@@ -34,89 +35,6 @@ __all__ = ["read_model", "write_model", "model_to_dict", "model_from_dict", "FOR
 
 FORMAT = "pmfc-model"
 VERSION = 1
-
-
-class _Reader:
-    """Field access with errors that name the file and the field."""
-
-    def __init__(self, path: str):
-        self.path = path
-
-    def fail(self, field: str, problem: str) -> ModelFileError:
-        return ModelFileError(self.path, field, problem)
-
-    def get(self, d: Any, key: str, where: str, default: Any = ..., kind: type | tuple = object) -> Any:
-        field = f"{where}.{key}" if where else key
-        if not isinstance(d, dict):
-            raise self.fail(where or "<top>", f"expected an object, got {type(d).__name__}")
-        if key not in d:
-            if default is ...:
-                raise self.fail(field, "is missing")
-            return default
-        v = d[key]
-        if kind is not object and not isinstance(v, kind):
-            names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-            raise self.fail(field, f"expected {names}, got {type(v).__name__}")
-        return v
-
-    def known(self, d: Any, where: str, fields: tuple[str, ...]) -> None:
-        """A field the format does not have is a typo, not a default: name it."""
-        if not isinstance(d, dict):
-            return
-        from ..errors import close_names
-
-        for key in d:
-            if key not in fields:
-                hint = close_names(key, fields)
-                raise self.fail(f"{where}.{key}" if where else key, "unknown field" + (
-                    f"; did you mean {', '.join(map(repr, hint))}?" if hint else f"; expected one of {fields}"))
-
-    def array(
-        self, v: Any, field: str, shape: tuple, *, positive: bool = False, dtype: Any = float,
-        finite: bool = True,
-    ) -> np.ndarray:
-        try:
-            a = np.asarray(v, dtype=dtype)
-        except (TypeError, ValueError):
-            raise self.fail(field, f"expected numbers of shape {shape}, got {v!r:.80}") from None
-        if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape, strict=True)):
-            raise self.fail(field, f"expected shape {shape}, got {a.shape}")
-        if dtype is float and (np.any(np.isnan(a)) or (finite and not np.all(np.isfinite(a)))):
-            raise self.fail(field, "must be finite numbers")
-        if dtype is int and not np.array_equal(np.asarray(v, dtype=float), a):
-            raise self.fail(field, f"expected integers, got {v!r:.80}")
-        if positive and np.any(a <= 0):
-            raise self.fail(field, "must be positive")
-        return a
-
-    def number(self, d: Any, key: str, where: str, *, positive: bool = False, default: Any = ...) -> Any:
-        v = self.get(d, key, where, default, (int, float))
-        if v is None:
-            return v
-        if not np.isfinite(v) or (positive and v <= 0):
-            kind = "positive finite" if positive else "finite"
-            raise self.fail(f"{where}.{key}" if where else key, f"expected a {kind} number, got {v}")
-        return float(v)
-
-    def header(self, doc: Any, fmt: str, version: int) -> str:
-        """Check the document's ``format`` and ``version``; return its ``name``."""
-        got = self.get(doc, "format", "", kind=str)
-        if got != fmt:
-            raise self.fail("format", f"expected {fmt!r}, got {got!r}")
-        v = self.get(doc, "version", "", kind=int)
-        if isinstance(v, bool) or v != version:
-            raise self.fail("version", f"this pmfc reads version {version}, got {v!r}")
-        return self.get(doc, "name", "", kind=str)
-
-
-def _load_json(path: Path) -> Any:
-    """The parsed JSON of a file; a missing file or invalid JSON raises ModelFileError naming it."""
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ModelFileError(str(path), "<file>", "no such file") from None
-    except json.JSONDecodeError as e:
-        raise ModelFileError(str(path), "<file>", f"not valid JSON: {e}") from None
 
 
 def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
@@ -141,87 +59,22 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     """
     from ..model import SPECIFIC_TENSION, Model
 
-    r = _Reader(str(path))
+    r = Reader(str(path))
     name = r.header(doc, FORMAT, VERSION)
-
-    coords = r.get(doc, "coordinates", "", kind=list)
-    if not coords:
-        raise r.fail("coordinates", "expected at least one coordinate")
-    cnames, ranges, defaults = [], [], []
-    for i, c in enumerate(coords):
-        w = f"coordinates[{i}]"
-        cnames.append(r.get(c, "name", w, kind=str))
-        rg = r.array(r.get(c, "range", w), f"{w}.range", (2,), finite=False)
-        if rg[0] >= rg[1]:
-            raise r.fail(f"{w}.range", f"expected [lower, upper] with lower < upper [rad], got {rg.tolist()}")
-        ranges.append(rg)
-        defaults.append(r.number(c, "default", w, default=float(np.clip(0.0, *rg))))
+    cnames, ranges, defaults = _read_coordinate_list(r, doc)
     cindex = {c: i for i, c in enumerate(cnames)}
-
     eps = r.number(doc, "specific_tension", "", positive=True, default=SPECIFIC_TENSION)
-    muscles = r.get(doc, "muscles", "", kind=list)
-    if not muscles:
-        raise r.fail("muscles", "expected at least one muscle")
-    mnames, pcsa, fmax, const_rows, rest = [], [], [], [], []
-    polys: list[Length] = []
-    for j, m in enumerate(muscles):
-        w = f"muscles[{j}]"
-        mnames.append(r.get(m, "name", w, kind=str))
-        pcsa.append(r.number(m, "pcsa", w, positive=True))
-        fmax.append(r.number(m, "fmax", w, positive=True, default=None))
-        ln = r.get(m, "length", w, kind=dict)
-        lw = f"{w}.length"
-        kind = r.get(ln, "type", lw, kind=str)
-        if kind == "polynomial":
-            polys.append(_read_polynomial(r, ln, lw, cindex))
-        elif kind == "piecewise":
-            split = r.get(ln, "coordinate", lw, kind=str)
-            raw = r.get(ln, "pieces", lw, kind=list)
-            breaks = r.array(r.get(ln, "breaks", lw), f"{lw}.breaks", (len(raw) - 1,))
-            pieces = tuple(_read_polynomial(r, pc, f"{lw}.pieces[{k}]", cindex) for k, pc in enumerate(raw))
-            if any(pc.coordinates != pieces[0].coordinates for pc in pieces):
-                raise r.fail(f"{lw}.pieces", "every piece must cross the same coordinates")
-            if split not in pieces[0].coordinates:
-                raise r.fail(f"{lw}.coordinate",
-                             f"{split!r} is not one of the crossed coordinates {pieces[0].coordinates}")
-            if np.any(np.diff(breaks) <= 0):
-                raise r.fail(f"{lw}.breaks", f"must increase [rad], got {breaks.tolist()}")
-            polys.append(MusclePiecewise(split, breaks, pieces))
-        elif kind == "regions":
-            polys.append(_read_regions(r, ln, lw, cindex))
-        elif kind == "geometric":
-            polys.append(_read_geometric(r, ln, lw, cindex))
-        elif kind == "constant":
-            const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (len(cnames),)))
-            rest.append(r.number(ln, "rest_length", lw, default=0.0))
-        else:
-            raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise', 'regions', 'geometric' or 'constant', "
-                                            f"got {kind!r}")
-    if polys and const_rows:
-        raise r.fail("muscles", "all muscles must use the same length type")
+    mnames, pcsa, fmax, polys, const_rows, rest = _read_muscles(r, doc, cindex, len(cnames))
     gravity = doc.get("gravity")
     if gravity is not None:
         gravity = r.array(gravity, "gravity", (3,))
     skeleton = None
     if "skeleton" in doc:
-        skeleton = _read_skeleton(r, doc["skeleton"], cindex)
+        skeleton = read_skeleton(r, doc["skeleton"], cindex)
         if gravity is None:
             raise r.fail("gravity", "is missing (a model with a skeleton needs gravity [m/s²])")
     if polys:
-        skel = None
-        geometric = [j for j, p in enumerate(polys) if isinstance(p, MuscleGeometric)]
-        if geometric:
-            if skeleton is None:
-                raise r.fail(f"muscles[{geometric[0]}].length", "a geometric length needs the model's skeleton")
-            bodies = {b.name for b in skeleton.bodies} | {"ground"}
-            for j in geometric:
-                unknown = sorted(polys[j].bodies() - bodies)  # type: ignore[union-attr]
-                if unknown:
-                    raise r.fail(f"muscles[{j}].length", f"names bodies {unknown} that the skeleton lacks")
-            try:
-                skel = Skeleton(skeleton, cnames, np.zeros(3) if gravity is None else gravity)
-            except ValueError as e:
-                raise ModelFileError(str(path), "skeleton", str(e)) from e
+        skel = _geometric_skeleton(r, polys, skeleton, cnames, gravity)
         paths: PolynomialPaths | ConstantMomentArms = PolynomialPaths(cnames, polys, skeleton=skel)
     else:
         paths = ConstantMomentArms(np.array(const_rows).T, np.array(rest))
@@ -239,11 +92,105 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
         raise ModelFileError(str(path), "<model>", str(e)) from e
 
 
+def _read_coordinate_list(r: Reader, doc: Any) -> tuple[list[str], list[np.ndarray], list[float]]:
+    """The document's ``coordinates``: names, ranges [rad] and default values [rad]."""
+    coords = r.get(doc, "coordinates", "", kind=list)
+    if not coords:
+        raise r.fail("coordinates", "expected at least one coordinate")
+    cnames, ranges, defaults = [], [], []
+    for i, c in enumerate(coords):
+        w = f"coordinates[{i}]"
+        cnames.append(r.get(c, "name", w, kind=str))
+        rg = r.array(r.get(c, "range", w), f"{w}.range", (2,), finite=False)
+        if rg[0] >= rg[1]:
+            raise r.fail(f"{w}.range", f"expected [lower, upper] with lower < upper [rad], got {rg.tolist()}")
+        ranges.append(rg)
+        defaults.append(r.number(c, "default", w, default=float(np.clip(0.0, *rg))))
+    return cnames, ranges, defaults
+
+
+def _read_muscles(r: Reader, doc: Any, cindex: dict, n_coords: int) -> tuple[
+    list[str], list[float], list[float | None], list[Length], list[np.ndarray], list[float],
+]:
+    """The document's ``muscles``: names, pcsa, fmax (None where not given) and lengths.
+
+    The lengths are the polynomial-type ones (``polys``) or, for ``"constant"`` lengths,
+    the moment-arm rows (over the ``n_coords`` coordinates) and rest lengths; one
+    document may not mix the two.
+    """
+    muscles = r.get(doc, "muscles", "", kind=list)
+    if not muscles:
+        raise r.fail("muscles", "expected at least one muscle")
+    mnames, pcsa, fmax, const_rows, rest = [], [], [], [], []
+    polys: list[Length] = []
+    for j, m in enumerate(muscles):
+        w = f"muscles[{j}]"
+        mnames.append(r.get(m, "name", w, kind=str))
+        pcsa.append(r.number(m, "pcsa", w, positive=True))
+        fmax.append(r.number(m, "fmax", w, positive=True, default=None))
+        ln = r.get(m, "length", w, kind=dict)
+        lw = f"{w}.length"
+        kind = r.get(ln, "type", lw, kind=str)
+        if kind == "polynomial":
+            polys.append(_read_polynomial(r, ln, lw, cindex))
+        elif kind == "piecewise":
+            polys.append(_read_piecewise(r, ln, lw, cindex))
+        elif kind == "regions":
+            polys.append(_read_regions(r, ln, lw, cindex))
+        elif kind == "geometric":
+            polys.append(_read_geometric(r, ln, lw, cindex))
+        elif kind == "constant":
+            const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (n_coords,)))
+            rest.append(r.number(ln, "rest_length", lw, default=0.0))
+        else:
+            raise r.fail(f"{lw}.type", f"expected 'polynomial', 'piecewise', 'regions', 'geometric' or 'constant', "
+                                            f"got {kind!r}")
+    if polys and const_rows:
+        raise r.fail("muscles", "all muscles must use the same length type")
+    return mnames, pcsa, fmax, polys, const_rows, rest
+
+
+def _read_piecewise(r: Reader, ln: Any, lw: str, cindex: dict) -> MusclePiecewise:
+    """A ``"piecewise"`` length: polynomial pieces between breaks of one crossed coordinate."""
+    split = r.get(ln, "coordinate", lw, kind=str)
+    raw = r.get(ln, "pieces", lw, kind=list)
+    breaks = r.array(r.get(ln, "breaks", lw), f"{lw}.breaks", (len(raw) - 1,))
+    pieces = tuple(_read_polynomial(r, pc, f"{lw}.pieces[{k}]", cindex) for k, pc in enumerate(raw))
+    if any(pc.coordinates != pieces[0].coordinates for pc in pieces):
+        raise r.fail(f"{lw}.pieces", "every piece must cross the same coordinates")
+    if split not in pieces[0].coordinates:
+        raise r.fail(f"{lw}.coordinate",
+                     f"{split!r} is not one of the crossed coordinates {pieces[0].coordinates}")
+    if np.any(np.diff(breaks) <= 0):
+        raise r.fail(f"{lw}.breaks", f"must increase [rad], got {breaks.tolist()}")
+    return MusclePiecewise(split, breaks, pieces)
+
+
+def _geometric_skeleton(
+    r: Reader, polys: list[Length], skeleton: SkeletonSpec | None, cnames: list[str], gravity: np.ndarray | None,
+) -> Skeleton | None:
+    """The skeleton the geometric lengths among ``polys`` are evaluated on (None without any)."""
+    geometric = [j for j, p in enumerate(polys) if isinstance(p, MuscleGeometric)]
+    if not geometric:
+        return None
+    if skeleton is None:
+        raise r.fail(f"muscles[{geometric[0]}].length", "a geometric length needs the model's skeleton")
+    bodies = {b.name for b in skeleton.bodies} | {"ground"}
+    for j in geometric:
+        unknown = sorted(polys[j].bodies() - bodies)  # type: ignore[union-attr]
+        if unknown:
+            raise r.fail(f"muscles[{j}].length", f"names bodies {unknown} that the skeleton lacks")
+    try:
+        return Skeleton(skeleton, cnames, np.zeros(3) if gravity is None else gravity)
+    except ValueError as e:
+        raise ModelFileError(r.path, "skeleton", str(e)) from e
+
+
 _POLYNOMIAL_FIELDS = ("type", "coordinates", "center", "scale", "exponents", "degree", "coefficients")
 _REGIONS_FIELDS = ("type", "coordinates", "pieces", "radicands", "switches", "table")
 
 
-def _read_coordinates(r: _Reader, ln: Any, lw: str, cindex: dict) -> list[str]:
+def _read_coordinates(r: Reader, ln: Any, lw: str, cindex: dict) -> list[str]:
     """A length's crossed coordinates: known to the model, each once."""
     mc = r.get(ln, "coordinates", lw, kind=list)
     for k, c in enumerate(mc):
@@ -254,7 +201,7 @@ def _read_coordinates(r: _Reader, ln: Any, lw: str, cindex: dict) -> list[str]:
     return mc
 
 
-def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolynomial:
+def _read_polynomial(r: Reader, ln: Any, lw: str, cindex: dict) -> MusclePolynomial:
     r.known(ln, lw, _POLYNOMIAL_FIELDS)
     kind = r.get(ln, "type", lw, "polynomial", str)
     if kind != "polynomial":
@@ -278,7 +225,7 @@ def _read_polynomial(r: _Reader, ln: Any, lw: str, cindex: dict) -> MusclePolyno
     return MusclePolynomial(tuple(mc), center, scale, exps, coef)
 
 
-def _read_regions(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
+def _read_regions(r: Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
     r.known(ln, lw, _REGIONS_FIELDS)
     mc = _read_coordinates(r, ln, lw, cindex)
 
@@ -315,7 +262,7 @@ def _read_regions(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
     return MuscleRegions(tuple(mc), pieces, tuple(roots), radicands, switches, table)
 
 
-def _read_geometric(r: _Reader, ln: Any, lw: str, cindex: dict) -> MuscleGeometric:
+def _read_geometric(r: Reader, ln: Any, lw: str, cindex: dict) -> MuscleGeometric:
     r.known(ln, lw, ("type", "coordinates", "gear", "sites", "wraps"))
     mc = _read_coordinates(r, ln, lw, cindex)
 
@@ -395,96 +342,6 @@ def _polynomial_doc(p: MusclePolynomial) -> dict[str, Any]:
     return doc
 
 
-def _read_couplings(r: _Reader, sk: Any, cindex: dict) -> dict[str, JointFunction]:
-    couplings: dict[str, JointFunction] = {}
-    for name, fn in r.get(sk, "couplings", "skeleton", {}, dict).items():
-        w = f"skeleton.couplings.{name}"
-        if name in cindex:
-            raise r.fail(w, f"{name!r} is a model coordinate, so it cannot be a dependent one")
-        coord = r.get(fn, "coordinate", w, kind=str)
-        if coord not in cindex:
-            raise r.fail(f"{w}.coordinate", f"unknown coordinate {coord!r}; the model has {list(cindex)}")
-        breaks = r.array(r.get(fn, "breaks", w, []), f"{w}.breaks", (None,))
-        origins = r.array(r.get(fn, "origins", w), f"{w}.origins", (len(breaks) + 1,))
-        coef = r.array(r.get(fn, "coefficients", w), f"{w}.coefficients", (len(breaks) + 1, None))
-        if np.any(np.diff(breaks) <= 0):
-            raise r.fail(f"{w}.breaks", f"must increase [rad], got {breaks.tolist()}")
-        if coef.shape[1] < 1:
-            raise r.fail(f"{w}.coefficients", "each piece needs at least a constant term")
-        couplings[name] = JointFunction(coord, breaks, origins, coef)
-    return couplings
-
-
-def _read_skeleton(r: _Reader, sk: Any, cindex: dict) -> SkeletonSpec:
-    bodies = []
-    seen = {"ground"}
-    driven: dict[str, str] = {}
-    couplings = _read_couplings(r, sk, cindex)
-    for b, body in enumerate(r.get(sk, "bodies", "skeleton", kind=list)):
-        w = f"skeleton.bodies[{b}]"
-        name = r.get(body, "name", w, kind=str)
-        parent = r.get(body, "parent", w, kind=str)
-        if parent not in seen:
-            raise r.fail(f"{w}.parent", f"{parent!r} is not 'ground' or a body listed before this one")
-        joint = r.get(body, "joint", w, kind=str)
-        coord, axis = None, np.array([0.0, 0.0, 1.0])
-        if joint == "revolute":
-            coord = r.get(body, "coordinate", w, kind=str)
-            if coord not in cindex and coord not in couplings:
-                raise r.fail(f"{w}.coordinate", f"unknown coordinate {coord!r}; the model has {list(cindex)}"
-                             + (f" and the dependent coordinates {list(couplings)}" if couplings else ""))
-            if coord in driven:
-                raise r.fail(f"{w}.coordinate", f"{coord!r} already drives body {driven[coord]!r}")
-            driven[coord] = name
-            axis = r.array(r.get(body, "axis", w), f"{w}.axis", (3,))
-            if np.linalg.norm(axis) < 1e-12:
-                raise r.fail(f"{w}.axis", "must be a non-zero vector")
-        elif joint != "fixed":
-            raise r.fail(f"{w}.joint", f"expected 'revolute' or 'fixed', got {joint!r}")
-        R = r.array(r.get(body, "rotation", w, np.eye(3).tolist()), f"{w}.rotation", (3, 3))
-        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
-            raise r.fail(f"{w}.rotation", "must be a proper rotation matrix")
-        mass = r.number(body, "mass", w)
-        if mass < 0:
-            raise r.fail(f"{w}.mass", f"must be >= 0 [kg], got {mass}")
-        inertia = r.array(r.get(body, "inertia", w), f"{w}.inertia", (3, 3))
-        if not np.allclose(inertia, inertia.T) or np.linalg.eigvalsh(inertia).min() < -1e-12:
-            raise r.fail(f"{w}.inertia", "must be a symmetric positive semi-definite 3x3 tensor [kg m²]")
-        bodies.append(BodySpec(
-            name=name, parent=parent, joint=joint, coordinate=coord, axis=axis,
-            translation=r.array(r.get(body, "translation", w), f"{w}.translation", (3,)),
-            rotation=R, mass=mass,
-            com=r.array(r.get(body, "com", w), f"{w}.com", (3,)), inertia=inertia,
-        ))
-        seen.add(name)
-    through = {f.coordinate for d, f in couplings.items() if d in driven}
-    missing = [c for c in cindex if c not in driven and c not in through]
-    if missing:
-        raise r.fail("skeleton.bodies", f"coordinates {missing} drive no revolute joint")
-    unused = [d for d in couplings if d not in driven]
-    if unused:
-        raise r.fail("skeleton.couplings", f"dependent coordinates {unused} drive no revolute joint")
-    markers = {}
-    for name, mk in r.get(sk, "markers", "skeleton", {}, dict).items():
-        w = f"skeleton.markers.{name}"
-        body = r.get(mk, "body", w, kind=str)
-        if body not in seen:
-            raise r.fail(f"{w}.body", f"unknown body {body!r}")
-        markers[name] = (body, r.array(r.get(mk, "point", w), f"{w}.point", (3,)))
-    hand = r.get(sk, "hand", "skeleton", None, (str, dict))
-    hand_body = hand_point = None
-    if isinstance(hand, str):
-        if hand not in markers:
-            raise r.fail("skeleton.hand", f"unknown marker {hand!r}; markers: {sorted(markers)}")
-        hand_body, hand_point = markers[hand]
-    elif isinstance(hand, dict):
-        hand_body = r.get(hand, "body", "skeleton.hand", kind=str)
-        if hand_body not in seen:
-            raise r.fail("skeleton.hand.body", f"unknown body {hand_body!r}")
-        hand_point = r.array(r.get(hand, "point", "skeleton.hand"), "skeleton.hand.point", (3,))
-    return SkeletonSpec(tuple(bodies), markers, hand_body, hand_point, couplings)
-
-
 def read_model(path: str | Path) -> Model:
     """Read and validate a pmfc model file.
 
@@ -498,7 +355,7 @@ def read_model(path: str | Path) -> Model:
     Model
     """
     path = Path(path)
-    return model_from_dict(_load_json(path), str(path))
+    return model_from_dict(load_json(path), str(path))
 
 
 def _l(x: Any) -> Any:

@@ -286,62 +286,102 @@ def _build_skeleton(
         parent = int(m.body_parentid[b])
         X = _inv(X_BF[parent]) @ _tf(_quat(m.body_quat[b]), m.body_pos[b])
         par = pmfc_body[parent]
-        moving: list[tuple[str | None, np.ndarray, np.ndarray]] = []
-        for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
-            p, a = np.array(m.jnt_pos[j], float), np.array(m.jnt_axis[j], float)
-            ref = float(m.qpos0[m.jnt_qposadr[j]])
-            if j in joints.held:
-                X = X @ _tf(p=p) @ _tf(_rot(a, joints.held[j] - ref)) @ _tf(p=-p)
-                continue
-            if m.jnt_type[j] != mj.mjtJoint.mjJNT_HINGE:
-                continue  # a slide, ball or free joint held at its reference: no motion
-            if j in coord_of:
-                i = coord_of[j]
-                coord, axis = joints.pmfc_names[i], joints.sign[i] * a
-                X = X @ _tf(p=p) @ _tf(_rot(a, -ref))
-            else:  # dependent: its qpos is a polynomial of the driver's
-                k, c = joints.dependent[j]
-                i = coord_of[k]
-                s = joints.sign[i]
-                ref_k = float(m.qpos0[m.jnt_qposadr[k]])
-                coord = names.get(joints.names[j], joints.names[j])
-                # qpos_j = ref + sum_d c_d (s x - ref_k)^d = ref + sum_d c_d s^d (x - s ref_k)^d
-                cf = c * s ** np.arange(len(c))
-                cf[0] += ref
-                couplings[coord] = JointFunction(joints.pmfc_names[i], np.zeros(0), np.array([s * ref_k]), cf[None, :])
-                axis = a
-                X = X @ _tf(p=p) @ _tf(_rot(a, -ref))
-            moving.append((coord, axis, X))
-            X = _tf(p=-p)
+        moving, X = _body_motion(mj, m, b, joints, coord_of, names, couplings, X)
         if not moving and par == "ground":
             X_BF[b] = _inv(X)  # welded to the world: merged into ground
             pmfc_body[b] = "ground"
             continue
-        # the MuJoCo body frame in the body's pmfc frame: X after a joint, itself otherwise
-        X_FB = X if moving else np.eye(4)
-        R_fb = X_FB[:3, :3]
-        com = R_fb @ np.array(m.body_ipos[b], float) + X_FB[:3, 3]
-        Ri = R_fb @ _quat(m.body_iquat[b])
-        inertia = Ri @ np.diag(np.array(m.body_inertia[b], float)) @ Ri.T
-        inertia = (inertia + inertia.T) / 2
-        chain = moving or [(None, np.array([0.0, 0.0, 1.0]), X)]
-        for k, (jc, axis, T) in enumerate(chain):
-            real = k == len(chain) - 1
-            name: str = bname[b]
-            if not real:
-                name = f"{bname[b]}__{jc}"
-                while name in used:
-                    name += "_"
-                used.add(name)
-            bodies.append(BodySpec(
-                name=name, parent=par, joint="fixed" if jc is None else "revolute", coordinate=jc,
-                axis=np.asarray(axis, float), translation=T[:3, 3].copy(), rotation=T[:3, :3].copy(),
-                mass=float(m.body_mass[b]) if real else 0.0, com=com if real else np.zeros(3),
-                inertia=inertia if real else np.zeros((3, 3)),
-            ))
-            par = name
+        bodies.extend(_body_chain(m, b, bname[b], par, moving, X, used))
         X_BF[b] = _inv(X) if moving else np.eye(4)
         pmfc_body[b] = bname[b]
+    mk, hand_body, hand_point, hand_name = _markers_and_hand(mj, m, bname, pmfc_body, X_BF, markers, hand, where)
+    spec = SkeletonSpec(tuple(bodies), mk, hand_body, hand_point, couplings)
+    return _SkeletonBuild(spec, X_BF, pmfc_body, hand_name)
+
+
+def _body_motion(
+    mj: Any, m: Any, b: int, joints: _Joints, coord_of: dict[int, int], names: Mapping[str, str],
+    couplings: dict[str, JointFunction], X: np.ndarray,
+) -> tuple[list[tuple[str | None, np.ndarray, np.ndarray]], np.ndarray]:
+    """The moving joints of MuJoCo body ``b``: ``(coordinate, axis, pose)`` each, and the pose left over.
+
+    ``X`` is the pose of the body's frame in its pmfc parent's frame; held joints turn
+    it, slide, ball and free joints (held at their reference) are skipped, and each
+    coordinate or dependent hinge gives one entry (a dependent one also its coupling,
+    added to ``couplings``). The returned pose is that of the MuJoCo body frame in the
+    last entry's frame (in the parent's if there is none).
+    """
+    moving: list[tuple[str | None, np.ndarray, np.ndarray]] = []
+    for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+        p, a = np.array(m.jnt_pos[j], float), np.array(m.jnt_axis[j], float)
+        ref = float(m.qpos0[m.jnt_qposadr[j]])
+        if j in joints.held:
+            X = X @ _tf(p=p) @ _tf(_rot(a, joints.held[j] - ref)) @ _tf(p=-p)
+            continue
+        if m.jnt_type[j] != mj.mjtJoint.mjJNT_HINGE:
+            continue  # a slide, ball or free joint held at its reference: no motion
+        if j in coord_of:
+            i = coord_of[j]
+            coord, axis = joints.pmfc_names[i], joints.sign[i] * a
+            X = X @ _tf(p=p) @ _tf(_rot(a, -ref))
+        else:  # dependent: its qpos is a polynomial of the driver's
+            k, c = joints.dependent[j]
+            i = coord_of[k]
+            s = joints.sign[i]
+            ref_k = float(m.qpos0[m.jnt_qposadr[k]])
+            coord = names.get(joints.names[j], joints.names[j])
+            # qpos_j = ref + sum_d c_d (s x - ref_k)^d = ref + sum_d c_d s^d (x - s ref_k)^d
+            cf = c * s ** np.arange(len(c))
+            cf[0] += ref
+            couplings[coord] = JointFunction(joints.pmfc_names[i], np.zeros(0), np.array([s * ref_k]), cf[None, :])
+            axis = a
+            X = X @ _tf(p=p) @ _tf(_rot(a, -ref))
+        moving.append((coord, axis, X))
+        X = _tf(p=-p)
+    return moving, X
+
+
+def _body_chain(
+    m: Any, b: int, name_b: str, par: str, moving: list[tuple[str | None, np.ndarray, np.ndarray]],
+    X: np.ndarray, used: set[str],
+) -> list[BodySpec]:
+    """The pmfc bodies of MuJoCo body ``b`` (one per moving joint, or one fixed body), from parent ``par``.
+
+    The last one is named ``name_b`` and carries the body's inertial data; the others
+    get new names (added to ``used``). ``X`` is :func:`_body_motion`'s left-over pose.
+    """
+    # the MuJoCo body frame in the body's pmfc frame: X after a joint, itself otherwise
+    X_FB = X if moving else np.eye(4)
+    R_fb = X_FB[:3, :3]
+    com = R_fb @ np.array(m.body_ipos[b], float) + X_FB[:3, 3]
+    Ri = R_fb @ _quat(m.body_iquat[b])
+    inertia = Ri @ np.diag(np.array(m.body_inertia[b], float)) @ Ri.T
+    inertia = (inertia + inertia.T) / 2
+    chain = moving or [(None, np.array([0.0, 0.0, 1.0]), X)]
+    bodies = []
+    for k, (jc, axis, T) in enumerate(chain):
+        real = k == len(chain) - 1
+        name: str = name_b
+        if not real:
+            name = f"{name_b}__{jc}"
+            while name in used:
+                name += "_"
+            used.add(name)
+        bodies.append(BodySpec(
+            name=name, parent=par, joint="fixed" if jc is None else "revolute", coordinate=jc,
+            axis=np.asarray(axis, float), translation=T[:3, 3].copy(), rotation=T[:3, :3].copy(),
+            mass=float(m.body_mass[b]) if real else 0.0, com=com if real else np.zeros(3),
+            inertia=inertia if real else np.zeros((3, 3)),
+        ))
+        par = name
+    return bodies
+
+
+def _markers_and_hand(
+    mj: Any, m: Any, bname: list[str], pmfc_body: dict[int, str], X_BF: dict[int, np.ndarray],
+    markers: Sequence[str] | None, hand: str | tuple[str, Any] | None, where: str,
+) -> tuple[dict[str, tuple[str, np.ndarray]], str | None, np.ndarray | None, str | None]:
+    """The markers (sites), the hand's pmfc body and point, and the hand's description."""
     sname = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_SITE, s) or f"site{s}" for s in range(m.nsite)]
     if markers is None:
         keep = [s for s in range(m.nsite) if "marker" in sname[s].lower()]
@@ -371,8 +411,7 @@ def _build_skeleton(
             raise ValueError(f"{where}: hand body {body!r} is not a body of the model")
         hand_body, hand_point = point(bname.index(body), p)
         hand_name = f"{body} {np.asarray(p, float).tolist()}"
-    spec = SkeletonSpec(tuple(bodies), mk, hand_body, hand_point, couplings)
-    return _SkeletonBuild(spec, X_BF, pmfc_body, hand_name)
+    return mk, hand_body, hand_point, hand_name
 
 
 def _dense_tendon_jacobian(m: Any, d: Any, mj: Any) -> np.ndarray:
@@ -1009,8 +1048,54 @@ def load(
     if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
         raise ValueError(f"world_rotation must be a proper 3x3 rotation matrix, got {R.tolist()}")
     joints = _classify_joints(mj, m, coordinates, fixed, flip, names, where)
-    # ranges
-    ranges = dict(ranges or {})
+    lo_a, hi_a, default_a = _coordinate_ranges(m, joints, dict(ranges or {}), where)
+    aname, acts = _tendon_actuators(mj, m, muscles, where)
+    forces, info = _muscle_forces(mj, m, aname, acts, dict(fmax or {}), names, where)
+    mnames = [names.get(aname[a], aname[a]) for a in acts]
+    for kind, lst in (("coordinate", joints.pmfc_names), ("muscle", mnames)):
+        dup = sorted({n for n in lst if lst.count(n) > 1})
+        if dup:
+            raise ValueError(f"{where}: duplicate {kind} names {dup} (check names=)")
+    # skeleton
+    build = _build_skeleton(mj, m, joints, R, markers, hand, names, where)
+    gravity = R @ np.asarray(m.opt.gravity, float)
+    check = _check_skeleton(mj, m, joints, build, joints.pmfc_names, gravity, R, lo_a, hi_a, rng, where)
+    # paths
+    tendons = np.array([m.actuator_trnid[a, 0] for a in acts])
+    gear = np.array([m.actuator_gear[a, 0] for a in acts])
+    sampler = _Sampler(mj, m, joints, tendons, gear, lo_a, hi_a, default_a)
+    fitted, stats = fit_sampled_paths(
+        sampler, joints.pmfc_names, mnames, rng, max_degree=max_degree, samples=samples, holdout=holdout,
+        length_weight=length_weight, crossing_tol=crossing_tol, jump_tol=jump_tol, seed=seed,
+        separable=separable, structured=structured,
+    )
+    polys: list[Length] = list(fitted)
+    paths_skeleton = None
+    if geometric != "off":
+        paths_skeleton = _use_geometric(
+            mj, m, build, joints, sampler, tendons, gear, polys, stats, mnames, geometric, gravity,
+            lo_a, hi_a, holdout, rng,
+        )
+    metadata = _metadata(
+        mj, source, build, joints, info, stats, check, mnames, aname, acts, R,
+        {"max_degree": max_degree, "samples": samples, "holdout": holdout,
+         "length_weight": length_weight, "crossing_tol_m": crossing_tol,
+         "jump_tol_m": jump_tol, "separable": separable, "structured": structured, "geometric": geometric,
+         "seed": seed},
+    )
+    return Model(
+        name or (Path(source).stem if isinstance(source, (str, Path)) else "mujoco"),
+        joints.pmfc_names, mnames, np.array(forces) / specific_tension,
+        PolynomialPaths(joints.pmfc_names, polys, skeleton=paths_skeleton),
+        ranges=np.column_stack([lo_a, hi_a]), default_posture=default_a, fmax=np.array(forces),
+        specific_tension=specific_tension, gravity=gravity, skeleton=build.spec, metadata=metadata,
+    )
+
+
+def _coordinate_ranges(
+    m: Any, joints: _Joints, ranges: Mapping[str, Sequence[float]], where: str,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower and upper ends of the coordinates' ranges and their default values [rad] (see :func:`load`)."""
     lo, hi, default = [], [], []
     for i, j in enumerate(joints.coords):
         c = joints.pmfc_names[i]
@@ -1027,8 +1112,11 @@ def load(
         lo.append(a)
         hi.append(b)
         default.append(float(np.clip(joints.sign[i] * m.qpos0[m.jnt_qposadr[j]], a, b)))
-    lo_a, hi_a, default_a = np.array(lo), np.array(hi), np.array(default)
-    # muscles
+    return np.array(lo), np.array(hi), np.array(default)
+
+
+def _tendon_actuators(mj: Any, m: Any, muscles: Sequence[str] | None, where: str) -> tuple[list[str], list[int]]:
+    """Every actuator's name, and the actuators that become muscles (``muscles``, or all on tendons)."""
     aname = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_ACTUATOR, a) or f"actuator{a}" for a in range(m.nu)]
     tendon_acts = [a for a in range(m.nu) if m.actuator_trntype[a] == mj.mjtTrn.mjTRN_TENDON]
     if muscles is None:
@@ -1043,7 +1131,14 @@ def load(
             raise ValueError(f"{where}: actuators {bad} do not pull on a tendon, so they are not muscles")
     if not acts:
         raise ValueError(f"{where}: the model has no actuator with a tendon transmission")
-    fmax = dict(fmax or {})
+    return aname, acts
+
+
+def _muscle_forces(
+    mj: Any, m: Any, aname: list[str], acts: list[int], fmax: dict[str, float], names: Mapping[str, str],
+    where: str,
+) -> tuple[list[float], dict[str, dict[str, Any]]]:
+    """The muscles' maximal forces [N] and their MuJoCo parameters (by pmfc muscle name)."""
     unknown = [n for n in fmax if n not in aname]
     if unknown:
         raise ValueError(f"{where}: fmax names unknown actuators {unknown}")
@@ -1070,37 +1165,39 @@ def load(
         record["fmax"] = f
         forces.append(f)
         info[names.get(aname[a], aname[a])] = record
-    mnames = [names.get(aname[a], aname[a]) for a in acts]
-    for kind, lst in (("coordinate", joints.pmfc_names), ("muscle", mnames)):
-        dup = sorted({n for n in lst if lst.count(n) > 1})
-        if dup:
-            raise ValueError(f"{where}: duplicate {kind} names {dup} (check names=)")
-    # skeleton
-    build = _build_skeleton(mj, m, joints, R, markers, hand, names, where)
-    gravity = R @ np.asarray(m.opt.gravity, float)
-    check = _check_skeleton(mj, m, joints, build, joints.pmfc_names, gravity, R, lo_a, hi_a, rng, where)
-    # paths
-    tendons = np.array([m.actuator_trnid[a, 0] for a in acts])
-    gear = np.array([m.actuator_gear[a, 0] for a in acts])
-    sampler = _Sampler(mj, m, joints, tendons, gear, lo_a, hi_a, default_a)
-    fitted, stats = fit_sampled_paths(
-        sampler, joints.pmfc_names, mnames, rng, max_degree=max_degree, samples=samples, holdout=holdout,
-        length_weight=length_weight, crossing_tol=crossing_tol, jump_tol=jump_tol, seed=seed,
-        separable=separable, structured=structured,
-    )
-    polys: list[Length] = list(fitted)
-    paths_skeleton = None
-    if geometric != "off":
-        for j, mu in enumerate(mnames):
-            if geometric == "misses" and stats[mu]["moment_arm_max_m"] <= 1e-3:
-                continue
-            geo = _geometric_path(mj, m, build, int(tendons[j]), float(gear[j]), polys[j].coordinates)
-            if geo is not None:
-                polys[j] = geo
-                stats[mu] = {"variant": "geometric", "fit": stats[mu]}
-        if any(isinstance(p, MuscleGeometric) for p in polys):
-            paths_skeleton = Skeleton(build.spec, joints.pmfc_names, gravity)
-            _check_geometric(sampler, paths_skeleton, polys, stats, mnames, lo_a, hi_a, holdout, rng)
+    return forces, info
+
+
+def _use_geometric(
+    mj: Any, m: Any, build: _SkeletonBuild, joints: _Joints, sampler: _Sampler, tendons: np.ndarray,
+    gear: np.ndarray, polys: list[Length], stats: dict[str, Any], mnames: list[str], geometric: str,
+    gravity: np.ndarray, lo: np.ndarray, hi: np.ndarray, holdout: int, rng: np.random.Generator,
+) -> Skeleton | None:
+    """Replace fitted lengths by the tendons' exact paths (``geometric`` of :func:`load`), in place.
+
+    Returns the skeleton the geometric lengths are evaluated on, or None if no length
+    became geometric.
+    """
+    for j, mu in enumerate(mnames):
+        if geometric == "misses" and stats[mu]["moment_arm_max_m"] <= 1e-3:
+            continue
+        geo = _geometric_path(mj, m, build, int(tendons[j]), float(gear[j]), polys[j].coordinates)
+        if geo is not None:
+            polys[j] = geo
+            stats[mu] = {"variant": "geometric", "fit": stats[mu]}
+    if not any(isinstance(p, MuscleGeometric) for p in polys):
+        return None
+    paths_skeleton = Skeleton(build.spec, joints.pmfc_names, gravity)
+    _check_geometric(sampler, paths_skeleton, polys, stats, mnames, lo, hi, holdout, rng)
+    return paths_skeleton
+
+
+def _metadata(
+    mj: Any, source: Any, build: _SkeletonBuild, joints: _Joints, info: dict[str, dict[str, Any]],
+    stats: dict[str, Any], check: dict[str, Any], mnames: list[str], aname: list[str], acts: list[int],
+    R: np.ndarray, settings: dict[str, Any],
+) -> dict[str, Any]:
+    """The imported model's ``metadata`` (see :func:`load`); ``settings`` are the fit's."""
     from .. import __version__
 
     metadata: dict[str, Any] = {
@@ -1118,12 +1215,7 @@ def load(
         "path_fit": {
             "method": FIT_METHOD,
             "moment_arm_source": "MuJoCo tendon Jacobian ten_J, projected with the joint couplings",
-            "settings": {
-                "max_degree": max_degree, "samples": samples, "holdout": holdout,
-                "length_weight": length_weight, "crossing_tol_m": crossing_tol,
-                "jump_tol_m": jump_tol, "separable": separable, "structured": structured, "geometric": geometric,
-                "seed": seed,
-            },
+            "settings": settings,
             "holdout_summary": holdout_summary(stats),
             "muscles": stats,
         },
@@ -1138,13 +1230,7 @@ def load(
             "world_rotation": R.tolist(),
         },
     })
-    return Model(
-        name or (Path(source).stem if isinstance(source, (str, Path)) else "mujoco"),
-        joints.pmfc_names, mnames, np.array(forces) / specific_tension,
-        PolynomialPaths(joints.pmfc_names, polys, skeleton=paths_skeleton),
-        ranges=np.column_stack([lo_a, hi_a]), default_posture=default_a, fmax=np.array(forces),
-        specific_tension=specific_tension, gravity=gravity, skeleton=build.spec, metadata=metadata,
-    )
+    return metadata
 
 
 def convert(source: Any, out: str | Path, **kwargs: Any) -> Model:

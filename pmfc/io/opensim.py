@@ -431,17 +431,7 @@ def _build_skeleton(
     ground = model.getGround().getName()
     free_ranges = {c.name: (c.lower, c.upper) for c in free}
     couplings: dict[str, JointFunction] = {}
-    js = model.getJointSet()
-    joints = [js.get(i) for i in range(js.getSize())]
-    by_child: dict[str, Any] = {}
-    for j in joints:
-        child = j.getChildFrame().findBaseFrame().getName()
-        if child in by_child:
-            raise NotImplementedError(
-                f"{path}: body {child!r} is the child of joints {by_child[child].getName()!r} "
-                f"and {j.getName()!r} (a closed loop)"
-            )
-        by_child[child] = j
+    joints = _joint_list(model, path)
     # pose of each pmfc body frame in its OpenSim body frame
     X_BF: dict[str, np.ndarray] = {ground: np.eye(4)}
     bodies: list[BodySpec] = []
@@ -471,55 +461,14 @@ def _build_skeleton(
                         raise NotImplementedError(f"{path}: coupled coordinate {a.coordinate!r} drives two axes")
                     couplings[str(a.coordinate)] = a.function
             X = _inv(X_BF[pname]) @ _from_simtk(P.findTransformInBaseFrame()) @ _tf(p=p)
-            driven = [a for a in axes if a.coordinate is not None]
             if bname == "ground":
                 raise ValueError(f"{path}: a body is called 'ground', which pmfc reserves for the root")
             pmfc_name[bname] = bname
-            parent = pmfc_name[pname]
-            chain: list[tuple[str, str, str | None, np.ndarray, np.ndarray]] = []
-            for a in axes:
-                # R(axis, sign q + offset) = R(axis, offset) R(sign axis, q)
-                X = X @ _tf(_rot(a.axis, a.offset))
-                if a.coordinate is None:
-                    continue
-                if a is driven[-1]:
-                    name = bname
-                else:
-                    name = f"{bname}__{a.coordinate}"
-                    while name in used_names:
-                        name += "_"
-                    used_names.add(name)
-                chain.append((name, parent, a.coordinate, a.sign * a.axis, X))
-                parent = name
-                X = np.eye(4)
-            if not driven:
-                chain.append((bname, parent, None, np.array([0.0, 0.0, 1.0]), X))
-                X = np.eye(4)
+            chain, X = _axis_chain(axes, X, bname, pmfc_name[pname], used_names)
             # X is now the pose of the child frame C in the last pmfc frame F.
             X_BF[bname] = _from_simtk(C.findTransformInBaseFrame()) @ _inv(X)
-            X_FB = _inv(X_BF[bname])
-            R_FB = X_FB[:3, :3]
-            com = R_FB @ _vec3(body.getMassCenter()) + X_FB[:3, 3]
-            inertia = R_FB @ _inertia_matrix(body.getInertia()) @ R_FB.T
-            inertia = (inertia + inertia.T) / 2
-            for name, par, coord, axis, T in chain:
-                real = name == bname
-                bodies.append(BodySpec(
-                    name=name, parent=par, joint="fixed" if coord is None else "revolute",
-                    coordinate=coord, axis=np.asarray(axis, float),
-                    translation=T[:3, 3].copy(), rotation=T[:3, :3].copy(),
-                    mass=float(body.getMass()) if real else 0.0,
-                    com=com if real else np.zeros(3),
-                    inertia=inertia if real else np.zeros((3, 3)),
-                ))
-    markers: dict[str, tuple[str, np.ndarray]] = {}
-    ms = model.getMarkerSet()
-    for i in range(ms.getSize()):
-        mk = ms.get(i)
-        fr = mk.getParentFrame()
-        base = fr.findBaseFrame().getName()
-        pt = _from_simtk(fr.findTransformInBaseFrame()) @ np.append(_vec3(mk.get_location()), 1.0)
-        markers[mk.getName()] = (pmfc_name[base], (_inv(X_BF[base]) @ pt)[:3])
+            bodies.extend(_chain_bodies(chain, bname, body, X_BF[bname]))
+    markers = _skeleton_markers(model, pmfc_name, X_BF)
     if hand_marker is None and DEFAULT_HAND_MARKER in markers:
         hand_marker = DEFAULT_HAND_MARKER
     hand_body = hand_point = None
@@ -532,6 +481,97 @@ def _build_skeleton(
         hand_body, hand_point = markers[hand_marker]
     spec = SkeletonSpec(tuple(bodies), markers, hand_body, hand_point, couplings)
     return _SkeletonBuild(spec, X_BF, kinds, hand_marker)
+
+
+def _joint_list(model: Any, path: str) -> list[Any]:
+    """The model's joints; a body that is the child of two joints (a closed loop) raises."""
+    js = model.getJointSet()
+    joints = [js.get(i) for i in range(js.getSize())]
+    by_child: dict[str, Any] = {}
+    for j in joints:
+        child = j.getChildFrame().findBaseFrame().getName()
+        if child in by_child:
+            raise NotImplementedError(
+                f"{path}: body {child!r} is the child of joints {by_child[child].getName()!r} "
+                f"and {j.getName()!r} (a closed loop)"
+            )
+        by_child[child] = j
+    return joints
+
+
+def _axis_chain(
+    axes: list[_Axis], X: np.ndarray, bname: str, parent: str, used_names: set[str],
+) -> tuple[list[tuple[str, str, str | None, np.ndarray, np.ndarray]], np.ndarray]:
+    """The pmfc bodies of one joint's axes, and the pose left over after the last one.
+
+    ``X`` is the pose of the joint's first frame in the ``parent`` pmfc frame. Each
+    driven axis becomes a revolute body (``bname`` for the last one, a new name from
+    ``used_names``, which is updated, for the others); a joint without one becomes a
+    fixed body. Returns ``(name, parent, coordinate, axis, pose)`` per body and the
+    pose of what follows in the last body's frame.
+    """
+    driven = [a for a in axes if a.coordinate is not None]
+    chain: list[tuple[str, str, str | None, np.ndarray, np.ndarray]] = []
+    for a in axes:
+        # R(axis, sign q + offset) = R(axis, offset) R(sign axis, q)
+        X = X @ _tf(_rot(a.axis, a.offset))
+        if a.coordinate is None:
+            continue
+        if a is driven[-1]:
+            name = bname
+        else:
+            name = f"{bname}__{a.coordinate}"
+            while name in used_names:
+                name += "_"
+            used_names.add(name)
+        chain.append((name, parent, a.coordinate, a.sign * a.axis, X))
+        parent = name
+        X = np.eye(4)
+    if not driven:
+        chain.append((bname, parent, None, np.array([0.0, 0.0, 1.0]), X))
+        X = np.eye(4)
+    return chain, X
+
+
+def _chain_bodies(
+    chain: list[tuple[str, str, str | None, np.ndarray, np.ndarray]], bname: str, body: Any, X_BF: np.ndarray,
+) -> list[BodySpec]:
+    """The BodySpecs of a joint's chain; the OpenSim body's mass properties go on ``bname``.
+
+    ``X_BF`` is the pose of the pmfc frame of ``bname`` in the OpenSim body's frame.
+    """
+    X_FB = _inv(X_BF)
+    R_FB = X_FB[:3, :3]
+    com = R_FB @ _vec3(body.getMassCenter()) + X_FB[:3, 3]
+    inertia = R_FB @ _inertia_matrix(body.getInertia()) @ R_FB.T
+    inertia = (inertia + inertia.T) / 2
+    out = []
+    for name, par, coord, axis, T in chain:
+        real = name == bname
+        out.append(BodySpec(
+            name=name, parent=par, joint="fixed" if coord is None else "revolute",
+            coordinate=coord, axis=np.asarray(axis, float),
+            translation=T[:3, 3].copy(), rotation=T[:3, :3].copy(),
+            mass=float(body.getMass()) if real else 0.0,
+            com=com if real else np.zeros(3),
+            inertia=inertia if real else np.zeros((3, 3)),
+        ))
+    return out
+
+
+def _skeleton_markers(
+    model: Any, pmfc_name: dict[str, str], X_BF: dict[str, np.ndarray],
+) -> dict[str, tuple[str, np.ndarray]]:
+    """The model's markers as (pmfc body, point in its pmfc frame [m])."""
+    markers: dict[str, tuple[str, np.ndarray]] = {}
+    ms = model.getMarkerSet()
+    for i in range(ms.getSize()):
+        mk = ms.get(i)
+        fr = mk.getParentFrame()
+        base = fr.findBaseFrame().getName()
+        pt = _from_simtk(fr.findTransformInBaseFrame()) @ np.append(_vec3(mk.get_location()), 1.0)
+        markers[mk.getName()] = (pmfc_name[base], (_inv(X_BF[base]) @ pt)[:3])
+    return markers
 
 
 class _Dependents:
@@ -580,25 +620,7 @@ def _check_skeleton(
     skel = Skeleton(SkeletonSpec(spec.bodies, extra, spec.hand_body, spec.hand_point, spec.couplings),
                     names, gravity)
     deps = _Dependents(model, names, couplers)
-    # a copy of the model without forces, for inverse dynamics
-    m2 = osim.Model(model)
-    fs = m2.getForceSet()
-    for i in range(fs.getSize()):
-        fs.get(i).set_appliesForce(False)
-    s2 = m2.initSystem()
-    deps2 = _Dependents(m2, names, couplers)
-    c2 = [m2.getCoordinateSet().get(n) for n in names] + [c for c, _, _ in deps2.items]
-    u_index = []
-    for c in c2:
-        for cc in c2:
-            cc.setSpeedValue(s2, 0.0)
-        c.setSpeedValue(s2, 1.0)
-        u = s2.getU()
-        hits = [i for i in range(u.size()) if u.get(i) == 1.0]
-        if len(hits) != 1:
-            raise NotImplementedError(f"{path}: coordinate {c.getName()!r} does not map to one mobility")
-        u_index.append(hits[0])
-        c.setSpeedValue(s2, 0.0)
+    m2, s2, deps2, c2, u_index = _dynamics_copy(osim, model, names, couplers, path)
     M = len(names)
     ids = osim.InverseDynamicsSolver(m2)
     lo = np.array([c.lower for c in free])
@@ -651,6 +673,35 @@ def _check_skeleton(
             "joint convention pmfc.io.opensim gets wrong - please report it"
         )
     return {"postures": n_postures, "max_body_position_error_m": pos_err, "max_inverse_dynamics_error_Nm": tau_err}
+
+
+def _dynamics_copy(
+    osim: Any, model: Any, names: list[str], couplers: dict[str, JointFunction], path: str,
+) -> tuple[Any, Any, _Dependents, list[Any], list[int]]:
+    """A copy of the model without forces, for inverse dynamics (:func:`_check_skeleton`).
+
+    Returns the copy, its state, its dependent coordinates, its free then dependent
+    coordinates, and the index of each one's mobility in the state's speeds.
+    """
+    m2 = osim.Model(model)
+    fs = m2.getForceSet()
+    for i in range(fs.getSize()):
+        fs.get(i).set_appliesForce(False)
+    s2 = m2.initSystem()
+    deps2 = _Dependents(m2, names, couplers)
+    c2 = [m2.getCoordinateSet().get(n) for n in names] + [c for c, _, _ in deps2.items]
+    u_index = []
+    for c in c2:
+        for cc in c2:
+            cc.setSpeedValue(s2, 0.0)
+        c.setSpeedValue(s2, 1.0)
+        u = s2.getU()
+        hits = [i for i in range(u.size()) if u.get(i) == 1.0]
+        if len(hits) != 1:
+            raise NotImplementedError(f"{path}: coordinate {c.getName()!r} does not map to one mobility")
+        u_index.append(hits[0])
+        c.setSpeedValue(s2, 0.0)
+    return m2, s2, deps2, c2, u_index
 
 
 # -- muscles ----------------------------------------------------------------------------
@@ -898,14 +949,7 @@ def load(
         gravity = _vec3(model.getGravity())
         check = _check_skeleton(osim, model, state, build, free, couplers, gravity, rng, where)
         found, ignored, disabled = _muscles(osim, model, where)
-        picked = found
-        if muscle_names is not None:
-            have = {m.name: m for m in found}
-            unknown = [n for n in muscle_names if n not in have]
-            if unknown:
-                raise ValueError(f"{where}: muscles {unknown} are not enabled muscles of the model; "
-                                 f"it has {sorted(have)}")
-            picked = [have[n] for n in muscle_names]
+        picked = _pick_muscles(found, muscle_names, where)
         sampler = _Sampler(model, state, free, picked, moment_arm_source, couplers)
         polys, stats = fit_sampled_paths(
             sampler, [c.name for c in free], [m.name for m in picked], rng,
@@ -913,6 +957,40 @@ def load(
             crossing_tol=crossing_tol, jump_tol=jump_tol, seed=seed,
         )
     coords = [c.name for c in free]
+    metadata = _metadata(
+        osim, model, path, build, frozen, ignored, disabled, picked, stats, moment_arm_source, check,
+        {"max_degree": max_degree, "samples": samples, "holdout": holdout, "length_weight": length_weight,
+         "crossing_tol_m": crossing_tol, "jump_tol_m": jump_tol, "seed": seed},
+    )
+    fmax = np.array([m.fmax for m in picked])
+    out = Model(
+        name or model.getName(), coords, [m.name for m in picked], fmax / specific_tension,
+        PolynomialPaths(coords, polys),
+        ranges=[[c.lower, c.upper] for c in free], default_posture=[c.default for c in free],
+        fmax=fmax, specific_tension=specific_tension, gravity=gravity, skeleton=build.spec,
+        metadata=metadata,
+    )
+    return out
+
+
+def _pick_muscles(found: list[_Muscle], muscle_names: Sequence[str] | None, where: str) -> list[_Muscle]:
+    """The muscles to import: ``muscle_names`` in order (each must be in ``found``), or all found."""
+    if muscle_names is None:
+        return found
+    have = {m.name: m for m in found}
+    unknown = [n for n in muscle_names if n not in have]
+    if unknown:
+        raise ValueError(f"{where}: muscles {unknown} are not enabled muscles of the model; "
+                         f"it has {sorted(have)}")
+    return [have[n] for n in muscle_names]
+
+
+def _metadata(
+    osim: Any, model: Any, path: Path, build: _SkeletonBuild, frozen: dict[str, float], ignored: list[str],
+    disabled: list[str], picked: list[_Muscle], stats: dict[str, dict[str, Any]], moment_arm_source: str,
+    check: dict[str, float], settings: dict[str, Any],
+) -> dict[str, Any]:
+    """The imported model's ``metadata`` (see :func:`load`); ``settings`` are the fit's."""
     summary = holdout_summary(stats)
     from .. import __version__
 
@@ -939,25 +1017,13 @@ def load(
         "path_fit": {
             "method": FIT_METHOD,
             "moment_arm_source": moment_arm_source,
-            "settings": {
-                "max_degree": max_degree, "samples": samples, "holdout": holdout,
-                "length_weight": length_weight, "crossing_tol_m": crossing_tol,
-                "jump_tol_m": jump_tol, "seed": seed,
-            },
+            "settings": settings,
             "holdout_summary": summary,
             "muscles": stats,
         },
         "skeleton_check": check,
     })
-    fmax = np.array([m.fmax for m in picked])
-    out = Model(
-        name or model.getName(), coords, [m.name for m in picked], fmax / specific_tension,
-        PolynomialPaths(coords, polys),
-        ranges=[[c.lower, c.upper] for c in free], default_posture=[c.default for c in free],
-        fmax=fmax, specific_tension=specific_tension, gravity=gravity, skeleton=build.spec,
-        metadata=metadata,
-    )
-    return out
+    return metadata
 
 
 def convert(path: str | Path, out: str | Path, **kwargs: Any) -> Model:

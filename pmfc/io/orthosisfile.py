@@ -3,7 +3,8 @@
 The format is documented field by field in ``data/orthoses/README.md``. Reading checks
 every field and raises :class:`~pmfc.errors.ModelFileError` naming the file and the
 field (``links[1].mass``) with what was expected, like the model and device readers
-(:mod:`pmfc.io.modelfile`, :mod:`pmfc.io.devicefile`), whose field reader it shares.
+(:mod:`pmfc.io.modelfile`, :mod:`pmfc.io.devicefile`), whose field reader
+(:mod:`pmfc.io._json`) it shares.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 
 from ..errors import ModelFileError
 from ..orthosis import Orthosis, OrthosisLink, OrthosisParams
-from .modelfile import _load_json, _Reader
+from ._json import Reader, load_json
 
 __all__ = ["read_orthosis", "orthosis_from_dict", "orthosis_to_dict", "write_orthosis", "FORMAT", "VERSION"]
 
@@ -25,7 +26,7 @@ VERSION = 1
 _ROM = ("flexion_deg", "extension_deg")
 
 
-def _read_link(r: _Reader, ln: Any, w: str) -> OrthosisLink:
+def _read_link(r: Reader, ln: Any, w: str) -> OrthosisLink:
     body = r.get(ln, "body", w, kind=str)
     joint = r.get(ln, "joint", w, kind=str)
     for key, v in (("body", body), ("joint", joint)):
@@ -69,7 +70,7 @@ def orthosis_from_dict(doc: dict, path: str = "<dict>") -> Orthosis:
     ModelFileError
         Naming ``path`` and the offending field (``links[1].mass``), for any invalid field.
     """
-    r = _Reader(str(path))
+    r = Reader(str(path))
     name = r.header(doc, FORMAT, VERSION)
     description = r.get(doc, "description", "", "", str)
     g = r.number(doc, "gravity", "", default=9.80665)
@@ -112,7 +113,7 @@ def read_orthosis(path: str | Path) -> Orthosis:
         Naming the file and the field, for a missing file, invalid JSON or any invalid field.
     """
     path = Path(path)
-    return orthosis_from_dict(_load_json(path), str(path))
+    return orthosis_from_dict(load_json(path), str(path))
 
 
 def orthosis_to_dict(orthosis: Orthosis) -> dict:

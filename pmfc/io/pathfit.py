@@ -32,6 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ..paths import ROOT_FLOOR, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
+from ._sampling import training_points
 
 __all__ = [
     "total_degree_exponents", "block_exponents", "design_matrices", "PathFit", "fit_path", "PathSampler",
@@ -365,22 +366,8 @@ def fit_path(
     """
     coordinates = tuple(coordinates)
     C = len(coordinates)
-    lo = np.asarray(lower, float).reshape(C)
-    hi = np.asarray(upper, float).reshape(C)
-    if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(hi)) or np.any(hi <= lo):
-        raise ValueError(f"ranges of {coordinates} must be finite with lower < upper, got {lo}, {hi}")
-    center, scale = (lo + hi) / 2, (hi - lo) / 2
-    Q, A = _as_rows(Q, C, "Q"), _as_rows(moment_arms, C, "moment_arms")
-    Qt, At = _as_rows(Q_test, C, "Q_test"), _as_rows(moment_arms_test, C, "moment_arms_test")
-    L = np.asarray(lengths, float).reshape(-1)
-    Lt = np.asarray(lengths_test, float).reshape(-1)
-    if not (len(Q) == len(L) == len(A)) or not (len(Qt) == len(Lt) == len(At)):
-        raise ValueError("postures, lengths and moment arms must have the same number of samples")
-    if len(L) == 0 or len(Lt) == 0:
-        raise ValueError("fit_path needs training samples and held-out samples")
-    for nm, arr in (("lengths", L), ("moment_arms", A), ("lengths_test", Lt), ("moment_arms_test", At)):
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{nm} of the muscle crossing {coordinates} must be finite")
+    center, scale, (Q, L, A), (Qt, Lt, At) = _checked_samples(
+        coordinates, lower, upper, Q, lengths, moment_arms, Q_test, lengths_test, moment_arms_test)
     if not length_weight > 0:
         raise ValueError(f"length_weight must be positive [1/rad], got {length_weight}")
     X, Xt = (Q - center) / scale, (Qt - center) / scale
@@ -389,10 +376,6 @@ def fit_path(
         blocks = [list(range(C))]
     elif sorted(i for b in blocks for i in b) != list(range(C)):
         raise ValueError(f"blocks must partition range({C}), got {blocks}")
-
-    def basis(d: int) -> np.ndarray:
-        return total_degree_exponents(C, d) if len(blocks) == 1 else block_exponents(C, d, blocks)
-
     if C == 0:
         candidates: list[int] = [0]
     else:
@@ -400,39 +383,16 @@ def fit_path(
             cand = sorted(range(max(1, max_degree), 0, -max(1, degree_step)))
         else:
             cand = sorted(set(int(d) for d in degrees))
-        candidates = [d for d in cand if len(basis(d)) * 3 <= n_rows] or [1]
+        candidates = [d for d in cand if len(_basis_of(C, d, blocks)) * 3 <= n_rows] or [1]
     w = float(length_weight)
-    groups = np.concatenate([np.zeros(len(L), int), np.ones(len(L) * C, int)])
-    floors = np.array([w * _SIGMA_FLOOR_LENGTH, _SIGMA_FLOOR_ARM])
     b = np.concatenate([w * L] + [A[:, i] for i in range(C)])
     row_scale = None
     if sample_weight is not None:
         sw = np.sqrt(np.asarray(sample_weight, float).reshape(len(L), -1))
         row_scale = np.concatenate([sw[:, 0]] + [sw[:, -1]] * C)
         b = b * row_scale
-    fits = []
-    weights = None
-    best, since_best = np.inf, 0
-    for d in candidates:
-        E = basis(d)
-        V, dV = design_matrices(X, E, scale)
-        M = np.vstack([w * V] + [-dV[i] for i in range(C)])
-        if row_scale is not None:
-            M *= row_scale[:, None]
-        if robust:
-            coef, weights = _robust_lstsq(M, b, groups, floors, weights, ridge=ridge)
-        else:
-            coef = _lstsq(M, b, ridge)
-        Vt, dVt = design_matrices(Xt, E, scale)
-        eL, eA = _errors(coef, Vt, dVt, Lt, At)
-        score = _score(eL, eA, w, trim)
-        fits.append((d, E, coef, eL, eA, score))
-        if score < 0.99 * best:
-            best, since_best = score, 0
-        else:
-            since_best += 1
-            if since_best >= patience:
-                break
+    fits = _fit_degrees(candidates, blocks, X, Xt, scale, b, row_scale, Lt, At, w=w, robust=robust, ridge=ridge,
+                        trim=trim, patience=patience)
     best = min(f[-1] for f in fits)
     d, E, coef, eL, eA, score = next(
         f for f in fits if f[-1] <= (1 + tolerance) * best + _SCORE_FLOOR
@@ -458,6 +418,72 @@ def fit_path(
     if len(blocks) > 1:
         stats["blocks"] = [[coordinates[i] for i in b] for b in blocks]
     return PathFit(poly, int(d), stats)
+
+
+def _checked_samples(
+    coordinates: tuple[str, ...], lower: Any, upper: Any, Q: Any, lengths: Any, moment_arms: Any,
+    Q_test: Any, lengths_test: Any, moment_arms_test: Any,
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray],
+           tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`fit_path`'s ranges and samples, checked: ``center``, ``scale``, ``(Q, L, A)``, ``(Qt, Lt, At)``."""
+    C = len(coordinates)
+    lo = np.asarray(lower, float).reshape(C)
+    hi = np.asarray(upper, float).reshape(C)
+    if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(hi)) or np.any(hi <= lo):
+        raise ValueError(f"ranges of {coordinates} must be finite with lower < upper, got {lo}, {hi}")
+    center, scale = (lo + hi) / 2, (hi - lo) / 2
+    Q, A = _as_rows(Q, C, "Q"), _as_rows(moment_arms, C, "moment_arms")
+    Qt, At = _as_rows(Q_test, C, "Q_test"), _as_rows(moment_arms_test, C, "moment_arms_test")
+    L = np.asarray(lengths, float).reshape(-1)
+    Lt = np.asarray(lengths_test, float).reshape(-1)
+    if not (len(Q) == len(L) == len(A)) or not (len(Qt) == len(Lt) == len(At)):
+        raise ValueError("postures, lengths and moment arms must have the same number of samples")
+    if len(L) == 0 or len(Lt) == 0:
+        raise ValueError("fit_path needs training samples and held-out samples")
+    for nm, arr in (("lengths", L), ("moment_arms", A), ("lengths_test", Lt), ("moment_arms_test", At)):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{nm} of the muscle crossing {coordinates} must be finite")
+    return center, scale, (Q, L, A), (Qt, Lt, At)
+
+
+def _fit_degrees(
+    candidates: list[int], blocks: Sequence[Sequence[int]], X: np.ndarray, Xt: np.ndarray, scale: np.ndarray,
+    b: np.ndarray, row_scale: np.ndarray | None, Lt: np.ndarray, At: np.ndarray, *, w: float, robust: bool,
+    ridge: float, trim: float, patience: int,
+) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]]:
+    """:func:`fit_path`'s fit at each candidate degree, in increasing order, until ``patience`` runs out.
+
+    ``b`` holds the (row-scaled) targets: ``w L`` then the moment arms. Returns
+    ``(degree, exponents, coefficients, held-out length errors, moment-arm errors, score)``
+    per degree tried.
+    """
+    S, C = X.shape
+    groups = np.concatenate([np.zeros(S, int), np.ones(S * C, int)])
+    floors = np.array([w * _SIGMA_FLOOR_LENGTH, _SIGMA_FLOOR_ARM])
+    fits = []
+    weights = None
+    best, since_best = np.inf, 0
+    for d in candidates:
+        E = _basis_of(C, d, blocks)
+        V, dV = design_matrices(X, E, scale)
+        M = np.vstack([w * V] + [-dV[i] for i in range(C)])
+        if row_scale is not None:
+            M *= row_scale[:, None]
+        if robust:
+            coef, weights = _robust_lstsq(M, b, groups, floors, weights, ridge=ridge)
+        else:
+            coef = _lstsq(M, b, ridge)
+        Vt, dVt = design_matrices(Xt, E, scale)
+        eL, eA = _errors(coef, Vt, dVt, Lt, At)
+        score = _score(eL, eA, w, trim)
+        fits.append((d, E, coef, eL, eA, score))
+        if score < 0.99 * best:
+            best, since_best = score, 0
+        else:
+            since_best += 1
+            if since_best >= patience:
+                break
+    return fits
 
 
 # -- whole models: sampling, crossings, jumps, groups --------------------------------------
@@ -613,7 +639,7 @@ def _fit_piecewise(
     for k in range(len(edges) - 1):
         plo, phi = lo.copy(), hi.copy()
         plo[split], phi[split] = edges[k], edges[k + 1]
-        X = _training_points(len(idx), samples, seed + 7919 * (k + 1))
+        X = training_points(len(idx), samples, seed + 7919 * (k + 1))
         Xt = rng.uniform(-1.0, 1.0, (holdout, len(idx)))
         Q = np.tile(sampler.default, (len(X), 1))
         Qt = np.tile(sampler.default, (len(Xt), 1))
@@ -641,25 +667,6 @@ def _fit_piecewise(
         "pieces": piece_stats,
     }
     return pw, stats
-
-
-def _training_points(C: int, samples: int, seed: int) -> np.ndarray:
-    """Normalised training postures in [-1, 1]^C: a Chebyshev-Lobatto grid, or Sobol points."""
-    if C == 0:
-        return np.zeros((1, 0))
-    n = min(int(np.floor(samples ** (1.0 / C) + 1e-9)), 400)
-    if n >= 5:
-        nodes = -np.cos(np.pi * np.arange(n) / (n - 1))
-        grids = np.meshgrid(*([nodes] * C), indexing="ij")
-        return np.stack([g.ravel() for g in grids], axis=1)
-    from scipy.stats import qmc
-
-    m = int(np.ceil(np.log2(samples)))
-    pts = qmc.Sobol(d=C, scramble=True, seed=seed).random_base2(m) * 2 - 1
-    corners = np.array(np.meshgrid(*([[-1.0, 1.0]] * C), indexing="ij")).reshape(C, -1).T
-    return np.vstack([corners, pts])
-
-
 
 
 def fit_sampled_paths(
@@ -749,7 +756,7 @@ def fit_sampled_paths(
     for g, (idx, which) in enumerate(sorted(groups.items())):
         idx_l = list(idx)
         lo, hi = sampler.lo[idx_l], sampler.hi[idx_l]
-        X = _training_points(len(idx_l), samples, seed + g)
+        X = training_points(len(idx_l), samples, seed + g)
         Xt = rng.uniform(-1.0, 1.0, (holdout if idx_l else 1, len(idx_l)))
         Q = np.tile(sampler.default, (len(X), 1))
         Qt = np.tile(sampler.default, (len(Xt), 1))
@@ -1109,6 +1116,90 @@ def fit_regions(
     dep_r, dep_d, D0 = _structure_dependence(structure, base, lo, hi, idx, rng)
     if not (dep_r.any() or dep_d.any()):
         return None, {"variant": "plain", "reason": "no radicand or decision value moves"}
+    radicands, switches, fixed_sign, rstats, sstats = _fit_structure(
+        structure, names, idx, lo, hi, base, dep_r, dep_d, D0, rng, seed, structure_samples)
+    stats["radicands"] = rstats
+    stats["switches"] = sstats
+    # samples for the pieces: the group's training postures and held-out ones of their own
+    Qp = np.tile(base, (region_samples, 1))
+    Qp[:, idx] = lo + (hi - lo) * rng.random((region_samples, C))
+    Lp, Ap = sampler.sample(Qp, idx, [j])
+    Lp, Ap = Lp[:, 0], Ap[:, :, 0]
+    problem = _RegionsProblem(
+        sampler, structure, j, idx, names, lo, hi, base, radicands, switches, fixed_sign, Q, L, A, Qp, Lp, Ap,
+        rng, seed, max_degree, length_weight, blocks, region_samples,
+    )
+    D_train = structure.sample(Q)[2]
+    D_p = structure.sample(Qp)[2]
+    D_t = structure.sample(Qt)[2]
+    plain_paths = PolynomialPaths(names, [plain])
+    scores = {"plain": _holdout_score(plain_paths.moment_arms(Qt[:, idx])[:, :, 0] - At)}
+    # the largest error on all held-out postures (the group's and the pieces'): a form
+    # whose tail is worse than the plain fit's and than _EXTRAPOLATION_LIMIT is not kept
+    Q_all, A_all = np.vstack([Qt, Qp]), np.vstack([At, Ap])
+    tails = {"plain": float(np.abs(plain_paths.moment_arms(Q_all[:, idx])[:, :, 0] - A_all).max())}
+    tail_limit = max(tails["plain"], _EXTRAPOLATION_LIMIT)
+    variants: list[tuple[str, bool | None]] = [("regions", False)]
+    if any(structure.side_decisions[b] for b in switches):
+        variants.append(("regions, sides merged", True))
+    variants.append(("roots", None))
+    best: tuple[str, MuscleRegions, dict[str, Any]] | None = None
+    for label, merge in variants:
+        fitted = problem.fit_variant(merge, D_train, D_p, D_t, Qt)
+        if fitted is None:
+            continue
+        regions, detail = fitted
+        paths = PolynomialPaths(names, [regions])
+        At_fit = paths.moment_arms(Qt[:, idx])[:, :, 0]
+        scores[label] = _holdout_score(At_fit - At)
+        tails[label] = float(np.abs(paths.moment_arms(Q_all[:, idx])[:, :, 0] - A_all).max())
+        if tails[label] <= tail_limit and (best is None or scores[label] > scores[best[0]]):
+            best = (label, regions, detail)
+    stats["holdout_by_variant"] = {k: {"within_1mm": v[0], "clipped_rms_m": v[1], "max_m": tails[k]}
+                                   for k, v in scores.items()}
+    if best is None or not scores[best[0]] > scores["plain"]:
+        stats["variant"] = "plain"
+        return None, stats
+    label, regions, detail = best
+    stats["variant"] = label
+    stats.update(detail)
+    degree = max(r["degree"] for r in detail["regions"])
+    stats.update(_regions_holdout_stats(regions, names, Qt[:, idx], Lt, At, degree))
+    return regions, stats
+
+
+
+def _regions_holdout_stats(
+    regions: MuscleRegions, names: list[str], Qt: np.ndarray, Lt: np.ndarray, At: np.ndarray, degree: int,
+) -> dict[str, Any]:
+    """Held-out accuracy of a structured length at postures ``Qt`` over ``names`` (see :class:`PathFit`)."""
+    paths = PolynomialPaths(names, [regions])
+    eL = paths.lengths(Qt)[:, 0] - Lt
+    eA = np.abs(paths.moment_arms(Qt)[:, :, 0] - At)
+    return {
+        "coordinates": names, "degree": degree,
+        "holdout_samples": int(len(Lt)),
+        "length_rms_m": float(np.sqrt(np.mean(eL**2))), "length_median_m": float(np.median(np.abs(eL))),
+        "length_max_m": float(np.abs(eL).max()), "moment_arm_rms_m": float(np.sqrt(np.mean(eA**2))),
+        "moment_arm_median_m": float(np.median(eA)), "moment_arm_p90_m": float(np.percentile(eA, 90)),
+        "moment_arm_max_m": float(eA.max()),
+        "moment_arm_max_by_coordinate_m": {c: float(eA[:, i].max()) for i, c in enumerate(names)},
+    }
+
+
+def _fit_structure(
+    structure: PathStructure, names: list[str], idx: list[int], lo: np.ndarray, hi: np.ndarray,
+    base: np.ndarray, dep_r: np.ndarray, dep_d: np.ndarray, D0: np.ndarray, rng: np.random.Generator,
+    seed: int, structure_samples: int,
+) -> tuple[dict[int, MusclePolynomial], dict[int, MusclePolynomial], np.ndarray, dict[str, Any], dict[str, Any]]:
+    """Polynomials of the radicands and switches that move (see :func:`fit_regions`).
+
+    Each is fitted over the coordinates that move it (``dep_r``, ``dep_d``): one
+    Chebyshev grid of about ``structure_samples`` postures (and 1000 random held-out
+    ones) per such set of coordinates. Returns the radicands and switches by index,
+    the sign of each decision value that never changes sign (``D0``'s elsewhere), and
+    the radicands' and switches' statistics by name.
+    """
     # radicands and decision values, each over the coordinates that move it: one grid
     # (and held-out set) per such set of coordinates
     sets: dict[tuple[int, ...], list[tuple[str, int]]] = {}
@@ -1127,7 +1218,7 @@ def fit_regions(
         dnames = [names[p] for p in dep]
         dlo, dhi = lo[dep], hi[dep]
         dcoords = [idx[p] for p in dep]
-        Xg = _training_points(len(dep), structure_samples, seed + n_set)
+        Xg = training_points(len(dep), structure_samples, seed + n_set)
         Qg = np.tile(base, (len(Xg), 1))
         Qg[:, dcoords] = (dlo + dhi) / 2 + (dhi - dlo) / 2 * Xg
         Qh = np.tile(base, (1000, 1))
@@ -1136,23 +1227,12 @@ def fit_regions(
         Rh, dRh, Dh = structure.sample(Qh)
         for kind, k in items:
             if kind == "r":
-                nm = structure.radicand_names[k]
-                # the smallest degree whose square root's moment arms are within 0.1 mm
-                # (p99 0.01 mm) on the held-out postures, or the best of them
-                root_h = 2.0 * np.sqrt(np.maximum(Rh[:, k], ROOT_FLOOR))[:, None]
-                tried = []
-                for deg in (8, 12, 16):
-                    f = fit_path(dnames, dlo, dhi, Qg[:, dcoords], Rg[:, k], -dRg[:, dcoords, k],
-                                 Q_test=Qh[:, dcoords], lengths_test=Rh[:, k], moment_arms_test=-dRh[:, dcoords, k],
-                                 degrees=[deg], length_weight=1.0, robust=False, trim=0.0)
-                    e = np.abs(_poly_eval(f.polynomial, dnames, Qh[:, dcoords])[1] + dRh[:, dcoords, k]) / root_h
-                    tried.append((float(e.max()), f))
-                    if e.max() <= 1e-4 and np.percentile(e, 99) <= 1e-5:
-                        break
-                f = tried[-1][1] if tried[-1][0] <= 1e-4 else min(tried, key=lambda t: t[0])[1]
+                f = _fit_radicand(dnames, dlo, dhi, Qg[:, dcoords], Rg[:, k], dRg[:, dcoords, k], Qh[:, dcoords],
+                                  Rh[:, k], dRh[:, dcoords, k])
                 radicands[k] = f.polynomial
-                rstats[nm] = {"coordinates": dnames, "degree": f.degree, "value_rms_m2": f.stats["length_rms_m"],
-                              "min_sqrt_m": float(np.sqrt(max(0.0, Rg[:, k].min())))}
+                rstats[structure.radicand_names[k]] = {
+                    "coordinates": dnames, "degree": f.degree, "value_rms_m2": f.stats["length_rms_m"],
+                    "min_sqrt_m": float(np.sqrt(max(0.0, Rg[:, k].min())))}
                 continue
             nm = structure.decision_names[k]
             v = np.concatenate([Dg[:, k], Dh[:, k]])
@@ -1168,177 +1248,237 @@ def fit_regions(
                                               Qh[okh][:, dcoords], Dh[okh, k] / sc, 16)
             switches[k] = poly
             sstats[nm] = {"coordinates": dnames, "degree": d, "holdout_rms": rms, "holdout_sign_wrong": wrong}
-    stats["radicands"] = rstats
-    stats["switches"] = sstats
-    # samples for the pieces: the group's training postures and held-out ones of their own
-    Qp = np.tile(base, (region_samples, 1))
-    Qp[:, idx] = lo + (hi - lo) * rng.random((region_samples, C))
-    Lp, Ap = sampler.sample(Qp, idx, [j])
-    Lp, Ap = Lp[:, 0], Ap[:, :, 0]
-    D_train = structure.sample(Q)[2]
-    D_p = structure.sample(Qp)[2]
-    D_t = structure.sample(Qt)[2]
+    return radicands, switches, fixed_sign, rstats, sstats
 
-    def rad_terms(Qx: np.ndarray, ks: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+
+def _fit_radicand(
+    dnames: list[str], dlo: np.ndarray, dhi: np.ndarray, Qg: np.ndarray, Rg: np.ndarray, dRg: np.ndarray,
+    Qh: np.ndarray, Rh: np.ndarray, dRh: np.ndarray,
+) -> PathFit:
+    """Fit of one radicand (values ``R`` [m²] and gradients ``dR`` on a grid ``Qg``, held out at ``Qh``).
+
+    The smallest degree (8, 12, 16) whose square root's moment arms are within 0.1 mm
+    (p99 0.01 mm) on the held-out postures, or the best of them.
+    """
+    root_h = 2.0 * np.sqrt(np.maximum(Rh, ROOT_FLOOR))[:, None]
+    tried = []
+    for deg in (8, 12, 16):
+        f = fit_path(dnames, dlo, dhi, Qg, Rg, -dRg,
+                     Q_test=Qh, lengths_test=Rh, moment_arms_test=-dRh,
+                     degrees=[deg], length_weight=1.0, robust=False, trim=0.0)
+        e = np.abs(_poly_eval(f.polynomial, dnames, Qh)[1] + dRh) / root_h
+        tried.append((float(e.max()), f))
+        if e.max() <= 1e-4 and np.percentile(e, 99) <= 1e-5:
+            break
+    return tried[-1][1] if tried[-1][0] <= 1e-4 else min(tried, key=lambda t: t[0])[1]
+
+
+@dataclass
+class _RegionsProblem:
+    """One muscle's structured fit (:func:`fit_regions`): samples, radicands, switches, settings.
+
+    ``Q, L, A`` are the group's training postures (S, M), the muscle's lengths (S,) and
+    moment arms (S, C) about ``idx``; ``Qp, Lp, Ap`` the random postures of the pieces.
+    """
+
+    sampler: PathSampler
+    structure: PathStructure
+    j: int
+    idx: list[int]
+    names: list[str]
+    lo: np.ndarray
+    hi: np.ndarray
+    base: np.ndarray
+    radicands: dict[int, MusclePolynomial]
+    switches: dict[int, MusclePolynomial]
+    fixed_sign: np.ndarray
+    Q: np.ndarray
+    L: np.ndarray
+    A: np.ndarray
+    Qp: np.ndarray
+    Lp: np.ndarray
+    Ap: np.ndarray
+    rng: np.random.Generator
+    seed: int
+    max_degree: int
+    length_weight: float
+    blocks: Sequence[Sequence[int]] | None
+    region_samples: int
+
+    def rad_terms(self, Qx: np.ndarray, ks: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Sum of the square roots of radicands ``ks`` at postures ``Qx`` (S,), and its ``-d/dq`` (S, C)."""
         S = np.zeros(len(Qx))
-        SA = np.zeros((len(Qx), C))
+        SA = np.zeros((len(Qx), len(self.idx)))
         for k in ks:
-            v, a = _poly_eval(radicands[k], names, Qx[:, idx])
+            v, a = _poly_eval(self.radicands[k], self.names, Qx[:, self.idx])
             r = np.sqrt(np.maximum(v, ROOT_FLOOR))
             S += r
             SA += np.where(v > ROOT_FLOOR, 0.5 / r, 0.0)[:, None] * a
         return S, SA
 
-    def signs_of(D: np.ndarray) -> np.ndarray:
+    def signs_of(self, D: np.ndarray) -> np.ndarray:
+        """Sign patterns of decision values ``D`` (fixed signs for those without a switch)."""
         s = np.nan_to_num(D, nan=-1.0) >= 0
         s[:, ~np.isfinite(D).any(axis=0)] = False
         for b in range(D.shape[1]):
-            if b not in switches:
-                s[:, b] = fixed_sign[b]
+            if b not in self.switches:
+                s[:, b] = self.fixed_sign[b]
         return s
 
-    plain_paths = PolynomialPaths(names, [plain])
-    scores = {"plain": _holdout_score(plain_paths.moment_arms(Qt[:, idx])[:, :, 0] - At)}
-    # the largest error on all held-out postures (the group's and the pieces'): a form
-    # whose tail is worse than the plain fit's and than _EXTRAPOLATION_LIMIT is not kept
-    Q_all, A_all = np.vstack([Qt, Qp]), np.vstack([At, Ap])
-    tails = {"plain": float(np.abs(plain_paths.moment_arms(Q_all[:, idx])[:, :, 0] - A_all).max())}
-    tail_limit = max(tails["plain"], _EXTRAPOLATION_LIMIT)
-    variants: list[tuple[str, bool | None]] = [("regions", False)]
-    if any(structure.side_decisions[b] for b in switches):
-        variants.append(("regions, sides merged", True))
-    variants.append(("roots", None))
-    best: tuple[str, MuscleRegions, dict[str, Any]] | None = None
-    for label, merge in variants:
+    def variant_codes(
+        self, merge: bool | None, D_train: np.ndarray, D_p: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, dict[int, tuple[int, ...]]]:
+        """Region codes of the training and pieces' postures, and each region's roots.
+
+        ``merge`` None: one region, with the spans straight in most training postures.
+        """
+        structure = self.structure
         if merge is None:  # one region: the spans straight in most postures
-            codes_tr = np.zeros(len(Q), int)
-            codes_p = np.zeros(len(Qp), int)
-            true_codes = structure.regions(signs_of(D_train), False)
+            codes_tr = np.zeros(len(self.Q), int)
+            codes_p = np.zeros(len(self.Qp), int)
+            true_codes = structure.regions(self.signs_of(D_train), False)
             counts: dict[int, int] = {}
             for c in true_codes:
                 for k in structure.roots(int(c)):
                     counts[k] = counts.get(k, 0) + 1
-            roots_of = {0: tuple(k for k in sorted(radicands) if counts.get(k, 0) >= len(Q) / 2)}
+            roots_of = {0: tuple(k for k in sorted(self.radicands) if counts.get(k, 0) >= len(self.Q) / 2)}
         else:
-            codes_tr = structure.regions(signs_of(D_train), merge)
-            codes_p = structure.regions(signs_of(D_p), merge)
-            roots_of = {int(c): tuple(k for k in structure.roots(int(c)) if k in radicands)
+            codes_tr = structure.regions(self.signs_of(D_train), merge)
+            codes_p = structure.regions(self.signs_of(D_p), merge)
+            roots_of = {int(c): tuple(k for k in structure.roots(int(c)) if k in self.radicands)
                         for c in set(codes_tr.tolist()) | set(codes_p.tolist())}
+        return codes_tr, codes_p, roots_of
+
+    def fit_variant(
+        self, merge: bool | None, D_train: np.ndarray, D_p: np.ndarray, D_t: np.ndarray, Qt: np.ndarray,
+    ) -> tuple[MuscleRegions, dict[str, Any]] | None:
+        """The structured length of one form (``merge``: see :meth:`variant_codes`), and its details.
+
+        None where no region has enough training postures. ``D_t`` are the decision
+        values at the held-out postures ``Qt``.
+        """
+        codes_tr, codes_p, roots_of = self.variant_codes(merge, D_train, D_p)
         codes = sorted(roots_of, key=lambda c: -int(np.sum(codes_tr == c) + np.sum(codes_p == c)))
         pieces, region_stats = [], []
         for code in codes:
-            sel, selp = np.flatnonzero(codes_tr == code), np.flatnonzero(codes_p == code)
-            out = np.flatnonzero(codes_tr != code)
-            Qr, Lr, Ar = Q[sel], L[sel], A[sel]
-            if merge is not None and len(sel) < region_samples:
-                from scipy.stats import qmc
-
-                pts = np.vstack([Q[sel][:, idx], Qp[selp][:, idx]])
-                blo = np.maximum(lo, pts.min(axis=0) - (hi - lo) / 8)
-                bhi = np.minimum(hi, pts.max(axis=0) + (hi - lo) / 8)
-                sobol = qmc.Sobol(d=C, scramble=True, seed=seed + 7919 * (code + 1))
-                for _ in range(4):  # up to 4 x 4096 postures in the region's bounding box
-                    U = sobol.random(4096)
-                    Qx = np.tile(base, (len(U), 1))
-                    Qx[:, idx] = blo + (bhi - blo) * (1 - np.cos(np.pi * U)) / 2
-                    inside = structure.regions(signs_of(structure.sample(Qx)[2]), merge) == code
-                    if inside.any():
-                        Lx, Ax = sampler.sample(Qx[inside], idx, [j])
-                        Qr, Lr, Ar = np.vstack([Qr, Qx[inside]]), np.r_[Lr, Lx[:, 0]], np.vstack([Ar, Ax[:, :, 0]])
-                    if len(Lr) >= region_samples:
-                        break
-            if len(Lr) < 10:
+            piece = self.fit_piece(code, codes_tr, codes_p, roots_of[code], merge)
+            if piece is None:
                 continue
-            S, SA = rad_terms(Qr, roots_of[code])
-            Sp, SAp = rad_terms(Qp[selp], roots_of[code])
-            Qte, Rte, RAte = Qp[selp], Lp[selp] - Sp, Ap[selp] - SAp
-            if len(selp) < 20:  # too few held-out postures in the region: hold out some training ones
-                te = rng.permutation(len(Lr))[: max(5, len(Lr) // 6)]
-                Qte, Rte, RAte = Qr[te], Lr[te] - S[te], Ar[te] - SA[te]
-            # at most half as many terms as training postures
-            cand = [d for d in range(max_degree % 4 or 4, max_degree + 1, 4)
-                    if 2 * len(_basis_of(C, d, blocks)) <= len(Lr)] or [1]
-            # a posture the switches misplace near the region gets the piece's
-            # extrapolation: keep it within _EXTRAPOLATION_LIMIT of the path's moment
-            # arms at the training postures outside the region but near it (within 0.1
-            # of the normalised box), lowering the degree if need be
-            from scipy.spatial import cKDTree
-
-            Xn = (Q[:, idx] - (lo + hi) / 2) / ((hi - lo) / 2)
-            near = out[cKDTree(Xn[sel]).query(Xn[out])[0] < 0.1] if len(sel) and len(out) else out[:0]
-            So, SAo = rad_terms(Q[near], roots_of[code])
-            # and everywhere else, the training postures outside the region with a tiny
-            # weight keep the piece from running away (by more than some cm)
-            Sx, SAx = rad_terms(Q[out], roots_of[code])
-            Qf = np.vstack([Qr, Q[out]])
-            Rf, RAf = np.r_[Lr - S, L[out] - Sx], np.vstack([Ar - SA, A[out] - SAx])
-            wf = np.r_[np.ones(len(Lr)), np.full(len(out), _OUTSIDE_WEIGHT)]
-            while True:
-                f = fit_path(names, lo, hi, Qf[:, idx], Rf, RAf, Q_test=Qte[:, idx], lengths_test=Rte,
-                             moment_arms_test=RAte, degrees=cand, length_weight=length_weight, blocks=blocks,
-                             trim=0.0, ridge=_REGION_RIDGE, sample_weight=wf)
-                if not len(near) or f.degree <= cand[0]:
-                    break
-                e_out = np.abs(_poly_eval(f.polynomial, names, Q[near][:, idx])[1] + SAo - A[near]).max()
-                if e_out <= _EXTRAPOLATION_LIMIT:
-                    break
-                cand = [d for d in cand if d < f.degree]
-            pieces.append((code, f.polynomial))
-            region_stats.append({"code": int(code), "train_samples": int(len(Lr)), "degree": f.degree,
-                                 "roots": [structure.radicand_names[k] for k in roots_of[code]]})
+            pieces.append((code, piece[0]))
+            region_stats.append(piece[1])
         if not pieces:
-            continue
-        sw = [b for b in sorted(switches) if merge is not None and not (merge and structure.side_decisions[b])]
+            return None
+        regions, sw, table = self.assemble(pieces, roots_of, merge)
+        structure = self.structure
+        detail: dict[str, Any] = {"regions": region_stats, "switches_used": [structure.decision_names[b] for b in sw]}
+        if merge is not None:
+            true_t = structure.regions(self.signs_of(D_t), merge)
+            code_of_piece = np.array([c for c, _ in pieces])
+            # the region the switches pick, as the model evaluates them
+            fit_codes = code_of_piece[table[_switch_codes(regions, self.names, Qt[:, self.idx])]] if sw else \
+                np.full(len(Qt), code_of_piece[0])
+            detail["holdout_wrong_region"] = float(np.mean(fit_codes != true_t))
+        return regions, detail
+
+    def assemble(
+        self, pieces: list[tuple[int, MusclePolynomial]], roots_of: dict[int, tuple[int, ...]], merge: bool | None,
+    ) -> tuple[MuscleRegions, list[int], np.ndarray]:
+        """The MuscleRegions of fitted pieces, the switches it uses and its table of pieces."""
+        structure = self.structure
+        sw = [b for b in sorted(self.switches) if merge is not None and not (merge and structure.side_decisions[b])]
         used = sorted({k for code, _ in pieces for k in roots_of[code]})
         piece_index = {code: r for r, (code, _) in enumerate(pieces)}
         table = np.zeros(2 ** len(sw), int)
         if sw:
             pats = ((np.arange(2 ** len(sw))[:, None] >> np.arange(len(sw))) & 1).astype(bool)
-            full = np.tile(fixed_sign, (len(pats), 1))
+            full = np.tile(self.fixed_sign, (len(pats), 1))
             full[:, sw] = pats
             pcodes = structure.regions(full, bool(merge))
             table = np.array([piece_index.get(int(c), 0) for c in pcodes], int)
 
         regions = MuscleRegions(
-            tuple(names), tuple(p for _, p in pieces),
+            tuple(self.names), tuple(p for _, p in pieces),
             tuple(tuple(used.index(k) for k in roots_of[code]) for code, _ in pieces),
-            tuple(radicands[k] for k in used), tuple(switches[b] for b in sw), table,
+            tuple(self.radicands[k] for k in used), tuple(self.switches[b] for b in sw), table,
         )
-        paths = PolynomialPaths(names, [regions])
-        At_fit = paths.moment_arms(Qt[:, idx])[:, :, 0]
-        scores[label] = _holdout_score(At_fit - At)
-        tails[label] = float(np.abs(paths.moment_arms(Q_all[:, idx])[:, :, 0] - A_all).max())
-        detail: dict[str, Any] = {"regions": region_stats, "switches_used": [structure.decision_names[b] for b in sw]}
-        if merge is not None:
-            true_t = structure.regions(signs_of(D_t), merge)
-            code_of_piece = np.array([c for c, _ in pieces])
-            # the region the switches pick, as the model evaluates them
-            fit_codes = code_of_piece[table[_switch_codes(regions, names, Qt[:, idx])]] if sw else \
-                np.full(len(Qt), code_of_piece[0])
-            detail["holdout_wrong_region"] = float(np.mean(fit_codes != true_t))
-        if tails[label] <= tail_limit and (best is None or scores[label] > scores[best[0]]):
-            best = (label, regions, detail)
-    stats["holdout_by_variant"] = {k: {"within_1mm": v[0], "clipped_rms_m": v[1], "max_m": tails[k]}
-                                   for k, v in scores.items()}
-    if best is None or not scores[best[0]] > scores["plain"]:
-        stats["variant"] = "plain"
-        return None, stats
-    label, regions, detail = best
-    stats["variant"] = label
-    stats.update(detail)
-    paths = PolynomialPaths(names, [regions])
-    eL = paths.lengths(Qt[:, idx])[:, 0] - Lt
-    eA = np.abs(paths.moment_arms(Qt[:, idx])[:, :, 0] - At)
-    stats.update({
-        "coordinates": names, "degree": max(r["degree"] for r in detail["regions"]),
-        "holdout_samples": int(len(Lt)),
-        "length_rms_m": float(np.sqrt(np.mean(eL**2))), "length_median_m": float(np.median(np.abs(eL))),
-        "length_max_m": float(np.abs(eL).max()), "moment_arm_rms_m": float(np.sqrt(np.mean(eA**2))),
-        "moment_arm_median_m": float(np.median(eA)), "moment_arm_p90_m": float(np.percentile(eA, 90)),
-        "moment_arm_max_m": float(eA.max()),
-        "moment_arm_max_by_coordinate_m": {c: float(eA[:, i].max()) for i, c in enumerate(names)},
-    })
-    return regions, stats
+        return regions, sw, table
+
+    def region_box_samples(
+        self, code: int, merge: bool, sel: np.ndarray, selp: np.ndarray,
+        Qr: np.ndarray, Lr: np.ndarray, Ar: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``Qr, Lr, Ar`` with Sobol postures of region ``code``'s bounding box added (up to ``region_samples``)."""
+        from scipy.stats import qmc
+
+        idx, lo, hi = self.idx, self.lo, self.hi
+        pts = np.vstack([self.Q[sel][:, idx], self.Qp[selp][:, idx]])
+        blo = np.maximum(lo, pts.min(axis=0) - (hi - lo) / 8)
+        bhi = np.minimum(hi, pts.max(axis=0) + (hi - lo) / 8)
+        sobol = qmc.Sobol(d=len(idx), scramble=True, seed=self.seed + 7919 * (code + 1))
+        for _ in range(4):  # up to 4 x 4096 postures in the region's bounding box
+            U = sobol.random(4096)
+            Qx = np.tile(self.base, (len(U), 1))
+            Qx[:, idx] = blo + (bhi - blo) * (1 - np.cos(np.pi * U)) / 2
+            inside = self.structure.regions(self.signs_of(self.structure.sample(Qx)[2]), merge) == code
+            if inside.any():
+                Lx, Ax = self.sampler.sample(Qx[inside], idx, [self.j])
+                Qr, Lr, Ar = np.vstack([Qr, Qx[inside]]), np.r_[Lr, Lx[:, 0]], np.vstack([Ar, Ax[:, :, 0]])
+            if len(Lr) >= self.region_samples:
+                break
+        return Qr, Lr, Ar
+
+    def fit_piece(
+        self, code: int, codes_tr: np.ndarray, codes_p: np.ndarray, roots: tuple[int, ...], merge: bool | None,
+    ) -> tuple[MusclePolynomial, dict[str, Any]] | None:
+        """The piece of region ``code`` (its length less the square roots ``roots``) and its statistics.
+
+        None where the region has fewer than 10 training postures.
+        """
+        Q, L, A, idx = self.Q, self.L, self.A, self.idx
+        sel, selp = np.flatnonzero(codes_tr == code), np.flatnonzero(codes_p == code)
+        out = np.flatnonzero(codes_tr != code)
+        Qr, Lr, Ar = Q[sel], L[sel], A[sel]
+        if merge is not None and len(sel) < self.region_samples:
+            Qr, Lr, Ar = self.region_box_samples(code, merge, sel, selp, Qr, Lr, Ar)
+        if len(Lr) < 10:
+            return None
+        S, SA = self.rad_terms(Qr, roots)
+        Sp, SAp = self.rad_terms(self.Qp[selp], roots)
+        Qte, Rte, RAte = self.Qp[selp], self.Lp[selp] - Sp, self.Ap[selp] - SAp
+        if len(selp) < 20:  # too few held-out postures in the region: hold out some training ones
+            te = self.rng.permutation(len(Lr))[: max(5, len(Lr) // 6)]
+            Qte, Rte, RAte = Qr[te], Lr[te] - S[te], Ar[te] - SA[te]
+        # at most half as many terms as training postures
+        cand = [d for d in range(self.max_degree % 4 or 4, self.max_degree + 1, 4)
+                if 2 * len(_basis_of(len(idx), d, self.blocks)) <= len(Lr)] or [1]
+        # a posture the switches misplace near the region gets the piece's
+        # extrapolation: keep it within _EXTRAPOLATION_LIMIT of the path's moment
+        # arms at the training postures outside the region but near it (within 0.1
+        # of the normalised box), lowering the degree if need be
+        from scipy.spatial import cKDTree
+
+        lo, hi = self.lo, self.hi
+        Xn = (Q[:, idx] - (lo + hi) / 2) / ((hi - lo) / 2)
+        near = out[cKDTree(Xn[sel]).query(Xn[out])[0] < 0.1] if len(sel) and len(out) else out[:0]
+        So, SAo = self.rad_terms(Q[near], roots)
+        # and everywhere else, the training postures outside the region with a tiny
+        # weight keep the piece from running away (by more than some cm)
+        Sx, SAx = self.rad_terms(Q[out], roots)
+        Qf = np.vstack([Qr, Q[out]])
+        Rf, RAf = np.r_[Lr - S, L[out] - Sx], np.vstack([Ar - SA, A[out] - SAx])
+        wf = np.r_[np.ones(len(Lr)), np.full(len(out), _OUTSIDE_WEIGHT)]
+        while True:
+            f = fit_path(self.names, lo, hi, Qf[:, idx], Rf, RAf, Q_test=Qte[:, idx], lengths_test=Rte,
+                         moment_arms_test=RAte, degrees=cand, length_weight=self.length_weight, blocks=self.blocks,
+                         trim=0.0, ridge=_REGION_RIDGE, sample_weight=wf)
+            if not len(near) or f.degree <= cand[0]:
+                break
+            e_out = np.abs(_poly_eval(f.polynomial, self.names, Q[near][:, idx])[1] + SAo - A[near]).max()
+            if e_out <= _EXTRAPOLATION_LIMIT:
+                break
+            cand = [d for d in cand if d < f.degree]
+        return f.polynomial, {"code": int(code), "train_samples": int(len(Lr)), "degree": f.degree,
+                              "roots": [self.structure.radicand_names[k] for k in roots]}
 
 
 def _basis_of(C: int, d: int, blocks: Sequence[Sequence[int]] | None) -> np.ndarray:
