@@ -507,3 +507,21 @@ def test_targets_per_frame_errors_name_the_frame():
     with pytest.raises(pmfc.errors.UnknownMuscleError) as e:
         pmfc.plan(model, Q, model.joint_torques(Q, hand_force=[0.0, -19.8, 0.0]), [{"BIClong": 0.5}, {"BIClng": 1.0}])
     assert "frame 1 of 2" in "".join(getattr(e.value, "__notes__", []))
+
+
+def test_a_plan_verifies_against_another_estimators_forces():
+    """Plan.verify_against takes an outside estimate of the wearer's forces for tau_human (OpenSim's, say):
+    pmfc's own estimate passes as verify() does, forces 1e-3 fmax off fail, and wrong shapes are errors."""
+    model = pmfc.load_model("arm26")
+    q = np.radians([10.0, 80.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    p = pmfc.plan(model, q, tau, {"BIClong": 0.7}, device=pmfc.load_device("orthosis4"), relax=True)
+    est = pmfc.estimate(model, q, p.tau_human)
+    outside, own = p.verify_against(est.forces, est.moment_arms), p.verify()
+    assert outside.ok and own.ok
+    assert outside.forces_error <= 1e-12 and outside.balance_error == own.balance_error
+    off = np.asarray(est.forces) + 1e-3 * model.fmax
+    bad = p.verify_against(off, est.moment_arms)
+    assert not bad.ok and bad.forces_error == pytest.approx(1e-3, rel=1e-6)
+    with pytest.raises(ValueError, match=r"shape \(6,\)"):
+        p.verify_against(est.forces[:5], est.moment_arms)

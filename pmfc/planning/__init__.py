@@ -24,7 +24,7 @@ from __future__ import annotations
 from . import feasibility, sweeping, targets
 from .inputs import NONTARGET_OBJECTIVES, HandForceBounds
 from .planner import plan
-from .results import Plan, TargetResult, Verification
+from .results import Plan, PlanCertificate, TargetResult, Verification
 
-__all__ = ["Plan", "TargetResult", "Verification", "HandForceBounds", "plan", "NONTARGET_OBJECTIVES", "feasibility",
-           "sweeping", "targets"]
+__all__ = ["Plan", "PlanCertificate", "TargetResult", "Verification", "HandForceBounds", "plan", "NONTARGET_OBJECTIVES",
+           "feasibility", "sweeping", "targets"]

@@ -577,76 +577,102 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
         return Decision("infeasible", None, 0, 0)
     if isinstance(root, str):
         return Decision("undecided", None, 0, 0)
-    lo0, hi0 = root
-    width0 = np.where(hi0 - lo0 > 0, hi0 - lo0, 1.0)
-    tol = 1e-9 * S.scale
-    sizes = (S.N, S.K, S.B.shape[0])
-    old = replay if replay is not None and replay.fits(sizes, S.W, lo0, hi0, S.tau, S.alpha) else None
-    splits: dict[tuple[int, ...], int] = {}
-    active: dict[tuple[int, ...], np.ndarray] = {}
-    bounds: dict[tuple[int, ...], float] = {}
-    # Best first: the box whose parent's bound is least (a plan, where there is one, lies in
-    # boxes whose bound is <= 0). An infeasible verdict needs every box pruned whatever the order.
-    # A heap entry: (parent's bound, order, lo, hi, tight, the box's path in the tree).
-    order = itertools.count()
-    heap: list[tuple[float, int, np.ndarray, np.ndarray, bool, tuple[int, ...]]] = [
-        (-np.inf, next(order), lo0, hi0, True, ())]
-    boxes = exact = tightened = replayed = 0
-    warms: dict[int, np.ndarray] = {}
-    # Which end of each edge every vertex takes (lo False, hi True), in itertools.product's order.
-    corners = np.array(list(itertools.product((False, True), repeat=S.r)), dtype=bool).reshape(2**S.r, S.r)
+    return _BoxSearch(S, root[0], root[1], replay).run(max_boxes)
 
-    replayed_paths: list[tuple[int, ...]] = []
-    least_gap = float("inf")  # Decision.least_gap (the root's bound is bounds[()])
 
-    def old_edge(path: tuple[int, ...]) -> int | None:
+#: A heap entry of :class:`_BoxSearch`: (parent's bound, order, lo, hi, tight, the box's path in the tree).
+_Box = tuple[float, int, np.ndarray, np.ndarray, bool, tuple[int, ...]]
+
+
+class _BoxSearch:
+    """One :func:`decide` run: the heap of boxes, the split tree it records, its counters.
+
+    Best first: the box whose parent's bound is least (a plan, where there is one, lies in
+    boxes whose bound is <= 0); an infeasible verdict needs every box pruned whatever the
+    order. A box is replayed (halved unexamined along the earlier proof's edge), pruned on
+    its bound, decided by its one pattern's LP, or halved.
+    """
+
+    def __init__(self, S: TorqueSearch, lo0: np.ndarray, hi0: np.ndarray, replay: SplitTree | None) -> None:
+        self.S, self.lo0, self.hi0 = S, lo0, hi0
+        self.width0 = np.where(hi0 - lo0 > 0, hi0 - lo0, 1.0)
+        self.tol = 1e-9 * S.scale
+        self.sizes = (S.N, S.K, S.B.shape[0])
+        self.old = replay if replay is not None and replay.fits(self.sizes, S.W, lo0, hi0, S.tau, S.alpha) else None
+        self.splits: dict[tuple[int, ...], int] = {}
+        self.active: dict[tuple[int, ...], np.ndarray] = {}
+        self.bounds: dict[tuple[int, ...], float] = {}
+        self.order = itertools.count()
+        self.heap: list[_Box] = [(-np.inf, next(self.order), lo0, hi0, True, ())]
+        self.boxes = self.exact = self.tightened = self.replayed = 0
+        self.warms: dict[int, np.ndarray] = {}
+        # Which end of each edge every vertex takes (lo False, hi True), in itertools.product's order.
+        self.corners = np.array(list(itertools.product((False, True), repeat=S.r)), dtype=bool).reshape(2**S.r, S.r)
+        self.replayed_paths: list[tuple[int, ...]] = []
+        self.least_gap = float("inf")  # Decision.least_gap (the root's bound is bounds[()])
+
+    def old_edge(self, path: tuple[int, ...]) -> int | None:
         """The edge the earlier search halved this box along, if it did."""
-        k = old.splits.get(path) if old is not None else None
-        return k if k is not None and 0 <= k < S.r else None
+        k = self.old.splits.get(path) if self.old is not None else None
+        return k if k is not None and 0 <= k < self.S.r else None
 
-    def done(verdict: str, pattern: np.ndarray | None = None) -> Decision:
+    def done(self, verdict: str, pattern: np.ndarray | None = None) -> Decision:
+        """The decision, with the split tree recorded (a replayed box's bound carried forward)."""
+        S, old, bounds = self.S, self.old, self.bounds
         # A replayed box keeps its old bound moved by the least change of its halves' bounds
         # since then (deepest first, so that a change climbs the tree): where the problem
         # grew easier, that rises past -1e-7 and the next search examines the box.
         was = old.bounds if old is not None else {}
-        for path in sorted(replayed_paths, key=len, reverse=True):
+        for path in sorted(self.replayed_paths, key=len, reverse=True):
             moved = [bounds[h] - was[h] for h in (path + (0,), path + (1,))
                      if h in bounds and h in was and np.isfinite(bounds[h]) and np.isfinite(was[h])]
             if len(moved) == 2 and np.isfinite(bounds[path]):
                 bounds[path] += min(moved)
-        tree = SplitTree(S.W, splits, active, bounds, lo0, hi0, S.tau, S.alpha, sizes, verdict == "infeasible",
-                         boxes + replayed, old.fresh if old is not None else boxes)
-        return Decision(verdict, pattern, boxes, exact, replayed, tree, bounds.get((), float("nan")), least_gap)
+        tree = SplitTree(S.W, self.splits, self.active, bounds, self.lo0, self.hi0, S.tau, S.alpha, self.sizes,
+                         verdict == "infeasible", self.boxes + self.replayed,
+                         old.fresh if old is not None else self.boxes)
+        return Decision(verdict, pattern, self.boxes, self.exact, self.replayed, tree, bounds.get((), float("nan")),
+                        self.least_gap)
 
-    def split(lo: np.ndarray, hi: np.ndarray, k: int, bound: float, path: tuple[int, ...],
+    def split(self, lo: np.ndarray, hi: np.ndarray, k: int, bound: float, path: tuple[int, ...],
               warm: np.ndarray | None) -> None:
         """Halve the box along edge ``k``; ``bound`` orders its halves, ``warm`` starts their bound QPs."""
-        splits[path] = k
+        self.splits[path] = k
         upper_lo, lower_hi = lo.copy(), hi.copy()
         upper_lo[k] = lower_hi[k] = 0.5 * (lo[k] + hi[k])
         for side, child in enumerate(((upper_lo, hi), (lo, lower_hi))):
-            cid = next(order)
+            cid = next(self.order)
             if warm is not None:  # the parent's active set starts the child's bound QP
-                warms[cid] = warm
-            heapq.heappush(heap, (bound, cid, child[0], child[1], False, path + (side,)))
+                self.warms[cid] = warm
+            heapq.heappush(self.heap, (bound, cid, child[0], child[1], False, path + (side,)))
 
-    while heap:
-        if boxes >= max_boxes:
-            return done("undecided")
-        parent_bound, box_id, lo, hi, tight, path = heapq.heappop(heap)
-        k_old = old_edge(path)
-        if path and k_old is not None and old is not None and old.bounds.get(path, -np.inf) < -_REPLAY_MARGIN:
-            # The earlier search halved this box, whose bound there was clearly negative
-            # (that bound is kept: the one it was last examined with).
-            replayed += 1
-            replayed_paths.append(path)
-            bounds[path] = old.bounds.get(path, -np.inf)
-            split(lo, hi, k_old, parent_bound, path, None)
-            continue
-        child_warm = None
-        boxes += 1
-        curv = None
-        V = S.points(np.where(corners, hi, lo))  # the box's vertices in s
+    def run(self, max_boxes: int) -> Decision:
+        """Examine boxes until none is left ("infeasible"), a plan is found, or ``max_boxes``."""
+        old = self.old
+        while self.heap:
+            if self.boxes >= max_boxes:
+                return self.done("undecided")
+            parent_bound, box_id, lo, hi, tight, path = heapq.heappop(self.heap)
+            k_old = self.old_edge(path)
+            if path and k_old is not None and old is not None and old.bounds.get(path, -np.inf) < -_REPLAY_MARGIN:
+                # The earlier search halved this box, whose bound there was clearly negative
+                # (that bound is kept: the one it was last examined with).
+                self.replayed += 1
+                self.replayed_paths.append(path)
+                self.bounds[path] = old.bounds.get(path, -np.inf)
+                self.split(lo, hi, k_old, parent_bound, path, None)
+                continue
+            decision = self.examine((parent_bound, box_id, lo, hi, tight, path), k_old)
+            if decision is not None:
+                return decision
+        return self.done("infeasible")
+
+    def examine(self, box: _Box, k_old: int | None) -> Decision | None:
+        """One box: shrunk, pruned, decided by its pattern's LP, or halved; a Decision where it ends the search."""
+        S = self.S
+        parent_bound, box_id, lo, hi, tight, path = box
+        self.boxes += 1
+        V = S.points(np.where(self.corners, hi, lo))  # the box's vertices in s
         vals = [S.m(v) for v in V]
         mv = np.array([v for v, _ in vals])
         finite = bool(np.isfinite(mv).all())
@@ -654,63 +680,92 @@ def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.
             # A vertex outside m's domain gives no bound: first shrink the box to the balance.
             # Where that keeps happening (the balance hugs the domain's boundary: 2 r + 1 LPs
             # a box and little pruning) the pattern search is the better tool: "undecided".
-            tightened += 1
-            if tightened > _MAX_TIGHTEN:
-                return done("undecided")
+            self.tightened += 1
+            if self.tightened > _MAX_TIGHTEN:
+                return self.done("undecided")
             shrunk = S.tighten(lo, hi)
             if shrunk == "infeasible":
-                continue
+                return None
             if not isinstance(shrunk, str):  # the same box of the tree, smaller
-                heapq.heappush(heap, (parent_bound, next(order), shrunk[0], shrunk[1], True, path))
-                continue
+                heapq.heappush(self.heap, (parent_bound, next(self.order), shrunk[0], shrunk[1], True, path))
+                return None
         minimisers = np.array([a for _, a in vals]) if all(a is not None for _, a in vals) else None
-        pats = None if minimisers is None else activation_pattern(minimisers)
-        if minimisers is not None and pats is not None and (pats == pats[0]).all():  # one pattern at every vertex
-            pat = pats[0].copy()
-            law = S.affine(pat)
-            # One quadratic m on the box (or a singular pattern at every vertex): a plan is an LP away.
-            if law is None or S.covers(law, V):
-                exact += 1
-                if S.balances(pat, lo, hi):
-                    return done("feasible", pat)
-                # Pruned on that LP only where the region holds with a margin (else that one
-                # pattern holds on the whole box is known only to the vertex test's
-                # tolerance, and the bound below decides the box).
-                if law is not None and S.inside(law, V, minimisers):
-                    continue
-        bound = parent_bound
+        verdict = self.one_pattern(V, minimisers, lo, hi)
+        if verdict is not None:
+            return self.done("feasible", verdict) if isinstance(verdict, np.ndarray) else None
+        bound, child_warm, curv = parent_bound, None, None
         if finite:
-            S.last_active = None
-            warm = warms.pop(box_id, None)
-            if warm is None and old is not None:  # a box the earlier search bounded too
-                warm = old.active.get(path)
-                if warm is not None and len(warm) != S.N + S.K + len(V):
-                    warm = None
-            bound, a = S.lower_bound(V, mv, warm)
-            bounds[path] = bound / S.scale
-            if S.last_active is not None:
-                child_warm = active[path] = S.last_active
-            if bound > tol:
-                continue
-            if a is not None:  # the bound's point: is its wearer's pattern a plan somewhere?
-                m_a, a_m = S.m(S.BZ.T @ a)
-                if a_m is not None:
-                    least_gap = min(least_gap, (S.f(a) - m_a) / S.scale)
-                    pat = activation_pattern(a_m)
-                    law = S.affine(pat)
-                    if pat.tobytes() not in S.tried:
-                        S.tried.add(pat.tobytes())
-                        if S.balances(pat, quick=True):
-                            return done("feasible", pat)
-                    if law is not None:  # split where the envelope errs most
-                        curv = np.diag(law["curvature"])
+            found = self.bound(V, mv, box_id, path)
+            if isinstance(found, Decision) or found is None:
+                return found  # a plan at the bound's point, or pruned
+            bound, child_warm, curv = found
         if S.r == 0:  # a single point that is neither pruned nor decided
-            return done("undecided")
+            return self.done("undecided")
         if k_old is not None:  # the earlier search's edge: its halves' splits still apply
             k = k_old
         elif curv is not None:
             k = int(np.argmax(np.abs(curv) * (hi - lo) ** 2))
         else:
-            k = int(np.argmax((hi - lo) / width0))
-        split(lo, hi, k, bound, path, child_warm)
-    return done("infeasible")
+            k = int(np.argmax((hi - lo) / self.width0))
+        self.split(lo, hi, k, bound, path, child_warm)
+        return None
+
+    def one_pattern(self, V: np.ndarray, minimisers: np.ndarray | None, lo: np.ndarray,
+                    hi: np.ndarray) -> np.ndarray | str | None:
+        """A box with one pattern at every vertex: its plan's pattern, ``"pruned"``, or None (undecided).
+
+        There ``m`` is one quadratic on the box (or a singular pattern holds at every
+        vertex), so a plan is an LP away; the box is pruned on that LP only where the
+        region holds with a margin (else that one pattern holds on the whole box is known
+        only to the vertex test's tolerance, and the bound decides the box).
+        """
+        S = self.S
+        pats = None if minimisers is None else activation_pattern(minimisers)
+        if minimisers is None or pats is None or not (pats == pats[0]).all():
+            return None
+        pat = pats[0].copy()
+        law = S.affine(pat)
+        if law is None or S.covers(law, V):
+            self.exact += 1
+            if S.balances(pat, lo, hi):
+                return pat
+            if law is not None and S.inside(law, V, minimisers):
+                return "pruned"
+        return None
+
+    def bound(self, V: np.ndarray, mv: np.ndarray, box_id: int, path: tuple[int, ...],
+              ) -> tuple[float, np.ndarray | None, np.ndarray | None] | Decision | None:
+        """The box's lower bound of the gap: ``(bound, the children's warm start, curvature)`` to split on.
+
+        None where the box is pruned (bound above tolerance); a Decision where the bound's
+        point gives a pattern that is a plan. The curvature (of that pattern's law, where
+        there is one) says where the envelope errs most.
+        """
+        S, old = self.S, self.old
+        S.last_active = None
+        warm = self.warms.pop(box_id, None)
+        if warm is None and old is not None:  # a box the earlier search bounded too
+            warm = old.active.get(path)
+            if warm is not None and len(warm) != S.N + S.K + len(V):
+                warm = None
+        bound, a = S.lower_bound(V, mv, warm)
+        self.bounds[path] = bound / S.scale
+        child_warm = None
+        if S.last_active is not None:
+            child_warm = self.active[path] = S.last_active
+        if bound > self.tol:
+            return None
+        curv = None
+        if a is not None:  # the bound's point: is its wearer's pattern a plan somewhere?
+            m_a, a_m = S.m(S.BZ.T @ a)
+            if a_m is not None:
+                self.least_gap = min(self.least_gap, (S.f(a) - m_a) / S.scale)
+                pat = activation_pattern(a_m)
+                law = S.affine(pat)
+                if pat.tobytes() not in S.tried:
+                    S.tried.add(pat.tobytes())
+                    if S.balances(pat, quick=True):
+                        return self.done("feasible", pat)
+                if law is not None:  # split where the envelope errs most
+                    curv = np.diag(law["curvature"])
+        return bound, child_warm, curv

@@ -31,7 +31,7 @@ from .engine import (
     torque_search,
 )
 from .inputs import check_hand_force, check_nontarget, per_frame_targets
-from .results import Plan, TargetResult, record_verification, verify_batch
+from .results import Plan, PlanCertificate, TargetResult, record_verification, verify_batch
 from .targets import ResolvedTargets, resolve_targets
 from .task import TaskSetup, diagnose
 
@@ -221,73 +221,103 @@ class Outcome:
     stats: dict
 
 
-def plan_one(
-    model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any], options: PlanOptions, *,
-    warm: np.ndarray | None = None, nominal: Estimate | None = None, verify: bool = True,
-    setup: TaskSetup | None = None, carry: dict[str, Any] | None = None,
-) -> Plan:
-    """One frame's plan; ``setup`` (built for the same task, device, objective and hand force) is reused.
+class _FrameSearch:
+    """One frame's search for a plan: its statistics, warm start and soft-target problem.
 
-    ``warm`` is a pattern to try first (the previous frame's); ``carry`` is a batch's state
-    from frame to frame (the torque search's split tree, :func:`torque_search`).
+    :meth:`run` searches one problem (the targets held exactly, or the soft-target problem
+    for the nearest plan): first guesses, then the torque-space search, then the pattern
+    branch and bound, and local moves from what it found.
     """
-    device, nontarget, relax, exact = options.device, options.nontarget, options.relax, options.exact
-    max_nodes, hand = options.max_nodes, options.hand
-    if setup is not None:
-        nominal = setup.nominal
-    if nominal is None:
-        Q = q[None]  # checked by plan()
-        nominal = estimate_at(model, Q, False, model.paths.moment_arms(Q), tau)
-    fmax = model.fmax
-    wanted = resolve_targets(targets, model.muscles, nominal.forces, fmax)
-    idx, desired = wanted.muscles, wanted.desired
-    if setup is None:
-        setup = TaskSetup.build(model, q, tau, nominal, device, nontarget, hand)
-    dev, ts, n_device = setup.device, setup.ts, setup.n_device
-    N, H, a0, Qp = model.n_muscles, setup.H, setup.a0, setup.Qp
-    alpha = desired / fmax[idx]
-    reasons: list[str] = []
-    over = [model.muscles[j] for j, al in zip(idx, alpha, strict=True) if al > 1.0 + STATE_TOL]
-    if over:
-        reasons.append("target beyond fmax: " + ", ".join(
-            f"{m} wants {d:.4g} N > fmax {fmax[model.muscle_index(m)]:.4g} N"
-            for m, d in zip([model.muscles[j] for j in idx], desired, strict=True) if m in over))
-    w_a = setup.weights(idx, nontarget)
-    stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
-    problem = setup.problem
 
-    def soft_guess() -> np.ndarray | None:
+    def __init__(self, setup: TaskSetup, idx: np.ndarray, alpha: np.ndarray, w_a: np.ndarray,
+                 options: PlanOptions, warm: np.ndarray | None, carry: dict[str, Any] | None) -> None:
+        self.setup, self.options, self.warm, self.carry = setup, options, warm, carry
+        self.N = setup.B.shape[1]
+        self.stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
+        # The soft-target problem's weights: the nearest plan, and a source of first guesses.
+        relax = options.relax
+        wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
+        self.w_r, self.ref_r = w_a.copy(), setup.a0.copy()
+        self.w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
+        self.ref_r[idx] = np.minimum(alpha, 1.0)
+
+    @functools.cached_property
+    def soft(self) -> Problem:
+        """The soft-target problem: targets as weighted relative errors in the objective."""
+        pb = self.setup.problem({}, self.w_r, self.ref_r)
+        assert pb is not None  # no fixed targets: nothing can be inconsistent
+        return pb
+
+    def nominal_pattern(self) -> np.ndarray:
+        """The nominal estimate's pattern (a new array)."""
+        return np.asarray(self.setup.nominal.active_set).astype(np.int8)
+
+    def soft_guess(self) -> np.ndarray | None:
         """A pattern from a local descent on the soft-target problem (a heuristic).
 
         Fully decided patterns are true plans, and the nominal pattern is feasible for the
         soft problem whenever the device can make zero torque; moving across boundaries
         while the weighted target error drops often ends in the targets' pattern.
         """
-        start = (warm if warm is not None else np.asarray(nominal.active_set)).astype(np.int8).copy()
-        soft = soft_problem()
+        start = (self.warm if self.warm is not None else np.asarray(self.setup.nominal.active_set)
+                 ).astype(np.int8).copy()
+        soft = self.soft
         try:
-            node = solve_node(soft, start, stats)
+            node = solve_node(soft, start, self.stats)
             if node is None:
                 return None
-            _, pattern = local_improve(soft, start, node, stats, max_moves=4 * N, together=True)
+            _, pattern = local_improve(soft, start, node, self.stats, max_moves=4 * self.N, together=True)
         except NodeFailure:
             return None
         return pattern
 
-    def search(pb: Problem, soft_guesses: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """(nu, p, pattern) of the best plan found, or None if there is none (a proof).
+    def iterate(self, pb: Problem, on: Problem, steps: int, key: str, guess: np.ndarray,
+                root: np.ndarray) -> tuple[np.ndarray, Node] | None:
+        """A solvable pattern by pattern iteration on ``on`` from the nominal pattern ``guess`` (a heuristic).
 
-        ``soft_guesses``: the soft-target problem's guesses follow the pattern iteration
-        (for targets held exactly; the soft problem's own search has none).
+        The pattern's QP (of ``on``) without its pattern's inequalities gives multipliers
+        whose own pattern is the next guess; each guess, targets at their states (``root``),
+        is tried on ``pb``, for at most ``steps`` steps. ``on`` is ``pb`` itself or the
+        soft-target problem, whose QPs are feasible where ``pb``'s are not.
         """
-        root = np.full(N, OPEN, dtype=np.int8)
-        for j, al in pb.fixed.items():
-            root[j] = target_state(al)
-        # First guesses: the warm start (previous frame's) pattern, then the nominal one,
-        # targets fixed.
-        firsts = [np.asarray(nominal.active_set).astype(np.int8)]
-        if warm is not None:
-            firsts.insert(0, np.asarray(warm).astype(np.int8))
+        fixed = list(pb.fixed)
+        g = guess.copy()
+        if on is not pb:  # the soft problem has no fixed targets: its own start
+            g[fixed] = np.asarray(self.setup.nominal.active_set)[fixed]
+        D = on.sizes[0]
+        for _ in range(steps):
+            sol = solve_daqp(node_qp(on, g, inequalities=False)[0])
+            self.stats[key] = self.stats.get(key, 0) + 1
+            if sol is None or not sol.found or sol.x is None:
+                return None
+            h = on.H @ np.asarray(sol.x)[:D] + on.h_off
+            nxt = np.where(h <= 0.0, ZERO, np.where(h >= 1.0, SATURATED, FREE)).astype(np.int8)
+            if on is pb:
+                nxt[fixed] = root[fixed]
+            if np.array_equal(nxt, g):
+                return None
+            g = nxt
+            trial = g.copy()
+            trial[fixed] = root[fixed]
+            if np.array_equal(trial, guess):  # the nominal guess, tried before
+                continue
+            try:
+                node = solve_node(pb, trial, self.stats, confirm=False)
+            except NodeFailure:
+                node = None
+            if node is not None:
+                return trial, node
+        return None
+
+    def guesses(self, pb: Problem, root: np.ndarray, soft_guesses: bool) -> list[tuple[str, Any]]:
+        """The first guesses in order, ``(name, pattern or a function giving one)``.
+
+        The warm start (previous frame's) pattern, then the nominal one, targets fixed;
+        then the pattern iteration, and with ``soft_guesses`` the soft-target problem's.
+        """
+        firsts = [self.nominal_pattern()]
+        if self.warm is not None:
+            firsts.insert(0, np.asarray(self.warm).astype(np.int8))
         for g in firsts:
             g[list(pb.fixed)] = root[list(pb.fixed)]
         if len(firsts) == 2 and np.array_equal(firsts[0], firsts[1]):
@@ -296,80 +326,53 @@ def plan_one(
         else:
             names_first = ("warm start",) * (len(firsts) - 1) + ("nominal",)
         guess = firsts[-1]  # the pattern iteration's start
+        out: list[tuple[str, Any]] = [(n, g) for n, g in zip(names_first, firsts, strict=True)]
+        out.append(("pattern iteration", lambda: self.iterate(pb, pb, RELAXED_STEPS, "relaxed_qps", guess, root)))
+        if soft_guesses:
+            out.append(("soft pattern iteration",
+                        lambda: self.iterate(pb, self.soft, SOFT_STEPS, "soft_qps", guess, root)))
+            out.append(("soft targets", self.soft_guess))
+        return out
 
-        def iterate(on: Problem, steps: int, key: str) -> tuple[np.ndarray, Node] | None:
-            """A solvable pattern by pattern iteration on ``on`` from the nominal pattern (a heuristic).
-
-            The pattern's QP (of ``on``) without its pattern's inequalities gives
-            multipliers whose own pattern is the next guess; each guess, targets at their
-            states, is tried on ``pb``, for at most ``steps`` steps. ``on`` is ``pb`` itself
-            or the soft-target problem, whose QPs are feasible where ``pb``'s are not.
-            """
-            g = guess.copy()
-            if on is not pb:  # the soft problem has no fixed targets: its own start
-                g[list(pb.fixed)] = np.asarray(nominal.active_set)[list(pb.fixed)]
-            D = on.sizes[0]
-            for _ in range(steps):
-                sol = solve_daqp(node_qp(on, g, inequalities=False)[0])
-                stats[key] = stats.get(key, 0) + 1
-                if sol is None or not sol.found or sol.x is None:
-                    return None
-                h = on.H @ np.asarray(sol.x)[:D] + on.h_off
-                nxt = np.where(h <= 0.0, ZERO, np.where(h >= 1.0, SATURATED, FREE)).astype(np.int8)
-                if on is pb:
-                    nxt[list(pb.fixed)] = root[list(pb.fixed)]
-                if np.array_equal(nxt, g):
-                    return None
-                g = nxt
-                trial = g.copy()
-                trial[list(pb.fixed)] = root[list(pb.fixed)]
-                if np.array_equal(trial, guess):  # the nominal guess, tried before
+    def first_plan(self, pb: Problem, root: np.ndarray, soft_guesses: bool) -> tuple[Node, np.ndarray] | None:
+        """The first guess that is a plan: ``(node, pattern)``, or None."""
+        for name, g in self.guesses(pb, root, soft_guesses):
+            node = None
+            if callable(g):
+                g = g()
+                if g is None:
                     continue
+                if isinstance(g, tuple):  # a pattern with its solved node
+                    g, node = g
+                else:
+                    g = g.copy()
+                    g[list(pb.fixed)] = root[list(pb.fixed)]
+            # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
+            # where a degenerate pattern must stay the plan it was; with targets held
+            # exactly the nominal pattern is only a guess (the searches below decide).
+            # Without (the soft-target problem) it is the plan's usual pattern and the
+            # next resort the pattern search, hopeless with many muscles: a nominal QP
+            # DAQP gives up on (badly scaled: weights 1e7 on soft targets near zero)
+            # goes to HiGHS.
+            if node is None:
                 try:
-                    node = solve_node(pb, trial, stats, confirm=False)
+                    node = solve_node(pb, g, self.stats, confirm=name != "nominal" or not pb.fixed)
                 except NodeFailure:
                     node = None
-                if node is not None:
-                    return trial, node
-            return None
+            if node is not None:
+                self.stats["first_pattern"] = name
+                return node, g
+        return None
 
-        guesses: list[tuple[str, Any]] = [(n, g) for n, g in zip(names_first, firsts, strict=True)]
-        guesses.append(("pattern iteration", lambda: iterate(pb, RELAXED_STEPS, "relaxed_qps")))
-        if soft_guesses:
-            guesses.append(("soft pattern iteration", lambda: iterate(soft_problem(), SOFT_STEPS, "soft_qps")))
-            guesses.append(("soft targets", soft_guess))
-        found = None
+    def decide(self, pb: Problem, root: np.ndarray) -> tuple[Node, np.ndarray] | None:
+        """The torque-space search, then the pattern branch and bound: a plan, or None (a proof).
+
+        Raises ``RuntimeError`` where the pattern search reaches ``max_nodes``.
+        """
+        stats, exact, max_nodes = self.stats, self.options.exact, self.options.max_nodes
+        found, proven = None, False
         if not exact:
-            for name, g in guesses:
-                node = None
-                if callable(g):
-                    g = g()
-                    if g is None:
-                        continue
-                    if isinstance(g, tuple):  # a pattern with its solved node
-                        g, node = g
-                    else:
-                        g = g.copy()
-                        g[list(pb.fixed)] = root[list(pb.fixed)]
-                # DAQP's "no solution" is confirmed (LP, fallback solvers) for a warm start,
-                # where a degenerate pattern must stay the plan it was; with targets held
-                # exactly the nominal pattern is only a guess (the searches below decide).
-                # Without (the soft-target problem) it is the plan's usual pattern and the
-                # next resort the pattern search, hopeless with many muscles: a nominal QP
-                # DAQP gives up on (badly scaled: weights 1e7 on soft targets near zero)
-                # goes to HiGHS.
-                if node is None:
-                    try:
-                        node = solve_node(pb, g, stats, confirm=name != "nominal" or not pb.fixed)
-                    except NodeFailure:
-                        node = None
-                if node is not None:
-                    found = (node, g)
-                    stats["first_pattern"] = name
-                    break
-        proven = False
-        if found is None and not exact:
-            found, proven = torque_search(pb, stats, max_nodes, carry)
+            found, proven = torque_search(pb, stats, max_nodes, self.carry)
             if found is not None:
                 stats["first_pattern"] = "torque search"
         if found is None and not proven:
@@ -382,59 +385,124 @@ def plan_one(
                 raise RuntimeError(
                     f"{searched} reached max_nodes={max_nodes} without a proof; raise max_nodes "
                     "or use fewer open muscles (exact=False)")
+        return found
+
+    def run(self, pb: Problem, soft_guesses: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(nu, p, pattern) of the best plan found, or None if there is none (a proof).
+
+        ``soft_guesses``: the soft-target problem's guesses follow the pattern iteration
+        (for targets held exactly; the soft problem's own search has none).
+        """
+        root = np.full(self.N, OPEN, dtype=np.int8)
+        for j, al in pb.fixed.items():
+            root[j] = target_state(al)
+        exact = self.options.exact
+        found = None if exact else self.first_plan(pb, root, soft_guesses)
+        if found is None:
+            found = self.decide(pb, root)
         if found is None:
             return None
         node, pattern = found
         if not exact:
-            node, pattern = local_improve(pb, pattern, node, stats, max_moves=4 * N)
-        k = stats["pattern_qp_kkt"] = pattern_kkt(pb, pattern, node)
+            node, pattern = local_improve(pb, pattern, node, self.stats, max_moves=4 * self.N)
+        k = self.stats["pattern_qp_kkt"] = pattern_kkt(pb, pattern, node)
         # Optimal within its pattern (the non-target objective's certificate, issue 3.4);
         # the plan itself is certified by its re-solve check whatever this says.
-        stats["pattern_qp_optimal"] = bool(k["primal"] <= 1e-7 and k["dual"] <= 1e-6 and abs(k["gap"]) <= 1e-6)
+        self.stats["pattern_qp_optimal"] = bool(k["primal"] <= 1e-7 and k["dual"] <= 1e-6 and abs(k["gap"]) <= 1e-6)
         return pb.nu_p + pb.Z @ node.y, node.p * pb.p_scale, pattern
 
-    fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
-    result = None
-    status = "infeasible"
+
+def plan_one(
+    model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any], options: PlanOptions, *,
+    warm: np.ndarray | None = None, nominal: Estimate | None = None, verify: bool = True,
+    setup: TaskSetup | None = None, carry: dict[str, Any] | None = None,
+) -> Plan:
+    """One frame's plan; ``setup`` (built for the same task, device, objective and hand force) is reused.
+
+    ``warm`` is a pattern to try first (the previous frame's); ``carry`` is a batch's state
+    from frame to frame (the torque search's split tree, :func:`torque_search`).
+    """
+    if setup is not None:
+        nominal = setup.nominal
+    if nominal is None:
+        Q = q[None]  # checked by plan()
+        nominal = estimate_at(model, Q, False, model.paths.moment_arms(Q), tau)
+    wanted = resolve_targets(targets, model.muscles, nominal.forces, model.fmax)
+    if setup is None:
+        setup = TaskSetup.build(model, q, tau, nominal, options.device, options.nontarget, options.hand)
+    idx = wanted.muscles
+    alpha = wanted.desired / model.fmax[idx]
+    reasons = _beyond_fmax(model, idx, wanted.desired, alpha)
+    w_a = setup.weights(idx, options.nontarget)
+    frame = _FrameSearch(setup, idx, alpha, w_a, options, warm, carry)
+    ts = setup.ts
     empty = np.flatnonzero(ts.lower > ts.upper)
     if empty.size:  # an actuator that cannot be within its ratings here: no plan at all
         reasons.append("the device cannot be used at this posture: " + "; ".join(
             ts.notes[k] if ts.notes else f"{ts.actuators[k]}: {ts.lower[k]:.4g} N > {ts.upper[k]:.4g} N"
             for k in empty))
-        return package_plan(setup, wanted, Outcome(status, reasons, None, stats))
-    # The soft-target problem: the nearest plan, and a source of first guesses.
-    wt = 1000.0 if relax is True else float(relax) if relax else 1000.0
-    w_r, ref_r = w_a.copy(), a0.copy()
-    w_r[idx] = wt / np.maximum(alpha, 0.01) ** 2
-    ref_r[idx] = np.minimum(alpha, 1.0)
+        return package_plan(setup, wanted, Outcome("infeasible", reasons, None, frame.stats))
+    fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
+    status, result = _search(frame, fixed, w_a, reasons, targets_possible=not reasons)
+    hand_norm = None if options.hand is None else options.hand[2]
+    out = package_plan(setup, wanted, Outcome(status, reasons, result, frame.stats), verify=False,
+                       hand_norm=hand_norm)
+    if result is not None:
+        _complete(out, setup, w_a, hand_norm, verify)
+    return out
 
-    @functools.cache
-    def soft_problem() -> Problem:
-        pb = problem({}, w_r, ref_r)
-        assert pb is not None  # no fixed targets: nothing can be inconsistent
-        return pb
 
+def _beyond_fmax(model: Model, idx: np.ndarray, desired: np.ndarray, alpha: np.ndarray) -> list[str]:
+    """The reason that targets beyond ``fmax`` give (none where all are within)."""
+    fmax = model.fmax
+    over = [model.muscles[j] for j, al in zip(idx, alpha, strict=True) if al > 1.0 + STATE_TOL]
     if not over:
-        pb = problem(fixed, w_a, a0)
-        result = search(pb, soft_guesses=True) if pb is not None else None
+        return []
+    return ["target beyond fmax: " + ", ".join(
+        f"{m} wants {d:.4g} N > fmax {fmax[model.muscle_index(m)]:.4g} N"
+        for m, d in zip([model.muscles[j] for j in idx], desired, strict=True) if m in over)]
+
+
+def _search(frame: _FrameSearch, fixed: dict[int, float], w_a: np.ndarray, reasons: list[str],
+            targets_possible: bool) -> tuple[str, tuple[np.ndarray, np.ndarray, np.ndarray] | None]:
+    """``(status, result)`` of a frame: the targets' search, else the reasons and the nearest plan.
+
+    ``reasons`` is extended in place. ``targets_possible`` is False where a target is
+    beyond ``fmax`` (no search for the targets themselves).
+    """
+    setup, hand = frame.setup, frame.options.hand
+    result = None
+    status = "infeasible"
+    if targets_possible:
+        pb = setup.problem(fixed, w_a, setup.a0)
+        result = frame.run(pb, soft_guesses=True) if pb is not None else None
         if result is not None:
             status = "feasible"
     if result is None:
-        reasons.extend(diagnose(model, H, ts, fixed))
+        reasons.extend(diagnose(setup.model, setup.H, setup.ts, fixed))
         if hand is not None:
             reasons.append("the wearer's hand force is bounded: " + (
                 f"|F| <= {hand[2]:.4g} N" if hand[2] is not None else
                 f"{np.round(hand[0], 3).tolist()} <= F <= {np.round(hand[1], 3).tolist()} N"))
         # The nearest plan: targets become soft (weighted relative errors).
-        result = search(soft_problem())
+        result = frame.run(frame.soft)
         if result is None:
             reasons.append("the device cannot even keep the task without changing any muscle: "
                            "no plan satisfies its limits")
-        elif relax:
+        elif frame.options.relax:
             status = "relaxed"
-    out = package_plan(setup, wanted, Outcome(status, reasons, result, stats), verify=False,
-                       hand_norm=None if hand is None else hand[2])
-    if result is not None and isinstance(dev, Device):
+    return status, result
+
+
+def _complete(out: Plan, setup: TaskSetup, w_a: np.ndarray, hand_norm: float | None, verify: bool) -> None:
+    """A packaged plan completed in place: the device's forces, limits, re-solve check, objective.
+
+    With a pneumatic :class:`~pmfc.Device` the actuator forces become the device's own
+    least-effort split and get pressure commands; the limits the forces sit at join the
+    reasons; ``verify`` runs the re-solve check; the non-target objective's value is stored.
+    """
+    model, q, ts, dev, n_device = setup.model, setup.q, setup.ts, setup.device, setup.n_device
+    if isinstance(dev, Device):
         # The actuator forces of the assist: the device's own certified least-effort split
         # (the search's split is any one that balances), and their pressure commands --
         # none for an infeasible verdict, whose numbers describe the nearest plan only.
@@ -442,21 +510,20 @@ def plan_one(
         rows = [model.coordinate_index(c) for c in dev.kinematic_coordinates]
         forces = dev.distribute(dq, out.tau_assist[rows])
         object.__setattr__(out, "device_forces", forces)
-        if status != "infeasible":
+        if out.status != "infeasible":
             object.__setattr__(out, "pressures", dev.pressures(dq, forces))
-    if result is not None and ts.E.shape[1]:
+    if ts.E.shape[1]:
         x = out.device_forces if out.hand_force is None else np.concatenate([out.device_forces, out.hand_force])
-        extra = [r for r in _limit_reasons(ts, x, status, None if hand is None else hand[2], n_device)
+        extra = [r for r in _limit_reasons(ts, x, out.status, hand_norm, n_device)
                  if not any(r in shown for shown in out.reasons)]  # a note the diagnosis already lists
         object.__setattr__(out, "reasons", out.reasons + tuple(extra))
-    if result is not None and verify:
+    if verify:
         record_verification(out, out.verify())
-    if result is not None:  # the non-target objective at the plan
-        a, pf = out.forces / fmax, out.device_forces
-        value = float(np.sum(w_a * (a - a0) ** 2) + pf @ Qp[:n_device, :n_device] @ pf)
-        out.certificate["objective"] = value
-        object.__setattr__(out, "nontarget_change", value)
-    return out
+    # The non-target objective at the plan.
+    a, pf = out.forces / model.fmax, out.device_forces
+    value = float(np.sum(w_a * (a - setup.a0) ** 2) + pf @ setup.Qp[:n_device, :n_device] @ pf)
+    out.certificate.objective = value
+    object.__setattr__(out, "nontarget_change", value)
 
 
 def package_plan(setup: TaskSetup, wanted: ResolvedTargets, outcome: Outcome, *, verify: bool = True,
@@ -535,7 +602,7 @@ def package_plan(setup: TaskSetup, wanted: ResolvedTargets, outcome: Outcome, *,
             if abs(t.relative_error) > 1e-6:
                 reasons.append(f"{t.muscle}: wanted {t.wanted:.4g} N ({t.label}), the nearest plan gives "
                                f"{t.achieved:.4g} N ({100 * t.relative_error:+.2f} %)")
-    certificate = dict(stats)
+    certificate = PlanCertificate.from_stats(stats, verifiable=result is not None)
     states = np.where(a <= 0.0, ZERO, np.where(a >= 1.0, SATURATED, FREE)).astype(np.int8)
     out = Plan(
         feasible=status == "feasible", status=status, reasons=tuple(reasons), muscles=model.muscles,
@@ -549,7 +616,6 @@ def package_plan(setup: TaskSetup, wanted: ResolvedTargets, outcome: Outcome, *,
         hand_bounds=None if J is None else (ts.lower[n_device:], ts.upper[n_device:], hand_norm),
     )
     if result is not None:  # a batch verifies all its frames at once (``verify_batch``)
-        certificate["verification"] = None
         if verify:
             record_verification(out, out.verify())
     return out

@@ -6,7 +6,8 @@ estimator and compares the wearer's optimum with the plan's forces.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -17,7 +18,8 @@ from ..estimation import Estimate, estimate_at, newton_frame, scaled_problem
 from ..kkt import DEFAULT_TOL
 from ..model import Model
 
-__all__ = ["TargetResult", "Verification", "Plan", "verification_errors", "verification_ok", "record_verification",
+__all__ = ["TargetResult", "Verification", "PlanCertificate", "Plan", "verification_errors", "verification_ok",
+           "record_verification",
            "verify_batch"]
 
 
@@ -126,6 +128,107 @@ def verification_ok(ferr: Any, terr: Any, balance: Any, dev: Any, cap: Any, chec
     return ok & (terr <= 1e-6) if check_targets else ok
 
 
+@dataclass
+class PlanCertificate(Mapping[str, Any]):
+    """How a plan was found and what certifies it (:attr:`Plan.certificate`).
+
+    A dataclass that also reads as the mapping it used to be: ``cert["nodes"]``,
+    ``cert.get("proof")``, ``"proof" in cert`` and ``dict(cert)`` see the fields that hold
+    a value (not None); ``"verification" in cert`` says whether the plan has forces to
+    re-solve (:attr:`verifiable`).
+
+    Attributes
+    ----------
+    nodes, pruned_infeasible : int
+        Node QPs solved by the pattern search and its guesses; nodes pruned as infeasible.
+    moves : int
+        Moves to neighbouring patterns that lowered the non-target objective.
+    truncated : bool
+        Whether the pattern search reached ``max_nodes``.
+    first_pattern : str or None
+        Which step found the first pattern of the returned plan (the nearest plan's where
+        the targets cannot be met): ``"nominal"``, ``"warm start"``, ``"pattern
+        iteration"``, ``"soft pattern iteration"``, ``"soft targets"``, ``"torque
+        search"`` or ``"pattern search"``.
+    relaxed_qps, soft_qps : int or None
+        QPs of the pattern iteration, and of its run on the soft-target problem. This and
+        the other counts below are None (absent as keys) where the step never happened.
+    fallbacks, inexact_nodes, unsolved_nodes, tangent_nodes : int or None
+        Node QPs DAQP gave up on (solved by HiGHS or Clarabel instead); of those, solved
+        to 1e-6 only; nodes no backend decided (split instead); norm-bounded hand-force
+        nodes whose feasible set only touches the ball.
+    torque_boxes, torque_replayed : int or None
+        Boxes the torque-space search (:func:`pmfc.feasibility.decide`) examined, and the
+        boxes of a batch's frame it split unexamined as the previous frame's proof did.
+    torque_margins : (float, float) or None
+        That search's last root bound of the gap and the least gap it met, relative to the
+        gap's scale (:class:`~pmfc.feasibility.Decision`): how near a proof's problem came
+        to a plan.
+    proof : str or None
+        ``"torque boxes"`` where the torque-space search proved the verdict.
+    pattern_qp_kkt : dict or None
+        The KKT residuals of the plan's QP within its pattern (``primal``, ``dual``,
+        ``gap``: qpsolvers' definitions, scaled variables).
+    pattern_qp_optimal : bool or None
+        Whether they are at most 1e-7, 1e-6, 1e-6: the plan is optimal within its pattern.
+    objective : float or None
+        The non-target objective's value at the plan.
+    verification : Verification or None
+        The re-solve check (None until it has run, and for a verdict with no forces).
+    verifiable : bool
+        Whether the plan has forces to re-solve (every plan found, feasible or nearest).
+    """
+
+    nodes: int = 0
+    pruned_infeasible: int = 0
+    moves: int = 0
+    truncated: bool = False
+    first_pattern: str | None = None
+    relaxed_qps: int | None = None
+    soft_qps: int | None = None
+    fallbacks: int | None = None
+    inexact_nodes: int | None = None
+    unsolved_nodes: int | None = None
+    tangent_nodes: int | None = None
+    torque_boxes: int | None = None
+    torque_replayed: int | None = None
+    torque_margins: tuple[float, float] | None = None
+    proof: str | None = None
+    pattern_qp_kkt: dict[str, float] | None = None
+    pattern_qp_optimal: bool | None = None
+    objective: float | None = None
+    verification: Verification | None = None
+    verifiable: bool = False
+
+    @classmethod
+    def from_stats(cls, stats: Mapping[str, Any], verifiable: bool) -> PlanCertificate:
+        """The certificate of a search's statistics (the engine's ``stats`` dict); unknown keys are an error."""
+        unknown = set(stats) - _CERTIFICATE_KEYS
+        if unknown:
+            raise KeyError(f"search statistics with no certificate field: {sorted(unknown)}")
+        return cls(**stats, verifiable=verifiable)
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __contains__(self, key: object) -> bool:
+        if key == "verification":
+            return self.verifiable
+        return key in _CERTIFICATE_KEYS and getattr(self, str(key)) is not None
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k in _CERTIFICATE_ORDER if k in self)
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+
+_CERTIFICATE_ORDER = tuple(f.name for f in fields(PlanCertificate) if f.name != "verifiable")
+_CERTIFICATE_KEYS = frozenset(_CERTIFICATE_ORDER)
+
+
 @dataclass(frozen=True, repr=False)
 class Plan:
     """A plan: the assist torque and the wearer's resulting muscle forces.
@@ -175,23 +278,11 @@ class Plan:
         (``tau_task = tau_given + J(q)^T hand_force``).
     hand_bounds : (ndarray, ndarray, float or None) or None
         With a hand force: its box ``(lower, upper)`` [N] and norm bound [N] (or None).
-    certificate : dict
-        Search statistics (nodes solved, pruned as infeasible, pattern moves, backend
-        fallbacks, ``relaxed_qps`` of the pattern iteration and ``soft_qps`` of its run on
-        the soft-target problem, ``first_pattern``: which step found the first pattern of
-        the returned plan (the nearest plan's where the targets cannot be met) --
-        ``"nominal"`` or ``"warm start"``, ``"pattern iteration"``, ``"soft pattern
-        iteration"``, ``"soft targets"``, ``"torque search"``, ``"pattern search"`` --,
-        ``torque_boxes`` of :mod:`pmfc.feasibility` (the boxes it examined;
-        ``torque_replayed``: the boxes of a batch's frame split as the previous frame's
-        search split them, unexamined; ``torque_margins``: its last search's root bound
-        of the gap and the least gap it met, relative to the gap's scale, which show how
-        near a proof's problem came to a plan: :class:`~pmfc.feasibility.Decision`) and
-        ``proof`` when it proved the verdict),
-        ``pattern_qp_kkt`` (the KKT residuals of the plan's QP within its pattern: primal,
-        dual, duality gap) and ``pattern_qp_optimal`` (they are at most 1e-7, 1e-6, 1e-6:
-        the plan is optimal within its pattern), the non-target objective and the
-        :class:`Verification`.
+    certificate : PlanCertificate
+        How the plan was found and what certifies it: the search's statistics, the
+        optimality of the plan's QP within its pattern, the non-target objective and the
+        :class:`Verification` (a dataclass; ``certificate["nodes"]`` and ``.get`` read it
+        as the dict it used to be).
     """
 
     feasible: bool
@@ -212,7 +303,7 @@ class Plan:
     device_forces: np.ndarray
     actuators: tuple[str, ...]
     states: np.ndarray
-    certificate: dict = field(default_factory=dict)
+    certificate: PlanCertificate = field(default_factory=lambda: PlanCertificate())
     hand_force: np.ndarray | None = None
     pressures: np.ndarray | None = None
     model: Model | None = None
@@ -250,13 +341,34 @@ class Plan:
         one = newton_frame(B[0], tau, c, 2.0, cap, np.asarray(self.eta)[None], model.specific_tension,
                            DEFAULT_TOL)
         if one is not None:
-            return self._compare(one[0] * model.fmax, A)
+            return self.verify_against(one[0] * model.fmax, A)
         est = estimate_at(model, Q, False, A[None], self.tau_human, eta0=np.asarray(self.eta)[None])
-        return self._compare(np.asarray(est.forces), A)
+        return self.verify_against(np.asarray(est.forces), A)
 
-    def _compare(self, est_forces: np.ndarray, A: np.ndarray) -> Verification:
-        """The verification against ``est_forces`` (N,): the estimator's forces for ``tau_human`` at ``A``."""
-        assert self.model is not None and self.torque_set is not None
+    def verify_against(self, est_forces: Any, A: Any) -> Verification:
+        """The re-solve check against forces an estimator gave for ``tau_human``.
+
+        Parameters
+        ----------
+        est_forces : array_like, shape (N,)
+            The wearer's muscle forces [N] that an estimator (this one, or another such as
+            OpenSim's static optimization) gives for ``tau_human`` at the plan's posture.
+        A : array_like, shape (M, N)
+            The moment arms [m] those forces were estimated with.
+
+        Returns
+        -------
+        Verification
+            As :meth:`verify`, with ``est_forces`` in place of pmfc's own re-solve.
+        """
+        if self.model is None or self.torque_set is None:
+            raise ValueError("this plan carries no model to verify against")
+        est_forces = np.asarray(est_forces, dtype=float)
+        A = np.asarray(A, dtype=float)
+        N, M = len(self.muscles), len(self.coordinates)
+        if est_forces.shape != (N,) or A.shape != (M, N):
+            raise ValueError(f"verify_against needs forces of shape ({N},) and moment arms of shape ({M}, {N}), "
+                             f"got {est_forces.shape} and {A.shape}")
         model, ts = self.model, self.torque_set
         wanted = np.array([t.wanted for t in self.targets])
         idx = np.array([self.muscles.index(t.muscle) for t in self.targets], dtype=int)
@@ -299,23 +411,23 @@ class Plan:
 
 def record_verification(plan: Plan, ver: Verification) -> None:
     """Store a plan's re-solve check in its certificate; a failed one is an error, never a result."""
-    plan.certificate["verification"] = ver
+    plan.certificate.verification = ver
     if not ver.ok:
         raise CertificationError(f"the plan failed its re-solve check: {ver}")
 
 
 def verify_batch(model: Model, plans: list[Plan]) -> None:
     """The re-solve checks of a batch of plans, as one batched estimate."""
-    todo = [p for p in plans if "verification" in p.certificate and p.certificate["verification"] is None]
+    todo = [p for p in plans if p.certificate.verifiable and p.certificate.verification is None]
     if not todo:
         return
     Q, _ = model.check_posture(np.array([p.q for p in todo]))
     A = np.array([p.nominal.moment_arms for p in todo])  # the postures' moment arms, as planned with
     est = estimate_at(model, Q, True, A, np.array([p.tau_human for p in todo]),
-                          eta0=np.array([p.eta for p in todo]))
+                      eta0=np.array([p.eta for p in todo]))
     for k, p in enumerate(todo):
         try:
-            record_verification(p, p._compare(np.asarray(est.forces[k]), np.asarray(est.moment_arms[k])))
+            record_verification(p, p.verify_against(est.forces[k], est.moment_arms[k]))
         except CertificationError as e:
             e.add_note(f"frame {plans.index(p)} of {len(plans)}")
             raise
