@@ -210,7 +210,11 @@ class _Tree:
 
 @dataclass
 class _Result:
-    """Per-point outputs of one chunk (arrays over its points)."""
+    """Per-point outputs: arrays over one task's points (or over every point, as :func:`_gather` collects them).
+
+    ``pressures`` are set for pneumatic devices only; ``nominal`` (the task's nominal forces)
+    by :func:`_run_chunk`.
+    """
 
     n: int
     N: int
@@ -237,6 +241,17 @@ class _Result:
         self.nodes = np.zeros(n, dtype=np.int64)
         self.pressures: np.ndarray | None = None
         self.nominal: np.ndarray | None = None
+
+    def put(self, flat: np.ndarray, part: _Result) -> None:
+        """Copy one task's results ``part`` to the points ``flat`` (pressures where both have them)."""
+        self.status[flat], self.method[flat], self.reason[flat], self.reasons[flat] = \
+            part.status, part.method, part.reason, part.reasons
+        self.warm[flat], self.forces[flat], self.states[flat], self.tau_assist[flat] = \
+            part.warm, part.forces, part.states, part.tau_assist
+        self.device_forces[flat], self.nontarget[flat], self.verr[flat], self.nodes[flat] = \
+            part.device_forces, part.nontarget, part.verr, part.nodes
+        if self.pressures is not None and part.pressures is not None:
+            self.pressures[flat] = part.pressures
 
 
 class _Task:
@@ -650,8 +665,63 @@ class SweepContext:
     actuators: tuple[str, ...]
 
 
+@dataclass
+class _Stats:
+    """What one task's sweep did: the counts become the dataset's ``n_<name>`` attributes.
+
+    Attributes
+    ----------
+    regions, trees : int
+        Closed-form regions and certified proof trees built.
+    plans, qps : int
+        ``pmfc.plan`` searches run, and first-guess QPs in a neighbour's pattern.
+    proof_nodes : int
+        Pattern nodes the proof trees took.
+    seconds : float
+        Wall time of the task [s] (not an attribute of the dataset).
+    """
+
+    regions: int = 0
+    trees: int = 0
+    plans: int = 0
+    qps: int = 0
+    proof_nodes: int = 0
+    seconds: float = 0.0
+
+    def counts(self) -> dict[str, int]:
+        """The counts by name, in the order of the dataset's attributes (``seconds`` left out)."""
+        return {"regions": self.regions, "trees": self.trees, "plans": self.plans, "qps": self.qps,
+                "proof_nodes": self.proof_nodes}
+
+
+@dataclass
+class _Hint:
+    """The first point of the task visited before in a chunk: the prediction for the next task's first point.
+
+    Attributes
+    ----------
+    status : str or None
+        Its status (None before any task of the chunk was visited point by point).
+    pattern : ndarray or None
+        The last feasible first point's muscle states.
+    """
+
+    status: str | None = None
+    pattern: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class _TaskOutput:
+    """One task's part of a chunk: the task, its target points (in visiting order), their results and the work."""
+
+    task: int
+    points: np.ndarray
+    result: _Result
+    stats: _Stats
+
+
 def _run_chunk(ctx: SweepContext, items: list[tuple[int, np.ndarray]], on_progress: Callable[[int], None] | None = None,
-               ) -> list[tuple[int, np.ndarray, _Result, dict]]:
+               ) -> list[_TaskOutput]:
     """Decide the points of some tasks: ``items`` = [(task, target-point indices in visiting order)]."""
     model: Model = ctx.model
     Q, TAU, values = ctx.Q, ctx.TAU, ctx.values
@@ -668,134 +738,315 @@ def _run_chunk(ctx: SweepContext, items: list[tuple[int, np.ndarray]], on_progre
             except InfeasibleTorqueError as e:
                 nominal[t] = e
     out = []
-    hint: dict = {}
+    hint = _Hint()
     for t, pts in items:
         r, st = _solve_task(ctx, t, nominal[t], values[pts], on_progress, hint)
         nom = nominal[t]
         r.nominal = None if isinstance(nom, Exception) else np.asarray(nom.forces)
-        out.append((t, pts, r, st))
+        out.append(_TaskOutput(t, pts, r, st))
     return out
 
 
 def _solve_task(ctx: SweepContext, t: int, nominal: Estimate | Exception, vals: np.ndarray,
-                on_progress: Callable[[int], None] | None, hint: dict) -> tuple[_Result, dict]:
-    model: Model = ctx.model
-    specs: list[_TargetSpec] = ctx.specs
-    q, tau = ctx.Q[t], ctx.TAU[t]
-    device = ctx.device
-    n = len(vals)
-    K = len(ctx.actuators)
-    res = _Result(n, model.n_muscles, model.n_coordinates, K)
-    stats = {"regions": 0, "trees": 0, "plans": 0, "qps": 0, "proof_nodes": 0, "seconds": 0.0}
+                on_progress: Callable[[int], None] | None, hint: _Hint) -> tuple[_Result, _Stats]:
+    """Decide the target points ``vals`` (rows, in visiting order) of task ``t``.
+
+    A task the muscles cannot make, a ratio target of a muscle idle in the nominal state
+    (both: every point ``"undefined"``) or a device unusable at the posture decides every
+    point at once and leaves ``hint`` as it was; otherwise :class:`_TaskSweep` visits the
+    points and every feasible one gets the re-solve check.
+
+    Returns
+    -------
+    tuple of (_Result, _Stats)
+        The points' results (``nominal`` left for the caller) and the work done.
+    """
+    model = ctx.model
+    res = _Result(len(vals), model.n_muscles, model.n_coordinates, len(ctx.actuators))
+    stats = _Stats()
     t0 = time.perf_counter()
-
-    def one(i: int) -> np.ndarray:
-        m = np.zeros(n, dtype=bool)
-        m[i] = True
-        return m
-
-    def done(mask: np.ndarray) -> None:
-        if on_progress is not None and mask.any():
-            on_progress(int(mask.sum()))
-
-    def undefined(msg: str) -> tuple[_Result, dict]:
-        res.status[:] = "undefined"
-        res.method[:] = "error"
-        res.reason[:] = msg.split(";")[0][:120]
-        res.reasons[:] = msg
-        done(np.ones(n, dtype=bool))
-        return res, stats
-
     if isinstance(nominal, Exception):
-        return undefined(f"the muscles cannot make the task torque: {nominal}")
-    task = _Task(model, q, tau, nominal, specs, device, ctx.nontarget, ctx.exact, ctx.max_nodes)
-    fmax, f0 = task.fmax, np.asarray(nominal.forces)
+        _undefined(res, f"the muscles cannot make the task torque: {nominal}", on_progress)
+        return res, stats
+    task = _Task(model, ctx.Q[t], ctx.TAU[t], nominal, ctx.specs, ctx.device, ctx.nontarget, ctx.exact,
+                 ctx.max_nodes)
+    f0 = np.asarray(nominal.forces)
+    idle = _idle_ratio(ctx.specs, f0, task.fmax)
+    if idle is not None:
+        _undefined(res, idle, on_progress)
+        return res, stats
+    if _device_unusable(task, res, on_progress):
+        return res, stats
+    points = _TaskSweep(ctx, task, res, stats, on_progress, vals=vals, desired=_desired(ctx.specs, vals, f0, task.fmax))
+    points.visit_all(hint)
+    points.certify()
+    points.add_pressures()
+    stats.seconds = time.perf_counter() - t0
+    return res, stats
+
+
+def _report(on_progress: Callable[[int], None] | None, mask: np.ndarray) -> None:
+    """Tell the progress bar that the points of ``mask`` are decided."""
+    if on_progress is not None and mask.any():
+        on_progress(int(mask.sum()))
+
+
+def _undefined(res: _Result, msg: str, on_progress: Callable[[int], None] | None) -> None:
+    """Every point of the task ``"undefined"``, for the reason ``msg``."""
+    res.status[:] = "undefined"
+    res.method[:] = "error"
+    res.reason[:] = msg.split(";")[0][:120]
+    res.reasons[:] = msg
+    _report(on_progress, np.ones(len(res.status), dtype=bool))
+
+
+def _idle_ratio(specs: list[_TargetSpec], f0: np.ndarray, fmax: np.ndarray) -> str | None:
+    """Why a ratio target means nothing (its muscle carries no nominal force), for the first such; None if none."""
+    for s in specs:
+        j = s.index
+        if s.kind == "gamma" and f0[j] <= 1e-6 * fmax[j]:
+            return (f"{s.muscle!r} carries no force in the nominal state (f0 = {f0[j]:.3g} N), so a "
+                    "ratio of it means nothing; give absolute targets (pmfc.Force or pmfc.Activation)")
+    return None
+
+
+def _desired(specs: list[_TargetSpec], vals: np.ndarray, f0: np.ndarray, fmax: np.ndarray) -> np.ndarray:
+    """The target forces [N] of the points ``vals`` (ratios to ``f0``, forces or activations of ``fmax``)."""
     desired = np.empty_like(vals)
     for k, s in enumerate(specs):
         j = s.index
         if s.kind == "gamma":
-            if f0[j] <= 1e-6 * fmax[j]:
-                return undefined(f"{s.muscle!r} carries no force in the nominal state (f0 = {f0[j]:.3g} N), so a "
-                                 "ratio of it means nothing; give absolute targets (pmfc.Force or pmfc.Activation)")
             desired[:, k] = vals[:, k] * f0[j]
         elif s.kind == "force":
             desired[:, k] = vals[:, k]
         else:
             desired[:, k] = vals[:, k] * fmax[j]
-    alpha = desired / fmax[task.idx][None, :]
-    pending = np.ones(n, dtype=bool)
+    return desired
+
+
+def _device_unusable(task: _Task, res: _Result, on_progress: Callable[[int], None] | None) -> bool:
+    """Every point infeasible where an actuator's bounds are empty at the posture; whether they were."""
     empty = np.flatnonzero(task.ts.lower > task.ts.upper)
-    if empty.size:
-        why = "the device cannot be used at this posture: " + "; ".join(
-            task.ts.notes[k] if task.ts.notes else task.ts.actuators[k] for k in empty)
-        res.status[:], res.method[:], res.reason[:], res.reasons[:] = "infeasible", "device", \
-            "device unusable at this posture", why
-        done(pending)
-        return res, stats
-    over = np.any(alpha > 1.0 + _TOL, axis=1)
-    for i in map(int, np.flatnonzero(over)):
-        names = [f"{s.muscle} wants {desired[i, k]:.4g} N > fmax {fmax[s.index]:.4g} N"
-                 for k, s in enumerate(specs) if alpha[i, k] > 1.0 + _TOL]
-        res.status[i], res.method[i] = "infeasible", "fmax"
-        res.reasons[i] = "target beyond fmax: " + ", ".join(names)
-        res.reason[i] = _short_reason([res.reasons[i]])
-    pending &= ~over
-    done(over)
-    sigs = [task.sig(a) for a in alpha]
-    # Inconsistent free targets (more than the rank of A_T): no plan, by the planner's own test.
-    for i in map(int, np.flatnonzero(pending)):
-        pos, pinv, Z, rank = task.free_system(sigs[i])
-        if len(pos) > rank:
-            if task.problem(alpha[i]) is None:
-                rs = task.diagnose(alpha[i])
+    if not empty.size:
+        return False
+    why = "the device cannot be used at this posture: " + "; ".join(
+        task.ts.notes[k] if task.ts.notes else task.ts.actuators[k] for k in empty)
+    res.status[:], res.method[:], res.reason[:], res.reasons[:] = "infeasible", "device", \
+        "device unusable at this posture", why
+    _report(on_progress, np.ones(len(res.status), dtype=bool))
+    return True
+
+
+class _TaskSweep:
+    """One task's target points, decided in visiting order: the state and the steps of :func:`_solve_task`.
+
+    It holds the points' results (``res``), the points still ``pending``, the neighbour's
+    prediction (``last_pattern``, ``last_feasible``), the torque search's split tree carried
+    from point to point (``carry``, with warm starts only: it changes the work of a proof,
+    and so which plan a feasible point's search meets first) and the proof trees missed in
+    a row (``tree_misses``: after two, this task's infeasible points go straight to
+    ``pmfc.plan``'s torque-space search; a tree that fails costs ``_TREE_NODES`` nodes).
+
+    Parameters
+    ----------
+    ctx : SweepContext
+    task : _Task
+        The task's planning problem.
+    res : _Result
+        The points' results, filled in place.
+    stats : _Stats
+        The task's counts, updated in place.
+    on_progress : callable or None
+        Called with the number of points each step decides.
+    vals : ndarray, shape (n, n_targets)
+        The points' target values (as the specs give them).
+    desired : ndarray, shape (n, n_targets)
+        The points' target forces [N].
+    """
+
+    def __init__(self, ctx: SweepContext, task: _Task, res: _Result, stats: _Stats,
+                 on_progress: Callable[[int], None] | None, *, vals: np.ndarray, desired: np.ndarray) -> None:
+        self.ctx, self.task, self.res, self.stats, self.on_progress = ctx, task, res, stats, on_progress
+        self.vals, self.desired = vals, desired
+        self.alpha = alpha = desired / task.fmax[task.idx][None, :]
+        self.n = n = len(vals)
+        self.pending = np.ones(n, dtype=bool)
+        self.fast = ctx.fast and not ctx.exact
+        self.sigs = [task.sig(a) for a in alpha]
+        self.sig_id: dict[Any, int] = {}  # one integer per distinct target signature (no hash collisions)
+        self.sig_arr = np.array([self.sig_id.setdefault(s, len(self.sig_id)) for s in self.sigs])
+        self.scale = np.maximum(np.ptp(alpha, axis=0), 1e-12) if n else np.ones(len(ctx.specs))
+        self.last_pattern: np.ndarray | None = None
+        self.last_feasible: bool | None = None
+        self.tree_misses = 0
+        self.carry: dict[str, Any] | None = {} if ctx.warm else None
+
+    # -- the order of the steps -------------------------------------------------------------
+    def visit_all(self, hint: _Hint) -> None:
+        """Decide every point: the fmax and consistency tests, then each point in order; hand on ``hint``."""
+        self.decide_beyond_fmax()
+        self.decide_inconsistent()
+        self.predict_from(hint)
+        for i in range(self.n):
+            if i > 0:
+                self.observe(i - 1)
+            if self.pending[i]:
+                self.visit(i)
+        assert not self.pending.any()
+        self.hand_on(hint)
+
+    def visit(self, i: int) -> None:
+        """Decide pending point ``i`` (and whatever its region or proof decides with it)."""
+        task, al = self.task, self.alpha[i]
+        warm = self.last_pattern if self.ctx.warm else None
+        if self.fast and (warm is not None or not self.ctx.warm) and self.last_feasible is not False:
+            if self.seed_qp(i, warm):
+                return
+        if self.fast and self.last_feasible is False and self.tree_misses < 2:  # predicted infeasible
+            if self.proof_at(i):
+                return
+        p = self.plan(i, warm)
+        if p is None:
+            return
+        self.stats.plans += 1
+        self.res.warm[i] = warm is not None and not np.array_equal(
+            task.full_pattern(warm, al), task.full_pattern(task.nominal_pattern, al))
+        if p.feasible:
+            self.plan_feasible(i, p)
+        else:
+            self.plan_infeasible(i, p)
+
+    def decided(self, i: int) -> None:
+        """Point ``i`` is decided."""
+        self.pending[i] = False
+        m = np.zeros(self.n, dtype=bool)
+        m[i] = True
+        _report(self.on_progress, m)
+
+    # -- the prediction from the neighbour -----------------------------------------------------
+    def predict_from(self, hint: _Hint) -> None:
+        """The first point's prediction: the previous task's first point (a neighbour in posture or load)."""
+        self.last_pattern = hint.pattern
+        self.last_feasible = None if hint.status in (None, "undecided") else hint.status == "feasible"
+
+    def observe(self, i: int) -> None:
+        """Point ``i``'s verdict (and its pattern, where feasible) predicts the next point's."""
+        if self.res.status[i] == "feasible":
+            self.last_pattern, self.last_feasible = self.res.states[i].copy(), True
+        elif self.res.status[i] == "infeasible":
+            self.last_feasible = False
+
+    def hand_on(self, hint: _Hint) -> None:
+        """The first point's verdict and pattern (the last feasible one's) for the next task of the chunk."""
+        if self.res.status[0] == "feasible":
+            hint.pattern = self.res.states[0].copy()
+        hint.status = self.res.status[0]
+
+    # -- points decided before any search -------------------------------------------------
+    def decide_beyond_fmax(self) -> None:
+        """Points whose targets want more than a muscle's fmax: infeasible."""
+        res, specs, alpha, fmax = self.res, self.ctx.specs, self.alpha, self.task.fmax
+        over = np.any(alpha > 1.0 + _TOL, axis=1)
+        for i in map(int, np.flatnonzero(over)):
+            names = [f"{s.muscle} wants {self.desired[i, k]:.4g} N > fmax {fmax[s.index]:.4g} N"
+                     for k, s in enumerate(specs) if alpha[i, k] > 1.0 + _TOL]
+            res.status[i], res.method[i] = "infeasible", "fmax"
+            res.reasons[i] = "target beyond fmax: " + ", ".join(names)
+            res.reason[i] = _short_reason([res.reasons[i]])
+        self.pending &= ~over
+        _report(self.on_progress, over)
+
+    def decide_inconsistent(self) -> None:
+        """Inconsistent free targets (more than the rank of A_T): no plan, by the planner's own test."""
+        task, res = self.task, self.res
+        for i in map(int, np.flatnonzero(self.pending)):
+            pos, _, _, rank = task.free_system(self.sigs[i])
+            if len(pos) > rank and task.problem(self.alpha[i]) is None:
+                rs = task.diagnose(self.alpha[i])
                 res.status[i], res.method[i], res.reasons[i] = "infeasible", "consistency", "; ".join(rs)
                 res.reason[i] = _short_reason(rs)
-                pending[i] = False
-                done(one(i))
-    fast = ctx.fast and not ctx.exact
-    regions: list[_Region] = []
-    trees: list[_Tree] = []
-    sig_id: dict[Any, int] = {}  # one integer per distinct target signature (no hash collisions)
-    sig_arr = np.array([sig_id.setdefault(s, len(sig_id)) for s in sigs])
-    scale = np.maximum(np.ptp(alpha, axis=0), 1e-12) if n else np.ones(len(specs))
-    # The first point's prediction: the previous task's first point (a neighbour in posture or load).
-    prev_status, last_pattern = hint.get("first", (None, None))
-    last_feasible: bool | None = None if prev_status is None else prev_status == "feasible"
-    if prev_status == "undecided":
-        last_feasible = None
-    pressures_dev = isinstance(task.dev, Device)
-    # Certified trees that could not be built in a row: after two, this task's infeasible points
-    # go straight to pmfc.plan's torque-space search (a tree that fails costs _TREE_NODES nodes).
-    tree_misses = 0
-    # The torque search's split tree, from point to point (with warm starts only: it changes
-    # the work of a proof, and so which plan a feasible point's search meets first).
-    carry: dict[str, Any] | None = {} if ctx.warm else None
+                self.decided(i)
 
-    def accept_region(R: _Region, seed: int | None = None) -> None:
-        if R.warm and not ctx.warm:
-            return  # not provably what a single pmfc.plan call returns
-        mask = pending.copy()
-        if seed is not None:  # the seed itself gets the closed form too (exact where DAQP is good to ~1e-7)
-            mask[seed] = True
-        cand = np.flatnonzero(mask & (sig_arr == sig_id.get(R.sig, -1)))
-        if cand.size == 0:
+    # -- closed-form regions ------------------------------------------------------------------
+    def seed_qp(self, i: int, warm: np.ndarray | None) -> bool:
+        """The planner's first guess, alone: a QP in the neighbour's pattern, and its region; whether it decided ``i``.
+
+        With ``warm=False`` the pattern is the nominal one, where every answer must be a
+        single ``pmfc.plan`` call's.
+        """
+        task, al = self.task, self.alpha[i]
+        pat = task.full_pattern(warm if warm is not None else task.nominal_pattern, al)
+        z = task.pattern_qp(pat, al)
+        self.stats.qps += 1
+        if z is None:
+            return False
+        R = self.region_at(pat, al, z)
+        if R is None or not task.in_region(R, al[None, :])[0]:
+            return False
+        self.stats.regions += 1
+        self.accept_region(R)
+        self.res.method[i] = "qp"
+        return True
+
+    def region_at(self, pattern: np.ndarray, al: np.ndarray, z: np.ndarray) -> _Region | None:
+        """The region of a full ``pattern`` solved by ``z`` at ``al`` (warm where it is not the nominal pattern)."""
+        task = self.task
+        nominal = task.full_pattern(task.nominal_pattern, al)
+        return task.region(pattern, al, z, warm=not np.array_equal(pattern, nominal))
+
+    def region_from_plan(self, i: int, p: Plan) -> None:
+        """The region of feasible point ``i``'s plan pattern, for the points around (``i`` keeps method "plan")."""
+        task, res, al = self.task, self.res, self.alpha[i]
+        pat = task.full_pattern(p.states, al)
+        z = task.pattern_qp(pat, al)
+        if z is None:
             return
-        # Candidates in order of distance from the seed, in growing shells; a shell with no hit
-        # ends the test (a region is convex in alpha). A point left out is only decided later.
-        dist = np.abs((alpha[cand] - R.alpha0) / scale).max(axis=1)
+        R = self.region_at(pat, al, z)
+        if R is None:
+            return
+        self.stats.regions += 1
+        cold = not res.warm[i]
+        self.accept_region(R, seed=int(i))
+        if res.method[i] == "region":  # the seed: pmfc.plan's pattern, its QP solved exactly
+            res.method[i], res.nodes[i] = "plan", p.certificate.get("nodes", 0)
+            res.warm[i] = not cold
+
+    def accept_region(self, R: _Region, seed: int | None = None) -> None:
+        """Decide the pending points (and ``seed``, which gets the closed form too) that region ``R`` solves."""
+        if R.warm and not self.ctx.warm:
+            return  # not provably what a single pmfc.plan call returns
+        hit = self.region_hits(R, seed)
+        if hit is not None:
+            self.record_region(R, hit)
+
+    def region_hits(self, R: _Region, seed: int | None) -> np.ndarray | None:
+        """The points of ``R``'s signature inside it, tested in growing shells around it (None if none).
+
+        Candidates go in order of distance from the seed; a shell with no hit ends the test
+        (a region is convex in alpha). A point left out is only decided later.
+        """
+        mask = self.pending.copy()
+        if seed is not None:  # exact where DAQP is good to ~1e-7
+            mask[seed] = True
+        cand = np.flatnonzero(mask & (self.sig_arr == self.sig_id.get(R.sig, -1)))
+        if cand.size == 0:
+            return None
+        dist = np.abs((self.alpha[cand] - R.alpha0) / self.scale).max(axis=1)
         cand = cand[np.argsort(dist, kind="stable")]
         hits, lo, size = [], 0, 64
         while lo < cand.size:
             part = cand[lo:lo + size]
-            got = part[task.in_region(R, alpha[part])]
+            got = part[self.task.in_region(R, self.alpha[part])]
             if got.size == 0:
                 break
             hits.append(got)
             lo, size = lo + size, 2 * size
-        if not hits:
-            return
-        hit = np.concatenate(hits)
-        o = task.region_outputs(R, alpha[hit])
+        return np.concatenate(hits) if hits else None
+
+    def record_region(self, R: _Region, hit: np.ndarray) -> None:
+        """The closed-form plans of region ``R`` at the points ``hit``: feasible, method "region"."""
+        task, res = self.task, self.res
+        o = task.region_outputs(R, self.alpha[hit])
         res.forces[hit] = o["forces"]
         res.tau_assist[hit] = o["tau_assist"]
         res.device_forces[hit] = o["p"]
@@ -805,24 +1056,74 @@ def _solve_task(ctx: SweepContext, t: int, nominal: Estimate | Exception, vals: 
             "ik,kl,il->i", o["p"], task.Qp, o["p"])
         res.status[hit], res.method[hit] = "feasible", "region"
         res.warm[hit] = R.warm
-        newly = np.zeros(n, dtype=bool)
-        newly[hit] = pending[hit]
-        pending[hit] = False
-        done(newly)
+        newly = np.zeros(self.n, dtype=bool)
+        newly[hit] = self.pending[hit]
+        self.pending[hit] = False
+        _report(self.on_progress, newly)
 
-    def accept_tree(tree: _Tree) -> None:
-        cand = np.flatnonzero(pending & (sig_arr == sig_id.get(tree.sig, -1)))
+    # -- certified infeasibility proofs -------------------------------------------------------
+    def prove(self, i: int) -> tuple[_Tree | None, int]:
+        """A certified proof tree at point ``i`` (None if it is not infeasible or the tree fails) and its nodes."""
+        task = self.task
+        verdict, tree, nodes = task.prove(self.alpha[i], limit=min(task.max_nodes, _TREE_NODES))
+        found = verdict == "infeasible" and tree is not None
+        self.tree_misses = 0 if found else self.tree_misses + 1
+        self.stats.proof_nodes += nodes
+        if found:
+            self.stats.trees += 1
+        return (tree if found else None), nodes
+
+    def proof_at(self, i: int) -> bool:
+        """Point ``i``, predicted infeasible: a proof for it and the points around; whether it decided ``i``."""
+        res = self.res
+        tree, nodes = self.prove(i)
+        res.nodes[i] = nodes
+        if tree is None:
+            return False
+        res.status[i], res.method[i], res.reason[i] = "infeasible", "proof", tree.reason
+        res.reasons[i] = "; ".join(self.task.diagnose(self.alpha[i]))
+        self.decided(i)
+        self.accept_tree(tree)
+        return True
+
+    def accept_tree(self, tree: _Tree) -> None:
+        """Decide the pending points of the tree's signature that its certificates cover: "proof-reused"."""
+        res = self.res
+        cand = np.flatnonzero(self.pending & (self.sig_arr == self.sig_id.get(tree.sig, -1)))
         if cand.size == 0:
             return
-        hit = cand[task.tree_covers(tree, alpha[cand])]
+        hit = cand[self.task.tree_covers(tree, self.alpha[cand])]
         res.status[hit], res.method[hit], res.reason[hit] = "infeasible", "proof-reused", tree.reason
         # Each point's own diagnosis: it depends on alpha only through an inconsistency of the
         # free targets, and inconsistent points were decided before any proof (same signature).
-        res.reasons[hit] = "; ".join(task.diagnose(tree.alpha0))
-        pending[hit] = False
-        done(np.isin(np.arange(n), hit))
+        res.reasons[hit] = "; ".join(self.task.diagnose(tree.alpha0))
+        self.pending[hit] = False
+        _report(self.on_progress, np.isin(np.arange(self.n), hit))
 
-    def record_plan(i: int, p: Plan) -> None:
+    # -- pmfc.plan's search -------------------------------------------------------------------
+    def plan(self, i: int, warm: np.ndarray | None) -> Plan | None:
+        """``pmfc.plan``'s search at point ``i`` (None where it reached ``max_nodes``: the point is undecided)."""
+        ctx, task = self.ctx, self.task
+        targets = {s.muscle: s.spec(self.vals[i, k]) for k, s in enumerate(ctx.specs)}
+        budget = task.max_nodes
+        try:
+            return plan_one(ctx.model, task.q, task.tau, targets,
+                            PlanOptions(ctx.device, ctx.nontarget, False, ctx.exact, budget),
+                            warm=warm, nominal=task.nominal, verify=False, setup=task.setup, carry=self.carry)
+        except RuntimeError as e:
+            if isinstance(e, CertificationError):
+                raise
+            res = self.res
+            res.status[i], res.method[i] = "undecided", "plan"
+            res.nodes[i] += budget
+            res.reason[i] = f"undecided: the search reached max_nodes={task.max_nodes} without a proof"
+            res.reasons[i] = str(e).replace(f"max_nodes={budget}", f"max_nodes={task.max_nodes}")
+            self.decided(i)
+            return None
+
+    def record_plan(self, i: int, p: Plan) -> None:
+        """A feasible plan's forces, torques, states, objective and nodes at point ``i``."""
+        res = self.res
         res.forces[i] = p.forces
         res.tau_assist[i] = p.tau_assist
         res.device_forces[i] = p.device_forces
@@ -830,144 +1131,67 @@ def _solve_task(ctx: SweepContext, t: int, nominal: Estimate | Exception, vals: 
         res.nontarget[i] = p.nontarget_change
         res.nodes[i] = p.certificate.get("nodes", 0)
 
-    def observe(i: int) -> None:
-        nonlocal last_pattern, last_feasible
-        if res.status[i] == "feasible":
-            last_pattern, last_feasible = res.states[i].copy(), True
-        elif res.status[i] == "infeasible":
-            last_feasible = False
+    def plan_feasible(self, i: int, p: Plan) -> None:
+        """Point ``i`` feasible by ``pmfc.plan``; on the fast path its pattern's region decides the points around."""
+        self.record_plan(i, p)
+        self.res.status[i], self.res.method[i] = "feasible", "plan"
+        self.decided(i)
+        if self.fast:
+            self.region_from_plan(i, p)
 
-    for i in range(n):
-        if i > 0:
-            observe(i - 1)
-        if not pending[i]:
-            continue
-        al = alpha[i]
-        targets = {s.muscle: s.spec(vals[i, k]) for k, s in enumerate(specs)}
-        warm = last_pattern if ctx.warm else None
-        if fast and (warm is not None or not ctx.warm) and last_feasible is not False:
-            # The planner's first guess, alone: one QP in the neighbour's pattern (the nominal one
-            # with warm=False, where every answer must be a single pmfc.plan call's).
-            pat = task.full_pattern(warm if warm is not None else task.nominal_pattern, al)
-            z = task.pattern_qp(pat, al)
-            stats["qps"] += 1
-            if z is not None:
-                R = task.region(pat, al, z, warm=not np.array_equal(pat, task.full_pattern(task.nominal_pattern, al)))
-                if R is not None and task.in_region(R, al[None, :])[0]:
-                    stats["regions"] += 1
-                    regions.append(R)
-                    accept_region(R)
-                    res.method[i] = "qp"
-                    continue
-        budget = task.max_nodes
-        if fast and last_feasible is False and tree_misses < 2:  # predicted infeasible: a proof for the points around
-            verdict, tree, nodes = task.prove(al, limit=min(task.max_nodes, _TREE_NODES))
-            tree_misses = 0 if verdict == "infeasible" and tree is not None else tree_misses + 1
-            stats["proof_nodes"] += nodes
-            res.nodes[i] = nodes
-            if verdict == "infeasible" and tree is not None:
-                stats["trees"] += 1
-                trees.append(tree)
-                res.status[i], res.method[i], res.reason[i] = "infeasible", "proof", tree.reason
-                res.reasons[i] = "; ".join(task.diagnose(al))
-                pending[i] = False
-                done(one(i))
-                accept_tree(tree)
-                continue
-        try:
-            p = plan_one(model, q, tau, targets, PlanOptions(device, ctx.nontarget, False, ctx.exact, budget),
-                         warm=warm, nominal=nominal, verify=False, setup=task.setup, carry=carry)
-        except RuntimeError as e:
-            if isinstance(e, CertificationError):
-                raise
-            res.status[i], res.method[i] = "undecided", "plan"
-            res.nodes[i] += budget
-            res.reason[i] = f"undecided: the search reached max_nodes={task.max_nodes} without a proof"
-            res.reasons[i] = str(e).replace(f"max_nodes={budget}", f"max_nodes={task.max_nodes}")
-            pending[i] = False
-            done(one(i))
-            continue
-        stats["plans"] += 1
-        res.warm[i] = warm is not None and not np.array_equal(
-            task.full_pattern(warm, al), task.full_pattern(task.nominal_pattern, al))
-        if p.feasible:
-            record_plan(i, p)
-            res.status[i], res.method[i] = "feasible", "plan"
-            pending[i] = False
-            done(one(i))
-            if fast:
-                pat = task.full_pattern(p.states, al)
-                z = task.pattern_qp(pat, al)
-                if z is not None:
-                    R = task.region(pat, al, z, warm=not np.array_equal(
-                        pat, task.full_pattern(task.nominal_pattern, al)))
-                    if R is not None:
-                        stats["regions"] += 1
-                        regions.append(R)
-                        cold = not res.warm[i]
-                        accept_region(R, seed=int(i))
-                        if res.method[i] == "region":  # the seed: pmfc.plan's pattern, its QP solved exactly
-                            res.method[i], res.nodes[i] = "plan", p.certificate.get("nodes", 0)
-                            res.warm[i] = not cold
-            continue
+    def plan_infeasible(self, i: int, p: Plan) -> None:
+        """Point ``i`` infeasible by ``pmfc.plan``; on the fast path a certified tree for the points around."""
+        res = self.res
         res.status[i], res.method[i] = "infeasible", "plan"
         res.reasons[i] = "; ".join(r for r in p.reasons if "nearest plan" not in r)
         res.reason[i] = _short_reason(p.reasons)
         res.nodes[i] = p.certificate.get("nodes", 0)
-        pending[i] = False
-        done(one(i))
-        if fast and last_feasible is not False and tree_misses < 2:  # the certified tree, for the points around
-            verdict, tree, nodes = task.prove(al, limit=min(task.max_nodes, _TREE_NODES))
-            tree_misses = 0 if verdict == "infeasible" and tree is not None else tree_misses + 1
-            stats["proof_nodes"] += nodes
-            if verdict == "infeasible" and tree is not None:
-                stats["trees"] += 1
-                trees.append(tree)
-                accept_tree(tree)
-    assert not pending.any()
-    first_pattern = res.states[0].copy() if res.status[0] == "feasible" else hint.get("first", (None, None))[1]
-    hint["first"] = (res.status[0], first_pattern)
-    _certify(task, res, alpha, desired, ctx, vals)
-    if pressures_dev:
+        self.decided(i)
+        if self.fast and self.last_feasible is not False and self.tree_misses < 2:
+            tree, _ = self.prove(i)
+            if tree is not None:
+                self.accept_tree(tree)
+
+    # -- after the visit ----------------------------------------------------------------------
+    def certify(self) -> None:
+        """The re-solve check of every feasible point (as ``Plan.verify``), batched; failures are re-planned."""
+        task, res, ctx = self.task, self.res, self.ctx
+        ok = np.flatnonzero(res.status == "feasible")
+        if ok.size == 0:
+            return
+        model = task.model
+        for lo in range(0, ok.size, 20000):
+            sel = ok[lo:lo + 20000]
+            tau_h = task.tau[None, :] - res.tau_assist[sel]
+            est = estimate(model, task.q, tau_h)
+            ferr, terr, balance, dev, cap = verification_errors(
+                model, np.asarray(est.forces).reshape(len(sel), -1), np.asarray(est.moment_arms), res.forces[sel],
+                task.idx, self.desired[sel], np.broadcast_to(task.tau, tau_h.shape), tau_h, res.tau_assist[sel],
+                res.device_forces[sel], task.ts)
+            good = verification_ok(ferr, terr, balance, dev, cap)
+            res.verr[sel] = ferr
+            for i in sel[~good]:  # re-planned by pmfc.plan itself, which raises if its plan fails too
+                targets = {s.muscle: s.spec(self.vals[i, k]) for k, s in enumerate(task.specs)}
+                p = plan_one(model, task.q, task.tau, targets,
+                             PlanOptions(task.device, ctx.nontarget, False, ctx.exact, task.max_nodes),
+                             nominal=task.nominal, setup=task.setup)
+                if not p.feasible:
+                    raise CertificationError(f"sweep point {i}: the sweep's plan failed its re-solve check and "
+                                             "pmfc.plan calls the point infeasible")
+                res.forces[i], res.tau_assist[i], res.device_forces[i] = p.forces, p.tau_assist, p.device_forces
+                res.states[i], res.nontarget[i], res.method[i] = p.states, p.nontarget_change, "plan"
+                res.verr[i] = p.certificate["verification"].forces_error
+
+    def add_pressures(self) -> None:
+        """The feasible points' actuator pressures [Pa], for a pneumatic device (NaN elsewhere)."""
+        task, res = self.task, self.res
+        if not isinstance(task.dev, Device):
+            return
         ok = res.status == "feasible"
-        res.pressures = np.full((n, K), np.nan)
+        res.pressures = np.full((self.n, len(self.ctx.actuators)), np.nan)
         if ok.any():
-            pdev = task.dev
-            assert isinstance(pdev, Device)
-            dq = pdev.device_posture(model, np.tile(q, (int(ok.sum()), 1)))
-            res.pressures[ok] = pdev.pressures(dq, res.device_forces[ok])
-    stats["seconds"] = time.perf_counter() - t0
-    return res, stats
-
-
-def _certify(task: _Task, res: _Result, alpha: np.ndarray, desired: np.ndarray, ctx: SweepContext,
-             vals: np.ndarray) -> None:
-    """The re-solve check of every feasible point (as ``Plan.verify``), batched; failures are re-planned."""
-    ok = np.flatnonzero(res.status == "feasible")
-    if ok.size == 0:
-        return
-    model = task.model
-    for lo in range(0, ok.size, 20000):
-        sel = ok[lo:lo + 20000]
-        tau_h = task.tau[None, :] - res.tau_assist[sel]
-        est = estimate(model, task.q, tau_h)
-        ferr, terr, balance, dev, cap = verification_errors(
-            model, np.asarray(est.forces).reshape(len(sel), -1), np.asarray(est.moment_arms), res.forces[sel],
-            task.idx, desired[sel], np.broadcast_to(task.tau, tau_h.shape), tau_h, res.tau_assist[sel],
-            res.device_forces[sel], task.ts)
-        good = verification_ok(ferr, terr, balance, dev, cap)
-        res.verr[sel] = ferr
-        for i in sel[~good]:  # re-planned by pmfc.plan itself, which raises if its plan fails too
-            targets = {s.muscle: s.spec(vals[i, k]) for k, s in enumerate(task.specs)}
-            p = plan_one(model, task.q, task.tau, targets,
-                         PlanOptions(task.device, ctx.nontarget, False, ctx.exact, task.max_nodes),
-                         nominal=task.nominal, setup=task.setup)
-            if not p.feasible:
-                raise CertificationError(f"sweep point {i}: the sweep's plan failed its re-solve check and "
-                                         "pmfc.plan calls the point infeasible")
-            res.forces[i], res.tau_assist[i], res.device_forces[i] = p.forces, p.tau_assist, p.device_forces
-            res.states[i], res.nontarget[i], res.method[i] = p.states, p.nontarget_change, "plan"
-            res.verr[i] = p.certificate["verification"].forces_error
+            dq = task.dev.device_posture(task.model, np.tile(task.q, (int(ok.sum()), 1)))
+            res.pressures[ok] = task.dev.pressures(dq, res.device_forces[ok])
 
 
 # -- the public function ------------------------------------------------------------------
@@ -1086,8 +1310,34 @@ def sweep(
     NoDynamicsError
         For ``loads`` (or no ``tau``) on a model without dynamics.
     """
-    import xarray as xr
+    import xarray  # noqa: F401 - the result is an xarray.Dataset: fail before any work where it is missing
 
+    objective = _check_arguments(model, grid, nontarget, loads, tau)
+    list_mode = grid == "list"
+    specs = _target_specs(model, targets)
+    p_axes, Qgrid = _posture_axes(model, postures, list_mode)
+    inputs = _task_inputs(model, loads, tau, list_mode)
+    points = (_list_grid if list_mode else _product_grid)(model, specs, p_axes, Qgrid, inputs)
+    ts0 = (device if device is not None else IdealDevice()).torque_set(model, points.Q[0])
+    ctx = SweepContext(model=model, device=device, specs=specs, Q=points.Q, TAU=points.TAU, values=points.values,
+                       nontarget=objective, nontarget_label=nontarget_label(objective, model.muscles),
+                       exact=bool(exact), max_nodes=int(max_nodes), fast=bool(fast), warm=bool(warm),
+                       actuators=ts0.actuators)
+    work = _chunked(points.items, chunks, executor)
+    bar = _progress_bar(int(sum(len(p) for _, p in points.items)), progress)
+    t_start = time.perf_counter()
+    try:
+        results = _run_work(ctx, work, executor, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    elapsed = time.perf_counter() - t_start
+    return _assemble(points, ctx, results, elapsed)
+
+
+# -- the sweep's points -------------------------------------------------------------------
+def _check_arguments(model: Model, grid: str, nontarget: Any, loads: Any, tau: Any) -> str | np.ndarray:
+    """The options' checks, in :func:`sweep`'s order; the checked non-target objective."""
     if grid not in ("product", "list"):
         raise ValueError(f"grid must be 'product' or 'list', got {grid!r}")
     objective = check_nontarget(model, nontarget)
@@ -1096,124 +1346,221 @@ def sweep(
                          "not both")
     if not isinstance(model, Model):
         raise TypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
-    list_mode = grid == "list"
+    return objective
+
+
+@dataclass(frozen=True)
+class _TaskInputs:
+    """How the task torques are given: ``tau`` directly, or hand ``loads`` through the model's dynamics.
+
+    Attributes
+    ----------
+    tau : ndarray or None
+        Task torques [N·m], shape (M,) or (S, M); None where ``loads`` give them.
+    loads : ndarray or None
+        Hand loads [N], shape () or (S,) (0 where neither was given); None where ``tau`` is.
+    axis : _Axis or None
+        Their dimension (``task``, ``load`` or ``point``); None for one task torque or load.
+    down : ndarray or None
+        The unit vector along gravity, which the loads pull (with ``loads`` only).
+    """
+
+    tau: np.ndarray | None
+    loads: np.ndarray | None
+    axis: _Axis | None
+    down: np.ndarray | None
+
+    def load_torques(self, model: Model, Q: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """Task torques [N·m], shape (len(Q), M), of loads ``W`` [N] at postures ``Q`` [rad]."""
+        assert self.down is not None
+        hand = W[:, None] * self.down[None, :]
+        return np.asarray(model.joint_torques(Q, hand_force=hand)).reshape(-1, model.n_coordinates)
+
+
+def _task_inputs(model: Model, loads: Any, tau: Any, list_mode: bool) -> _TaskInputs:
+    """The checked ``tau`` or ``loads`` of :func:`sweep`, with their axis."""
     M = model.n_coordinates
-    specs = _target_specs(model, targets)
-    p_axes, Qgrid = _posture_axes(model, postures, list_mode)
-    # Tasks: postures x loads (or torques).
-    t_axis: _Axis | None = None
     if tau is not None:
         T_in = np.asarray(tau, dtype=float)
         if T_in.ndim not in (1, 2) or T_in.shape[-1] != M or not np.all(np.isfinite(T_in)):
             raise ValueError(f"tau must be finite task torques [N·m] of shape ({M},) or (S, {M}) in the order "
                              f"{list(model.coordinates)}, got shape {T_in.shape}")
-        if T_in.ndim == 2:
-            t_axis = _Axis("point" if list_mode else "task", {}, len(T_in))
-    else:
-        if not model.has_dynamics:
-            raise NoDynamicsError(f"model {model.name!r} has no dynamics: give the task torques with tau= [N·m]")
-        L_in = np.asarray(0.0 if loads is None else loads, dtype=float)
-        if L_in.ndim > 1 or not np.all(np.isfinite(L_in)):
-            raise ValueError(f"loads must be a number or a 1-D array of finite weights [N], got shape {L_in.shape}")
-        if L_in.ndim == 1:
-            if L_in.size == 0:
-                raise ValueError("loads is empty")
-            t_axis = _Axis("point" if list_mode else "load", {}, len(L_in))
-        g = np.asarray(model.gravity, dtype=float)
-        down = g / np.linalg.norm(g)
+        t_axis = _Axis("point" if list_mode else "task", {}, len(T_in)) if T_in.ndim == 2 else None
+        return _TaskInputs(T_in, None, t_axis, None)
+    if not model.has_dynamics:
+        raise NoDynamicsError(f"model {model.name!r} has no dynamics: give the task torques with tau= [N·m]")
+    L_in = np.asarray(0.0 if loads is None else loads, dtype=float)
+    if L_in.ndim > 1 or not np.all(np.isfinite(L_in)):
+        raise ValueError(f"loads must be a number or a 1-D array of finite weights [N], got shape {L_in.shape}")
+    t_axis = None
+    if L_in.ndim == 1:
+        if L_in.size == 0:
+            raise ValueError("loads is empty")
+        t_axis = _Axis("point" if list_mode else "load", {}, len(L_in))
+    g = np.asarray(model.gravity, dtype=float)
+    return _TaskInputs(None, L_in, t_axis, g / np.linalg.norm(g))
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """The sweep's points laid out: their dimensions, the tasks, the target values and the inputs' axes.
+
+    Attributes
+    ----------
+    list_mode : bool
+        ``grid="list"``: one dimension ``point``; else the cartesian product of the inputs.
+    dims : tuple of str
+        The points' dimensions, the task dimensions first; ``shape`` their sizes.
+    shape : tuple of int
+    specs : list of _TargetSpec
+        The swept targets, in order.
+    p_axes : list of _Axis
+        The postures' axes (and scalar coordinates).
+    t_axis : _Axis or None
+        The loads' or task torques' axis (None for one load or task torque).
+    loads : ndarray or None
+        The hand loads [N] (None where ``tau`` gave the task torques).
+    Q, TAU : ndarray, shape (T, M)
+        Each task's posture [rad] and task torque [N·m].
+    values : ndarray, shape (P, n_targets)
+        Target values: of every point (list) or of every point of the target grid (product).
+    point_task : ndarray or None
+        The task of each point (list mode only).
+    items : list of (int, ndarray)
+        The work: each task with the indices (rows of ``values``) of its points in visiting order.
+    """
+
+    list_mode: bool
+    dims: tuple[str, ...]
+    shape: tuple[int, ...]
+    specs: list[_TargetSpec]
+    p_axes: list[_Axis]
+    t_axis: _Axis | None
+    loads: np.ndarray | None
+    Q: np.ndarray
+    TAU: np.ndarray
+    values: np.ndarray
+    point_task: np.ndarray | None
+    items: list[tuple[int, np.ndarray]]
+
+    @property
+    def target_arrays(self) -> list[_TargetSpec]:
+        """The targets with a dimension of their own (the arrays)."""
+        return [s for s in self.specs if not s.scalar]
+
+    @property
+    def size(self) -> int:
+        """The number of points."""
+        return int(np.prod(self.shape)) if self.shape else 1
+
+    @property
+    def per_task(self) -> int:
+        """Points of each task's target grid (1 in list mode, where a point's index is its own)."""
+        return 1 if self.list_mode else len(self.values)
+
+    def task_of_points(self) -> np.ndarray:
+        """The task of every point, in the flat order of the points."""
+        if self.list_mode:
+            assert self.point_task is not None
+            return self.point_task
+        return np.repeat(np.arange(len(self.Q)), self.per_task)
+
+    def variable(self, arr: np.ndarray, extra: tuple[str, ...] = (), attrs: dict | None = None) -> tuple:
+        """A dataset variable over the points (and ``extra`` dimensions) of a flat array over the points."""
+        return (self.dims + extra, arr.reshape(self.shape + arr.shape[1:]), attrs or {})
+
+
+def _list_grid(model: Model, specs: list[_TargetSpec], p_axes: list[_Axis], Qgrid: np.ndarray,
+               inputs: _TaskInputs) -> _Grid:
+    """``grid="list"``: the inputs zipped into points; equal tasks grouped (points keep their order in a task)."""
     sizes_p = [a.size for a in p_axes if a.dim]
-    tgt_arrays = [s for s in specs if not s.scalar]
-
-    if list_mode:
-        lengths = sizes_p + ([t_axis.size] if t_axis else []) + [s.values.size for s in tgt_arrays]
-        n = _common_length(lengths, "the inputs (postures, loads/tau, targets)")
-        Qp_ = Qgrid if Qgrid.ndim == 2 else np.tile(Qgrid, (n, 1))
-        if tau is not None:
-            TAU = T_in if T_in.ndim == 2 else np.tile(T_in, (n, 1))
-        else:
-            W = L_in if L_in.ndim == 1 else np.full(n, float(L_in))
-            TAU = np.asarray(model.joint_torques(Qp_, hand_force=W[:, None] * down[None, :])).reshape(n, M)
-        # Group equal tasks; points keep their order within a task.
-        keys = np.concatenate([Qp_, TAU], axis=1)
-        _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        inv = inv.reshape(-1)
-        Qt, TAUt = Qp_[first], TAU[first]
-        values = np.column_stack([np.broadcast_to(s.values, (n,)) if not s.scalar else np.full(n, s.values[0])
-                                  for s in specs])
-        point_task = inv
-        items_all = [(int(t), np.flatnonzero(inv == t)) for t in range(len(first))]
-        out_shape: tuple[int, ...] = (n,)
-        dims: list[str] = ["point"]
+    lengths = sizes_p + ([inputs.axis.size] if inputs.axis else []) + [s.values.size for s in specs if not s.scalar]
+    n = _common_length(lengths, "the inputs (postures, loads/tau, targets)")
+    Qp_ = Qgrid if Qgrid.ndim == 2 else np.tile(Qgrid, (n, 1))
+    if inputs.tau is not None:
+        T_in = inputs.tau
+        TAU = T_in if T_in.ndim == 2 else np.tile(T_in, (n, 1))
     else:
-        Qflat = Qgrid.reshape(-1, M)
-        P_n = len(Qflat)
-        if tau is not None:
-            Tl = T_in.reshape(-1, M)
-            Qt = np.repeat(Qflat, len(Tl), axis=0)
-            TAUt = np.tile(Tl, (P_n, 1))
-        else:
-            Wl = L_in.reshape(-1)
-            Qt = np.repeat(Qflat, len(Wl), axis=0)
-            Wt = np.tile(Wl, P_n)
-            TAUt = np.asarray(model.joint_torques(Qt, hand_force=Wt[:, None] * down[None, :])).reshape(-1, M)
-        tshape = tuple(sizes_p) + ((t_axis.size,) if t_axis else ())
-        gshape = tuple(s.values.size for s in tgt_arrays)
-        grid_vals = np.array(list(itertools.product(*[s.values for s in specs]))).reshape(-1, len(specs))
-        values = grid_vals
-        n_t = int(np.prod(tshape)) if tshape else 1
-        order = _snake(gshape)
-        items_all = [(t, order) for t in range(n_t)]
-        out_shape = tshape + gshape
-        dims = [str(a.dim) for a in p_axes if a.dim] + ([str(t_axis.dim)] if t_axis else [])
-        dims += [s.dim for s in tgt_arrays]
-        point_task = None
+        assert inputs.loads is not None
+        L_in = inputs.loads
+        TAU = inputs.load_torques(model, Qp_, L_in if L_in.ndim == 1 else np.full(n, float(L_in)))
+    keys = np.concatenate([Qp_, TAU], axis=1)
+    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    values = np.column_stack([np.broadcast_to(s.values, (n,)) if not s.scalar else np.full(n, s.values[0])
+                              for s in specs])
+    items = [(int(t), np.flatnonzero(inv == t)) for t in range(len(first))]
+    return _Grid(list_mode=True, dims=("point",), shape=(n,), specs=specs, p_axes=p_axes, t_axis=inputs.axis,
+                 loads=inputs.loads, Q=Qp_[first], TAU=TAU[first], values=values, point_task=inv, items=items)
 
-    ts0 = (device if device is not None else IdealDevice()).torque_set(model, Qt[0])
-    actuators = ts0.actuators
-    ctx = SweepContext(model=model, device=device, specs=specs, Q=Qt, TAU=TAUt, values=values,
-                       nontarget=objective, nontarget_label=nontarget_label(objective, model.muscles),
-                       exact=bool(exact), max_nodes=int(max_nodes), fast=bool(fast), warm=bool(warm),
-                       actuators=actuators)
-    # Chunks: whole tasks where there are several, else blocks of the one task's points.
+
+def _product_grid(model: Model, specs: list[_TargetSpec], p_axes: list[_Axis], Qgrid: np.ndarray,
+                  inputs: _TaskInputs) -> _Grid:
+    """``grid="product"``: tasks = postures x loads (or torques), each with the whole target grid in snake order."""
+    M = model.n_coordinates
+    Qflat = Qgrid.reshape(-1, M)
+    P_n = len(Qflat)
+    if inputs.tau is not None:
+        Tl = inputs.tau.reshape(-1, M)
+        Qt = np.repeat(Qflat, len(Tl), axis=0)
+        TAUt = np.tile(Tl, (P_n, 1))
+    else:
+        assert inputs.loads is not None
+        Wl = inputs.loads.reshape(-1)
+        Qt = np.repeat(Qflat, len(Wl), axis=0)
+        TAUt = inputs.load_torques(model, Qt, np.tile(Wl, P_n))
+    t_axis = inputs.axis
+    tgt_arrays = [s for s in specs if not s.scalar]
+    tshape = tuple(a.size for a in p_axes if a.dim) + ((t_axis.size,) if t_axis else ())
+    gshape = tuple(s.values.size for s in tgt_arrays)
+    values = np.array(list(itertools.product(*[s.values for s in specs]))).reshape(-1, len(specs))
+    n_t = int(np.prod(tshape)) if tshape else 1
+    order = _snake(gshape)
+    dims = [str(a.dim) for a in p_axes if a.dim] + ([str(t_axis.dim)] if t_axis else []) + [s.dim for s in tgt_arrays]
+    return _Grid(list_mode=False, dims=tuple(dims), shape=tshape + gshape, specs=specs, p_axes=p_axes, t_axis=t_axis,
+                 loads=inputs.loads, Q=Qt, TAU=TAUt, values=values, point_task=None,
+                 items=[(t, order) for t in range(n_t)])
+
+
+# -- chunks of work -----------------------------------------------------------------------
+def _chunked(items: list[tuple[int, np.ndarray]], chunks: int | None, executor: Any,
+             ) -> list[list[tuple[int, np.ndarray]]]:
+    """The work in chunks: whole tasks where there are several, else blocks of the one task's points."""
     n_chunks = chunks if chunks is not None else (1 if executor is None else 4 * (os.cpu_count() or 1))
     if n_chunks < 1:
         raise ValueError(f"chunks must be >= 1, got {chunks}")
-    if len(items_all) >= n_chunks:
-        bounds = np.linspace(0, len(items_all), n_chunks + 1).astype(int)
-        work = [items_all[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
-    else:
-        work = []
-        per = int(np.ceil(n_chunks / len(items_all)))
-        for t, pts in items_all:
-            for part in np.array_split(pts, min(per, len(pts))):
-                if len(part):
-                    work.append([(t, part)])
-    total = int(sum(len(p) for _, p in items_all))
-    bar = _progress_bar(total, progress)
-    t_start = time.perf_counter()
-    results: list[tuple[int, np.ndarray, _Result, dict]] = []
-    try:
-        if executor is None:
-            for w in work:
-                results.extend(_run_chunk(ctx, w, bar.update if bar is not None else None))
-        else:
-            ex = executor.get_executor() if hasattr(executor, "get_executor") and hasattr(executor, "gather") \
-                else executor
-            futures = {ex.submit(_run_chunk, ctx, w): w for w in work}
-            for fut in cf.as_completed(futures):
-                part = fut.result()
-                results.extend(part)
-                if bar is not None:
-                    bar.update(sum(len(p) for _, p, _, _ in part))
-    finally:
+    if len(items) >= n_chunks:
+        bounds = np.linspace(0, len(items), n_chunks + 1).astype(int)
+        return [items[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+    work = []
+    per = int(np.ceil(n_chunks / len(items)))
+    for t, pts in items:
+        for part in np.array_split(pts, min(per, len(pts))):
+            if len(part):
+                work.append([(t, part)])
+    return work
+
+
+def _run_work(ctx: SweepContext, work: list[list[tuple[int, np.ndarray]]], executor: Any, bar: Any,
+              ) -> list[_TaskOutput]:
+    """Every chunk's tasks, in process (in order) or on ``executor`` (as they complete)."""
+    results: list[_TaskOutput] = []
+    if executor is None:
+        for w in work:
+            results.extend(_run_chunk(ctx, w, bar.update if bar is not None else None))
+        return results
+    ex = executor.get_executor() if hasattr(executor, "get_executor") and hasattr(executor, "gather") else executor
+    futures = {ex.submit(_run_chunk, ctx, w): w for w in work}
+    for fut in cf.as_completed(futures):
+        part = fut.result()
+        results.extend(part)
         if bar is not None:
-            bar.close()
-    elapsed = time.perf_counter() - t_start
-    return _assemble(xr, model, ctx, specs, p_axes, t_axis, tgt_arrays, dims, out_shape, results, point_task,
-                     Qt, TAUt, values, actuators, loads, tau, elapsed, device, list_mode)
+            bar.update(sum(len(o.points) for o in part))
+    return results
 
 
 def _progress_bar(total: int, progress: bool | None) -> Any:
+    """A tqdm bar over ``total`` points (shown after 2 s unless ``progress``); None if ``progress=False`` or no tqdm."""
     if progress is False:
         return None
     try:
@@ -1223,104 +1570,105 @@ def _progress_bar(total: int, progress: bool | None) -> Any:
     return tqdm(total=total, desc="pmfc.sweep", unit="pt", delay=0.0 if progress else 2.0, leave=False)
 
 
-def _assemble(xr: Any, model: Model, ctx: SweepContext, specs: list[_TargetSpec], p_axes: list[_Axis],
-              t_axis: _Axis | None,
-              tgt_arrays: list[_TargetSpec], dims: list[str], out_shape: tuple[int, ...],
-              results: list, point_task: np.ndarray | None, Qt: np.ndarray, TAUt: np.ndarray, values: np.ndarray,
-              actuators: tuple[str, ...], loads: Any, tau: Any, elapsed: float, device: Any, list_mode: bool) -> Any:
-    N, M, K = model.n_muscles, model.n_coordinates, len(actuators)
-    n_pts = int(np.prod(out_shape)) if out_shape else 1
-    n_g = len(values) if not list_mode else 1
-    status = np.full(n_pts, "", dtype=object)
-    method = np.full(n_pts, "", dtype=object)
-    reason = np.full(n_pts, "", dtype=object)
-    reasons = np.full(n_pts, "", dtype=object)
-    warm = np.zeros(n_pts, dtype=bool)
-    forces = np.full((n_pts, N), np.nan)
-    states = np.zeros((n_pts, N), dtype=np.int8)
-    tau_assist = np.full((n_pts, M), np.nan)
-    devf = np.full((n_pts, K), np.nan)
-    pres = np.full((n_pts, K), np.nan) if isinstance(device, Device) else None
-    nontarget = np.full(n_pts, np.nan)
-    verr = np.full(n_pts, np.nan)
-    nodes = np.zeros(n_pts, dtype=np.int64)
+# -- the dataset ----------------------------------------------------------------------------
+def _assemble(points: _Grid, ctx: SweepContext, results: list[_TaskOutput], elapsed: float) -> Any:
+    """The sweep's dataset from the tasks' results (in any order) and the wall time ``elapsed`` [s]."""
+    import xarray as xr
+
+    every, totals = _gather(points, ctx, results)
+    nominal = np.full((len(points.Q), ctx.model.n_muscles), np.nan)
+    for o in results:
+        if o.result.nominal is not None:
+            nominal[o.task] = o.result.nominal
+    data = _point_variables(points, ctx, every, nominal)
+    data.update(_task_variables(points, ctx.model, nominal))
+    attrs = {"model": ctx.model.name,
+             "device": repr(ctx.device) if ctx.device is not None else "IdealDevice(joints=all)",
+             "nontarget": ctx.nontarget_label, "exact": int(ctx.exact), "max_nodes": ctx.max_nodes,
+             "fast": int(ctx.fast), "warm": int(ctx.warm),
+             "targets": ", ".join(f"{s.muscle} ({s.kind})" for s in points.specs),
+             "seconds": elapsed, **{f"n_{k}": int(v_) for k, v_ in totals.items()},
+             "pmfc_sweep": "pmfc.sweep result (issue 7); see the pmfc.sweeping module docstring"}
+    return xr.Dataset(data, coords=_coordinates(points, ctx), attrs=attrs)
+
+
+def _gather(points: _Grid, ctx: SweepContext, results: list[_TaskOutput]) -> tuple[_Result, Counter]:
+    """Every point's results in the flat order of the points, and the tasks' summed counts."""
+    model = ctx.model
+    K = len(ctx.actuators)
+    every = _Result(points.size, model.n_muscles, model.n_coordinates, K)
+    if isinstance(ctx.device, Device):
+        every.pressures = np.full((points.size, K), np.nan)
     totals: Counter = Counter()
-    for t, pts, r, st in results:
-        flat = pts if list_mode else t * n_g + pts
-        status[flat], method[flat], reason[flat], reasons[flat] = r.status, r.method, r.reason, r.reasons
-        warm[flat], forces[flat], states[flat], tau_assist[flat] = r.warm, r.forces, r.states, r.tau_assist
-        devf[flat], nontarget[flat], verr[flat], nodes[flat] = r.device_forces, r.nontarget, r.verr, r.nodes
-        if pres is not None and r.pressures is not None:
-            pres[flat] = r.pressures
-        totals.update({k: v for k, v in st.items() if k != "seconds"})
-    task_of = point_task if list_mode else np.repeat(np.arange(len(Qt)), n_g)
-    tau_task = TAUt[task_of]
-    # Nominal forces per task, as the chunks estimated them (NaN where the muscles cannot make the task).
-    nominal = np.full((len(Qt), N), np.nan)
-    for t, _, r, _ in results:
-        if r.nominal is not None:
-            nominal[t] = r.nominal
+    for o in results:
+        every.put(o.points if points.list_mode else o.task * points.per_task + o.points, o.result)
+        totals.update(o.stats.counts())
+    return every, totals
+
+
+def _point_variables(points: _Grid, ctx: SweepContext, every: _Result, nominal: np.ndarray) -> dict[str, tuple]:
+    """The dataset's variables over the points (nominal forces per task: NaN where the muscles cannot make it)."""
+    model, device, v = ctx.model, ctx.device, points.variable
+    task_of = points.task_of_points()
     nom_pts = nominal[task_of]
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratios = np.where(nom_pts > 1e-9 * model.fmax, forces / nom_pts, np.nan)
-    sh = out_shape
-
-    def v(arr: np.ndarray, extra: tuple[str, ...] = (), attrs: dict | None = None) -> tuple:
-        return (tuple(dims) + extra, arr.reshape(sh + arr.shape[1:]), attrs or {})
-
-    feasible = status == "feasible"
+        ratios = np.where(nom_pts > 1e-9 * model.fmax, every.forces / nom_pts, np.nan)
     data = {
-        "feasible": v(feasible),
-        "status": v(status.astype(str)),
-        "reason": v(reason.astype(str)),
-        "reasons": v(reasons.astype(str)),
-        "method": v(method.astype(str)),
-        "warm_started": v(warm),
-        "tau_assist": v(tau_assist, ("joint",), {"units": "N·m"}),
-        "tau_human": v(tau_task - tau_assist, ("joint",), {"units": "N·m"}),
-        "forces": v(forces, ("muscle",), {"units": "N"}),
+        "feasible": v(every.status == "feasible"),
+        "status": v(every.status.astype(str)),
+        "reason": v(every.reason.astype(str)),
+        "reasons": v(every.reasons.astype(str)),
+        "method": v(every.method.astype(str)),
+        "warm_started": v(every.warm),
+        "tau_assist": v(every.tau_assist, ("joint",), {"units": "N·m"}),
+        "tau_human": v(points.TAU[task_of] - every.tau_assist, ("joint",), {"units": "N·m"}),
+        "forces": v(every.forces, ("muscle",), {"units": "N"}),
         "ratios": v(ratios, ("muscle",), {"units": "1", "long_name": "forces / nominal forces"}),
-        "states": v(states, ("muscle",), {"long_name": "-1 zero, 0 free, 1 saturated"}),
-        "nontarget_change": v(nontarget, (), {"long_name": f"non-target objective ({ctx.nontarget_label})"}),
-        "device_forces": v(devf, ("actuator",), {"units": "N·m" if device is None or
-                                                 isinstance(device, IdealDevice) else "N"}),
-        "verification_error": v(verr, (), {"units": "fmax", "long_name": "re-solve check: max |f - f_est| / fmax"}),
-        "nodes": v(nodes),
+        "states": v(every.states, ("muscle",), {"long_name": "-1 zero, 0 free, 1 saturated"}),
+        "nontarget_change": v(every.nontarget, (), {"long_name": f"non-target objective ({ctx.nontarget_label})"}),
+        "device_forces": v(every.device_forces, ("actuator",), {"units": "N·m" if device is None or
+                                                                isinstance(device, IdealDevice) else "N"}),
+        "verification_error": v(every.verr, (), {"units": "fmax",
+                                                 "long_name": "re-solve check: max |f - f_est| / fmax"}),
+        "nodes": v(every.nodes),
     }
-    if pres is not None:
-        data["pressures"] = v(pres, ("actuator",), {"units": "Pa"})
-    # Task-level variables: over the task dimensions only (product) or per point (list).
-    if list_mode:
-        data["tau_task"] = (("point", "joint"), tau_task, {"units": "N·m"})
-        data["nominal_forces"] = (("point", "muscle"), nom_pts, {"units": "N"})
-    else:
-        tdims = tuple(dims[:len(dims) - len(tgt_arrays)])
-        tsh = sh[:len(tdims)]
-        data["tau_task"] = (tdims + ("joint",), TAUt.reshape(tsh + (M,)), {"units": "N·m"})
-        data["nominal_forces"] = (tdims + ("muscle",), nominal.reshape(tsh + (N,)), {"units": "N"})
+    if every.pressures is not None:
+        data["pressures"] = v(every.pressures, ("actuator",), {"units": "Pa"})
+    return data
+
+
+def _task_variables(points: _Grid, model: Model, nominal: np.ndarray) -> dict[str, tuple]:
+    """Task-level variables: over the task dimensions only (product) or per point (list)."""
+    M, N = model.n_coordinates, model.n_muscles
+    if points.list_mode:
+        task_of = points.task_of_points()
+        return {"tau_task": (("point", "joint"), points.TAU[task_of], {"units": "N·m"}),
+                "nominal_forces": (("point", "muscle"), nominal[task_of], {"units": "N"})}
+    tdims = points.dims[:len(points.dims) - len(points.target_arrays)]
+    tsh = points.shape[:len(tdims)]
+    return {"tau_task": (tdims + ("joint",), points.TAU.reshape(tsh + (M,)), {"units": "N·m"}),
+            "nominal_forces": (tdims + ("muscle",), nominal.reshape(tsh + (N,)), {"units": "N"})}
+
+
+def _coordinates(points: _Grid, ctx: SweepContext) -> dict[str, Any]:
+    """The dataset's coordinates: names, the postures' and loads' values, and the targets'."""
+    model, list_mode = ctx.model, points.list_mode
     coords: dict[str, Any] = {"muscle": list(model.muscles), "joint": list(model.coordinates),
-                              "actuator": list(actuators)}
-    for a in p_axes:
+                              "actuator": list(ctx.actuators)}
+    for a in points.p_axes:
         for name, (cd, arr, attrs) in a.coords.items():
             coords[name] = (cd, arr, attrs)
-    if t_axis is not None and tau is None:
-        coords["load"] = (("point",) if list_mode else ("load",), np.asarray(loads, dtype=float).reshape(-1),
-                          {"units": "N"})
-    elif tau is None:
-        coords["load"] = ((), float(np.asarray(0.0 if loads is None else loads)), {"units": "N"})
-    for s in specs:
+    if points.loads is not None and points.t_axis is not None:
+        coords["load"] = (("point",) if list_mode else ("load",), points.loads.reshape(-1), {"units": "N"})
+    elif points.loads is not None:
+        coords["load"] = ((), float(points.loads), {"units": "N"})
+    for s in points.specs:
         unit = {"gamma": "1", "force": "N", "activation": "1"}[s.kind]
         if s.scalar:
             coords[s.dim] = ((), float(s.values[0]), {"units": unit})
         else:
             coords[s.dim] = (("point",) if list_mode else (s.dim,), s.values, {"units": unit})
-    attrs = {"model": model.name, "device": repr(device) if device is not None else "IdealDevice(joints=all)",
-             "nontarget": ctx.nontarget_label, "exact": int(ctx.exact), "max_nodes": ctx.max_nodes,
-             "fast": int(ctx.fast), "warm": int(ctx.warm),
-             "targets": ", ".join(f"{s.muscle} ({s.kind})" for s in specs),
-             "seconds": elapsed, **{f"n_{k}": int(v_) for k, v_ in totals.items()},
-             "pmfc_sweep": "pmfc.sweep result (issue 7); see the pmfc.sweeping module docstring"}
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    return coords
 
 
 # -- saving and loading -------------------------------------------------------------------
