@@ -26,6 +26,7 @@ import numpy as np
 
 from ._common import as_frames
 from .errors import CertificationError, DeviceTorqueError, PressureRangeError, UnknownCoordinateError
+from .solvers.box import bounded_least_squares, solve_box_qp
 
 if TYPE_CHECKING:
     from .model import Model
@@ -204,14 +205,28 @@ class LinearDevice:
 
 
 def bounded_lsq(E: np.ndarray, r: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """``argmin |E x - r|`` over ``lo <= x <= hi`` (variables with ``lo == hi`` held there)."""
-    from scipy.optimize import lsq_linear
+    """``argmin |E x - r|`` over ``lo <= x <= hi`` (variables with ``lo == hi`` held there).
 
+    The free variables by BVLS (:func:`pmfc.solvers.box.bounded_least_squares`).
+
+    Parameters
+    ----------
+    E : ndarray, shape (M, K)
+        Actuator moment arms [m].
+    r : ndarray, shape (M,)
+        The wanted torque [N·m].
+    lo, hi : ndarray, shape (K,)
+        Force bounds [N] (may be infinite).
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        The forces [N] whose torque is nearest ``r``.
+    """
     x = np.where(lo == hi, lo, 0.0)
     free = lo < hi
     if free.any():
-        x[free] = lsq_linear(E[:, free], r - E[:, ~free] @ x[~free], bounds=(lo[free], hi[free]),
-                             method="bvls", tol=1e-14).x
+        x[free] = bounded_least_squares(E[:, free], r - E[:, ~free] @ x[~free], lo[free], hi[free])
     return x
 
 
@@ -709,8 +724,6 @@ class Device:
             [N·m], the dual residual and the duality gap 1e-7 (scaled units). An
             uncertified answer is never returned.
         """
-        import qpsolvers
-
         if objective not in self.DISTRIBUTE_OBJECTIVES:
             raise ValueError(f"objective must be one of {self.DISTRIBUTE_OBJECTIVES}, got {objective!r}")
         Q, batch = self._frames(q)
@@ -751,9 +764,8 @@ class Device:
             Pm, qv = np.diag(g**2), g * c
         # Scale so the Hessian is O(1): p = force_max * x.
         S = np.diag(self.force_max)
-        sol = qpsolvers.solve_problem(
-            qpsolvers.Problem(S @ Pm @ S, S @ qv, A=A @ S, b=tau[rows], lb=lo / self.force_max,
-                              ub=hi / self.force_max), solver="daqp", dual_tol=1e-12, primal_tol=1e-12)
+        sol = solve_box_qp(S @ Pm @ S, S @ qv, A @ S, tau[rows], lo / self.force_max, hi / self.force_max,
+                           tol=1e-12)
         if not sol.found or sol.x is None:
             raise CertificationError(f"device {self.name!r}: the distribution QP was not solved")
         p = np.clip(sol.x * self.force_max, lo, hi)
@@ -761,8 +773,8 @@ class Device:
         p = np.where(p - lo <= snap, lo, np.where(hi - p <= snap, hi, p))
         # KKT: primal (torque), dual (stationarity), complementarity -- in N·m and scaled units.
         primal = float(np.max(np.abs(ts.E @ p - tau)))
-        dual = float(sol.dual_residual())
-        gap = float(abs(sol.duality_gap()))
+        dual = sol.dual_residual
+        gap = abs(sol.duality_gap)
         if primal > tol or dual > 1e-7 or gap > 1e-7:
             raise CertificationError(f"device {self.name!r}: distribution QP residuals too large "
                                      f"(torque {primal:.3g} N·m, dual {dual:.3g}, gap {gap:.3g})")

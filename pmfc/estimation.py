@@ -20,13 +20,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linprog
 
 from . import kkt
 from ._common import freeze, readonly
 from .errors import CertificationError, InfeasibleTorqueError
 from .model import SPECIFIC_TENSION, Model, as_frames
 from .solvers import available_solvers, get_solver
+from .solvers.highs import linprog_highs
 from .solvers.newton import solve_newton
 from .solvers.qpsolvers_ import QP_SOLVERS
 
@@ -212,8 +212,9 @@ def capacity_shortfall(B: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Torque the muscles cannot make, from the capacity LP, per frame.
 
     Solves ``min sum_i (s+_i + s-_i) / cap_i  s.t.  B a + s+ - s- = tau, 0 <= a <= 1,
-    s+- >= 0`` with HiGHS, where ``cap_i = sum_j |B_ij|`` is the capacity of joint ``i``
-    (1 where the joint has no muscle).
+    s+- >= 0`` with HiGHS (:func:`pmfc.solvers.highs.linprog_highs`), where
+    ``cap_i = sum_j |B_ij|`` is the capacity of joint ``i`` (1 where the joint has no
+    muscle).
 
     Parameters
     ----------
@@ -243,9 +244,10 @@ def capacity_shortfall(B: np.ndarray, tau: np.ndarray) -> np.ndarray:
         cap = np.where(cap > 0, cap, 1.0)
         cost = np.concatenate([np.zeros(N), 1.0 / cap, 1.0 / cap])
         A_eq = np.hstack([Bt, np.eye(M), -np.eye(M)])
-        bounds = [(0.0, 1.0)] * N + [(0.0, None)] * (2 * M)
-        res = linprog(cost, A_eq=A_eq, b_eq=tau[t], bounds=bounds, method="highs")
-        if res.status != 0:  # pragma: no cover - the LP is always feasible and bounded
+        lb = np.zeros(N + 2 * M)
+        ub = np.concatenate([np.ones(N), np.full(2 * M, np.inf)])
+        res = linprog_highs(cost, lb, ub, A_eq=A_eq, b_eq=tau[t])
+        if res.status != "optimal" or res.x is None:  # pragma: no cover - the LP is always feasible and bounded
             raise RuntimeError(f"capacity LP failed: {res.message}")
         out[t] = res.x[N:N + M] - res.x[N + M:]
     return out
@@ -413,15 +415,78 @@ def estimate_from_arrays(
     )
 
 
-def _estimate(
-    A: np.ndarray, tau: Any, *, q: np.ndarray, q_batch: bool, pcsa: np.ndarray, fmax: np.ndarray,
-    specific_tension: float, muscles: tuple[str, ...], coordinates: tuple[str, ...],
-    exponent: float, solver: str | None, tol: float, eta0: np.ndarray | None = None,
-) -> Estimate:
-    """Solve, certify and package; ``A`` has shape (1 or T, M, N).
+@dataclass(frozen=True, eq=False)
+class _Problem:
+    """One call's checked problem, frames broadcast (:func:`_checked_problem`).
 
-    ``eta0`` (T, M) [N/m²], optional, starts the Newton method at these joint multipliers
-    (a re-solve near a known answer); the answer is certified the same way.
+    Attributes
+    ----------
+    A : ndarray, shape (1 or T, M, N)
+        Moment arms [m] (one matrix for every frame where one posture was given).
+    Q : ndarray, shape (1 or T, S)
+        Postures [rad] (``S = 0`` where none is known).
+    Tau : ndarray, shape (T, M)
+        Joint torques [N·m].
+    q_batch, batch : bool
+        Whether the postures were a batch, and whether the result is one.
+    r : float
+        The exponent.
+    B, cap, c : ndarray
+        The scaled problem (:func:`scaled_problem`): ``B`` (1 or T, M, N) [N·m per unit
+        activation], ``cap`` (T, M) [N·m], ``c`` (N,).
+    pcsa, fmax : ndarray, shape (N,)
+        [m²], [N].
+    specific_tension : float
+        [N/m²].
+    muscles, coordinates : tuple of str
+        Names, in model order.
+    tol : float
+        Certification tolerance.
+    """
+
+    A: np.ndarray
+    Q: np.ndarray
+    Tau: np.ndarray
+    q_batch: bool
+    batch: bool
+    r: float
+    B: np.ndarray
+    cap: np.ndarray
+    c: np.ndarray
+    pcsa: np.ndarray
+    fmax: np.ndarray
+    specific_tension: float
+    muscles: tuple[str, ...]
+    coordinates: tuple[str, ...]
+    tol: float
+
+    @property
+    def T(self) -> int:
+        """Number of frames."""
+        return self.Tau.shape[0]
+
+    def B_of(self, idx: np.ndarray) -> np.ndarray:
+        """Scaled moment arms of frames ``idx``: (M, N) if shared, else (len(idx), M, N)."""
+        return self.B[0] if self.B.shape[0] == 1 else self.B[idx]
+
+
+def _checked_problem(
+    A: np.ndarray, tau: Any, *, q: np.ndarray, q_batch: bool, pcsa: np.ndarray, fmax: np.ndarray,
+    specific_tension: float, muscles: tuple[str, ...], coordinates: tuple[str, ...], exponent: float, tol: float,
+) -> _Problem:
+    """The exponent and torques checked, the frames broadcast and the problem scaled.
+
+    Parameters as in :func:`_estimate`.
+
+    Returns
+    -------
+    _Problem
+
+    Raises
+    ------
+    ValueError
+        For an exponent that is not a finite number > 1, a bad ``tau``, no frame, or
+        frame counts that do not broadcast.
     """
     r = float(exponent)
     if not np.isfinite(r) or r <= 1.0:
@@ -433,109 +498,227 @@ def _estimate(
     T = max(A.shape[0], Tau.shape[0])
     if A.shape[0] not in (1, T) or Tau.shape[0] not in (1, T):
         raise ValueError(f"the posture/moment arms have {A.shape[0]} frames but tau has {Tau.shape[0]}")
-    batch = q_batch or tau_batch
     if Tau.shape[0] == 1 and T > 1:
         Tau = np.repeat(Tau, T, axis=0)
     if A.shape[0] == 1 and q_batch and T > 1:  # one posture given as a batch of one
         A, q = np.broadcast_to(A, (T,) + A.shape[1:]), np.broadcast_to(q, (T, q.shape[1]))
-    Q = q
     B, cap, c = scaled_problem(A, fmax, pcsa, specific_tension, r)
     if cap.shape[0] != T:
         cap = np.broadcast_to(cap, (T, M))
-    N = len(muscles)
-    if T == 1 and not batch and (solver is None or solver == "newton"):
-        # One frame: Newton's answer certified and packaged without the batch bookkeeping;
-        # anything it does not certify takes the general way below.
-        one = newton_frame(B[0], Tau, c, r, cap, eta0, specific_tension, tol)
-        if one is not None:
-            a_t, nu_t, rep, st = one
-            forces = a_t * fmax
-            return Estimate(
-                muscles, coordinates, readonly(Q[0], None), readonly(Tau[0], None), readonly(A[0], None),
-                freeze(forces), freeze(a_t),
-                freeze(specific_tension ** r * nu_t / 2.0), freeze(st), float(((forces / pcsa) ** r).sum()), rep,
-                "newton", r, readonly(pcsa, None), readonly(fmax, None),
-            )
+    return _Problem(A, q, Tau, q_batch, q_batch or tau_batch, r, B, cap, c, pcsa, fmax, specific_tension,
+                    muscles, coordinates, tol)
 
-    a = np.full((T, N), np.nan)
-    nu = np.full((T, M), np.nan)
-    state = np.zeros((T, N), dtype=np.int8)
-    residuals = np.full((5, T), np.nan)  # primal, bounds, stationarity, dual, complementarity
-    used = np.array([""] * T, dtype=object)
 
-    def B_of(idx: np.ndarray) -> np.ndarray:
-        return B[0] if B.shape[0] == 1 else B[idx]
+def _newton_estimate(p: _Problem, eta0: Any) -> Estimate | None:
+    """One frame by Newton's method (:func:`newton_frame`), packaged; None where it is not certified.
 
-    def accept(idx: np.ndarray, a_i: np.ndarray, nu_i: np.ndarray | None, label: str) -> np.ndarray:
-        """Certify candidate answers for frames ``idx``; store those that pass."""
+    Without the batch bookkeeping of :class:`_Answers`: the quick way for one posture.
+    """
+    one = newton_frame(p.B[0], p.Tau, p.c, p.r, p.cap, eta0, p.specific_tension, p.tol)
+    if one is None:
+        return None
+    a_t, nu_t, rep, st = one
+    forces = a_t * p.fmax
+    r = p.r
+    return Estimate(
+        p.muscles, p.coordinates, readonly(p.Q[0], None), readonly(p.Tau[0], None), readonly(p.A[0], None),
+        freeze(forces), freeze(a_t),
+        freeze(p.specific_tension ** r * nu_t / 2.0), freeze(st), float(((forces / p.pcsa) ** r).sum()), rep,
+        "newton", r, readonly(p.pcsa, None), readonly(p.fmax, None),
+    )
+
+
+class _Answers:
+    """Every frame's certified answer as the backends find them.
+
+    Attributes
+    ----------
+    a : ndarray, shape (T, N)
+        Activations (NaN where none is certified yet).
+    nu : ndarray, shape (T, M)
+        Joint multipliers of the scaled problem.
+    state : ndarray of int8, shape (T, N)
+        Each muscle's state (:mod:`pmfc.kkt`).
+    residuals : ndarray, shape (5, T)
+        Primal, bounds, stationarity, dual and complementarity residuals.
+    used : ndarray of object, shape (T,)
+        The backend whose answer passed, per frame (``""`` where none has).
+    """
+
+    def __init__(self, p: _Problem) -> None:
+        T, M, N = p.T, len(p.coordinates), len(p.muscles)
+        self.p = p
+        self.a = np.full((T, N), np.nan)
+        self.nu = np.full((T, M), np.nan)
+        self.state = np.zeros((T, N), dtype=np.int8)
+        self.residuals = np.full((5, T), np.nan)  # primal, bounds, stationarity, dual, complementarity
+        self.used = np.array([""] * T, dtype=object)
+
+    def accept(self, idx: np.ndarray, a_i: np.ndarray, nu_i: np.ndarray | None, label: str) -> np.ndarray:
+        """Certify candidate answers for frames ``idx``; store those that pass.
+
+        Parameters
+        ----------
+        idx : ndarray of int
+            The frames.
+        a_i : ndarray, shape (len(idx), N)
+            Candidate activations (non-finite rows fail).
+        nu_i : ndarray, shape (len(idx), M) or None
+            The backend's multipliers, or None (:func:`pmfc.kkt.certify` estimates them).
+        label : str
+            The backend's name, recorded for the frames that pass.
+
+        Returns
+        -------
+        ndarray of int
+            The frames still without an answer, after the others were polished
+            (:meth:`_polish`; not for ``"newton"``'s own answers).
+        """
+        p = self.p
         finite = np.all(np.isfinite(a_i), axis=1)
         # What is certified is what is stored: finite rows, clipped into [0, 1].
         a_i = np.clip(np.where(finite[:, None], a_i, 0.0), 0.0, 1.0)
-        rep, nu_i, st = kkt.certify(B_of(idx), Tau[idx], a_i, c, r, nu_i, tol=tol, cap=cap[idx])
-        good = (rep.worst() <= tol) & finite
+        rep, nu_i, st = kkt.certify(p.B_of(idx), p.Tau[idx], a_i, p.c, p.r, nu_i, tol=p.tol, cap=p.cap[idx])
+        good = (rep.worst() <= p.tol) & finite
         k = idx[good]
-        a[k], nu[k], state[k], used[k] = a_i[good], nu_i[good], st[good], label
-        residuals[:, k] = np.stack(
+        self.a[k], self.nu[k], self.state[k], self.used[k] = a_i[good], nu_i[good], st[good], label
+        self.residuals[:, k] = np.stack(
             [rep.primal, rep.bounds, rep.stationarity, rep.dual, rep.complementarity])[:, good]
-        # Polish the rest by Newton steps from their own multipliers.
         bad = idx[~good]
         nu_bad = np.where(finite[~good, None], nu_i[~good], np.nan)  # a failed row has nothing to polish
         if label == "newton" or bad.size == 0:
             return bad
+        return self._polish(bad, nu_bad, label)
+
+    def _polish(self, bad: np.ndarray, nu_bad: np.ndarray, label: str) -> np.ndarray:
+        """Newton steps from the failed frames' own multipliers ``nu_bad``; the frames still failing.
+
+        A frame whose multipliers are not finite has nothing to polish; a polished
+        frame that passes is labelled ``"<label>+polish"``.
+        """
+        p = self.p
         fin = np.all(np.isfinite(nu_bad), axis=1)
         if fin.any():
-            a_p, nu_p, _, _ = solve_newton(B_of(bad[fin]), Tau[bad[fin]], c, r, nu0=nu_bad[fin],
-                                           cap=cap[bad[fin]])
-            left = accept(bad[fin], a_p, nu_p, "newton")
-            used[np.setdiff1d(bad[fin], left)] = f"{label}+polish"
+            a_p, nu_p, _, _ = solve_newton(p.B_of(bad[fin]), p.Tau[bad[fin]], p.c, p.r, nu0=nu_bad[fin],
+                                           cap=p.cap[bad[fin]])
+            left = self.accept(bad[fin], a_p, nu_p, "newton")
+            self.used[np.setdiff1d(bad[fin], left)] = f"{label}+polish"
             return np.union1d(left, bad[~fin])
         return bad
 
-    todo = np.arange(T)
+
+def _candidates(p: _Problem, name: str, todo: np.ndarray, eta0: np.ndarray | None,
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Backend ``name``'s answers ``(a, nu)`` for frames ``todo`` (``nu`` None where it gives none).
+
+    Newton starts from the joint multipliers ``eta0`` (T, M) [N/m²] where they are
+    given and finite for every frame of ``todo``.
+    """
+    if name == "newton" and eta0 is not None and np.all(np.isfinite(np.asarray(eta0, float)[todo])):
+        nu0 = 2.0 * np.asarray(eta0, float)[todo] / p.specific_tension ** p.r
+        a_t, nu_t, _, _ = solve_newton(p.B_of(todo), p.Tau[todo], p.c, p.r, nu0=nu0, cap=p.cap[todo])
+        return a_t, nu_t
+    a_t, nu_t, _ = get_solver(name, p.r)(p.B_of(todo), p.Tau[todo], p.c, p.r)
+    return a_t, nu_t
+
+
+def _check_capacity(p: _Problem, todo: np.ndarray) -> None:
+    """Raise :class:`InfeasibleTorqueError` where a frame of ``todo`` asks more than the muscles can make.
+
+    The shortfall of the capacity LP (:func:`capacity_shortfall`) beyond ``tol`` of a
+    joint's capacity; a batch names the frames.
+    """
+    short = capacity_shortfall(p.B_of(todo), p.Tau[todo])
+    infeasible = np.any(np.abs(short) > p.tol * p.cap[todo], axis=1)
+    if infeasible.any():
+        if p.batch:
+            raise InfeasibleTorqueError(
+                p.coordinates, p.Tau[todo[infeasible]], short[infeasible], todo[infeasible]
+            )
+        raise InfeasibleTorqueError(p.coordinates, p.Tau[0], short[0])
+
+
+def _solve_frames(p: _Problem, first: str, eta0: np.ndarray | None) -> _Answers:
+    """Every frame solved and certified, backend after backend (:func:`_fallbacks`).
+
+    The capacity LP runs once, after the first backend, for the frames it left.
+
+    Raises
+    ------
+    InfeasibleTorqueError
+        From :func:`_check_capacity`.
+    CertificationError
+        If frames are left after the last backend.
+    """
+    answers = _Answers(p)
+    todo = np.arange(p.T)
     checked_capacity = False
-    first = solver if solver is not None else "newton"
-    get_solver(first, r)  # unknown names fail before any work
-    for name in _fallbacks(first, r):
+    for name in _fallbacks(first, p.r):
         if todo.size == 0:
             break
-        if name == "newton" and eta0 is not None and np.all(np.isfinite(np.asarray(eta0, float)[todo])):
-            nu0 = 2.0 * np.asarray(eta0, float)[todo] / specific_tension ** r
-            a_t, nu_t, _, _ = solve_newton(B_of(todo), Tau[todo], c, r, nu0=nu0, cap=cap[todo])
-        else:
-            a_t, nu_t, _ = get_solver(name, r)(B_of(todo), Tau[todo], c, r)
-        todo = accept(todo, a_t, nu_t, name)
+        a_t, nu_t = _candidates(p, name, todo, eta0)
+        todo = answers.accept(todo, a_t, nu_t, name)
         if todo.size and not checked_capacity:
             checked_capacity = True
-            short = capacity_shortfall(B_of(todo), Tau[todo])
-            infeasible = np.any(np.abs(short) > tol * cap[todo], axis=1)
-            if infeasible.any():
-                if batch:
-                    raise InfeasibleTorqueError(
-                        coordinates, Tau[todo[infeasible]], short[infeasible], todo[infeasible]
-                    )
-                raise InfeasibleTorqueError(coordinates, Tau[0], short[0])
+            _check_capacity(p, todo)
     if todo.size:
         raise CertificationError(
             f"no backend produced a certified answer for {todo.size} frame(s) (first: "
-            f"{todo[:5].tolist()}); tried {_fallbacks(first, r)}"
+            f"{todo[:5].tolist()}); tried {_fallbacks(first, p.r)}"
         )
-    report = kkt.KKTReport(residuals[0], residuals[1], residuals[2], residuals[3], residuals[4], tol=tol)
-    forces = a * fmax
-    objective = np.sum((forces / pcsa) ** r, axis=1)
-    eta = specific_tension ** r * nu / 2.0
-    counts = Counter(used.tolist())
+    return answers
+
+
+def _package(p: _Problem, ans: _Answers) -> Estimate:
+    """The :class:`Estimate` of certified answers: forces [N], ``eta`` [N/m²], objective, report, solver names."""
+    r = p.r
+    res = ans.residuals
+    report = kkt.KKTReport(res[0], res[1], res[2], res[3], res[4], tol=p.tol)
+    forces = ans.a * p.fmax
+    objective = np.sum((forces / p.pcsa) ** r, axis=1)
+    eta = p.specific_tension ** r * ans.nu / 2.0
+    counts = Counter(ans.used.tolist())
     solver_name = next(iter(counts)) if len(counts) == 1 else ", ".join(f"{k} ({v})" for k, v in counts.items())
-    pcsa, fmax = readonly(pcsa, None), readonly(fmax, None)
-    if not batch:
+    pcsa, fmax = readonly(p.pcsa, None), readonly(p.fmax, None)
+    Q, Tau, A, a, state = p.Q, p.Tau, p.A, ans.a, ans.state
+    if not p.batch:
         return Estimate(
-            muscles, coordinates, readonly(Q[0], None), readonly(Tau[0], None), readonly(A[0], None),
+            p.muscles, p.coordinates, readonly(Q[0], None), readonly(Tau[0], None), readonly(A[0], None),
             readonly(forces[0], None), readonly(a[0], None), readonly(eta[0], None), readonly(state[0], None),
             float(objective[0]), report.frame(0),
             solver_name, r, pcsa, fmax,
         )
     return Estimate(
-        muscles, coordinates, readonly(Q if q_batch else Q[0], None), readonly(Tau, None),
-        readonly(A if q_batch else A[0], None), readonly(forces, None), readonly(a, None), readonly(eta, None),
+        p.muscles, p.coordinates, readonly(Q if p.q_batch else Q[0], None), readonly(Tau, None),
+        readonly(A if p.q_batch else A[0], None), readonly(forces, None), readonly(a, None), readonly(eta, None),
         readonly(state, None),
         readonly(objective, None), report, solver_name, r, pcsa, fmax,
     )
+
+
+def _estimate(
+    A: np.ndarray, tau: Any, *, q: np.ndarray, q_batch: bool, pcsa: np.ndarray, fmax: np.ndarray,
+    specific_tension: float, muscles: tuple[str, ...], coordinates: tuple[str, ...],
+    exponent: float, solver: str | None, tol: float, eta0: np.ndarray | None = None,
+) -> Estimate:
+    """Solve, certify and package; ``A`` has shape (1 or T, M, N).
+
+    The problem is checked and scaled (:func:`_checked_problem`); one frame goes to
+    Newton's method alone first (:func:`_newton_estimate`); everything else, and a
+    frame Newton does not certify, backend after backend (:func:`_solve_frames`),
+    then packaged (:func:`_package`).
+
+    ``eta0`` (T, M) [N/m²], optional, starts the Newton method at these joint multipliers
+    (a re-solve near a known answer); the answer is certified the same way.
+    """
+    p = _checked_problem(A, tau, q=q, q_batch=q_batch, pcsa=pcsa, fmax=fmax, specific_tension=specific_tension,
+                         muscles=muscles, coordinates=coordinates, exponent=exponent, tol=tol)
+    if p.T == 1 and not p.batch and (solver is None or solver == "newton"):
+        # One frame: Newton's answer certified and packaged without the batch bookkeeping;
+        # anything it does not certify takes the general way below.
+        one = _newton_estimate(p, eta0)
+        if one is not None:
+            return one
+    first = solver if solver is not None else "newton"
+    get_solver(first, p.r)  # unknown names fail before any work
+    return _package(p, _solve_frames(p, first, eta0))

@@ -8,6 +8,12 @@ success flag. Nothing here certifies: :func:`pmfc.estimate` certifies every answ
 Backends: ``"newton"`` (pmfc's batched semismooth Newton on the multipliers, any
 exponent), ``"cvxpy"`` (any exponent) and every installed qpsolvers backend by its
 qpsolvers name (``"daqp"``, ``"quadprog"``, ``"osqp"``, ``"clarabel"``, ...; exponent 2).
+
+This package is the one place that calls a QP or LP backend. Besides the backends
+above: :mod:`~pmfc.solvers.highs` (LPs by HiGHS: directly, and through
+``scipy.optimize.linprog``), :mod:`~pmfc.solvers.lp` (linear feasibility),
+:mod:`~pmfc.solvers.layout` (the planner's node QPs) and :mod:`~pmfc.solvers.box`
+(the devices' bounded least squares and force-distribution QP).
 """
 
 from __future__ import annotations

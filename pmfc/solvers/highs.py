@@ -6,6 +6,10 @@ polytope empty? how far does a box's balance reach?). Through
 here one HiGHS instance per thread takes the model and answers in a fraction of that.
 The methods are those of ``linprog``'s ``method=``: ``"highs"`` (HiGHS chooses),
 ``"highs-ds"`` (dual simplex) and ``"highs-ipm"`` (interior point).
+
+:func:`linprog_highs` is the same question through ``scipy.optimize.linprog`` itself
+(scipy's own build of HiGHS, its options and its answers), for the callers whose
+numbers are those of ``linprog`` (:func:`pmfc.estimation.capacity_shortfall`).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from dataclasses import dataclass
 import highspy
 import numpy as np
 
-__all__ = ["LPResult", "solve_lp", "silence_banner"]
+__all__ = ["LPResult", "solve_lp", "linprog_highs", "silence_banner"]
 
 _SOLVERS = {"highs": "choose", "highs-ds": "simplex", "highs-ipm": "ipm"}
 _local = threading.local()
@@ -26,11 +30,24 @@ _local = threading.local()
 
 @dataclass(frozen=True)
 class LPResult:
-    """HiGHS's answer: ``status`` ``"optimal"``, ``"infeasible"`` or anything else it said."""
+    """HiGHS's answer to a linear programme.
+
+    Attributes
+    ----------
+    status : str
+        ``"optimal"``, ``"infeasible"`` or anything else HiGHS said.
+    x : ndarray, shape (n,) or None
+        The solution, where the status is ``"optimal"`` (in the variables' units).
+    fun : float or None
+        ``c^T x`` there.
+    message : str
+        ``linprog``'s message (:func:`linprog_highs`); empty from :func:`solve_lp`.
+    """
 
     status: str
     x: np.ndarray | None
     fun: float | None
+    message: str = ""
 
 
 _banner_lock = threading.Lock()
@@ -128,3 +145,37 @@ def solve_lp(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray 
     if status == highspy.HighsModelStatus.kInfeasible:
         return LPResult("infeasible", None, None)
     return LPResult(h.modelStatusToString(status), None, None)
+
+
+def linprog_highs(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray | None = None,
+                  b_ub: np.ndarray | None = None, A_eq: np.ndarray | None = None, b_eq: np.ndarray | None = None,
+                  method: str = "highs") -> LPResult:
+    """``min c^T x`` s.t. ``A_ub x <= b_ub``, ``A_eq x = b_eq``, ``lb <= x <= ub``, by ``scipy.optimize.linprog``.
+
+    The same problem as :func:`solve_lp`, answered by ``linprog(..., method=method)``
+    with its default options: scipy's answers exactly, at ``linprog``'s cost of set-up
+    (about a millisecond a call).
+
+    Parameters
+    ----------
+    c, lb, ub : ndarray, shape (n,)
+        Costs and variable bounds (``±inf`` for none).
+    A_ub, b_ub, A_eq, b_eq : ndarray, optional
+        Dense inequality and equality rows.
+    method : str
+        ``"highs"``, ``"highs-ds"`` or ``"highs-ipm"``.
+
+    Returns
+    -------
+    LPResult
+        Status ``"optimal"`` (with ``x`` and ``fun``), ``"infeasible"``, or else
+        ``linprog``'s message; ``message`` is ``linprog``'s in every case.
+    """
+    from scipy.optimize import linprog
+
+    bounds = [(float(lo) if np.isfinite(lo) else None, float(hi) if np.isfinite(hi) else None)
+              for lo, hi in zip(lb, ub, strict=True)]
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method=method)
+    if res.status == 0:
+        return LPResult("optimal", np.asarray(res.x), float(res.fun), str(res.message))
+    return LPResult("infeasible" if res.status == 2 else str(res.message), None, None, str(res.message))

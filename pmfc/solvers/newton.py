@@ -63,6 +63,10 @@ def solve_newton(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Solve every frame of the scaled Crowninshield problem at once.
 
+    One frame with ``r = 2`` goes to the unbatched :func:`_solve_one`; otherwise the
+    start (:func:`_start`), the damped iterations (:func:`_iterate`) and, where they
+    leave more than rounding, one undamped step (:func:`_final_step`).
+
     Parameters
     ----------
     B : ndarray, shape (T, M, N) or (M, N)
@@ -103,30 +107,109 @@ def solve_newton(
         cap = np.abs(B).sum(axis=-1)
         cap = np.where(cap > 0, cap, 1.0)
     cap = np.broadcast_to(cap, (T, M))
-    inv_w = 1.0 / (2.0 * c) if r == 2.0 else 1.0 / (r * c)
-    eyeM = np.eye(M)
-    if nu0 is None:
-        # Least-norm start: all muscles free, no bounds.
-        H0 = (B * inv_w) @ (B.T if shared else B.transpose(0, 2, 1))
-        tr0 = np.trace(H0, axis1=-2, axis2=-1) / M
-        if shared:
-            nu = np.linalg.lstsq(H0 + 1e-12 * tr0 * eyeM, tau.T, rcond=None)[0].T
-        else:
-            nu = np.linalg.solve(H0 + (1e-12 * tr0 + 1e-300)[:, None, None] * eyeM, tau[..., None])[..., 0]
-        if r != 2.0:
-            # Homogeneity: the start predicts activations a_q = s inv_w; a^(r-1) needs
-            # s scaled by a_q^(r-2) (a typical positive a_q), else the start is off by
-            # orders of magnitude for small loads.
-            a_q = np.clip(_s_of(B, nu) * inv_w, 0.0, 1.0)
-            pos = a_q > 0
-            typical = np.sqrt(np.sum(a_q**2, axis=1) / np.maximum(pos.sum(axis=1), 1))
-            nu = nu * np.where(typical > 0, typical, 1.0)[:, None] ** (r - 2.0)
-    else:
-        tr0 = np.sum(B * B * inv_w, axis=(-2, -1)) / M
-        nu = np.array(nu0, dtype=float)
+    nu, tr0 = _start(B, tau, c, r, nu0)
     # Scale of B diag(1/(r c)) B^T per frame, the floor of the Levenberg term.
     h0scale = np.broadcast_to(tr0 + 1e-300, (T,))
+    a, residual, converged, iterations = _iterate(B, tau, c, r, nu, cap, h0scale, tol, max_iter)
+    # The damped iterations stop at a relative residual of ``tol``; where that leaves
+    # more than rounding (an ill-conditioned B diag(a') B^T), take one undamped step.
+    rough = np.flatnonzero(converged & (residual > 1e-14))
+    if rough.size:
+        _final_step(B if shared else B[rough], tau[rough], c, r, nu, a, rough, cap[rough],
+                    h0scale[rough])
+    return a, nu, converged, iterations
 
+
+def _start(B: np.ndarray, tau: np.ndarray, c: np.ndarray, r: float, nu0: np.ndarray | None,
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """The starting multipliers and the scale of ``B diag(1/(r c)) B^T``: ``(nu, tr0)``.
+
+    Parameters
+    ----------
+    B : ndarray, shape (T, M, N) or (M, N)
+        Scaled moment arms [N·m per unit activation].
+    tau : ndarray, shape (T, M)
+        Joint torques [N·m].
+    c : ndarray, shape (N,)
+        Objective weights.
+    r : float
+        Exponent (> 1).
+    nu0 : ndarray, shape (T, M) or None
+        Given starting multipliers (copied), or None for the least-norm start: all
+        muscles free, no bounds, rescaled by homogeneity for ``r != 2``.
+
+    Returns
+    -------
+    nu : ndarray, shape (T, M)
+        Starting multipliers (a new array).
+    tr0 : ndarray, shape () or (T,)
+        ``trace(B diag(1/(r c)) B^T) / M`` [(N·m)²], per frame unless ``B`` is shared.
+    """
+    M = tau.shape[1]
+    shared = B.ndim == 2
+    inv_w = 1.0 / (2.0 * c) if r == 2.0 else 1.0 / (r * c)
+    if nu0 is not None:
+        return np.array(nu0, dtype=float), np.sum(B * B * inv_w, axis=(-2, -1)) / M
+    eyeM = np.eye(M)
+    H0 = (B * inv_w) @ (B.T if shared else B.transpose(0, 2, 1))
+    tr0 = np.trace(H0, axis1=-2, axis2=-1) / M
+    if shared:
+        nu = np.linalg.lstsq(H0 + 1e-12 * tr0 * eyeM, tau.T, rcond=None)[0].T
+    else:
+        nu = np.linalg.solve(H0 + (1e-12 * tr0 + 1e-300)[:, None, None] * eyeM, tau[..., None])[..., 0]
+    if r != 2.0:
+        # Homogeneity: the start predicts activations a_q = s inv_w; a^(r-1) needs
+        # s scaled by a_q^(r-2) (a typical positive a_q), else the start is off by
+        # orders of magnitude for small loads.
+        a_q = np.clip(_s_of(B, nu) * inv_w, 0.0, 1.0)
+        pos = a_q > 0
+        typical = np.sqrt(np.sum(a_q**2, axis=1) / np.maximum(pos.sum(axis=1), 1))
+        nu = nu * np.where(typical > 0, typical, 1.0)[:, None] ** (r - 2.0)
+    return nu, tr0
+
+
+def _iterate(B: np.ndarray, tau: np.ndarray, c: np.ndarray, r: float, nu: np.ndarray, cap: np.ndarray,
+             h0scale: np.ndarray, tol: float, max_iter: int,
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The damped Newton iterations of every frame, each until its residual is at most ``tol``.
+
+    Each pass evaluates the frames still iterating (the working set, which keeps its
+    own copies of their data), records them, drops the converged and the non-finite,
+    and moves the rest by :func:`_direction` and :func:`_line_search`.
+
+    Parameters
+    ----------
+    B : ndarray, shape (T, M, N) or (M, N)
+        Scaled moment arms [N·m per unit activation].
+    tau : ndarray, shape (T, M)
+        Joint torques [N·m].
+    c : ndarray, shape (N,)
+        Objective weights.
+    r : float
+        Exponent (> 1).
+    nu : ndarray, shape (T, M)
+        Starting multipliers; overwritten with each frame's last iterate.
+    cap : ndarray, shape (T, M)
+        Joint capacities [N·m] (1 where zero).
+    h0scale : ndarray, shape (T,)
+        The floor of the Levenberg term [(N·m)²] (:func:`_start`'s ``tr0``).
+    tol : float
+        Residual ``max_i |B a - tau|_i / cap_i`` at which a frame has converged.
+    max_iter : int
+        Iteration limit.
+
+    Returns
+    -------
+    a : ndarray, shape (T, N)
+        Activations at the last iterate.
+    residual : ndarray, shape (T,)
+        Relative residual there.
+    converged : ndarray of bool, shape (T,)
+    iterations : ndarray of int, shape (T,)
+    """
+    T = tau.shape[0]
+    shared = B.ndim == 2
+    M = tau.shape[1]
     # One matrix for all frames: H = sum_j a'_j b_j b_j^T as a single product with
     # the precomputed outer products b_j b_j^T.
     outer = (B[:, None, :] * B[None, :, :]).reshape(M * M, -1).T.copy() if shared else None
@@ -134,7 +217,6 @@ def solve_newton(
     residual = np.full(T, np.inf)
     converged = np.zeros(T, dtype=bool)
     iterations = np.zeros(T, dtype=int)
-    # Working set: the frames still iterating, with their own copies of the data.
     idx = np.arange(T)
     Bi, nui, taui, capi, h0i = B, nu.copy(), tau, cap, h0scale
     for it in range(max_iter + 1):
@@ -156,53 +238,121 @@ def solve_newton(
             s, ai, dai, g, res = s[keep], ai[keep], dai[keep], g[keep], res[keep]
             if not shared:
                 Bi = Bi[keep]
-        H = _hessian(Bi, dai, outer)
-        # Levenberg term: keeps H + delta I positive definite when the free muscles
-        # do not span the joints; vanishes relative to H as the residual does.
-        delta = 1e-10 * np.trace(H, axis1=1, axis2=2) / M + 1e-14 * h0i
-        d = np.linalg.solve(H + delta[:, None, None] * eyeM, g[..., None])[..., 0]
-        # No free muscle: the dual is piecewise linear here and the damped step is
-        # useless (g / delta). Step along g to the first kink where a muscle changes state.
-        flat = np.trace(H, axis1=1, axis2=2) <= 1e-12 * M * h0i
-        if flat.any():
-            d[flat] = _kink_step(Bi if shared else Bi[flat], s[flat], g[flat], r * c, d[flat])
-        D0 = _dual(nui, s, ai, taui, c, r)
-        # Scale of the dual's terms (its rounding error), which shrinks with the load.
-        Dscale = np.abs(D0) + np.abs(np.einsum("tm,tm->t", nui, taui)) + 1e-300
-        slope = np.einsum("tm,tm->t", g, d)
-        step = np.ones(len(idx))
-        pending = np.arange(len(idx))
-        nu_new = nui.copy()
-        for _ in range(60):
-            every = pending.size == len(idx)
-            Bp = Bi if (shared or every) else Bi[pending]
-            tp = taui if every else taui[pending]
-            trial = nui[pending] + step[pending, None] * d[pending]
-            st = _s_of(Bp, trial)
-            at, _ = response_activations(st, c, r)
-            Dt = _dual(trial, st, at, tp, c, r)
-            gain = step[pending] * slope[pending]
-            ok = Dt >= D0[pending] + 1e-4 * gain
-            # Near the solution the gain in D drops below its rounding error; there a
-            # step is judged by the residual it leaves instead.
-            tiny = ~ok & (gain <= 1e-12 * Dscale[pending])
-            if tiny.any():
-                Bq = Bp if shared else Bp[tiny]
-                rt = np.max(np.abs(tp[tiny] - _Ba(Bq, at[tiny])) / capi[pending[tiny]], axis=1)
-                ok[tiny] = rt < res[pending[tiny]]
-            nu_new[pending[ok]] = trial[ok]
-            pending = pending[~ok]
-            if pending.size == 0:
-                break
-            step[pending] *= 0.5
-        nui = nu_new
-    # The damped iterations stop at a relative residual of ``tol``; where that leaves
-    # more than rounding (an ill-conditioned B diag(a') B^T), take one undamped step.
-    rough = np.flatnonzero(converged & (residual > 1e-14))
-    if rough.size:
-        _final_step(B if shared else B[rough], tau[rough], c, r, nu, a, rough, cap[rough],
-                    h0scale[rough])
-    return a, nu, converged, iterations
+        d = _direction(Bi, s, dai, g, c, r, h0i, outer)
+        nui = _line_search(Bi, nui, taui, capi, s, ai, g, d, res, c, r)
+    return a, residual, converged, iterations
+
+
+def _direction(Bi: np.ndarray, s: np.ndarray, da: np.ndarray, g: np.ndarray, c: np.ndarray, r: float,
+               h0: np.ndarray, outer: np.ndarray | None) -> np.ndarray:
+    """The damped Newton direction ``(B diag(a') B^T + delta I)^-1 g`` per frame (a kink step where flat).
+
+    Parameters
+    ----------
+    Bi : ndarray, shape (t, M, N) or (M, N)
+        Scaled moment arms of the working frames [N·m per unit activation].
+    s : ndarray, shape (t, N)
+        ``B^T nu`` at the current multipliers.
+    da : ndarray, shape (t, N)
+        ``da/ds`` there (zero for muscles at a bound).
+    g : ndarray, shape (t, M)
+        The dual's gradient ``tau - B a`` [N·m].
+    c : ndarray, shape (N,)
+        Objective weights.
+    r : float
+        Exponent (> 1).
+    h0 : ndarray, shape (t,)
+        The floor of the Levenberg term [(N·m)²].
+    outer : ndarray, shape (N, M*M) or None
+        The outer products ``b_j b_j^T`` of a shared ``B`` (:func:`_hessian`).
+
+    Returns
+    -------
+    ndarray, shape (t, M)
+        The step in the multipliers.
+    """
+    M = g.shape[1]
+    H = _hessian(Bi, da, outer)
+    # Levenberg term: keeps H + delta I positive definite when the free muscles
+    # do not span the joints; vanishes relative to H as the residual does.
+    delta = 1e-10 * np.trace(H, axis1=1, axis2=2) / M + 1e-14 * h0
+    d = np.linalg.solve(H + delta[:, None, None] * np.eye(M), g[..., None])[..., 0]
+    # No free muscle: the dual is piecewise linear here and the damped step is
+    # useless (g / delta). Step along g to the first kink where a muscle changes state.
+    flat = np.trace(H, axis1=1, axis2=2) <= 1e-12 * M * h0
+    if flat.any():
+        d[flat] = _kink_step(Bi if Bi.ndim == 2 else Bi[flat], s[flat], g[flat], r * c, d[flat])
+    return d
+
+
+def _line_search(Bi: np.ndarray, nu: np.ndarray, tau: np.ndarray, cap: np.ndarray, s: np.ndarray, a: np.ndarray,
+                 g: np.ndarray, d: np.ndarray, res: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
+    """The new multipliers: the largest step ``2^-k d`` (k < 60) that passes Armijo's test on the dual.
+
+    Where the dual's gain drops below its rounding error (near the solution) a step is
+    judged by the residual it leaves instead. A frame whose every trial fails keeps
+    its multipliers.
+
+    Parameters
+    ----------
+    Bi : ndarray, shape (t, M, N) or (M, N)
+        Scaled moment arms of the working frames [N·m per unit activation].
+    nu : ndarray, shape (t, M)
+        Current multipliers.
+    tau : ndarray, shape (t, M)
+        Joint torques [N·m].
+    cap : ndarray, shape (t, M)
+        Joint capacities [N·m].
+    s, a : ndarray, shape (t, N)
+        ``B^T nu`` and the activations at ``nu``.
+    g : ndarray, shape (t, M)
+        The dual's gradient ``tau - B a`` [N·m].
+    d : ndarray, shape (t, M)
+        The direction (:func:`_direction`).
+    res : ndarray, shape (t,)
+        The relative residual at ``nu``.
+    c : ndarray, shape (N,)
+        Objective weights.
+    r : float
+        Exponent (> 1).
+
+    Returns
+    -------
+    ndarray, shape (t, M)
+        The multipliers after the step (a new array).
+    """
+    shared = Bi.ndim == 2
+    n = len(nu)
+    D0 = _dual(nu, s, a, tau, c, r)
+    # Scale of the dual's terms (its rounding error), which shrinks with the load.
+    Dscale = np.abs(D0) + np.abs(np.einsum("tm,tm->t", nu, tau)) + 1e-300
+    slope = np.einsum("tm,tm->t", g, d)
+    step = np.ones(n)
+    pending = np.arange(n)
+    nu_new = nu.copy()
+    for _ in range(60):
+        every = pending.size == n
+        Bp = Bi if (shared or every) else Bi[pending]
+        tp = tau if every else tau[pending]
+        trial = nu[pending] + step[pending, None] * d[pending]
+        st = _s_of(Bp, trial)
+        at, _ = response_activations(st, c, r)
+        Dt = _dual(trial, st, at, tp, c, r)
+        gain = step[pending] * slope[pending]
+        ok = Dt >= D0[pending] + 1e-4 * gain
+        # Near the solution the gain in D drops below its rounding error; there a
+        # step is judged by the residual it leaves instead.
+        tiny = ~ok & (gain <= 1e-12 * Dscale[pending])
+        if tiny.any():
+            Bq = Bp if shared else Bp[tiny]
+            rt = np.max(np.abs(tp[tiny] - _Ba(Bq, at[tiny])) / cap[pending[tiny]], axis=1)
+            ok[tiny] = rt < res[pending[tiny]]
+        nu_new[pending[ok]] = trial[ok]
+        pending = pending[~ok]
+        if pending.size == 0:
+            break
+        step[pending] *= 0.5
+    return nu_new
 
 
 def _solve_one(B: np.ndarray, tau: np.ndarray, c: np.ndarray, nu: np.ndarray | None, tol: float, max_iter: int,
