@@ -1,37 +1,20 @@
 r"""The dynamic check of plans: whether the orthosis, simulated, delivers what a plan asks.
 
-A plan (:func:`pmfc.plan`) is static: at a posture (or at each frame of a motion) it
-splits the task torque into the wearer's muscles and an assist torque. :func:`check`
-puts it on an orthosis worn by the model (:class:`~pmfc.coupling.AttachedOrthosis`,
-rigid coupling) and simulates (:func:`pmfc.simulation.simulate`):
+:func:`check` puts a plan (or one plan per frame of a trajectory) on an orthosis worn by
+the model (rigid coupling) and simulates it: the arm is driven open loop by the plan's
+muscle forces ``A(q) f`` and by the task's load, taken as
+``tau_load = tau_task - ID_arm(q, qd, qdd)`` and applied as the external joint torque
+``-tau_load``; the motors apply ``tau_assist`` plus the orthosis's own inverse dynamics
+along the plan plus eq. 3's PID feedback, clipped to their torque limits. The
+:class:`Check` reports the drift per joint [rad], the tracking metrics, the motor
+torques against the limits and the muscle forces the wearer would need with the assist
+actually delivered (:attr:`Check.forces_needed`). ``Check.ok`` holds when every plan is
+feasible and passes :meth:`pmfc.planning.Plan.verify`, no motor reached its limit, the
+motion stayed in the ranges, the drift stayed within ``tol`` (:data:`DEFAULT_TOL`,
+1e-3 rad) and every target force needed within ``target_tol`` (:data:`DEFAULT_TARGET_TOL`,
+0.1 %) of the planned one at every output time.
 
-* **The arm** is driven by the plan's muscle forces through ``A(q) f`` (open loop;
-  along a trajectory a cubic spline through the frames' forces, likewise the load and
-  the assist below) and by the task's external load.
-  A plan does not record where its task torque came from, so the load is taken as
-  the part of ``tau_task`` that the arm's own inverse dynamics at the planned motion
-  do not explain, ``tau_load = tau_task - ID_arm(q, qd, qdd)`` (static: minus the
-  gravity torque), and applied as the external joint torque ``-tau_load`` (for a
-  dumbbell that is ``J(q_plan)^T F``, frozen at the planned posture).
-* **The motors** apply ``tau_motor = tau_assist + M_o(q) (qdd_d + Kp e + Kv ed + Ki int e)
-  + V_o(q, qd) qd + G_o(q)``: the feedforward that delivers the plan's ``tau_assist``
-  while the orthosis carries itself (its own inverse dynamics along the plan) plus eq. 3's
-  PID feedback toward the planned posture or trajectory, clipped to the motors' torque
-  limits.
-
-Exactly executed, the two balance (the coupled inverse dynamics), so the posture is held
-or the trajectory followed with no error; the check reports what is left: the drift
-``max_t |q(t) - q_plan(t)|`` per joint [rad], the tracking metrics, the motor torques
-against the limits (the clip makes the check fail and says where and by how much), and
-the muscle forces the wearer would need for the planned task with the assist the
-orthosis actually delivered (:attr:`Check.forces_needed`, Crowninshield's estimate)
-against the planned ones, target by target.
-
-``Check.ok`` holds when every plan is feasible and passes its re-solve check
-(:meth:`pmfc.planning.Plan.verify`), no motor reached its limit, the motion stayed in
-the ranges, the drift stayed within ``tol`` (1e-3 rad, about 0.06°, by default; the same
-bound for a posture and for a trajectory) and every target force the wearer would need
-stayed within ``target_tol`` (0.1 % by default) of the planned one at every output time.
+The method: ``docs/orthosis.md``.
 """
 
 from __future__ import annotations

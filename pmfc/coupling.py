@@ -1,21 +1,16 @@
 """An orthosis worn by a musculoskeletal model: the rigidly coupled arm + orthosis.
 
-:meth:`pmfc.orthosis.Orthosis.attach` identifies the orthosis joints with model
-coordinates (for arm26 ``r_shoulder_elev`` and ``r_elbow_flex``, whose axes lie within a
-few degrees of the orthosis axis ``+z``) and couples them **rigidly**: arm and orthosis
-share the joint angles, so the coupled system has ``M = M_arm + P^T M_o P``,
-``h = h_arm + P^T h_o`` (``P`` picks the orthosis joints out of the model's
-coordinates) and is driven by the muscles ``A(q) f``, the orthosis motors and the hand
-load. The paper instead links arm and orthosis by a spring-damper ("body spring damper"
-block, parameters not given); rigid coupling is its stiff limit and needs no
-unpublished parameters.
+:class:`AttachedOrthosis` (made by :meth:`pmfc.orthosis.Orthosis.attach`) identifies the
+orthosis joints with model coordinates (arm26: ``r_shoulder_elev``, ``r_elbow_flex``)
+and couples them rigidly, the stiff limit of the paper's spring-damper: they share the
+joint angles, ``M = M_arm + P^T M_o P``, ``h = h_arm + P^T h_o`` (``P`` picks the
+orthosis joints out of the model's coordinates), driven by the muscles ``A(q) f``, the
+motors and the hand load. It gives the coupled inverse dynamics, the motor torque for a
+plan's ``tau_assist`` (:meth:`~AttachedOrthosis.motor_torque`), the wearer's torque in a
+mode (:meth:`~AttachedOrthosis.human_torque`) and the motors as a device for
+:func:`pmfc.plan` (:meth:`~AttachedOrthosis.torque_set`).
 
-What the coupling gives: the coupled inverse dynamics, the motor torque that delivers
-a plan's ``tau_assist`` while the orthosis carries itself
-(``tau_motor = tau_assist + M_o qdd + V_o qd + G_o``,
-:meth:`AttachedOrthosis.motor_torque`), the wearer's torque in a mode
-(:meth:`AttachedOrthosis.human_torque`) and the motors as a device for
-:func:`pmfc.plan` (:meth:`AttachedOrthosis.torque_set`).
+The method: ``docs/orthosis.md``.
 """
 
 from __future__ import annotations

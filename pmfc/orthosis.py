@@ -1,30 +1,21 @@
 r"""The 2-DoF arm orthosis of Ödemiş & Baysal (2018): its data and its dynamics.
 
-The orthosis is a planar two-link chain in the sagittal plane: an upper-arm link
-turning about the shoulder and a forearm link turning about the elbow, both about the
-world's lateral axis ``+z``. It is built as a Pinocchio model
-(:class:`~pmfc.skeleton.Skeleton`, :attr:`Orthosis.skeleton`) from data
-(``data/orthoses/*.json``, format in ``data/orthoses/README.md``, read by
-:mod:`pmfc.io.orthosisfile`; bundled ones by :func:`pmfc.load_orthosis`); the bundled
-``odemis2018`` holds the paper's Table 1 (masses, inertias, centre-of-mass distances,
-lengths) and Table 2 (ranges of motion).
+:class:`Orthosis` builds a planar two-link chain (upper arm about the shoulder, forearm
+about the elbow, both about the world's lateral axis ``+z``) as a Pinocchio model from
+:class:`OrthosisParams` (``data/orthoses/*.json``, format in ``data/orthoses/README.md``;
+bundled ones by :func:`pmfc.load_orthosis`, ``odemis2018`` with the paper's Tables 1 and
+2) and computes eq. 1, ``M(q) qdd + V(q, qd) qd + G(q) = tau + tau_h`` (``tau``: the
+motors, ``tau_h``: the wearer's arm on the orthosis); :func:`lagrangian_dynamics` is the
+paper's closed form that checks it.
 
-Conventions (those of pmfc and of the bundled arm26): SI units; world frame ``y`` up,
-``x`` anterior, ``z`` lateral; gravity along ``-y``. The paper's angles: ``q_1`` (the
-coordinate ``shoulder_flexion``) is the upper arm's angle from the downward vertical,
-``q_2`` (``elbow_flexion``) the forearm's angle relative to the upper arm; both links
-hang at ``q = 0``; flexion is positive (it swings the links forward, ``+x``, and up).
-The range of a joint is ``[-extension, +flexion]``.
+Conventions: SI units; world ``y`` up, ``x`` anterior, ``z`` lateral; gravity along
+``-y``. ``q_1`` (``shoulder_flexion``) is the upper arm's angle from the downward
+vertical, ``q_2`` (``elbow_flexion``) the forearm's relative to the upper arm; both links
+hang at ``q = 0``; flexion is positive (forward, ``+x``, and up); a joint's range is
+``[-extension, +flexion]``. Worn by a model: :meth:`Orthosis.attach`
+(:mod:`pmfc.coupling`).
 
-Dynamics (the paper's eq. 1): ``M(q) qdd + V(q, qd) qd + G(q) = tau + tau_h`` with
-``tau`` the orthosis motors' torques and ``tau_h`` what the wearer's arm applies to the
-orthosis. :class:`Orthosis` computes ``M``, ``V qd + G`` and ``G`` with Pinocchio;
-:func:`lagrangian_dynamics` is the closed form of the paper's appendix that checks it.
-
-The rest of the orthosis lives beside it: worn by a model (:meth:`Orthosis.attach`,
-:class:`pmfc.coupling.AttachedOrthosis`), controlled (:mod:`pmfc.control`: eq. 3's PID
-computed torque, modes, tracking metrics), simulated (:mod:`pmfc.simulation`) and
-used to check plans (:func:`pmfc.check`).
+The method: ``docs/orthosis.md``.
 """
 
 from __future__ import annotations

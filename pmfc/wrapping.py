@@ -1,35 +1,14 @@
 """Spatial tendons wrapped over spheres and cylinders, evaluated as MuJoCo does.
 
-Ported from MuJoCo 3.17 and checked against it (``tests/test_mujoco_import.py``): where
-MuJoCo's versions differ (the test that a side site is inside, the inside wrap's Newton
-start), the behaviour is 3.17's, as noted below.
+A path is a chain of sites (points fixed in bodies) with, between two consecutive sites,
+an optional :class:`WrapObject` (a sphere, or a cylinder whose axis is the geom's local
+z, with an optional side site). :func:`wrap` wraps spans (MuJoCo's ``mju_wrap``),
+:func:`path_kinematics` and :class:`SpatialTendons` give tendon lengths [m] and their
+Jacobians (MuJoCo's ``ten_J``) from :class:`BodyFrames`, vectorised over postures.
+Ported from MuJoCo 3.17 and checked against it (``tests/test_mujoco_import.py``); where
+MuJoCo's versions differ, the behaviour is 3.17's (noted in the code).
 
-A path is a chain of *sites* (points fixed in bodies); between two consecutive sites
-there may be a *wrap object*: a sphere or a cylinder (axis: the geom's local z) fixed in
-a body, with an optional *side site*. This is MuJoCo's spatial tendon, and the functions
-here follow its algorithm (``mju_wrap``, ``wrap_circle`` and ``wrap_inside`` of
-``engine_util_misc.c``; length and Jacobian as ``mj_tendon`` in ``engine_core_smooth.c``),
-vectorised over postures:
-
-* the two sites are expressed in the geom's frame; a sphere wraps in the plane through
-  its centre and the two sites, a cylinder across its axis (in its local x-y plane);
-* in that plane the span stays straight if a site lies inside the circle, or if the
-  straight segment misses the circle and (with a side site) passes on the side site's
-  side of the centre; otherwise it follows one of the two tangent pairs (the one whose
-  chord midpoint points towards the side site, without a side site the shorter chord;
-  a pair whose tangent lines cross is penalised, and if the chosen pair's tangent lines
-  cross the span stays straight), with the arc between the tangent points;
-* a side site inside the geom (nearer its centre than the radius, in 3-D, as MuJoCo 3
-  decides it) asks for an *inside* wrap: the path touches the circle
-  at one point from inside, found by Newton's method on MuJoCo's equation (or at the
-  point in the middle direction where that fails), unless the segment crosses the circle;
-* on a cylinder the tangent points' heights are interpolated along the path length and
-  the arc becomes a helix.
-
-The length is the sum of the straight pieces and arcs; its Jacobian is MuJoCo's
-``ten_J``: for each straight piece, its unit vector times the difference of the
-Jacobians of its end points, the tangent points moving with the wrap geom's body (arcs
-and pieces within one body add nothing).
+The method: ``docs/importers.md``.
 """
 
 from __future__ import annotations

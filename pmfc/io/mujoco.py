@@ -1,50 +1,21 @@
 """Import MuJoCo models (MJCF) into pmfc.
 
-:func:`load` reads an MJCF file (or a compiled ``mujoco.MjModel``) with the ``mujoco``
-Python package (the pip extra ``pmfc[mujoco]``) and builds a :class:`pmfc.Model`:
-
-* **Coordinates**: hinge joints. A joint that an active joint equality constraint makes
-  a polynomial of another joint is *dependent* (MuJoCo's
-  ``q1 - ref1 = sum_d c_d (q2 - ref2)^d``): it becomes a dependent coordinate of the
-  skeleton (:class:`~pmfc.skeleton.JointFunction`) and its moment arms and torques are
-  projected onto the independent one with the chain rule (``tau_ind = C^T tau``).
-  ``coordinates`` chooses the independent joints that become model coordinates; every
-  other joint is held at a value (``fixed``, by default its reference ``qpos0``), and so
-  are the joints that follow a held one. A coordinate's sign can be reversed
-  (``flip``), for a model whose joint axis points the other way than a reference's.
-* **Muscles**: actuators with a tendon transmission. ``fmax`` is the peak active force
-  of a muscle actuator (``gainprm[2]`` of ``gaintype="muscle"``, which MuJoCo's
-  ``<muscle>`` and ``<general>`` muscles share; ``fmax=`` overrides it) and
-  ``pcsa = fmax / specific_tension``.
-* **Lengths**: the tendon length (times the actuator's gear) and its geometric moment
-  arms ``-dL/dq = -(ten_J C)`` (MuJoCo's tendon Jacobian, exact for its wrapping
-  geometry) are sampled over the range of motion of the coordinates each muscle crosses
-  and fitted by :func:`pmfc.io.pathfit.fit_sampled_paths`, the same machinery as the
-  OpenSim importer. Where a polynomial misses a moment arm by more than 1 mm, the
-  spatial tendon's own structure is used too (``structured``): the squared lengths of
-  its spans and the quantities whose signs decide how MuJoCo wraps each span over a
-  sphere or cylinder (a port of the decisions of MuJoCo's ``mju_wrap``) give a
-  :class:`~pmfc.paths.MuscleRegions` length, kept where it is better. A muscle whose fit
-  still misses 1 mm keeps the tendon's exact path (``geometric="misses"``, the default:
-  :class:`~pmfc.paths.MuscleGeometric`, MuJoCo's wrapping evaluated on the pmfc skeleton
-  by :mod:`pmfc.wrapping`). (MuJoCo's ``actuator_moment`` is ``+dL/dq``, the opposite
-  sign of pmfc's moment arm.)
-* **Skeleton**: the compiled model's bodies, joint axes and anchors, inertial data
-  (MuJoCo's, so inertias computed from meshes are included) and sites as markers, in
-  pmfc's frame convention (:mod:`pmfc.skeleton`), with the model's gravity;
-  ``world_rotation`` turns the whole model (for example from MuJoCo's z-up world into
-  OpenSim's y-up one). Bodies welded to the world are merged into ``"ground"``. The
-  result is checked against MuJoCo itself (body positions, inverse dynamics with
-  ``mj_rne``) before it is returned.
+:func:`load` reads an MJCF file or a compiled ``mujoco.MjModel`` (extra ``pmfc[mujoco]``)
+into a :class:`pmfc.Model`: hinge joints become coordinates (joints that joint equality
+constraints couple to them become dependent coordinates), actuators with a tendon
+transmission become muscles (``fmax``: ``gainprm[2]`` of ``gaintype="muscle"``), with
+fitted or exact (:mod:`pmfc.wrapping`) tendon lengths; the result is checked against
+MuJoCo before it is returned. :func:`convert` writes it as a model file,
+:class:`Reference` evaluates MuJoCo at its postures (``metadata["mujoco"]``) and
+:func:`myo_sim_model` compiles a ``myo-sim`` model. Moment arms are ``-dL/dq`` (MuJoCo's
+``actuator_moment`` is ``+dL/dq``); bodies welded to the world merge into ``"ground"``.
 
 Slide, ball and free joints are held at their reference configuration (a free root is
 welded to the world there). Not handled (raises :class:`NotImplementedError` naming the
 joint or constraint): such joints as coordinates or at other held values, equality
 constraints other than joint couplings, couplings of a joint to a dependent joint.
 
-The mapping from the pmfc model back to MuJoCo (joint and actuator names, signs, held
-values) is kept in ``metadata["mujoco"]``, so :class:`Reference` can evaluate MuJoCo at
-the model's postures for cross-checks.
+The method: ``docs/importers.md``.
 """
 
 from __future__ import annotations

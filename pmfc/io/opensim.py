@@ -1,33 +1,14 @@
 """Import OpenSim models (``.osim``) into pmfc.
 
-:func:`load` reads an OpenSim model with the ``opensim`` Python package (the pip extra
-``pmfc[opensim]``) and builds a :class:`pmfc.Model`:
-
-* **Coordinates**: the model's independent, unlocked rotational coordinates, in the
-  order of its CoordinateSet, with their ranges and default values [rad]. Locked
-  coordinates are frozen at their default value (their joint axes become fixed).
-  Coordinates that CoordinateCouplerConstraints make functions of one independent
-  coordinate (the MoBL shoulder girdle follows the elevation angle), and joint axes
-  turned through non-linear ``TransformAxis`` functions (MoBL's wrist splits its
-  flexion between two rows of carpals), become *dependent coordinates* of the skeleton
-  (:class:`~pmfc.skeleton.JointFunction`, exact piecewise cubics of the OpenSim
-  functions); moment arms and torques are projected onto the independent coordinates
-  with the chain rule (``tau_ind = C^T tau``; the lengthening speed is sampled with
-  the coupled coordinates moving at ``f'(q)`` times the unit speed).
-* **Muscles**: every enabled ``PathActuator`` in the force set (``Muscle`` is one), or
-  those named by ``muscles``:
-  ``fmax`` is the muscle's ``max_isometric_force`` (a plain ``PathActuator``'s
-  ``optimal_force``) [N] and ``pcsa = fmax / specific_tension`` [m²]. Other forces
-  (ligaments, coordinate limit forces, ...) are listed in the metadata and left out.
-* **Lengths**: for each muscle, the coordinates it crosses (its length changes when
-  that coordinate moves), then its musculotendon length and its geometric moment
-  arms ``-dL/dq`` (OpenSim's lengthening speed at unit coordinate speed, or central
-  finite differences of the length) on a grid over the range of motion of those
-  coordinates, fitted by a total-degree polynomial (:mod:`pmfc.io.pathfit`) whose
-  degree is chosen on held-out postures. The held-out errors go to the metadata.
-* **Skeleton**: bodies, joints, inertial properties and markers in pmfc's frame
-  convention (:mod:`pmfc.skeleton`), and the model's gravity. The result is checked
-  against OpenSim itself (body poses, inverse dynamics) before it is returned.
+:func:`load` reads an OpenSim model (extra ``pmfc[opensim]``) into a :class:`pmfc.Model`:
+the independent, unlocked rotational coordinates in CoordinateSet order [rad] (locked
+ones frozen at their default; those of CoordinateCouplerConstraints and non-linear
+``TransformAxis`` functions become dependent ones), every enabled ``PathActuator`` as a
+muscle (``fmax``: ``max_isometric_force``, a plain ``PathActuator``'s ``optimal_force``
+[N]; other forces are left out and listed in the metadata), fitted length polynomials
+(:mod:`pmfc.io.pathfit`) and the skeleton, checked against OpenSim before it is
+returned. :func:`convert` writes it as a model file. Moment arms are geometric,
+``-dL/dq``, not OpenSim's force-based ``computeMomentArm``.
 
 What is not handled yet raises :class:`NotImplementedError` naming the joint,
 coordinate or constraint: constraints other than coordinate couplers, couplers of
@@ -36,14 +17,7 @@ several independent coordinates, unlocked translational coordinates, joints othe
 linear ones and splines (``SimmSpline``, ``NaturalCubicSpline``, piecewise linear),
 and coordinates that drive a translation.
 
-Notes
------
-OpenSim's ``computeMomentArm`` is a force-based moment arm that can differ from the
-geometric ``-dL/dq`` (moving path points, wrapping); pmfc's polynomial is a length
-function, so its moment arms are geometric by construction. With approximate
-wrapping (OpenSim's ellipsoid wraps) the lengthening speed is not always the
-derivative of OpenSim's own length, and the length itself can jump; the fit then
-follows the moment arms (``length_weight``) and the metadata shows the disagreement.
+The method: ``docs/importers.md``.
 """
 
 from __future__ import annotations

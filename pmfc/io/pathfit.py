@@ -1,24 +1,14 @@
 """Fit muscle-length polynomials to sampled lengths and moment arms.
 
-Importers (:mod:`pmfc.io.opensim`, :mod:`pmfc.io.mujoco`) sample a muscle's musculotendon length ``L`` [m]
-and its moment arms ``A_i = -dL/dq_i`` [m] at postures over the range of motion of
-the coordinates it crosses, and this module turns the samples into a
-:class:`~pmfc.paths.MusclePolynomial`:
+The importers (:mod:`pmfc.io.opensim`, :mod:`pmfc.io.mujoco`) sample a muscle's length
+``L`` [m] and moment arms ``-dL/dq`` [m]; :func:`fit_path` fits one muscle's
+:class:`~pmfc.paths.MusclePolynomial` to both at once (scaled variables in [-1, 1], a
+total-degree basis, Huber-robust least squares, the degree chosen on held-out samples),
+:func:`fit_sampled_paths` fits every muscle of a :class:`PathSampler` (crossings,
+groups, jumps) and :func:`fit_regions` a :class:`~pmfc.paths.MuscleRegions` from a
+:class:`PathStructure`. Nothing here needs OpenSim or MuJoCo.
 
-* variables ``x_i = (q_i - center_i) / scale_i`` with ``center``/``scale`` the middle
-  and half-width of the range, so ``x`` lies in [-1, 1];
-* a total-degree monomial basis (every ``prod_i x_i^e_i`` with ``sum_i e_i <= d``);
-* one weighted least-squares problem for lengths *and* moment arms together (the
-  moment-arm rows are the exact derivative of the length rows), made robust by
-  Huber reweighting so that isolated glitches in the source data (wrapping
-  algorithms that jump for one sample) do not bend the fit;
-* the degree ``d`` is chosen by the error on held-out samples.
-
-:func:`fit_sampled_paths` does this for every muscle of a model from any source that
-can sample lengths and moment arms (a :class:`PathSampler`): it finds the coordinates
-each muscle crosses, samples each group of muscles that cross the same coordinates on a
-grid over their range of motion, splits lengths whose moment arms jump at fixed angles
-into pieces, and fits each muscle. Nothing here needs OpenSim or MuJoCo.
+The method: ``docs/importers.md``.
 """
 
 from __future__ import annotations
