@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MuscleState", "ZERO", "FREE", "SATURATED", "readonly", "freeze", "as_frames", "broadcast_frames"]
+__all__ = ["MuscleState", "ZERO", "FREE", "SATURATED", "readonly", "readonly_view", "freeze", "as_frames",
+           "broadcast_frames"]
 
 
 class MuscleState(IntEnum):
@@ -36,6 +37,15 @@ def readonly(x: Any, dtype: Any = float) -> np.ndarray:
     a = np.array(x, dtype=dtype)
     a.setflags(write=False)
     return a
+
+
+def readonly_view(x: Any) -> Any:
+    """A read-only view of an array (its owner may still write to it); anything else as it is."""
+    if not isinstance(x, np.ndarray):
+        return x
+    v = x.view()
+    v.setflags(write=False)
+    return v
 
 
 def freeze(a: np.ndarray) -> np.ndarray:

@@ -101,6 +101,31 @@ class TorqueDevice(Protocol):
         ...
 
 
+
+def _names(names: Sequence[str], what: str) -> tuple[str, ...]:
+    """Names given to a device (its ``joints``, ``actuators``) checked: strings, each once."""
+    if isinstance(names, str):
+        raise TypeError(f"{what} must be a sequence of names, got the string {names!r} (write [{names!r}])")
+    out = tuple(names)
+    for n in out:
+        if not isinstance(n, str):
+            raise TypeError(f"{what} must be names (strings), got {type(n).__name__} {n!r}")
+    seen = {n for n in out if out.count(n) > 1}
+    if seen:
+        raise ValueError(f"{what} names {sorted(seen)} more than once; each may appear once")
+    return out
+
+
+def _joint_rows(model: Model, joints: Sequence[str]) -> list[int]:
+    """The model coordinates the device's joints name (abbreviations resolved), each once."""
+    idx = [model.coordinate_index(j) for j in joints]
+    twice = sorted({model.coordinates[i] for i in idx if idx.count(i) > 1})
+    if twice:
+        raise ValueError(f"the device's joints name the coordinate(s) {twice} more than once "
+                         f"(given as {list(joints)})")
+    return idx
+
+
 class IdealDevice:
     """A device that makes any torque at the joints it acts on.
 
@@ -111,7 +136,7 @@ class IdealDevice:
     """
 
     def __init__(self, joints: Sequence[str] | None = None):
-        self.joints = None if joints is None else tuple(joints)
+        self.joints = None if joints is None else _names(joints, "joints")
 
     def torque_set(self, model: Model, q: np.ndarray) -> TorqueSet:
         """The torques the device can make at posture ``q`` [rad] (any, at its joints).
@@ -129,7 +154,7 @@ class IdealDevice:
             One unbounded "actuator" per acted-on joint, with a unit column.
         """
         joints = model.coordinates if self.joints is None else self.joints
-        idx = [model.coordinate_index(j) for j in joints]
+        idx = _joint_rows(model, joints)
         E = np.zeros((model.n_coordinates, len(idx)))
         E[idx, np.arange(len(idx))] = 1.0
         inf = np.full(len(idx), np.inf)
@@ -168,10 +193,10 @@ class LinearDevice:
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
             raise ValueError(f"need force_min <= force_max [N] for every actuator, got {lo} and {hi}")
         self.moment_arms, self.force_min, self.force_max = E, lo, hi
-        self.joints = None if joints is None else tuple(joints)
+        self.joints = None if joints is None else _names(joints, "joints")
         if self.joints is not None and len(self.joints) != E.shape[0]:
             raise ValueError(f"moment_arms has {E.shape[0]} rows but joints names {len(self.joints)}")
-        self.actuators = tuple(actuators) if actuators is not None else tuple(f"p{k}" for k in range(K))
+        self.actuators = _names(actuators, "actuators") if actuators is not None else tuple(f"p{k}" for k in range(K))
         if len(self.actuators) != K:
             raise ValueError(f"actuators names {len(self.actuators)} but moment_arms has {K} columns")
 
@@ -196,8 +221,7 @@ class LinearDevice:
                 f"{len(joints)} coordinates; name the rows with joints=..."
             )
         E = np.zeros((model.n_coordinates, self.moment_arms.shape[1]))
-        for r, j in enumerate(joints):
-            E[model.coordinate_index(j)] = self.moment_arms[r]
+        E[_joint_rows(model, joints)] = self.moment_arms
         return TorqueSet(E, self.force_min, self.force_max, self.actuators)
 
     def __repr__(self) -> str:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import as_frames, readonly
+from ._common import as_frames, broadcast_frames, readonly
 from .errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
 from .paths import (
     ConstantMomentArms,
@@ -510,24 +510,21 @@ class Model:
         Q, batch = self.check_posture(q)
         T = Q.shape[0]
 
-        def frames(x: Any, width: int, name: str) -> np.ndarray:
-            if x is None:
-                return np.zeros((T, width))
-            X, _ = as_frames(x, width, name)
-            if X.shape[0] == 1 and T > 1:
-                X = np.repeat(X, T, axis=0)
-            if X.shape[0] != T:
-                raise ValueError(f"{name} has {X.shape[0]} frames but q has {T}")
-            return X
-
-        Qd = frames(qd, self.n_coordinates, "qd")
-        Qdd = frames(qdd, self.n_coordinates, "qdd")
-        F = None if hand_force is None else frames(hand_force, 3, "hand_force")
+        Qd = broadcast_frames(qd, T, self.n_coordinates, "qd", self.coordinates)
+        Qdd = broadcast_frames(qdd, T, self.n_coordinates, "qdd", self.coordinates)
+        F = None if hand_force is None else broadcast_frames(hand_force, T, 3, "hand_force", ("x", "y", "z"))
         if F is not None and skel.hand_frame is None:
             raise ValueError(f"model {self.name!r} has no hand point, so hand_force cannot be applied")
         tau = np.empty((T, self.n_coordinates))
         for t in range(T):
             tau[t] = skel.inverse_dynamics(Q[t], Qd[t], Qdd[t], None if F is None else F[t])
+        bad = ~np.isfinite(tau)
+        if bad.any():
+            t, i = np.argwhere(bad)[0]
+            raise ValueError(
+                f"inverse dynamics gave {tau[t, i]} N·m at {self.coordinates[i]!r}" + (f" (frame {t})" if batch else "")
+                + ": the model's masses, inertias, the velocities or the hand force are too large for double "
+                "precision")
         return tau if batch else tau[0]
 
     def hand_jacobian(self, q: Any) -> np.ndarray:

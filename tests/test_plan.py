@@ -350,7 +350,7 @@ def _bench_jobs(rng: np.random.Generator, model: pmfc.Model, n: int) -> list[tup
 def test_node_qp_layout_and_residuals_are_qpsolvers():
     """A node QP in DAQP's layout reads as the qpsolvers.Problem it stands for: no feasible
     answer of HiGHS to that problem beats DAQP's; DAQP's residuals (primal, dual, gap) are
-    those qpsolvers' Solution computes from the same point and multipliers; _violation is
+    those qpsolvers' Solution computes from the same point and multipliers; layout.violation is
     each row's violation over its largest entry (at least 1)."""
     import qpsolvers
     import scipy.sparse as sp
@@ -396,7 +396,7 @@ def test_node_qp_layout_and_residuals_are_qpsolvers():
                 value = 0.5 * sol.x @ P @ sol.x + qv @ sol.x
                 assert value <= 0.5 * other.x @ P @ other.x + qv @ other.x + 1e-9 * abs(value)
                 highs += 1
-            # _violation, row by row, at a point off the constraints
+            # layout.violation, row by row, at a point off the constraints
             x = sol.x + rng.normal(0.0, 0.1, n)
             rows = [(problem.G, problem.h, False), (problem.A, problem.b, True)]
             worst = max(0.0, float(np.max(problem.lb - x)), float(np.max(x - problem.ub)))
@@ -525,3 +525,57 @@ def test_a_plan_verifies_against_another_estimators_forces():
     assert not bad.ok and bad.forces_error == pytest.approx(1e-3, rel=1e-6)
     with pytest.raises(ValueError, match=r"shape \(6,\)"):
         p.verify_against(est.forces[:5], est.moment_arms)
+
+
+def test_plans_are_read_only():
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    p = pmfc.plan(model, q, tau, {"BIClong": 0.9}, device=pmfc.load_device("orthosis4"))
+    for name in ("q", "tau_task", "tau_human", "tau_assist", "eta", "forces", "ratios", "device_forces", "states",
+                 "pressures"):
+        arr = getattr(p, name)
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 99.0
+    assert p.verify().ok
+
+
+def test_plan_options_are_checked_and_named():
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    for relax in (-1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="relax"):
+            pmfc.plan(model, q, tau, {"BIClong": 0.5}, relax=relax)
+    with pytest.raises(TypeError, match="relax"):
+        pmfc.plan(model, q, tau, {"BIClong": 0.5}, relax="yes")
+    for bad in ("x", 2.5, True):
+        with pytest.raises(TypeError, match="max_nodes"):
+            pmfc.plan(model, q, tau, {"BIClong": 0.5}, max_nodes=bad)
+    with pytest.raises(ValueError, match="max_nodes"):
+        pmfc.plan(model, q, tau, {"BIClong": 0.5}, max_nodes=0)
+    with pytest.raises(TypeError, match="exact"):
+        pmfc.plan(model, q, tau, {"BIClong": 0.5}, exact="yes")
+    with pytest.raises(TypeError, match="device must be"):
+        pmfc.plan(model, q, tau, {"BIClong": 0.5}, device=3)
+    # A bundled device's name is the device.
+    by_name = pmfc.plan(model, q, tau, {"BIClong": 0.9}, device="orthosis4")
+    by_object = pmfc.plan(model, q, tau, {"BIClong": 0.9}, device=pmfc.load_device("orthosis4"))
+    np.testing.assert_array_equal(by_name.device_forces, by_object.device_forces)
+    with pytest.raises(pmfc.errors.UnknownNameError, match="orthosis4"):
+        pmfc.plan(model, q, tau, {"BIClong": 0.9}, device="orthosis5")
+
+
+def test_a_verdict_without_any_plan_has_no_device_forces_and_nothing_to_verify():
+    """Where the pneumatic device cannot be used at all (an actuator's lower force bound above its rating),
+    the verdict reports the nominal state with NaN device forces, and verify() says there is nothing to check."""
+    model = pmfc.load_model("arm26")
+    q = np.array([-0.9, 0.0])
+    tau = model.joint_torques(q, hand_force=[0.0, 5.0, 0.0])
+    p = pmfc.plan(model, q, tau, {"BIClong": pmfc.Force(20.0)}, device="orthosis4")
+    assert p.status == "infeasible" and "device cannot be used" in p.reasons[0]
+    assert np.all(np.isnan(p.device_forces)) and p.pressures is None
+    assert not p.certificate.verifiable and "verification" not in p.certificate
+    np.testing.assert_array_equal(p.tau_assist, 0.0)
+    with pytest.raises(ValueError, match="no plan to verify"):
+        p.verify()

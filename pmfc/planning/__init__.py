@@ -22,9 +22,13 @@ certificates are described in ``docs/planning.md``.
 from __future__ import annotations
 
 from . import feasibility, sweeping, targets
+from .engine import FREE, OPEN, SATURATED, ZERO
 from .inputs import NONTARGET_OBJECTIVES, HandForceBounds
 from .planner import plan
 from .results import Plan, PlanCertificate, TargetResult, Verification
 
 __all__ = ["Plan", "PlanCertificate", "TargetResult", "Verification", "HandForceBounds", "plan", "NONTARGET_OBJECTIVES",
-           "feasibility", "sweeping", "targets"]
+           "feasibility", "sweeping", "targets", "ZERO", "FREE", "SATURATED", "SAT", "OPEN"]
+
+#: The name ``pmfc.planning`` (and ``pmfc.feasibility``) gave ``SATURATED`` before the states had one home.
+SAT = SATURATED

@@ -45,7 +45,7 @@ STATE_NAMES = {ZERO: "zero", FREE: "free", SATURATED: "saturated"}
 STATE_TOL = 1e-9
 
 
-#: Proximal weight on the variables the objective does not involve (see plan_one).
+#: Proximal weight on the variables the objective does not involve (added in node_qp).
 PROXIMAL = 1e-10
 
 

@@ -22,6 +22,8 @@ from ..solvers.highs import solve_lp
 from ..solvers.layout import clarabel_qp, daqp_solve
 from ..solvers.lp import lp_feasible, lp_verdict, point_exists
 
+#: The name this module gave ``SATURATED`` (:class:`pmfc._common.MuscleState`) before the states had one home.
+SAT = SATURATED
 _REG = 1e-10  # proximal weight on the variables the bound's QP leaves flat (DAQP needs it)
 _ACT_TOL = 1e-9  # an activation this close to 0 or 1 is at the bound
 _REGION_TOL = 1e-10  # slack of a pattern's region test at a box's vertices
@@ -383,7 +385,9 @@ class TorqueSearch:
         x_, _, exitflag, info = daqp_solve(P, q, A, bupper, blower, sense)
         if info is not None and exitflag <= 0 and warm is not None:  # a cold start before Clarabel
             sense[:n] = 0
-            x_, _, exitflag, info = daqp_solve(P, q, A, bupper, blower, sense)
+            x2, _, flag2, info2 = daqp_solve(P, q, A, bupper, blower, sense)
+            if info2 is not None:  # where the cold start raised, the warm start's exit flag stands
+                x_, exitflag, info = x2, flag2, info2
         if exitflag > 0:
             lam = info["lam"]
             found = (x_, lam[n:])
@@ -529,7 +533,7 @@ def activation_pattern(a: np.ndarray) -> np.ndarray:
 def decide(B: np.ndarray, c: np.ndarray, nu_p: np.ndarray, Z: np.ndarray, E: np.ndarray, p_lo: np.ndarray,
            p_hi: np.ndarray, tau: np.ndarray, idx: np.ndarray, alpha: np.ndarray, *,
            max_boxes: int = 20_000, replay: SplitTree | None = None) -> Decision:
-    r"""Decide whether the targets are reachable (see the module's docstring).
+    r"""Decide whether the targets are reachable (the method: ``docs/planning.md``).
 
     Parameters
     ----------

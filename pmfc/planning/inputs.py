@@ -12,7 +12,7 @@ from ..errors import UnknownMuscleError
 from ..model import Model
 
 __all__ = ["NONTARGET_OBJECTIVES", "check_nontarget", "nontarget_label", "per_frame_targets", "HandForceBounds",
-           "check_hand_force"]
+           "check_hand_force", "check_relax", "check_count", "check_flag", "check_device"]
 
 
 #: Non-target objectives ``nontarget=`` accepts (see :func:`plan`).
@@ -135,3 +135,48 @@ def _three(x: Any, what: str) -> np.ndarray:
     if np.any(np.isnan(v)):
         raise ValueError(f"hand_force {what} must be 3 numbers [N], got {x!r}")
     return v
+
+
+def check_relax(relax: Any) -> bool | float:
+    """``relax=`` checked: a bool, or the targets' weight, a finite number > 0 (0 means False)."""
+    if isinstance(relax, (bool, np.bool_)):
+        return bool(relax)
+    if not isinstance(relax, (int, float, np.integer, np.floating)):
+        raise TypeError(f"relax must be True, False or a weight > 0 (a number), got {type(relax).__name__}")
+    w = float(relax)
+    if not np.isfinite(w) or w < 0:
+        raise ValueError(f"relax must be True, False or a finite weight > 0, got {relax!r}")
+    return w if w > 0 else False
+
+
+def check_count(value: Any, name: str, least: int = 1) -> int:
+    """An integer option (``max_nodes=``, ...) checked: an int >= ``least``, not a bool."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an integer >= {least}, got {type(value).__name__} {value!r}")
+    if value < least:
+        raise ValueError(f"{name} must be an integer >= {least}, got {value}")
+    return int(value)
+
+
+def check_flag(value: Any, name: str) -> bool:
+    """A yes/no option (``exact=``, ...) checked: a bool."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+    return bool(value)
+
+
+def check_device(device: Any) -> Any:
+    """``device=`` checked: None, a device (anything with ``torque_set(model, q)``) or a bundled device's name.
+
+    A name is loaded with :func:`pmfc.load_device`; anything else is a ``TypeError`` that
+    says what is expected.
+    """
+    if device is None or callable(getattr(device, "torque_set", None)):
+        return device
+    if isinstance(device, str):
+        from ..bundled import load_device  # a name of the bundled data: pmfc.list_devices()
+
+        return load_device(device)
+    raise TypeError(f"device must be None (an ideal device at every joint), a device such as "
+                    f"pmfc.load_device('orthosis4'), pmfc.IdealDevice(...) or pmfc.LinearDevice(...), or a bundled "
+                    f"device's name; got {type(device).__name__}")

@@ -9,7 +9,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from .._common import FREE, SATURATED, ZERO
+from .._common import FREE, SATURATED, ZERO, readonly_view
 from ..device import Device, TorqueDevice, TorqueSet, bounded_lsq
 from ..errors import CertificationError
 from ..estimation import Estimate, estimate, estimate_at
@@ -30,7 +30,15 @@ from .engine import (
     target_state,
     torque_search,
 )
-from .inputs import check_hand_force, check_nontarget, per_frame_targets
+from .inputs import (
+    check_count,
+    check_device,
+    check_flag,
+    check_hand_force,
+    check_nontarget,
+    check_relax,
+    per_frame_targets,
+)
 from .results import Plan, PlanCertificate, TargetResult, record_verification, verify_batch
 from .targets import ResolvedTargets, resolve_targets
 from .task import TaskSetup, diagnose
@@ -52,7 +60,7 @@ def plan(
     tau_task: Any,
     targets: Mapping[str, Any] | Sequence[Mapping[str, Any]],
     *,
-    device: TorqueDevice | None = None,
+    device: TorqueDevice | str | None = None,
     hand_force: Any = None,
     nontarget: str | Mapping[str, float] = "min_change",
     relax: bool | float = False,
@@ -76,9 +84,10 @@ def plan(
         frame of a batch its own targets (a ramp over a motion, or independent tasks
         planned in one call); with one posture and one task torque it makes a batch of
         ``len(targets)`` frames of that task.
-    device : IdealDevice, LinearDevice, Device, AttachedOrthosis or None
+    device : IdealDevice, LinearDevice, Device, AttachedOrthosis, str or None
         The assist device (anything with ``torque_set(model, q)``, the
-        :class:`~pmfc.device.TorqueDevice` protocol); ``None`` is an ideal device acting
+        :class:`~pmfc.device.TorqueDevice` protocol, or a bundled device's name such as
+        ``"orthosis4"``: :func:`pmfc.list_devices`); ``None`` is an ideal device acting
         on every joint. With a
         pneumatic :class:`~pmfc.Device` the force bounds are those its actuators can
         pull at this posture (pressure range and rating), and the plan carries their
@@ -104,7 +113,7 @@ def plan(
         If the targets cannot be met, return the nearest plan instead (Gallagher, Ding
         & Ueda 2013): minimise ``w * sum_j ((f_j - f_d,j) / max(f_d,j, 0.01 fmax_j))^2``
         over the targets plus the non-target objective, under the same constraints;
-        ``w`` is 1000 for ``True`` or the number given.
+        ``w`` is 1000 for ``True`` or the number given (finite, > 0; 0 is ``False``).
     exact : bool
         Search all patterns for the global optimum of the non-target objective
         (exponential in the worst case; meant for small models and checks). The
@@ -123,6 +132,10 @@ def plan(
 
     Raises
     ------
+    TypeError, ValueError
+        For an option of the wrong type or out of range (``relax`` negative or NaN,
+        ``max_nodes`` not an integer >= 1, ``exact`` not a bool, ``device`` not a device),
+        naming the option.
     UnknownMuscleError
         For a target muscle the model does not have.
     pmfc.targets.TargetError
@@ -149,8 +162,9 @@ def plan(
     >>> pmfc.plan(model, q, tau, {"BIClong": 0.5}, device=pmfc.load_device("orthosis4")).status
     'infeasible'
     """
-    options = PlanOptions(device, check_nontarget(model, nontarget), relax, exact, max_nodes,
-                          check_hand_force(hand_force))
+    hand = check_hand_force(hand_force)  # checked first, as before the options became a record
+    options = PlanOptions(check_device(device), check_nontarget(model, nontarget), check_relax(relax),
+                          check_flag(exact, "exact"), check_count(max_nodes, "max_nodes"), hand)
     Q, q_batch = model.check_posture(q)
     Tau, tau_batch = as_frames(tau_task, model.n_coordinates, "tau_task", model.coordinates)
     per_frame = per_frame_targets(targets)
@@ -448,7 +462,7 @@ def plan_one(
     out = package_plan(setup, wanted, Outcome(status, reasons, result, frame.stats), verify=False,
                        hand_norm=hand_norm)
     if result is not None:
-        _complete(out, setup, w_a, hand_norm, verify)
+        out = _complete(out, setup, w_a, hand_norm, verify)
     return out
 
 
@@ -494,36 +508,40 @@ def _search(frame: _FrameSearch, fixed: dict[int, float], w_a: np.ndarray, reaso
     return status, result
 
 
-def _complete(out: Plan, setup: TaskSetup, w_a: np.ndarray, hand_norm: float | None, verify: bool) -> None:
-    """A packaged plan completed in place: the device's forces, limits, re-solve check, objective.
+def _complete(out: Plan, setup: TaskSetup, w_a: np.ndarray, hand_norm: float | None, verify: bool) -> Plan:
+    """A packaged plan completed: the device's forces, the limits they sit at, the objective, the re-solve check.
 
     With a pneumatic :class:`~pmfc.Device` the actuator forces become the device's own
     least-effort split and get pressure commands; the limits the forces sit at join the
-    reasons; ``verify`` runs the re-solve check; the non-target objective's value is stored.
+    reasons; the non-target objective's value is stored; ``verify`` runs the re-solve check.
     """
     model, q, ts, dev, n_device = setup.model, setup.q, setup.ts, setup.device, setup.n_device
+    changes: dict[str, Any] = {}
+    device_forces = out.device_forces
     if isinstance(dev, Device):
         # The actuator forces of the assist: the device's own certified least-effort split
         # (the search's split is any one that balances), and their pressure commands --
         # none for an infeasible verdict, whose numbers describe the nearest plan only.
         dq = dev.device_posture(model, q)
         rows = [model.coordinate_index(c) for c in dev.kinematic_coordinates]
-        forces = dev.distribute(dq, out.tau_assist[rows])
-        object.__setattr__(out, "device_forces", forces)
+        device_forces = changes["device_forces"] = dev.distribute(dq, out.tau_assist[rows])
         if out.status != "infeasible":
-            object.__setattr__(out, "pressures", dev.pressures(dq, forces))
+            changes["pressures"] = dev.pressures(dq, device_forces)
     if ts.E.shape[1]:
-        x = out.device_forces if out.hand_force is None else np.concatenate([out.device_forces, out.hand_force])
+        x = device_forces if out.hand_force is None else np.concatenate([device_forces, out.hand_force])
         extra = [r for r in _limit_reasons(ts, x, out.status, hand_norm, n_device)
                  if not any(r in shown for shown in out.reasons)]  # a note the diagnosis already lists
-        object.__setattr__(out, "reasons", out.reasons + tuple(extra))
+        changes["reasons"] = out.reasons + tuple(extra)
+    # The non-target objective at the plan.
+    a = out.forces / model.fmax
+    value = float(np.sum(w_a * (a - setup.a0) ** 2) + device_forces @ setup.Qp[:n_device, :n_device] @ device_forces)
+    out.certificate.objective = value
+    changes["nontarget_change"] = value
+    for name, v in changes.items():  # the plan being completed (frozen for its users), arrays read-only
+        object.__setattr__(out, name, readonly_view(v))
     if verify:
         record_verification(out, out.verify())
-    # The non-target objective at the plan.
-    a, pf = out.forces / model.fmax, out.device_forces
-    value = float(np.sum(w_a * (a - setup.a0) ** 2) + pf @ setup.Qp[:n_device, :n_device] @ pf)
-    out.certificate.objective = value
-    object.__setattr__(out, "nontarget_change", value)
+    return out
 
 
 def package_plan(setup: TaskSetup, wanted: ResolvedTargets, outcome: Outcome, *, verify: bool = True,
@@ -541,10 +559,10 @@ def package_plan(setup: TaskSetup, wanted: ResolvedTargets, outcome: Outcome, *,
     M, K = model.n_coordinates, ts.E.shape[1]
     fmax = model.fmax
     hand = None if J is None else np.zeros(3)
-    if result is None:  # no plan at all: report the nominal state
+    if result is None:  # no plan at all: report the nominal state, with no device forces
         a = np.asarray(nominal.activations)
         nu = np.asarray(nominal.eta) * 2.0 / model.specific_tension**2
-        p = np.zeros(n_device)
+        p = np.full(n_device, np.nan)
         pattern = np.asarray(nominal.active_set).astype(np.int8)
         tau_assist = np.zeros(M)
     else:

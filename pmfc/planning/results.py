@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._common import readonly_view
 from ..device import TorqueSet
 from ..errors import CertificationError
 from ..estimation import Estimate, estimate_at, newton_frame, scaled_problem
@@ -128,14 +129,15 @@ def verification_ok(ferr: Any, terr: Any, balance: Any, dev: Any, cap: Any, chec
     return ok & (terr <= 1e-6) if check_targets else ok
 
 
-@dataclass
+@dataclass(eq=False)
 class PlanCertificate(Mapping[str, Any]):
     """How a plan was found and what certifies it (:attr:`Plan.certificate`).
 
     A dataclass that also reads as the mapping it used to be: ``cert["nodes"]``,
-    ``cert.get("proof")``, ``"proof" in cert`` and ``dict(cert)`` see the fields that hold
-    a value (not None); ``"verification" in cert`` says whether the plan has forces to
-    re-solve (:attr:`verifiable`).
+    ``cert.get("proof")``, ``"proof" in cert``, ``dict(cert)``, ``cert.copy()`` and
+    ``cert == {...}`` see the fields that hold a value (not None), in the order of the
+    fields below; ``"verification" in cert`` says whether the plan has forces to re-solve
+    (:attr:`verifiable`).
 
     Attributes
     ----------
@@ -196,15 +198,15 @@ class PlanCertificate(Mapping[str, Any]):
     proof: str | None = None
     pattern_qp_kkt: dict[str, float] | None = None
     pattern_qp_optimal: bool | None = None
-    objective: float | None = None
     verification: Verification | None = None
+    objective: float | None = None
     verifiable: bool = False
 
     @classmethod
     def from_stats(cls, stats: Mapping[str, Any], verifiable: bool) -> PlanCertificate:
         """The certificate of a search's statistics (the engine's ``stats`` dict); unknown keys are an error."""
         unknown = set(stats) - _CERTIFICATE_KEYS
-        if unknown:
+        if unknown:  # a new statistic of the engine needs its field here (and its documentation)
             raise KeyError(f"search statistics with no certificate field: {sorted(unknown)}")
         return cls(**stats, verifiable=verifiable)
 
@@ -223,6 +225,10 @@ class PlanCertificate(Mapping[str, Any]):
 
     def __len__(self) -> int:
         return sum(1 for _ in self)
+
+    def copy(self) -> dict[str, Any]:
+        """The certificate as a plain dict (what ``Plan.certificate.copy()`` gave before it was a dataclass)."""
+        return dict(self)
 
 
 _CERTIFICATE_ORDER = tuple(f.name for f in fields(PlanCertificate) if f.name != "verifiable")
@@ -311,6 +317,11 @@ class Plan:
     tau_given: np.ndarray | None = None
     hand_bounds: tuple[np.ndarray, np.ndarray, float | None] | None = None
 
+    def __post_init__(self) -> None:
+        # A plan's arrays are read-only, as an Estimate's are (views: their owners keep theirs).
+        for name in _PLAN_ARRAYS:
+            object.__setattr__(self, name, readonly_view(getattr(self, name)))
+
     @property
     def change(self) -> np.ndarray:
         """Rate of change of every muscle, ``forces / nominal - 1`` (the seed's Fig. 7)."""
@@ -325,9 +336,21 @@ class Plan:
             ``ok`` when ``pmfc.estimate(model, q, tau_human)`` gives the plan's forces
             to 1e-6·fmax, every target to 1e-6 relative, the torques balance and the
             device's limits hold.
+
+        Raises
+        ------
+        ValueError
+            For an infeasible verdict with no plan at all (the device cannot be used at
+            this posture, or no device action keeps the task: ``certificate.verifiable``
+            is False). Such a verdict reports the nominal estimate's forces, no assist and
+            NaN device forces; there is nothing to re-solve.
         """
         if self.model is None or self.torque_set is None:
             raise ValueError("this plan carries no model to verify against")
+        if not self.certificate.verifiable:
+            raise ValueError(
+                "this infeasible verdict has no plan to verify: no device action keeps the task "
+                f"({'; '.join(self.reasons[-1:])}); its forces are the nominal estimate's and it has no device forces")
         # The estimator at the plan's posture, with the moment arms its nominal state used
         # there, its Newton method started at the plan's multipliers: whatever the start,
         # its answer is the wearer's optimum for tau_human, certified by its KKT residuals.
@@ -407,6 +430,11 @@ class Plan:
         head = f"<pmfc.Plan {self.status}: tau_assist = {np.round(self.tau_assist, 4).tolist()} N·m>"
         body = "\n".join(f"  - {r}" for r in self.reasons)
         return head + ("\n" + body if body else "") + "\n" + self.table()
+
+
+#: The fields of a :class:`Plan` that hold arrays (made read-only).
+_PLAN_ARRAYS = ("q", "tau_task", "tau_human", "tau_assist", "eta", "forces", "ratios", "device_forces", "states",
+                "hand_force", "pressures", "tau_given")
 
 
 def record_verification(plan: Plan, ver: Verification) -> None:

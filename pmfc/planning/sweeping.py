@@ -29,7 +29,7 @@ from ..model import Model
 from ..solvers.highs import solve_lp
 from ..solvers.layout import solve_daqp, violation
 from .engine import OPEN, STATE_TOL, Node, NodeFailure, Problem, inconsistency, node_qp, solve_node, target_state
-from .inputs import check_nontarget, nontarget_label
+from .inputs import check_count, check_device, check_flag, check_nontarget, nontarget_label
 from .planner import PlanOptions, plan_one
 from .results import Plan, verification_errors, verification_ok
 from .targets import Activation, Force, TargetError
@@ -171,7 +171,7 @@ def _common_length(lengths: Sequence[int], what: str) -> int:
 # -- the planning problem of one task ---------------------------------------------------
 @dataclass
 class _Region:
-    """The affine solution of one pattern's QP with fixed active device bounds (see the module docstring)."""
+    """The affine solution of one pattern's QP with fixed active device bounds (``docs/planning.md``, Sweeps)."""
 
     pattern: np.ndarray
     sig: tuple
@@ -407,7 +407,7 @@ class _Task:
         return ok
 
     def region_outputs(self, R: _Region, alpha: np.ndarray) -> dict[str, np.ndarray]:
-        """Forces, assist torques and device forces at points of a region (as ``_package`` builds a plan)."""
+        """Forces, assist torques and device forces at points of a region (as ``package_plan`` builds a plan)."""
         d = alpha - R.alpha0
         z = R.z0[None, :] + d @ R.dz.T
         pos, pinv, Z, _ = self.free_system(R.sig)
@@ -1202,7 +1202,7 @@ def sweep(
     targets: Mapping[str, Any],
     loads: Any = None,
     tau: Any = None,
-    device: IdealDevice | LinearDevice | Device | None = None,
+    device: IdealDevice | LinearDevice | Device | str | None = None,
     grid: str = "product",
     nontarget: str | Mapping[str, float] = "min_change",
     exact: bool = False,
@@ -1241,8 +1241,9 @@ def sweep(
         Task torques given directly [N·m], shape ``(M,)`` or ``(S, M)`` (dimension
         ``task``), for models without dynamics. Without ``loads`` and ``tau`` the task
         is the model's gravity torque at each posture.
-    device : IdealDevice, LinearDevice, Device or None
-        The assist device, as for :func:`pmfc.plan` (``None``: ideal at every joint).
+    device : IdealDevice, LinearDevice, Device, str or None
+        The assist device, as for :func:`pmfc.plan` (``None``: ideal at every joint; a
+        bundled device's name is loaded).
     grid : {"product", "list"}
         ``"product"``: the cartesian product of every array given. ``"list"``: the
         arrays (rows of ``postures``/``tau``, entries of ``loads`` and of each target)
@@ -1313,6 +1314,9 @@ def sweep(
     import xarray  # noqa: F401 - the result is an xarray.Dataset: fail before any work where it is missing
 
     objective = _check_arguments(model, grid, nontarget, loads, tau)
+    device = check_device(device)
+    exact, fast, warm = check_flag(exact, "exact"), check_flag(fast, "fast"), check_flag(warm, "warm")
+    max_nodes = check_count(max_nodes, "max_nodes")
     list_mode = grid == "list"
     specs = _target_specs(model, targets)
     p_axes, Qgrid = _posture_axes(model, postures, list_mode)
@@ -1588,7 +1592,7 @@ def _assemble(points: _Grid, ctx: SweepContext, results: list[_TaskOutput], elap
              "fast": int(ctx.fast), "warm": int(ctx.warm),
              "targets": ", ".join(f"{s.muscle} ({s.kind})" for s in points.specs),
              "seconds": elapsed, **{f"n_{k}": int(v_) for k, v_ in totals.items()},
-             "pmfc_sweep": "pmfc.sweep result (issue 7); see the pmfc.sweeping module docstring"}
+             "pmfc_sweep": "pmfc.sweep result; the method: pmfc docs/planning.md (Sweeps)"}
     return xr.Dataset(data, coords=_coordinates(points, ctx), attrs=attrs)
 
 

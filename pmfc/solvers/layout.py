@@ -5,7 +5,9 @@ DAQP's layout (bounds, inequalities, equalities as one row block) and read by ev
 backend from there: :func:`solve_daqp` (called directly, without qpsolvers' per-call
 checks), :func:`solve_fallback` (HiGHS's active-set QP, then Clarabel, through qpsolvers),
 :func:`solve_clarabel` (the cone programme of a norm-bounded hand force),
-:func:`least_hand_force` and :func:`constraints_feasible` (HiGHS's LP, :func:`pmfc.solvers.lp.lp_verdict`).
+:func:`least_hand_force` and :func:`constraints_feasible` (HiGHS's LP, :func:`pmfc.solvers.lp.lp_verdict`);
+:func:`daqp_solve` and :func:`clarabel_qp` are the raw calls the torque-space search
+(:mod:`pmfc.planning.feasibility`) makes on problems of its own layout.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from .highs import silence_banner
 from .lp import lp_verdict
 
 __all__ = ["NodeQP", "DaqpAnswer", "DAQP_OPTIONS", "solve_daqp", "violation", "solve_fallback", "constraints_feasible",
-           "socp_data", "solve_clarabel", "least_hand_force", "SolverFailure"]
+           "socp_data", "solve_clarabel", "least_hand_force", "SolverFailure", "daqp_solve", "clarabel_qp"]
 
 
 class NodeQP:
