@@ -19,6 +19,7 @@ __all__ = [
     "UnknownCoordinateError",
     "InfeasibleTorqueError",
     "CertificationError",
+    "ScaleError",
     "ModelFileError",
     "NoDynamicsError",
     "SolverNotFoundError",
@@ -175,6 +176,36 @@ class InfeasibleTorqueError(PmfcError, ValueError):
 
 class CertificationError(PmfcError, RuntimeError):
     """No backend produced an answer that passed its KKT certificate."""
+
+
+class ScaleError(PmfcError, ValueError):
+    """An input whose scale is outside the range where pmfc's solving and certificate mean something.
+
+    Attributes
+    ----------
+    quantity : str
+        The input (``"pcsa"``, ``"fmax"``, ``"moment_arms"``, ``"tau"``, ...).
+    value : float
+        The offending value found (the largest or smallest).
+    low, high : float
+        The accepted range (inclusive), in ``unit``.
+    unit : str
+        The quantity's unit.
+    """
+
+    def __init__(self, quantity: str, value: float, low: float, high: float, unit: str,
+                 problem: str | None = None):
+        self.quantity = quantity
+        self.value = float(value)
+        self.low = float(low)
+        self.high = float(high)
+        self.unit = unit
+        u = f" {unit}" if unit else ""
+        if problem is None:
+            problem = (f"{quantity} has a value of {self.value:.3g}{u}, outside [{self.low:g}, {self.high:g}]{u}, "
+                       "the range within which pmfc solves and certifies in double precision "
+                       "(pmfc.estimation.SCALE_LIMITS); rescale the units")
+        super().__init__(problem)
 
 
 class ModelFileError(PmfcError, ValueError):

@@ -10,6 +10,15 @@ in activations ``a = f / fmax`` (:mod:`pmfc.kkt`), forces are reported in newton
 every answer is certified by its KKT residuals before it is returned: an answer that
 fails is polished by Newton steps from its own multipliers or handed to the next
 backend, and if none passes, :class:`~pmfc.errors.CertificationError` is raised.
+
+The certificate bounds the torque error in newton-metres as well as the dimensionless
+KKT residuals (:mod:`pmfc.kkt`): ``max_i |A f - tau|_i <= tol * (1 N·m + max_i |tau_i|)``.
+
+Inputs are checked before any work: every public parameter by type, sign and finiteness
+(messages name the parameter), and the physical quantities for the scales within which
+double-precision solving and the certificate's tolerances mean something
+(:data:`SCALE_LIMITS`, :data:`MAX_EXPONENT`), raising :class:`~pmfc.errors.ScaleError`
+(a ``ValueError``) that names the quantity, the value found and the range.
 """
 
 from __future__ import annotations
@@ -23,14 +32,145 @@ import numpy as np
 
 from . import kkt
 from ._common import freeze, readonly
-from .errors import CertificationError, InfeasibleTorqueError
+from .errors import CertificationError, InfeasibleTorqueError, ScaleError
 from .model import SPECIFIC_TENSION, Model, as_frames
 from .solvers import available_solvers, get_solver
 from .solvers.highs import linprog_highs
 from .solvers.newton import solve_newton
 from .solvers.qpsolvers_ import QP_SOLVERS
 
-__all__ = ["Estimate", "estimate", "estimate_from_arrays", "capacity_shortfall"]
+__all__ = ["Estimate", "estimate", "estimate_from_arrays", "capacity_shortfall", "SCALE_LIMITS", "MAX_EXPONENT",
+           "MIN_TOL", "MAX_TOL"]
+
+#: Largest exponent ``r`` accepted. Measured (arm26, upper_limb, random postures and
+#: loads): Newton's answers certify for every frame up to r = 4; from r = 5 to 6 some frames
+#: of the many-muscle models stop converging and, with no other backend certifying them,
+#: raise CertificationError; at r = 10 half the frames do; beyond 10 almost none
+#: certifies (a^r is too flat near zero). Small models still work at r = 10.
+MAX_EXPONENT = 10.0
+#: Range of the certification tolerance ``tol``: below 1e-12 the Newton method's own
+#: stopping test (1e-12) cannot meet it; above 1e-2 the certificate certifies little.
+MIN_TOL, MAX_TOL = 1e-12, 1e-2
+#: The ranges (inclusive) checked before solving, per quantity: ``(low, high, unit)``.
+#: ``pcsa``, ``fmax`` and ``specific_tension`` per entry; ``moment_arms`` the largest
+#: ``|A_ij|`` of each joint (a joint without any muscle, all zeros, is allowed); ``tau``
+#: every ``|tau_i|`` (high only; zero torques are allowed); ``fmax / (specific_tension *
+#: pcsa)`` per muscle, the weights' scale. Inside them the scaled problem's numbers (joint
+#: capacities up to about 1e11 N·m per muscle, weights within 1e±4r) stay well inside double
+#: precision and HiGHS's limits (it takes 1e20 for infinity); far outside, the
+#: certificate's absolute torque tolerance (:mod:`pmfc.kkt`) or HiGHS's fail.
+SCALE_LIMITS: dict[str, tuple[float, float, str]] = {
+    "pcsa": (1e-10, 1e2, "m²"),
+    "fmax": (1e-6, 1e9, "N"),
+    "specific_tension": (1e3, 1e8, "N/m²"),
+    "moment_arms": (1e-9, 1e2, "m"),
+    "tau": (0.0, 1e13, "N·m"),
+    "fmax / (specific_tension * pcsa)": (1e-4, 1e4, ""),
+}
+
+
+def _real(value: Any, name: str) -> float:
+    """``value`` as a float: a real number (not a bool or a string), or TypeError naming ``name``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    return float(value)
+
+
+def _floats(value: Any, name: str) -> np.ndarray:
+    """``value`` as a float array, or TypeError naming ``name`` (strings, objects)."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
+
+
+def _check_exponent(exponent: Any) -> float:
+    """The exponent as a float in (1, MAX_EXPONENT]; TypeError or ValueError naming it."""
+    r = _real(exponent, "exponent")
+    if not np.isfinite(r) or r <= 1.0:
+        raise ValueError(f"exponent must be a finite number > 1, got {exponent}")
+    if r > MAX_EXPONENT:
+        raise ScaleError("exponent", r, 1.0, MAX_EXPONENT, "",
+                         problem=f"exponent {r:g} is above {MAX_EXPONENT:g}, the largest pmfc solves and certifies "
+                                 "(the criterion a^r is too flat near zero beyond it)")
+    return r
+
+
+def _check_tol(tol: Any) -> float:
+    """The certification tolerance as a float in [MIN_TOL, MAX_TOL]; TypeError or ValueError naming it."""
+    t = _real(tol, "tol")
+    if not np.isfinite(t) or t <= 0.0:
+        raise ValueError(f"tol must be a finite number > 0, got {tol}")
+    if not MIN_TOL <= t <= MAX_TOL:
+        raise ValueError(f"tol must be within [{MIN_TOL:g}, {MAX_TOL:g}], got {t:g}")
+    return t
+
+
+def _check_solver(solver: Any) -> None:
+    """``solver`` is None or a str; TypeError naming it."""
+    if solver is not None and not isinstance(solver, str):
+        raise TypeError(f"solver must be a backend name (str) or None, got {type(solver).__name__} {solver!r}")
+
+
+def _check_range(name: str, values: np.ndarray) -> None:
+    """ScaleError where an entry of ``values`` (positive magnitudes) is outside ``SCALE_LIMITS[name]``."""
+    lo, hi, unit = SCALE_LIMITS[name]
+    v = np.asarray(values, float)
+    if v.size == 0:
+        return
+    top, bottom = float(v.max()), float(v.min())  # two reductions (this runs on every estimate)
+    if top > hi:
+        raise ScaleError(name, top, lo, hi, unit)
+    if bottom < lo:
+        raise ScaleError(name, bottom, lo, hi, unit)
+
+
+def check_scales(A: np.ndarray, Tau: np.ndarray, pcsa: np.ndarray, fmax: np.ndarray,
+                 specific_tension: float) -> None:
+    """Raise :class:`~pmfc.errors.ScaleError` for a quantity outside :data:`SCALE_LIMITS`.
+
+    ``A`` (T, M, N) [m], ``Tau`` (T, M) [N·m], ``pcsa`` (N,) [m²], ``fmax`` (N,) [N],
+    ``specific_tension`` [N/m²], all finite (checked before). The muscles' parameters of
+    the last call are not checked again where they are the same read-only arrays (a
+    model's: every estimate of a plan or a motion passes them).
+    """
+    last = _LAST_PARAMETERS
+    if not (last and last[0] is pcsa and last[1] is fmax and last[2] == specific_tension):
+        _check_range("specific_tension", np.array([specific_tension]))
+        _check_range("pcsa", pcsa)
+        _check_range("fmax", fmax)
+        _check_range("fmax / (specific_tension * pcsa)", fmax / (specific_tension * pcsa))
+        if isinstance(pcsa, np.ndarray) and isinstance(fmax, np.ndarray) \
+                and not pcsa.flags.writeable and not fmax.flags.writeable:
+            last[:] = [pcsa, fmax, specific_tension]
+    if A.shape[-1]:
+        arm = np.abs(A).max(axis=-1)
+        lo, hi, unit = SCALE_LIMITS["moment_arms"]
+        top = float(arm.max()) if arm.size else 0.0
+        if top > hi:
+            raise ScaleError("moment_arms", top, lo, hi, unit)
+        if top and float(arm.min()) < lo:  # the largest arm of some joint is small: is it zero (no muscle)?
+            _check_range("moment_arms", arm[arm > 0])
+    if Tau.size:
+        lo, hi, unit = SCALE_LIMITS["tau"]
+        top = float(np.abs(Tau).max())
+        if top > hi:
+            raise ScaleError("tau", top, lo, hi, unit)
+
+
+#: The muscles' parameters ``(pcsa, fmax, specific_tension)`` the last :func:`check_scales` found in range.
+_LAST_PARAMETERS: list[Any] = []
+
+
+def residual_scale(cap: np.ndarray, Tau: np.ndarray) -> np.ndarray:
+    """Per-joint scale of Newton's residual test: ``min(cap_i, 1 N·m + max_k |tau_k|)`` [N·m], (T, M).
+
+    Newton stops at ``|B a - tau|_i <= 1e-12 * scale_i``: within both the certificate's
+    relative primal test (``cap``) and its torque test in N·m (:mod:`pmfc.kkt`), even
+    where the capacity dwarfs the torque.
+    """
+    tau_scale = 1.0 + (np.abs(Tau).max(axis=-1, keepdims=True) if Tau.shape[-1] else 0.0)
+    return np.minimum(cap, tau_scale)
 
 
 def scaled_problem(A: np.ndarray, fmax: np.ndarray, pcsa: np.ndarray, specific_tension: float, r: float,
@@ -57,13 +197,13 @@ def newton_frame(B: np.ndarray, Tau: np.ndarray, c: np.ndarray, r: float, cap: n
     nu0 = None if eta0 is None else 2.0 * np.asarray(eta0, float)[:1] / specific_tension ** r
     if nu0 is not None and not np.isfinite(nu0).all():
         return None
-    a_t, nu_t, _, _ = solve_newton(B, Tau, c, r, nu0=nu0, cap=cap)
+    a_t, nu_t, _, _ = solve_newton(B, Tau, c, r, nu0=nu0, cap=residual_scale(cap, Tau))
     if not np.isfinite(a_t).all():
         return None
     a_t = np.clip(a_t, 0.0, 1.0)
     rep, nu_t, st = kkt.certify(B, Tau, a_t, c, r, nu_t, tol=tol, cap=cap)
     rep = rep.frame(0)
-    if not rep.worst() <= tol:  # NaN residuals certify nothing
+    if not rep.passed():  # NaN residuals certify nothing
         return None
     return a_t[0], nu_t[0], rep, st[0]
 
@@ -232,24 +372,41 @@ def capacity_shortfall(B: np.ndarray, tau: np.ndarray) -> np.ndarray:
 
     Raises
     ------
+    TypeError, ValueError
+        For ``B`` or ``tau`` of the wrong shape, or not finite, naming the argument.
     RuntimeError
         If HiGHS does not solve the LP (it is always feasible and bounded).
+
+    Notes
+    -----
+    HiGHS is given each joint's row divided by its capacity (slacks in units of the
+    capacity, cost 1 each): the same LP, with coefficients of order one whatever the scale.
     """
-    T, M = tau.shape
+    B = np.asarray(B, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if B.ndim not in (2, 3) or not np.all(np.isfinite(B)):
+        raise ValueError(f"B must be finite, of shape (M, N) or (T, M, N), got shape {B.shape}")
+    M = B.shape[-2]
+    if tau.ndim != 2 or tau.shape[1] != M or (B.ndim == 3 and B.shape[0] != tau.shape[0]):
+        raise ValueError(f"tau must have shape (T, {M})" + (f" with T = {B.shape[0]}" if B.ndim == 3 else "")
+                         + f", got {tau.shape}")
+    if not np.all(np.isfinite(tau)):
+        raise ValueError("tau must be finite")
+    T = tau.shape[0]
     out = np.zeros((T, M))
     for t in range(T):
         Bt = B[t] if B.ndim == 3 else B
         N = Bt.shape[1]
         cap = np.abs(Bt).sum(axis=1)
         cap = np.where(cap > 0, cap, 1.0)
-        cost = np.concatenate([np.zeros(N), 1.0 / cap, 1.0 / cap])
-        A_eq = np.hstack([Bt, np.eye(M), -np.eye(M)])
+        cost = np.concatenate([np.zeros(N), np.ones(2 * M)])
+        A_eq = np.hstack([Bt / cap[:, None], np.eye(M), -np.eye(M)])
         lb = np.zeros(N + 2 * M)
         ub = np.concatenate([np.ones(N), np.full(2 * M, np.inf)])
-        res = linprog_highs(cost, lb, ub, A_eq=A_eq, b_eq=tau[t])
+        res = linprog_highs(cost, lb, ub, A_eq=A_eq, b_eq=tau[t] / cap)
         if res.status != "optimal" or res.x is None:  # pragma: no cover - the LP is always feasible and bounded
             raise RuntimeError(f"capacity LP failed: {res.message}")
-        out[t] = res.x[N:N + M] - res.x[N + M:]
+        out[t] = (res.x[N:N + M] - res.x[N + M:]) * cap
     return out
 
 
@@ -290,13 +447,14 @@ def estimate(
         ``model.joint_torques(q, hand_force=...)``). One posture with several torques,
         or several postures with one torque, broadcast.
     exponent : float
-        ``r > 1``; 2 is the quadratic programme.
+        ``1 < r <= 10`` (:data:`MAX_EXPONENT`); 2 is the quadratic programme.
     solver : str, optional
         First backend to try (:func:`pmfc.solvers.available_solvers`); pmfc's batched
         Newton method by default. Frames whose answer fails the certificate go on to
         the next backend.
     tol : float
-        Certification tolerance of every KKT residual (:mod:`pmfc.kkt`).
+        Certification tolerance of every KKT residual (:mod:`pmfc.kkt`), in [1e-12, 1e-2];
+        the torque must also meet ``max_i |A f - tau|_i <= tol * (1 N·m + max_i |tau_i|)``.
 
     Returns
     -------
@@ -309,8 +467,15 @@ def estimate(
     InfeasibleTorqueError
         If the muscles cannot produce ``tau`` within ``0 <= f <= fmax``; it names the
         joints (and frames) and the missing torque [N·m].
+    TypeError
+        For an ``exponent``, ``tol`` or ``solver`` of the wrong type, naming it.
     ValueError
-        For NaN/inf, wrong shapes or an exponent <= 1, naming the argument.
+        For NaN/inf, wrong shapes, an exponent <= 1 or a ``tol`` outside [1e-12, 1e-2],
+        naming the argument.
+    ScaleError
+        (a ``ValueError``) For an exponent above :data:`MAX_EXPONENT` or a PCSA, fmax,
+        specific tension, moment arm or torque outside :data:`SCALE_LIMITS`, naming the
+        quantity and the value.
     CertificationError
         If no backend's answer passes the certificate (should not happen).
 
@@ -391,7 +556,7 @@ def estimate_from_arrays(
     Estimate
         ``q`` is an empty array (no posture is known).
     """
-    A = np.asarray(moment_arms, dtype=float)
+    A = _floats(moment_arms, "moment_arms")
     if A.ndim not in (2, 3) or not np.all(np.isfinite(A)):
         raise ValueError(f"moment_arms must be finite, of shape (M, N) or (T, M, N), got {A.shape}")
     a_batch = A.ndim == 3
@@ -400,10 +565,16 @@ def estimate_from_arrays(
     for what, names, n in (("muscles", muscles, N), ("coordinates", coordinates, M)):
         if names is not None and len(names) != n:
             raise ValueError(f"{what} has {len(names)} names but moment_arms has {n}")
-    pcsa = np.asarray(pcsa, dtype=float)
+    specific_tension = _real(specific_tension, "specific_tension")
+    if not np.isfinite(specific_tension) or specific_tension <= 0:
+        raise ValueError(f"specific_tension must be a positive finite stress [N/m²], got {specific_tension}")
+    for what, names in (("muscles", muscles), ("coordinates", coordinates)):
+        if names is not None and (isinstance(names, str) or not all(isinstance(x, str) for x in names)):
+            raise TypeError(f"{what} must be a sequence of str, got {names!r}")
+    pcsa = _floats(pcsa, "pcsa")
     if pcsa.shape != (N,) or np.any(~np.isfinite(pcsa)) or np.any(pcsa <= 0):
         raise ValueError(f"pcsa must be {N} positive finite areas [m²], got shape {pcsa.shape}")
-    fmax = specific_tension * pcsa if fmax is None else np.asarray(fmax, dtype=float)
+    fmax = specific_tension * pcsa if fmax is None else _floats(fmax, "fmax")
     if fmax.shape != (N,) or np.any(~np.isfinite(fmax)) or np.any(fmax <= 0):
         raise ValueError(f"fmax must be {N} positive finite forces [N], got shape {fmax.shape}")
     return _estimate(
@@ -484,15 +655,19 @@ def _checked_problem(
 
     Raises
     ------
+    TypeError
+        For an exponent or ``tol`` that is not a real number.
     ValueError
-        For an exponent that is not a finite number > 1, a bad ``tau``, no frame, or
-        frame counts that do not broadcast.
+        For an exponent that is not a finite number > 1, a ``tol`` outside
+        [MIN_TOL, MAX_TOL], a bad ``tau``, no frame, or frame counts that do not broadcast.
+    ScaleError
+        For an exponent above :data:`MAX_EXPONENT` or a quantity outside :data:`SCALE_LIMITS`.
     """
-    r = float(exponent)
-    if not np.isfinite(r) or r <= 1.0:
-        raise ValueError(f"exponent must be a finite number > 1, got {exponent}")
+    r = _check_exponent(exponent)
+    tol = _check_tol(tol)
     M = len(coordinates)
     Tau, tau_batch = as_frames(tau, M, "tau", coordinates)
+    check_scales(A, Tau, pcsa, fmax, specific_tension)
     if A.shape[0] == 0 or Tau.shape[0] == 0:
         raise ValueError("q and tau need at least one frame")
     T = max(A.shape[0], Tau.shape[0])
@@ -539,8 +714,9 @@ class _Answers:
         Joint multipliers of the scaled problem.
     state : ndarray of int8, shape (T, N)
         Each muscle's state (:mod:`pmfc.kkt`).
-    residuals : ndarray, shape (5, T)
-        Primal, bounds, stationarity, dual and complementarity residuals.
+    residuals : ndarray, shape (7, T)
+        Primal, bounds, stationarity, dual and complementarity residuals, the torque
+        residual and its allowance [N·m].
     used : ndarray of object, shape (T,)
         The backend whose answer passed, per frame (``""`` where none has).
     """
@@ -551,7 +727,8 @@ class _Answers:
         self.a = np.full((T, N), np.nan)
         self.nu = np.full((T, M), np.nan)
         self.state = np.zeros((T, N), dtype=np.int8)
-        self.residuals = np.full((5, T), np.nan)  # primal, bounds, stationarity, dual, complementarity
+        # primal, bounds, stationarity, dual, complementarity, torque residual, torque allowance
+        self.residuals = np.full((7, T), np.nan)
         self.used = np.array([""] * T, dtype=object)
 
     def accept(self, idx: np.ndarray, a_i: np.ndarray, nu_i: np.ndarray | None, label: str) -> np.ndarray:
@@ -579,11 +756,12 @@ class _Answers:
         # What is certified is what is stored: finite rows, clipped into [0, 1].
         a_i = np.clip(np.where(finite[:, None], a_i, 0.0), 0.0, 1.0)
         rep, nu_i, st = kkt.certify(p.B_of(idx), p.Tau[idx], a_i, p.c, p.r, nu_i, tol=p.tol, cap=p.cap[idx])
-        good = (rep.worst() <= p.tol) & finite
+        good = rep.passed() & finite
         k = idx[good]
         self.a[k], self.nu[k], self.state[k], self.used[k] = a_i[good], nu_i[good], st[good], label
         self.residuals[:, k] = np.stack(
-            [rep.primal, rep.bounds, rep.stationarity, rep.dual, rep.complementarity])[:, good]
+            [rep.primal, rep.bounds, rep.stationarity, rep.dual, rep.complementarity, rep.torque_residual,
+             rep.torque_tol])[:, good]
         bad = idx[~good]
         nu_bad = np.where(finite[~good, None], nu_i[~good], np.nan)  # a failed row has nothing to polish
         if label == "newton" or bad.size == 0:
@@ -600,7 +778,7 @@ class _Answers:
         fin = np.all(np.isfinite(nu_bad), axis=1)
         if fin.any():
             a_p, nu_p, _, _ = solve_newton(p.B_of(bad[fin]), p.Tau[bad[fin]], p.c, p.r, nu0=nu_bad[fin],
-                                           cap=p.cap[bad[fin]])
+                                           cap=residual_scale(p.cap[bad[fin]], p.Tau[bad[fin]]))
             left = self.accept(bad[fin], a_p, nu_p, "newton")
             self.used[np.setdiff1d(bad[fin], left)] = f"{label}+polish"
             return np.union1d(left, bad[~fin])
@@ -616,7 +794,12 @@ def _candidates(p: _Problem, name: str, todo: np.ndarray, eta0: np.ndarray | Non
     """
     if name == "newton" and eta0 is not None and np.all(np.isfinite(np.asarray(eta0, float)[todo])):
         nu0 = 2.0 * np.asarray(eta0, float)[todo] / p.specific_tension ** p.r
-        a_t, nu_t, _, _ = solve_newton(p.B_of(todo), p.Tau[todo], p.c, p.r, nu0=nu0, cap=p.cap[todo])
+        a_t, nu_t, _, _ = solve_newton(p.B_of(todo), p.Tau[todo], p.c, p.r, nu0=nu0,
+                                       cap=residual_scale(p.cap[todo], p.Tau[todo]))
+        return a_t, nu_t
+    if name == "newton":
+        a_t, nu_t, _, _ = solve_newton(p.B_of(todo), p.Tau[todo], p.c, p.r,
+                                       cap=residual_scale(p.cap[todo], p.Tau[todo]))
         return a_t, nu_t
     a_t, nu_t, _ = get_solver(name, p.r)(p.B_of(todo), p.Tau[todo], p.c, p.r)
     return a_t, nu_t
@@ -662,9 +845,11 @@ def _solve_frames(p: _Problem, first: str, eta0: np.ndarray | None) -> _Answers:
             checked_capacity = True
             _check_capacity(p, todo)
     if todo.size:
+        hint = (f"; exponents above 4 may not certify on many-muscle models (exponent {p.r:g})"
+                if p.r > 4.0 else "")
         raise CertificationError(
             f"no backend produced a certified answer for {todo.size} frame(s) (first: "
-            f"{todo[:5].tolist()}); tried {_fallbacks(first, p.r)}"
+            f"{todo[:5].tolist()}); tried {_fallbacks(first, p.r)}{hint}"
         )
     return answers
 
@@ -673,7 +858,8 @@ def _package(p: _Problem, ans: _Answers) -> Estimate:
     """The :class:`Estimate` of certified answers: forces [N], ``eta`` [N/m²], objective, report, solver names."""
     r = p.r
     res = ans.residuals
-    report = kkt.KKTReport(res[0], res[1], res[2], res[3], res[4], tol=p.tol)
+    report = kkt.KKTReport(res[0], res[1], res[2], res[3], res[4], tol=p.tol, torque_residual=res[5],
+                           torque_tol=res[6])
     forces = ans.a * p.fmax
     objective = np.sum((forces / p.pcsa) ** r, axis=1)
     eta = p.specific_tension ** r * ans.nu / 2.0
@@ -711,6 +897,7 @@ def _estimate(
     ``eta0`` (T, M) [N/m²], optional, starts the Newton method at these joint multipliers
     (a re-solve near a known answer); the answer is certified the same way.
     """
+    _check_solver(solver)
     p = _checked_problem(A, tau, q=q, q_batch=q_batch, pcsa=pcsa, fmax=fmax, specific_tension=specific_tension,
                          muscles=muscles, coordinates=coordinates, exponent=exponent, tol=tol)
     if p.T == 1 and not p.batch and (solver is None or solver == "newton"):

@@ -30,19 +30,31 @@ not given), :math:`s = B^T\nu` and :math:`g_j = r c_j a_j^{r-1}`, the certificat
   :math:`\mu^{up}_j = \max(0, s_j - g_j) / (r c_j)`.
 
 A muscle counts as at zero when :math:`a_j \le` ``active_tol`` and as saturated when
-:math:`a_j \ge 1 -` ``active_tol``. The answer is certified when every residual is at
-most ``tol`` (default :data:`DEFAULT_TOL`).
+:math:`a_j \ge 1 -` ``active_tol``.
+
+The primal residual above is relative to the joints' capacity, which says little when the
+capacity dwarfs the torque (muscles of huge PCSA: a 1 N·m error passes against a
+capacity of 1e12 N·m). So the certificate also bounds the torque error in newton-metres:
+
+* ``torque_residual``: :math:`\max_i |A f - \tau|_i = \max_i |B a - \tau|_i` [N·m],
+  which must be at most ``torque_tol`` :math:`= \mathrm{tol}\,(1\ \mathrm{N\cdot m} +
+  \max_i |\tau_i|)` [N·m] (with the default ``tol``, 1e-9 N·m for small torques and a
+  relative 1e-9 for large ones; the bundled models' estimates stay below 2e-11 N·m).
+
+The answer is certified when every dimensionless residual is at most ``tol`` (default
+:data:`DEFAULT_TOL`) and ``torque_residual <= torque_tol``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ._common import FREE, SATURATED, ZERO
 
-__all__ = ["KKTReport", "certify", "DEFAULT_TOL", "ACTIVE_TOL", "ZERO", "FREE", "SATURATED"]
+__all__ = ["KKTReport", "certify", "torque_tolerance", "DEFAULT_TOL", "ACTIVE_TOL", "ZERO", "FREE", "SATURATED"]
 
 #: Default tolerance of every (dimensionless) residual.
 DEFAULT_TOL = 1e-9
@@ -64,6 +76,10 @@ class KKTReport:
         The residuals, dimensionless.
     tol : float
         The tolerance the answer was certified against.
+    torque_residual : float or ndarray
+        ``max_i |A f - tau|_i`` [N·m].
+    torque_tol : float or ndarray
+        Its allowance ``tol * (1 N·m + max_i |tau_i|)`` [N·m] (see :func:`torque_tolerance`).
     """
 
     primal: np.ndarray
@@ -72,16 +88,26 @@ class KKTReport:
     dual: np.ndarray
     complementarity: np.ndarray
     tol: float = DEFAULT_TOL
+    torque_residual: np.ndarray = 0.0  # type: ignore[assignment]
+    torque_tol: np.ndarray = np.inf  # type: ignore[assignment]
 
     def worst(self) -> np.ndarray:
-        """Largest residual (per frame for a batch)."""
+        """Largest dimensionless residual (per frame for a batch)."""
         return np.maximum.reduce([np.asarray(x, float) for x in (
             self.primal, self.bounds, self.stationarity, self.dual, self.complementarity)])
 
+    def passed(self) -> np.ndarray:
+        """Whether each frame is certified: every residual within ``tol``, the torque within ``torque_tol``.
+
+        NaN residuals certify nothing.
+        """
+        return (self.worst() <= self.tol) & (np.asarray(self.torque_residual, float)
+                                             <= np.asarray(self.torque_tol, float))
+
     @property
     def ok(self) -> bool:
-        """Whether every residual of every frame is within ``tol``."""
-        return bool(np.all(self.worst() <= self.tol))
+        """Whether every frame is certified (:meth:`passed`)."""
+        return bool(np.all(self.passed()))
 
     def frame(self, t: int) -> KKTReport:
         """The report of one frame of a batch.
@@ -105,6 +131,7 @@ class KKTReport:
             primal=np.asarray(self.primal)[t], bounds=np.asarray(self.bounds)[t],
             stationarity=np.asarray(self.stationarity)[t], dual=np.asarray(self.dual)[t],
             complementarity=np.asarray(self.complementarity)[t], tol=self.tol,
+            torque_residual=_entry(self.torque_residual, t), torque_tol=_entry(self.torque_tol, t),
         )
 
     def __str__(self) -> str:
@@ -115,8 +142,33 @@ class KKTReport:
         return (
             f"KKT {state} (tol {self.tol:.0e}): primal {f(self.primal)}, bounds {f(self.bounds)}, "
             f"stationarity {f(self.stationarity)}, dual {f(self.dual)}, "
-            f"complementarity {f(self.complementarity)}"
+            f"complementarity {f(self.complementarity)}; torque {f(self.torque_residual)} N·m "
+            f"(allowed {np.min(self.torque_tol) + 0.0:.1e} N·m)"
         )
+
+
+def _entry(x: Any, t: int) -> Any:
+    """Frame ``t`` of a per-frame field, or the field itself where it is one value for every frame."""
+    return x[t] if isinstance(x, np.ndarray) and x.ndim else x
+
+
+def torque_tolerance(tau: np.ndarray, tol: float = DEFAULT_TOL) -> np.ndarray:
+    """The torque allowance of a certified answer: ``tol * (1 N·m + max_i |tau_i|)`` [N·m], per frame.
+
+    Parameters
+    ----------
+    tau : ndarray, shape (T, M)
+        Joint torques [N·m].
+    tol : float
+        The certificate's dimensionless tolerance (:data:`DEFAULT_TOL` by default).
+
+    Returns
+    -------
+    ndarray, shape (T,)
+        The largest ``max_i |A f - tau|_i`` [N·m] a certified answer may leave.
+    """
+    tau = np.asarray(tau, float)
+    return tol * (1.0 + (np.abs(tau).max(axis=-1) if tau.shape[-1] else np.zeros(tau.shape[:-1])))
 
 
 def gradient(a: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
@@ -171,7 +223,7 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
     Returns
     -------
     report : KKTReport
-        Per-frame residuals (arrays of shape (T,)).
+        Per-frame residuals (arrays of shape (T,)), the torque residual [N·m] among them.
     nu : ndarray, shape (T, M)
         The multipliers used.
     state : ndarray of int8, shape (T, N)
@@ -185,6 +237,7 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
         cap = np.where(cap > 0, cap, 1.0)
     res = (a @ B.T if shared else np.einsum("tmn,tn->tm", B, a)) - tau
     primal = (np.abs(res) / cap).max(axis=1)
+    torque = np.abs(res).max(axis=1) if res.shape[1] else np.zeros(res.shape[0])
     bounds = np.maximum(-a, a - 1.0).max(axis=1).clip(0.0)
     g = gradient(a, c, r)
     s = nu @ B if shared else np.einsum("tmn,tm->tn", B, nu)
@@ -203,4 +256,5 @@ def certify(B: np.ndarray, tau: np.ndarray, a: np.ndarray, c: np.ndarray, r: flo
     state = np.zeros(a.shape, dtype=np.int8)
     state[lo] = ZERO
     state[up] = SATURATED
-    return KKTReport(primal, bounds, stationarity, dual, comp, tol), nu, state
+    report = KKTReport(primal, bounds, stationarity, dual, comp, tol, torque, torque_tolerance(tau, tol))
+    return report, nu, state

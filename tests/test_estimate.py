@@ -278,3 +278,158 @@ def test_batch_of_one_broadcasts_and_empty_batches_are_errors():
         pmfc.estimate(model, [0.0, 0.0], np.zeros((0, 2)))
     with pytest.raises(ValueError, match="muscles has 2 names"):
         estimate_from_arrays(REF_A, taus, pcsa=REF_PCSA, muscles=["a", "b"])
+
+
+# --- the certificate in newton-metres, scales and parameters (hardening) ---------------
+HUGE_A = np.array([[0.02, -0.02, 0.01], [0.0, 0.03, -0.03]])
+
+
+def test_torque_residual_is_reported_in_newton_metres_and_required():
+    est = pmfc.estimate(pmfc.Model.from_arrays(REF_A, pcsa=REF_PCSA), [0.0, 0.0], [5.0, 2.0])
+    res = np.abs(est.forces @ REF_A.T - [5.0, 2.0]).max()
+    assert est.kkt.torque_residual == pytest.approx(res, abs=1e-15)
+    assert est.kkt.torque_tol == pytest.approx(1e-9 * (1.0 + 5.0)) and est.kkt.ok
+    # A feasible-looking answer 1 N·m off fails, however large the joints' capacity.
+    B = HUGE_A * 7e15
+    rep, _, _ = kkt.certify(B, np.array([[1.0, 1.0]]), np.array([[1e-14, 0.0, 0.0]]), np.ones(3), 2.0)
+    assert rep.primal[0] < 1e-9 and not rep.ok and rep.torque_residual[0] > 0.5
+
+
+def test_huge_pcsa_is_a_scale_error_not_a_wrong_certificate():
+    model = pmfc.Model.from_arrays(HUGE_A, pcsa=[1e10] * 3)
+    with pytest.raises(pmfc.errors.ScaleError, match=r"pcsa has a value of 1e\+10 m²") as info:
+        pmfc.estimate(model, [0.0, 0.0], [1.0, 1.0])
+    assert isinstance(info.value, ValueError) and info.value.quantity == "pcsa"
+
+
+def test_large_pcsa_within_range_meets_the_torque():
+    model = pmfc.Model.from_arrays(HUGE_A, pcsa=[50.0] * 3)  # capacities ~1e6 N·m, torque 1 N·m
+    est = pmfc.estimate(model, [0.0, 0.0], [1.0, 1.0])
+    assert est.kkt.ok
+    np.testing.assert_allclose(est.forces @ HUGE_A.T, [1.0, 1.0], atol=2e-9)
+
+
+@pytest.mark.parametrize("k", [1e-200, 1e200])
+@pytest.mark.parametrize("what", ["pcsa", "moment_arms", "tau", "fmax", "specific_tension"])
+def test_extreme_scales_name_the_quantity(what, k):
+    A, tau = REF_A.copy(), np.array([5.0, 2.0])
+    kw = {"pcsa": REF_PCSA.copy()}
+    if what == "pcsa":
+        kw["pcsa"] = REF_PCSA * k
+    elif what == "moment_arms":
+        A = A * k
+    elif what == "tau":
+        tau = tau * k
+    elif what == "fmax":
+        kw["fmax"] = REF_PCSA * pmfc.SPECIFIC_TENSION * k
+    else:
+        kw["specific_tension"] = pmfc.SPECIFIC_TENSION * k
+    if what == "tau" and k < 1:
+        assert estimate_from_arrays(A, tau, **kw).kkt.ok  # tiny torques are fine
+        return
+    with pytest.raises(pmfc.errors.ScaleError, match="outside") as info:
+        estimate_from_arrays(A, tau, **kw)
+    assert info.value.quantity.split()[0] == what
+
+
+def test_bundled_scale_arm26_pcsa_times_1e12_is_an_error():
+    model = pmfc.load_model("arm26")
+    q = np.radians([10.0, 80.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -10.0, 0.0])
+    A = model.paths.moment_arms(q[None])[0]
+    with pytest.raises(pmfc.errors.ScaleError, match="pcsa"):
+        estimate_from_arrays(A, tau, pcsa=model.pcsa * 1e12)
+    est = estimate_from_arrays(A, tau, pcsa=model.pcsa * 1e4)  # 10 m², still meaningful
+    assert est.kkt.ok and np.abs(est.forces @ A.T - tau).max() <= est.kkt.torque_tol
+
+
+def test_capacity_shortfall_at_large_and_small_scales():
+    B = np.array([[3.5, 7.0]])
+    for k in (1e-9, 1e9):
+        np.testing.assert_allclose(capacity_shortfall(B * k, np.array([[10.0], [11.0]]) * k),
+                                   [[0.0], [0.5 * k]], atol=1e-9 * k)
+
+
+@pytest.mark.parametrize("tol, err, match", [
+    (-1, ValueError, "tol must be a finite number > 0"),
+    (0.0, ValueError, "tol must be a finite number > 0"),
+    (np.nan, ValueError, "tol must be a finite number > 0"),
+    (np.inf, ValueError, "tol must be a finite number > 0"),
+    ("x", TypeError, "tol must be a real number"),
+    (None, TypeError, "tol must be a real number"),
+    (True, TypeError, "tol must be a real number"),
+    (1e-15, ValueError, r"tol must be within \[1e-12, 0.01\]"),
+    (0.5, ValueError, r"tol must be within"),
+])
+def test_bad_tol_names_it(tol, err, match):
+    model = one_joint([0.05, 0.01], [1e-4, 1e-3])
+    with pytest.raises(err, match=match):
+        pmfc.estimate(model, [0.0], [5.0], tol=tol)
+    with pytest.raises(err, match=match):
+        estimate_from_arrays(np.array([[0.05, 0.01]]), [5.0], pcsa=[1e-4, 1e-3], tol=tol)
+
+
+@pytest.mark.parametrize("exponent, err, match", [
+    (1.0, ValueError, "exponent must be a finite number > 1"),
+    (0.5, ValueError, "exponent must be a finite number > 1"),
+    (-2, ValueError, "exponent must be a finite number > 1"),
+    (np.nan, ValueError, "exponent must be a finite number > 1"),
+    (np.inf, ValueError, "exponent must be a finite number > 1"),
+    ("2", TypeError, "exponent must be a real number"),
+    (None, TypeError, "exponent must be a real number"),
+    (30, pmfc.errors.ScaleError, "exponent 30 is above 10"),
+    (10.5, pmfc.errors.ScaleError, "exponent 10.5 is above 10"),
+])
+def test_bad_exponent_names_it(exponent, err, match):
+    model = one_joint([0.05, 0.01], [1e-4, 1e-3])
+    with pytest.raises(err, match=match):
+        pmfc.estimate(model, [0.0], [5.0], exponent=exponent)
+    with pytest.raises(err, match=match):
+        estimate_from_arrays(np.array([[0.05, 0.01]]), [5.0], pcsa=[1e-4, 1e-3], exponent=exponent)
+
+
+def test_exponent_limit_itself_and_integers_work():
+    model = one_joint([0.05, 0.01], [1e-4, 1e-3])
+    assert pmfc.estimate(model, [0.0], [5.0], exponent=10).kkt.ok
+    assert pmfc.estimate(model, [0.0], [5.0], exponent=np.int64(3)).kkt.ok
+
+
+@pytest.mark.parametrize("solver", [2, ["newton"], b"newton"])
+def test_solver_of_the_wrong_type_names_it(solver):
+    model = one_joint([0.05, 0.01], [1e-4, 1e-3])
+    with pytest.raises(TypeError, match="solver must be a backend name"):
+        pmfc.estimate(model, [0.0], [5.0], solver=solver)
+
+
+@pytest.mark.parametrize("kw, err, match", [
+    ({"specific_tension": -1.0}, ValueError, "specific_tension must be a positive finite"),
+    ({"specific_tension": np.nan}, ValueError, "specific_tension must be a positive finite"),
+    ({"specific_tension": "x"}, TypeError, "specific_tension must be a real number"),
+    ({"pcsa": "ab"}, TypeError, "pcsa must be an array of numbers"),
+    ({"pcsa": [1e-4, 0.0]}, ValueError, "pcsa must be 2 positive finite"),
+    ({"fmax": [70.0, -1.0]}, ValueError, "fmax must be 2 positive finite"),
+    ({"fmax": ["a", "b"]}, TypeError, "fmax must be an array of numbers"),
+    ({"muscles": "ab"}, TypeError, "muscles must be a sequence of str"),
+    ({"coordinates": [3]}, TypeError, "coordinates must be a sequence of str"),
+])
+def test_estimate_from_arrays_parameters_named(kw, err, match):
+    args = {"pcsa": [1e-4, 1e-3], **kw}
+    with pytest.raises(err, match=match):
+        estimate_from_arrays(np.array([[0.05, 0.01]]), [5.0], **args)
+
+
+def test_estimate_from_arrays_moment_arms_of_strings():
+    with pytest.raises(TypeError, match="moment_arms must be an array of numbers"):
+        estimate_from_arrays([["a", "b"]], [5.0], pcsa=[1e-4, 1e-3])
+
+
+@pytest.mark.parametrize("B, tau, match", [
+    (np.array([[np.nan, 1.0]]), np.array([[1.0]]), "B must be finite"),
+    (np.ones(3), np.array([[1.0]]), "B must be finite, of shape"),
+    (np.ones((1, 2)), np.array([1.0]), r"tau must have shape \(T, 1\)"),
+    (np.ones((2, 1, 2)), np.ones((3, 1)), r"tau must have shape \(T, 1\) with T = 2"),
+    (np.ones((1, 2)), np.array([[np.inf]]), "tau must be finite"),
+])
+def test_capacity_shortfall_checks_its_arguments(B, tau, match):
+    with pytest.raises(ValueError, match=match):
+        capacity_shortfall(B, tau)

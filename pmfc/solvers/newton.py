@@ -84,7 +84,10 @@ def solve_newton(
     max_iter : int
         Iteration limit.
     cap : ndarray, shape (T, M) or (M,), optional
-        Joint capacities ``sum_j |B_ij|`` (1 where zero), if already computed.
+        Per-joint scale of the residual test [N·m]: the joint capacities ``sum_j |B_ij|``
+        (1 where zero) by default; :mod:`pmfc.estimation` passes ``min(cap, 1 N·m +
+        max|tau|)`` so that the test also bounds the torque error in N·m where the
+        capacity dwarfs the torque.
 
     Returns
     -------
