@@ -399,3 +399,87 @@ def test_device_kinematics_are_safe_to_use_from_several_threads():
     finally:
         sys.setswitchinterval(interval)
     assert sum(not np.array_equal(a, b) for a, b in zip(serial, threaded, strict=True)) == 0
+
+
+# -- strict reading: unknown fields and bools ------------------------------------------------
+def _device_error(orthosis4: Device, edit) -> ModelFileError:
+    doc = json.loads(json.dumps(device_to_dict(orthosis4)))
+    edit(doc)
+    with pytest.raises(ModelFileError) as info:
+        device_from_dict(doc, "dev.json")
+    assert "dev.json" in str(info.value)
+    return info.value
+
+
+def test_unknown_top_level_field_names_the_close_one(orthosis4: Device) -> None:
+    err = _device_error(orthosis4, lambda d: d.__setitem__("modle", "arm26"))
+    assert err.field == "modle" and "unknown field; did you mean 'model'?" in str(err)
+
+
+@pytest.mark.parametrize(
+    "edit, field, close",
+    [
+        (lambda d: d["actuators"][0]["path"][1].__setitem__("pont", [0.0, 0.0, 0.0]), "actuators[0].path[1].pont",
+         "'point'"),
+        (lambda d: d["actuators"][3].__setitem__("force_mx", 50.0), "actuators[3].force_mx", "'force_max'"),
+        (lambda d: d.__setitem__("defaults", {"pressure_mx": 3e5}), "defaults.pressure_mx", "'pressure_max'"),
+    ],
+)
+def test_unknown_nested_field_names_the_close_one(orthosis4: Device, edit, field, close) -> None:
+    err = _device_error(orthosis4, edit)
+    assert err.field == field and f"unknown field; did you mean {close}" in str(err)
+
+
+def test_unknown_field_in_own_skeleton_block() -> None:
+    doc = {"format": "pmfc-device", "version": 1, "name": "hinge",
+           "skeleton": {"coordinates": [{"name": "q", "range": [-1.0, 2.0]}],
+                        "bodies": [{"name": "fore", "parent": "ground", "joint": "revolute", "coordinate": "q",
+                                    "axis": [0, 0, 1], "translation": [0, 0, 0], "mass": 0.0, "com": [0, 0, 0],
+                                    "inertia": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}]},
+           "actuators": [{"name": "a", "path": [{"body": "ground", "point": [0.03, 0.2, 0.0]},
+                                                {"body": "fore", "point": [0.03, -0.05, 0.0]}],
+                          "free_length": [0.25, 0.15]}]}
+    assert device_from_dict(doc, "hinge.json").kinematic_coordinates == ("q",)
+    for edit, field, close in [
+        (lambda d: d["skeleton"]["coordinates"][0].__setitem__("rang", [0, 1]), "skeleton.coordinates[0].rang",
+         "'range'"),
+        (lambda d: d["skeleton"]["bodies"][0].__setitem__("inerta", 0), "skeleton.bodies[0].inerta", "'inertia'"),
+        (lambda d: d["skeleton"].__setitem__("bodys", []), "skeleton.bodys", "'bodies'"),
+    ]:
+        bad = json.loads(json.dumps(doc))
+        edit(bad)
+        with pytest.raises(ModelFileError) as info:
+            device_from_dict(bad, "hinge.json")
+        assert info.value.field == field and f"did you mean {close}" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (lambda d: d["actuators"][1].__setitem__("force_max", True), "actuators[1].force_max"),
+        (lambda d: d.__setitem__("defaults", {"force_max": True}), "defaults.force_max"),
+        (lambda d: d["actuators"][0].__setitem__("free_length", [True, 0.1]), "actuators[0].free_length[0]"),
+        (lambda d: d["actuators"][0]["path"][0]["point"].__setitem__(2, False), "actuators[0].path[0].point[2]"),
+    ],
+)
+def test_bool_is_not_a_number(orthosis4: Device, edit, field) -> None:
+    err = _device_error(orthosis4, edit)
+    assert err.field == field and "expected a number, got" in str(err) and "(a boolean)" in str(err)
+
+
+def test_strings_and_nan_are_not_numbers(orthosis4: Device) -> None:
+    err = _device_error(orthosis4, lambda d: d["actuators"][0].__setitem__("stiffness", "6250"))
+    assert err.field == "actuators[0].stiffness" and 'got the string "6250"' in str(err)
+    err = _device_error(orthosis4, lambda d: d["working_range"].__setitem__("r_elbow_flex", [0.3, float("nan")]))
+    assert err.field == "working_range.r_elbow_flex" and "finite" in str(err)
+    err = _device_error(orthosis4, lambda d: d.__setitem__("coordinates", [1]))
+    assert err.field == "coordinates[0]" and "expected a name (str)" in str(err)
+
+
+def test_bundled_devices_round_trip_strictly() -> None:
+    for name in list_devices():
+        dev = load_device(name)
+        back = device_from_dict(json.loads(json.dumps(device_to_dict(dev))), f"{name}.json")
+        assert back.coordinates == dev.coordinates and back.n_actuators == dev.n_actuators
+        q = np.zeros(len(dev.kinematic_coordinates))
+        np.testing.assert_array_equal(back.moment_arms(q), dev.moment_arms(q))

@@ -278,3 +278,174 @@ def test_round_trip_is_bit_exact(tmp_path):
     Q = np.random.default_rng(0).uniform(arm.ranges[:, 0], arm.ranges[:, 1], (50, 2))
     np.testing.assert_array_equal(again.moment_arms(Q), arm.moment_arms(Q))
     np.testing.assert_array_equal(again.joint_torques(Q), arm.joint_torques(Q))
+
+
+# --- strict reading: unknown fields, bools, strings, NaN -------------------------------
+def _read_edited(tmp_path, doc, edit, text=None):
+    """Read ``doc`` after ``edit``; return the ModelFileError (or fail)."""
+    doc = json.loads(json.dumps(doc))
+    edit(doc)
+    path = tmp_path / "edited.json"
+    path.write_text(text(json.dumps(doc)) if text else json.dumps(doc))
+    with pytest.raises(ModelFileError) as info:
+        pmfc.Model.from_file(path)
+    assert str(path) in str(info.value)
+    return info.value
+
+
+def test_unknown_top_level_field_names_the_close_one(tmp_path):
+    err = _read_edited(tmp_path, model_to_dict(random_poly_model()),
+                       lambda d: d.__setitem__("specfic_tension", 1e6))
+    assert err.field == "specfic_tension"
+    assert "unknown field; did you mean 'specific_tension'?" in str(err)
+
+
+@pytest.fixture(scope="module")
+def arm26_doc():
+    return json.loads(json.dumps(model_to_dict(pmfc.load_model("arm26"))))
+
+
+@pytest.fixture(scope="module")
+def upper_limb_doc():
+    return json.loads(json.dumps(model_to_dict(pmfc.load_model("upper_limb"))))
+
+
+def _first(doc, kind):
+    return next(m["length"] for m in doc["muscles"] if m["length"]["type"] == kind)
+
+
+@pytest.mark.parametrize(
+    "edit, field, close",
+    [
+        (lambda d: d["muscles"][1].__setitem__("pcas", 1e-4), "muscles[1].pcas", "'pcsa'"),
+        (lambda d: d["coordinates"][0].__setitem__("defualt", 0.1), "coordinates[0].defualt", "'default'"),
+        (lambda d: _first(d, "polynomial").__setitem__("coeficients", []), "muscles[1].length.coeficients",
+         "'coefficients'"),
+        (lambda d: d["skeleton"]["bodies"][1].__setitem__("mas", 1.0), "skeleton.bodies[1].mas", "'mass'"),
+        (lambda d: d["skeleton"]["markers"]["r_acromion"].__setitem__("pont", [0, 0, 0]),
+         "skeleton.markers.r_acromion.pont", "'point'"),
+        (lambda d: d["skeleton"].__setitem__("hands", "r_acromion"), "skeleton.hands", "'hand'"),
+    ],
+)
+def test_unknown_nested_field_names_the_close_one(tmp_path, arm26_doc, edit, field, close):
+    err = _read_edited(tmp_path, arm26_doc, edit)
+    assert err.field == field and f"unknown field; did you mean {close}" in str(err)
+
+
+@pytest.mark.parametrize(
+    "edit, field, close",
+    [
+        (lambda d: d["skeleton"]["couplings"]["sternoclavicular_r2"].__setitem__("origin", [0.0]),
+         "skeleton.couplings.sternoclavicular_r2.origin", "'origins'"),
+        (lambda d: _first(d, "geometric").__setitem__("gaer", 1.0), "muscles[0].length.gaer", "'gear'"),
+        (lambda d: next(w for w in _first(d, "geometric")["wraps"] if w).__setitem__("radious", 0.01),
+         "muscles[0].length.wraps[1].radious", "'radius'"),
+        (lambda d: _first(d, "geometric")["sites"][0].__setitem__("bdy", "x"), "muscles[0].length.sites[0].bdy",
+         "'body'"),
+    ],
+)
+def test_unknown_field_in_couplings_and_wraps(edit, field, close, upper_limb_doc):
+    doc = json.loads(json.dumps(upper_limb_doc))
+    edit(doc)
+    with pytest.raises(ModelFileError) as info:
+        model_from_dict(doc, "ul.json")
+    assert info.value.field == field and f"did you mean {close}" in str(info.value)
+
+
+@pytest.mark.parametrize("key", ["pcsa", "fmax"])
+@pytest.mark.parametrize("value", [True, False])
+def test_bool_is_not_a_number(tmp_path, key, value):
+    err = _read_edited(tmp_path, model_to_dict(random_poly_model()), lambda d: d["muscles"][2].__setitem__(key, value))
+    assert err.field == f"muscles[2].{key}"
+    assert f"expected a number, got {str(value).lower()} (a boolean)" in str(err)
+
+
+@pytest.mark.parametrize(
+    "edit, field, expected",
+    [
+        (lambda d: d["muscles"][0]["length"]["coefficients"].__setitem__(2, True),
+         "muscles[0].length.coefficients[2]", "got true (a boolean)"),
+        (lambda d: d["muscles"][0]["length"]["center"].__setitem__(0, "0.1"), "muscles[0].length.center[0]",
+         'got the string "0.1"'),
+        (lambda d: d.__setitem__("specific_tension", "7e5"), "specific_tension", 'got the string "7e5"'),
+        (lambda d: d["coordinates"][1].__setitem__("range", [None, 1.0]), "coordinates[1].range[0]", "got null"),
+        (lambda d: d["muscles"][1]["length"]["exponents"][3].__setitem__(0, True),
+         "muscles[1].length.exponents[3][0]", "got true"),
+        (lambda d: d["muscles"][0]["length"].__setitem__("center", [[0.1]]), "muscles[0].length.center[0]",
+         "lists nested too deep"),
+        (lambda d: d["muscles"][0]["length"].__setitem__("exponents", [0, 1, 2, 3]),
+         "muscles[0].length.exponents[0]", "expected a list"),
+        (lambda d: d["muscles"][0]["length"].__setitem__("coordinates", [["shoulder"]]),
+         "muscles[0].length.coordinates[0]", "expected a name (str)"),
+    ],
+)
+def test_arrays_take_only_numbers_of_the_right_depth(tmp_path, edit, field, expected):
+    model = random_poly_model()
+    doc = model_to_dict(model)
+    for m, poly in zip(doc["muscles"], model.paths.polynomials, strict=True):  # spell out the exponents
+        m["length"].pop("degree", None)
+        m["length"]["exponents"] = np.asarray(poly.exponents).tolist()
+    err = _read_edited(tmp_path, doc, edit)
+    assert err.field == field and expected in str(err)
+
+
+@pytest.mark.parametrize(
+    "token, field, expected",
+    [
+        ('"pcsa": NaN', "muscles[0].pcsa", "got NaN"),
+        ('"pcsa": Infinity', "muscles[0].pcsa", "got Infinity"),
+        ('"default": -Infinity', "coordinates[0].default", "got -Infinity"),
+    ],
+)
+def test_nan_and_infinity_tokens_are_refused(tmp_path, token, field, expected):
+    import re
+
+    key = token.split(":")[0]
+    err = _read_edited(tmp_path, model_to_dict(random_poly_model()), lambda d: None,
+                       lambda s: re.sub(key + r": [-0-9.e]+", token, s, count=1))
+    assert err.field == field and expected in str(err)
+
+
+def test_infinite_ranges_round_trip_and_nan_range_is_refused(tmp_path):
+    const = pmfc.Model.from_arrays(np.arange(6.0).reshape(2, 3) / 100, pcsa=[1e-4, 2e-4, 3e-4])
+    const.to_file(tmp_path / "c.json")  # unbounded ranges: written as -Infinity, Infinity
+    assert np.all(np.isinf(pmfc.Model.from_file(tmp_path / "c.json").ranges))
+    err = _read_edited(tmp_path, model_to_dict(const), lambda d: None,
+                       lambda s: s.replace("Infinity]", "NaN]", 1))
+    assert err.field == "coordinates[0].range" and "not NaN" in str(err)
+
+
+def test_key_given_twice_is_refused(tmp_path):
+    err = _read_edited(tmp_path, model_to_dict(random_poly_model()), lambda d: None,
+                       lambda s: s.replace('"pcsa":', '"pcsa": 1.0, "pcsa":', 1))
+    assert err.field == "muscles[0].pcsa" and "given twice" in str(err)
+
+
+def test_fixed_joint_takes_no_axis(arm26_doc):
+    doc = json.loads(json.dumps(arm26_doc))
+    assert doc["skeleton"]["bodies"][0]["joint"] == "fixed"
+    doc["skeleton"]["bodies"][0]["axis"] = [0.0, 0.0, 1.0]
+    with pytest.raises(ModelFileError, match="only for a revolute joint") as info:
+        model_from_dict(doc, "a.json")
+    assert info.value.field == "skeleton.bodies[0].axis"
+
+
+def test_reader_rejects_any_field_it_neither_read_nor_declared():
+    from pmfc.io._json import Reader
+
+    r = Reader("r.json")
+    obj = {"mass": 1.0, "masss": 2.0}
+    assert r.number(obj, "mass", "links[0]") == 1.0
+    with pytest.raises(ModelFileError, match="did you mean 'mass'") as info:
+        r.done()
+    assert info.value.field == "links[0].masss"
+
+
+def test_every_bundled_model_reads_strictly_and_round_trips(tmp_path):
+    for name in pmfc.list_models():
+        model = pmfc.load_model(name)
+        model.to_file(tmp_path / f"{name}.json")
+        back = pmfc.Model.from_file(tmp_path / f"{name}.json")
+        assert back.muscles == model.muscles and back.coordinates == model.coordinates
+        np.testing.assert_array_equal(back.fmax, model.fmax)
+        np.testing.assert_array_equal(back.ranges, model.ranges)

@@ -442,3 +442,43 @@ def test_metrics_on_a_known_signal():
     np.testing.assert_allclose(m.rmse, [0.3 / math.sqrt(2), 0.6 / math.sqrt(2)], rtol=1e-12)
     with pytest.raises(ValueError, match="shape"):
         tracking_metrics(e, tau[:, :1])
+
+
+# -- strict reading: unknown fields and bools ----------------------------------------------
+def _error(tmp_path, edit, text=None):
+    doc = _doc()
+    edit(doc)
+    path = tmp_path / "edited.json"
+    path.write_text(text(json.dumps(doc)) if text else json.dumps(doc))
+    with pytest.raises(ModelFileError) as info:
+        read_orthosis(path)
+    assert str(path) in str(info.value)
+    return info.value
+
+
+def test_unknown_top_level_field_names_the_close_one(tmp_path):
+    err = _error(tmp_path, lambda d: d.__setitem__("gravty", 9.81))
+    assert err.field == "gravty" and "unknown field; did you mean 'gravity'" in str(err)
+
+
+def test_unknown_link_field_names_the_close_one(tmp_path):
+    err = _error(tmp_path, lambda d: d["links"][1].__setitem__("torque_limt", 20.0))
+    assert err.field == "links[1].torque_limt" and "unknown field; did you mean 'torque_limit'?" in str(err)
+
+
+@pytest.mark.parametrize("key", ["torque_limit", "mass", "flexion_deg"])
+def test_bool_is_not_a_number(tmp_path, key):
+    err = _error(tmp_path, lambda d: d["links"][0].__setitem__(key, True))
+    assert err.field == f"links[0].{key}" and "expected a number, got true (a boolean)" in str(err)
+
+
+def test_nan_token_is_refused(tmp_path):
+    err = _error(tmp_path, lambda d: None, lambda s: s.replace('"gravity": 9.80665', '"gravity": NaN'))
+    assert err.field == "gravity" and "got NaN" in str(err)
+
+
+def test_bundled_orthoses_round_trip_strictly(tmp_path):
+    for name in list_orthoses():
+        o = load_orthosis(name)
+        write_orthosis(o, tmp_path / f"{name}.json")
+        assert read_orthosis(tmp_path / f"{name}.json").params == o.params

@@ -2,7 +2,9 @@
 
 The format is documented field by field in ``data/devices/README.md``. Reading checks
 every field and raises :class:`~pmfc.errors.ModelFileError` naming the file and the
-field (``actuators[2].free_length``) with what was expected.
+field (``actuators[2].free_length``) with what was expected; as for models, a field the
+format does not list (in any object) is an error suggesting the close names, and a bool is
+not a number (:mod:`pmfc.io._json`).
 
 A device's actuators are attached to a kinematic chain: the one the caller gives
 (``kinematics=``), the document's own ``skeleton`` block, or the model the document
@@ -103,17 +105,20 @@ def device_from_dict(doc: dict, path: str = "<dict>", kinematics: Model | Skelet
 
     r = Reader(str(path))
     name = r.header(doc, FORMAT, VERSION)
+    r.known(doc, "", _TOP_FIELDS)
     model_name = r.get(doc, "model", "", None, str)
     defaults = _defaults(r, doc)
     if kinematics is None:
         kinematics = _kinematics(r, doc, model_name, resolve_model)
-    r.known(doc, "", _TOP_FIELDS)
     chain = kinematics if isinstance(kinematics, Skeleton) else kinematics.skeleton
     acts = _actuators(r, doc, set(chain.body_names()), defaults)
     coords, working = _coordinates(r, doc, list(chain.coordinates))
+    description = r.get(doc, "description", "", "", str)
+    r.get(doc, "provenance", "", "", str)
+    r.done()
     try:
         return Device(acts, kinematics, coordinates=coords, name=name, model=model_name,
-                      description=r.get(doc, "description", "", "", str), working_range=working)
+                      description=description, working_range=working)
     except (ValueError, KeyError) as e:
         raise ModelFileError(str(path), "<device>", str(e)) from e
 
@@ -123,10 +128,8 @@ def _defaults(r: Reader, doc: dict) -> dict[str, float]:
     from ..device import PAM_DEFAULTS
 
     defaults = dict(PAM_DEFAULTS)
-    dd = r.get(doc, "defaults", "", {}, dict)
+    dd = r.known(r.get(doc, "defaults", "", {}, dict), "defaults", PAM_DEFAULTS)
     for key in dd:
-        if key not in PAM_DEFAULTS:
-            raise r.fail(f"defaults.{key}", f"unknown field; expected one of {sorted(PAM_DEFAULTS)}")
         defaults[key] = r.number(dd, key, "defaults")
     return defaults
 
@@ -138,9 +141,16 @@ def _kinematics(r: Reader, doc: dict, model_name: str | None, resolve_model: Mod
 
     if "skeleton" in doc:
         sk = r.get(doc, "skeleton", "", kind=dict)
-        cnames = [r.get(c, "name", f"skeleton.coordinates[{i}]", kind=str)
-                  for i, c in enumerate(r.get(sk, "coordinates", "skeleton", kind=list))]
-        spec = read_skeleton(r, sk, {c: i for i, c in enumerate(cnames)})
+        cnames = []
+        for i, c in enumerate(r.get(sk, "coordinates", "skeleton", kind=list)):
+            w = f"skeleton.coordinates[{i}]"
+            r.known(c, w, ("name", "range"))
+            cnames.append(r.get(c, "name", w, kind=str))
+            if "range" in c:  # descriptive: the device's limits are its actuators'
+                rg = r.array(r.get(c, "range", w), f"{w}.range", (2,), finite=False)
+                if rg[0] >= rg[1]:
+                    raise r.fail(f"{w}.range", f"expected [lower, upper] with lower < upper [rad], got {rg.tolist()}")
+        spec = read_skeleton(r, sk, {c: i for i, c in enumerate(cnames)}, extra=("coordinates",))
         return Skeleton(spec, cnames, np.zeros(3))
     if model_name is None:
         raise r.fail("model", "is missing: a device without its own skeleton must name the model it fits")
@@ -167,7 +177,8 @@ def _actuators(r: Reader, doc: dict, bodies_known: set[str], defaults: dict[str,
         path_pts = r.get(a, "path", w, kind=list)
         if len(path_pts) < 2:
             raise r.fail(f"{w}.path", f"needs at least two points (origin, insertion), got {len(path_pts)}")
-        bodies = tuple(r.get(pt, "body", f"{w}.path[{i}]", kind=str) for i, pt in enumerate(path_pts))
+        bodies = tuple(r.get(r.known(pt, f"{w}.path[{i}]", ("body", "point")), "body", f"{w}.path[{i}]", kind=str)
+                       for i, pt in enumerate(path_pts))
         for i, b in enumerate(bodies):
             if b not in bodies_known:
                 hint = close_names(b, bodies_known)
@@ -190,7 +201,7 @@ def _actuators(r: Reader, doc: dict, bodies_known: set[str], defaults: dict[str,
 def _coordinates(r: Reader, doc: dict, chain_coords: list[str],
                  ) -> tuple[list[str] | None, dict[str, tuple[float, float]]]:
     """The document's ``coordinates`` (None: all the chain's) and ``working_range`` [rad], checked on the chain."""
-    coords = r.get(doc, "coordinates", "", None, list)
+    coords = r.names(doc, "coordinates", "", None)
     for i, c in enumerate(coords or []):
         if c not in chain_coords:
             raise r.fail(f"coordinates[{i}]", f"unknown coordinate {c!r}; the chain has {chain_coords}")

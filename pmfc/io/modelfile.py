@@ -2,7 +2,9 @@
 
 The format is documented field by field in ``data/models/README.md``. Reading checks
 every field and raises :class:`~pmfc.errors.ModelFileError` naming the file and the
-field (``muscles[3].length.coefficients``) with what was expected.
+field (``muscles[3].length.coefficients``) with what was expected. Reading is strict
+(:mod:`pmfc.io._json`): a field the format does not list, in any object, is an error that
+suggests the close names, and ``true``/``false``, strings, ``null`` and NaN are not numbers.
 """
 
 from __future__ import annotations
@@ -61,16 +63,17 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
 
     r = Reader(str(path))
     name = r.header(doc, FORMAT, VERSION)
+    r.known(doc, "", _MODEL_FIELDS)
     cnames, ranges, defaults = _read_coordinate_list(r, doc)
     cindex = {c: i for i, c in enumerate(cnames)}
     eps = r.number(doc, "specific_tension", "", positive=True, default=SPECIFIC_TENSION)
     mnames, pcsa, fmax, polys, const_rows, rest = _read_muscles(r, doc, cindex, len(cnames))
-    gravity = doc.get("gravity")
+    gravity = r.get(doc, "gravity", "", None)
     if gravity is not None:
         gravity = r.array(gravity, "gravity", (3,))
     skeleton = None
     if "skeleton" in doc:
-        skeleton = read_skeleton(r, doc["skeleton"], cindex)
+        skeleton = read_skeleton(r, r.get(doc, "skeleton", ""), cindex)
         if gravity is None:
             raise r.fail("gravity", "is missing (a model with a skeleton needs gravity [m/s²])")
     if polys:
@@ -81,12 +84,14 @@ def model_from_dict(doc: dict, path: str = "<dict>") -> Model:
     if any(f is None for f in fmax) and not all(f is None for f in fmax):
         raise r.fail("muscles", "give fmax for every muscle or for none")
     fmax_arr = None if fmax[0] is None else np.array(fmax)
+    metadata = r.get(doc, "metadata", "", {}, dict)
+    r.done()
     try:
         return Model(
             name, cnames, mnames, np.array(pcsa), paths,
             ranges=np.array(ranges), default_posture=np.array(defaults), fmax=fmax_arr,
             specific_tension=eps, gravity=gravity, skeleton=skeleton,
-            metadata=r.get(doc, "metadata", "", {}, dict),
+            metadata=metadata,
         )
     except ValueError as e:
         raise ModelFileError(str(path), "<model>", str(e)) from e
@@ -100,6 +105,7 @@ def _read_coordinate_list(r: Reader, doc: Any) -> tuple[list[str], list[np.ndarr
     cnames, ranges, defaults = [], [], []
     for i, c in enumerate(coords):
         w = f"coordinates[{i}]"
+        r.known(c, w, _COORDINATE_FIELDS)
         cnames.append(r.get(c, "name", w, kind=str))
         rg = r.array(r.get(c, "range", w), f"{w}.range", (2,), finite=False)
         if rg[0] >= rg[1]:
@@ -125,6 +131,7 @@ def _read_muscles(r: Reader, doc: Any, cindex: dict, n_coords: int) -> tuple[
     polys: list[Length] = []
     for j, m in enumerate(muscles):
         w = f"muscles[{j}]"
+        r.known(m, w, _MUSCLE_FIELDS)
         mnames.append(r.get(m, "name", w, kind=str))
         pcsa.append(r.number(m, "pcsa", w, positive=True))
         fmax.append(r.number(m, "fmax", w, positive=True, default=None))
@@ -140,6 +147,7 @@ def _read_muscles(r: Reader, doc: Any, cindex: dict, n_coords: int) -> tuple[
         elif kind == "geometric":
             polys.append(_read_geometric(r, ln, lw, cindex))
         elif kind == "constant":
+            r.known(ln, lw, _CONSTANT_FIELDS)
             const_rows.append(r.array(r.get(ln, "moment_arms", lw), f"{lw}.moment_arms", (n_coords,)))
             rest.append(r.number(ln, "rest_length", lw, default=0.0))
         else:
@@ -152,6 +160,7 @@ def _read_muscles(r: Reader, doc: Any, cindex: dict, n_coords: int) -> tuple[
 
 def _read_piecewise(r: Reader, ln: Any, lw: str, cindex: dict) -> MusclePiecewise:
     """A ``"piecewise"`` length: polynomial pieces between breaks of one crossed coordinate."""
+    r.known(ln, lw, _PIECEWISE_FIELDS)
     split = r.get(ln, "coordinate", lw, kind=str)
     raw = r.get(ln, "pieces", lw, kind=list)
     breaks = r.array(r.get(ln, "breaks", lw), f"{lw}.breaks", (len(raw) - 1,))
@@ -186,13 +195,21 @@ def _geometric_skeleton(
         raise ModelFileError(r.path, "skeleton", str(e)) from e
 
 
+_MODEL_FIELDS = ("format", "version", "name", "metadata", "specific_tension", "gravity", "coordinates", "muscles",
+                 "skeleton")
+_COORDINATE_FIELDS = ("name", "range", "default")
+_MUSCLE_FIELDS = ("name", "pcsa", "fmax", "length")
+_CONSTANT_FIELDS = ("type", "moment_arms", "rest_length")
+_PIECEWISE_FIELDS = ("type", "coordinate", "breaks", "pieces")
+_GEOMETRIC_FIELDS = ("type", "coordinates", "gear", "sites", "wraps")
+_WRAP_FIELDS = ("kind", "body", "position", "rotation", "radius", "side")
 _POLYNOMIAL_FIELDS = ("type", "coordinates", "center", "scale", "exponents", "degree", "coefficients")
 _REGIONS_FIELDS = ("type", "coordinates", "pieces", "radicands", "switches", "table")
 
 
 def _read_coordinates(r: Reader, ln: Any, lw: str, cindex: dict) -> list[str]:
     """A length's crossed coordinates: known to the model, each once."""
-    mc = r.get(ln, "coordinates", lw, kind=list)
+    mc = r.names(ln, "coordinates", lw)
     for k, c in enumerate(mc):
         if c not in cindex:
             raise r.fail(f"{lw}.coordinates[{k}]", f"unknown coordinate {c!r}; the model has {list(cindex)}")
@@ -213,7 +230,7 @@ def _read_polynomial(r: Reader, ln: Any, lw: str, cindex: dict) -> MusclePolynom
     center = r.array(r.get(ln, "center", lw), f"{lw}.center", (C,))
     scale = r.array(r.get(ln, "scale", lw), f"{lw}.scale", (C,), positive=True)
     if "exponents" not in ln and "degree" in ln:  # the total-degree basis, in its standard order
-        d = ln["degree"]
+        d = r.get(ln, "degree", lw)
         if not isinstance(d, int) or isinstance(d, bool) or d < 0:
             raise r.fail(f"{lw}.degree", f"expected a non-negative integer, got {d!r}")
         exps = total_degree_exponents(C, d)
@@ -263,7 +280,7 @@ def _read_regions(r: Reader, ln: Any, lw: str, cindex: dict) -> MuscleRegions:
 
 
 def _read_geometric(r: Reader, ln: Any, lw: str, cindex: dict) -> MuscleGeometric:
-    r.known(ln, lw, ("type", "coordinates", "gear", "sites", "wraps"))
+    r.known(ln, lw, _GEOMETRIC_FIELDS)
     mc = _read_coordinates(r, ln, lw, cindex)
 
     def point(d: Any, where: str) -> tuple[str, np.ndarray]:
@@ -284,7 +301,7 @@ def _read_geometric(r: Reader, ln: Any, lw: str, cindex: dict) -> MuscleGeometri
         if w is None:
             wraps.append(None)
             continue
-        r.known(w, ww, ("kind", "body", "position", "rotation", "radius", "side"))
+        r.known(w, ww, _WRAP_FIELDS)
         kind = r.get(w, "kind", ww, kind=str)
         if kind not in ("sphere", "cylinder"):
             raise r.fail(f"{ww}.kind", f"expected 'sphere' or 'cylinder', got {kind!r}")

@@ -24,9 +24,12 @@ FORMAT = "pmfc-orthosis"
 VERSION = 1
 
 _ROM = ("flexion_deg", "extension_deg")
+_ORTHOSIS_FIELDS = ("format", "version", "name", "description", "gravity", "links", "metadata")
+_LINK_FIELDS = ("body", "joint", "mass", "inertia", "com", "length", "flexion_deg", "extension_deg", "torque_limit")
 
 
 def _read_link(r: Reader, ln: Any, w: str) -> OrthosisLink:
+    r.known(ln, w, _LINK_FIELDS)
     body = r.get(ln, "body", w, kind=str)
     joint = r.get(ln, "joint", w, kind=str)
     for key, v in (("body", body), ("joint", joint)):
@@ -72,6 +75,7 @@ def orthosis_from_dict(doc: dict, path: str = "<dict>") -> Orthosis:
     """
     r = Reader(str(path))
     name = r.header(doc, FORMAT, VERSION)
+    r.known(doc, "", _ORTHOSIS_FIELDS)
     description = r.get(doc, "description", "", "", str)
     g = r.number(doc, "gravity", "", default=9.80665)
     if g < 0:
@@ -85,10 +89,9 @@ def orthosis_from_dict(doc: dict, path: str = "<dict>") -> Orthosis:
             raise r.fail(f"links[1].{key}", f"must differ from links[0].{key} ({getattr(links[0], key)!r})")
     if links[0].body == "ground" or links[1].body == "ground":
         raise r.fail("links", "a body may not be called 'ground'")
-    params = OrthosisParams(
-        name=name, links=tuple(links), gravity=g, description=description,
-        metadata=r.get(doc, "metadata", "", {}, dict),
-    )
+    metadata = r.get(doc, "metadata", "", {}, dict)
+    r.done()
+    params = OrthosisParams(name=name, links=tuple(links), gravity=g, description=description, metadata=metadata)
     try:
         return Orthosis(params)
     except ValueError as e:
