@@ -4,16 +4,28 @@ Each subcommand is one ``_add_<name>(subparsers)`` function that builds its pars
 and sets ``func`` to the function that runs it; :data:`_COMMANDS` lists them, so
 adding a subcommand is writing those two functions and listing the first.
 
-Errors that are the user's to fix (a missing file, an unsupported model feature, a
-missing optional package) print one line ``pmfc <command>: error: ...`` on stderr and
-return exit status 1; argparse usage errors return 2; `pmfc check` returns 3 when the
-orthosis does not deliver the plan.
+Exit statuses (:data:`_EXIT_STATUS` words them per subcommand for ``--help``):
+
+* 0: done; for ``pmfc plan`` the plan meets its targets (feasible, re-solve check
+  passed), for ``pmfc check`` the orthosis delivers the plan.
+* 1: an error that is the user's to fix (a missing file, an unknown name, an unsupported
+  model feature, a task the muscles cannot carry, a missing optional package): one line
+  ``pmfc <command>: error: ...`` on stderr.
+* 2: a usage error: argparse's own, and a malformed option value that argparse cannot
+  see (``NAME=VALUE`` lists with a missing ``=``, an empty name, value or item, a value
+  that is not a number, a name given twice once abbreviations are resolved, options that
+  cannot go together): the usage and ``pmfc <command>: error: argument --opt: ...``.
+* 3: the result is not a pass: ``pmfc plan``'s targets are not met (infeasible or
+  relaxed, or the plan fails its re-solve check); ``pmfc check`` finds that the orthosis
+  does not deliver the plan (which includes a plan that is not feasible).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -23,6 +35,59 @@ from . import __version__
 from .errors import PmfcError
 
 __all__ = ["main", "build_parser"]
+
+
+class _UsageError(Exception):
+    """A malformed option value found after parsing: exit status 2, argparse's way.
+
+    ``main`` hands it to the subcommand's ``parser.error`` as ``argument OPTION: MESSAGE``.
+    """
+
+    def __init__(self, option: str, message: str) -> None:
+        super().__init__(f"argument {option}: {message}")
+        self.option = option
+
+
+def _items(text: str | None, option: str, form: str, unit: str) -> list[tuple[str, str, str]]:
+    """``(item, name, value)`` of a ``NAME=VALUE,NAME=VALUE`` list; a malformed list is a usage error.
+
+    Every item needs a name, an ``=`` and a value; an empty list or item (a trailing or
+    doubled comma) is an error too: each may be input the shell lost.
+    """
+    if text is None or not text.strip():
+        raise _UsageError(option, f"expected {form}, got {text!r}")
+    out = []
+    for raw in text.split(","):
+        item = raw.strip()
+        if not item:
+            raise _UsageError(option, f"empty item in {text!r} (a trailing or doubled comma?): expected {form}")
+        name, sep, value = (t.strip() for t in item.partition("="))
+        if not sep or not name:
+            raise _UsageError(option, f"expected {form}, got {item!r}")
+        if not value:
+            raise _UsageError(option, f"{name!r} has no value ({unit}) in {item!r}")
+        out.append((item, name, value))
+    return out
+
+
+def _once(seen: dict[str, str], key: str, item: str, option: str, kind: str) -> None:
+    """Record that ``item`` gives ``key``; a second item for the same key is a usage error."""
+    if key in seen:
+        raise _UsageError(option, f"{kind} {key!r} given twice ({seen[key]!r} and {item!r}); give each once")
+    seen[key] = item
+
+
+def _name_list(text: str | None, option: str) -> list[str] | None:
+    """The names of a ``A,B,...`` list; an empty item or a name given twice is a usage error."""
+    if text is None:
+        return None
+    seen: dict[str, str] = {}
+    for raw in text.split(","):
+        name = raw.strip()
+        if not name:
+            raise _UsageError(option, f"empty name in {text!r} (a trailing or doubled comma?)")
+        _once(seen, name, name, option, "name")
+    return list(seen)
 
 
 # -- import-osim ------------------------------------------------------------------------
@@ -126,26 +191,19 @@ def _cmd_import_mujoco(args: argparse.Namespace) -> int:
 
     from .io import mujoco as mj_io
 
-    def names(text: str | None) -> list[str] | None:
-        return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
-
     kwargs: dict[str, Any] = {k: getattr(args, k) for k in ("name", "max_degree", "samples", "holdout", "geometric")
                               if getattr(args, k) is not None}
     for key in ("coordinates", "muscles", "flip"):
         if getattr(args, key) is not None:
-            kwargs[key] = names(getattr(args, key))
+            kwargs[key] = _name_list(getattr(args, key), f"--{key}")
     if args.hand is not None:
         kwargs["hand"] = args.hand
     if args.fixed is not None:
         fixed: dict[str, float] = {}
-        for item in names(args.fixed) or []:
-            joint, sep, value = item.partition("=")
-            try:
-                if not sep:
-                    raise ValueError
-                fixed[joint.strip()] = float(np.radians(float(value)))
-            except ValueError:
-                raise ValueError(f"--fixed: expected JOINT=DEG, got {item!r}") from None
+        seen: dict[str, str] = {}
+        for item, joint, value in _items(args.fixed, "--fixed", "JOINT=DEG,...", "degrees"):
+            _once(seen, joint, item, "--fixed", "joint")
+            fixed[joint] = float(np.radians(_number(value, "--fixed", joint, "degrees")))
         kwargs["fixed"] = fixed
     if not args.mjcf.is_file():
         raise ValueError(f"{args.mjcf}: no such MJCF file")
@@ -229,27 +287,52 @@ def _resolve(name: str, names: Sequence[str], kind: str) -> int:
     raise UnknownNameError(kind, name, names)
 
 
+def _number(value: str, option: str, name: str, unit: str) -> float:
+    """``float(value)``; anything else is a usage error naming the option and the name."""
+    try:
+        v = float(value)
+    except ValueError:
+        raise _UsageError(option, f"{name!r} needs a number ({unit}), got {value!r}") from None
+    if not math.isfinite(v):
+        raise _UsageError(option, f"{name!r} needs a finite number ({unit}), got {value!r}")
+    return v
+
+
 def _per_coordinate(text: str, model: Any, what: str, unit: str) -> dict[int, float]:
-    """Parse ``name=value,name=value`` into {coordinate index: value}."""
+    """Parse ``name=value,name=value`` into {coordinate index: value}.
+
+    Names may be abbreviated; a malformed item, or a coordinate given twice (once
+    abbreviated, say), is a usage error.
+    """
+    option = f"--{what}"
     out: dict[int, float] = {}
-    for item in filter(None, (t.strip() for t in text.split(","))):
-        if "=" not in item:
-            raise ValueError(f"--{what}: expected NAME=VALUE ({unit}), got {item!r}")
-        key, _, value = item.partition("=")
-        try:
-            v = float(value)
-        except ValueError:
-            raise ValueError(f"--{what}: {key.strip()!r} needs a number ({unit}), got {value!r}") from None
-        out[_resolve(key.strip(), model.coordinates, "coordinate")] = v
+    seen: dict[str, str] = {}
+    for item, key, value in _items(text, option, "NAME=VALUE,...", unit):
+        v = _number(value, option, key, unit)
+        i = _resolve(key, model.coordinates, "coordinate")
+        _once(seen, model.coordinates[i], item, option, "coordinate")
+        out[i] = v
     return out
+
+
+def _finite_float(text: str) -> float:
+    """Read a finite number, an argparse type (``nan`` and ``inf`` are usage errors too)."""
+    v = float(text)  # a ValueError is argparse's "invalid _finite_float value"
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+_finite_float.__name__ = "float"  # argparse names the type in its message: "invalid float value: 'x'"
 
 
 def _add_task_args(p: argparse.ArgumentParser) -> None:
     """Model, posture and task-torque options shared by estimate and plan."""
     p.add_argument("--model", default="arm26", help="bundled model name or model file (default arm26)")
-    p.add_argument("--posture", default="", metavar="NAME=DEG,...",
-                   help="joint angles [deg]; names may be abbreviated (elbow=90); others at the default posture")
-    p.add_argument("--hand-load", type=float, metavar="N",
+    p.add_argument("--posture", metavar="NAME=DEG,...",
+                   help="joint angles [deg]; names may be abbreviated (elbow=90), each given once; others at the "
+                        "default posture")
+    p.add_argument("--hand-load", type=_finite_float, metavar="N",
                    help="weight held in the hand [N], pulling along gravity")
     p.add_argument("--hand-force", metavar="FX,FY,FZ", help="force on the hand [N], world frame")
     p.add_argument("--torque", metavar="NAME=NM,...",
@@ -262,23 +345,30 @@ def _task(args: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
 
     model = _load_model_arg(args.model)
     q = np.array(model.default_posture, dtype=float)
-    for i, deg in _per_coordinate(args.posture, model, "posture", "degrees").items():
-        q[i] = np.radians(deg)
+    if args.posture is not None:
+        for i, deg in _per_coordinate(args.posture, model, "posture", "degrees").items():
+            q[i] = np.radians(deg)
     if args.torque is not None:
         if args.hand_load is not None or args.hand_force is not None:
-            raise ValueError("--torque replaces the dynamics: give it without --hand-load/--hand-force")
+            raise _UsageError("--torque", "not allowed with --hand-load/--hand-force (--torque replaces the "
+                                          "model's dynamics)")
         tau = np.zeros(model.n_coordinates)
         for i, v in _per_coordinate(args.torque, model, "torque", "N·m").items():
             tau[i] = v
         return model, q, tau, None
     force = np.zeros(3)
     if args.hand_force is not None:
+        parts = args.hand_force.split(",")
         try:
-            force += np.array([float(x) for x in args.hand_force.split(",")])
+            if len(parts) != 3:
+                raise ValueError
+            values = [float(x) for x in parts]
+            if not all(math.isfinite(v) for v in values):
+                raise ValueError
         except ValueError:
-            raise ValueError(f"--hand-force: expected FX,FY,FZ in N, got {args.hand_force!r}") from None
-        if force.shape != (3,):
-            raise ValueError(f"--hand-force: expected three numbers FX,FY,FZ [N], got {args.hand_force!r}")
+            raise _UsageError("--hand-force", f"expected three numbers FX,FY,FZ [N], got {args.hand_force!r}") \
+                from None
+        force += np.array(values)
     if args.hand_load is not None:
         g = np.asarray(model.gravity if model.gravity is not None else [0.0, -1.0, 0.0])
         force += args.hand_load * g / np.linalg.norm(g)
@@ -309,7 +399,7 @@ def _add_estimate(sub: Any) -> None:
         epilog="example: pmfc estimate --model arm26 --posture shoulder=0,elbow=90 --hand-load 19.8",
     )
     _add_task_args(p)
-    p.add_argument("--exponent", type=float, default=2.0, help="criterion exponent r > 1 (default 2)")
+    p.add_argument("--exponent", type=_finite_float, default=2.0, help="criterion exponent r > 1 (default 2)")
     p.add_argument("--solver", help="first backend to try (default: pmfc's Newton method)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print JSON")
@@ -363,17 +453,18 @@ def _nontarget(args: argparse.Namespace, model: Any) -> Any:
     if not args.weight:
         return args.nontarget
     if args.nontarget != "min_change":
-        raise ValueError(f"--weight weights min_change; it cannot go with --nontarget {args.nontarget}")
-    weights = {}
+        raise _UsageError("--weight", f"not allowed with --nontarget {args.nontarget} (--weight weights "
+                                      "min_change)")
+    weights: dict[str, float] = {}
+    seen: dict[str, str] = {}
     for text in args.weight:
         name, sep, value = (t.strip() for t in text.partition("="))
-        try:
-            w = float(value) if sep else None
-        except ValueError:
-            w = None
-        if w is None:
-            raise ValueError(f"--weight: expected NAME=W with a number W >= 0, got {text!r}")
-        weights[model.muscles[_resolve(name, model.muscles, "muscle")]] = w
+        if not sep or not name or not value:
+            raise _UsageError("--weight", f"expected NAME=W with a number W >= 0, got {text!r}")
+        w = _number(value, "--weight", name, "a weight W >= 0")
+        muscle = model.muscles[_resolve(name, model.muscles, "muscle")]
+        _once(seen, muscle, text, "--weight", "muscle")
+        weights[muscle] = w
     return weights
 
 
@@ -381,19 +472,40 @@ def _parse_target(text: str, model: Any) -> tuple[str, Any]:
     """``NAME=RATIO``, ``NAME=120N`` (a force) or ``NAME=0.2act`` (an activation)."""
     from .planning.targets import Activation, Force
 
-    if "=" not in text:
-        raise ValueError(f"--target: expected NAME=RATIO, NAME=FORCEN or NAME=ACTIVATIONact, got {text!r}")
-    name, _, value = (t.strip() for t in text.partition("="))
+    form = "NAME=RATIO, NAME=FORCEN or NAME=ACTIVATIONact"
+    name, sep, value = (t.strip() for t in text.partition("="))
+    if not sep or not name:
+        raise _UsageError("--target", f"expected {form}, got {text!r}")
+    if not value:
+        raise _UsageError("--target", f"{name!r} has no value in {text!r}: expected {form}")
     muscle = model.muscles[_resolve(name, model.muscles, "muscle")]
     try:
         if value.lower().endswith("act"):
-            return muscle, Activation(float(value[:-3]))
-        if value.upper().endswith("N"):
-            return muscle, Force(float(value[:-1]))
-        return muscle, float(value)
+            v, kind = float(value[:-3]), "act"
+        elif value.upper().endswith("N"):
+            v, kind = float(value[:-1]), "N"
+        else:
+            v, kind = float(value), ""
+        if not math.isfinite(v):
+            raise ValueError
     except ValueError:
-        raise ValueError(f"--target {name}: expected a ratio (0.5), a force (120N) or an activation (0.2act), "
-                         f"got {value!r}") from None
+        raise _UsageError("--target", f"{name!r}: expected a ratio (0.5), a force (120N) or an activation (0.2act), "
+                                      f"got {value!r}") from None
+    return muscle, Activation(v) if kind == "act" else Force(v) if kind == "N" else v
+
+
+def _targets(texts: Sequence[str], model: Any, parse: Callable[[str, Any], tuple[str, Any]]) -> dict[str, Any]:
+    """``{muscle: target}`` of the ``--target`` options.
+
+    A muscle given twice (once abbreviated, say) is a usage error.
+    """
+    out: dict[str, Any] = {}
+    seen: dict[str, str] = {}
+    for text in texts:
+        muscle, target = parse(text, model)
+        _once(seen, muscle, text, "--target", "muscle")
+        out[muscle] = target
+    return out
 
 
 def _load_device_arg(spec: str, model: Any) -> Any:
@@ -459,7 +571,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from .planning import plan
 
     model, q, tau, force = _task(args)
-    targets = dict(_parse_target(t, model) for t in args.target)
+    targets = _targets(args.target, model, _parse_target)
     device = _load_device_arg(args.device, model) if args.device else None
     result = plan(model, q, tau, targets, device=device, relax=args.relax, nontarget=_nontarget(args, model),
                   exact=args.exact)
@@ -468,10 +580,12 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         from .plot import rate_of_change
 
         rate_of_change(result).figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+    ver = result.certificate.get("verification")
+    met = _plan_passes(result)
     if args.json:
-        ver = result.certificate.get("verification")
         print(json.dumps({
             "model": model.name, "device": args.device, "status": result.status, "feasible": result.feasible,
+            "targets_met": met,
             "reasons": list(result.reasons),
             "posture_deg": dict(zip(model.coordinates, np.degrees(q).tolist(), strict=True)),
             "tau_task_Nm": result.tau_task.tolist(), "tau_human_Nm": result.tau_human.tolist(),
@@ -480,32 +594,78 @@ def _cmd_plan(args: argparse.Namespace) -> int:
                          "achieved_N": t.achieved} for t in result.targets],
             "forces_N": dict(zip(model.muscles, result.forces.tolist(), strict=True)),
             "nominal_N": dict(zip(model.muscles, result.nominal.forces.tolist(), strict=True)),
-            "actuators": dict(zip(result.actuators, result.device_forces.tolist(), strict=True)),
+            # null where the verdict has no plan at all (no device forces: NaN in the Plan)
+            "actuators": None if not result.certificate.verifiable else
+            dict(zip(result.actuators, result.device_forces.tolist(), strict=True)),
             "pressures_Pa": None if result.pressures is None else
             dict(zip(result.actuators, result.pressures.tolist(), strict=True)),
-            "verified": None if ver is None else bool(ver.ok),
+            # True only for a plan that meets its targets and passes the re-solve check; a nearest
+            # plan's passed check is in "re_solve_check", never here.
+            "verified": None if ver is None else met,
+            "re_solve_check": None if ver is None else {
+                "of": "plan" if result.feasible else "nearest plan",
+                "passed": bool(ver.ok),
+                "means": _re_solve_meaning(result, ver),
+                "forces_error_fmax": float(ver.forces_error), "target_error": float(ver.target_error),
+            },
         }, indent=1))
-        return 0
+        return 0 if met else 3
     print("\n".join(_describe_task(model, q, tau, force)))
-    print(f"plan: {result.status}" + (f" (device {args.device})" if args.device else " (ideal device)"))
+    where = f" (device {args.device})" if args.device else " (ideal device)"
+    verdict = {"infeasible": ": the targets cannot be met", "relaxed": ": the nearest plan, the targets are NOT met"}
+    print(f"plan: {result.status}{where}{verdict.get(result.status, '')}")
     for r in result.reasons:
         print(f"  - {r}")
+    if not result.feasible and not result.certificate.verifiable:
+        print("no nearest plan: the torques and forces below are the nominal state")
     for label, v in (("tau_assist", result.tau_assist), ("tau_human", result.tau_human)):
         print(f"{label}: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in zip(model.coordinates, v, strict=True)))
-    if args.device:
+    if args.device and not result.certificate.verifiable:
+        print("no actuator forces: no device action keeps the task")
+    elif args.device:
         if result.status == "infeasible":
             print("actuator forces of the nearest plan (not commands: the targets cannot be met):")
+        elif result.status == "relaxed":
+            print("actuator forces of the nearest plan (the targets are not met):")
         for k, a in enumerate(result.actuators):
             pr = "" if result.pressures is None else f", {result.pressures[k] / 1e3:.2f} kPa"
             print(f"  {a:24s} {result.device_forces[k]:9.3f} N{pr}")
     print(result.table())
-    ver = result.certificate.get("verification")
     if ver is not None:
-        print(f"re-solve check: {'passed' if ver.ok else 'FAILED'} (forces {ver.forces_error:.1e} fmax, "
-              f"targets {ver.target_error:.1e})")
+        errors = f"forces {ver.forces_error:.1e} fmax, targets {ver.target_error:.1e}"
+        if result.feasible:
+            print(f"re-solve check: {'passed' if ver.ok else 'FAILED'} ({errors})")
+        elif ver.ok:
+            print(f"nearest plan's re-solve check: its forces are the wearer's optimum (forces "
+                  f"{ver.forces_error:.1e} fmax), the targets are NOT met (targets {ver.target_error:.1e})")
+        else:
+            print(f"nearest plan's re-solve check: FAILED ({errors}): its forces are not the wearer's optimum "
+                  f"either")
+    if not met:
+        why = f"the plan is {result.status}, the targets are not met" if not result.feasible else \
+            "the plan fails its re-solve check"
+        print(f"not a pass: {why} (exit status 3)")
     if args.plot is not None:
         print(f"wrote {args.plot}")
-    return 0
+    return 0 if met else 3
+
+
+def _plan_passes(result: Any) -> bool:
+    """Whether a plan is a pass: feasible (its targets met) and, where it ran, through its re-solve check."""
+    ver = result.certificate.get("verification")
+    return bool(result.feasible and (ver is None or ver.ok))
+
+
+def _re_solve_meaning(result: Any, ver: Any) -> str:
+    """What a plan's re-solve check says, in words that a nearest plan's check cannot be read as a pass by."""
+    if result.feasible:
+        if ver.ok:
+            return "the wearer's optimum under tau_human is the planned forces and meets the targets"
+        return "the wearer's optimum under tau_human differs from the plan: do not use it"
+    if ver.ok:
+        return ("the nearest plan's forces are the wearer's optimum under its tau_human; the targets are not met "
+                "(the check does not test them)")
+    return "the nearest plan's forces are not the wearer's optimum under its tau_human either"
 
 
 # -- check ------------------------------------------------------------------------------
@@ -528,7 +688,7 @@ def _add_check(sub: Any) -> None:
     p.add_argument("--ideal", action="store_true",
                    help="plan with an ideal device instead of the orthosis's motors (the check then shows "
                         "whether the motors can deliver it)")
-    p.add_argument("--duration", type=float, default=2.0, help="how long to hold the posture [s] (default 2)")
+    p.add_argument("--duration", type=_finite_float, default=2.0, help="how long to hold the posture [s] (default 2)")
     p.add_argument("--plot", metavar="FILE.png", type=Path,
                    help="draw planned against simulated angles and the motor torques against their limits")
     p.set_defaults(func=_cmd_check)
@@ -540,7 +700,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from .planning import plan
 
     model, q, tau, force = _task(args)
-    targets = dict(_parse_target(t, model) for t in args.target)
+    targets = _targets(args.target, model, _parse_target)
     worn = load_orthosis(args.orthosis).attach(model)
     result = plan(model, q, tau, targets, device=None if args.ideal else worn)
     assert not isinstance(result, list)
@@ -568,18 +728,23 @@ def _parse_range_target(text: str, model: Any) -> tuple[str, Any]:
     name, sep, value = (t.strip() for t in text.partition("="))
     if not sep or ":" not in value:
         return _parse_target(text, model)
-    parts = value.split(":")
+    start, stop, count = _range(value, "--target", name, "a ratio range START:STOP:COUNT (0.85:1.15:31)")
+    muscle = model.muscles[_resolve(name, model.muscles, "muscle")]
+    return muscle, np.linspace(start, stop, count)
+
+
+def _range(value: str, option: str, name: str, form: str) -> tuple[float, float, int]:
+    """``START:STOP:COUNT`` as numbers (COUNT >= 1); anything else is a usage error."""
+    parts = [t.strip() for t in value.split(":")]
     try:
         if len(parts) != 3:
             raise ValueError
         start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
-        if count < 1:
+        if count < 1 or not (math.isfinite(start) and math.isfinite(stop)):
             raise ValueError
     except ValueError:
-        raise ValueError(f"--target {name}: expected a ratio range START:STOP:COUNT (0.85:1.15:31), "
-                         f"got {value!r}") from None
-    muscle = model.muscles[_resolve(name, model.muscles, "muscle")]
-    return muscle, np.linspace(start, stop, count)
+        raise _UsageError(option, f"{name!r}: expected {form}, got {value!r}") from None
+    return start, stop, count
 
 
 def _add_sweep(sub: Any) -> None:
@@ -615,17 +780,22 @@ def _add_sweep(sub: Any) -> None:
     p.set_defaults(func=_cmd_sweep)
 
 
-def _posture_ranges(text: str) -> tuple[str, list[tuple[str, str]]]:
-    """Split ``--posture`` into its fixed ``NAME=DEG`` items and its ``NAME=START:STOP:COUNT`` ranges."""
+def _posture_ranges(text: str | None) -> tuple[str | None, list[tuple[str, str, str]]]:
+    """Split ``--posture`` into its fixed ``NAME=DEG`` items and its ``NAME=START:STOP:COUNT`` ranges.
+
+    The fixed items come back as one ``--posture`` string (None if none), the ranges as
+    ``(item, name, value)`` each.
+    """
+    if text is None:
+        return None, []
     fixed: list[str] = []
-    ranges: list[tuple[str, str]] = []
-    for item in filter(None, (t.strip() for t in text.split(","))):
-        name, sep, value = (t.strip() for t in item.partition("="))
-        if sep and ":" in value:
-            ranges.append((name, value))
+    ranges: list[tuple[str, str, str]] = []
+    for item, name, value in _items(text, "--posture", "NAME=DEG or NAME=START:STOP:COUNT,...", "degrees"):
+        if ":" in value:
+            ranges.append((item, name, value))
         else:
             fixed.append(item)
-    return ",".join(fixed), ranges
+    return (",".join(fixed) if fixed else None), ranges
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -635,25 +805,29 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     args.posture, ranges = _posture_ranges(args.posture)
     model, q, tau, force = _task(args)
-    targets = dict(_parse_range_target(t, model) for t in args.target)
+    # A coordinate both fixed and swept, or swept twice, is given twice as well.
+    seen: dict[str, str] = {}
+    for item, name, _ in _items(args.posture, "--posture", "", "degrees") if args.posture else ():
+        _once(seen, model.coordinates[_resolve(name, model.coordinates, "coordinate")], item, "--posture",
+              "coordinate")
+    swept: dict[str, tuple[str, Any]] = {}  # coordinate: (the range as given, its angles [rad])
+    for item, name, value in ranges:
+        start, stop, count = _range(value, "--posture", name,
+                                    "degrees NAME=DEG or a range START:STOP:COUNT (30:120:19)")
+        coordinate = model.coordinates[_resolve(name, model.coordinates, "coordinate")]
+        _once(seen, coordinate, item, "--posture", "coordinate")
+        swept[coordinate] = (value, np.radians(np.linspace(start, stop, count)))
+    targets = _targets(args.target, model, _parse_range_target)
     device = _load_device_arg(args.device, model) if args.device else None
     if args.torque is None and args.hand_force is None:
         kwargs: dict[str, Any] = {"loads": args.hand_load}  # None: the model's gravity torque
     else:
         kwargs = {"tau": tau}
     postures: Any = q
-    if ranges:  # swept joint angles: one dimension q_<name> each, the others fixed at q
+    if swept:  # swept joint angles: one dimension q_<name> each, the others fixed at q
         postures = {c: float(v) for c, v in zip(model.coordinates, q, strict=True)}
-        for name, value in ranges:
-            parts = value.split(":")
-            try:
-                if len(parts) != 3 or int(parts[2]) < 1:
-                    raise ValueError
-                angles = np.radians(np.linspace(float(parts[0]), float(parts[1]), int(parts[2])))
-            except ValueError:
-                raise ValueError(f"--posture {name}: expected degrees NAME=DEG or a range START:STOP:COUNT "
-                                 f"(30:120:19), got {value!r}") from None
-            postures[model.coordinates[_resolve(name, model.coordinates, "coordinate")]] = angles
+        for coordinate, (_, angles) in swept.items():
+            postures[coordinate] = angles
     t0 = time.perf_counter()
     res = sweep(model, postures=postures, targets=targets, device=device, nontarget=_nontarget(args, model),
                 progress=None if sys.stderr.isatty() else False, **kwargs)  # a bar after 2 s, on a terminal
@@ -663,10 +837,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     n_feasible = int((status == "feasible").sum())
     n_undecided = int((status == "undecided").sum())
     lines = _describe_task(model, q, tau, force)
-    if ranges:  # the swept angles as ranges; the torques then differ per posture
-        swept = {model.coordinates[_resolve(n, model.coordinates, "coordinate")]: v for n, v in ranges}
+    if swept:  # the swept angles as ranges; the torques then differ per posture
         lines[0] = f"model {model.name}: " + ", ".join(
-            f"{c} {swept[c]}°" if c in swept else f"{c} {np.degrees(v):g}°"
+            f"{c} {swept[c][0]}°" if c in swept else f"{c} {np.degrees(v):g}°"
             for c, v in zip(model.coordinates, q, strict=True))
         if args.torque is None:
             lines[-1] = "joint torques: the model's dynamics at each posture"
@@ -825,17 +998,91 @@ _COMMANDS: tuple[Callable[[Any], None], ...] = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``pmfc`` argument parser with every subcommand."""
+#: Each subcommand's exit statuses, as its ``--help`` lists them (1 and 2 are the same for all).
+_EXIT_STATUS: dict[str, str] = {
+    "models": "0 listed",
+    "devices": "0 listed",
+    "estimate": "0 estimated",
+    "plan": "0 the plan meets its targets (feasible, re-solve check passed); 3 the targets are not met: "
+            "the plan is infeasible, relaxed (the nearest plan, --relax) or fails its re-solve check",
+    "check": "0 the check passed: the plan is feasible and the orthosis delivers it; 3 the check failed: the plan is "
+             "infeasible or fails its re-solve check, or the simulation misses the posture, a motor limit or a "
+             "target",
+    "sweep": "0 the sweep ran, whatever share of its points is feasible (the map says which)",
+    "demo": "0 the demo ran (its infeasible and nearest plans are part of the scenario)",
+    "import-osim": "0 the model file is written",
+    "import-mujoco": "0 the model file is written",
+}
+_EXIT_COMMON = ("1 an error (an unknown name, a missing file or package, a task the model cannot carry): one "
+                "line on stderr; 2 a usage error (an unknown option, a malformed NAME=VALUE, a name given twice)")
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Argparse's formatter, but each line of a description or epilog wrapped on its own.
+
+    A line's leading spaces are kept as its indent, so an epilog can list the exit statuses.
+    """
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        out = []
+        for line in text.splitlines():
+            lead = indent + line[: len(line) - len(line.lstrip())]
+            out.append(textwrap.fill(" ".join(line.split()), width, initial_indent=lead,
+                                     subsequent_indent=lead + "    ") if line.strip() else "")
+        return "\n".join(out)
+
+
+def _exit_epilog(statuses: str) -> str:
+    """The ``exit status:`` paragraph of a ``--help``, one status a line."""
+    lines = [f"  {t.strip()}" for t in (statuses + "; " + _EXIT_COMMON).split("; ")]
+    return "exit status:\n" + "\n".join(sorted(lines, key=lambda t: t.strip()[0]))
+
+
+class _Subcommands:
+    """``add_subparsers()``'s action as the registrars see it.
+
+    ``add_parser`` adds the subcommand's exit statuses to its epilog and wraps its help
+    with :class:`_HelpFormatter`.
+    """
+
+    def __init__(self, action: Any) -> None:
+        self.action = action
+
+    def add_parser(self, name: str, **kwargs: Any) -> argparse.ArgumentParser:
+        epilog = kwargs.get("epilog")
+        exits = _exit_epilog(_EXIT_STATUS[name])
+        kwargs["epilog"] = exits if not epilog else f"{epilog}\n\n{exits}"
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        parser: argparse.ArgumentParser = self.action.add_parser(name, **kwargs)
+        return parser
+
+
+def _build() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The parser and its subcommands' parsers by name."""
     parser = argparse.ArgumentParser(
         prog="pmfc",
         description="Pinpointed muscle force control: models, estimation and device planning.",
+        epilog="exit status:\n"
+               "  0 done (plan: the targets are met; check: the orthosis delivers the plan)\n"
+               "  1 an error (an unknown name, a missing file or package, a task the model cannot carry): one "
+               "line on stderr\n"
+               "  2 a usage error (an unknown option, a malformed NAME=VALUE, a name given twice)\n"
+               "  3 not a pass: plan's targets are not met (infeasible, relaxed or failing the re-solve "
+               "check); check: the orthosis does not deliver the plan\n"
+               "'pmfc COMMAND --help' lists each command's own.",
+        formatter_class=_HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"pmfc {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    action = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = _Subcommands(action)
     for add in _COMMANDS:
         add(sub)
-    return parser
+    return parser, dict(action.choices)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``pmfc`` argument parser with every subcommand."""
+    return _build()[0]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -849,17 +1096,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit status: 0 on success, 1 for an error the user can fix (the message goes
-        to stderr), 2 for a usage error, 3 when ``pmfc check`` finds that the orthosis does
-        not deliver the plan.
+        Exit status: 0 on success; 1 for an error the user can fix (the message goes to
+        stderr); 2 for a usage error (argparse's, or a malformed ``NAME=VALUE`` such as a
+        name given twice); 3 when the result is not a pass: ``pmfc plan``'s targets are
+        not met (infeasible, relaxed, or the plan fails its re-solve check), or
+        ``pmfc check`` finds that the orthosis does not deliver the plan.
     """
-    parser = build_parser()
+    parser, commands = _build()
     try:
         args = parser.parse_args(None if argv is None else list(argv))
     except SystemExit as e:  # argparse exits on --help, --version and usage errors
         return int(e.code or 0)
     try:
         return int(args.func(args))
+    except _UsageError as e:
+        try:
+            commands[args.command].error(str(e))  # the usage and "pmfc <command>: error: ...", exit 2
+        except SystemExit as exit_:
+            return int(exit_.code or 0)
+        return 2  # pragma: no cover - error() always exits
     except (PmfcError, ImportError, NotImplementedError, FileNotFoundError, ValueError) as e:
         print(f"pmfc {args.command}: error: {e}", file=sys.stderr)
         return 1

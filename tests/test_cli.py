@@ -98,8 +98,8 @@ def test_estimate_errors_exit_1_with_reasons(capsys):
     assert "'r_elbow_flex'" in err and "outside its range" in err
     assert main(["estimate", "--posture", "elbow=90", "--hand-load", "5000"]) == 1
     assert "short by" in capsys.readouterr().err
-    assert main(["estimate", "--posture", "elbow=ninety"]) == 1
-    assert "needs a number" in capsys.readouterr().err
+    assert main(["estimate", "--posture", "elbow=ninety"]) == 2  # malformed: a usage error
+    assert "argument --posture: 'elbow' needs a number" in capsys.readouterr().err
     assert main(["estimate", "--model", "arm62"]) == 1
     assert "did you mean" in (err := capsys.readouterr().err) and "'arm26'" in err  # 'arm2d' is close too
 
@@ -155,17 +155,18 @@ def test_plan_matches_the_library(capsys, tmp_path):
     assert "plan: feasible (device orthosis4)" in text and "re-solve check: passed" in text
     assert "kPa" in text and png.stat().st_size > 1000
     # Absolute targets and the nearest plan.
-    assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=250N",
-                 "--target", "TRIlat=0.3act", "--relax", "--json"]) == 0
+    status = main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=250N",
+                   "--target", "TRIlat=0.3act", "--relax", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert [t["label"] for t in out["targets"]] == ["250 N", "a=0.3"]
     assert out["targets"][0]["wanted_N"] == 250.0 and out["status"] in ("feasible", "relaxed")
+    assert status == (0 if out["status"] == "feasible" else 3) and out["targets_met"] is (status == 0)
 
 
 def test_plan_errors_name_the_muscle(capsys):
     assert main(["plan", "--target", "BRX=0.5"]) == 1
     assert "did you mean 'BRA'" in capsys.readouterr().err
-    assert main(["plan", "--target", "BRA=half"]) == 1
+    assert main(["plan", "--target", "BRA=half"]) == 2
     assert "ratio (0.5), a force (120N) or an activation (0.2act)" in capsys.readouterr().err
     assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BRA=0.5"]) == 1
     assert "carries no force in the nominal state" in capsys.readouterr().err
@@ -183,10 +184,10 @@ def test_plan_weights_are_the_library_weighted_change(capsys):
     np.testing.assert_allclose(out["tau_assist_Nm"], ref.tau_assist, atol=1e-12)
     assert main(args + ["--weight", "BICshrt=10"]) == 1
     assert "did you mean 'BICshort'" in capsys.readouterr().err
-    assert main(args + ["--weight", "BICshort"]) == 1
-    assert "expected NAME=W" in capsys.readouterr().err
-    assert main(args + ["--weight", "BICshort=2", "--nontarget", "relative"]) == 1
-    assert "cannot go with --nontarget relative" in capsys.readouterr().err
+    assert main(args + ["--weight", "BICshort"]) == 2
+    assert "argument --weight: expected NAME=W" in capsys.readouterr().err
+    assert main(args + ["--weight", "BICshort=2", "--nontarget", "relative"]) == 2
+    assert "argument --weight: not allowed with --nontarget relative" in capsys.readouterr().err
 
 
 def test_demo_runs_the_seed_scenario(capsys, tmp_path):
@@ -239,14 +240,14 @@ def test_sweep_prints_a_summary_and_writes_the_result_and_the_map(capsys, tmp_pa
 
 
 def test_sweep_errors(capsys):
-    assert main(["sweep", "--target", "BIClong=0.8:1.2:x"]) == 1
-    assert "expected a ratio range START:STOP:COUNT" in capsys.readouterr().err
+    assert main(["sweep", "--target", "BIClong=0.8:1.2:x"]) == 2
+    assert "argument --target: 'BIClong': expected a ratio range START:STOP:COUNT" in capsys.readouterr().err
     assert main(["sweep", "--target", "BICX=0.8:1.2:3"]) == 1
     assert "did you mean" in capsys.readouterr().err
     assert main(["sweep", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9:1.1:3",
                  "--plot", "map.png"]) == 1
     assert "the map needs two swept dimensions" in capsys.readouterr().err
-    assert main(["sweep", "--posture", "elbow=30:90", "--target", "BIClong=0.9"]) == 1
+    assert main(["sweep", "--posture", "elbow=30:90", "--target", "BIClong=0.9"]) == 2
     assert "expected degrees NAME=DEG or a range START:STOP:COUNT" in capsys.readouterr().err
 
 
@@ -254,8 +255,8 @@ def test_import_mujoco_errors_name_the_file_and_the_option(capsys, tmp_path):
     assert main(["import-mujoco", str(tmp_path / "none.xml")]) == 1
     assert "none.xml: no such MJCF file" in capsys.readouterr().err
     (tmp_path / "a.xml").write_text("<mujoco/>")
-    assert main(["import-mujoco", str(tmp_path / "a.xml"), "--fixed", "finger"]) == 1
-    assert "--fixed: expected JOINT=DEG, got 'finger'" in capsys.readouterr().err
+    assert main(["import-mujoco", str(tmp_path / "a.xml"), "--fixed", "finger"]) == 2
+    assert "argument --fixed: expected JOINT=DEG,..., got 'finger'" in capsys.readouterr().err
 
 
 def test_sweep_over_joint_angles_matches_single_plans(capsys, tmp_path):
@@ -290,3 +291,196 @@ def test_plan_device_file_without_a_model_attaches_to_the_given_one(capsys, tmp_
     assert "plan: feasible" in capsys.readouterr().out
     assert main(["plan", "--model", "upper_limb", "--target", "BRA=0.5", "--device", "orthosis4"]) == 1
     assert "fits model 'arm26', not 'upper_limb'" in capsys.readouterr().err
+
+
+# -- a name given twice, and other malformed NAME=VALUE options, are usage errors (2) ----
+def _usage_error(capsys, argv, *fragments):
+    """``main(argv)`` is a usage error: status 2, the usage and argparse's one-line message."""
+    assert main(argv) == 2, argv
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    command = argv[0]
+    assert captured.err.startswith(f"usage: pmfc {command}"), captured.err
+    last = captured.err.strip().splitlines()[-1]
+    assert last.startswith(f"pmfc {command}: error: argument "), last
+    for f in fragments:
+        assert f in last, (f, last)
+    return last
+
+
+@pytest.mark.parametrize("command", ["plan", "check", "sweep"])
+def test_a_target_given_twice_is_a_usage_error(capsys, command):
+    base = [command, "--posture", "elbow=90", "--hand-load", "19.8"]
+    _usage_error(capsys, base + ["--target", "BIClong=0.5", "--target", "BIClo=0.7"],
+                 "argument --target: muscle 'BIClong' given twice ('BIClong=0.5' and 'BIClo=0.7')")
+    _usage_error(capsys, base + ["--target", "TRIlat=1.1", "--target", "TRIlat=120N"],
+                 "muscle 'TRIlat' given twice")
+
+
+def test_a_range_target_given_twice_is_a_usage_error(capsys):
+    _usage_error(capsys, ["sweep", "--hand-load", "19.8", "--target", "BIClong=0.8:1.0:3", "--target",
+                          "BIClon=0.9"], "argument --target: muscle 'BIClong' given twice")
+
+
+@pytest.mark.parametrize("command", ["estimate", "plan", "check", "sweep"])
+def test_a_coordinate_given_twice_is_a_usage_error(capsys, command):
+    tail = [] if command == "estimate" else ["--target", "BIClong=0.9"]
+    _usage_error(capsys, [command, "--posture", "elbow=90,elbow=45", "--hand-load", "19.8"] + tail,
+                 "argument --posture: coordinate 'r_elbow_flex' given twice ('elbow=90' and 'elbow=45')")
+    _usage_error(capsys, [command, "--posture", "elbow=90,shoulder=0,r_elbow_flex=45"] + tail,
+                 "coordinate 'r_elbow_flex' given twice ('elbow=90' and 'r_elbow_flex=45')")
+    _usage_error(capsys, [command, "--torque", "elbow=1,r_elbow=2"] + tail,
+                 "argument --torque: coordinate 'r_elbow_flex' given twice")
+
+
+def test_a_swept_coordinate_given_twice_is_a_usage_error(capsys):
+    target = ["--target", "BIClong=0.9"]
+    _usage_error(capsys, ["sweep", "--posture", "elbow=90,elbow=30:90:3"] + target,
+                 "argument --posture: coordinate 'r_elbow_flex' given twice ('elbow=90' and 'elbow=30:90:3')")
+    _usage_error(capsys, ["sweep", "--posture", "elbow=30:90:3,r_elbow_flex=20:40:2"] + target,
+                 "coordinate 'r_elbow_flex' given twice")
+
+
+def test_a_weight_given_twice_is_a_usage_error(capsys):
+    _usage_error(capsys, ["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.9",
+                          "--weight", "BICshort=10", "--weight", "BICsh=2"],
+                 "argument --weight: muscle 'BICshort' given twice ('BICshort=10' and 'BICsh=2')")
+    _usage_error(capsys, ["sweep", "--hand-load", "19.8", "--target", "BIClong=0.9", "--weight", "BRA=0",
+                          "--weight", "BRA=1"], "argument --weight: muscle 'BRA' given twice")
+
+
+def test_import_mujoco_names_given_twice_are_usage_errors(capsys, tmp_path):
+    xml = str(tmp_path / "a.xml")
+    (tmp_path / "a.xml").write_text("<mujoco/>")
+    _usage_error(capsys, ["import-mujoco", xml, "--fixed", "finger=40,finger=30"],
+                 "argument --fixed: joint 'finger' given twice ('finger=40' and 'finger=30')")
+    for option in ("--coordinates", "--muscles", "--flip"):
+        _usage_error(capsys, ["import-mujoco", xml, option, "elbow,shoulder,elbow"],
+                     f"argument {option}: name 'elbow' given twice")
+        _usage_error(capsys, ["import-mujoco", xml, option, "shoulder,elbow,"], f"argument {option}: empty name")
+    _usage_error(capsys, ["import-mujoco", xml, "--fixed", "finger="], "'finger' has no value")
+    _usage_error(capsys, ["import-mujoco", xml, "--fixed", "finger=40,"], "empty item in 'finger=40,'")
+    _usage_error(capsys, ["import-mujoco", xml, "--fixed", "finger=bent"], "'finger' needs a number (degrees)")
+
+
+@pytest.mark.parametrize(("posture", "fragment"), [
+    ("elbow=", "'elbow' has no value (degrees) in 'elbow='"),
+    ("elbow", "expected NAME=VALUE,..., got 'elbow'"),
+    ("=90", "expected NAME=VALUE,..., got '=90'"),
+    ("elbow=90,", "empty item in 'elbow=90,' (a trailing or doubled comma?)"),
+    ("shoulder=0,,elbow=90", "empty item"),
+    ("", "expected NAME=VALUE,..., got ''"),
+    ("elbow=nan", "'elbow' needs a finite number (degrees), got 'nan'"),
+])
+def test_malformed_posture_is_a_usage_error(capsys, posture, fragment):
+    _usage_error(capsys, ["estimate", "--posture", posture], "argument --posture: " + fragment)
+
+
+def test_other_malformed_values_are_usage_errors(capsys):
+    _usage_error(capsys, ["plan", "--target", "BIClong="], "argument --target: 'BIClong' has no value")
+    _usage_error(capsys, ["plan", "--target", "=0.5"], "argument --target: expected NAME=RATIO")
+    _usage_error(capsys, ["plan", "--target", "BIClong"], "argument --target: expected NAME=RATIO")
+    _usage_error(capsys, ["plan", "--target", "BIClong=act"], "a ratio (0.5), a force (120N)")
+    _usage_error(capsys, ["plan", "--target", "BIClong=0.9", "--weight", "BRA="], "argument --weight: expected NAME=W")
+    _usage_error(capsys, ["estimate", "--torque", "elbow=1,"], "argument --torque: empty item")
+    _usage_error(capsys, ["estimate", "--hand-force", "0,-19.8"], "argument --hand-force: expected three numbers")
+    _usage_error(capsys, ["estimate", "--hand-force", "0,-19.8,0,"], "argument --hand-force: expected three numbers")
+    _usage_error(capsys, ["estimate", "--hand-load", "nan"], "argument --hand-load: expected a finite number")
+    _usage_error(capsys, ["estimate", "--hand-load", "x"], "argument --hand-load: invalid float value: 'x'")
+    _usage_error(capsys, ["estimate", "--torque", "elbow=1", "--hand-load", "5"],
+                 "argument --torque: not allowed with --hand-load/--hand-force")
+    _usage_error(capsys, ["sweep", "--posture", "elbow=30:90:0", "--target", "BIClong=0.9"],
+                 "argument --posture: 'elbow': expected degrees NAME=DEG or a range START:STOP:COUNT")
+    _usage_error(capsys, ["sweep", "--target", "BIClong=0.8:1.2"], "expected a ratio range START:STOP:COUNT")
+
+
+def test_names_the_model_rejects_stay_errors_of_status_1(capsys):
+    """A well-formed name that is unknown or ambiguous is the model's verdict: status 1."""
+    assert main(["plan", "--target", "BIC=0.5"]) == 1  # BIClong or BICshort
+    assert "did you mean" in capsys.readouterr().err
+    assert main(["estimate", "--posture", "knee=90"]) == 1
+    assert "pmfc estimate: error:" in capsys.readouterr().err
+
+
+# -- pmfc plan's exit status says whether the targets are met ----------------------------
+_TASK = ["plan", "--posture", "elbow=90", "--hand-load", "19.8"]
+_THREE = ["--target", "BIClong=0.5", "--target", "TRIlat=1.3", "--target", "TRImed=0.7"]
+
+
+def test_plan_feasible_exits_0_with_targets_met(capsys):
+    assert main(_TASK + ["--target", "BIClong=0.9", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "feasible" and out["targets_met"] is True and out["verified"] is True
+    assert out["re_solve_check"]["of"] == "plan" and out["re_solve_check"]["passed"] is True
+    assert main(_TASK + ["--target", "BIClong=0.9"]) == 0
+    text = capsys.readouterr().out
+    assert "re-solve check: passed" in text and "not a pass" not in text
+
+
+def test_plan_infeasible_exits_3_and_does_not_read_as_a_pass(capsys):
+    args = _TASK + ["--target", "BIClong=0.5", "--device", "orthosis4"]
+    assert main(args) == 3
+    text = capsys.readouterr().out
+    assert "plan: infeasible (device orthosis4): the targets cannot be met" in text
+    assert "re-solve check: passed" not in text
+    assert "nearest plan's re-solve check: its forces are the wearer's optimum" in text
+    assert "the targets are NOT met" in text
+    assert "not a pass: the plan is infeasible, the targets are not met (exit status 3)" in text
+    assert main(args + ["--json"]) == 3
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "infeasible" and out["feasible"] is False
+    assert out["targets_met"] is False and out["verified"] is False
+    check = out["re_solve_check"]
+    assert check["of"] == "nearest plan" and check["passed"] is True and "not met" in check["means"]
+    assert check["target_error"] > 0.1
+    # The three targets on two joints, without --relax: infeasible too.
+    assert main(_TASK + _THREE) == 3
+    assert "plan: infeasible (ideal device)" in capsys.readouterr().out
+
+
+def test_plan_relaxed_exits_3_and_does_not_read_as_a_pass(capsys):
+    assert main(_TASK + _THREE + ["--relax"]) == 3
+    text = capsys.readouterr().out
+    assert "plan: relaxed (ideal device): the nearest plan, the targets are NOT met" in text
+    assert "re-solve check: passed" not in text
+    assert "not a pass: the plan is relaxed, the targets are not met (exit status 3)" in text
+    assert main(_TASK + _THREE + ["--relax", "--json"]) == 3
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "relaxed" and out["targets_met"] is False and out["verified"] is False
+    assert out["re_solve_check"]["of"] == "nearest plan" and out["re_solve_check"]["passed"] is True
+    # With a device: the nearest plan's actuator forces say the targets are not met.
+    assert main(_TASK + ["--target", "BIClong=0.5", "--device", "orthosis4", "--relax"]) == 3
+    assert "actuator forces of the nearest plan (the targets are not met):" in capsys.readouterr().out
+
+
+def test_check_exits_3_for_a_plan_that_is_not_feasible(capsys):
+    assert main(["check", "--posture", "elbow=90", "--hand-load", "19.8", "--duration", "0.2", "--ideal"]
+                + _THREE) == 3
+    out = capsys.readouterr().out
+    assert "plan: infeasible (ideal device)" in out and "check FAILED" in out
+
+
+@pytest.mark.parametrize("command", ["models", "devices", "estimate", "plan", "check", "sweep", "demo",
+                                     "import-osim", "import-mujoco"])
+def test_every_help_lists_the_exit_statuses(capsys, command):
+    assert main([command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "exit status:" in out and "\n  0 " in out and "\n  1 an error" in out and "\n  2 a usage error" in out
+    if command in ("plan", "check"):
+        assert "\n  3 " in out
+
+
+def test_top_level_help_lists_the_exit_statuses(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "exit status:" in out
+    assert all(f"\n  {k} " in out for k in "0123")
+
+
+def test_a_verdict_without_any_plan_writes_strict_json(capsys):
+    """Where the device cannot be used at the posture there are no actuator forces: JSON null, never NaN."""
+    rc = main(["plan", "--posture", "shoulder=-51.57,elbow=0", "--hand-force", "0,5,0", "--target", "BIClong=20N",
+               "--device", "orthosis4", "--json"])
+    assert rc == 3
+    out = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert out["status"] == "infeasible" and out["actuators"] is None and out["targets_met"] is False
