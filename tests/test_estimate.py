@@ -10,6 +10,7 @@ from pmfc import kkt
 from pmfc.errors import InfeasibleTorqueError, SolverNotFoundError
 from pmfc.estimation import capacity_shortfall, estimate_from_arrays
 from pmfc.solvers import available_solvers
+from pmfc.testing import assert_kkt
 
 
 def one_joint(arms, pcsa):
@@ -29,7 +30,7 @@ def test_one_joint_unsaturated_closed_form():
     np.testing.assert_allclose(est.forces, expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(est.eta, [eta], rtol=1e-10)
     assert est.active_set.tolist() == [kkt.FREE, kkt.FREE, kkt.ZERO, kkt.FREE]
-    assert est.kkt.ok
+    assert_kkt(est)
     np.testing.assert_allclose(est.objective, np.sum((expected / pcsa) ** 2), rtol=1e-12)
 
 
@@ -49,7 +50,7 @@ def test_zero_torque_gives_zero_forces():
     model = one_joint([0.05, -0.01, 0.02], [1e-4, 1e-3, 5e-4])
     est = pmfc.estimate(model, [0.0], [0.0])
     np.testing.assert_array_equal(est.forces, 0.0)
-    assert est.kkt.ok
+    assert_kkt(est)
 
 
 def test_exponent_three_one_joint_closed_form():
@@ -133,7 +134,7 @@ def test_every_backend_agrees(solver):
     taus = np.array([[5.0, 2.0], [-3.0, 4.0], [4.0, -3.0], [0.5, 0.1]])
     ref = pmfc.estimate(model, [0.0, 0.0], taus, solver="newton")
     est = pmfc.estimate(model, [0.0, 0.0], taus, solver=solver)
-    assert est.kkt.ok
+    assert_kkt(est)
     np.testing.assert_allclose(est.forces, ref.forces, atol=1e-9 * model.fmax.max())
     assert est.solver.startswith(solver)
 
@@ -305,7 +306,7 @@ def test_huge_pcsa_is_a_scale_error_not_a_wrong_certificate():
 def test_large_pcsa_within_range_meets_the_torque():
     model = pmfc.Model.from_arrays(HUGE_A, pcsa=[50.0] * 3)  # capacities ~1e6 N·m, torque 1 N·m
     est = pmfc.estimate(model, [0.0, 0.0], [1.0, 1.0])
-    assert est.kkt.ok
+    assert_kkt(est)
     np.testing.assert_allclose(est.forces @ HUGE_A.T, [1.0, 1.0], atol=2e-9)
 
 
@@ -340,7 +341,7 @@ def test_bundled_scale_arm26_pcsa_times_1e12_is_an_error():
     with pytest.raises(pmfc.errors.ScaleError, match="pcsa"):
         estimate_from_arrays(A, tau, pcsa=model.pcsa * 1e12)
     est = estimate_from_arrays(A, tau, pcsa=model.pcsa * 1e4)  # 10 m², still meaningful
-    assert est.kkt.ok and np.abs(est.forces @ A.T - tau).max() <= est.kkt.torque_tol
+    assert_kkt(est)  # the torque within est.kkt.torque_tol among the rest
 
 
 def test_capacity_shortfall_at_large_and_small_scales():
@@ -390,8 +391,8 @@ def test_bad_exponent_names_it(exponent, err, match):
 
 def test_exponent_limit_itself_and_integers_work():
     model = one_joint([0.05, 0.01], [1e-4, 1e-3])
-    assert pmfc.estimate(model, [0.0], [5.0], exponent=10).kkt.ok
-    assert pmfc.estimate(model, [0.0], [5.0], exponent=np.int64(3)).kkt.ok
+    assert_kkt(pmfc.estimate(model, [0.0], [5.0], exponent=10))
+    assert_kkt(pmfc.estimate(model, [0.0], [5.0], exponent=np.int64(3)))
 
 
 @pytest.mark.parametrize("solver", [2, ["newton"], b"newton"])

@@ -12,6 +12,7 @@ from pmfc.planning.task import TaskSetup
 from pmfc.solvers import layout
 from pmfc.solvers.highs import silence_banner
 from pmfc.targets import TargetError
+from pmfc.testing import assert_plan, assert_same_plans
 
 
 def random_model(seed=0, M=3, N=8):
@@ -31,7 +32,7 @@ def test_rank_targets_any_ratio_feasible_with_ideal_device():
         gam = rng.uniform(0.05, 2.0, 3)
         gam = np.minimum(gam, 0.99 * model.fmax[active] / f0[active])  # strictly below fmax
         p = pmfc.plan(model, np.zeros(3), tau, {model.muscles[j]: g for j, g in zip(active, gam, strict=True)})
-        assert p.feasible and p.verify().ok
+        assert_plan(p, status="feasible")
         np.testing.assert_allclose([t.achieved for t in p.targets], gam * f0[active], rtol=1e-9)
 
 
@@ -170,9 +171,8 @@ def test_bounded_device_limits_hold_and_are_reported():
         statuses.append(p.status)
         assert np.all(p.device_forces >= -1e-9) and np.all(p.device_forces <= 30 + 1e-9)
         np.testing.assert_allclose(E @ p.device_forces, p.tau_assist, atol=1e-8)
-        if p.feasible:
-            assert p.verify().ok
-        else:
+        assert_plan(p)  # the re-solve check, the targets of a feasible plan and the device's limits
+        if not p.feasible:
             assert p.reasons
     assert statuses[0] == "feasible" and "infeasible" in statuses
 
@@ -192,10 +192,9 @@ def test_batch_is_one_plan_per_frame():
     tau = model.joint_torques(Q, hand_force=[0.0, -19.8, 0.0])
     plans = pmfc.plan(model, Q, tau, {"BIClong": 0.5})
     assert len(plans) == 3
-    for t, p in enumerate(plans):
-        one = pmfc.plan(model, Q[t], tau[t], {"BIClong": 0.5})
-        assert p.status == one.status
-        np.testing.assert_allclose(p.forces, one.forces, atol=1e-9 * model.fmax.max())
+    assert_plan(plans)
+    assert_same_plans(plans, [pmfc.plan(model, Q[t], tau[t], {"BIClong": 0.5}) for t in range(3)],
+                      atol=1e-9 * model.fmax.max() / model.fmax.min())
 
 
 def test_seed_scenarios_on_arm26():
@@ -205,10 +204,10 @@ def test_seed_scenarios_on_arm26():
     q = np.radians([0.0, 90.0])
     tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
     single = pmfc.plan(model, q, tau, {"BIClong": 0.5})
-    assert single.feasible and single.verify().ok
+    assert_plan(single, status="feasible")
     assert single.targets[0].achieved == pytest.approx(0.5 * single.nominal.force("BIClong"), rel=1e-9)
     mixed = pmfc.plan(model, q, tau, {"BIClong": 0.5, "TRIlat": 1.3})  # assist one, resist the other
-    assert mixed.feasible and mixed.verify().ok
+    assert_plan(mixed, status="feasible")
     three = pmfc.plan(model, q, tau, {"BIClong": 0.5, "TRIlat": 1.3, "TRImed": 0.7})
     assert three.status == "infeasible"  # three free targets, two joints, inconsistent
     assert any("inconsistent" in r for r in three.reasons)
