@@ -6,7 +6,7 @@ carry a chosen load while the task stays the same.
 
 from __future__ import annotations
 
-from . import kkt
+from . import kkt, testing
 from .bundled import list_devices, list_models, list_orthoses, load_device, load_model, load_orthosis
 from .checking import Check, check
 from .control import Mode
@@ -18,9 +18,15 @@ from .errors import (
     InfeasibleTorqueError,
     ModelFileError,
     NoDynamicsError,
+    PmfcError,
+    PmfcTypeError,
+    PmfcValueError,
     PressureRangeError,
     RangeOfMotionError,
+    ScaleError,
+    UnknownCoordinateError,
     UnknownMuscleError,
+    UnknownNameError,
 )
 from .estimation import Estimate, estimate, estimate_from_arrays
 from .model import SPECIFIC_TENSION, Model
@@ -78,4 +84,11 @@ __all__ = [
     "ModelFileError",
     "NoDynamicsError",
     "UnknownMuscleError",
+    "UnknownCoordinateError",
+    "UnknownNameError",
+    "PmfcError",
+    "PmfcValueError",
+    "PmfcTypeError",
+    "ScaleError",
+    "testing",
 ]

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import PmfcValueError
+
 __all__ = ["MuscleState", "ZERO", "FREE", "SATURATED", "readonly", "readonly_view", "freeze", "as_frames",
            "broadcast_frames"]
 
@@ -80,14 +82,14 @@ def as_frames(x: Any, width: int, name: str, names: Sequence[str] | None = None)
 
     Raises
     ------
-    ValueError
-        Naming ``name`` if ``x`` is not numbers, has a wrong shape or holds NaN or inf
+    PmfcValueError
+        (a ``ValueError``) naming ``name`` if ``x`` is not numbers, has a wrong shape or holds NaN or inf
         (then also naming the entry, by ``names`` where given, and for a batch the frame).
     """
     try:
         a = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be an array of numbers, got {type(x).__name__}") from e
+        raise PmfcValueError(f"{name} must be an array of numbers, got {type(x).__name__}") from e
     if a.ndim == 1 and a.shape[0] == width:
         batch = False
         a = a[None, :]
@@ -97,13 +99,13 @@ def as_frames(x: Any, width: int, name: str, names: Sequence[str] | None = None)
         batch = False
         a = a.reshape(1, 1)
     else:
-        raise ValueError(f"{name} must have shape ({width},) or (T, {width}), got {a.shape}")
+        raise PmfcValueError(f"{name} must have shape ({width},) or (T, {width}), got {a.shape}")
     bad = ~np.isfinite(a)
     if bad.any():
         t, i = np.argwhere(bad)[0]
         where = f"entry {i}" if names is None else repr(names[i])
         frame = f" at frame {t}" if batch else ""
-        raise ValueError(f"{name} must be finite; {where}{frame} is {a[t, i]}")
+        raise PmfcValueError(f"{name} must be finite; {where}{frame} is {a[t, i]}")
     return a, batch
 
 
@@ -112,7 +114,7 @@ def broadcast_frames(x: Any, T: int, width: int, name: str, names: Sequence[str]
 
     Raises
     ------
-    ValueError
+    PmfcValueError
         As :func:`as_frames`, and where ``x`` has a number of frames other than 1 or ``T``.
     """
     if x is None:
@@ -121,5 +123,5 @@ def broadcast_frames(x: Any, T: int, width: int, name: str, names: Sequence[str]
     if X.shape[0] == 1 and T > 1:
         X = np.repeat(X, T, axis=0)
     if X.shape[0] != T:
-        raise ValueError(f"{name} has {X.shape[0]} frames but q has {T}")
+        raise PmfcValueError(f"{name} has {X.shape[0]} frames but q has {T}")
     return X

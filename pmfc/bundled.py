@@ -17,11 +17,12 @@ and importing this module makes :func:`load_model` the readers' default resolver
 from __future__ import annotations
 
 import json
+import os
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .errors import UnknownNameError
+from .errors import PmfcTypeError, UnknownNameError
 from .io.devicefile import read_device, set_default_model_resolver
 from .model import Model
 
@@ -54,13 +55,18 @@ def _files(folder: str) -> dict[str, Path]:
 
 def _path(kind: str, folder: str, name: str) -> Path:
     files = _files(folder)
+    reader = {"models": "pmfc.Model.from_file", "devices": "pmfc.io.devicefile.read_device",
+              "orthoses": "pmfc.io.orthosisfile.read_orthosis"}.get(folder, "its reader")
     if not isinstance(name, str):
-        reader = {"models": "pmfc.Model.from_file", "devices": "pmfc.io.devicefile.read_device",
-                  "orthoses": "pmfc.io.orthosisfile.read_orthosis"}.get(folder, "its reader")
-        raise TypeError(f"a bundled {kind} is named by a string (one of {sorted(files)}), got "
-                        f"{type(name).__name__} {name!r}; to read a file, use {reader}")
+        how = f"; to read a file, use {reader}" if isinstance(name, (os.PathLike, bytes)) else ""
+        raise PmfcTypeError(f"a bundled {kind} is named by a string (one of {sorted(files)}), got "
+                            f"{type(name).__name__} {name!r:.80}{how}")
     if name not in files:
-        raise UnknownNameError(kind, name, list(files))
+        looks_like_path = (os.sep in name or "/" in name or name.lower().endswith(".json")
+                           or (os.altsep is not None and os.altsep in name))
+        hint = (f"{name!r} looks like a path, not a bundled name: to read a file, use {reader}"
+                if looks_like_path else "")
+        raise UnknownNameError(kind, name, list(files), hint=hint)
     return files[name]
 
 

@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._common import as_frames, broadcast_frames, readonly
+from ._common import readonly
 from .device import TorqueSet
-from .errors import RangeOfMotionError
-from .model import Model
+from .errors import PmfcTypeError, PmfcValueError, RangeOfMotionError
+from .model import Model, as_frames, broadcast_frames
 from .orthosis import Z_AXIS, Orthosis, OrthosisParams
 
 __all__ = ["AttachedOrthosis"]
@@ -59,18 +59,42 @@ class AttachedOrthosis:
         self, orthosis: Orthosis, model: Model, coordinates: Sequence[str] | None,
         *, max_axis_angle: float = math.radians(10.0),
     ):
+        if not isinstance(orthosis, Orthosis):
+            hint = f"; load a bundled one with pmfc.load_orthosis({orthosis!r})" if isinstance(orthosis, str) else ""
+            raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis, got {type(orthosis).__name__} "
+                                f"{orthosis!r:.60}{hint}")
+        if not isinstance(model, Model):
+            hint = (f"; load a bundled model first: orthosis.attach(pmfc.load_model({model!r}))"
+                    if isinstance(model, str) else
+                    "; an AttachedOrthosis is already attached: pass its model (worn.model)"
+                    if isinstance(model, AttachedOrthosis) else "")
+            raise PmfcTypeError(f"attach takes the wearer's model, a pmfc.Model, got {type(model).__name__} "
+                                f"{model!r:.60}{hint}")
+        if isinstance(max_axis_angle, (bool, np.bool_)) or not isinstance(
+                max_axis_angle, (int, float, np.integer, np.floating)):
+            raise PmfcTypeError(f"max_axis_angle must be an angle [rad] (a number), got "
+                                f"{type(max_axis_angle).__name__} {max_axis_angle!r:.60}")
+        if not (math.isfinite(max_axis_angle) and max_axis_angle >= 0):
+            raise PmfcValueError(f"max_axis_angle must be a finite angle >= 0 [rad], got {max_axis_angle}")
+        if isinstance(coordinates, (str, bytes)):
+            raise PmfcTypeError(f"coordinates must name 2 model coordinates (shoulder, elbow), got the string "
+                                f"{coordinates!r}")
         if coordinates is None:
             if model.n_coordinates != 2:
-                raise ValueError(
+                raise PmfcValueError(
                     f"model {model.name!r} has {model.n_coordinates} coordinates; name the two that the "
                     "orthosis' shoulder and elbow drive (coordinates=(shoulder, elbow))"
                 )
             coordinates = model.coordinates
-        coords = tuple(coordinates)
+        try:
+            coords = tuple(coordinates)
+        except TypeError:
+            raise PmfcTypeError(f"coordinates must name 2 model coordinates (shoulder, elbow), got "
+                                f"{type(coordinates).__name__} {coordinates!r:.60}") from None
         if len(coords) != 2:
-            raise ValueError(f"coordinates must name 2 model coordinates (shoulder, elbow), got {coords}")
+            raise PmfcValueError(f"coordinates must name 2 model coordinates (shoulder, elbow), got {coords}")
         if coords[0] == coords[1]:
-            raise ValueError(f"coordinates must differ, got {coords}")
+            raise PmfcValueError(f"coordinates must differ, got {coords}")
         idx = np.array([model.coordinate_index(c) for c in coords])
         self.model = model
         self.coordinates: tuple[str, ...] = coords
@@ -82,7 +106,7 @@ class AttachedOrthosis:
             gv = np.asarray(model.gravity, float)
             gn = float(np.linalg.norm(gv))
             if gn > 0 and (gv[1] >= 0 or np.hypot(gv[0], gv[2]) > 1e-9 * gn):
-                raise ValueError(
+                raise PmfcValueError(
                     f"model {model.name!r} has gravity {gv.tolist()} m/s²; the orthosis needs gravity along -y"
                 )
             g = gn
@@ -95,7 +119,7 @@ class AttachedOrthosis:
                 axis = sk.data.oMi[jid].rotation @ (np.asarray(b.axis, float) / np.linalg.norm(b.axis))
                 misalign[k] = math.acos(float(np.clip(axis @ Z_AXIS, -1.0, 1.0)))
                 if misalign[k] > max_axis_angle:
-                    raise ValueError(
+                    raise PmfcValueError(
                         f"coordinate {c!r} of model {model.name!r} turns about {np.round(axis, 4).tolist()} "
                         f"(world frame), {math.degrees(misalign[k]):.3g}° from the orthosis axis +z "
                         f"(max_axis_angle {math.degrees(max_axis_angle):.3g}°)"
@@ -232,7 +256,7 @@ class AttachedOrthosis:
         Q, batch = self.check_posture(q)
         Qd, _ = as_frames(qd, self.model.n_coordinates, "qd", self.model.coordinates)
         if Qd.shape[0] != Q.shape[0]:
-            raise ValueError(f"qd has {Qd.shape[0]} frames but q has {Q.shape[0]}")
+            raise PmfcValueError(f"qd has {Qd.shape[0]} frames but q has {Q.shape[0]}")
         sk = self.model.skeleton
         ha = np.stack([sk.nonlinear_effects(x, v) for x, v in zip(Q, Qd, strict=True)])
         out = ha + self.to_model(self.orthosis.nonlinear_effects(Q[:, self.index], Qd[:, self.index]))
@@ -313,7 +337,7 @@ class AttachedOrthosis:
         other = np.setdiff1d(np.arange(n), self.index)
         if other.size and np.any(np.abs(A[:, other]) > 1e-12):
             i = other[np.argmax(np.abs(A[:, other]).max(axis=0))]
-            raise ValueError(
+            raise PmfcValueError(
                 f"tau_assist asks for torque at {self.model.coordinates[i]!r}, which the orthosis does not drive"
             )
         out = self.orthosis.motor_torque(Q[:, self.index], self._pick(qd, T, "qd"), self._pick(qdd, T, "qdd"),
@@ -354,7 +378,15 @@ class AttachedOrthosis:
         Q, batch = self.check_posture(q)
         tau_c = np.atleast_2d(self.inverse_dynamics(Q, qd, qdd, hand_force))
         tau_a = np.atleast_2d(self.model.joint_torques(Q, qd, qdd, hand_force))
-        k = np.broadcast_to(np.asarray(gain, float), (Q.shape[0],))[:, None]
+        try:
+            if isinstance(gain, (str, bytes)):
+                raise TypeError
+            k = np.broadcast_to(np.asarray(gain, float), (Q.shape[0],))[:, None]
+        except (TypeError, ValueError):
+            raise PmfcValueError(f"gain must be a number or one per frame, shape ({Q.shape[0]},); got "
+                                 f"{gain!r:.60}") from None
+        if not np.all(np.isfinite(k)):
+            raise PmfcValueError(f"gain must be finite, got {gain!r:.60}")
         # tau_c - tau_a = P^T tau_o
         out = tau_a + (1.0 - k) * (tau_c - tau_a)
         return out if batch else out[0]
@@ -392,14 +424,17 @@ class AttachedOrthosis:
         ValueError
             For another model, or a posture outside the ranges.
         """
+        if not isinstance(model, Model):
+            raise PmfcTypeError(f"model must be a pmfc.Model (the one the orthosis is attached to), got "
+                                f"{type(model).__name__} {model!r:.60}")
         if tuple(model.coordinates) != tuple(self.model.coordinates):
-            raise ValueError(
+            raise PmfcValueError(
                 f"this orthosis is attached to model {self.model.name!r} (coordinates {list(self.model.coordinates)}); "
                 f"got model {model.name!r} with {list(model.coordinates)}"
             )
         Q, batch = self.check_posture(q)
         if batch:
-            raise ValueError("torque_set takes one posture, shape (M,)")
+            raise PmfcValueError("torque_set takes one posture, shape (M,)")
         g_o = self.orthosis.gravity_torque(Q[0, self.index])
         limit = np.asarray(self.orthosis.torque_limits, float)
         E = self.to_model(np.eye(2)).T  # (M, 2): unit columns at the driven coordinates

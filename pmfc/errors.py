@@ -14,6 +14,8 @@ import numpy as np
 
 __all__ = [
     "PmfcError",
+    "PmfcValueError",
+    "PmfcTypeError",
     "UnknownNameError",
     "UnknownMuscleError",
     "UnknownCoordinateError",
@@ -31,7 +33,27 @@ __all__ = [
 
 
 class PmfcError(Exception):
-    """Base class of every error raised by pmfc itself."""
+    """Base class of every error raised by pmfc itself.
+
+    Every documented input error (a bad argument, name or file) is a subclass, so
+    ``except pmfc.errors.PmfcError`` catches them all; most are also a ``ValueError``
+    (:class:`PmfcValueError`, :class:`ModelFileError`, ...), a ``TypeError``
+    (:class:`PmfcTypeError`) or a ``KeyError`` (:class:`UnknownNameError`).
+    """
+
+
+class PmfcValueError(PmfcError, ValueError):
+    """An argument of the right kind with a wrong value: a bad shape, NaN, a value out of range, an empty array.
+
+    The message names the argument (and the muscle, coordinate or frame where one is at fault).
+    """
+
+
+class PmfcTypeError(PmfcError, TypeError):
+    """An argument of the wrong type (a string where a model is expected, a number as a muscle name, ...).
+
+    The message names the argument and the type it got.
+    """
 
 
 def close_names(name: str, names: Iterable[str], n: int = 3) -> list[str]:
@@ -80,22 +102,35 @@ class UnknownNameError(PmfcError, KeyError):
         Close names that do exist.
     known : tuple of str
         Every valid name.
+    hint : str
+        What to do instead, appended to the message (``""`` for none).
     """
 
-    def __init__(self, kind: str, name: str, known: Sequence[str]):
+    def __init__(self, kind: str, name: str, known: Sequence[str], hint: str = ""):
         self.kind = kind
         self.name = name
         self.known = tuple(known)
-        self.suggestions = close_names(name, known)
+        self.hint = hint
+        # a name that is not a string (an index, None, ...) has no close names
+        self.suggestions = close_names(name, self.known) if isinstance(name, str) else []
         super().__init__(kind, name)
 
     def __str__(self) -> str:
         msg = f"unknown {self.kind} {self.name!r}"
+        if not isinstance(self.name, str):
+            msg += f" ({self.kind} names are strings, not {type(self.name).__name__}"
+            if isinstance(self.name, (int, np.integer)) and not isinstance(self.name, bool) \
+                    and 0 <= self.name < len(self.known):
+                msg += f"; {self.kind} number {self.name} is {self.known[self.name]!r}"
+            msg += ")"
         if self.suggestions:
             msg += f"; did you mean {', '.join(repr(s) for s in self.suggestions)}?"
         else:
             shown = ", ".join(self.known[:12]) + (" ..." if len(self.known) > 12 else "")
-            msg += f"; known {self.kind}s: {shown}"
+            kinds = self.kind[:-2] + "es" if self.kind.endswith("is") else self.kind + "s"  # orthosis: orthoses
+            msg += f"; known {kinds}: {shown}"
+        if self.hint:
+            msg += f"; {self.hint}"
         return msg
 
 

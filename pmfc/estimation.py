@@ -32,7 +32,7 @@ import numpy as np
 
 from . import kkt
 from ._common import freeze, readonly
-from .errors import CertificationError, InfeasibleTorqueError, ScaleError
+from .errors import CertificationError, InfeasibleTorqueError, PmfcTypeError, PmfcValueError, ScaleError
 from .model import SPECIFIC_TENSION, Model, as_frames
 from .solvers import available_solvers, get_solver
 from .solvers.highs import linprog_highs
@@ -72,7 +72,7 @@ SCALE_LIMITS: dict[str, tuple[float, float, str]] = {
 def _real(value: Any, name: str) -> float:
     """``value`` as a float: a real number (not a bool or a string), or TypeError naming ``name``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+        raise PmfcTypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
     return float(value)
 
 
@@ -81,14 +81,14 @@ def _floats(value: Any, name: str) -> np.ndarray:
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
+        raise PmfcTypeError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
 
 
 def _check_exponent(exponent: Any) -> float:
     """The exponent as a float in (1, MAX_EXPONENT]; TypeError or ValueError naming it."""
     r = _real(exponent, "exponent")
     if not np.isfinite(r) or r <= 1.0:
-        raise ValueError(f"exponent must be a finite number > 1, got {exponent}")
+        raise PmfcValueError(f"exponent must be a finite number > 1, got {exponent}")
     if r > MAX_EXPONENT:
         raise ScaleError("exponent", r, 1.0, MAX_EXPONENT, "",
                          problem=f"exponent {r:g} is above {MAX_EXPONENT:g}, the largest pmfc solves and certifies "
@@ -100,16 +100,16 @@ def _check_tol(tol: Any) -> float:
     """The certification tolerance as a float in [MIN_TOL, MAX_TOL]; TypeError or ValueError naming it."""
     t = _real(tol, "tol")
     if not np.isfinite(t) or t <= 0.0:
-        raise ValueError(f"tol must be a finite number > 0, got {tol}")
+        raise PmfcValueError(f"tol must be a finite number > 0, got {tol}")
     if not MIN_TOL <= t <= MAX_TOL:
-        raise ValueError(f"tol must be within [{MIN_TOL:g}, {MAX_TOL:g}], got {t:g}")
+        raise PmfcValueError(f"tol must be within [{MIN_TOL:g}, {MAX_TOL:g}], got {t:g}")
     return t
 
 
 def _check_solver(solver: Any) -> None:
     """``solver`` is None or a str; TypeError naming it."""
     if solver is not None and not isinstance(solver, str):
-        raise TypeError(f"solver must be a backend name (str) or None, got {type(solver).__name__} {solver!r}")
+        raise PmfcTypeError(f"solver must be a backend name (str) or None, got {type(solver).__name__} {solver!r}")
 
 
 def _check_range(name: str, values: np.ndarray) -> None:
@@ -318,7 +318,7 @@ class Estimate:
             If ``t`` is out of range.
         """
         if not self.is_batch:
-            raise ValueError("frame() needs a batch estimate")
+            raise PmfcValueError("frame() needs a batch estimate")
         A = self.moment_arms[t] if self.moment_arms.ndim == 3 else self.moment_arms
         return Estimate(
             self.muscles, self.coordinates, self.q[t] if self.q.ndim == 2 else self.q,
@@ -330,7 +330,7 @@ class Estimate:
     def table(self) -> str:
         """A plain-text table of the forces and activations (single posture)."""
         if self.is_batch:
-            raise ValueError("table() shows one frame; use est.frame(t).table()")
+            raise PmfcValueError("table() shows one frame; use est.frame(t).table()")
         names = {kkt.ZERO: "zero", kkt.FREE: "free", kkt.SATURATED: "saturated"}
         w = max(len(m) for m in self.muscles)
         lines = [f"{'muscle':<{w}}  {'force [N]':>10}  {'activation':>10}  state"]
@@ -385,13 +385,13 @@ def capacity_shortfall(B: np.ndarray, tau: np.ndarray) -> np.ndarray:
     B = np.asarray(B, dtype=float)
     tau = np.asarray(tau, dtype=float)
     if B.ndim not in (2, 3) or not np.all(np.isfinite(B)):
-        raise ValueError(f"B must be finite, of shape (M, N) or (T, M, N), got shape {B.shape}")
+        raise PmfcValueError(f"B must be finite, of shape (M, N) or (T, M, N), got shape {B.shape}")
     M = B.shape[-2]
     if tau.ndim != 2 or tau.shape[1] != M or (B.ndim == 3 and B.shape[0] != tau.shape[0]):
-        raise ValueError(f"tau must have shape (T, {M})" + (f" with T = {B.shape[0]}" if B.ndim == 3 else "")
-                         + f", got {tau.shape}")
+        raise PmfcValueError(f"tau must have shape (T, {M})" + (f" with T = {B.shape[0]}" if B.ndim == 3 else "")
+                             + f", got {tau.shape}")
     if not np.all(np.isfinite(tau)):
-        raise ValueError("tau must be finite")
+        raise PmfcValueError("tau must be finite")
     T = tau.shape[0]
     out = np.zeros((T, M))
     for t in range(T):
@@ -491,7 +491,7 @@ def estimate(
     (5, 6)
     """
     if not isinstance(model, Model):
-        raise TypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
+        raise PmfcTypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
     Q, q_batch = model.check_posture(q)
     return estimate_at(model, Q, q_batch, model.paths.moment_arms(Q), tau, exponent=exponent, solver=solver,
                            tol=tol)
@@ -558,25 +558,25 @@ def estimate_from_arrays(
     """
     A = _floats(moment_arms, "moment_arms")
     if A.ndim not in (2, 3) or not np.all(np.isfinite(A)):
-        raise ValueError(f"moment_arms must be finite, of shape (M, N) or (T, M, N), got {A.shape}")
+        raise PmfcValueError(f"moment_arms must be finite, of shape (M, N) or (T, M, N), got {A.shape}")
     a_batch = A.ndim == 3
     A3 = A if a_batch else A[None]
     M, N = A3.shape[1:]
     for what, names, n in (("muscles", muscles, N), ("coordinates", coordinates, M)):
         if names is not None and len(names) != n:
-            raise ValueError(f"{what} has {len(names)} names but moment_arms has {n}")
+            raise PmfcValueError(f"{what} has {len(names)} names but moment_arms has {n}")
     specific_tension = _real(specific_tension, "specific_tension")
     if not np.isfinite(specific_tension) or specific_tension <= 0:
-        raise ValueError(f"specific_tension must be a positive finite stress [N/m²], got {specific_tension}")
+        raise PmfcValueError(f"specific_tension must be a positive finite stress [N/m²], got {specific_tension}")
     for what, names in (("muscles", muscles), ("coordinates", coordinates)):
         if names is not None and (isinstance(names, str) or not all(isinstance(x, str) for x in names)):
-            raise TypeError(f"{what} must be a sequence of str, got {names!r}")
+            raise PmfcTypeError(f"{what} must be a sequence of str, got {names!r}")
     pcsa = _floats(pcsa, "pcsa")
     if pcsa.shape != (N,) or np.any(~np.isfinite(pcsa)) or np.any(pcsa <= 0):
-        raise ValueError(f"pcsa must be {N} positive finite areas [m²], got shape {pcsa.shape}")
+        raise PmfcValueError(f"pcsa must be {N} positive finite areas [m²], got shape {pcsa.shape}")
     fmax = specific_tension * pcsa if fmax is None else _floats(fmax, "fmax")
     if fmax.shape != (N,) or np.any(~np.isfinite(fmax)) or np.any(fmax <= 0):
-        raise ValueError(f"fmax must be {N} positive finite forces [N], got shape {fmax.shape}")
+        raise PmfcValueError(f"fmax must be {N} positive finite forces [N], got shape {fmax.shape}")
     return _estimate(
         A3, tau, q=np.zeros((A3.shape[0], 0)), q_batch=a_batch, pcsa=pcsa, fmax=fmax,
         specific_tension=specific_tension,
@@ -669,10 +669,10 @@ def _checked_problem(
     Tau, tau_batch = as_frames(tau, M, "tau", coordinates)
     check_scales(A, Tau, pcsa, fmax, specific_tension)
     if A.shape[0] == 0 or Tau.shape[0] == 0:
-        raise ValueError("q and tau need at least one frame")
+        raise PmfcValueError("q and tau need at least one frame")
     T = max(A.shape[0], Tau.shape[0])
     if A.shape[0] not in (1, T) or Tau.shape[0] not in (1, T):
-        raise ValueError(f"the posture/moment arms have {A.shape[0]} frames but tau has {Tau.shape[0]}")
+        raise PmfcValueError(f"the posture/moment arms have {A.shape[0]} frames but tau has {Tau.shape[0]}")
     if Tau.shape[0] == 1 and T > 1:
         Tau = np.repeat(Tau, T, axis=0)
     if A.shape[0] == 1 and q_batch and T > 1:  # one posture given as a batch of one

@@ -8,6 +8,7 @@ independent coordinates in ``model.coordinates`` order [rad]; the moment arm is
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,7 +16,13 @@ from typing import Any
 import numpy as np
 
 from ._common import as_frames, broadcast_frames, readonly
-from .errors import NoDynamicsError, UnknownCoordinateError, UnknownMuscleError
+from .errors import (
+    NoDynamicsError,
+    PmfcTypeError,
+    PmfcValueError,
+    UnknownCoordinateError,
+    UnknownMuscleError,
+)
 from .paths import (
     ConstantMomentArms,
     Length,
@@ -31,6 +38,37 @@ __all__ = ["Model", "SPECIFIC_TENSION", "as_frames"]
 
 #: Default specific tension eps [N/m²]: ``fmax = eps * PCSA`` (DESIGN §3.1).
 SPECIFIC_TENSION = 0.7e6
+
+
+def _names(names: Any, kind: str, argument: str) -> tuple[str, ...]:
+    """``names`` as a tuple of distinct strings, or a PmfcTypeError/PmfcValueError naming ``argument``."""
+    try:
+        if isinstance(names, (str, bytes)):
+            raise TypeError
+        out = tuple(names)
+    except TypeError:
+        raise PmfcTypeError(f"{argument} must be a sequence of {kind} names (strings), got "
+                            f"{type(names).__name__} {names!r:.80}") from None
+    for k, n in enumerate(out):
+        if not isinstance(n, str):
+            raise PmfcTypeError(f"{argument}[{k}] must be a {kind} name (a string), got {type(n).__name__} {n!r:.80}")
+        if not n:
+            raise PmfcValueError(f"{argument}[{k}] is an empty {kind} name")
+    dup = sorted({n for n in out if out.count(n) > 1})
+    if dup:
+        raise PmfcValueError(f"duplicate {kind} names in {argument}: {dup}")
+    return out
+
+
+def _floats(x: Any, argument: str, what: str) -> np.ndarray:
+    """``x`` as a read-only float array, or a PmfcValueError naming ``argument`` (not numbers, ragged)."""
+    if isinstance(x, (str, bytes)):
+        raise PmfcTypeError(f"{argument} must be {what}, got the string {x!r:.80}")
+    try:
+        return readonly(x)
+    except (TypeError, ValueError) as e:
+        why = "its rows have different lengths" if "inhomogeneous" in str(e) else str(e)
+        raise PmfcValueError(f"{argument} must be {what}, got {type(x).__name__} {x!r:.80}: {why}") from None
 
 
 class Model:
@@ -86,37 +124,46 @@ class Model:
         metadata: Mapping[str, Any] | None = None,
     ):
         self.name = str(name)
-        self.coordinates: tuple[str, ...] = tuple(coordinates)
-        self.muscles: tuple[str, ...] = tuple(muscles)
+        self.coordinates: tuple[str, ...] = _names(coordinates, "coordinate", "coordinates")
+        self.muscles: tuple[str, ...] = _names(muscles, "muscle", "muscles")
         M, N = len(self.coordinates), len(self.muscles)
-        for kind, names in (("coordinate", self.coordinates), ("muscle", self.muscles)):
-            dup = sorted({n for n in names if names.count(n) > 1})
-            if dup:
-                raise ValueError(f"duplicate {kind} names: {dup}")
-        self.pcsa = readonly(pcsa)
+        if M == 0 or N == 0:
+            raise PmfcValueError(f"a model needs at least one coordinate and one muscle, got {M} coordinates and "
+                                 f"{N} muscles")
+        self.pcsa = _floats(pcsa, "pcsa", f"{N} positive finite areas [m²]")
         if self.pcsa.shape != (N,) or not np.all(np.isfinite(self.pcsa)) or np.any(self.pcsa <= 0):
-            raise ValueError(f"pcsa must be {N} positive finite areas [m²], got {self.pcsa!r}")
+            raise PmfcValueError(f"pcsa must be {N} positive finite areas [m²], got {self.pcsa!r}")
+        if isinstance(specific_tension, (bool, np.bool_)) or not isinstance(
+                specific_tension, (int, float, np.integer, np.floating)):
+            raise PmfcTypeError(f"specific_tension must be a positive number [N/m²], got "
+                                f"{type(specific_tension).__name__} {specific_tension!r:.80}")
         if not (np.isfinite(specific_tension) and specific_tension > 0):
-            raise ValueError(f"specific_tension must be a positive number [N/m²], got {specific_tension}")
+            raise PmfcValueError(f"specific_tension must be a positive number [N/m²], got {specific_tension}")
         self.specific_tension = float(specific_tension)
-        self.fmax = readonly(self.specific_tension * self.pcsa if fmax is None else fmax)
+        self.fmax = (readonly(self.specific_tension * self.pcsa) if fmax is None
+                     else _floats(fmax, "fmax", f"{N} positive finite forces [N]"))
         if self.fmax.shape != (N,) or not np.all(np.isfinite(self.fmax)) or np.any(self.fmax <= 0):
-            raise ValueError(f"fmax must be {N} positive finite forces [N], got {self.fmax!r}")
+            raise PmfcValueError(f"fmax must be {N} positive finite forces [N], got {self.fmax!r}")
         if ranges is None:
             ranges = np.tile([-np.inf, np.inf], (M, 1))
-        self.ranges = readonly(ranges)
-        if self.ranges.shape != (M, 2) or np.any(self.ranges[:, 0] >= self.ranges[:, 1]):
-            raise ValueError(f"ranges must have shape ({M}, 2) with lower < upper [rad]")
+        self.ranges = _floats(ranges, "ranges", f"shape ({M}, 2) [rad]")
+        if (self.ranges.shape != (M, 2) or np.any(np.isnan(self.ranges))
+                or np.any(self.ranges[:, 0] >= self.ranges[:, 1])):
+            raise PmfcValueError(f"ranges must have shape ({M}, 2) with lower < upper [rad]")
         if default_posture is None:
             default_posture = np.clip(np.zeros(M), self.ranges[:, 0], self.ranges[:, 1])
-        self.default_posture = readonly(default_posture)
+        self.default_posture = _floats(default_posture, "default_posture", f"{M} angles [rad]")
+        if self.default_posture.shape != (M,):
+            raise PmfcValueError(f"default_posture must have shape ({M},), got {self.default_posture.shape}")
         self._paths = paths
-        self.gravity = None if gravity is None else readonly(gravity)
+        self.gravity = None if gravity is None else _floats(gravity, "gravity", "3 finite numbers [m/s²]")
+        if self.gravity is not None and (self.gravity.shape != (3,) or not np.all(np.isfinite(self.gravity))):
+            raise PmfcValueError(f"gravity must be 3 finite numbers [m/s²], got {self.gravity!r}")
         self.skeleton_spec = skeleton
         geo_skeleton = getattr(paths, "skeleton", None)
         if geo_skeleton is not None and geo_skeleton.spec is not skeleton:
             # the file writer and reduce() use the model's skeleton: it must be the paths'
-            raise ValueError("geometric muscle paths are evaluated on a skeleton: give the model that skeleton "
+            raise PmfcValueError("geometric muscle paths are evaluated on a skeleton: give the model that skeleton "
                              "(skeleton= the paths' skeleton's spec)")
         self._skeleton: Skeleton | None = None
         self.metadata: dict[str, Any] = dict(metadata or {})
@@ -160,18 +207,26 @@ class Model:
             A model whose moment arms do not depend on ``q`` and whose lengths are
             ``-A^T q`` [m] (relative to ``q = 0``); ``joint_torques`` raises.
         """
-        A = np.asarray(moment_arms, dtype=float)
+        A = _floats(moment_arms, "moment_arms", "a 2-D array of numbers, shape (M, N) [m]")
         if A.ndim != 2:
-            raise ValueError(f"moment_arms must have shape (M, N), got {A.shape}")
-        if not np.all(np.isfinite(A)):
-            raise ValueError("moment_arms must be finite")
+            raise PmfcValueError(f"moment_arms must have shape (M, N) (M coordinates, N muscles), got {A.shape}")
         M, N = A.shape
-        coordinates = tuple(coordinates) if coordinates is not None else tuple(f"q{i}" for i in range(M))
-        muscles = tuple(muscles) if muscles is not None else tuple(f"m{j}" for j in range(N))
+        if M == 0 or N == 0:
+            raise PmfcValueError(f"moment_arms must have at least one coordinate (row) and one muscle (column), "
+                                 f"got shape {A.shape}")
+        coordinates = (_names(coordinates, "coordinate", "coordinates") if coordinates is not None
+                       else tuple(f"q{i}" for i in range(M)))
+        muscles = _names(muscles, "muscle", "muscles") if muscles is not None else tuple(f"m{j}" for j in range(N))
+        bad = ~np.isfinite(A)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise PmfcValueError(f"moment_arms must be finite; the entry of coordinate {coordinates[i]!r} and "
+                                 f"muscle {muscles[j]!r} (row {i}, column {j}) is {A[i, j]}"
+                                 if len(coordinates) == M and len(muscles) == N else "moment_arms must be finite")
         if len(coordinates) != M:
-            raise ValueError(f"coordinates has {len(coordinates)} names but moment_arms has {M} rows")
+            raise PmfcValueError(f"coordinates has {len(coordinates)} names but moment_arms has {M} rows")
         if len(muscles) != N:
-            raise ValueError(f"muscles has {len(muscles)} names but moment_arms has {N} columns")
+            raise PmfcValueError(f"muscles has {len(muscles)} names but moment_arms has {N} columns")
         return cls(
             name, coordinates, muscles, pcsa, ConstantMomentArms(A),
             fmax=fmax, specific_tension=specific_tension,
@@ -182,6 +237,7 @@ class Model:
         """Load a model from a pmfc model file (format: ``data/models/README.md``)."""
         from .io.modelfile import read_model
 
+        _check_path(path, "Model.from_file")
         return read_model(path)
 
     def to_file(self, path: str | Path) -> None:
@@ -195,6 +251,7 @@ class Model:
         """
         from .io.modelfile import write_model
 
+        _check_path(path, "Model.to_file")
         write_model(self, path)
 
     def with_fmax(self, fmax: Any = None, *, specific_tension: float | None = None) -> Model:
@@ -265,25 +322,37 @@ class Model:
             For a coordinate both free and fixed, a repeated free coordinate, no free
             coordinate, or a held value outside the coordinate's range.
         """
+        if isinstance(free, str):
+            raise PmfcTypeError(f"free must be a sequence of coordinate names, got the string {free!r}; "
+                                f"for one coordinate write free=[{free!r}]")
+        if isinstance(muscles, str):
+            raise PmfcTypeError(f"muscles must be a sequence of muscle names, got the string {muscles!r}")
+        if fixed is not None and not isinstance(fixed, Mapping):
+            raise PmfcTypeError(f"fixed must be a mapping of coordinate name -> angle [rad], got "
+                                f"{type(fixed).__name__}")
         free = tuple(free)
         fixed = dict(fixed or {})
         for c in (*free, *fixed):
             self.coordinate_index(c)
         if not free:
-            raise ValueError("reduce needs at least one free coordinate")
+            raise PmfcValueError("reduce needs at least one free coordinate")
         if len(set(free)) != len(free):
-            raise ValueError(f"free coordinates repeat: {list(free)}")
+            raise PmfcValueError(f"free coordinates repeat: {list(free)}")
         both = [c for c in free if c in fixed]
         if both:
-            raise ValueError(f"coordinates {both} are both free and fixed")
+            raise PmfcValueError(f"coordinates {both} are both free and fixed")
         held: dict[str, float] = {}
         for i, c in enumerate(self.coordinates):
             if c in free:
                 continue
-            v = float(fixed.get(c, self.default_posture[i]))
+            raw = fixed.get(c, self.default_posture[i])
+            if isinstance(raw, (bool, np.bool_)) or not isinstance(raw, (int, float, np.integer, np.floating)):
+                raise PmfcTypeError(f"fixed[{c!r}] must be an angle [rad] (a number), got {type(raw).__name__} "
+                                    f"{raw!r:.80}")
+            v = float(raw)
             lo, hi = self.ranges[i]
             if not (np.isfinite(v) and lo - 1e-9 <= v <= hi + 1e-9):
-                raise ValueError(
+                raise PmfcValueError(
                     f"held value of {c!r} is {v:.6g} rad ({np.degrees(v):.4g}°), outside its range "
                     f"[{lo:.6g}, {hi:.6g}] rad"
                 )
@@ -298,7 +367,7 @@ class Model:
         else:
             keep = [self.muscle_index(m) for m in muscles]
         if not keep:
-            raise ValueError(f"no muscle crosses the free coordinates {list(free)}")
+            raise PmfcValueError(f"no muscle crosses the free coordinates {list(free)}")
         new_paths: PolynomialPaths | ConstantMomentArms
         skeleton = None if self.skeleton_spec is None else _hold_skeleton(self.skeleton_spec, held)
         if isinstance(paths, PolynomialPaths):
@@ -359,7 +428,7 @@ class Model:
         """
         try:
             return self._muscle_index[name]
-        except KeyError:
+        except (KeyError, TypeError):  # TypeError: an unhashable "name"
             raise UnknownMuscleError(name, self.muscles) from None
 
     def coordinate_index(self, name: str) -> int:
@@ -382,7 +451,7 @@ class Model:
         """
         try:
             return self._coord_index[name]
-        except KeyError:
+        except (KeyError, TypeError):  # TypeError: an unhashable "name"
             raise UnknownCoordinateError(name, self.coordinates) from None
 
     @property
@@ -422,12 +491,15 @@ class Model:
             non-finite value or an angle outside ``model.ranges`` by more than ``tol``.
         """
         Q, batch = as_frames(q, self.n_coordinates, name, self.coordinates)
+        if Q.shape[0] == 0:
+            raise PmfcValueError(f"{name} is an empty batch, shape {Q.shape}; give at least one posture, shape "
+                                 f"({self.n_coordinates},) or (T, {self.n_coordinates}) with T >= 1 [rad]")
         lo, hi = self.ranges[:, 0] - tol, self.ranges[:, 1] + tol
         out = (Q < lo) | (Q > hi)
         if out.any():
             t, i = np.argwhere(out)[0]
             frame = f" at frame {t}" if batch else ""
-            raise ValueError(
+            raise PmfcValueError(
                 f"{name}: coordinate {self.coordinates[i]!r}{frame} is {Q[t, i]:.6g} rad "
                 f"({np.degrees(Q[t, i]):.4g}°), outside its range "
                 f"[{self.ranges[i, 0]:.6g}, {self.ranges[i, 1]:.6g}] rad"
@@ -514,14 +586,14 @@ class Model:
         Qdd = broadcast_frames(qdd, T, self.n_coordinates, "qdd", self.coordinates)
         F = None if hand_force is None else broadcast_frames(hand_force, T, 3, "hand_force", ("x", "y", "z"))
         if F is not None and skel.hand_frame is None:
-            raise ValueError(f"model {self.name!r} has no hand point, so hand_force cannot be applied")
+            raise PmfcValueError(f"model {self.name!r} has no hand point, so hand_force cannot be applied")
         tau = np.empty((T, self.n_coordinates))
         for t in range(T):
             tau[t] = skel.inverse_dynamics(Q[t], Qd[t], Qdd[t], None if F is None else F[t])
         bad = ~np.isfinite(tau)
         if bad.any():
             t, i = np.argwhere(bad)[0]
-            raise ValueError(
+            raise PmfcValueError(
                 f"inverse dynamics gave {tau[t, i]} N·m at {self.coordinates[i]!r}" + (f" (frame {t})" if batch else "")
                 + ": the model's masses, inertias, the velocities or the hand force are too large for double "
                 "precision")
@@ -585,6 +657,13 @@ class Model:
             f"<pmfc.Model {self.name!r}: {self.n_coordinates} coordinates "
             f"{list(self.coordinates)}, {self.n_muscles} muscles, {dyn}>"
         )
+
+
+def _check_path(path: Any, where: str) -> None:
+    """A PmfcTypeError unless ``path`` is a str or an ``os.PathLike`` (a model, for one, is not a path)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise PmfcTypeError(f"{where} takes a file path (str or pathlib.Path), got {type(path).__name__} "
+                            f"{path!r:.80}")
 
 
 def _hold_polynomial(p: MusclePolynomial, held: Mapping[str, float]) -> MusclePolynomial:

@@ -21,6 +21,7 @@ The method: ``docs/orthosis.md``.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,9 +30,9 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from ._common import as_frames, broadcast_frames, readonly
-from .errors import RangeOfMotionError
-from .model import Model
+from ._common import readonly
+from .errors import PmfcTypeError, PmfcValueError, RangeOfMotionError
+from .model import Model, as_frames, broadcast_frames
 from .skeleton import BodySpec, Skeleton, SkeletonSpec
 
 if TYPE_CHECKING:
@@ -115,28 +116,47 @@ class OrthosisParams:
     metadata: dict = field(default_factory=dict)
 
 
+def _is_real(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
 def _validate_params(p: OrthosisParams) -> None:
+    if not isinstance(p, OrthosisParams):
+        hint = (f"; a bundled orthosis is pmfc.load_orthosis({p!r})" if isinstance(p, str) else
+                "; it is the orthosis itself, which needs no rebuilding" if isinstance(p, Orthosis) else "")
+        raise PmfcTypeError(f"params must be an OrthosisParams, got {type(p).__name__} {p!r:.60}{hint}")
+    if not isinstance(p.links, (tuple, list)) or not all(isinstance(ln, OrthosisLink) for ln in p.links):
+        raise PmfcTypeError(f"links must be a tuple of two OrthosisLink (upper arm, forearm), got {p.links!r:.80}")
     if len(p.links) != 2:
-        raise ValueError(f"an orthosis has two links (upper arm, forearm), got {len(p.links)}")
+        raise PmfcValueError(f"an orthosis has two links (upper arm, forearm), got {len(p.links)}")
+    if not _is_real(p.gravity):
+        raise PmfcTypeError(f"gravity must be a number [m/s²], got {type(p.gravity).__name__} {p.gravity!r:.60}")
     if not (math.isfinite(p.gravity) and p.gravity >= 0):
-        raise ValueError(f"gravity must be a finite non-negative number [m/s²], got {p.gravity}")
+        raise PmfcValueError(f"gravity must be a finite non-negative number [m/s²], got {p.gravity}")
     for k, ln in enumerate(p.links):
+        for attr in ("mass", "inertia", "com", "length", "flexion", "extension", "torque_limit"):
+            v = getattr(ln, attr)
+            if not _is_real(v):
+                raise PmfcTypeError(f"links[{k}].{attr} must be a number, got {type(v).__name__} {v!r:.60}")
         for attr in ("mass", "inertia", "length"):
             v = getattr(ln, attr)
             if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"links[{k}].{attr} must be positive and finite, got {v}")
+                raise PmfcValueError(f"links[{k}].{attr} must be positive and finite, got {v}")
         for attr in ("com", "flexion", "extension"):
             v = getattr(ln, attr)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"links[{k}].{attr} must be non-negative and finite, got {v}")
+                raise PmfcValueError(f"links[{k}].{attr} must be non-negative and finite, got {v}")
         if ln.flexion + ln.extension <= 0:
-            raise ValueError(f"links[{k}]: the range of motion is empty")
+            raise PmfcValueError(f"links[{k}]: the range of motion is empty")
         if not ln.torque_limit > 0:
-            raise ValueError(f"links[{k}].torque_limit must be positive (or inf), got {ln.torque_limit}")
+            raise PmfcValueError(f"links[{k}].torque_limit must be positive (or inf), got {ln.torque_limit}")
     for attr in ("body", "joint"):
         names = [getattr(ln, attr) for ln in p.links]
+        for k, n in enumerate(names):
+            if not isinstance(n, str) or not n:
+                raise PmfcTypeError(f"links[{k}].{attr} must be a non-empty name (a string), got {n!r:.60}")
         if len(set(names)) != len(names):
-            raise ValueError(f"the links' {attr} names must differ, got {names}")
+            raise PmfcValueError(f"the links' {attr} names must differ, got {names}")
 
 
 # -- the closed form --------------------------------------------------------------------
@@ -214,7 +234,7 @@ def lagrangian_dynamics(orthosis: OrthosisParams | Orthosis, q: Any, qd: Any) ->
     Q, batch = as_frames(q, 2, "q")
     Qd, _ = as_frames(qd, 2, "qd")
     if Qd.shape[0] != Q.shape[0]:
-        raise ValueError(f"qd has {Qd.shape[0]} frames but q has {Q.shape[0]}")
+        raise PmfcValueError(f"qd has {Qd.shape[0]} frames but q has {Q.shape[0]}")
     (m1, I1, c1, l1), (m2, I2, c2) = (
         (p.links[0].mass, p.links[0].inertia, p.links[0].com, p.links[0].length),
         (p.links[1].mass, p.links[1].inertia, p.links[1].com),
@@ -308,9 +328,14 @@ class Orthosis:
     def __init__(self, params: OrthosisParams, *, origin: Any = None):
         _validate_params(params)
         self.params = params
-        self.origin = readonly(np.zeros(3) if origin is None else origin)
+        try:
+            if isinstance(origin, (str, bytes)):
+                raise TypeError
+            self.origin = readonly(np.zeros(3) if origin is None else origin)
+        except (TypeError, ValueError):
+            raise PmfcValueError(f"origin must be 3 finite coordinates [m], got {origin!r:.80}") from None
         if self.origin.shape != (3,) or not np.all(np.isfinite(self.origin)):
-            raise ValueError(f"origin must be 3 finite coordinates [m], got {origin!r}")
+            raise PmfcValueError(f"origin must be 3 finite coordinates [m], got {origin!r}")
         up, fore = params.links
         eye = np.eye(3)
 
@@ -346,6 +371,9 @@ class Orthosis:
         """
         from .io.orthosisfile import read_orthosis
 
+        if not isinstance(path, (str, os.PathLike)):
+            raise PmfcTypeError(f"Orthosis.from_file takes a file path (str or pathlib.Path), got "
+                                f"{type(path).__name__} {path!r:.80}")
         return read_orthosis(path)
 
     def with_gravity(self, g: float) -> Orthosis:
@@ -360,6 +388,8 @@ class Orthosis:
         -------
         Orthosis
         """
+        if not _is_real(g):
+            raise PmfcTypeError(f"g must be a number [m/s²], got {type(g).__name__} {g!r:.60}")
         p = self.params
         new = OrthosisParams(p.name, p.links, float(g), p.description, dict(p.metadata))
         return Orthosis(new, origin=self.origin)

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import PmfcValueError
 from .skeleton import Skeleton
 from .wrapping import SpatialTendons, WrapObject
 
@@ -84,11 +85,12 @@ class MusclePiecewise:
 
     def __post_init__(self) -> None:
         if len(self.pieces) != len(self.breaks) + 1:
-            raise ValueError(f"{len(self.breaks)} breaks need {len(self.breaks) + 1} pieces, got {len(self.pieces)}")
+            raise PmfcValueError(f"{len(self.breaks)} breaks need {len(self.breaks) + 1} pieces, "
+                                 f"got {len(self.pieces)}")
         if np.any(np.diff(self.breaks) <= 0):
-            raise ValueError(f"breaks must increase, got {list(self.breaks)}")
+            raise PmfcValueError(f"breaks must increase, got {list(self.breaks)}")
         if self.coordinate not in self.pieces[0].coordinates:
-            raise ValueError(f"the split coordinate {self.coordinate!r} is not one the muscle crosses")
+            raise PmfcValueError(f"the split coordinate {self.coordinate!r} is not one the muscle crosses")
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -136,18 +138,18 @@ class MuscleRegions:
     def __post_init__(self) -> None:
         table = np.asarray(self.table)
         if len(self.roots) != len(self.pieces) or not self.pieces:
-            raise ValueError(f"{len(self.pieces)} pieces need as many root lists, got {len(self.roots)}")
+            raise PmfcValueError(f"{len(self.pieces)} pieces need as many root lists, got {len(self.roots)}")
         if table.shape != (2 ** len(self.switches),):
-            raise ValueError(f"{len(self.switches)} switches need a table of {2 ** len(self.switches)} regions, "
+            raise PmfcValueError(f"{len(self.switches)} switches need a table of {2 ** len(self.switches)} regions, "
                              f"got shape {table.shape}")
         if table.size and (table.min() < 0 or table.max() >= len(self.pieces)):
-            raise ValueError(f"table entries must index the {len(self.pieces)} pieces, got {table.tolist()}")
+            raise PmfcValueError(f"table entries must index the {len(self.pieces)} pieces, got {table.tolist()}")
         if any(k < 0 or k >= len(self.radicands) for r in self.roots for k in r):
-            raise ValueError(f"roots must index the {len(self.radicands)} radicands, got {self.roots}")
+            raise PmfcValueError(f"roots must index the {len(self.radicands)} radicands, got {self.roots}")
         for kind, polys in (("piece", self.pieces), ("radicand", self.radicands), ("switch", self.switches)):
             for p in polys:
                 if not set(p.coordinates) <= set(self.coordinates):
-                    raise ValueError(f"a {kind} crosses {p.coordinates}, not a subset of {self.coordinates}")
+                    raise PmfcValueError(f"a {kind} crosses {p.coordinates}, not a subset of {self.coordinates}")
 
 
 @dataclass(frozen=True)
@@ -182,11 +184,12 @@ class MuscleGeometric:
 
     def __post_init__(self) -> None:
         if len(self.sites) < 2:
-            raise ValueError(f"a geometric path needs at least two sites, got {len(self.sites)}")
+            raise PmfcValueError(f"a geometric path needs at least two sites, got {len(self.sites)}")
         if len(self.wraps) != len(self.sites) - 1:
-            raise ValueError(f"{len(self.sites)} sites need {len(self.sites) - 1} wrap entries, got {len(self.wraps)}")
+            raise PmfcValueError(f"{len(self.sites)} sites need {len(self.sites) - 1} wrap entries, "
+                                 f"got {len(self.wraps)}")
         if not (np.isfinite(self.gear) and self.gear > 0):
-            raise ValueError(f"gear must be a positive number, got {self.gear}")
+            raise PmfcValueError(f"gear must be a positive number, got {self.gear}")
 
     def bodies(self) -> set[str]:
         """The bodies that the sites, wrap geoms and side sites are fixed in."""
@@ -243,9 +246,9 @@ class PolynomialPaths:
     def _init_geometric(self, skeleton: Skeleton | None) -> None:
         """Check the skeleton of the geometric lengths and set up their evaluation."""
         if skeleton is None:
-            raise ValueError("geometric muscle lengths need the skeleton they are evaluated on")
+            raise PmfcValueError("geometric muscle lengths need the skeleton they are evaluated on")
         if tuple(skeleton.coordinates) != self.coordinates:
-            raise ValueError(f"the skeleton's coordinates {list(skeleton.coordinates)} are not the paths' "
+            raise PmfcValueError(f"the skeleton's coordinates {list(skeleton.coordinates)} are not the paths' "
                              f"{list(self.coordinates)}")
         known = set(skeleton.body_names())
         for j in self._geometric:
@@ -253,7 +256,7 @@ class PolynomialPaths:
             assert isinstance(geo, MuscleGeometric)
             missing = sorted(geo.bodies() - known)
             if missing:
-                raise ValueError(f"muscle {j}'s path names bodies {missing} that the skeleton lacks")
+                raise PmfcValueError(f"muscle {j}'s path names bodies {missing} that the skeleton lacks")
         self._geo_bodies = sorted(set().union(*(self._geo(j).bodies() for j in self._geometric)))
         # all geometric paths evaluated together; moment arms -gear * ten_J (exact about
         # every coordinate: zero about those a path does not cross)
@@ -543,10 +546,18 @@ class ConstantMomentArms:
     """
 
     def __init__(self, moment_arms: np.ndarray, rest_lengths: np.ndarray | None = None):
-        self.A = np.array(moment_arms, dtype=float)
+        try:
+            self.A = np.array(moment_arms, dtype=float)
+            L0 = None if rest_lengths is None else np.asarray(rest_lengths, float)
+        except (TypeError, ValueError):
+            raise PmfcValueError("moment_arms and rest_lengths must be arrays of numbers [m]") from None
+        if self.A.ndim != 2 or not np.all(np.isfinite(self.A)):
+            raise PmfcValueError(f"moment_arms must be a finite array of shape (M, N) [m], got shape {self.A.shape}")
         self.A.setflags(write=False)
         n = self.A.shape[1]
-        self.L0 = np.zeros(n) if rest_lengths is None else np.asarray(rest_lengths, float)
+        if L0 is not None and (L0.shape != (n,) or not np.all(np.isfinite(L0))):
+            raise PmfcValueError(f"rest_lengths must be {n} finite lengths [m], got shape {L0.shape}")
+        self.L0 = np.zeros(n) if L0 is None else L0
 
     def lengths(self, Q: np.ndarray) -> np.ndarray:
         """Lengths ``L(q) = L0 - A^T q``.

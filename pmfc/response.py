@@ -26,9 +26,31 @@ from typing import Any
 
 import numpy as np
 
+from .errors import PmfcTypeError, PmfcValueError
 from .model import Model, as_frames
 
 __all__ = ["response_forces", "response"]
+
+
+def _exponent(exponent: Any) -> float:
+    if isinstance(exponent, (bool, np.bool_)) or not isinstance(exponent, (int, float, np.integer, np.floating)):
+        raise PmfcTypeError(f"exponent must be a number r > 1, got {type(exponent).__name__} {exponent!r:.60}")
+    r = float(exponent)
+    if not (np.isfinite(r) and r > 1.0):
+        raise PmfcValueError(f"exponent must be a finite number r > 1, got {exponent}")
+    return r
+
+
+def _array(x: Any, name: str, infinite: bool = False) -> np.ndarray:
+    if isinstance(x, (str, bytes)):
+        raise PmfcValueError(f"{name} must be an array of numbers, got the string {x!r:.60}")
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcValueError(f"{name} must be an array of numbers, got {type(x).__name__} {x!r:.60}") from None
+    if not np.all(~np.isnan(a) if infinite else np.isfinite(a)):
+        raise PmfcValueError(f"{name} must be {'numbers, not NaN' if infinite else 'finite'}, got {x!r:.80}")
+    return a
 
 
 def response_forces(
@@ -54,12 +76,25 @@ def response_forces(
     ndarray, shape (N,) or (T, N)
         Muscle forces [N].
     """
-    A = np.asarray(moment_arms, dtype=float)
-    eta = np.asarray(eta, dtype=float)
-    pcsa = np.asarray(pcsa, dtype=float)
-    fmax = np.asarray(fmax, dtype=float)
+    A = _array(moment_arms, "moment_arms")
+    eta = _array(eta, "eta")
+    pcsa = _array(pcsa, "pcsa")
+    fmax = _array(fmax, "fmax", infinite=True)
+    r = _exponent(exponent)
+    if A.ndim not in (2, 3) or A.shape[-2] == 0 or A.shape[-1] == 0:
+        raise PmfcValueError(f"moment_arms must have shape (M, N) or (T, M, N) with M, N >= 1, got {A.shape}")
+    M, N = A.shape[-2:]
+    if eta.ndim not in (1, 2) or eta.shape[-1] != M:
+        raise PmfcValueError(f"eta must have shape ({M},) or (T, {M}) to match moment_arms {A.shape}, got {eta.shape}")
+    if A.ndim == 3 and eta.ndim == 2 and eta.shape[0] != A.shape[0]:
+        raise PmfcValueError(f"eta has {eta.shape[0]} frames but moment_arms has {A.shape[0]}")
+    if pcsa.shape != (N,) or np.any(pcsa <= 0):
+        raise PmfcValueError(f"pcsa must be {N} positive areas [m²] (one per column of moment_arms), got shape "
+                             f"{pcsa.shape}")
+    if fmax.shape != (N,) or np.any(fmax < 0):
+        raise PmfcValueError(f"fmax must be {N} forces >= 0 [N] (one per column of moment_arms), got shape "
+                             f"{fmax.shape}")
     s = np.einsum("...mn,...m->...n", A, eta)
-    r = float(exponent)
     if r == 2.0:
         raw = pcsa**2 * s
     else:
@@ -86,8 +121,14 @@ def response(model: Model, q: Any, eta: Any, *, exponent: float = 2.0) -> np.nda
     ndarray, shape (N,) or (T, N)
         Forces [N]; their torque ``A(q) @ f`` is the one whose optimum they are.
     """
+    if not isinstance(model, Model):
+        hint = f"; load it first: pmfc.load_model({model!r})" if isinstance(model, str) else ""
+        raise PmfcTypeError(f"model must be a pmfc.Model, got {type(model).__name__} {model!r:.60}{hint}")
+    _exponent(exponent)
     A = model.moment_arms(q)
     E, batch = as_frames(eta, model.n_coordinates, "eta", model.coordinates)
+    if batch and A.ndim == 3 and E.shape[0] != A.shape[0]:
+        raise PmfcValueError(f"eta has {E.shape[0]} frames but q has {A.shape[0]}")
     out = response_forces(A, E if (batch or A.ndim == 3) else E[0], pcsa=model.pcsa,
                           fmax=model.fmax, exponent=exponent)
     return out

@@ -252,17 +252,41 @@ def _object_pairs(pairs: list[tuple[str, Any]]) -> dict:
 
 
 def load_json(path: Path) -> Any:
-    """The parsed JSON of a file; a missing file or invalid JSON raises ModelFileError naming it.
+    """The parsed JSON of a file; a file that cannot be read or parsed raises ModelFileError naming it.
 
-    An object that gives a key twice (``json.loads`` would silently keep the last) is marked,
-    and the :class:`Reader` rejects it, naming the field.
+    A missing file, a directory, a file that cannot be opened, one that is not UTF-8
+    text, an empty file and invalid JSON are all :class:`~pmfc.errors.ModelFileError`
+    (field ``<file>``). An object that gives a key twice (``json.loads`` would silently
+    keep the last) is marked, and the :class:`Reader` rejects it, naming the field.
     """
+    def fail(problem: str) -> ModelFileError:
+        return ModelFileError(str(path), "<file>", problem)
+
     try:
-        return json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_object_pairs)
+        data = Path(path).read_bytes()
     except FileNotFoundError:
-        raise ModelFileError(str(path), "<file>", "no such file") from None
+        raise fail("no such file") from None
+    except OSError as e:
+        if isinstance(e, IsADirectoryError) or Path(path).is_dir():  # Windows says PermissionError
+            raise fail("is a directory, not a file") from None
+        if isinstance(e, PermissionError):
+            raise fail("permission denied: the file cannot be read") from None
+        raise fail(f"cannot be read: {e.strerror or e}") from None
+    except ValueError:  # a NUL character in the path
+        raise fail("is not a valid path") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise fail(f"is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start}); "
+                   "a pmfc file is JSON in UTF-8") from None
+    if not text.strip():
+        raise fail("the file is empty; expected a JSON object")
+    try:
+        return json.loads(text, object_pairs_hook=_object_pairs)
     except json.JSONDecodeError as e:
-        raise ModelFileError(str(path), "<file>", f"not valid JSON: {e}") from None
+        raise fail(f"not valid JSON: {e}") from None
+    except RecursionError:
+        raise fail("not valid JSON: nested too deeply") from None
 
 
 def _read_couplings(r: Reader, sk: Any, cindex: dict) -> dict[str, JointFunction]:

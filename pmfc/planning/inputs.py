@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import UnknownMuscleError
+from ..errors import PmfcTypeError, PmfcValueError, UnknownMuscleError
 from ..model import Model
 
 __all__ = ["NONTARGET_OBJECTIVES", "check_nontarget", "nontarget_label", "per_frame_targets", "HandForceBounds",
@@ -27,16 +27,16 @@ def check_nontarget(model: Model, nontarget: Any) -> str | np.ndarray:
     """
     if isinstance(nontarget, str):
         if nontarget not in NONTARGET_OBJECTIVES:
-            raise ValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES} or a mapping muscle -> weight, "
-                             f"got {nontarget!r}")
+            raise PmfcValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES} or a mapping muscle -> weight, "
+                                 f"got {nontarget!r}")
         return nontarget
     if isinstance(nontarget, np.ndarray) and nontarget.shape == (model.n_muscles,) and nontarget.dtype.kind == "f":
         if not np.all(np.isfinite(nontarget) & (nontarget >= 0)):  # per-muscle weights, in the model's order
-            raise ValueError("nontarget weights must be finite and >= 0, one per muscle")
+            raise PmfcValueError("nontarget weights must be finite and >= 0, one per muscle")
         return nontarget
     if not isinstance(nontarget, Mapping):
-        raise ValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES} or a mapping muscle -> weight, "
-                         f"got {type(nontarget).__name__}")
+        raise PmfcValueError(f"nontarget must be one of {NONTARGET_OBJECTIVES} or a mapping muscle -> weight, "
+                             f"got {type(nontarget).__name__}")
     w = np.ones(model.n_muscles)
     for name, val in nontarget.items():
         if name not in model.muscles:
@@ -44,9 +44,9 @@ def check_nontarget(model: Model, nontarget: Any) -> str | np.ndarray:
         try:
             v = float(val)
         except (TypeError, ValueError):
-            raise ValueError(f"nontarget[{name!r}] must be a weight (a number >= 0), got {val!r}") from None
+            raise PmfcValueError(f"nontarget[{name!r}] must be a weight (a number >= 0), got {val!r}") from None
         if not (np.isfinite(v) and v >= 0):
-            raise ValueError(f"nontarget[{name!r}] must be a finite weight >= 0, got {v}")
+            raise PmfcValueError(f"nontarget[{name!r}] must be a finite weight >= 0, got {v}")
         w[model.muscle_index(name)] = v
     return w
 
@@ -64,15 +64,15 @@ def per_frame_targets(targets: Any) -> list[Mapping[str, Any]] | None:
     if isinstance(targets, Mapping):
         return None
     if isinstance(targets, (str, bytes)) or not isinstance(targets, Sequence):
-        raise TypeError(f"targets must be a mapping (muscle -> ratio, pmfc.Force or pmfc.Activation) or a "
-                        f"sequence of them, one per frame; got {type(targets).__name__}")
+        raise PmfcTypeError(f"targets must be a mapping (muscle -> ratio, pmfc.Force or pmfc.Activation) or a "
+                            f"sequence of them, one per frame; got {type(targets).__name__}")
     seq = list(targets)
     for t, m in enumerate(seq):
         if not isinstance(m, Mapping):
-            raise TypeError(f"targets[{t}] must be a mapping (muscle -> ratio, pmfc.Force or pmfc.Activation), "
-                            f"got {type(m).__name__}")
+            raise PmfcTypeError(f"targets[{t}] must be a mapping (muscle -> ratio, pmfc.Force or pmfc.Activation), "
+                                f"got {type(m).__name__}")
     if not seq:
-        raise ValueError("targets is an empty sequence: give one mapping per frame")
+        raise PmfcValueError("targets is an empty sequence: give one mapping per frame")
     return seq
 
 
@@ -103,37 +103,37 @@ def check_hand_force(hand_force: Any) -> tuple[np.ndarray, np.ndarray, float | N
     if isinstance(hand_force, HandForceBounds):
         norm = None if hand_force.norm is not None and np.isposinf(hand_force.norm) else hand_force.norm
         if norm is None and hand_force.lower is None and hand_force.upper is None:
-            raise ValueError("HandForceBounds needs a norm [N] or a box (lower, upper) [N]")
+            raise PmfcValueError("HandForceBounds needs a norm [N] or a box (lower, upper) [N]")
         if norm is not None and not (np.isfinite(norm) and norm >= 0):
-            raise ValueError(f"HandForceBounds.norm must be a bound >= 0 [N], got {norm}")
+            raise PmfcValueError(f"HandForceBounds.norm must be a bound >= 0 [N], got {norm}")
         r = np.inf if norm is None else float(norm)
         lo = np.full(3, -r) if hand_force.lower is None else np.maximum(_three(hand_force.lower, "lower"), -r)
         hi = np.full(3, r) if hand_force.upper is None else np.minimum(_three(hand_force.upper, "upper"), r)
         if np.any(lo > hi):
-            raise ValueError(f"hand_force needs lower <= upper [N] (within the norm bound), got {lo} and {hi}")
+            raise PmfcValueError(f"hand_force needs lower <= upper [N] (within the norm bound), got {lo} and {hi}")
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            raise ValueError("hand_force: a box without a norm bound must be finite on every axis [N]")
+            raise PmfcValueError("hand_force: a box without a norm bound must be finite on every axis [N]")
         return lo, hi, None if norm is None else float(norm)
     if isinstance(hand_force, (int, float, np.number)):
         r = float(hand_force)
         if not np.isfinite(r) or r < 0:
-            raise ValueError(f"hand_force must be a bound >= 0 [N], (lower, upper) or HandForceBounds, got "
-                             f"{hand_force}")
+            raise PmfcValueError(f"hand_force must be a bound >= 0 [N], (lower, upper) or HandForceBounds, got "
+                                 f"{hand_force}")
         return np.full(3, -r), np.full(3, r), None
     try:
         lo, hi = (_three(b, "bound") for b in hand_force)
     except (TypeError, ValueError):
-        raise ValueError("hand_force must be a number [N] (a box |F_i| <= r), (lower, upper) 3-vectors [N] "
-                         f"or pmfc.HandForceBounds(norm=...), got {hand_force!r}") from None
+        raise PmfcValueError("hand_force must be a number [N] (a box |F_i| <= r), (lower, upper) 3-vectors [N] "
+                             f"or pmfc.HandForceBounds(norm=...), got {hand_force!r}") from None
     if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-        raise ValueError(f"hand_force needs lower <= upper [N], got {lo} and {hi}")
+        raise PmfcValueError(f"hand_force needs lower <= upper [N], got {lo} and {hi}")
     return lo, hi, None
 
 
 def _three(x: Any, what: str) -> np.ndarray:
     v = np.asarray(x, dtype=float).reshape(3)
     if np.any(np.isnan(v)):
-        raise ValueError(f"hand_force {what} must be 3 numbers [N], got {x!r}")
+        raise PmfcValueError(f"hand_force {what} must be 3 numbers [N], got {x!r}")
     return v
 
 
@@ -142,26 +142,26 @@ def check_relax(relax: Any) -> bool | float:
     if isinstance(relax, (bool, np.bool_)):
         return bool(relax)
     if not isinstance(relax, (int, float, np.integer, np.floating)):
-        raise TypeError(f"relax must be True, False or a weight > 0 (a number), got {type(relax).__name__}")
+        raise PmfcTypeError(f"relax must be True, False or a weight > 0 (a number), got {type(relax).__name__}")
     w = float(relax)
     if not np.isfinite(w) or w < 0:
-        raise ValueError(f"relax must be True, False or a finite weight > 0, got {relax!r}")
+        raise PmfcValueError(f"relax must be True, False or a finite weight > 0, got {relax!r}")
     return w if w > 0 else False
 
 
 def check_count(value: Any, name: str, least: int = 1) -> int:
     """An integer option (``max_nodes=``, ...) checked: an int >= ``least``, not a bool."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an integer >= {least}, got {type(value).__name__} {value!r}")
+        raise PmfcTypeError(f"{name} must be an integer >= {least}, got {type(value).__name__} {value!r}")
     if value < least:
-        raise ValueError(f"{name} must be an integer >= {least}, got {value}")
+        raise PmfcValueError(f"{name} must be an integer >= {least}, got {value}")
     return int(value)
 
 
 def check_flag(value: Any, name: str) -> bool:
     """A yes/no option (``exact=``, ...) checked: a bool."""
     if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
+        raise PmfcTypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
     return bool(value)
 
 
@@ -177,6 +177,6 @@ def check_device(device: Any) -> Any:
         from ..bundled import load_device  # a name of the bundled data: pmfc.list_devices()
 
         return load_device(device)
-    raise TypeError(f"device must be None (an ideal device at every joint), a device such as "
-                    f"pmfc.load_device('orthosis4'), pmfc.IdealDevice(...) or pmfc.LinearDevice(...), or a bundled "
-                    f"device's name; got {type(device).__name__}")
+    raise PmfcTypeError(f"device must be None (an ideal device at every joint), a device such as "
+                        f"pmfc.load_device('orthosis4'), pmfc.IdealDevice(...) or pmfc.LinearDevice(...), or a bundled "
+                        f"device's name; got {type(device).__name__}")

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._common import FREE, SATURATED, ZERO, readonly_view
 from ..device import Device, TorqueDevice, TorqueSet, bounded_lsq
-from ..errors import CertificationError
+from ..errors import CertificationError, PmfcValueError
 from ..estimation import Estimate, estimate, estimate_at
 from ..model import Model, as_frames
 from ..solvers.layout import solve_daqp
@@ -171,12 +171,12 @@ def plan(
     if q_batch or tau_batch or per_frame is not None:
         T = max(len(Q), len(Tau))
         if len(Q) not in (1, T) or len(Tau) not in (1, T):
-            raise ValueError(f"q has {len(Q)} frames but tau_task has {len(Tau)}")
+            raise PmfcValueError(f"q has {len(Q)} frames but tau_task has {len(Tau)}")
         if per_frame is not None and T == 1:  # one task, a batch of target sets
             T = len(per_frame)
         if per_frame is not None and len(per_frame) != T:
-            raise ValueError(f"targets has {len(per_frame)} mappings (one per frame) but q and tau_task have "
-                             f"{T} frames")
+            raise PmfcValueError(f"targets has {len(per_frame)} mappings (one per frame) but q and tau_task have "
+                                 f"{T} frames")
         frame_targets = per_frame if per_frame is not None else [cast(Mapping[str, Any], targets)] * T
         Q = np.broadcast_to(Q, (T, Q.shape[1]))
         Tau = np.broadcast_to(Tau, (T, Tau.shape[1]))

@@ -14,7 +14,7 @@ import numpy as np
 
 from .._common import readonly_view
 from ..device import TorqueSet
-from ..errors import CertificationError
+from ..errors import CertificationError, PmfcValueError
 from ..estimation import Estimate, estimate_at, newton_frame, scaled_problem
 from ..kkt import DEFAULT_TOL
 from ..model import Model
@@ -346,9 +346,9 @@ class Plan:
             NaN device forces; there is nothing to re-solve.
         """
         if self.model is None or self.torque_set is None:
-            raise ValueError("this plan carries no model to verify against")
+            raise PmfcValueError("this plan carries no model to verify against")
         if not self.certificate.verifiable:
-            raise ValueError(
+            raise PmfcValueError(
                 "this infeasible verdict has no plan to verify: no device action keeps the task "
                 f"({'; '.join(self.reasons[-1:])}); its forces are the nominal estimate's and it has no device forces")
         # The estimator at the plan's posture, with the moment arms its nominal state used
@@ -385,13 +385,13 @@ class Plan:
             As :meth:`verify`, with ``est_forces`` in place of pmfc's own re-solve.
         """
         if self.model is None or self.torque_set is None:
-            raise ValueError("this plan carries no model to verify against")
+            raise PmfcValueError("this plan carries no model to verify against")
         est_forces = np.asarray(est_forces, dtype=float)
         A = np.asarray(A, dtype=float)
         N, M = len(self.muscles), len(self.coordinates)
         if est_forces.shape != (N,) or A.shape != (M, N):
-            raise ValueError(f"verify_against needs forces of shape ({N},) and moment arms of shape ({M}, {N}), "
-                             f"got {est_forces.shape} and {A.shape}")
+            raise PmfcValueError(f"verify_against needs forces of shape ({N},) and moment arms of shape ({M}, {N}), "
+                                 f"got {est_forces.shape} and {A.shape}")
         model, ts = self.model, self.torque_set
         wanted = np.array([t.wanted for t in self.targets])
         idx = np.array([self.muscles.index(t.muscle) for t in self.targets], dtype=int)
@@ -402,7 +402,7 @@ class Plan:
         hand = 0.0
         if self.hand_force is not None:
             if self.hand_bounds is None or self.tau_given is None:
-                raise ValueError("this plan's hand force carries no bounds to verify against")
+                raise PmfcValueError("this plan's hand force carries no bounds to verify against")
             lo, hi, norm = self.hand_bounds
             F = np.asarray(self.hand_force)
             J = model.hand_jacobian(self.q)

@@ -23,7 +23,14 @@ import numpy as np
 
 from .._common import FREE, SATURATED, ZERO
 from ..device import Device, IdealDevice, LinearDevice
-from ..errors import CertificationError, InfeasibleTorqueError, NoDynamicsError, UnknownMuscleError
+from ..errors import (
+    CertificationError,
+    InfeasibleTorqueError,
+    NoDynamicsError,
+    PmfcTypeError,
+    PmfcValueError,
+    UnknownMuscleError,
+)
 from ..estimation import Estimate, estimate
 from ..model import Model
 from ..solvers.highs import solve_lp
@@ -32,7 +39,7 @@ from .engine import OPEN, STATE_TOL, Node, NodeFailure, Problem, inconsistency, 
 from .inputs import check_count, check_device, check_flag, check_nontarget, nontarget_label
 from .planner import PlanOptions, plan_one
 from .results import Plan, verification_errors, verification_ok
-from .targets import Activation, Force, TargetError
+from .targets import Activation, Force, Ratio, TargetError
 from .task import TaskSetup, diagnose
 
 __all__ = ["sweep", "save", "load", "STATUSES", "METHODS"]
@@ -71,26 +78,34 @@ class _TargetSpec:
 
 def _target_specs(model: Model, targets: Any) -> list[_TargetSpec]:
     if not isinstance(targets, Mapping) or not targets:
-        raise TargetError("targets must be a non-empty mapping of muscle name -> ratios (numbers or an array), "
-                          "pmfc.Force(newtons) or pmfc.Activation(values)")
-    out = []
+        raise TargetError("targets must be a non-empty mapping of muscle name -> ratios (numbers or an array, or "
+                          "pmfc.Ratio(gammas)), pmfc.Force(newtons) or pmfc.Activation(values)")
+    out: list[_TargetSpec] = []
     for name, raw in targets.items():
-        if name not in model.muscles:
+        if not isinstance(name, str) or name not in model.muscles:
             raise UnknownMuscleError(name, model.muscles)
+        if any(s.muscle == name for s in out):
+            raise TargetError(f"targets: muscle {name!r} is given twice; give each target muscle once")
         kind, vals = "gamma", raw
-        if isinstance(raw, Force):
+        if isinstance(raw, Ratio):
+            vals = raw.gamma
+        elif isinstance(raw, Force):
             kind, vals = "force", raw.newtons
         elif isinstance(raw, Activation):
             kind, vals = "activation", raw.value
+        bad_type = f"targets[{name!r}] must be numbers (ratios), pmfc.Force or pmfc.Activation of numbers, got "
         try:
+            given = vals if isinstance(vals, np.ndarray) else np.asarray(vals, dtype=object)
             arr = np.asarray(vals, dtype=float)
         except (TypeError, ValueError):
-            raise TargetError(f"targets[{name!r}] must be numbers (ratios), pmfc.Force or pmfc.Activation of numbers, "
-                              f"got {type(raw).__name__}") from None
+            raise TargetError(bad_type + type(raw).__name__) from None
+        if given.dtype.kind not in "iufO" or (given.dtype.kind == "O" and any(
+                isinstance(x, (str, bytes, bool, np.bool_)) for x in given.ravel())):  # no booleans or strings
+            raise TargetError(bad_type + f"{type(raw).__name__} {raw!r:.80}")
         if arr.ndim > 1:
             raise TargetError(f"targets[{name!r}] must be a number or a 1-D array, got shape {arr.shape}")
         if arr.size == 0:
-            raise TargetError(f"targets[{name!r}] is empty")
+            raise TargetError(f"targets[{name!r}] is empty: give at least one value")
         if not np.all(np.isfinite(arr)) or np.any(arr < 0):
             bad = arr[~(np.isfinite(arr) & (arr >= 0))][0]
             unit = {"gamma": "ratio", "force": "force [N]", "activation": "activation"}[kind]
@@ -114,14 +129,16 @@ def _posture_axes(model: Model, postures: Any, list_mode: bool) -> tuple[list[_A
     unit = {"units": "rad"}
     if isinstance(postures, Mapping):
         if not postures:
-            raise ValueError("postures: an empty mapping; give coordinate name -> angles [rad]")
+            raise PmfcValueError("postures: an empty mapping; give coordinate name -> angles [rad]")
         axes, grids = [], []
         for name, vals in postures.items():
             i = model.coordinate_index(name)
             arr = np.asarray(vals, dtype=float)
             if arr.ndim > 1:
-                raise ValueError(f"postures[{name!r}] must be a number or a 1-D array of angles [rad], "
-                                 f"got shape {arr.shape}")
+                raise PmfcValueError(f"postures[{name!r}] must be a number or a 1-D array of angles [rad], "
+                                     f"got shape {arr.shape}")
+            if arr.size == 0:
+                raise PmfcValueError(f"postures[{name!r}] is empty: give at least one angle [rad]")
             arr = arr.reshape(-1) if arr.ndim else arr
             dim = None if arr.ndim == 0 else ("point" if list_mode else f"q_{name}")
             axes.append(_Axis(dim, {f"q_{name}": ((dim,) if dim else (), arr, unit)}, 1 if arr.ndim == 0 else arr.size))
@@ -148,8 +165,10 @@ def _posture_axes(model: Model, postures: Any, list_mode: bool) -> tuple[list[_A
         return axes, Q
     Q = np.asarray(postures, dtype=float)
     if Q.ndim not in (1, 2) or Q.shape[-1] != M:
-        raise ValueError(f"postures must have shape ({M},) or (P, {M}) [rad] in the order {list(model.coordinates)} "
-                         f"(or be a mapping coordinate -> angles), got shape {Q.shape}")
+        raise PmfcValueError(f"postures must have shape ({M},) or (P, {M}) [rad] in the order "
+                             f"{list(model.coordinates)} (or be a mapping coordinate -> angles), got shape {Q.shape}")
+    if Q.size == 0:
+        raise PmfcValueError(f"postures is empty (shape {Q.shape}): give at least one posture [rad]")
     _check(model, Q.reshape(-1, M))
     if Q.ndim == 1:
         return [_Axis(None, {"q": (("joint",), Q, unit)}, 1)], Q
@@ -164,7 +183,7 @@ def _check(model: Model, Q: np.ndarray) -> None:
 def _common_length(lengths: Sequence[int], what: str) -> int:
     ls = sorted(set(lengths))
     if len(ls) > 1:
-        raise ValueError(f"grid='list' needs every varying input to have the same length; {what} have {ls}")
+        raise PmfcValueError(f"grid='list' needs every varying input to have the same length; {what} have {ls}")
     return ls[0] if ls else 1
 
 
@@ -777,12 +796,45 @@ def _solve_task(ctx: SweepContext, t: int, nominal: Estimate | Exception, vals: 
         return res, stats
     if _device_unusable(task, res, on_progress):
         return res, stats
-    points = _TaskSweep(ctx, task, res, stats, on_progress, vals=vals, desired=_desired(ctx.specs, vals, f0, task.fmax))
+    # The task's last point is reported only once its results are final: after the re-solve
+    # checks and the pressures, which are part of the work the progress bar counts.
+    held = None if on_progress is None else _HeldBack(on_progress, len(vals))
+    points = _TaskSweep(ctx, task, res, stats, held, vals=vals, desired=_desired(ctx.specs, vals, f0, task.fmax))
     points.visit_all(hint)
     points.certify()
     points.add_pressures()
+    if held is not None:
+        held.release()
     stats.seconds = time.perf_counter() - t0
     return res, stats
+
+
+class _HeldBack:
+    """A task's progress reports passed on, all but its last point, which :meth:`release` reports.
+
+    Parameters
+    ----------
+    on_progress : callable
+        Called with the number of points each report decides.
+    n : int
+        The task's points.
+    """
+
+    def __init__(self, on_progress: Callable[[int], None], n: int) -> None:
+        self.on_progress, self.n, self.seen, self.sent = on_progress, n, 0, 0
+
+    def __call__(self, k: int) -> None:
+        self.seen += k
+        send = min(self.seen, self.n - 1) - self.sent
+        if send > 0:
+            self.sent += send
+            self.on_progress(send)
+
+    def release(self) -> None:
+        """The task is done: report the points held back."""
+        if self.n > self.sent:
+            self.on_progress(self.n - self.sent)
+            self.sent = self.n
 
 
 def _report(on_progress: Callable[[int], None] | None, mask: np.ndarray) -> None:
@@ -1183,14 +1235,18 @@ class _TaskSweep:
                 res.verr[i] = p.certificate["verification"].forces_error
 
     def add_pressures(self) -> None:
-        """The feasible points' actuator pressures [Pa], for a pneumatic device (NaN elsewhere)."""
+        """The feasible points' actuator pressures [Pa], for a pneumatic device (NaN elsewhere).
+
+        Every point of the task has its posture: the device's kinematics (the actuators'
+        lengths) are computed once for all of them.
+        """
         task, res = self.task, self.res
         if not isinstance(task.dev, Device):
             return
         ok = res.status == "feasible"
         res.pressures = np.full((self.n, len(self.ctx.actuators)), np.nan)
         if ok.any():
-            dq = task.dev.device_posture(task.model, np.tile(task.q, (int(ok.sum()), 1)))
+            dq = task.dev.device_posture(task.model, task.q)
             res.pressures[ok] = task.dev.pressures(dq, res.device_forces[ok])
 
 
@@ -1231,7 +1287,7 @@ def sweep(
         ``q_<name>`` per array; the other coordinates at ``model.default_posture``).
     targets : mapping
         Muscle name -> target values: ratios to the nominal force (a number or a 1-D
-        array: dimension ``gamma_<muscle>``), ``pmfc.Force(newtons)`` [N] (dimension
+        array, or ``pmfc.Ratio`` of them: dimension ``gamma_<muscle>``), ``pmfc.Force(newtons)`` [N] (dimension
         ``force_<muscle>``) or ``pmfc.Activation(values)`` (dimension
         ``activation_<muscle>``); each may hold a number or a 1-D array.
     loads : float or array_like, optional
@@ -1277,8 +1333,10 @@ def sweep(
         process, ``4 x os.cpu_count()`` with an executor. The result does not depend
         on the executor, only on ``chunks``.
     progress : bool, optional
-        Show a tqdm progress bar; by default it appears when the sweep runs for more
-        than 2 s.
+        Show a tqdm progress bar of the points; by default it appears when the sweep
+        runs for more than 2 s. A task's points count once their results are final (the
+        re-solve checks and the pressures included), and the bar is full only when the
+        dataset is made.
 
     Returns
     -------
@@ -1304,10 +1362,15 @@ def sweep(
     UnknownCoordinateError
         For a posture coordinate the model does not have.
     pmfc.targets.TargetError
-        For malformed targets (negative, non-finite, not 1-D).
+        For malformed targets (empty, negative, non-finite, not numbers, not 1-D, a
+        muscle given twice).
+    TypeError
+        For an ``executor`` without ``submit``, ``chunks`` or ``max_nodes`` that is not an
+        integer, ``progress``, ``exact``, ``fast`` or ``warm`` that is not a bool.
     ValueError
-        For postures, loads or torques of the wrong shape or outside the model's ranges,
-        or list inputs of different lengths, naming the argument.
+        For postures, loads or torques that are empty, of the wrong shape or outside the
+        model's ranges, list inputs of different lengths, or ``chunks < 1``, naming the
+        argument.
     NoDynamicsError
         For ``loads`` (or no ``tau``) on a model without dynamics.
     """
@@ -1317,6 +1380,10 @@ def sweep(
     device = check_device(device)
     exact, fast, warm = check_flag(exact, "exact"), check_flag(fast, "fast"), check_flag(warm, "warm")
     max_nodes = check_count(max_nodes, "max_nodes")
+    executor = _check_executor(executor)
+    chunks = None if chunks is None else check_count(chunks, "chunks")
+    if progress is not None:
+        progress = _check_progress(progress)
     list_mode = grid == "list"
     specs = _target_specs(model, targets)
     p_axes, Qgrid = _posture_axes(model, postures, list_mode)
@@ -1332,25 +1399,49 @@ def sweep(
     t_start = time.perf_counter()
     try:
         results = _run_work(ctx, work, executor, bar)
+        elapsed = time.perf_counter() - t_start
+        out = _assemble(points, ctx, results, elapsed)
+        if bar is not None:
+            bar.finish()
     finally:
         if bar is not None:
             bar.close()
-    elapsed = time.perf_counter() - t_start
-    return _assemble(points, ctx, results, elapsed)
+    return out
 
 
 # -- the sweep's points -------------------------------------------------------------------
 def _check_arguments(model: Model, grid: str, nontarget: Any, loads: Any, tau: Any) -> str | np.ndarray:
     """The options' checks, in :func:`sweep`'s order; the checked non-target objective."""
     if grid not in ("product", "list"):
-        raise ValueError(f"grid must be 'product' or 'list', got {grid!r}")
+        raise PmfcValueError(f"grid must be 'product' or 'list', got {grid!r}")
     objective = check_nontarget(model, nontarget)
     if loads is not None and tau is not None:
-        raise ValueError("give loads= (hand loads [N], through the model's dynamics) or tau= (task torques [N·m]), "
-                         "not both")
+        raise PmfcValueError("give loads= (hand loads [N], through the model's dynamics) or tau= (task torques [N·m]), "
+                             "not both")
     if not isinstance(model, Model):
-        raise TypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
+        raise PmfcTypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
     return objective
+
+
+def _check_executor(executor: Any) -> Any:
+    """``executor=`` checked: None, or an executor (anything with ``submit(fn, *args)``, a dask client included)."""
+    if executor is None:
+        return None
+    if not isinstance(executor, type) and callable(getattr(executor, "submit", None)):
+        return executor
+    what = (f"the class {executor.__name__} (pass an instance)" if isinstance(executor, type)
+            else f"{type(executor).__name__} {executor!r:.80}")
+    raise PmfcTypeError("executor must be None (in process) or an executor with submit(fn, *args): a "
+                        "concurrent.futures.ProcessPoolExecutor or ThreadPoolExecutor instance, or a "
+                        f"dask.distributed.Client; got {what}")
+
+
+def _check_progress(progress: Any) -> bool:
+    """``progress=`` checked: True or False (None, the default, is left to :func:`_progress_bar`)."""
+    if not isinstance(progress, (bool, np.bool_)):
+        raise PmfcTypeError(f"progress must be True, False or None (shown after 2 s), got {type(progress).__name__} "
+                            f"{progress!r}")
+    return bool(progress)
 
 
 @dataclass(frozen=True)
@@ -1387,19 +1478,21 @@ def _task_inputs(model: Model, loads: Any, tau: Any, list_mode: bool) -> _TaskIn
     if tau is not None:
         T_in = np.asarray(tau, dtype=float)
         if T_in.ndim not in (1, 2) or T_in.shape[-1] != M or not np.all(np.isfinite(T_in)):
-            raise ValueError(f"tau must be finite task torques [N·m] of shape ({M},) or (S, {M}) in the order "
-                             f"{list(model.coordinates)}, got shape {T_in.shape}")
+            raise PmfcValueError(f"tau must be finite task torques [N·m] of shape ({M},) or (S, {M}) in the order "
+                                 f"{list(model.coordinates)}, got shape {T_in.shape}")
+        if T_in.size == 0:
+            raise PmfcValueError(f"tau is empty (shape {T_in.shape}): give at least one task torque [N·m]")
         t_axis = _Axis("point" if list_mode else "task", {}, len(T_in)) if T_in.ndim == 2 else None
         return _TaskInputs(T_in, None, t_axis, None)
     if not model.has_dynamics:
         raise NoDynamicsError(f"model {model.name!r} has no dynamics: give the task torques with tau= [N·m]")
     L_in = np.asarray(0.0 if loads is None else loads, dtype=float)
     if L_in.ndim > 1 or not np.all(np.isfinite(L_in)):
-        raise ValueError(f"loads must be a number or a 1-D array of finite weights [N], got shape {L_in.shape}")
+        raise PmfcValueError(f"loads must be a number or a 1-D array of finite weights [N], got shape {L_in.shape}")
     t_axis = None
     if L_in.ndim == 1:
         if L_in.size == 0:
-            raise ValueError("loads is empty")
+            raise PmfcValueError("loads is empty")
         t_axis = _Axis("point" if list_mode else "load", {}, len(L_in))
     g = np.asarray(model.gravity, dtype=float)
     return _TaskInputs(None, L_in, t_axis, g / np.linalg.norm(g))
@@ -1532,7 +1625,7 @@ def _chunked(items: list[tuple[int, np.ndarray]], chunks: int | None, executor: 
     """The work in chunks: whole tasks where there are several, else blocks of the one task's points."""
     n_chunks = chunks if chunks is not None else (1 if executor is None else 4 * (os.cpu_count() or 1))
     if n_chunks < 1:
-        raise ValueError(f"chunks must be >= 1, got {chunks}")
+        raise PmfcValueError(f"chunks must be >= 1, got {chunks}")
     if len(items) >= n_chunks:
         bounds = np.linspace(0, len(items), n_chunks + 1).astype(int)
         return [items[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
@@ -1545,8 +1638,8 @@ def _chunked(items: list[tuple[int, np.ndarray]], chunks: int | None, executor: 
     return work
 
 
-def _run_work(ctx: SweepContext, work: list[list[tuple[int, np.ndarray]]], executor: Any, bar: Any,
-              ) -> list[_TaskOutput]:
+def _run_work(ctx: SweepContext, work: list[list[tuple[int, np.ndarray]]], executor: Any,
+              bar: _Progress | None) -> list[_TaskOutput]:
     """Every chunk's tasks, in process (in order) or on ``executor`` (as they complete)."""
     results: list[_TaskOutput] = []
     if executor is None:
@@ -1563,7 +1656,7 @@ def _run_work(ctx: SweepContext, work: list[list[tuple[int, np.ndarray]]], execu
     return results
 
 
-def _progress_bar(total: int, progress: bool | None) -> Any:
+def _progress_bar(total: int, progress: bool | None) -> _Progress | None:
     """A tqdm bar over ``total`` points (shown after 2 s unless ``progress``); None if ``progress=False`` or no tqdm."""
     if progress is False:
         return None
@@ -1571,7 +1664,36 @@ def _progress_bar(total: int, progress: bool | None) -> Any:
         from tqdm.auto import tqdm
     except ImportError:  # pragma: no cover - tqdm is a dependency
         return None
-    return tqdm(total=total, desc="pmfc.sweep", unit="pt", delay=0.0 if progress else 2.0, leave=False)
+    return _Progress(tqdm(total=total, desc="pmfc.sweep", unit="pt", delay=0.0 if progress else 2.0, leave=False),
+                     total)
+
+
+class _Progress:
+    """The sweep's progress bar: the points decided, full only once the sweep is done.
+
+    Reports of the chunks' points go to the bar, which stops one point short of
+    ``total`` until :meth:`finish` (after the dataset is assembled).
+    """
+
+    def __init__(self, bar: Any, total: int) -> None:
+        self.bar, self.total, self.seen, self.shown = bar, total, 0, 0
+
+    def update(self, k: int) -> None:
+        """``k`` more points decided."""
+        self.seen += k
+        step = min(self.seen, self.total - 1) - self.shown
+        if step > 0:
+            self.shown += step
+            self.bar.update(step)
+
+    def finish(self) -> None:
+        """The sweep is done: the bar full."""
+        if self.total > self.shown:
+            self.bar.update(self.total - self.shown)
+            self.shown = self.total
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 # -- the dataset ----------------------------------------------------------------------------

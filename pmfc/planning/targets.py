@@ -22,6 +22,33 @@ class TargetError(PmfcError, ValueError):
     """A target that cannot be stated (bad value, or a ratio of a zero nominal force)."""
 
 
+def _check_values(value: Any, what: str, unit: str) -> None:
+    """A TargetError unless ``value`` is a number >= 0 or a non-empty 1-D array of them (a sweep's grid).
+
+    ``what`` names the argument (``"pmfc.Force(newtons)"``), ``unit`` what one value is.
+    """
+    lead = f"{what} must be {unit}, a finite number >= 0 (or, for pmfc.sweep, a 1-D array of them)"
+    if isinstance(value, (str, bytes)) or value is None:
+        raise TargetError(f"{lead}; got {type(value).__name__} {value!r:.60}")
+    try:
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value, dtype=object)
+    except (TypeError, ValueError):
+        raise TargetError(f"{lead}; got {type(value).__name__} {value!r:.60}") from None
+    if raw.dtype == bool or any(isinstance(v, (bool, np.bool_, str, bytes)) for v in np.ravel(raw)):
+        raise TargetError(f"{lead}; got {value!r:.60}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TargetError(f"{lead}; got {type(value).__name__} {value!r:.60}") from None
+    if arr.ndim > 1:
+        raise TargetError(f"{lead}; got an array of shape {arr.shape}")
+    if arr.size == 0:
+        raise TargetError(f"{lead}; got an empty array")
+    ok = np.isfinite(arr) & (arr >= 0)
+    if not np.all(ok):
+        raise TargetError(f"{lead}; got {np.ravel(arr)[~np.ravel(ok)][0]}")
+
+
 @dataclass(frozen=True)
 class Ratio:
     """Target force ``gamma * f0`` (``f0`` the nominal force); plain numbers mean this.
@@ -33,6 +60,9 @@ class Ratio:
     """
 
     gamma: float
+
+    def __post_init__(self) -> None:
+        _check_values(self.gamma, "pmfc.Ratio(gamma)", "a rate of change [-]")
 
 
 @dataclass(frozen=True)
@@ -47,6 +77,9 @@ class Force:
 
     newtons: float
 
+    def __post_init__(self) -> None:
+        _check_values(self.newtons, "pmfc.Force(newtons)", "a force [N]")
+
 
 @dataclass(frozen=True)
 class Activation:
@@ -59,6 +92,9 @@ class Activation:
     """
 
     value: float
+
+    def __post_init__(self) -> None:
+        _check_values(self.value, "pmfc.Activation(value)", "an activation f / fmax [-]")
 
 
 class ResolvedTargets(NamedTuple):
@@ -126,11 +162,20 @@ def resolve_targets(
         raise TargetError("targets must be a non-empty mapping of muscle name -> ratio, Force or Activation")
     index, desired, labels = [], [], []
     for name, spec in targets.items():
-        if name not in muscles:
+        if not isinstance(name, str) or name not in muscles:
             raise UnknownMuscleError(name, muscles)
         j = muscles.index(name)
-        if isinstance(spec, (int, float, np.floating, np.integer)) and not isinstance(spec, bool):
-            spec = Ratio(float(spec))
+        if isinstance(spec, (int, float, np.floating, np.integer)) and not isinstance(spec, (bool, np.bool_)):
+            g = float(spec)
+            if not np.isfinite(g) or g < 0:
+                raise TargetError(f"target ratio of {name!r} must be a finite number >= 0, got {spec}")
+            spec = Ratio(g)
+        if isinstance(spec, (Ratio, Force, Activation)):
+            v = next(iter(vars(spec).values()))
+            if np.ndim(v) != 0:
+                raise TargetError(
+                    f"target of {name!r} is {type(spec).__name__}({v!r:.60}), {np.size(v)} values; a plan takes one "
+                    "value per muscle (a grid of values is for pmfc.sweep; a list of mappings plans several frames)")
         if isinstance(spec, Ratio):
             g = float(spec.gamma)
             if not np.isfinite(g) or g < 0:
