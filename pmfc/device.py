@@ -580,7 +580,9 @@ class Device:
         Parameters
         ----------
         q : array_like, shape (S,) or (T, S)
-            Posture(s) [rad] in ``kinematic_coordinates`` order.
+            Posture(s) [rad] in ``kinematic_coordinates`` order. One posture ``(S,)``
+            with forces ``(T, K)`` gives the pressures of ``T`` force vectors at that
+            posture (its kinematics computed once).
         forces : array_like, shape (K,) or (T, K)
             Actuator forces [N], within ``[force_min, force_max]``.
 
@@ -594,9 +596,18 @@ class Device:
         PressureRangeError
             For a force outside the rating, or one that would need a pressure outside
             ``[0, pressure_max]`` at this length (named actuator, needed pressure).
+        ValueError
+            For forces whose shape fits neither ``(K,)`` nor the postures' ``(T, K)``.
         """
         L = self.lengths(q)
-        F = np.broadcast_to(np.asarray(forces, dtype=float), L.shape)
+        F = np.asarray(forces, dtype=float)
+        if L.ndim == 1 and F.ndim == 2 and F.shape[1] == L.shape[0]:
+            L = np.broadcast_to(L, F.shape)  # one posture, many force vectors: the same lengths for each
+        try:
+            F = np.broadcast_to(F, L.shape)
+        except ValueError:
+            raise ValueError(f"forces must have shape ({self.n_actuators},) or (T, {self.n_actuators}) [N] "
+                             f"matching the postures' {L.shape}, got shape {F.shape}") from None
         l0, lp = self.free_length[:, 0], self.free_length[:, 1]
         P = self.pressure_max * (l0 - L + F / self.stiffness) / (l0 - lp)
         vent = (F <= _VENT) & (L <= l0)  # a rounding-level force is no force: vented

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -353,3 +354,212 @@ def test_sweep_agrees_with_plan_on_the_planners_regression_cases():
         if ref.feasible:
             np.testing.assert_allclose(res.forces.values.reshape(-1, model.n_muscles)[0], ref.forces,
                                        atol=1e-9 * model.fmax.max())
+
+
+# -- the device's pressures per posture, the progress bar, the inputs checked at the door -------
+def _tiled_pressures(device, model, q, forces):
+    """The pressures as computed before: the device's kinematics once per point (its posture tiled)."""
+    return device.pressures(device.device_posture(model, np.tile(q, (len(forces), 1))), forces)
+
+
+def test_pressures_take_each_postures_kinematics_once_and_are_unchanged(monkeypatch):
+    from pmfc.device import Device
+    from pmfc.planning import sweeping
+
+    dev = pmfc.load_device("orthosis4")
+    angles = np.radians([60.0, 90.0])
+    g = np.linspace(0.85, 1.15, 7)
+    calls, inside = [], []
+    geometry, add = Device._geometry, sweeping._TaskSweep.add_pressures
+
+    def counting_geometry(self, q, jac):
+        if inside:
+            calls[-1] += 1
+        return geometry(self, q, jac)
+
+    def counting_add(self):
+        calls.append(0)
+        inside.append(True)
+        try:
+            add(self)
+        finally:
+            inside.pop()
+
+    monkeypatch.setattr(Device, "_geometry", counting_geometry)
+    monkeypatch.setattr(sweeping._TaskSweep, "add_pressures", counting_add)
+    res = sweep(ARM, postures={"r_elbow_flex": angles}, loads=19.8, targets={"BIClong": g, "TRIlat": g},
+                device=dev, progress=False)
+    assert calls == [1, 1]  # one kinematics pass per posture (task), whatever its feasible points
+    for k, a in enumerate(angles):
+        pt = res.isel(q_r_elbow_flex=k).stack(pt=("gamma_BIClong", "gamma_TRIlat"))
+        ok = pt.feasible.values
+        assert ok.sum() > 1
+        forces = pt.device_forces.values.T[ok]
+        q = np.array([0.0, a])
+        np.testing.assert_array_equal(pt.pressures.values.T[ok], _tiled_pressures(dev, ARM, q, forces))
+        assert np.isnan(pt.pressures.values.T[~ok]).all()
+
+
+def test_device_pressures_of_one_posture_and_many_force_vectors():
+    dev = pmfc.load_device("orthosis4")
+    q = dev.device_posture(ARM, Q90)
+    lo, hi = dev.force_limits(q)
+    F = lo + np.linspace(0.0, 1.0, 5)[:, None] * (hi - lo)
+    P = dev.pressures(q, F)
+    assert P.shape == F.shape
+    np.testing.assert_array_equal(P, dev.pressures(np.tile(q, (5, 1)), F))
+    np.testing.assert_array_equal(P[2], dev.pressures(q, F[2]))
+    with pytest.raises(ValueError, match=r"forces must have shape \(4,\) or \(T, 4\).*got shape \(5, 3\)"):
+        dev.pressures(q, F[:, :3])
+    with pytest.raises(ValueError, match=r"forces must have shape .*\(2, 4\).*got shape \(5, 4\)"):
+        dev.pressures(np.tile(q, (2, 1)), F)
+
+
+class _RecordingBar:
+    """A stand-in for tqdm that logs its updates (and the sweep's steps, through ``events``)."""
+
+    events: list = []
+
+    def __init__(self, total, **kw):
+        self.total, self.n, self.closed = total, 0, False
+        _RecordingBar.events.append(("open", total))
+
+    def update(self, k):
+        assert k > 0 and not self.closed
+        self.n += k
+        _RecordingBar.events.append(("update", self.n))
+
+    def close(self):
+        self.closed = True
+        _RecordingBar.events.append(("close", self.n))
+
+
+def _record_progress(monkeypatch):
+    import tqdm.auto
+
+    from pmfc.planning import sweeping
+
+    _RecordingBar.events = events = []
+    monkeypatch.setattr(tqdm.auto, "tqdm", _RecordingBar)
+    add, assemble = sweeping._TaskSweep.add_pressures, sweeping._assemble
+
+    def logged_add(self):
+        add(self)
+        events.append(("pressures", None))
+
+    def logged_assemble(*a):
+        out = assemble(*a)
+        events.append(("assembled", None))
+        return out
+
+    monkeypatch.setattr(sweeping._TaskSweep, "add_pressures", logged_add)
+    monkeypatch.setattr(sweeping, "_assemble", logged_assemble)
+    return events
+
+
+@pytest.mark.parametrize("threads", [False, True])
+def test_progress_bar_is_full_only_when_the_sweep_is_done(monkeypatch, threads):
+    events = _record_progress(monkeypatch)
+    kw = dict(postures={"r_elbow_flex": np.radians([60.0, 90.0, 120.0])}, loads=19.8,
+              targets={"BIClong": np.linspace(0.85, 1.15, 6), "TRIlat": np.linspace(0.85, 1.15, 6)},
+              device=pmfc.load_device("orthosis4"), progress=True)
+    if threads:
+        with ThreadPoolExecutor(2) as ex:
+            res = sweep(ARM, executor=ex, chunks=3, **kw)
+    else:
+        res = sweep(ARM, **kw)
+    total = res.status.size
+    assert events[0] == ("open", total) and events[-1] == ("close", total)
+    updates = [i for i, (e, _) in enumerate(events) if e == "update"]
+    full = [i for i in updates if events[i][1] == total]
+    assert full == [updates[-1]]  # full once, at the last update
+    last_pressures = max(i for i, (e, _) in enumerate(events) if e == "pressures")
+    assembled = events.index(("assembled", None))
+    assert last_pressures < assembled < full[0]  # ... after every task's pressures and the dataset
+    assert sum(e == "pressures" for e, _ in events) == 3
+    if not threads:
+        # In process, each task's last point is reported after its own pressures: the bar counts that work.
+        per_task = total // 3
+        for k in range(1, 3):
+            done = next(i for i in updates if events[i][1] >= k * per_task)
+            nth_pressures = [i for i, (e, _) in enumerate(events) if e == "pressures"][k - 1]
+            assert nth_pressures < done
+
+
+def test_progress_bar_off_and_default(monkeypatch):
+    events = _record_progress(monkeypatch)
+    kw = dict(postures=Q90, loads=19.8, targets={"BIClong": [0.9, 1.0]}, device=pmfc.load_device("orthosis4"))
+    sweep(ARM, progress=False, **kw)
+    assert not any(e in ("open", "update", "close") for e, _ in events)
+    sweep(ARM, **kw)  # progress=None: the bar is made (tqdm shows it after 2 s) and ends full
+    bar = [ev for ev in events if ev[0] in ("open", "update", "close")]
+    assert bar[0] == ("open", 2) and bar[-2:] == [("update", 2), ("close", 2)]
+
+
+class _TwiceMapping(Mapping):
+    """A mapping whose items name one muscle twice (as a hand-made Mapping can)."""
+
+    def __init__(self, items):
+        self._items = items
+
+    def __getitem__(self, key):
+        return dict(self._items)[key]
+
+    def __iter__(self):
+        return iter(k for k, _ in self._items)
+
+    def __len__(self):
+        return len(self._items)
+
+
+def test_inputs_are_checked_at_the_door():
+    kw = dict(postures=Q90, loads=19.8, targets={"BIClong": [1.0]})
+    for bad in ("x", 3, object()):
+        with pytest.raises(TypeError, match=r"executor must be None .*submit"):
+            sweep(ARM, executor=bad, **{**kw, "progress": False})
+    with pytest.raises(TypeError, match=r"executor .*the class ThreadPoolExecutor \(pass an instance\)"):
+        sweep(ARM, executor=ThreadPoolExecutor, **kw)
+    with pytest.raises(ValueError, match="chunks must be an integer >= 1, got 0"):
+        sweep(ARM, chunks=0, **kw)
+    for bad in (1.5, "2", True, None.__class__):
+        with pytest.raises(TypeError, match="chunks must be an integer >= 1"):
+            sweep(ARM, chunks=bad, **kw)
+    for bad in ("yes", 1, 0, [True]):
+        with pytest.raises(TypeError, match="progress must be True, False or None"):
+            sweep(ARM, progress=bad, **kw)
+    # targets: empty, NaN, negative, not numbers, a muscle twice
+    for bad in ([], np.array([]), np.zeros((0,))):
+        with pytest.raises(TargetError, match=r"targets\['BIClong'\] is empty"):
+            sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": bad})
+    for bad in ([1.0, np.nan], -0.1, [np.inf], [0.9, -1.0]):
+        with pytest.raises(TargetError, match=r"targets\['BIClong'\]: every ratio must be finite and >= 0"):
+            sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": bad})
+    for bad in (True, [1.0, False], "1.0", ["0.9", "1.1"], np.array([True])):
+        with pytest.raises(TargetError, match=r"targets\['BIClong'\] must be numbers"):
+            sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": bad})
+    # ... and given as Force or Activation (refused by them, or by the sweep)
+    for make, vals in ((pmfc.Force, []), (pmfc.Activation, np.zeros(0)), (pmfc.Force, [np.nan]),
+                       (pmfc.Activation, [0.2, -1.0]), (pmfc.Force, "10"), (pmfc.Force, [True])):
+        with pytest.raises(TargetError, match=r"empty|finite|>= 0|numbers|force|activation"):
+            sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": make(vals)})
+    with pytest.raises(UnknownMuscleError):
+        sweep(ARM, postures=Q90, loads=19.8, targets={3: [1.0]})
+    with pytest.raises(TargetError, match="muscle 'BIClong' is given twice"):
+        sweep(ARM, postures=Q90, loads=19.8, targets=_TwiceMapping([("BIClong", [1.0]), ("BIClong", [0.9])]))
+    # postures and task torques: none given
+    with pytest.raises(ValueError, match=r"postures\['r_elbow_flex'\] is empty"):
+        sweep(ARM, postures={"r_elbow_flex": []}, loads=19.8, targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match="postures: an empty mapping"):
+        sweep(ARM, postures={}, loads=19.8, targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match=r"postures is empty \(shape \(0, 2\)\)"):
+        sweep(ARM, postures=np.zeros((0, 2)), loads=19.8, targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match="loads is empty"):
+        sweep(ARM, postures=Q90, loads=[], targets={"BIClong": [1.0]})
+    with pytest.raises(ValueError, match=r"tau is empty \(shape \(0, 2\)\)"):
+        sweep(ARM, postures=Q90, tau=np.zeros((0, 2)), targets={"BIClong": [1.0]})
+    # integer targets, numpy integer chunks and pmfc.Ratio grids are accepted
+    res = sweep(ARM, postures=Q90, loads=19.8, targets={"BIClong": [1]}, chunks=np.int64(1), progress=False)
+    assert res.status.size == 1 and "gamma_BIClong" in res.dims
+    kw = dict(postures=Q90, loads=19.8, device=pmfc.load_device("orthosis4"), progress=False)
+    as_ratio = sweep(ARM, targets={"BIClong": pmfc.Ratio(np.array([0.9, 1.1]))}, **kw)
+    xr.testing.assert_identical(as_ratio.drop_attrs(), sweep(ARM, targets={"BIClong": [0.9, 1.1]}, **kw).drop_attrs())
