@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -62,54 +63,280 @@ def muscle_forces(est: Estimate, *, ax: Any = None, show_fmax: bool = True) -> A
     return ax
 
 
-def rate_of_change(plan: Plan, *, ax: Any = None) -> Any:
+#: Above this many muscles, :func:`rate_of_change` draws horizontal bars, sorted, by default.
+HORIZONTAL_ABOVE = 12
+
+
+def rate_of_change(plan: Plan, *, ax: Any = None, orientation: str | None = None, sort: bool | None = None,
+                   top: int | None = None, limit: float | None = None) -> Any:
     """Rate of change of every muscle's force under a plan (the seed paper's Fig. 7).
 
-    Bars show ``forces / nominal - 1`` (0: unchanged, -0.5: halved); target muscles in
-    red, the others in blue, each target's wanted rate as a black tick. Muscles idle in
-    the nominal state (no rate defined) are drawn as hatched bars of their planned
-    activation instead.
+    Bars show ``forces / nominal - 1`` in percent (0: unchanged, -50 %: halved); target
+    muscles in red, the others in blue, each target's wanted rate as a black bar across
+    it. Muscles idle in the nominal state (no rate defined) are drawn as hatched bars of
+    their planned activation [%] instead, their names in grey. The legend names every
+    style drawn.
+
+    Up to :data:`HORIZONTAL_ABOVE` muscles the bars stand in the model's order (the
+    seed's view); above, they lie horizontally, sorted from the largest increase down
+    (idle muscles last), the figure's height growing with the muscle count, and the
+    targets' and the ``top`` largest other changes are written at their bars. A change
+    far beyond all the others (more than 4x the next) is cut at the axis' end, its value
+    written there, so that the others stay readable.
 
     Parameters
     ----------
     plan : Plan
         A single plan (``pmfc.plan``).
     ax : matplotlib Axes, optional
-        Where to draw; a new figure by default.
+        Where to draw; a new figure by default (sized for the muscle count).
+    orientation : {"vertical", "horizontal"}, optional
+        The bars' direction; by default horizontal above :data:`HORIZONTAL_ABOVE` muscles.
+    sort : bool, optional
+        Sort the bars by their change (idle muscles last); by default when horizontal.
+    top : int, optional
+        How many of the largest non-target changes get their value written (besides the
+        targets'); by default 6 when horizontal, 0 when vertical.
+    limit : float, optional
+        The axis' extent on the change side [rate, 1 = 100 %]; bars beyond are cut there
+        with their value written. By default only an outlying change is cut;
+        ``numpy.inf`` cuts none.
 
     Returns
     -------
     matplotlib Axes
     """
     plt = _pyplot()
-    if ax is None:
-        _, ax = plt.subplots(figsize=(max(4.0, 0.55 * len(plan.muscles) + 1.5), 3.2))
-    x = np.arange(len(plan.muscles))
-    targets = {t.muscle: t for t in plan.targets}
-    is_t = np.array([m in targets for m in plan.muscles])
-    change = plan.change
-    defined = np.isfinite(change)
-    ax.bar(x[defined & ~is_t], change[defined & ~is_t], color="tab:blue", label="non-target")
-    ax.bar(x[defined & is_t], change[defined & is_t], color="tab:red", label="target")
-    idle = ~defined
-    if idle.any():
-        act = plan.forces[idle] / plan.model.fmax[idle] if plan.model is not None else np.zeros(idle.sum())
-        ax.bar(x[idle], act, color="none", edgecolor="grey", hatch="//", label="idle in nominal (activation)")
-    for m, t in targets.items():
-        if t.nominal > 0:
-            ax.scatter([plan.muscles.index(m)], [t.wanted / t.nominal - 1], marker="_", s=250, color="k")
-    ax.axhline(0.0, color="k", lw=0.8)
-    many = len(plan.muscles) > 8
-    ax.set_xticks(x, plan.muscles, rotation=45 if many else 0, ha="right" if many else "center")
-    ax.set_ylabel("rate of change")
-    ax.set_title(f"plan: {plan.status}")
-    ax.legend(frameon=False, fontsize=8)
-    ax.figure.tight_layout()
+    bars = _Bars.of(plan, orientation, sort, top)
+    n, horizontal = len(bars.names), bars.horizontal
+    own = ax is None
+    if ax is None:  # sized for the muscles: a row (horizontal) or a column (vertical) of 0.19 in / 0.7 in each
+        size = (6.4, 0.19 * n + 1.9) if horizontal else (max(5.0, 0.7 * n + 1.8), 3.8)
+        _, ax = plt.subplots(figsize=size)
+    lim = bars.limit(limit)
+    drawn = np.clip(bars.val, -lim, lim) if np.isfinite(lim) else bars.val
+    handles = _draw_bars(ax, bars, drawn, lim)
+    _write_values(ax, bars, drawn, lim)
+    labels = _bar_axes(ax, bars, drawn, lim)
+    title = f"plan {plan.status}" + (": " + ", ".join(f"{t.muscle} {t.label}" for t in plan.targets)
+                                     if plan.targets else "")
+    if plan.model is not None and getattr(plan.model, "name", None):
+        title = f"{plan.model.name} " + title
+    for _ in range(2):  # the title wrapped to the axes as laid out, then laid out again with it
+        _fit_title(ax, [title], fontsize=10)
+        _legend_below(ax, handles, own, fontsize=8)
+    if not horizontal and _overlapping(ax.figure, labels):  # names too long to stand side by side
+        for lab in labels:
+            lab.set(rotation=40, ha="right", rotation_mode="anchor")
+        _legend_below(ax, handles, own, fontsize=8)
     return ax
 
 
-_SIDES = {"left": (0.01, 0.5, 90, "left", "center"), "right": (0.99, 0.5, 90, "right", "center"),
-          "bottom": (0.5, 0.01, 0, "center", "bottom"), "top": (0.5, 0.99, 0, "center", "top")}
+@dataclass(frozen=True)
+class _Bars:
+    """What :func:`rate_of_change` draws, in the bars' order: names, values, which are targets or idle."""
+
+    names: list[str]
+    val: np.ndarray  # the rate of change, or the planned activation of an idle muscle
+    dfn: np.ndarray  # whether the rate is defined (the muscle is not idle in the nominal state)
+    is_t: np.ndarray  # whether it is a target
+    wanted: dict[str, float]  # each target's wanted rate
+    horizontal: bool
+    top: int
+
+    @classmethod
+    def of(cls, plan: Plan, orientation: str | None, sort: bool | None, top: int | None) -> _Bars:
+        """The bars of ``plan``, with :func:`rate_of_change`'s defaults for the options left None."""
+        n = len(plan.muscles)
+        if orientation is None:
+            orientation = "horizontal" if n > HORIZONTAL_ABOVE else "vertical"
+        if orientation not in ("vertical", "horizontal"):
+            raise ValueError(f"orientation must be 'vertical' or 'horizontal', got {orientation!r}")
+        horizontal = orientation == "horizontal"
+        sort = horizontal if sort is None else bool(sort)
+        top = (6 if horizontal else 0) if top is None else max(int(top), 0)
+        targets = {t.muscle: t for t in plan.targets}
+        change = np.asarray(plan.change, dtype=float)
+        defined = np.isfinite(change)
+        if plan.model is not None:
+            activation = np.asarray(plan.forces, dtype=float) / np.asarray(plan.model.fmax, dtype=float)
+        else:
+            activation = np.zeros(n)
+        value = np.where(defined, change, activation)
+        order = np.arange(n)
+        if sort:  # largest increase first, the idle muscles last (by activation)
+            order = np.array(sorted(range(n), key=lambda j: (not defined[j], -value[j])), dtype=int)
+        names = [plan.muscles[j] for j in order]
+        return cls(names, value[order], defined[order], np.array([m in targets for m in names], dtype=bool),
+                   {m: t.wanted / t.nominal - 1 for m, t in targets.items() if t.nominal > 0}, horizontal, top)
+
+    def limit(self, limit: float | None) -> float:
+        """The axis' extent on the change side: ``limit``, or by default an outlier's cut (inf: none)."""
+        if limit is not None:
+            return float(limit)
+        shown = np.concatenate([self.val[self.dfn], list(self.wanted.values()), [0.0]])
+        mags = np.sort(np.abs(shown))[::-1]
+        if len(mags) > 1 and mags[1] > 0 and mags[0] > 4 * mags[1]:
+            return float(1.6 * mags[1])
+        return float("inf")
+
+
+def _draw_bars(ax: Any, bars: _Bars, drawn: np.ndarray, lim: float) -> list[Any]:
+    """The bars (non-targets, targets, idle muscles), the wanted marks and the zero line; the legend's handles."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    horizontal, dfn, is_t = bars.horizontal, bars.dfn, bars.is_t
+    pos = np.arange(len(bars.names))
+    bar = ax.barh if horizontal else ax.bar
+    kw = {"height": 0.75} if horizontal else {"width": 0.75}
+    handles: list[Any] = []
+    for mask, colour, label in ((dfn & ~is_t, "tab:blue", "non-target"), (dfn & is_t, "tab:red", "target")):
+        if mask.any():
+            bar(pos[mask], drawn[mask], color=colour, zorder=2, **kw)
+            handles.append(Patch(color=colour, label=label))
+    idle = ~dfn
+    if idle.any():
+        bar(pos[idle], drawn[idle], color="none", edgecolor="grey", hatch="///", zorder=2, **kw)
+        handles.append(Patch(facecolor="none", edgecolor="grey", hatch="///",
+                             label="idle in nominal (grey name):\nplanned activation [%]"))
+    for k, m in enumerate(bars.names):
+        if m in bars.wanted:
+            w = float(np.clip(bars.wanted[m], -lim, lim)) if np.isfinite(lim) else bars.wanted[m]
+            span = (k - 0.5, k + 0.5)
+            (ax.vlines(w, *span, color="k", lw=2.2, zorder=3) if horizontal
+             else ax.hlines(w, *span, color="k", lw=2.2, zorder=3))
+    if bars.wanted:
+        handles.append(Line2D([], [], color="k", lw=2.2, label="wanted (target)"))
+    (ax.axvline if horizontal else ax.axhline)(0.0, color="k", lw=0.8, zorder=2.5)
+    return handles
+
+
+def _write_values(ax: Any, bars: _Bars, drawn: np.ndarray, lim: float) -> None:
+    """Values written at the bars: the targets', the largest others' and any cut at the axis' end."""
+    val, dfn, horizontal = bars.val, bars.dfn, bars.horizontal
+    extent = np.abs(np.concatenate([drawn, [0.0]])).max()
+    pad = 0.02 * (extent if extent > 0 else 1.0)
+    ranked = _largest(val, dfn & ~bars.is_t, bars.top)
+    cut = [k for k in range(len(val)) if dfn[k] and abs(val[k]) > lim]
+    for k in sorted(set(ranked) | set(np.flatnonzero(bars.is_t & dfn).tolist()) | set(cut)):
+        v = float(val[k])
+        text = f"{100 * v:+.0f}%" if abs(v) >= 0.095 else f"{100 * v:+.1f}%"
+        d = float(drawn[k])
+        inside = k in cut  # at the axis' end: written inside the bar
+        sgn = 1.0 if d >= 0 else -1.0
+        at = d - sgn * pad if inside else d + sgn * pad
+        style = {"fontsize": 7, "color": "white" if inside else "0.15", "zorder": 4,
+                 "fontweight": "bold" if inside else "normal"}
+        if horizontal:
+            ha = ("right" if sgn > 0 else "left") if inside else ("left" if sgn > 0 else "right")
+            ax.text(at, k, text, ha=ha, va="center", **style)
+        else:
+            va = ("top" if sgn > 0 else "bottom") if inside else ("bottom" if sgn > 0 else "top")
+            ax.text(k, at, text, ha="center", va=va, rotation=90 if inside else 0, **style)
+
+
+def _bar_axes(ax: Any, bars: _Bars, drawn: np.ndarray, lim: float) -> list[Any]:
+    """The muscle names (idle ones grey), the percent axis and its room for the written values; the name labels."""
+    from matplotlib.ticker import PercentFormatter
+
+    n, horizontal = len(bars.names), bars.horizontal
+    pos = np.arange(n)
+    fmt = PercentFormatter(1.0, decimals=None)
+    if horizontal:
+        ax.set_yticks(pos, bars.names, fontsize=8)
+        ax.set_ylim(n - 0.5, -0.5)  # the first muscle on top
+        ax.xaxis.set_major_formatter(fmt)
+        ax.set_xlabel("rate of change, planned / nominal force - 1 [%]")
+        ax.grid(axis="x", alpha=0.3, zorder=0)
+        labels = ax.get_yticklabels()
+    else:
+        ax.set_xticks(pos, bars.names, fontsize=9)
+        ax.set_xlim(-0.6, n - 0.4)
+        ax.yaxis.set_major_formatter(fmt)
+        ax.set_ylabel("rate of change [%]\n(planned / nominal force - 1)")
+        ax.grid(axis="y", alpha=0.3, zorder=0)
+        labels = ax.get_xticklabels()
+    for lab, d in zip(labels, bars.dfn, strict=True):
+        if not d:
+            lab.set_color("0.45")
+    # Room for the values written beyond the bars.
+    lo, hi = (ax.get_xlim() if horizontal else ax.get_ylim())
+    span = hi - lo
+    lo2, hi2 = (lo - 0.08 * span if lo < 0 else lo), hi + 0.08 * span
+    if np.isfinite(lim):
+        lo2, hi2 = max(lo2, -lim), min(hi2, lim)
+        if drawn.min() >= 0:
+            lo2 = min(lo, 0.0)
+    (ax.set_xlim if horizontal else ax.set_ylim)(lo2, hi2)
+    return labels
+
+
+def _largest(val: np.ndarray, among: np.ndarray, top: int) -> list[int]:
+    """The indices of the ``top`` largest changes ``val`` among ``among``: half increases, half decreases.
+
+    A side with fewer changes leaves its share to the other; changes under 0.05 % are not counted.
+    """
+    idx = np.flatnonzero(among & (np.abs(val) > 5e-4))
+    up = [int(k) for k in idx[np.argsort(-val[idx], kind="stable")] if val[k] > 0]
+    down = [int(k) for k in idx[np.argsort(val[idx], kind="stable")] if val[k] < 0]
+    n_up = min(len(up), max((top + 1) // 2, top - len(down)))
+    return up[:n_up] + down[:top - n_up]
+
+
+def _fit_title(ax: Any, lines: Sequence[str], fontsize: float) -> None:
+    """The title of ``ax``: each of ``lines`` on its own, wrapped to the axes' width (as drawn now)."""
+    renderer = ax.figure.canvas.get_renderer()
+    room = ax.get_window_extent(renderer).width * 0.98
+    width = max(len(line) for line in lines)
+    while True:
+        ax.set_title(_wrap("\n".join(lines), width), fontsize=fontsize)
+        if width <= 20 or ax.title.get_window_extent(renderer).width <= room:
+            return
+        width = max(int(width * 0.92), 20)
+
+
+def _legend_below(ax: Any, handles: list[Any], own: bool, fontsize: float) -> None:
+    """The legend: below the axes across the figure (a figure of its own), else where it hides least.
+
+    Lays the figure out (``tight_layout``) with room for it.
+    """
+    fig = ax.figure
+    if not handles:
+        fig.tight_layout()
+        return
+    if not own:
+        ax.legend(handles=handles, loc="best", frameon=True, framealpha=0.8, fontsize=fontsize - 1)
+        fig.tight_layout()
+        return
+    for old in list(fig.legends):
+        old.remove()
+    renderer = fig.canvas.get_renderer()
+    width = fig.get_size_inches()[0] * fig.dpi
+    ncol = len(handles)
+    while True:  # as many columns as fit the figure's width
+        leg = fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=ncol,
+                         frameon=False, fontsize=fontsize)
+        if ncol == 1 or leg.get_window_extent(renderer).width <= 0.98 * width:
+            break
+        leg.remove()
+        ncol -= 1
+    height = leg.get_window_extent(renderer).height / (fig.get_size_inches()[1] * fig.dpi)
+    fig.tight_layout(rect=(0.0, min(height + 0.01, 0.5), 1.0, 1.0))
+
+
+def _overlapping(fig: Any, texts: Sequence[Any]) -> bool:
+    """Whether any two of ``texts`` (drawn) overlap."""
+    renderer = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in texts if t.get_text()]
+    return any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+
+
+def _wrap(text: str, width: int) -> str:
+    """``text`` wrapped to lines of at most ``width`` characters (each line of it on its own)."""
+    import textwrap
+
+    return "\n".join(textwrap.fill(line, max(int(width), 10), break_on_hyphens=False) for line in text.split("\n"))
 
 
 def _axis_label(dim: str) -> tuple[str, float]:
@@ -164,6 +391,10 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
         than one value.
     """
     plt = _pyplot()
+    from matplotlib.colors import ListedColormap
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     ds, x, y = _map_plane(result, x, y, select)
     status = ds["status"].transpose(y, x).values.astype(str)
     reason = ds["reason"].transpose(y, x).values.astype(str)
@@ -171,28 +402,102 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
     yl, yf = _axis_label(y)
     xv = (ds[x].values if x in ds.coords else np.arange(ds.sizes[x])) * xf
     yv = (ds[y].values if y in ds.coords else np.arange(ds.sizes[y])) * yf
+    own = ax is None
     if ax is None:
-        _, ax = plt.subplots(figsize=(5.5, 4.5))
-    from matplotlib.colors import ListedColormap
-
+        _, ax = plt.subplots(figsize=(5.5, 5.2))
+    colours = {"infeasible": "#e8b4b4", "odd": "#d9d9d9", "feasible": "#8fd18f"}
     code = np.where(status == "feasible", 1.0, np.where(status == "infeasible", 0.0, 0.5))
-    ax.pcolormesh(xv, yv, code, cmap=ListedColormap(["#e8b4b4", "#d9d9d9", "#8fd18f"]), vmin=0, vmax=1,
-                  shading="nearest")
+    ax.pcolormesh(xv, yv, code, cmap=ListedColormap([colours["infeasible"], colours["odd"], colours["feasible"]]),
+                  vmin=0, vmax=1, shading="nearest")
     odd = (status == "undecided") | (status == "undefined")
     if odd.any():
         ax.contourf(xv, yv, odd.astype(float), levels=[0.5, 1.5], colors="none", hatches=["xx"])
     feas = status == "feasible"
-    if feas.any() and (~feas).any() and min(code.shape) >= 2:
+    boundary = bool(feas.any() and (~feas).any() and min(code.shape) >= 2)
+    if boundary:
         ax.contour(xv, yv, feas.astype(float), levels=[0.5], colors="k", linewidths=1.5)
-    written = _write_side_reasons(ax, status, reason) if annotate and (status == "infeasible").any() else {}
     ax.set_xlabel(xl)
     ax.set_ylabel(yl)
+    handles: list[Any] = [Patch(color=colours["feasible"], label="feasible"),
+                          Patch(color=colours["infeasible"], label="infeasible")]
+    if odd.any():
+        handles.append(Patch(facecolor=colours["odd"], edgecolor="0.3", hatch="xx", lw=0,
+                             label="undecided / undefined"))
+    if boundary:
+        handles.append(Line2D([], [], color="k", lw=1.5, label="boundary"))
     n_odd = int(odd.sum())
-    ax.set_title(f"feasible: {int(feas.sum())} of {feas.size} points"
-                 + (f" ({n_odd} undecided/undefined, hatched)" if n_odd else ""), fontsize=9)
+    counts = (f"feasible: {int(feas.sum())} of {feas.size} points"
+              + (f", {n_odd} undecided or undefined" if n_odd else ""))
+    head, task = _map_title(ds, (x, y))
+    lines = [head + (": " if head else "") + counts] + ([task] if task else [])
+    for _ in range(2):  # the title wrapped to the axes as laid out, then laid out again with it
+        _fit_title(ax, lines, fontsize=9)
+        _legend_below(ax, handles, own, fontsize=8)
+    written = (_write_side_reasons(ax, status, reason, xv, yv) if annotate and (status == "infeasible").any()
+               else {})
     ax.pmfc_reasons = written
-    ax.figure.tight_layout()
     return ax
+
+
+def _device_label(text: str) -> str:
+    """A device's short name from a sweep's ``device`` attribute (the device's ``repr``)."""
+    import re
+
+    named = re.match(r"<pmfc\.Device '([^']+)'", text)
+    if named:
+        return named.group(1)
+    ideal = re.match(r"IdealDevice\(joints=(.*)\)$", text)
+    if ideal:
+        joints = ideal.group(1)
+        return "ideal device" + (" (all joints)" if joints == "all" else " on " + joints.strip("[]").replace("'", ""))
+    linear = re.match(r"LinearDevice\((\d+) actuators", text)
+    if linear:
+        return f"linear device ({linear.group(1)} actuators)"
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _map_title(ds: Any, plane: tuple[str, str]) -> tuple[str, str]:
+    """The map's title from the sweep's attributes and coordinates: (model + device, the fixed task).
+
+    The fixed task: the posture [deg] of the coordinates not swept, the hand load [N] (or
+    the task torque [N·m]) and the targets held at one value.
+    """
+    attrs = getattr(ds, "attrs", {}) or {}
+    head = " + ".join(str(v) for v in (attrs.get("model"), _device_label(str(attrs["device"]))
+                                       if "device" in attrs else None) if v)
+    parts: list[str] = []
+    coords = ds.coords
+    swept_q = {d[2:] for d in plane if d.startswith("q_")}
+    posture: dict[str, float] = {}
+    if "q" in coords and coords["q"].dims == ("joint",):
+        joints = [str(j) for j in coords["joint"].values]
+        posture = dict(zip(joints, np.degrees(np.asarray(coords["q"].values, dtype=float)), strict=True))
+    for name in coords:
+        name = str(name)
+        if name.startswith("q_") and coords[name].ndim == 0:
+            posture[name[2:]] = float(np.degrees(float(coords[name].values)))
+    posture = {c: v for c, v in posture.items() if c not in swept_q}
+    if posture:
+        parts.append("posture " + ", ".join(f"{c} {v:.4g}°" for c, v in posture.items()))
+    if "load" in coords and coords["load"].ndim == 0:
+        parts.append(f"load {float(coords['load'].values):.4g} N")
+    elif "load" not in coords and "tau_task" in ds and ds["tau_task"].dims == ("joint",):
+        parts.append("task torque (" + ", ".join(f"{float(v):.3g}" for v in ds["tau_task"].values) + ") N·m")
+    fixed: list[str] = []
+    for name in coords:
+        name = str(name)
+        if name in plane or coords[name].ndim != 0:
+            continue
+        v = float(coords[name].values)
+        if name.startswith("gamma_"):
+            fixed.append(f"{name[6:]} ×{v:.4g}")
+        elif name.startswith("force_"):
+            fixed.append(f"{name[6:]} {v:.4g} N")
+        elif name.startswith("activation_"):
+            fixed.append(f"{name[11:]} activation {v:.4g}")
+    if fixed:
+        parts.append("fixed " + ", ".join(fixed))
+    return head, "; ".join(parts)
 
 
 def _map_plane(result: Any, x: str | None, y: str | None, select: Any) -> tuple[Any, str, str]:
@@ -223,11 +528,18 @@ def _map_plane(result: Any, x: str | None, y: str | None, select: Any) -> tuple[
     return ds, x, y
 
 
-def _write_side_reasons(ax: Any, status: np.ndarray, reason: np.ndarray) -> dict[str, str]:
+def _write_side_reasons(ax: Any, status: np.ndarray, reason: np.ndarray, xv: np.ndarray | None = None,
+                        yv: np.ndarray | None = None) -> dict[str, str]:
     """Write, on each side of the feasible region, the most common reason of the infeasible points there.
 
     A point's side is where it lies from the feasible points' centre (the map's centre
-    when none is feasible), by the larger of its offsets. Returns side -> reason written.
+    when none is feasible), by the larger of its offsets. Each reason is written inside
+    the axes along its edge, next to that side's infeasible points (the cells' centres
+    ``xv``, ``yv`` in data units; the edge's middle without them), wrapped and if need be
+    made smaller to fit 70 % of the edge, clear of the ticks and of the other reasons; a
+    reason of several sides is written once, on the side with most of its points. Lay
+    the figure out before: the fit is to the axes' size then. Returns side -> reason
+    (every side's, also those written once for several).
     """
     feas = status == "feasible"
     iy, ix = np.nonzero(status == "infeasible")
@@ -240,17 +552,93 @@ def _write_side_reasons(ax: Any, status: np.ndarray, reason: np.ndarray) -> dict
     dy = (iy - cy) / max(status.shape[0], 1)
     side = np.where(np.abs(dx) >= np.abs(dy), np.where(dx < 0, "left", "right"),
                     np.where(dy < 0, "bottom", "top"))
+    if xv is not None and yv is not None and len(xv) == status.shape[1] and len(yv) == status.shape[0]:
+        data = np.column_stack([np.asarray(xv, dtype=float)[ix], np.asarray(yv, dtype=float)[iy]])
+        frac = ax.transAxes.inverted().transform(ax.transData.transform(data)) if len(data) else data
+    else:
+        frac = np.column_stack([(ix + 0.5) / max(status.shape[1], 1), (iy + 0.5) / max(status.shape[0], 1)])
     written: dict[str, str] = {}
+    where: dict[str, tuple[str, float, int]] = {}  # reason: (side, centre along the edge, points)
     for sname in ("left", "right", "bottom", "top"):
-        rs = [r for r, s_ in zip(reason[iy, ix], side, strict=True) if s_ == sname and r]
+        on = (side == sname) & (reason[iy, ix] != "")
+        rs = [str(r) for r in reason[iy, ix][on]]
         if not rs:
             continue
         common = max(set(rs), key=rs.count)
         written[sname] = common
-        px, py, rot, ha, va = _SIDES[sname]
-        ax.text(px, py, common, transform=ax.transAxes, rotation=rot, ha=ha, va=va, fontsize=7,
-                wrap=True, bbox={"boxstyle": "round", "fc": "white", "alpha": 0.7, "lw": 0})
+        mine = on & (reason[iy, ix] == common)
+        centre = float(np.mean(frac[mine, 1 if sname in ("left", "right") else 0]))
+        if common not in where or int(mine.sum()) > where[common][2]:
+            where[common] = (sname, centre, int(mine.sum()))
+    placed: list[Any] = []
+    for common, (sname, centre, _) in where.items():
+        placed.append(_fit_text(ax, sname, common, centre, placed))
     return written
+
+
+#: Where a side's reason goes: the edge's position in axes fractions, rotation, alignment.
+_SIDES = {"left": (0.02, 90, "left", "center"), "right": (0.98, 90, "right", "center"),
+          "bottom": (0.02, 0, "center", "bottom"), "top": (0.98, 0, "center", "top")}
+
+
+def _fit_text(ax: Any, sname: str, text: str, centre: float = 0.5, avoid: Sequence[Any] = (),
+              share: float = 0.7) -> Any:
+    """``text`` along the ``sname`` edge inside ``ax``, about ``centre`` [axes fraction] along it.
+
+    Wrapped into balanced lines, then smaller, until it fits ``share`` of the edge (and a
+    quarter of the axes across); moved along the edge, where it can, off the texts in
+    ``avoid``; kept 2 % inside the axes.
+    """
+    import textwrap
+
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()
+    box = ax.get_window_extent(renderer)
+    edge, rot, ha, va = _SIDES[sname]
+    along_px = box.height if rot else box.width
+    along = along_px * share  # [px]
+    across = (box.width if rot else box.height) * 0.25
+    style = {"transform": ax.transAxes, "rotation": rot, "ha": "center" if rot == 0 else ha,
+             "va": va if rot == 0 else "center", "zorder": 5, "clip_on": False,
+             "bbox": {"boxstyle": "round,pad=0.25", "fc": "white", "alpha": 0.75, "lw": 0}}
+    artist: Any = None
+
+    def draw(wrapped: str, size: float, at: float) -> Any:
+        nonlocal artist
+        if artist is not None:
+            artist.remove()
+        xy = (edge, at) if rot else (at, edge)
+        artist = ax.text(*xy, wrapped, fontsize=size, **style)
+        artist.set_in_layout(False)
+        return artist.get_window_extent(renderer)
+
+    wrapped, size = text, 7.0
+    for size in (7.0, 6.5, 6.0, 5.5, 5.0):
+        chars = max(int(along / (0.55 * size * fig.dpi / 72.0)), 8)
+        while True:
+            wrapped = textwrap.fill(text, chars, break_on_hyphens=False)
+            lines = wrapped.count("\n") + 1
+            even = textwrap.fill(text, max(-(-len(text) // lines) + 2, 8), break_on_hyphens=False)
+            if even.count("\n") + 1 == lines:  # lines of about the same length
+                wrapped = even
+            ext = draw(wrapped, size, 0.5)
+            length, depth = (ext.height, ext.width) if rot else (ext.width, ext.height)
+            if length <= along or chars <= 8:
+                break
+            chars = max(int(chars * 0.9), 8)
+        if length <= along and depth <= across:
+            break
+    half = 0.5 * length / along_px + 0.02  # [axes fraction], with the 2 % margin
+    lo, hi = min(half, 0.5), max(1.0 - half, 0.5)
+    tries = [float(np.clip(centre, lo, hi))] + [c for c in (0.5, lo, hi) if abs(c - centre) > 1e-3]
+    boxes = [a.get_window_extent(renderer) for a in avoid]
+    for at in tries:
+        ext = draw(wrapped, size, at)
+        if not any(ext.overlaps(b) for b in boxes):
+            break
+    else:
+        draw(wrapped, size, tries[0])
+    return artist
 
 
 def _axes_grid(plt: Any, axes: Any, n: int, width: float = 7.5, height: float = 2.1) -> list[Any]:

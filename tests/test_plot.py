@@ -96,3 +96,116 @@ def test_check_result(arm26, task, system, tmp_path):
     axs = plot.check_result(c)
     assert len(axs) == 2 and "check passed" in axs[0].get_title()
     assert_drawn(saved_image(axs[0].figure, tmp_path / "check.png"))
+
+
+# -- legends, titles and layout, checked at the size the CLI saves (dpi 120, bbox tight) ----------------
+def saved_at_cli_size(fig, path):
+    """Save ``fig`` as ``pmfc plan/sweep --plot`` does and draw it: (renderer, image)."""
+    import matplotlib.image
+
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    return fig.canvas.get_renderer(), matplotlib.image.imread(path)
+
+
+def legend_texts(ax):
+    legends = list(ax.figure.legends) + ([ax.get_legend()] if ax.get_legend() is not None else [])
+    return [t.get_text() for leg in legends for t in leg.get_texts()]
+
+
+def test_rate_of_change_legend_units_and_wanted_marker(arm26, task, tmp_path):
+    import matplotlib.pyplot as plt
+
+    p = pmfc.plan(arm26, *task, {"BIClong": 0.5, "TRIlat": 1.3})
+    ax = plot.rate_of_change(p)
+    names = legend_texts(ax)
+    assert {"non-target", "target", "wanted (target)"} <= set(names)
+    assert any(n.startswith("idle in nominal") for n in names)  # arm26 has idle muscles here
+    assert "[%]" in ax.get_ylabel() and "%" in ax.yaxis.get_major_formatter()(-0.5, 0)
+    assert "BIClong x0.5" in ax.get_title() and "feasible" in ax.get_title()
+    # the wanted values: one black bar across each target's column, at wanted / nominal - 1
+    wanted = sorted(float(seg[0][1]) for c in ax.collections for seg in c.get_segments())
+    assert wanted == pytest.approx([-0.5, 0.3])
+    # vertical (6 muscles), names in the model's order, the idle ones in grey
+    assert [t.get_text() for t in ax.get_xticklabels()] == list(arm26.muscles)
+    renderer, img = saved_at_cli_size(ax.figure, tmp_path / "fig7.png")
+    assert_drawn(img)
+    boxes = [t.get_window_extent(renderer) for t in ax.get_xticklabels()]
+    assert not any(a.overlaps(b) for a, b in zip(boxes, boxes[1:], strict=False))
+    plt.close(ax.figure)
+
+
+def test_rate_of_change_50_muscles_is_horizontal_sorted_and_readable(arm26, task, tmp_path):
+    import matplotlib.pyplot as plt
+
+    ul = pmfc.load_model("upper_limb")
+    deg = {"elv_angle": 90.0, "shoulder_elv": 0.0, "shoulder_rot": 0.0, "elbow_flexion": 90.0, "pro_sup": 90.0,
+           "deviation": 0.0, "flexion": 0.0}
+    q = np.radians([deg[c] for c in ul.coordinates])
+    p = pmfc.plan(ul, q, ul.joint_torques(q, hand_force=[0.0, -19.8, 0.0]), {"BRA": 0.5, "BRD": 0.5, "ECU": 1.3})
+    assert len(p.muscles) == 50
+    ax = plot.rate_of_change(p)
+    names = [t.get_text() for t in ax.get_yticklabels()]
+    assert sorted(names) == sorted(ul.muscles) and not any(t.get_text() for t in ax.get_xticklabels()
+                                                          if t.get_text() in ul.muscles)
+    assert "[%]" in ax.get_xlabel()
+    # sorted: the largest increase on top, the idle muscles (no rate) last
+    change = dict(zip(p.muscles, p.change, strict=True))
+    rates = [change[m] for m in names]
+    defined = [r for r in rates if np.isfinite(r)]
+    assert defined == sorted(defined, reverse=True) and all(np.isnan(rates[len(defined):]))
+    # readable: 50 rows in a tall figure, names of at least 7 pt, none overlapping, the top changes written
+    small = plot.rate_of_change(pmfc.plan(arm26, *task, {"BIClong": 0.5}), orientation="horizontal")
+    assert ax.figure.get_size_inches()[1] > 3 * small.figure.get_size_inches()[1]
+    assert ax.figure.get_size_inches()[1] >= 0.18 * 50
+    assert min(t.get_fontsize() for t in ax.get_yticklabels()) >= 7
+    written = [t.get_text() for t in ax.texts]
+    assert "+30%" in written and written.count("-50%") >= 2  # ECU and BRA/BRD, targets
+    assert "+1914%" in written  # TRIlong's outlying change: cut at the axis' end, its value written
+    assert {"non-target", "target", "wanted (target)"} <= set(legend_texts(ax))
+    renderer, img = saved_at_cli_size(ax.figure, tmp_path / "fig7_50.png")
+    assert_drawn(img)
+    boxes = [t.get_window_extent(renderer) for t in ax.get_yticklabels()]
+    assert not any(a.overlaps(b) for a, b in zip(boxes, boxes[1:], strict=False))
+    frame = ax.get_window_extent(renderer)
+    for t in ax.texts:  # the values stay inside the axes
+        e = t.get_window_extent(renderer)
+        assert frame.x0 - 1 <= e.x0 and e.x1 <= frame.x1 + 1, t.get_text()
+    with pytest.raises(ValueError, match="orientation"):
+        plot.rate_of_change(p, orientation="diagonal")
+    plt.close("all")
+
+
+def test_feasibility_map_title_legend_and_reasons_inside(arm26, tmp_path):
+    import matplotlib.pyplot as plt
+
+    g = np.linspace(0.85, 1.15, 9)
+    res = pmfc.sweep(arm26, postures=np.radians([0.0, 90.0]), loads=[10.0, 19.8],
+                     targets={"BIClong": g, "TRIlat": g}, device=pmfc.load_device("orthosis4"),
+                     progress=False)
+    ax = plot.feasibility_map(res, select={"load": 1})
+    title = ax.get_title().replace("\n", " ")
+    for part in ("arm26", "orthosis4", "r_shoulder_elev 0°", "r_elbow_flex 90°", "load 19.8 N", "feasible:"):
+        assert part in title, part
+    assert {"feasible", "infeasible", "boundary"} <= set(legend_texts(ax))
+    assert ax.pmfc_reasons and all("device limits" in r for r in ax.pmfc_reasons.values())
+    renderer, img = saved_at_cli_size(ax.figure, tmp_path / "map.png")
+    assert_drawn(img)
+    frame = ax.get_window_extent(renderer)
+    reasons = [t for t in ax.texts if t.get_text()]
+    assert reasons
+    ticks = [t.get_window_extent(renderer) for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]
+    boxes = [t.get_window_extent(renderer) for t in reasons]
+    for t, e in zip(reasons, boxes, strict=True):  # inside the axes, off the ticks
+        assert frame.x0 <= e.x0 and e.x1 <= frame.x1 and frame.y0 <= e.y0 and e.y1 <= frame.y1, t.get_text()
+        assert not any(e.overlaps(b) for b in ticks)
+    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+    plt.close(ax.figure)
+    # a ratio against a joint angle, a target held fixed: the swept coordinate is not in the title's posture
+    res2 = pmfc.sweep(arm26, postures={"r_shoulder_elev": 0.0, "r_elbow_flex": np.radians([30.0, 60.0, 90.0, 120.0])},
+                      loads=19.8, targets={"BIClong": np.linspace(0.8, 1.0, 5), "TRIlat": 1.1}, progress=False)
+    ax2 = plot.feasibility_map(res2)
+    title2 = ax2.get_title().replace("\n", " ")
+    assert "ideal device" in title2 and "r_shoulder_elev 0°" in title2 and "r_elbow_flex" not in title2
+    assert "fixed TRIlat ×1.1" in title2
+    assert "deg" in ax2.get_ylabel()
+    plt.close(ax2.figure)
