@@ -18,12 +18,21 @@ Exit statuses (:data:`_EXIT_STATUS` words them per subcommand for ``--help``):
 * 3: the result is not a pass: ``pmfc plan``'s targets are not met (infeasible or
   relaxed, or the plan fails its re-solve check); ``pmfc check`` finds that the orthosis
   does not deliver the plan (which includes a plan that is not feasible).
+* 141 (128 + SIGPIPE): the reader of the output went away (``pmfc estimate ... | head -1``):
+  the status a tool killed by SIGPIPE gives, without a traceback; what was written so far
+  is all the reader gets.
+
+Errors the library raises in its own terms (radians, Python syntax) are said in the
+command line's: a joint angle outside its range in degrees, naming ``--posture``; a target
+suggestion as ``--target BRA=50N``, not ``pmfc.Force(50.0)``.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
 import sys
 import textwrap
 import time
@@ -32,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .errors import PmfcError
+from .errors import PmfcError, RangeOfMotionError
 
 __all__ = ["main", "build_parser"]
 
@@ -99,7 +108,8 @@ def _add_import_osim(sub: Any) -> None:
             "Import an OpenSim model with pmfc.io.opensim (needs the extra "
             "'pmfc[opensim]') and write it as a pmfc model file. Muscle lengths and "
             "moment arms are fitted by polynomials; the held-out fit errors are printed "
-            "and stored in the file's metadata."
+            "and stored in the file's metadata. The steps and the path fit's progress go to stderr; "
+            "OpenSim's opensim.log is not written."
         ),
     )
     p.add_argument("osim", metavar="FILE.osim", type=Path, help="the OpenSim model file")
@@ -132,8 +142,13 @@ def _cmd_import_osim(args: argparse.Namespace) -> int:
         if getattr(args, k) is not None
     }
     t0 = time.perf_counter()
-    model = osim_io.convert(args.osim, out, **kwargs)
+
+    def progress(step: str) -> None:  # on stderr, so that stdout stays the summary
+        print(f"pmfc import-osim: [{time.perf_counter() - t0:6.1f} s] {step}", file=sys.stderr, flush=True)
+
+    model = osim_io.convert(args.osim, out, progress=progress, **kwargs)
     elapsed = time.perf_counter() - t0
+    progress(f"done, wrote {out}")
     fit = model.metadata["path_fit"]["holdout_summary"]
     hand = model.metadata.get("hand_marker")
     print(f"wrote {out} ({elapsed:.1f} s)")
@@ -146,7 +161,9 @@ def _cmd_import_osim(args: argparse.Namespace) -> int:
             fit["worst_moment_arm"], 1e3 * fit["length_rms_m"], 1e3 * fit["length_max_m"],
         )
     )
-    print("  (per-muscle statistics: metadata['path_fit']['muscles'] in the file)")
+    print("  (how far the fitted polynomials miss OpenSim's own moment arms and lengths at random postures not "
+          "used in the fit: rms over all muscles, the worst muscle's 90th percentile, the largest miss; "
+          "per muscle: metadata['path_fit']['muscles'] in the file)")
     return 0
 
 
@@ -347,6 +364,7 @@ def _task(args: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
     q = np.array(model.default_posture, dtype=float)
     if args.posture is not None:
         for i, deg in _per_coordinate(args.posture, model, "posture", "degrees").items():
+            _in_range(model, i, deg, deg)
             q[i] = np.radians(deg)
     if args.torque is not None:
         if args.hand_load is not None or args.hand_force is not None:
@@ -373,6 +391,47 @@ def _task(args: argparse.Namespace) -> tuple[Any, Any, Any, Any]:
         g = np.asarray(model.gravity if model.gravity is not None else [0.0, -1.0, 0.0])
         force += args.hand_load * g / np.linalg.norm(g)
     return model, q, model.joint_torques(q, hand_force=force), force
+
+
+def _in_range(model: Any, i: int, low_deg: float, high_deg: float) -> None:
+    """A ValueError, in degrees and naming ``--posture``, for angles outside coordinate ``i``'s range of motion."""
+    lo, hi = (math.degrees(float(v)) for v in model.ranges[i])
+    tol = math.degrees(1e-9)  # Model.check_posture's
+    bad = [v for v in (low_deg, high_deg) if not lo - tol <= v <= hi + tol]
+    if bad:
+        given = f"{low_deg:g}°" if low_deg == high_deg else f"{low_deg:g}° to {high_deg:g}°"
+        raise ValueError(f"--posture: {model.coordinates[i]!r} at {given} is outside its range of motion "
+                         f"[{lo:.4g}°, {hi:.4g}°]")
+
+
+def _range_of_motion_message(e: RangeOfMotionError) -> str:
+    """A RangeOfMotionError in degrees (the command line's unit), from its fields."""
+    where = f" ({e.also})" if e.also else ""
+    where += f" at frame {e.frame}" if e.frame is not None else ""
+    when = f" at t = {e.time:.4g} s" if e.time is not None else ""
+    return (f"joint {e.joint}{where}{when} is at {math.degrees(e.value):.4g}°, outside its range of motion "
+            f"[{math.degrees(e.lower):.4g}°, {math.degrees(e.upper):.4g}°]")
+
+
+#: The library's target suggestions in Python syntax, and their ``--target`` form.
+_PY_TARGETS = (
+    (re.compile(r"\{'([^']+)': pmfc\.Force\(([^)]*)\)\} \[N\] or pmfc\.Activation\(([^)]*)\)"),
+     lambda m: f"--target {m[1]}={float(m[2]):g}N (a force) or --target {m[1]}={float(m[3]):g}act (an activation)"),
+    (re.compile(r"\(?pmfc\.Force or pmfc\.Activation\)?"), lambda m: "NAME=FORCEN or NAME=ACTIVATIONact"),
+    (re.compile(r"pmfc\.Force\(newtons\)"), lambda m: "NAME=FORCEN"),
+    (re.compile(r"pmfc\.Activation\(values?\)"), lambda m: "NAME=ACTIVATIONact"),
+)
+
+
+def _cli_targets(message: str) -> str:
+    """A target error's message with its Python-syntax suggestions in ``--target`` syntax.
+
+    :class:`pmfc.targets.TargetError` carries no fields to format from, so its known
+    suggestions are rewritten; anything else is left as it is.
+    """
+    for pattern, repl in _PY_TARGETS:
+        message = pattern.sub(repl, message)
+    return message
 
 
 def _describe_task(model: Any, q: Any, tau: Any, force: Any) -> list[str]:
@@ -685,6 +744,9 @@ def _add_check(sub: Any) -> None:
     p.add_argument("--target", action="append", default=[], metavar="NAME=VALUE", required=True,
                    help="a target, as for 'pmfc plan' (BRA=0.5, BRA=120N, BRA=0.2act); repeat for several")
     p.add_argument("--orthosis", default="odemis2018", help="bundled orthosis (default odemis2018)")
+    p.add_argument("--coordinates", metavar="SHOULDER,ELBOW",
+                   help="the model coordinates that the orthosis' shoulder and elbow drive, in that order; names "
+                        "may be abbreviated (default: the model's two coordinates; needed for a model with more)")
     p.add_argument("--ideal", action="store_true",
                    help="plan with an ideal device instead of the orthosis's motors (the check then shows "
                         "whether the motors can deliver it)")
@@ -701,7 +763,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
     model, q, tau, force = _task(args)
     targets = _targets(args.target, model, _parse_target)
-    worn = load_orthosis(args.orthosis).attach(model)
+    worn = load_orthosis(args.orthosis).attach(model, _orthosis_coordinates(args.coordinates, model))
     result = plan(model, q, tau, targets, device=None if args.ideal else worn)
     assert not isinstance(result, list)
     print("\n".join(_describe_task(model, q, tau, force)))
@@ -718,6 +780,25 @@ def _cmd_check(args: argparse.Namespace) -> int:
         check_result(outcome)[0].figure.savefig(args.plot, dpi=120, bbox_inches="tight")
         print(f"wrote {args.plot}")
     return 0 if outcome.ok else 3
+
+
+def _orthosis_coordinates(text: str | None, model: Any) -> tuple[str, str] | None:
+    """``--coordinates SHOULDER,ELBOW`` as model coordinates; None (the model's two) where not given."""
+    if text is None:
+        if model.n_coordinates != 2:
+            raise ValueError(f"model {model.name!r} has {model.n_coordinates} coordinates "
+                             f"({', '.join(model.coordinates)}); name the two that the orthosis' shoulder and "
+                             f"elbow drive with --coordinates SHOULDER,ELBOW")
+        return None
+    names = _name_list(text, "--coordinates") or []
+    if len(names) != 2:
+        raise _UsageError("--coordinates", f"expected two coordinates SHOULDER,ELBOW, got {text!r}")
+    seen: dict[str, str] = {}
+    for name in names:
+        _once(seen, model.coordinates[_resolve(name, model.coordinates, "coordinate")], name, "--coordinates",
+              "coordinate")
+    shoulder, elbow = seen
+    return shoulder, elbow
 
 
 # -- sweep ------------------------------------------------------------------------------
@@ -754,9 +835,10 @@ def _add_sweep(sub: Any) -> None:
         description=(
             "Sweep with pmfc.sweep: pmfc.plan's verdict at every point of the grid (the cartesian product of "
             "the --target ranges and of the joint-angle ranges in --posture, e.g. elbow=30:120:19 [deg]) with the "
-            "--hand-load weight. Prints the number of points, the share feasible, the undecided points and the "
-            "time; writes the result as netCDF (pmfc.save_sweep) and the feasibility map "
-            "(pmfc.plot.feasibility_map)."
+            "--hand-load weight. Prints the number of points, the share feasible, the infeasible, undecided and "
+            "undefined points with their most common reason, and the time; writes the result (netCDF, zarr or "
+            "CSV) and the feasibility map (pmfc.plot.feasibility_map; --select picks the slice of a sweep over "
+            "more than two dimensions)."
         ),
         epilog="examples: pmfc sweep --posture elbow=90 --hand-load 19.8 --target BIClong=0.85:1.15:31 "
                "--target TRIlat=0.85:1.15:31 --device orthosis4 -o results.nc --plot map.png; "
@@ -774,9 +856,15 @@ def _add_sweep(sub: Any) -> None:
     p.add_argument("--weight", action="append", default=[], metavar="NAME=W",
                    help="weight a non-target muscle's change (min_change weighted; others weigh 1, 0 leaves a "
                         "muscle free); repeat for several")
-    p.add_argument("-o", "--output", metavar="OUT.nc", type=Path, help="write the result (netCDF; .zarr for zarr)")
+    p.add_argument("-o", "--output", metavar="OUT.nc", type=Path,
+                   help="write the result, the format by the name's ending: .nc netCDF (pmfc.load_sweep reads it), "
+                        ".zarr zarr, .csv CSV (one row per point, angles in degrees)")
     p.add_argument("--plot", metavar="FILE.png", type=Path,
                    help="draw the feasibility map over the last two swept dimensions")
+    p.add_argument("--select", action="append", default=[], metavar="NAME=VALUE",
+                   help="with --plot over more than two swept dimensions: the slice to draw, a swept dimension "
+                        "(a muscle's ratio, gamma_BIClong or BIClong; a joint angle [deg], q_r_elbow_flex or elbow) "
+                        "at its grid value nearest VALUE; repeat for several")
     p.set_defaults(func=_cmd_sweep)
 
 
@@ -801,23 +889,18 @@ def _posture_ranges(text: str | None) -> tuple[str | None, list[tuple[str, str, 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .planning.sweeping import save, sweep
+    from .planning.sweeping import sweep
 
     args.posture, ranges = _posture_ranges(args.posture)
     model, q, tau, force = _task(args)
-    # A coordinate both fixed and swept, or swept twice, is given twice as well.
-    seen: dict[str, str] = {}
-    for item, name, _ in _items(args.posture, "--posture", "", "degrees") if args.posture else ():
-        _once(seen, model.coordinates[_resolve(name, model.coordinates, "coordinate")], item, "--posture",
-              "coordinate")
-    swept: dict[str, tuple[str, Any]] = {}  # coordinate: (the range as given, its angles [rad])
-    for item, name, value in ranges:
-        start, stop, count = _range(value, "--posture", name,
-                                    "degrees NAME=DEG or a range START:STOP:COUNT (30:120:19)")
-        coordinate = model.coordinates[_resolve(name, model.coordinates, "coordinate")]
-        _once(seen, coordinate, item, "--posture", "coordinate")
-        swept[coordinate] = (value, np.radians(np.linspace(start, stop, count)))
+    swept = _swept_postures(args, model, ranges)
     targets = _targets(args.target, model, _parse_range_target)
+    fmt = _output_format(args.output)
+    # The dimensions the sweep will have, in its order (postures, then targets): --select needs them now.
+    grid = {f"q_{c}": (np.degrees(a), "°") for c, (_, a) in swept.items()}
+    grid.update({f"gamma_{m}": (np.asarray(t, dtype=float), "") for m, t in targets.items() if np.ndim(t) == 1})
+    select = _selection(args.select, grid, model)
+    _check_map_dimensions(args, grid, select)
     device = _load_device_arg(args.device, model) if args.device else None
     if args.torque is None and args.hand_force is None:
         kwargs: dict[str, Any] = {"loads": args.hand_load}  # None: the model's gravity torque
@@ -832,10 +915,60 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     res = sweep(model, postures=postures, targets=targets, device=device, nontarget=_nontarget(args, model),
                 progress=None if sys.stderr.isatty() else False, **kwargs)  # a bar after 2 s, on a terminal
     elapsed = time.perf_counter() - t0
+    _print_sweep_summary(args, res, model, q, tau, force, swept, targets)
+    print(f"time: {elapsed:.2f} s")
+    _write_sweep_outputs(args, res, fmt, grid, select)
+    return 0
+
+
+def _swept_postures(args: argparse.Namespace, model: Any, ranges: list[tuple[str, str, str]],
+                    ) -> dict[str, tuple[str, Any]]:
+    """The swept coordinates: ``{coordinate: (the range as given, its angles [rad])}``; each coordinate once."""
+    import numpy as np
+
+    # A coordinate both fixed and swept, or swept twice, is given twice as well.
+    seen: dict[str, str] = {}
+    for item, name, _ in _items(args.posture, "--posture", "", "degrees") if args.posture else ():
+        _once(seen, model.coordinates[_resolve(name, model.coordinates, "coordinate")], item, "--posture",
+              "coordinate")
+    swept: dict[str, tuple[str, Any]] = {}
+    for item, name, value in ranges:
+        start, stop, count = _range(value, "--posture", name,
+                                    "degrees NAME=DEG or a range START:STOP:COUNT (30:120:19)")
+        i = _resolve(name, model.coordinates, "coordinate")
+        coordinate = model.coordinates[i]
+        _once(seen, coordinate, item, "--posture", "coordinate")
+        _in_range(model, i, min(start, stop), max(start, stop))
+        swept[coordinate] = (value, np.radians(np.linspace(start, stop, count)))
+    return swept
+
+
+def _check_map_dimensions(args: argparse.Namespace, grid: dict[str, Any], select: dict[str, float]) -> None:
+    """``--plot`` draws two swept dimensions, ``--select`` picking the others' slice: checked before the sweep runs."""
+    if args.plot is not None:
+        several = [d for d, (v, _) in grid.items() if v.size > 1 and d not in select]
+        if len(several) > 2:
+            keep = several[-2:]
+            raise _UsageError("--plot", f"the map shows two swept dimensions, the sweep has {len(several)} with "
+                                        f"several values ({', '.join(several)}); pick the slice of the others "
+                                        f"with --select NAME=VALUE (e.g. --select {several[0]}="
+                                        f"{grid[several[0]][0][0]:g}), the map then shows {keep[0]} and {keep[1]}")
+        if len(grid) - len(select) < 2:
+            left = [d for d in grid if d not in select]
+            raise ValueError(f"--plot: the map needs two swept dimensions (targets or joint angles)"
+                             f"{' left after --select' if select else ''}, the sweep has {left}")
+    elif select:
+        raise _UsageError("--select", "picks the slice that --plot draws; give --plot FILE.png too")
+
+
+def _print_sweep_summary(args: argparse.Namespace, res: Any, model: Any, q: Any, tau: Any, force: Any,
+                         swept: dict[str, tuple[str, Any]], targets: dict[str, Any]) -> None:
+    """The task, the grid, the verdicts' counts and their most common reasons (in CLI syntax)."""
+    import numpy as np
+
     status = np.asarray(res["status"].values).astype(str)
     n = status.size
     n_feasible = int((status == "feasible").sum())
-    n_undecided = int((status == "undecided").sum())
     lines = _describe_task(model, q, tau, force)
     if swept:  # the swept angles as ranges; the torques then differ per posture
         lines[0] = f"model {model.name}: " + ", ".join(
@@ -847,25 +980,139 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     dims = [d for d in res["feasible"].dims]
     print(f"sweep: {n} points over {', '.join(f'{d} ({res.sizes[d]})' for d in dims) or 'one point'}"
           + (f" (device {args.device})" if args.device else " (ideal device)"))
-    print(f"feasible: {n_feasible} of {n} ({100.0 * n_feasible / max(n, 1):.1f} %); infeasible "
-          f"{int((status == 'infeasible').sum())}; undecided {n_undecided}")
-    reasons = np.asarray(res["reason"].values).astype(str)[status == "infeasible"]
-    if reasons.size:
-        values, counts = np.unique(reasons, return_counts=True)
-        print(f"most common reason: {values[np.argmax(counts)]} ({counts.max()} points)")
-    print(f"time: {elapsed:.2f} s")
+    print(f"feasible: {n_feasible} of {n} ({100.0 * n_feasible / max(n, 1):.1f} %); "
+          + "; ".join(f"{s} {int((status == s).sum())}" for s in ("infeasible", "undecided", "undefined")))
+    reason = np.asarray(res["reason"].values).astype(str)
+    for kind, why in (("infeasible", "most common reason"),
+                      ("undecided", "undecided (the search stopped before a verdict)"),
+                      ("undefined", "undefined (no plan means anything there)")):
+        reasons = reason[status == kind]
+        if reasons.size:
+            values, counts = np.unique(reasons, return_counts=True)
+            print(f"{why}: {_cli_targets(values[np.argmax(counts)])} ({counts.max()} points)"
+                  + (f"; {len(values) - 1} other reasons" if len(values) > 1 else ""))
+    idle = _idle_ratio_targets(res, model, targets)
+    if idle:
+        print("  " + "; ".join(f"{m} has no nominal force to take a ratio of: give --target {m}=50N (a force) or "
+                               f"--target {m}=0.1act (an activation) instead" for m in idle))
+
+
+def _write_sweep_outputs(args: argparse.Namespace, res: Any, fmt: str | None, grid: dict[str, Any],
+                         select: dict[str, float]) -> None:
+    """``-o`` (netCDF, zarr or CSV by the name's ending) and ``--plot`` (the map at ``--select``'s slice)."""
+    import numpy as np
+
+    from .planning.sweeping import save
+
     if args.output is not None:
-        save(res, args.output)
-        print(f"wrote {args.output}")
+        if fmt == "CSV":
+            _write_sweep_csv(res, args.output)
+        else:
+            save(res, args.output)
+        print(f"wrote {args.output} ({fmt})")
     if args.plot is not None:
-        if len(dims) < 2:
-            raise ValueError(f"--plot: the map needs two swept dimensions (targets or joint angles), "
-                             f"the sweep has {dims}")
         from .plot import feasibility_map
 
-        feasibility_map(res).figure.savefig(args.plot, dpi=120, bbox_inches="tight")
+        index = {d: int(np.argmin(np.abs(grid[d][0] - v))) for d, v in select.items()}
+        for d, k in index.items():
+            print(f"map at {d} = {grid[d][0][k]:g}{grid[d][1]}")
+        several = [d for d, (v, _) in grid.items() if v.size > 1 and d not in select]
+        y, x = several if len(several) == 2 else (None, None)
+        feasibility_map(res, x, y, select=index or None).figure.savefig(args.plot, dpi=120, bbox_inches="tight")
         print(f"wrote {args.plot}")
-    return 0
+
+
+#: ``sweep -o``'s formats by the name's ending.
+_SWEEP_FORMATS = {".nc": "netCDF", ".zarr": "zarr", ".csv": "CSV"}
+
+
+def _output_format(path: Path | None) -> str | None:
+    """``sweep -o``'s format by suffix; another suffix is a usage error (not netCDF under a .csv name)."""
+    if path is None:
+        return None
+    fmt = _SWEEP_FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        raise _UsageError("-o/--output", f"cannot tell the format of {str(path)!r}: give a name ending in .nc "
+                                         f"(netCDF), .zarr (zarr) or .csv (CSV, one row per point)")
+    return fmt
+
+
+def _selection(texts: Sequence[str], grid: dict[str, tuple[Any, str]], model: Any) -> dict[str, float]:
+    """``--select NAME=VALUE`` as ``{dimension: value}``; NAME a dimension, a muscle or a coordinate (abbreviated).
+
+    A value is a ratio for a target dimension and an angle [deg] for a joint angle's.
+    """
+    out: dict[str, float] = {}
+    seen: dict[str, str] = {}
+    for text in texts:
+        name, sep, value = (t.strip() for t in text.partition("="))
+        if not sep or not name or not value:
+            raise _UsageError("--select", f"expected NAME=VALUE (a swept dimension and its value), got {text!r}")
+        if not grid:
+            raise _UsageError("--select", "the sweep has no swept dimension to pick from")
+        names = list(grid)
+        if name in names:
+            dim = name
+        else:  # a muscle or a coordinate: its gamma_ or q_ dimension
+            short = [d.partition("_")[2] for d in names]
+            dim = names[_resolve(name, short, "swept dimension")]
+        _once(seen, dim, text, "--select", "dimension")
+        out[dim] = _number(value, "--select", dim, "degrees" if dim.startswith("q_") else "a ratio")
+    return out
+
+
+def _idle_ratio_targets(res: Any, model: Any, targets: dict[str, Any]) -> list[str]:
+    """The ratio-target muscles with no nominal force at some posture (their points are undefined)."""
+    import numpy as np
+
+    out = []
+    for m, t in targets.items():
+        if isinstance(t, (int, float, np.ndarray)) and "nominal_forces" in res:
+            f0 = np.asarray(res["nominal_forces"].sel(muscle=m).values, dtype=float)
+            if (f0 <= 1e-6 * model.fmax[model.muscles.index(m)]).any():
+                out.append(m)
+    return out
+
+
+def _write_sweep_csv(res: Any, path: Path) -> None:
+    """A sweep result as CSV: one row per point, the swept values then its variables.
+
+    Joint angles are in degrees (``q_<name>_deg``); a variable over muscles, joints or
+    actuators gives one column each (``forces_BIClong``, ``tau_assist_r_elbow_flex``).
+    """
+    import csv
+
+    import numpy as np
+
+    dims = list(res["feasible"].dims)
+    shape = tuple(res.sizes[d] for d in dims)
+    n = int(np.prod(shape)) if dims else 1
+    header: list[str] = []
+    columns: list[Any] = []
+    grids = np.meshgrid(*[np.asarray(res[d].values, dtype=float) for d in dims], indexing="ij") if dims else []
+    for d, g in zip(dims, grids, strict=True):
+        deg = d.startswith("q_")
+        header.append(f"{d}_deg" if deg else d)
+        columns.append(np.degrees(g).ravel() if deg else g.ravel())
+    for name, var in res.data_vars.items():
+        inner = [d for d in var.dims if d not in dims]
+        if any(d not in var.dims for d in dims) or len(inner) > 1:
+            continue  # the task-level variables (tau_task, nominal_forces) are not per point
+        values = var.transpose(*dims, *inner).values.reshape(n, -1)
+        if inner:
+            for k, label in enumerate(np.asarray(res[inner[0]].values).astype(str)):
+                header.append(f"{name}_{label}")
+                columns.append(values[:, k])
+        else:
+            header.append(str(name))
+            columns.append(values[:, 0])
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for row in zip(*columns, strict=True):
+            w.writerow([v if isinstance(v, str) else
+                        int(v) if isinstance(v, (bool, np.bool_)) else format(v, ".9g") if isinstance(v, float)
+                        else v for v in (x.item() if hasattr(x, "item") else x for x in row)])
 
 
 # -- devices ----------------------------------------------------------------------------
@@ -908,9 +1155,9 @@ def _cmd_devices(args: argparse.Namespace) -> int:
 # -- demo -------------------------------------------------------------------------------
 def _add_demo(sub: Any) -> None:
     p = sub.add_parser(
-        "demo", help="the seed scenario end to end on the bundled models, with its figures",
+        "demo", help="the scenario of Ding, Ueda & Ogasawara (2008) end to end on the bundled models, with its figures",
         description=(
-            "Run the seed paper's scenario (Ding, Ueda & Ogasawara 2008) on the bundled arm26: shoulder 0°, "
+            "Run the scenario of Ding, Ueda & Ogasawara (2008) on the bundled arm26: shoulder 0°, "
             "elbow 90°, a 19.8 N dumbbell. Prints the nominal muscle forces (Fig. 6), a single target, a mixed "
             "assist/resist pair and a three-target set that two joints cannot meet (with its proof and the "
             "nearest plan), each with the rate of change of every muscle (Fig. 7), then the same with the "
@@ -942,9 +1189,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     figures: list[tuple[str, Any]] = []
     print("\n".join(_describe_task(model, q, tau, np.array(load))))
     nominal = estimate(model, q, tau)
-    print("\n== nominal muscle forces (Crowninshield; the seed's Fig. 6) ==")
+    print("\n== nominal muscle forces (Crowninshield; Fig. 6 of Ding et al. 2008) ==")
     print(nominal.table())
-    print("note: BRA carries no force here in Crowninshield's optimum, so the seed's 'brachialis x0.5' is a ratio "
+    print("note: BRA carries no force here in Crowninshield's optimum, so Ding et al.'s 'brachialis x0.5' is a ratio "
           "of zero; BIClong takes its place. Brachioradialis and the wrist muscles are not in arm26.")
     figures.append(("fig6_nominal.png", ("forces", nominal)))
 
@@ -1069,6 +1316,8 @@ def _build() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser
                "  2 a usage error (an unknown option, a malformed NAME=VALUE, a name given twice)\n"
                "  3 not a pass: plan's targets are not met (infeasible, relaxed or failing the re-solve "
                "check); check: the orthosis does not deliver the plan\n"
+               "  141 the output's reader went away (pmfc ... | head -1): quietly, as for a tool that SIGPIPE "
+               "killed\n"
                "'pmfc COMMAND --help' lists each command's own.",
         formatter_class=_HelpFormatter,
     )
@@ -1100,7 +1349,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         stderr); 2 for a usage error (argparse's, or a malformed ``NAME=VALUE`` such as a
         name given twice); 3 when the result is not a pass: ``pmfc plan``'s targets are
         not met (infeasible, relaxed, or the plan fails its re-solve check), or
-        ``pmfc check`` finds that the orthosis does not deliver the plan.
+        ``pmfc check`` finds that the orthosis does not deliver the plan; 141 when the
+        reader of the output has gone (``pmfc ... | head -1``), quietly.
     """
     parser, commands = _build()
     try:
@@ -1108,16 +1358,45 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as e:  # argparse exits on --help, --version and usage errors
         return int(e.code or 0)
     try:
-        return int(args.func(args))
+        status = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return status
+    except BrokenPipeError:
+        return _broken_pipe()
     except _UsageError as e:
         try:
             commands[args.command].error(str(e))  # the usage and "pmfc <command>: error: ...", exit 2
         except SystemExit as exit_:
             return int(exit_.code or 0)
         return 2  # pragma: no cover - error() always exits
-    except (PmfcError, ImportError, NotImplementedError, FileNotFoundError, ValueError) as e:
-        print(f"pmfc {args.command}: error: {e}", file=sys.stderr)
+    except RangeOfMotionError as e:
+        print(f"pmfc {args.command}: error: {_range_of_motion_message(e)}", file=sys.stderr)
         return 1
+    except (PmfcError, ImportError, NotImplementedError, FileNotFoundError, ValueError) as e:
+        from .planning.targets import TargetError
+
+        message = _cli_targets(str(e)) if isinstance(e, TargetError) else str(e)
+        print(f"pmfc {args.command}: error: {message}", file=sys.stderr)
+        return 1
+
+
+#: ``main``'s status when the output's reader has gone (``| head``): 128 + SIGPIPE, as for a tool killed by it.
+EXIT_BROKEN_PIPE = 141
+
+
+def _broken_pipe() -> int:
+    """Point stdout at devnull (the interpreter's last flush then has nowhere to fail) and give 141.
+
+    Python's way (its ``signal`` docs, "Note on SIGPIPE"); the status is the one a shell
+    reports for a tool that SIGPIPE killed, so ``set -o pipefail`` scripts see the same
+    as for ``yes | head -1``.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # pragma: no cover - a stdout without a file descriptor
+        pass
+    return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -69,7 +69,7 @@ HORIZONTAL_ABOVE = 12
 
 def rate_of_change(plan: Plan, *, ax: Any = None, orientation: str | None = None, sort: bool | None = None,
                    top: int | None = None, limit: float | None = None) -> Any:
-    """Rate of change of every muscle's force under a plan (the seed paper's Fig. 7).
+    """Rate of change of every muscle's force under a plan (Fig. 7 of Ding, Ueda & Ogasawara 2008).
 
     Bars show ``forces / nominal - 1`` in percent (0: unchanged, -50 %: halved); target
     muscles in red, the others in blue, each target's wanted rate as a black bar across
@@ -78,7 +78,7 @@ def rate_of_change(plan: Plan, *, ax: Any = None, orientation: str | None = None
     style drawn.
 
     Up to :data:`HORIZONTAL_ABOVE` muscles the bars stand in the model's order (the
-    seed's view); above, they lie horizontally, sorted from the largest increase down
+    paper's view); above, they lie horizontally, sorted from the largest increase down
     (idle muscles last), the figure's height growing with the muscle count, and the
     targets' and the ``top`` largest other changes are written at their bars. A change
     far beyond all the others (more than 4x the next) is cut at the axis' end, its value

@@ -484,3 +484,101 @@ def test_a_verdict_without_any_plan_writes_strict_json(capsys):
     assert rc == 3
     out = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     assert out["status"] == "infeasible" and out["actuators"] is None and out["targets_met"] is False
+
+
+# -- errors in the command line's terms, pipes, sweep output ---------------------------------
+def test_an_angle_outside_the_range_is_said_in_degrees(capsys):
+    assert main(["estimate", "--posture", "elbow=200", "--hand-load", "10"]) == 1
+    err = capsys.readouterr().err
+    assert "--posture: 'r_elbow_flex' at 200° is outside its range of motion [0°, 130°]" in err
+    assert "rad" not in err
+    assert main(["sweep", "--posture", "elbow=100:200:3", "--hand-load", "19.8", "--target", "BIClong=0.9"]) == 1
+    assert "'r_elbow_flex' at 100° to 200° is outside its range of motion [0°, 130°]" in capsys.readouterr().err
+
+
+def test_a_range_of_motion_error_is_said_in_degrees():
+    from pmfc.cli import _range_of_motion_message
+
+    e = pmfc.errors.RangeOfMotionError("elbow", np.radians(150.0), 0.0, np.radians(130.0), time=0.5,
+                                       also="r_elbow_flex")
+    assert _range_of_motion_message(e) == ("joint elbow (r_elbow_flex) at t = 0.5 s is at 150°, outside its range "
+                                           "of motion [0°, 130°]")
+
+
+def test_target_suggestions_are_in_command_line_syntax(capsys):
+    assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BRA=0.5"]) == 1
+    err = capsys.readouterr().err
+    assert "--target BRA=50N (a force) or --target BRA=0.1act (an activation)" in err
+    assert "pmfc." not in err
+
+
+def test_check_names_its_own_coordinates_option(capsys):
+    assert main(["check", "--model", "upper_limb", "--hand-load", "5", "--target", "BIClong=0.8"]) == 1
+    err = capsys.readouterr().err
+    assert "--coordinates SHOULDER,ELBOW" in err and "coordinates=" not in err
+    parser = build_parser()
+    assert parser.parse_args(["check", "--target", "BIClong=0.8", "--coordinates", "a,b"]).coordinates == "a,b"
+    assert main(["check", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.8",
+                 "--coordinates", "elbow"]) == 2
+    assert "expected two coordinates SHOULDER,ELBOW" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("reader", ["head -1", "true"])
+def test_a_closed_pipe_exits_quietly_with_141(reader):
+    import subprocess
+
+    cmd = (f"set -o pipefail; {sys.executable} -m pmfc estimate --model upper_limb --hand-load 10 | {reader}; "
+           "echo status=$?")
+    run = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=300)
+    assert "Traceback" not in run.stderr and "BrokenPipeError" not in run.stderr, run.stderr
+    assert run.stderr == ""
+    # head -1 may read everything before the pipe closes (status 0); true never reads (141).
+    assert run.stdout.strip().splitlines()[-1] in (("status=141",) if reader == "true" else
+                                                    ("status=141", "status=0"))
+
+
+def test_sweep_output_format_by_suffix_and_undefined_points(capsys, tmp_path):
+    csv_path = tmp_path / "r.csv"
+    argv = ["sweep", "--posture", "elbow=80:100:2", "--hand-load", "19.8", "--target", "BRA=0.5:1:3"]
+    assert main([*argv, "-o", str(csv_path)]) == 0
+    out = capsys.readouterr().out
+    assert "infeasible 0; undecided 0; undefined 6" in out
+    assert "undefined (no plan means anything there): 'BRA' carries no force in the nominal state" in out
+    assert "--target BRA=50N (a force) or --target BRA=0.1act (an activation)" in out
+    assert f"wrote {csv_path} (CSV)" in out
+    import csv
+
+    rows = list(csv.DictReader(csv_path.open()))
+    assert len(rows) == 6 and {r["status"] for r in rows} == {"undefined"}
+    assert [float(r["q_r_elbow_flex_deg"]) for r in rows[::3]] == [80.0, 100.0]
+    assert "forces_BIClong" in rows[0] and "gamma_BRA" in rows[0]
+    assert not csv_path.read_bytes().startswith(b"CDF")
+    assert main([*argv, "-o", str(tmp_path / "r.txt")]) == 2
+    err = capsys.readouterr().err
+    assert "argument -o/--output" in err and ".nc (netCDF), .zarr (zarr) or .csv" in err
+    assert not (tmp_path / "r.txt").exists()
+
+
+def test_sweep_plot_over_three_dimensions_picks_a_slice(capsys, tmp_path):
+    png = tmp_path / "m.png"
+    argv = ["sweep", "--posture", "elbow=80:100:3", "--hand-load", "19.8", "--target", "BIClong=0.9:1:3",
+            "--target", "TRIlat=0.9:1.1:3", "--plot", str(png)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "argument --plot" in err and "--select NAME=VALUE" in err and "select=" not in err
+    assert main([*argv, "--select", "elbow=91"]) == 0
+    assert "map at q_r_elbow_flex = 90°" in capsys.readouterr().out
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main([*argv, "--select", "BIClong=1", "--select", "gamma_BIClong=0.9"]) == 2
+    assert "given twice" in capsys.readouterr().err
+
+
+def test_import_osim_reports_progress_and_leaves_no_opensim_log(shared_models, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("opensim", reason="the import needs the 'opensim' package")
+    monkeypatch.chdir(tmp_path)
+    assert main(["import-osim", str(shared_models / "arm26.osim"), "-o", "arm.json", "--max-degree", "2",
+                 "--samples", "50", "--holdout", "20"]) == 0
+    captured = capsys.readouterr()
+    assert "pmfc import-osim: [" in captured.err and "path fit: muscle BRA (6 of 6)" in captured.err
+    assert "held-out fit errors" in captured.out and "random postures not used in the fit" in captured.out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.json"]  # no opensim.log

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,7 +61,17 @@ def _import_opensim() -> Any:
 
 @contextmanager
 def _quiet_logger(osim: Any) -> Iterator[None]:
-    """Silence OpenSim's info/warning output (missing meshes) while importing."""
+    """Silence OpenSim's info/warning output (missing meshes) while importing.
+
+    OpenSim's logger also writes everything it logs to ``opensim.log`` in the current
+    folder (a file it creates on its first message, here the "Set log level" of the
+    restore); the import removes that file sink first, so it leaves no ``opensim.log``
+    behind (``opensim.Logger.addFileSink()`` adds one back).
+    """
+    try:
+        osim.Logger.removeFileSink()
+    except Exception:  # noqa: BLE001 - bindings without it (OpenSim < 4.2) have no opensim.log either
+        pass
     try:
         old = osim.Logger.getLevelString()
     except Exception:  # noqa: BLE001 - older bindings
@@ -783,6 +793,36 @@ class _Sampler:
         return L, A
 
 
+class _ReportingSampler:
+    """A :class:`_Sampler` that reports each muscle as the path fit first samples it on its own.
+
+    The fit samples a group of muscles together, then each muscle alone (its moment
+    arms' jumps, its pieces): a muscle's first lone sample is where its fit starts.
+    """
+
+    def __init__(self, sampler: _Sampler, names: Sequence[str], report: Callable[[str], None]):
+        self._sampler, self._names, self._report = sampler, list(names), report
+        self._seen: set[int] = set()
+
+    def __getattr__(self, name: str) -> Any:  # lo, hi, default, n_muscles, ...
+        return getattr(self._sampler, name)
+
+    def _note(self, which: Sequence[int], n_postures: int) -> None:
+        new = [j for j in which if j not in self._seen]
+        if len(which) == 1 and new:
+            self._seen.add(new[0])
+            self._report(f"path fit: muscle {self._names[new[0]]} ({len(self._seen)} of {len(self._names)})")
+        elif len(new) > 1 and n_postures > 50:
+            self._report(f"path fit: sampling {n_postures} postures of {len(which)} muscles")
+
+    def lengths(self, Q: np.ndarray, which: Sequence[int]) -> np.ndarray:
+        return self._sampler.lengths(Q, which)
+
+    def sample(self, Q: np.ndarray, coords: Sequence[int], which: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+        self._note(which, len(Q))
+        return self._sampler.sample(Q, coords, which)
+
+
 _LICENSE_RE = re.compile(r"\bLicen[cs]e[ds]?\b\s*[:\-]?\s*(.+?)(?:\.\s|\.$|$)", re.IGNORECASE | re.DOTALL)
 
 
@@ -810,6 +850,7 @@ def load(
     specific_tension: float = SPECIFIC_TENSION,
     seed: int = 0,
     muscles: Sequence[str] | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> Model:
     """Import an OpenSim model file as a :class:`pmfc.Model`.
 
@@ -857,6 +898,10 @@ def load(
     muscles : sequence of str, optional
         The muscles to import, in order; every enabled muscle and PathActuator by
         default.
+    progress : callable, optional
+        Called with a line of text as each step of the import starts (reading the
+        file, the skeleton and its check, then the path fit muscle by muscle), for a
+        caller to show; the import is silent without it.
 
     Returns
     -------
@@ -907,7 +952,9 @@ def load(
         raise ValueError(f"samples and holdout must be at least 10, got {samples} and {holdout}")
     where = str(path)
     rng = np.random.default_rng(seed)
+    say = progress if progress is not None else (lambda text: None)
     with _quiet_logger(osim):
+        say(f"reading {path.name} with OpenSim")
         try:
             model = osim.Model(str(path))
         except Exception as e:  # OpenSim raises RuntimeError with its own message
@@ -919,12 +966,18 @@ def load(
             c.obj.setValue(state, c.default, False)
         _Dependents(model, [c.name for c in free], couplers).set(state, np.array([c.default for c in free]))
         model.realizePosition(state)
+        say(f"building the skeleton ({len(free)} coordinates: {', '.join(c.name for c in free)})")
         build = _build_skeleton(osim, model, free, frozen, couplers, hand_marker, where)
         gravity = _vec3(model.getGravity())
+        say("checking the skeleton against OpenSim's body poses and inverse dynamics")
         check = _check_skeleton(osim, model, state, build, free, couplers, gravity, rng, where)
         found, ignored, disabled = _muscles(osim, model, where)
         picked = _pick_muscles(found, muscle_names, where)
-        sampler = _Sampler(model, state, free, picked, moment_arm_source, couplers)
+        sampler: Any = _Sampler(model, state, free, picked, moment_arm_source, couplers)
+        if progress is not None:
+            say(f"fitting the paths of {len(picked)} muscles (up to degree {max_degree}, {samples} training and "
+                f"{holdout} held-out postures per group of muscles)")
+            sampler = _ReportingSampler(sampler, [m.name for m in picked], progress)
         polys, stats = fit_sampled_paths(
             sampler, [c.name for c in free], [m.name for m in picked], rng,
             max_degree=max_degree, samples=samples, holdout=holdout, length_weight=length_weight,

@@ -420,7 +420,7 @@ class _FrameSearch:
         if not exact:
             node, pattern = local_improve(pb, pattern, node, self.stats, max_moves=4 * self.N)
         k = self.stats["pattern_qp_kkt"] = pattern_kkt(pb, pattern, node)
-        # Optimal within its pattern (the non-target objective's certificate, issue 3.4);
+        # Optimal within its pattern (the non-target objective's certificate);
         # the plan itself is certified by its re-solve check whatever this says.
         self.stats["pattern_qp_optimal"] = bool(k["primal"] <= 1e-7 and k["dual"] <= 1e-6 and abs(k["gap"]) <= 1e-6)
         return pb.nu_p + pb.Z @ node.y, node.p * pb.p_scale, pattern
