@@ -5,7 +5,8 @@ any environment where pmfc is installed (``pytest -p no:pmfc`` turns it off). Lo
 it imports the ``pmfc`` package (a second or two, once per pytest run); the bundled
 files are read only when a test asks for a fixture that needs them.
 
-Fixtures (all session-scoped; bundled objects are immutable and cached by pmfc):
+Fixtures (all session-scoped, and cached by pmfc: the same objects for every test, so a test
+that changes one (its metadata, an attribute) changes it for the tests after it):
 
 ``pmfc_models``
     :func:`pmfc.load_model`: ``pmfc_models("upper_limb")`` is a bundled model.

@@ -16,7 +16,8 @@ Exit statuses (:data:`_EXIT_STATUS` words them per subcommand for ``--help``):
   that is not a number, a name given twice once abbreviations are resolved, options that
   cannot go together): the usage and ``pmfc <command>: error: argument --opt: ...``.
 * 3: the result is not a pass: ``pmfc plan``'s targets are not met (infeasible or
-  relaxed, or the plan fails its re-solve check); ``pmfc check`` finds that the orthosis
+  relaxed; a plan that failed its re-solve check is never returned: pmfc raises a
+  CertificationError, status 1); ``pmfc check`` finds that the orthosis
   does not deliver the plan (which includes a plan that is not feasible).
 * 141 (128 + SIGPIPE): the reader of the output went away (``pmfc estimate ... | head -1``):
   the status a tool killed by SIGPIPE gives, without a traceback; what was written so far
@@ -458,7 +459,7 @@ def _add_estimate(sub: Any) -> None:
         epilog="example: pmfc estimate --model arm26 --posture shoulder=0,elbow=90 --hand-load 19.8",
     )
     _add_task_args(p)
-    p.add_argument("--exponent", type=_finite_float, default=2.0, help="criterion exponent r > 1 (default 2)")
+    p.add_argument("--exponent", type=_finite_float, default=2.0, help="criterion exponent r in (1, 10] (default 2)")
     p.add_argument("--solver", help="first backend to try (default: pmfc's Newton method)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print JSON")
@@ -990,7 +991,7 @@ def _print_sweep_summary(args: argparse.Namespace, res: Any, model: Any, q: Any,
         if reasons.size:
             values, counts = np.unique(reasons, return_counts=True)
             print(f"{why}: {_cli_targets(values[np.argmax(counts)])} ({counts.max()} points)"
-                  + (f"; {len(values) - 1} other reasons" if len(values) > 1 else ""))
+                  + (f"; {len(values) - 1} other reason{'s' if len(values) > 2 else ''}" if len(values) > 1 else ""))
     idle = _idle_ratio_targets(res, model, targets)
     if idle:
         print("  " + "; ".join(f"{m} has no nominal force to take a ratio of: give --target {m}=50N (a force) or "
@@ -1251,7 +1252,7 @@ _EXIT_STATUS: dict[str, str] = {
     "devices": "0 listed",
     "estimate": "0 estimated",
     "plan": "0 the plan meets its targets (feasible, re-solve check passed); 3 the targets are not met: "
-            "the plan is infeasible, relaxed (the nearest plan, --relax) or fails its re-solve check",
+            "the plan is infeasible or relaxed (the nearest plan, --relax); 1 includes a CertificationError",
     "check": "0 the check passed: the plan is feasible and the orthosis delivers it; 3 the check failed: the plan is "
              "infeasible or fails its re-solve check, or the simulation misses the posture, a motor limit or a "
              "target",
@@ -1348,7 +1349,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         Exit status: 0 on success; 1 for an error the user can fix (the message goes to
         stderr); 2 for a usage error (argparse's, or a malformed ``NAME=VALUE`` such as a
         name given twice); 3 when the result is not a pass: ``pmfc plan``'s targets are
-        not met (infeasible, relaxed, or the plan fails its re-solve check), or
+        not met (infeasible or relaxed), or
         ``pmfc check`` finds that the orthosis does not deliver the plan; 141 when the
         reader of the output has gone (``pmfc ... | head -1``), quietly.
     """
@@ -1362,7 +1363,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.flush()  # a closed pipe shows here, not at exit
         return status
     except BrokenPipeError:
-        return _broken_pipe()
+        return _broken_pipe(redirect=argv is None)
     except _UsageError as e:
         try:
             commands[args.command].error(str(e))  # the usage and "pmfc <command>: error: ...", exit 2
@@ -1384,13 +1385,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 EXIT_BROKEN_PIPE = 141
 
 
-def _broken_pipe() -> int:
-    """Point stdout at devnull (the interpreter's last flush then has nowhere to fail) and give 141.
+def _broken_pipe(redirect: bool) -> int:
+    """Give 141; as the console script (``redirect``), first point stdout at devnull.
 
-    Python's way (its ``signal`` docs, "Note on SIGPIPE"); the status is the one a shell
-    reports for a tool that SIGPIPE killed, so ``set -o pipefail`` scripts see the same
-    as for ``yes | head -1``.
+    Python's way (its ``signal`` docs, "Note on SIGPIPE"): the interpreter's last flush
+    then has nowhere to fail. The status is the one a shell reports for a tool that
+    SIGPIPE killed, so ``set -o pipefail`` scripts see the same as for ``yes | head -1``.
+    Called in-process (``main([...])``) the process's stdout is left as it is.
     """
+    if not redirect:
+        return EXIT_BROKEN_PIPE
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())

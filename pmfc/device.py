@@ -25,7 +25,14 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from ._common import as_frames
-from .errors import CertificationError, DeviceTorqueError, PressureRangeError, UnknownCoordinateError
+from .errors import (
+    CertificationError,
+    DeviceTorqueError,
+    PmfcTypeError,
+    PmfcValueError,
+    PressureRangeError,
+    UnknownCoordinateError,
+)
 from .solvers.box import bounded_least_squares, solve_box_qp
 
 if TYPE_CHECKING:
@@ -105,24 +112,24 @@ class TorqueDevice(Protocol):
 def _names(names: Sequence[str], what: str) -> tuple[str, ...]:
     """Names given to a device (its ``joints``, ``actuators``) checked: strings, each once."""
     if isinstance(names, str):
-        raise TypeError(f"{what} must be a sequence of names, got the string {names!r} (write [{names!r}])")
+        raise PmfcTypeError(f"{what} must be a sequence of names, got the string {names!r} (write [{names!r}])")
     out = tuple(names)
     for n in out:
         if not isinstance(n, str):
-            raise TypeError(f"{what} must be names (strings), got {type(n).__name__} {n!r}")
+            raise PmfcTypeError(f"{what} must be names (strings), got {type(n).__name__} {n!r}")
     seen = {n for n in out if out.count(n) > 1}
     if seen:
-        raise ValueError(f"{what} names {sorted(seen)} more than once; each may appear once")
+        raise PmfcValueError(f"{what} names {sorted(seen)} more than once; each may appear once")
     return out
 
 
 def _joint_rows(model: Model, joints: Sequence[str]) -> list[int]:
-    """The model coordinates the device's joints name (abbreviations resolved), each once."""
+    """The model coordinates the device's joints name (exact names), each once."""
     idx = [model.coordinate_index(j) for j in joints]
     twice = sorted({model.coordinates[i] for i in idx if idx.count(i) > 1})
     if twice:
-        raise ValueError(f"the device's joints name the coordinate(s) {twice} more than once "
-                         f"(given as {list(joints)})")
+        raise PmfcValueError(f"the device's joints name the coordinate(s) {twice} more than once "
+                             f"(given as {list(joints)})")
     return idx
 
 
@@ -186,19 +193,19 @@ class LinearDevice:
     ):
         E = np.array(moment_arms, dtype=float)
         if E.ndim != 2 or not np.all(np.isfinite(E)):
-            raise ValueError(f"moment_arms must be a finite (joints, K) matrix [m], got shape {E.shape}")
+            raise PmfcValueError(f"moment_arms must be a finite (joints, K) matrix [m], got shape {E.shape}")
         K = E.shape[1]
         lo = np.broadcast_to(np.asarray(force_min, dtype=float), (K,)).copy()
         hi = np.broadcast_to(np.asarray(force_max, dtype=float), (K,)).copy()
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-            raise ValueError(f"need force_min <= force_max [N] for every actuator, got {lo} and {hi}")
+            raise PmfcValueError(f"need force_min <= force_max [N] for every actuator, got {lo} and {hi}")
         self.moment_arms, self.force_min, self.force_max = E, lo, hi
         self.joints = None if joints is None else _names(joints, "joints")
         if self.joints is not None and len(self.joints) != E.shape[0]:
-            raise ValueError(f"moment_arms has {E.shape[0]} rows but joints names {len(self.joints)}")
+            raise PmfcValueError(f"moment_arms has {E.shape[0]} rows but joints names {len(self.joints)}")
         self.actuators = _names(actuators, "actuators") if actuators is not None else tuple(f"p{k}" for k in range(K))
         if len(self.actuators) != K:
-            raise ValueError(f"actuators names {len(self.actuators)} but moment_arms has {K} columns")
+            raise PmfcValueError(f"actuators names {len(self.actuators)} but moment_arms has {K} columns")
 
     def torque_set(self, model: Model, q: np.ndarray) -> TorqueSet:
         """The torques ``E p`` the device can make, in model coordinates.
@@ -216,7 +223,7 @@ class LinearDevice:
         """
         joints = model.coordinates if self.joints is None else self.joints
         if len(joints) != self.moment_arms.shape[0]:
-            raise ValueError(
+            raise PmfcValueError(
                 f"the device has {self.moment_arms.shape[0]} rows of moment arms but the model has "
                 f"{len(joints)} coordinates; name the rows with joints=..."
             )
@@ -314,21 +321,21 @@ class PneumaticMuscle:
         object.__setattr__(self, "free_length", (float(self.free_length[0]), float(self.free_length[1])))
         who = f"actuator {self.name!r}"
         if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2 or len(self.bodies) != len(pts):
-            raise ValueError(f"{who}: needs at least two path points, each (body, [x, y, z] [m]); "
-                             f"got {len(self.bodies)} bodies and points of shape {pts.shape}")
+            raise PmfcValueError(f"{who}: needs at least two path points, each (body, [x, y, z] [m]); "
+                                 f"got {len(self.bodies)} bodies and points of shape {pts.shape}")
         if not np.all(np.isfinite(pts)):
-            raise ValueError(f"{who}: path points must be finite [m]")
+            raise PmfcValueError(f"{who}: path points must be finite [m]")
         l0, lp = self.free_length
         if not (np.isfinite(l0) and np.isfinite(lp) and 0 < lp < l0):
-            raise ValueError(f"{who}: free_length must be (l_0, l_P) with 0 < l_P < l_0 [m] (the actuator "
-                             f"contracts under pressure), got {self.free_length}")
+            raise PmfcValueError(f"{who}: free_length must be (l_0, l_P) with 0 < l_P < l_0 [m] (the actuator "
+                                 f"contracts under pressure), got {self.free_length}")
         for field, v in (("stiffness", self.stiffness), ("pressure_max", self.pressure_max),
                          ("force_max", self.force_max), ("diameter", self.diameter)):
             if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"{who}: {field} must be a positive number, got {v}")
+                raise PmfcValueError(f"{who}: {field} must be a positive number, got {v}")
         if not (0 <= self.force_min <= self.force_max):
-            raise ValueError(f"{who}: need 0 <= force_min <= force_max [N] (actuators only pull), "
-                             f"got {self.force_min} and {self.force_max}")
+            raise PmfcValueError(f"{who}: need 0 <= force_min <= force_max [N] (actuators only pull), "
+                                 f"got {self.force_min} and {self.force_max}")
 
 
 class Device:
@@ -380,10 +387,10 @@ class Device:
         self.name, self.model, self.description = name, model, description
         self.pams: tuple[PneumaticMuscle, ...] = tuple(actuators)
         if not self.pams:
-            raise ValueError(f"device {name!r} has no actuators")
+            raise PmfcValueError(f"device {name!r} has no actuators")
         names = [a.name for a in self.pams]
         if len(set(names)) != len(names):
-            raise ValueError(f"device {name!r}: actuator names must be unique, got {names}")
+            raise PmfcValueError(f"device {name!r}: actuator names must be unique, got {names}")
         self.actuators: tuple[str, ...] = tuple(names)
         self.kinematic_coordinates: tuple[str, ...] = tuple(skeleton.coordinates)
         if coordinates is None:
@@ -436,7 +443,7 @@ class Device:
         try:
             return as_frames(q, len(self.kinematic_coordinates), "q", self.kinematic_coordinates)
         except ValueError as e:
-            raise ValueError(f"{e} (the device's coordinates are {list(self.kinematic_coordinates)})") from None
+            raise PmfcValueError(f"{e} (the device's coordinates are {list(self.kinematic_coordinates)})") from None
 
     def _geometry(self, q: np.ndarray, jac: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """Lengths (K,) and ``dl/dq`` (S, K) at one posture."""
@@ -446,7 +453,8 @@ class Device:
         n = np.linalg.norm(d, axis=1)
         if np.any(n < 1e-9):
             s = int(np.argmin(n))
-            raise ValueError(f"actuator {self.actuators[k[s]]!r}: two consecutive path points coincide at this posture")
+            raise PmfcValueError(f"actuator {self.actuators[k[s]]!r}: two consecutive path points coincide at "
+                                 "this posture")
         lengths = np.bincount(k, weights=n, minlength=self.n_actuators)
         if not jac:
             return lengths, None
@@ -505,8 +513,8 @@ class Device:
         if off.size and np.max(np.abs(off)) > 1e-12:
             i, k = np.unravel_index(np.argmax(np.abs(off)), off.shape)
             joint = [c for c, a in zip(self.kinematic_coordinates, self._acted, strict=True) if not a][i]
-            raise ValueError(f"actuator {self.actuators[k]!r} has a moment arm of {off[i, k]:.3g} m about "
-                             f"{joint!r}, which device {self.name!r} does not act on; add it to coordinates")
+            raise PmfcValueError(f"actuator {self.actuators[k]!r} has a moment arm of {off[i, k]:.3g} m about "
+                                 f"{joint!r}, which device {self.name!r} does not act on; add it to coordinates")
         E[~self._acted] = 0.0
         return E
 
@@ -606,8 +614,8 @@ class Device:
         try:
             F = np.broadcast_to(F, L.shape)
         except ValueError:
-            raise ValueError(f"forces must have shape ({self.n_actuators},) or (T, {self.n_actuators}) [N] "
-                             f"matching the postures' {L.shape}, got shape {F.shape}") from None
+            raise PmfcValueError(f"forces must have shape ({self.n_actuators},) or (T, {self.n_actuators}) [N] "
+                                 f"matching the postures' {L.shape}, got shape {F.shape}") from None
         l0, lp = self.free_length[:, 0], self.free_length[:, 1]
         P = self.pressure_max * (l0 - L + F / self.stiffness) / (l0 - lp)
         vent = (F <= _VENT) & (L <= l0)  # a rounding-level force is no force: vented
@@ -648,7 +656,7 @@ class Device:
         """
         Q, batch = self._frames(q)
         if batch:
-            raise ValueError("torque_limits takes one posture, shape (S,)")
+            raise PmfcValueError("torque_limits takes one posture, shape (S,)")
         lengths, dl = self._geometry(Q[0], True)  # one kinematics pass for lengths and moment arms
         lo, hi = self._limits(lengths)
         E = self._acted_rows(-dl)  # type: ignore[operator]
@@ -684,8 +692,8 @@ class Device:
         idx = []
         for c in self.kinematic_coordinates:
             if c not in model.coordinates:
-                raise ValueError(f"device {self.name!r} needs coordinate {c!r}, which the model does not have "
-                                 f"(it has {list(model.coordinates)})")
+                raise PmfcValueError(f"device {self.name!r} needs coordinate {c!r}, which the model does not have "
+                                     f"(it has {list(model.coordinates)})")
             idx.append(model.coordinate_index(c))
         return np.asarray(q, dtype=float)[..., idx]
 
@@ -760,16 +768,16 @@ class Device:
             uncertified answer is never returned.
         """
         if objective not in self.DISTRIBUTE_OBJECTIVES:
-            raise ValueError(f"objective must be one of {self.DISTRIBUTE_OBJECTIVES}, got {objective!r}")
+            raise PmfcValueError(f"objective must be one of {self.DISTRIBUTE_OBJECTIVES}, got {objective!r}")
         Q, batch = self._frames(q)
         if batch:
-            raise ValueError("distribute takes one posture, shape (S,)")
+            raise PmfcValueError("distribute takes one posture, shape (S,)")
         tau = np.asarray(tau_assist, dtype=float)
         if tau.shape != (len(self.kinematic_coordinates),) or not np.all(np.isfinite(tau)):
-            raise ValueError(f"tau_assist must be finite with shape ({len(self.kinematic_coordinates)},) [N·m] "
-                             f"for {list(self.kinematic_coordinates)}, got {tau!r}")
+            raise PmfcValueError(f"tau_assist must be finite with shape ({len(self.kinematic_coordinates)},) [N·m] "
+                                 f"for {list(self.kinematic_coordinates)}, got {tau!r}")
         if not (np.isfinite(preload) and preload >= 0):
-            raise ValueError(f"preload must be a force >= 0 [N], got {preload}")
+            raise PmfcValueError(f"preload must be a force >= 0 [N], got {preload}")
         ts = self.torque_limits(Q[0])
         lo, hi = ts.lower.copy(), ts.upper
         lo = np.where(hi >= preload, np.maximum(lo, preload), lo)

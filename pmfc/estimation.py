@@ -71,6 +71,8 @@ SCALE_LIMITS: dict[str, tuple[float, float, str]] = {
 
 def _real(value: Any, name: str) -> float:
     """``value`` as a float: a real number (not a bool or a string), or TypeError naming ``name``."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value[()]  # a 0-d array of a number is that number
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise PmfcTypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
     return float(value)

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from . import kkt
+from .errors import PmfcError
 from .estimation import Estimate, estimate_at
 from .planning.results import Plan, verification_ok
 
@@ -298,9 +299,13 @@ def _plan_failures(p: Plan, frame: int | None, targets: bool, status: str | None
     model, ts = p.model, p.torque_set
     fmax = np.asarray(model.fmax, float)
     A = np.asarray(p.nominal.moment_arms, float)
-    ver = p.verify()
-    Q, _ = model.check_posture(p.q)
-    est = estimate_at(model, Q, False, A[None], p.tau_human, eta0=np.asarray(p.eta)[None])
+    try:  # the plan's own check, and the estimator's re-solve (either may refuse a tampered plan)
+        ver = p.verify()
+        Q, _ = model.check_posture(p.q)
+        est = estimate_at(model, Q, False, A[None], p.tau_human, eta0=np.asarray(p.eta)[None])
+    except PmfcError as refused:
+        raise AssertionError(f"pmfc.testing.assert_plan: {'frame ' + str(frame) + ': ' if frame is not None else ''}"
+                             f"the re-solve of tau_human failed: {type(refused).__name__}: {refused}") from refused
     f_est = np.asarray(est.forces, float)
     f = np.asarray(p.forces, float)
     cap = float(_capacity(p).max()) + 1.0

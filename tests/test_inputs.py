@@ -36,3 +36,23 @@ def test_inverse_dynamics_beyond_double_precision_is_an_error_not_nan():
         model.joint_torques(np.radians([0.0, 90.0]), qdd=[1e10, 1e10])
     with pytest.raises(ValueError, match="qd"):
         model.joint_torques(np.zeros(2), qd=[np.nan, 0.0])
+
+
+def test_plan_names_a_model_given_by_name_and_device_errors_are_pmfc_errors():
+    q = np.radians([0.0, 90.0])
+    with pytest.raises(pmfc.PmfcTypeError, match=r"model must be a pmfc.Model.*load_model"):
+        pmfc.plan("arm26", q, np.ones(2), {"BIClong": 0.5})
+    with pytest.raises(pmfc.PmfcError):
+        pmfc.IdealDevice(joints=["r_elbow_flex", "r_elbow_flex"])
+    with pytest.raises(pmfc.PmfcError):
+        pmfc.LinearDevice(np.ones((1, 2)), 0.0, 10.0, actuators=["a", "a"])
+
+
+def test_zero_dimensional_arrays_count_as_the_numbers_they_hold():
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    assert pmfc.estimate(model, q, tau, tol=np.array(1e-8), exponent=np.array(2.0)).kkt.ok
+    p = pmfc.plan(model, q, tau, {"BIClong": 0.5}, relax=np.array(5.0), max_nodes=np.array(1000),
+                  exact=np.array(False))
+    assert p.feasible and p.verify().ok

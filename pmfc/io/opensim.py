@@ -931,6 +931,10 @@ def load(
 
     Notes
     -----
+    OpenSim's logger writes to ``opensim.log`` in the current folder; the import removes
+    that file sink (for the rest of the process: ``opensim.Logger.addFileSink()`` adds
+    it back), so it leaves no such file behind.
+
     Locked coordinates are frozen at their default value: they are not model
     coordinates, their joint axes become fixed rotations (or translations), and
     muscle paths are sampled with them at that value; ``metadata["frozen_coordinates"]``

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._common import FREE, SATURATED, ZERO, readonly_view
 from ..device import Device, TorqueDevice, TorqueSet, bounded_lsq
-from ..errors import CertificationError, PmfcValueError
+from ..errors import CertificationError, PmfcTypeError, PmfcValueError
 from ..estimation import Estimate, estimate, estimate_at
 from ..model import Model, as_frames
 from ..solvers.layout import solve_daqp
@@ -162,6 +162,9 @@ def plan(
     >>> pmfc.plan(model, q, tau, {"BIClong": 0.5}, device=pmfc.load_device("orthosis4")).status
     'infeasible'
     """
+    if not isinstance(model, Model):
+        raise PmfcTypeError(f"model must be a pmfc.Model, got {type(model).__name__} {model!r:.60}"
+                            + ("; load it first: pmfc.load_model(...)" if isinstance(model, str) else ""))
     hand = check_hand_force(hand_force)  # checked first, as before the options became a record
     options = PlanOptions(check_device(device), check_nontarget(model, nontarget), check_relax(relax),
                           check_flag(exact, "exact"), check_count(max_nodes, "max_nodes"), hand)
