@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import PmfcValueError
+from .errors import PmfcTypeError, PmfcValueError
 
-__all__ = ["MuscleState", "ZERO", "FREE", "SATURATED", "readonly", "readonly_view", "freeze", "as_frames",
-           "broadcast_frames"]
+__all__ = ["MuscleState", "ZERO", "FREE", "SATURATED", "scalar", "real", "readonly", "readonly_view", "freeze",
+           "as_frames", "broadcast_frames"]
 
 
 class MuscleState(IntEnum):
@@ -32,6 +32,27 @@ class MuscleState(IntEnum):
 
 #: The states' codes as plain ints (the numpy arrays' values; faster than the enum in hot loops).
 ZERO, FREE, SATURATED = int(MuscleState.ZERO), int(MuscleState.FREE), int(MuscleState.SATURATED)
+
+
+def scalar(value: Any) -> Any:
+    """A 0-d numpy array as the number (or bool) it holds; anything else as it is."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "biuf":
+        return value[()]
+    return value
+
+
+def real(value: Any, name: str, expected: str = "a real number") -> float:
+    """``value`` as a float: a real number (a 0-d array of one too), not a bool or a string.
+
+    Raises
+    ------
+    PmfcTypeError
+        For anything else: "``name`` must be ``expected``, got ...".
+    """
+    value = scalar(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise PmfcTypeError(f"{name} must be {expected}, got {type(value).__name__} {value!r:.60}")
+    return float(value)
 
 
 def readonly(x: Any, dtype: Any = float) -> np.ndarray:

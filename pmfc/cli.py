@@ -640,8 +640,8 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         from .plot import rate_of_change
 
         rate_of_change(result).figure.savefig(args.plot, dpi=120, bbox_inches="tight")
-    ver = result.certificate.get("verification")
-    met = _plan_passes(result)
+    ver = result.certificate.get("verification")  # ok wherever it ran: a failed check raises (status 1)
+    met = result.feasible
     if args.json:
         print(json.dumps({
             "model": model.name, "device": args.device, "status": result.status, "feasible": result.feasible,
@@ -659,13 +659,13 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             dict(zip(result.actuators, result.device_forces.tolist(), strict=True)),
             "pressures_Pa": None if result.pressures is None else
             dict(zip(result.actuators, result.pressures.tolist(), strict=True)),
-            # True only for a plan that meets its targets and passes the re-solve check; a nearest
-            # plan's passed check is in "re_solve_check", never here.
+            # True only for a plan that meets its targets; a nearest plan's check is in
+            # "re_solve_check", never here.
             "verified": None if ver is None else met,
             "re_solve_check": None if ver is None else {
                 "of": "plan" if result.feasible else "nearest plan",
                 "passed": bool(ver.ok),
-                "means": _re_solve_meaning(result, ver),
+                "means": _re_solve_meaning(result),
                 "forces_error_fmax": float(ver.forces_error), "target_error": float(ver.target_error),
             },
         }, indent=1))
@@ -692,40 +692,27 @@ def _cmd_plan(args: argparse.Namespace) -> int:
             print(f"  {a:24s} {result.device_forces[k]:9.3f} N{pr}")
     print(result.table())
     if ver is not None:
-        errors = f"forces {ver.forces_error:.1e} fmax, targets {ver.target_error:.1e}"
         if result.feasible:
-            print(f"re-solve check: {'passed' if ver.ok else 'FAILED'} ({errors})")
-        elif ver.ok:
+            print(f"re-solve check: passed (forces {ver.forces_error:.1e} fmax, targets {ver.target_error:.1e})")
+        else:
             print(f"nearest plan's re-solve check: its forces are the wearer's optimum (forces "
                   f"{ver.forces_error:.1e} fmax), the targets are NOT met (targets {ver.target_error:.1e})")
-        else:
-            print(f"nearest plan's re-solve check: FAILED ({errors}): its forces are not the wearer's optimum "
-                  f"either")
     if not met:
-        why = f"the plan is {result.status}, the targets are not met" if not result.feasible else \
-            "the plan fails its re-solve check"
-        print(f"not a pass: {why} (exit status 3)")
+        print(f"not a pass: the plan is {result.status}, the targets are not met (exit status 3)")
     if args.plot is not None:
         print(f"wrote {args.plot}")
     return 0 if met else 3
 
 
-def _plan_passes(result: Any) -> bool:
-    """Whether a plan is a pass: feasible (its targets met) and, where it ran, through its re-solve check."""
-    ver = result.certificate.get("verification")
-    return bool(result.feasible and (ver is None or ver.ok))
+def _re_solve_meaning(result: Any) -> str:
+    """What a passed re-solve check says, in words that a nearest plan's check cannot be read as a pass by.
 
-
-def _re_solve_meaning(result: Any, ver: Any) -> str:
-    """What a plan's re-solve check says, in words that a nearest plan's check cannot be read as a pass by."""
+    Every returned plan passed its check (a failed one raises ``CertificationError``).
+    """
     if result.feasible:
-        if ver.ok:
-            return "the wearer's optimum under tau_human is the planned forces and meets the targets"
-        return "the wearer's optimum under tau_human differs from the plan: do not use it"
-    if ver.ok:
-        return ("the nearest plan's forces are the wearer's optimum under its tau_human; the targets are not met "
-                "(the check does not test them)")
-    return "the nearest plan's forces are not the wearer's optimum under its tau_human either"
+        return "the wearer's optimum under tau_human is the planned forces and meets the targets"
+    return ("the nearest plan's forces are the wearer's optimum under its tau_human; the targets are not met "
+            "(the check does not test them)")
 
 
 # -- check ------------------------------------------------------------------------------
@@ -900,7 +887,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     # The dimensions the sweep will have, in its order (postures, then targets): --select needs them now.
     grid = {f"q_{c}": (np.degrees(a), "°") for c, (_, a) in swept.items()}
     grid.update({f"gamma_{m}": (np.asarray(t, dtype=float), "") for m, t in targets.items() if np.ndim(t) == 1})
-    select = _selection(args.select, grid, model)
+    select = _selection(args.select, grid)
     _check_map_dimensions(args, grid, select)
     device = _load_device_arg(args.device, model) if args.device else None
     if args.torque is None and args.hand_force is None:
@@ -1038,7 +1025,7 @@ def _output_format(path: Path | None) -> str | None:
     return fmt
 
 
-def _selection(texts: Sequence[str], grid: dict[str, tuple[Any, str]], model: Any) -> dict[str, float]:
+def _selection(texts: Sequence[str], grid: dict[str, tuple[Any, str]]) -> dict[str, float]:
     """``--select NAME=VALUE`` as ``{dimension: value}``; NAME a dimension, a muscle or a coordinate (abbreviated).
 
     A value is a ratio for a target dimension and an angle [deg] for a joint angle's.
@@ -1254,7 +1241,7 @@ _EXIT_STATUS: dict[str, str] = {
     "plan": "0 the plan meets its targets (feasible, re-solve check passed); 3 the targets are not met: "
             "the plan is infeasible or relaxed (the nearest plan, --relax); 1 includes a CertificationError",
     "check": "0 the check passed: the plan is feasible and the orthosis delivers it; 3 the check failed: the plan is "
-             "infeasible or fails its re-solve check, or the simulation misses the posture, a motor limit or a "
+             "infeasible, or the simulation misses the posture, a motor limit or a "
              "target",
     "sweep": "0 the sweep ran, whatever share of its points is feasible (the map says which)",
     "demo": "0 the demo ran (its infeasible and nearest plans are part of the scenario)",
@@ -1315,8 +1302,8 @@ def _build() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser
                "  1 an error (an unknown name, a missing file or package, a task the model cannot carry): one "
                "line on stderr\n"
                "  2 a usage error (an unknown option, a malformed NAME=VALUE, a name given twice)\n"
-               "  3 not a pass: plan's targets are not met (infeasible, relaxed or failing the re-solve "
-               "check); check: the orthosis does not deliver the plan\n"
+               "  3 not a pass: plan's targets are not met (infeasible or relaxed); check: the orthosis does "
+               "not deliver the plan\n"
                "  141 the output's reader went away (pmfc ... | head -1): quietly, as for a tool that SIGPIPE "
                "killed\n"
                "'pmfc COMMAND --help' lists each command's own.",

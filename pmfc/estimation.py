@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from . import kkt
-from ._common import freeze, readonly
+from ._common import freeze, readonly, real
 from .errors import CertificationError, InfeasibleTorqueError, PmfcTypeError, PmfcValueError, ScaleError
 from .model import SPECIFIC_TENSION, Model, as_frames
 from .solvers import available_solvers, get_solver
@@ -69,15 +69,6 @@ SCALE_LIMITS: dict[str, tuple[float, float, str]] = {
 }
 
 
-def _real(value: Any, name: str) -> float:
-    """``value`` as a float: a real number (not a bool or a string), or TypeError naming ``name``."""
-    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
-        value = value[()]  # a 0-d array of a number is that number
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise PmfcTypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
-    return float(value)
-
-
 def _floats(value: Any, name: str) -> np.ndarray:
     """``value`` as a float array, or TypeError naming ``name`` (strings, objects)."""
     try:
@@ -88,7 +79,7 @@ def _floats(value: Any, name: str) -> np.ndarray:
 
 def _check_exponent(exponent: Any) -> float:
     """The exponent as a float in (1, MAX_EXPONENT]; TypeError or ValueError naming it."""
-    r = _real(exponent, "exponent")
+    r = real(exponent, "exponent")
     if not np.isfinite(r) or r <= 1.0:
         raise PmfcValueError(f"exponent must be a finite number > 1, got {exponent}")
     if r > MAX_EXPONENT:
@@ -100,7 +91,7 @@ def _check_exponent(exponent: Any) -> float:
 
 def _check_tol(tol: Any) -> float:
     """The certification tolerance as a float in [MIN_TOL, MAX_TOL]; TypeError or ValueError naming it."""
-    t = _real(tol, "tol")
+    t = real(tol, "tol")
     if not np.isfinite(t) or t <= 0.0:
         raise PmfcValueError(f"tol must be a finite number > 0, got {tol}")
     if not MIN_TOL <= t <= MAX_TOL:
@@ -132,19 +123,12 @@ def check_scales(A: np.ndarray, Tau: np.ndarray, pcsa: np.ndarray, fmax: np.ndar
     """Raise :class:`~pmfc.errors.ScaleError` for a quantity outside :data:`SCALE_LIMITS`.
 
     ``A`` (T, M, N) [m], ``Tau`` (T, M) [N·m], ``pcsa`` (N,) [m²], ``fmax`` (N,) [N],
-    ``specific_tension`` [N/m²], all finite (checked before). The muscles' parameters of
-    the last call are not checked again where they are the same read-only arrays (a
-    model's: every estimate of a plan or a motion passes them).
+    ``specific_tension`` [N/m²], all finite (checked before).
     """
-    last = _LAST_PARAMETERS
-    if not (last and last[0] is pcsa and last[1] is fmax and last[2] == specific_tension):
-        _check_range("specific_tension", np.array([specific_tension]))
-        _check_range("pcsa", pcsa)
-        _check_range("fmax", fmax)
-        _check_range("fmax / (specific_tension * pcsa)", fmax / (specific_tension * pcsa))
-        if isinstance(pcsa, np.ndarray) and isinstance(fmax, np.ndarray) \
-                and not pcsa.flags.writeable and not fmax.flags.writeable:
-            last[:] = [pcsa, fmax, specific_tension]
+    _check_range("specific_tension", np.array([specific_tension]))
+    _check_range("pcsa", pcsa)
+    _check_range("fmax", fmax)
+    _check_range("fmax / (specific_tension * pcsa)", fmax / (specific_tension * pcsa))
     if A.shape[-1]:
         arm = np.abs(A).max(axis=-1)
         lo, hi, unit = SCALE_LIMITS["moment_arms"]
@@ -159,9 +143,6 @@ def check_scales(A: np.ndarray, Tau: np.ndarray, pcsa: np.ndarray, fmax: np.ndar
         if top > hi:
             raise ScaleError("tau", top, lo, hi, unit)
 
-
-#: The muscles' parameters ``(pcsa, fmax, specific_tension)`` the last :func:`check_scales` found in range.
-_LAST_PARAMETERS: list[Any] = []
 
 
 def residual_scale(cap: np.ndarray, Tau: np.ndarray) -> np.ndarray:
@@ -567,7 +548,7 @@ def estimate_from_arrays(
     for what, names, n in (("muscles", muscles, N), ("coordinates", coordinates, M)):
         if names is not None and len(names) != n:
             raise PmfcValueError(f"{what} has {len(names)} names but moment_arms has {n}")
-    specific_tension = _real(specific_tension, "specific_tension")
+    specific_tension = real(specific_tension, "specific_tension")
     if not np.isfinite(specific_tension) or specific_tension <= 0:
         raise PmfcValueError(f"specific_tension must be a positive finite stress [N/m²], got {specific_tension}")
     for what, names in (("muscles", muscles), ("coordinates", coordinates)):

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ._common import real
 from .errors import PmfcTypeError, PmfcValueError
 from .model import Model, as_frames
 
@@ -33,9 +34,7 @@ __all__ = ["response_forces", "response"]
 
 
 def _exponent(exponent: Any) -> float:
-    if isinstance(exponent, (bool, np.bool_)) or not isinstance(exponent, (int, float, np.integer, np.floating)):
-        raise PmfcTypeError(f"exponent must be a number r > 1, got {type(exponent).__name__} {exponent!r:.60}")
-    r = float(exponent)
+    r = real(exponent, "exponent", "a number r > 1")
     if not (np.isfinite(r) and r > 1.0):
         raise PmfcValueError(f"exponent must be a finite number r > 1, got {exponent}")
     return r

@@ -42,21 +42,19 @@ import numpy as np
 from . import kkt
 from .errors import PmfcError
 from .estimation import Estimate, estimate_at
-from .planning.results import Plan, verification_ok
+from .planning.results import (
+    BALANCE_TOL,
+    DEVICE_TOL,
+    FORCE_TOL,
+    HAND_TOL,
+    TARGET_SLACK,
+    TARGET_TOL,
+    Plan,
+    verification_ok,
+)
 
 __all__ = ["assert_kkt", "assert_plan", "assert_same_plans", "FORCE_TOL", "TARGET_TOL",
            "BALANCE_TOL", "DEVICE_TOL", "HAND_TOL"]
-
-#: Re-solved forces must match a plan's to this many ``fmax`` (:class:`~pmfc.planning.results.Verification`).
-FORCE_TOL = 1e-6
-#: Relative error of a feasible plan's targets (in ``fmax`` units for a zero target).
-TARGET_TOL = 1e-6
-#: Torque balance, relative to the muscles' largest joint capacity ``max_i sum_j |A_ij| fmax_j + 1 N·m``.
-BALANCE_TOL = 1e-9
-#: Device limits (``E p = tau_assist`` [N·m], force bounds [N]), relative to that capacity + 1.
-DEVICE_TOL = 1e-8
-#: A hand force's bounds [N] and task torque (relative to the capacity).
-HAND_TOL = 1e-9
 
 _KINDS = ("primal", "torque", "bounds", "stationarity", "dual", "complementarity", "activations")
 
@@ -299,10 +297,10 @@ def _plan_failures(p: Plan, frame: int | None, targets: bool, status: str | None
     model, ts = p.model, p.torque_set
     fmax = np.asarray(model.fmax, float)
     A = np.asarray(p.nominal.moment_arms, float)
-    try:  # the plan's own check, and the estimator's re-solve (either may refuse a tampered plan)
-        ver = p.verify()
+    try:  # the estimator's re-solve, once (it may refuse a tampered plan), and the plan's check against it
         Q, _ = model.check_posture(p.q)
         est = estimate_at(model, Q, False, A[None], p.tau_human, eta0=np.asarray(p.eta)[None])
+        ver = p.verify_against(est.forces, A)
     except PmfcError as refused:
         raise AssertionError(f"pmfc.testing.assert_plan: {'frame ' + str(frame) + ': ' if frame is not None else ''}"
                              f"the re-solve of tau_human failed: {type(refused).__name__}: {refused}") from refused
@@ -328,7 +326,8 @@ def _plan_failures(p: Plan, frame: int | None, targets: bool, status: str | None
     if targets and p.status == "feasible":
         for t in p.targets:
             jj = p.muscles.index(t.muscle)
-            for label, got, slack in (("plan", t.achieved, 0.0), ("re-solve", float(f_est[jj]), 1e-9 * fmax[jj])):
+            checks = (("plan", t.achieved, 0.0), ("re-solve", float(f_est[jj]), TARGET_SLACK * fmax[jj]))
+            for label, got, slack in checks:
                 err = max(abs(got - t.wanted) - slack, 0.0)
                 rel = err / t.wanted if t.wanted > 0 else err / fmax[jj]
                 if not rel <= TARGET_TOL:

@@ -330,7 +330,7 @@ def test_extreme_scales_name_the_quantity(what, k):
         return
     with pytest.raises(pmfc.errors.ScaleError, match="outside") as info:
         estimate_from_arrays(A, tau, **kw)
-    assert info.value.quantity.split()[0] == what
+    assert info.value.quantity == what
 
 
 def test_bundled_scale_arm26_pcsa_times_1e12_is_an_error():

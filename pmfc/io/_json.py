@@ -140,7 +140,10 @@ class Reader:
                 raise self.fail(field, "is missing")
             return default
         v = d[key]
-        if kind is not object:
+        if kind == (int, float):  # a number: the test array() makes too (numpy numbers of a dict built in Python)
+            if not _is_number(v):
+                raise self.fail(field, f"expected {_kind_names(kind)}, got {_describe(v)}")
+        elif kind is not object:
             kinds = kind if isinstance(kind, tuple) else (kind,)
             if not isinstance(v, kind) or (isinstance(v, bool) and bool not in kinds):
                 raise self.fail(field, f"expected {_kind_names(kind)}, got {_describe(v)}")

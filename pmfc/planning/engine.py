@@ -30,15 +30,12 @@ from ..solvers.layout import (
 )
 from . import feasibility
 
-__all__ = ["ZERO", "FREE", "SATURATED", "OPEN", "STATE_NAMES", "STATE_TOL", "PROXIMAL", "TORQUE_BOXES", "Problem",
+__all__ = ["ZERO", "FREE", "SATURATED", "OPEN", "STATE_TOL", "PROXIMAL", "TORQUE_BOXES", "Problem",
            "Node", "NodeFailure", "target_state", "node_qp", "solve_node", "pattern_kkt", "inconsistency",
            "pattern_of", "branch_and_bound", "torque_search_applies", "torque_search", "local_improve", "into_ball"]
 
 #: A muscle left open in a node of the pattern search (its activation a free variable in [0, 1]).
 OPEN = 2
-
-
-STATE_NAMES = {ZERO: "zero", FREE: "free", SATURATED: "saturated"}
 
 
 #: Activation tolerance of a pattern's bounds and of the consistency of a relaxed node.

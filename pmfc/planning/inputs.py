@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .._common import scalar
 from ..errors import PmfcTypeError, PmfcValueError, UnknownMuscleError
 from ..model import Model
 
@@ -137,16 +138,9 @@ def _three(x: Any, what: str) -> np.ndarray:
     return v
 
 
-def _scalar(value: Any) -> Any:
-    """A 0-d numpy array as the number (or bool) it holds; anything else as it is."""
-    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "biuf":
-        return value[()]
-    return value
-
-
 def check_relax(relax: Any) -> bool | float:
     """``relax=`` checked: a bool, or the targets' weight, a finite number > 0 (0 means False)."""
-    relax = _scalar(relax)
+    relax = scalar(relax)
     if isinstance(relax, (bool, np.bool_)):
         return bool(relax)
     if not isinstance(relax, (int, float, np.integer, np.floating)):
@@ -159,7 +153,7 @@ def check_relax(relax: Any) -> bool | float:
 
 def check_count(value: Any, name: str, least: int = 1) -> int:
     """An integer option (``max_nodes=``, ...) checked: an int >= ``least``, not a bool."""
-    value = _scalar(value)
+    value = scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise PmfcTypeError(f"{name} must be an integer >= {least}, got {type(value).__name__} {value!r}")
     if value < least:
@@ -169,7 +163,7 @@ def check_count(value: Any, name: str, least: int = 1) -> int:
 
 def check_flag(value: Any, name: str) -> bool:
     """A yes/no option (``exact=``, ...) checked: a bool."""
-    value = _scalar(value)
+    value = scalar(value)
     if not isinstance(value, (bool, np.bool_)):
         raise PmfcTypeError(f"{name} must be True or False, got {type(value).__name__} {value!r}")
     return bool(value)

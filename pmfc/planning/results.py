@@ -20,8 +20,22 @@ from ..kkt import DEFAULT_TOL
 from ..model import Model
 
 __all__ = ["TargetResult", "Verification", "PlanCertificate", "Plan", "verification_errors", "verification_ok",
-           "record_verification",
-           "verify_batch"]
+           "record_verification", "verify_batch", "FORCE_TOL", "TARGET_TOL", "TARGET_SLACK", "BALANCE_TOL",
+           "DEVICE_TOL", "HAND_TOL"]
+
+#: The re-solve check's tolerances (:class:`Verification`; :mod:`pmfc.testing` uses the same).
+#: Re-solved forces must match a plan's to this many ``fmax``.
+FORCE_TOL = 1e-6
+#: Relative error of a feasible plan's targets (in ``fmax`` units for a zero target).
+TARGET_TOL = 1e-6
+#: The estimator's certified accuracy [fmax], not counted against a re-solved target.
+TARGET_SLACK = 1e-9
+#: Torque balance, relative to the muscles' largest joint capacity ``max_i sum_j |A_ij| fmax_j + 1 N·m``.
+BALANCE_TOL = 1e-9
+#: Device limits (``E p = tau_assist`` [N·m], force bounds [N]), relative to that capacity + 1.
+DEVICE_TOL = 1e-8
+#: A hand force's bounds [N] and its task torque (relative to the capacity).
+HAND_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -110,7 +124,7 @@ def verification_errors(model: Model, est_forces: np.ndarray, A: np.ndarray, for
     ferr = (np.abs(est_forces - forces) / fmax).max(axis=1)
     # Target errors relative to the wanted force, counting the estimator's own certified
     # accuracy (1e-9 fmax): a target of a nearly idle muscle cannot be checked closer.
-    e = np.maximum(np.abs(est_forces[:, idx] - wanted) - 1e-9 * fmax[idx], 0.0)
+    e = np.maximum(np.abs(est_forces[:, idx] - wanted) - TARGET_SLACK * fmax[idx], 0.0)
     terr = np.where(wanted > 0, e / np.where(wanted > 0, wanted, 1.0), e / fmax[idx]).max(axis=1, initial=0.0)
     cap = np.zeros_like(ferr) + (np.abs(A * fmax).sum(axis=-1).max(axis=-1) + 1.0)  # (n,)
     balance = np.maximum(np.abs(tau_human + tau_assist - tau_task).max(axis=1),
@@ -125,8 +139,8 @@ def verification_errors(model: Model, est_forces: np.ndarray, A: np.ndarray, for
 
 def verification_ok(ferr: Any, terr: Any, balance: Any, dev: Any, cap: Any, check_targets: bool = True) -> Any:
     """``Verification.ok``'s tolerances (elementwise): see :class:`Verification`."""
-    ok = (ferr <= 1e-6) & (balance <= 1e-9 * cap) & (dev <= 1e-8 * (cap + 1.0))
-    return ok & (terr <= 1e-6) if check_targets else ok
+    ok = (ferr <= FORCE_TOL) & (balance <= BALANCE_TOL * cap) & (dev <= DEVICE_TOL * (cap + 1.0))
+    return ok & (terr <= TARGET_TOL) if check_targets else ok
 
 
 @dataclass(eq=False)
@@ -410,7 +424,7 @@ class Plan:
                              0.0 if norm is None else max(float(np.linalg.norm(F)) - norm, 0.0)))
             task = float(np.max(np.abs(self.tau_task - self.tau_given - J.T @ F)))
             hand = max(hand, task / cap)  # bounds in N, the task relative to the capacity
-        ok = bool(verification_ok(ferr, terr, balance, dev, cap, self.status == "feasible")) and hand <= 1e-9
+        ok = bool(verification_ok(ferr, terr, balance, dev, cap, self.status == "feasible")) and hand <= HAND_TOL
         return Verification(ferr, float(terr), balance, dev, bool(ok), hand)
 
     def table(self) -> str:

@@ -278,11 +278,12 @@ def _direction(Bi: np.ndarray, s: np.ndarray, da: np.ndarray, g: np.ndarray, c: 
     H = _hessian(Bi, da, outer)
     # Levenberg term: keeps H + delta I positive definite when the free muscles
     # do not span the joints; vanishes relative to H as the residual does.
-    delta = 1e-10 * np.trace(H, axis1=1, axis2=2) / M + 1e-14 * h0
+    trace = np.trace(H, axis1=1, axis2=2)
+    delta = 1e-10 * trace / M + 1e-14 * h0
     d = np.linalg.solve(H + delta[:, None, None] * np.eye(M), g[..., None])[..., 0]
     # No free muscle: the dual is piecewise linear here and the damped step is
     # useless (g / delta). Step along g to the first kink where a muscle changes state.
-    flat = np.trace(H, axis1=1, axis2=2) <= 1e-12 * M * h0
+    flat = trace <= 1e-12 * M * h0
     if flat.any():
         d[flat] = _kink_step(Bi if Bi.ndim == 2 else Bi[flat], s[flat], g[flat], r * c, d[flat])
     return d
