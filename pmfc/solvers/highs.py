@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import highspy
 import numpy as np
 
-__all__ = ["LPResult", "solve_lp", "linprog_highs", "silence_banner"]
+__all__ = ["LPResult", "WarmLP", "solve_lp", "solve_lps", "linprog_highs", "silence_banner"]
 
 _SOLVERS = {"highs": "choose", "highs-ds": "simplex", "highs-ipm": "ipm"}
 _local = threading.local()
@@ -112,7 +112,22 @@ def solve_lp(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray 
     LPResult
         ``x`` and ``fun`` where the status is ``"optimal"``.
     """
-    n = len(c)
+    return solve_lps([c], lb, ub, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, method=method, presolve=presolve,
+                     primal_tol=primal_tol)[0]
+
+
+def solve_lps(costs: list[np.ndarray] | np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray | None = None,
+              b_ub: np.ndarray | None = None, A_eq: np.ndarray | None = None, b_eq: np.ndarray | None = None,
+              method: str = "highs", presolve: bool = True, primal_tol: float | None = None) -> list[LPResult]:
+    """:func:`solve_lp` for several costs over one feasible set, each started from the last one's basis.
+
+    The model is passed to HiGHS once; only the costs change between the solves (a
+    bounding box of a polytope is ``2 n`` of them, each a few simplex steps from the
+    previous). The parameters are those of :func:`solve_lp`, with ``costs`` of shape
+    ``(k, n)``; one :class:`LPResult` per cost, in order.
+    """
+    costs = [np.asarray(c, dtype=float) for c in costs]
+    n = len(costs[0])
     blocks = [M for M in (A_ub, A_eq) if M is not None and M.shape[0]]
     rows = np.vstack(blocks) if len(blocks) > 1 else blocks[0] if blocks else np.zeros((0, n))
     m_ub = 0 if A_ub is None else A_ub.shape[0]
@@ -133,18 +148,26 @@ def solve_lp(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray 
     h.setOptionValue("primal_feasibility_tolerance", 1e-7 if primal_tol is None else float(primal_tol))
     # The model by arrays (HighsLp's attributes would copy them element by element).
     passed = h.passModel(n, rows.shape[0], len(index), int(highspy.MatrixFormat.kColwise),
-                         int(highspy.ObjSense.kMinimize), 0.0, np.asarray(c, float), np.asarray(lb, float),
+                         int(highspy.ObjSense.kMinimize), 0.0, costs[0], np.asarray(lb, float),
                          np.asarray(ub, float), lower, upper, start, index, cols[nonzero], np.zeros(n, dtype=np.int32))
     if passed == highspy.HighsStatus.kError:
-        return LPResult("model error", None, None)
-    h.run()
-    status = h.getModelStatus()
-    if status == highspy.HighsModelStatus.kOptimal:
-        x = np.asarray(h.getSolution().col_value)
-        return LPResult("optimal", x, float(h.getInfo().objective_function_value))
-    if status == highspy.HighsModelStatus.kInfeasible:
-        return LPResult("infeasible", None, None)
-    return LPResult(h.modelStatusToString(status), None, None)
+        return [LPResult("model error", None, None)] * len(costs)
+    out = []
+    every = np.arange(n, dtype=np.int32)
+    for k, c in enumerate(costs):
+        if k:
+            h.changeColsCost(n, every, c)
+        h.run()
+        status = h.getModelStatus()
+        if status == highspy.HighsModelStatus.kOptimal:
+            x = np.asarray(h.getSolution().col_value)
+            out.append(LPResult("optimal", x, float(h.getInfo().objective_function_value)))
+        elif status == highspy.HighsModelStatus.kInfeasible:
+            out.extend([LPResult("infeasible", None, None)] * (len(costs) - k))  # one feasible set for all
+            break
+        else:
+            out.append(LPResult(h.modelStatusToString(status), None, None))
+    return out
 
 
 def linprog_highs(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.ndarray | None = None,
@@ -179,3 +202,105 @@ def linprog_highs(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.nda
     if res.status == 0:
         return LPResult("optimal", np.asarray(res.x), float(res.fun), str(res.message))
     return LPResult("infeasible" if res.status == 2 else str(res.message), None, None, str(res.message))
+
+
+class WarmLP:
+    """One linear (or convex quadratic) programme whose costs and bounds change between solves, each warm-started.
+
+    ``min c^T x (+ x^T Q x / 2)`` s.t. ``row_lo <= A x <= row_hi``, ``col_lo <= x <= col_hi``. The rows'
+    coefficients are passed to HiGHS once; a solve may change costs and any bounds, and
+    HiGHS's dual simplex starts from the previous basis (a few steps, where a cold solve
+    costs the set-up of a new model). An answer that is neither optimal nor infeasible is
+    asked again from scratch, with presolve, then by the interior-point method. The
+    instance is its own (not the thread's :func:`solve_lp` one) and holds a lock: one
+    solve at a time.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m, n)
+        Dense rows.
+    row_lo, row_hi : ndarray, shape (m,)
+        Row bounds (``±inf`` for none).
+    col_lo, col_hi : ndarray, shape (n,)
+        Variable bounds.
+    primal_tol : float
+        HiGHS's primal feasibility tolerance.
+    hessian : ndarray, shape (n, n), optional
+        A symmetric positive semi-definite ``Q``: a quadratic programme, solved by HiGHS's
+        active-set QP solver.
+    """
+
+    def __init__(self, A: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarray, col_lo: np.ndarray,
+                 col_hi: np.ndarray, *, primal_tol: float = 1e-9, hessian: np.ndarray | None = None) -> None:
+        m, n = A.shape
+        self.n, self.m = n, m
+        cols = np.asarray(A, dtype=float).T
+        nonzero = cols != 0.0
+        start = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(nonzero.sum(axis=1), out=start[1:])
+        index = np.nonzero(nonzero)[1].astype(np.int32)
+        silence_banner()
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("solver", "simplex")
+        h.setOptionValue("presolve", "off")
+        h.setOptionValue("primal_feasibility_tolerance", float(primal_tol))
+        passed = h.passModel(n, m, len(index), int(highspy.MatrixFormat.kColwise), int(highspy.ObjSense.kMinimize),
+                             0.0, np.zeros(n), np.asarray(col_lo, float), np.asarray(col_hi, float),
+                             np.asarray(row_lo, float), np.asarray(row_hi, float), start, index, cols[nonzero],
+                             np.zeros(n, dtype=np.int32))
+        if passed == highspy.HighsStatus.kError:
+            raise ValueError("HiGHS refused the linear programme's model")
+        if hessian is not None:  # HiGHS takes the lower triangle, column by column
+            low = np.tril(np.asarray(hessian, dtype=float)).T  # row k of low = column k of the triangle
+            nz = low != 0.0
+            q_start = np.zeros(n + 1, dtype=np.int32)
+            np.cumsum(nz.sum(axis=1), out=q_start[1:])
+            q_index = np.nonzero(nz)[1].astype(np.int32)
+            if h.passHessian(n, len(q_index), int(highspy.HessianFormat.kTriangular), q_start, q_index,
+                             low[nz]) == highspy.HighsStatus.kError:
+                raise ValueError("HiGHS refused the quadratic programme's Hessian")
+        self._h = h
+        self._cols = np.arange(n, dtype=np.int32)
+        self._rows = np.arange(m, dtype=np.int32)
+        self._lock = threading.Lock()
+
+    def solve(self, cost: np.ndarray, *, col_lo: np.ndarray | None = None, col_hi: np.ndarray | None = None,
+              row_lo: np.ndarray | None = None, row_hi: np.ndarray | None = None) -> LPResult:
+        """The optimum for ``cost`` with the bounds given (the others as last set).
+
+        Returns
+        -------
+        LPResult
+            ``"optimal"`` with ``x`` and ``fun``, ``"infeasible"``, or HiGHS's last word
+            where no method decided.
+        """
+        with self._lock:
+            h = self._h
+            h.changeColsCost(self.n, self._cols, np.asarray(cost, dtype=float))
+            if col_lo is not None or col_hi is not None:
+                assert col_lo is not None and col_hi is not None
+                h.changeColsBounds(self.n, self._cols, np.asarray(col_lo, float), np.asarray(col_hi, float))
+            if row_lo is not None or row_hi is not None:
+                assert row_lo is not None and row_hi is not None
+                h.changeRowsBounds(  # type: ignore[attr-defined]  # in highspy, not in its stubs
+                    self.m, self._rows, np.asarray(row_lo, float), np.asarray(row_hi, float))
+            for attempt in range(3):
+                if attempt:  # from scratch: presolve, then the interior-point method
+                    h.clearSolver()
+                    h.setOptionValue("presolve", "on")
+                    if attempt == 2:
+                        h.setOptionValue("solver", "ipm")
+                h.run()
+                status = h.getModelStatus()
+                if status in (highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible):
+                    break
+            if attempt:
+                h.setOptionValue("presolve", "off")
+                h.setOptionValue("solver", "simplex")
+            if status == highspy.HighsModelStatus.kOptimal:
+                x = np.asarray(h.getSolution().col_value)
+                return LPResult("optimal", x, float(h.getInfo().objective_function_value))
+            if status == highspy.HighsModelStatus.kInfeasible:
+                return LPResult("infeasible", None, None)
+            return LPResult(h.modelStatusToString(status), None, None)
