@@ -35,6 +35,7 @@ from .planning import HandForceBounds, Plan, plan
 from .planning import feasibility as feasibility  # pmfc.feasibility, pmfc.sweeping, pmfc.targets:
 from .planning import sweeping as sweeping  # the modules' names before they moved into pmfc.planning
 from .planning import targets as targets
+from .planning.regions import RegionMap, regions
 from .planning.sweeping import load as load_sweep
 from .planning.sweeping import save as save_sweep
 from .planning.sweeping import sweep
@@ -55,6 +56,8 @@ __all__ = [
     "Plan",
     "HandForceBounds",
     "sweep",
+    "regions",
+    "RegionMap",
     "save_sweep",
     "load_sweep",
     "check",

@@ -618,6 +618,10 @@ def _add_plan(sub: Any) -> None:
                    help="weight a non-target muscle's change (min_change weighted; others weigh 1, 0 leaves a "
                         "muscle free); repeat for several")
     p.add_argument("--exact", action="store_true", help="search every pattern for the global optimum")
+    p.add_argument("--method", default="auto", choices=("auto", "regions", "search"),
+                   help="regions: from the posture's region map, an exact verdict and the global optimum "
+                        "(slower to build than one search: seconds to minutes on 50-muscle models); search: the "
+                        "pattern search; auto (default): the search")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--plot", metavar="FILE.png", type=Path, help="draw the rate of change of every muscle (Fig. 7)")
     p.set_defaults(func=_cmd_plan)
@@ -634,7 +638,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     targets = _targets(args.target, model, _parse_target)
     device = _load_device_arg(args.device, model) if args.device else None
     result = plan(model, q, tau, targets, device=device, relax=args.relax, nontarget=_nontarget(args, model),
-                  exact=args.exact)
+                  exact=args.exact, method=args.method)
     assert not isinstance(result, list)
     if args.plot is not None:
         from .plot import rate_of_change
@@ -849,6 +853,10 @@ def _add_sweep(sub: Any) -> None:
                         ".zarr zarr, .csv CSV (one row per point, angles in degrees)")
     p.add_argument("--plot", metavar="FILE.png", type=Path,
                    help="draw the feasibility map over the last two swept dimensions")
+    p.add_argument("--method", default="auto", choices=("auto", "regions", "search"),
+                   help="regions: each posture's region map decides every point (exact verdicts, global plans, "
+                        "nothing undecided); search: pmfc.plan's search and reused proofs; auto (default): the "
+                        "search, and the map at a posture's first infeasible point where it is small")
     p.add_argument("--select", action="append", default=[], metavar="NAME=VALUE",
                    help="with --plot over more than two swept dimensions: the slice to draw, a swept dimension "
                         "(a muscle's ratio, gamma_BIClong or BIClong; a joint angle [deg], q_r_elbow_flex or elbow) "
@@ -901,7 +909,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             postures[coordinate] = angles
     t0 = time.perf_counter()
     res = sweep(model, postures=postures, targets=targets, device=device, nontarget=_nontarget(args, model),
-                progress=None if sys.stderr.isatty() else False, **kwargs)  # a bar after 2 s, on a terminal
+                method=args.method, progress=None if sys.stderr.isatty() else False,
+                **kwargs)  # a bar after 2 s, on a terminal
     elapsed = time.perf_counter() - t0
     _print_sweep_summary(args, res, model, q, tau, force, swept, targets)
     print(f"time: {elapsed:.2f} s")

@@ -582,3 +582,26 @@ def test_import_osim_reports_progress_and_leaves_no_opensim_log(shared_models, t
     assert "pmfc import-osim: [" in captured.err and "path fit: muscle BRA (6 of 6)" in captured.err
     assert "held-out fit errors" in captured.out and "random postures not used in the fit" in captured.out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.json"]  # no opensim.log
+
+
+def test_method_regions_from_the_command_line(capsys, tmp_path):
+    # plan: the map's proof and its global optimum, as the library gives them.
+    args = ["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.5", "--device",
+            "orthosis4", "--method", "regions", "--json"]
+    assert main(args) == 3  # the targets are not met
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "infeasible"
+    assert out["reasons"][0].startswith("no region of the wearer's response reaches the targets")
+    assert main([a if a != "BIClong=0.5" else "BIClong=0.9" for a in args]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "feasible"
+    # sweep: the map decides the points; the verdicts are the search's.
+    files = {}
+    for method in ("regions", "search"):
+        files[method] = tmp_path / f"{method}.nc"
+        assert main(["sweep", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.8:1.2:5",
+                     "--target", "TRIlat=0.8:1.2:5", "--device", "orthosis4", "--method", method,
+                     "-o", str(files[method])]) == 0
+        assert "undecided 0" in capsys.readouterr().out
+    by_map, by_search = pmfc.load_sweep(files["regions"]), pmfc.load_sweep(files["search"])
+    assert (by_map.status == by_search.status).all() and (by_map.method == "map").all()
+    assert main(["sweep", "--target", "BIClong=0.9", "--method", "map"]) == 2

@@ -14,7 +14,7 @@ MODULES = [
     "pmfc.io.modelfile", "pmfc.io.pathfit", "pmfc.io.devicefile", "pmfc.cli", "pmfc.planning", "pmfc.device",
     "pmfc.feasibility",
     "pmfc.targets", "pmfc.orthosis", "pmfc.sweeping", "pmfc.coupling", "pmfc.control", "pmfc.simulation",
-    "pmfc.checking", "pmfc.io.orthosisfile", "pmfc.io.mujoco", "pmfc.testing",
+    "pmfc.checking", "pmfc.io.orthosisfile", "pmfc.io.mujoco", "pmfc.testing", "pmfc.planning.regions",
 ]
 
 

@@ -65,6 +65,7 @@ def assert_matches_plans(model, result, q, tau, dims, names, device, *, sample, 
                 kept = "; ".join(r for r in p.reasons if r in mine)  # the sweep leaves out nearest-plan lines
                 assert mine and kept == mine, (targets, method, mine, p.reasons)
             checked["reused"] = checked.get("reused", 0) + (method == "proof-reused")
+            checked["map"] = checked.get("map", 0) + (method == "map")
     return checked
 
 
@@ -85,14 +86,15 @@ def _random_setup():
 SETUPS["random-linear"] = _random_setup
 
 
+@pytest.mark.parametrize("method", ["auto", "search"])
 @pytest.mark.parametrize("name", list(SETUPS))
-def test_random_sample_matches_single_plan_calls(name):
+def test_random_sample_matches_single_plan_calls(name, method):
     # Two targets on two joints: the targets fix the multipliers, so the plan is unique and
     # both sides compute it to rounding.
     model, tau, device, targets = SETUPS[name]()
     q = Q90 if model is ARM else np.zeros(model.n_coordinates)
     kw = {"tau": tau} if model is not ARM else {"loads": 19.8}
-    res = sweep(model, postures=q, targets=targets, device=device, progress=False, **kw)
+    res = sweep(model, postures=q, targets=targets, device=device, progress=False, method=method, **kw)
     dims = [f"gamma_{m}" for m in targets]
     assert set(np.unique(res.status.values)) <= {"feasible", "infeasible"}
     checked = assert_matches_plans(model, res, q, tau, dims, list(targets), device, sample=16, tol=1e-9,
@@ -100,9 +102,13 @@ def test_random_sample_matches_single_plan_calls(name):
     assert checked["feasible"] > 0
     if device is not None:
         assert checked["infeasible"] > 0 and (res.status == "infeasible").any()
-        assert checked["reused"] > 0  # reused proofs' reasons were compared too
-    # The fast path decided most points without a search of their own (closed form or a reused proof).
-    assert int(res.method.isin(["region", "proof-reused", "fmax"]).sum()) > res.feasible.size // 2
+        # Reused proofs' (search) or the region map's (auto) reasons were compared too.
+        assert checked["reused"] + checked["map"] > 0 and (method == "auto" or checked["map"] == 0)
+        assert (res.method == "map").any() == (method == "auto")
+        assert res.attrs["n_map_regions"] > 0 if method == "auto" else res.attrs["n_map_cells"] == 0
+    # The fast path decided most points without a search of their own (closed form, a reused
+    # proof or the region map).
+    assert int(res.method.isin(["region", "proof-reused", "map", "fmax"]).sum()) > res.feasible.size // 2
 
 
 @pytest.fixture

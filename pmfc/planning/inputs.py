@@ -13,7 +13,8 @@ from ..errors import PmfcTypeError, PmfcValueError, UnknownMuscleError
 from ..model import Model
 
 __all__ = ["NONTARGET_OBJECTIVES", "check_nontarget", "nontarget_label", "per_frame_targets", "HandForceBounds",
-           "check_hand_force", "check_relax", "check_count", "check_flag", "check_device"]
+           "check_hand_force", "check_relax", "check_count", "check_flag", "check_device", "check_method",
+           "PLAN_METHODS"]
 
 
 #: Non-target objectives ``nontarget=`` accepts (see :func:`plan`).
@@ -184,3 +185,22 @@ def check_device(device: Any) -> Any:
     raise PmfcTypeError(f"device must be None (an ideal device at every joint), a device such as "
                         f"pmfc.load_device('orthosis4'), pmfc.IdealDevice(...) or pmfc.LinearDevice(...), or a bundled "
                         f"device's name; got {type(device).__name__}")
+
+
+#: Values of ``pmfc.plan(method=...)``.
+PLAN_METHODS = ("auto", "regions", "search")
+
+
+def check_method(method: Any, hand: tuple[np.ndarray, np.ndarray, float | None] | None) -> str:
+    """``method=`` checked and resolved: ``"regions"`` or ``"search"``.
+
+    ``"auto"`` is the search: a region map's cost cannot be told before it is built (a
+    few regions to tens of thousands at the same size; ``docs/regions.md``), and the
+    search's is bounded by ``max_nodes``. A norm-bounded hand force has no polyhedral map.
+    """
+    if not isinstance(method, str) or method not in PLAN_METHODS:
+        raise PmfcValueError(f"method must be one of {', '.join(map(repr, PLAN_METHODS))}, got {method!r}")
+    if method == "regions" and hand is not None and hand[2] is not None:
+        raise PmfcValueError("method='regions' takes a box-bounded hand force only; a norm bound "
+                             "(HandForceBounds(norm=...)) is planned by method='search'")
+    return "search" if method == "auto" else method

@@ -35,6 +35,7 @@ from .inputs import (
     check_device,
     check_flag,
     check_hand_force,
+    check_method,
     check_nontarget,
     check_relax,
     per_frame_targets,
@@ -66,6 +67,7 @@ def plan(
     relax: bool | float = False,
     exact: bool = False,
     max_nodes: int = 200_000,
+    method: str = "auto",
 ) -> Plan | list[Plan]:
     r"""Plan the assist torque that makes chosen muscles carry chosen forces.
 
@@ -124,6 +126,18 @@ def plan(
         could enumerate every pattern (``3**n_open <= max_nodes``, ``n_open`` the
         non-target muscles) and ``max_nodes`` boxes elsewhere. Reaching the limit raises
         ``RuntimeError`` rather than returning an unproven verdict.
+    method : {"auto", "regions", "search"}
+        ``"regions"``: build the region map of the frame (:func:`pmfc.regions`) and solve
+        one node QP in every region that allows the targets: the verdict is exact by
+        construction, an infeasible verdict is the complete map with one LP verdict per
+        region (``certificate["proof"] == "region map"``), and the plan is the **global**
+        minimum of the non-target objective (``certificate["optimum"] == "global"``); so
+        a batch's frames get the plans of single calls. Its cost is the map's (from
+        milliseconds to minutes: ``docs/regions.md``); a map beyond
+        ``pmfc.planning.regions.MAX_REGIONS`` regions raises
+        :class:`~pmfc.planning.regions.TooManyRegionsError`. ``"search"``: the torque-space
+        and pattern searches (a local optimum unless ``exact``). ``"auto"`` (default): the
+        search, whose cost ``max_nodes`` bounds.
 
     Returns
     -------
@@ -167,7 +181,8 @@ def plan(
                             + ("; load it first: pmfc.load_model(...)" if isinstance(model, str) else ""))
     hand = check_hand_force(hand_force)  # checked first, as before the options became a record
     options = PlanOptions(check_device(device), check_nontarget(model, nontarget), check_relax(relax),
-                          check_flag(exact, "exact"), check_count(max_nodes, "max_nodes"), hand)
+                          check_flag(exact, "exact"), check_count(max_nodes, "max_nodes"), hand,
+                          check_method(method, hand))
     Q, q_batch = model.check_posture(q)
     Tau, tau_batch = as_frames(tau_task, model.n_coordinates, "tau_task", model.coordinates)
     per_frame = per_frame_targets(targets)
@@ -222,6 +237,7 @@ class PlanOptions:
     exact: bool = False
     max_nodes: int = 200_000
     hand: tuple[np.ndarray, np.ndarray, float | None] | None = None
+    method: str = "search"
 
 
 @dataclass(frozen=True)
@@ -249,6 +265,7 @@ class _FrameSearch:
     def __init__(self, setup: TaskSetup, idx: np.ndarray, alpha: np.ndarray, w_a: np.ndarray,
                  options: PlanOptions, warm: np.ndarray | None, carry: dict[str, Any] | None) -> None:
         self.setup, self.options, self.warm, self.carry = setup, options, warm, carry
+        self.region_map: Any = None  # the task's map, where the caller built one (method="regions")
         self.N = setup.B.shape[1]
         self.stats: dict[str, Any] = {"nodes": 0, "pruned_infeasible": 0, "moves": 0, "truncated": False}
         # The soft-target problem's weights: the nearest plan, and a source of first guesses.
@@ -404,6 +421,67 @@ class _FrameSearch:
                     "or use fewer open muscles (exact=False)")
         return found
 
+    def run_regions(self, pb: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(nu, p, pattern) of the globally least non-target change, from the region map; None: a proof.
+
+        Every region whose states allow the targets gets its node QP (the targets' states
+        imposed: a target at 0 or 1 lies on that boundary of a free region); the best is
+        the global optimum, since the map's closed regions cover every device command.
+        Where the map already holds the target muscles' region images (a sweep computed
+        them), only the regions whose image holds the targets (to ``10 x CONTAINS_TOL``, a
+        conservative filter) are tried.
+        """
+        from .regions import CONTAINS_TOL, map_of_setup
+
+        rmap = self.region_map if self.region_map is not None else map_of_setup(self.setup)
+        stats = self.stats
+        stats["regions"] = len(rmap)
+        stats["region_qps"] = 0
+        want = {j: target_state(al) for j, al in pb.fixed.items()}
+        images = rmap.known_images(np.fromiter(pb.fixed, dtype=int)) if pb.fixed else None
+        if images is not None:
+            point = np.array([[pb.fixed[int(j)] for j in images.index]])
+            reaching = images.regions_reaching(point, tol=10 * CONTAINS_TOL)[0]
+        candidates: dict[bytes, np.ndarray] = {}
+        for k, r in enumerate(rmap):
+            if images is not None and not reaching[k]:
+                continue
+            states = r.states.copy()
+            ok = True
+            for j, st in want.items():
+                if states[j] != st and states[j] != FREE:
+                    ok = False
+                    break
+                states[j] = st
+            if ok:
+                candidates.setdefault(states.tobytes(), states)
+        # A region's objective is at least what its muscles at a bound cost (free ones may
+        # cost nothing): regions in that order, and none tried once its bound reaches the best.
+        found = list(candidates.values())
+        lower = [float(np.sum(np.where(st == ZERO, pb.w * pb.ref ** 2,
+                                       np.where(st == SATURATED, pb.w * (1.0 - pb.ref) ** 2, 0.0))))
+                 for st in found]
+        best: Node | None = None
+        best_states = None
+        for k in np.argsort(lower, kind="stable"):
+            if best is not None and lower[k] >= best.value:
+                stats["region_bounded"] = stats.get("region_bounded", 0) + 1
+                continue
+            states = found[k]
+            stats["region_qps"] += 1
+            node = solve_node(pb, states, stats)
+            if node is not None and (best is None or node.value < best.value):
+                best, best_states = node, states
+        if best is None or best_states is None:
+            stats["proof"] = "region map"
+            return None
+        pattern = best_states
+        stats["first_pattern"] = "region map"
+        stats["optimum"] = "global"
+        res = stats["pattern_qp_kkt"] = pattern_kkt(pb, pattern, best)
+        stats["pattern_qp_optimal"] = bool(res["primal"] <= 1e-7 and res["dual"] <= 1e-6 and abs(res["gap"]) <= 1e-6)
+        return pb.nu_p + pb.Z @ best.y, best.p * pb.p_scale, pattern
+
     def run(self, pb: Problem, soft_guesses: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(nu, p, pattern) of the best plan found, or None if there is none (a proof).
 
@@ -422,6 +500,7 @@ class _FrameSearch:
         node, pattern = found
         if not exact:
             node, pattern = local_improve(pb, pattern, node, self.stats, max_moves=4 * self.N)
+        self.stats["optimum"] = "global" if exact else "local"
         k = self.stats["pattern_qp_kkt"] = pattern_kkt(pb, pattern, node)
         # Optimal within its pattern (the non-target objective's certificate);
         # the plan itself is certified by its re-solve check whatever this says.
@@ -432,12 +511,14 @@ class _FrameSearch:
 def plan_one(
     model: Model, q: np.ndarray, tau: np.ndarray, targets: Mapping[str, Any], options: PlanOptions, *,
     warm: np.ndarray | None = None, nominal: Estimate | None = None, verify: bool = True,
-    setup: TaskSetup | None = None, carry: dict[str, Any] | None = None,
+    setup: TaskSetup | None = None, carry: dict[str, Any] | None = None, region_map: Any = None,
 ) -> Plan:
     """One frame's plan; ``setup`` (built for the same task, device, objective and hand force) is reused.
 
     ``warm`` is a pattern to try first (the previous frame's); ``carry`` is a batch's state
-    from frame to frame (the torque search's split tree, :func:`torque_search`).
+    from frame to frame (the torque search's split tree, :func:`torque_search`);
+    ``region_map`` the task's :class:`~pmfc.planning.regions.RegionMap` where one is built
+    (``options.method == "regions"``).
     """
     if setup is not None:
         nominal = setup.nominal
@@ -452,6 +533,7 @@ def plan_one(
     reasons = _beyond_fmax(model, idx, wanted.desired, alpha)
     w_a = setup.weights(idx, options.nontarget)
     frame = _FrameSearch(setup, idx, alpha, w_a, options, warm, carry)
+    frame.region_map = region_map
     ts = setup.ts
     empty = np.flatnonzero(ts.lower > ts.upper)
     if empty.size:  # an actuator that cannot be within its ratings here: no plan at all
@@ -460,7 +542,8 @@ def plan_one(
             for k in empty))
         return package_plan(setup, wanted, Outcome("infeasible", reasons, None, frame.stats))
     fixed = {int(j): float(al) for j, al in zip(idx, alpha, strict=True)}
-    status, result = _search(frame, fixed, w_a, reasons, targets_possible=not reasons)
+    status, result = _search(frame, fixed, w_a, reasons, targets_possible=not reasons,
+                             by_regions=options.method == "regions")
     hand_norm = None if options.hand is None else options.hand[2]
     out = package_plan(setup, wanted, Outcome(status, reasons, result, frame.stats), verify=False,
                        hand_norm=hand_norm)
@@ -481,18 +564,29 @@ def _beyond_fmax(model: Model, idx: np.ndarray, desired: np.ndarray, alpha: np.n
 
 
 def _search(frame: _FrameSearch, fixed: dict[int, float], w_a: np.ndarray, reasons: list[str],
-            targets_possible: bool) -> tuple[str, tuple[np.ndarray, np.ndarray, np.ndarray] | None]:
+            targets_possible: bool, by_regions: bool = False,
+            ) -> tuple[str, tuple[np.ndarray, np.ndarray, np.ndarray] | None]:
     """``(status, result)`` of a frame: the targets' search, else the reasons and the nearest plan.
 
     ``reasons`` is extended in place. ``targets_possible`` is False where a target is
-    beyond ``fmax`` (no search for the targets themselves).
+    beyond ``fmax`` (no search for the targets themselves). ``by_regions``: the targets'
+    question is answered from the region map (:meth:`_FrameSearch.run_regions`).
     """
     setup, hand = frame.setup, frame.options.hand
     result = None
     status = "infeasible"
     if targets_possible:
         pb = setup.problem(fixed, w_a, setup.a0)
-        result = frame.run(pb, soft_guesses=True) if pb is not None else None
+        if pb is None:
+            result = None
+        elif by_regions:
+            result = frame.run_regions(pb)
+            if result is None:
+                n = frame.stats["regions"]
+                reasons.append(f"no region of the wearer's response reaches the targets (a complete map of {n} "
+                               f"region{'s' if n != 1 else ''})")
+        else:
+            result = frame.run(pb, soft_guesses=True)
         if result is not None:
             status = "feasible"
     if result is None:

@@ -181,7 +181,19 @@ class PlanCertificate(Mapping[str, Any]):
         gap's scale (:class:`~pmfc.feasibility.Decision`): how near a proof's problem came
         to a plan.
     proof : str or None
-        ``"torque boxes"`` where the torque-space search proved the verdict.
+        ``"torque boxes"`` where the torque-space search proved the verdict, ``"region
+        map"`` where every region of :func:`pmfc.regions`'s complete map was shown to
+        miss the targets (one LP verdict each).
+    optimum : str or None
+        ``"global"`` where the plan is proved the least non-target change over every
+        device command that meets the targets (``method="regions"``, or ``exact=True``),
+        ``"local"`` where it is the best of the patterns the search visited and its
+        neighbours; None without a plan.
+    regions, region_qps, region_bounded : int or None
+        With ``method="regions"``: the map's regions, the node QPs solved in those
+        compatible with the targets, and the compatible regions left without a QP because
+        their lower bound (what their muscles at a bound cost) reached the best plan's
+        objective.
     pattern_qp_kkt : dict or None
         The KKT residuals of the plan's QP within its pattern (``primal``, ``dual``,
         ``gap``: qpsolvers' definitions, scaled variables).
@@ -210,6 +222,10 @@ class PlanCertificate(Mapping[str, Any]):
     torque_replayed: int | None = None
     torque_margins: tuple[float, float] | None = None
     proof: str | None = None
+    optimum: str | None = None
+    regions: int | None = None
+    region_qps: int | None = None
+    region_bounded: int | None = None
     pattern_qp_kkt: dict[str, float] | None = None
     pattern_qp_optimal: bool | None = None
     verification: Verification | None = None

@@ -29,7 +29,6 @@ from ..errors import (
     NoDynamicsError,
     PmfcTypeError,
     PmfcValueError,
-    UnknownMuscleError,
 )
 from ..estimation import Estimate, estimate
 from ..model import Model
@@ -39,15 +38,20 @@ from .engine import OPEN, STATE_TOL, Node, NodeFailure, Problem, inconsistency, 
 from .inputs import check_count, check_device, check_flag, check_nontarget, nontarget_label
 from .planner import PlanOptions, plan_one
 from .results import Plan, verification_errors, verification_ok
-from .targets import Activation, Force, Ratio, TargetError
+from .targets import TargetSpec, target_specs
 from .task import TaskSetup, diagnose
 
-__all__ = ["sweep", "save", "load", "STATUSES", "METHODS"]
+__all__ = ["sweep", "save", "load", "STATUSES", "METHODS", "SWEEP_METHODS", "AUTO_MAX_CELLS"]
 
 #: Values of the ``status`` variable.
 STATUSES = ("feasible", "infeasible", "undecided", "undefined")
 #: Values of the ``method`` variable: how each point was decided.
-METHODS = ("region", "qp", "plan", "proof", "proof-reused", "fmax", "consistency", "device", "error")
+METHODS = ("region", "qp", "plan", "proof", "proof-reused", "map", "fmax", "consistency", "device", "error")
+#: Values of ``sweep(method=...)``.
+SWEEP_METHODS = ("auto", "regions", "search")
+#: With ``method="auto"``, the most cells a task's region map may take before the sweep
+#: goes on by the search alone (a map's cost is about 10 ms a cell on one core).
+AUTO_MAX_CELLS = 2000
 
 _TOL = STATE_TOL
 #: A muscle counts as strictly inside its pattern beyond this activation margin (2x the planner's).
@@ -59,61 +63,6 @@ _TREE_NODES = 500
 
 
 # -- inputs -----------------------------------------------------------------------------
-@dataclass
-class _TargetSpec:
-    muscle: str
-    index: int
-    kind: str  # "gamma", "force", "activation"
-    values: np.ndarray  # 1-D
-    scalar: bool
-
-    @property
-    def dim(self) -> str:
-        return f"{self.kind}_{self.muscle}"
-
-    def spec(self, v: float) -> Any:
-        """The target as ``pmfc.plan`` takes it."""
-        return float(v) if self.kind == "gamma" else Force(float(v)) if self.kind == "force" else Activation(float(v))
-
-
-def _target_specs(model: Model, targets: Any) -> list[_TargetSpec]:
-    if not isinstance(targets, Mapping) or not targets:
-        raise TargetError("targets must be a non-empty mapping of muscle name -> ratios (numbers or an array, or "
-                          "pmfc.Ratio(gammas)), pmfc.Force(newtons) or pmfc.Activation(values)")
-    out: list[_TargetSpec] = []
-    for name, raw in targets.items():
-        if not isinstance(name, str) or name not in model.muscles:
-            raise UnknownMuscleError(name, model.muscles)
-        if any(s.muscle == name for s in out):
-            raise TargetError(f"targets: muscle {name!r} is given twice; give each target muscle once")
-        kind, vals = "gamma", raw
-        if isinstance(raw, Ratio):
-            vals = raw.gamma
-        elif isinstance(raw, Force):
-            kind, vals = "force", raw.newtons
-        elif isinstance(raw, Activation):
-            kind, vals = "activation", raw.value
-        bad_type = f"targets[{name!r}] must be numbers (ratios), pmfc.Force or pmfc.Activation of numbers, got "
-        try:
-            given = vals if isinstance(vals, np.ndarray) else np.asarray(vals, dtype=object)
-            arr = np.asarray(vals, dtype=float)
-        except (TypeError, ValueError):
-            raise TargetError(bad_type + type(raw).__name__) from None
-        if given.dtype.kind not in "iufO" or (given.dtype.kind == "O" and any(
-                isinstance(x, (str, bytes, bool, np.bool_)) for x in given.ravel())):  # no booleans or strings
-            raise TargetError(bad_type + f"{type(raw).__name__} {raw!r:.80}")
-        if arr.ndim > 1:
-            raise TargetError(f"targets[{name!r}] must be a number or a 1-D array, got shape {arr.shape}")
-        if arr.size == 0:
-            raise TargetError(f"targets[{name!r}] is empty: give at least one value")
-        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-            bad = arr[~(np.isfinite(arr) & (arr >= 0))][0]
-            unit = {"gamma": "ratio", "force": "force [N]", "activation": "activation"}[kind]
-            raise TargetError(f"targets[{name!r}]: every {unit} must be finite and >= 0, got {bad}")
-        out.append(_TargetSpec(name, model.muscle_index(name), kind, arr.reshape(-1), arr.ndim == 0))
-    return out
-
-
 @dataclass
 class _Axis:
     """One input dimension of the sweep (or a scalar coordinate when ``dim`` is None)."""
@@ -276,7 +225,7 @@ class _Result:
 class _Task:
     """One posture and task torque: the planner's setup, shared by every target point of it."""
 
-    def __init__(self, model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, specs: list[_TargetSpec],
+    def __init__(self, model: Model, q: np.ndarray, tau: np.ndarray, nominal: Estimate, specs: list[TargetSpec],
                  device: Any, nontarget: str | np.ndarray, exact: bool, max_nodes: int):
         self.model, self.q, self.tau, self.nominal = model, q, tau, nominal
         self.specs, self.device, self.nontarget, self.exact, self.max_nodes = specs, device, nontarget, exact, max_nodes
@@ -655,7 +604,7 @@ class SweepContext:
     model : Model
     device : TorqueDevice or None
         The assist device (None: ideal at every joint).
-    specs : list of _TargetSpec
+    specs : list of TargetSpec
         The swept target muscles, in order.
     Q, TAU : ndarray, shape (T, M)
         The tasks' postures [rad] and task torques [N·m].
@@ -663,7 +612,7 @@ class SweepContext:
         Every point's target values (ratio, N or activation, by each spec's kind).
     nontarget : str or ndarray
         The checked non-target objective; ``nontarget_label`` its one-line name.
-    exact, max_nodes, fast, warm
+    exact, max_nodes, fast, warm, method
         :func:`sweep`'s options of the same names.
     actuators : tuple of str
         The device's actuator names.
@@ -671,7 +620,7 @@ class SweepContext:
 
     model: Model
     device: Any
-    specs: list[_TargetSpec]
+    specs: list[TargetSpec]
     Q: np.ndarray
     TAU: np.ndarray
     values: np.ndarray
@@ -682,6 +631,7 @@ class SweepContext:
     fast: bool
     warm: bool
     actuators: tuple[str, ...]
+    method: str = "search"
 
 
 @dataclass
@@ -696,6 +646,9 @@ class _Stats:
         ``pmfc.plan`` searches run, and first-guess QPs in a neighbour's pattern.
     proof_nodes : int
         Pattern nodes the proof trees took.
+    map_regions : int
+        Regions of the task's region map (0 where none was built), and ``map_cells`` the
+        cells its walk took (where a map was abandoned beyond its cell limit, those too).
     seconds : float
         Wall time of the task [s] (not an attribute of the dataset).
     """
@@ -705,12 +658,14 @@ class _Stats:
     plans: int = 0
     qps: int = 0
     proof_nodes: int = 0
+    map_regions: int = 0
+    map_cells: int = 0
     seconds: float = 0.0
 
     def counts(self) -> dict[str, int]:
         """The counts by name, in the order of the dataset's attributes (``seconds`` left out)."""
         return {"regions": self.regions, "trees": self.trees, "plans": self.plans, "qps": self.qps,
-                "proof_nodes": self.proof_nodes}
+                "proof_nodes": self.proof_nodes, "map_regions": self.map_regions, "map_cells": self.map_cells}
 
 
 @dataclass
@@ -852,7 +807,7 @@ def _undefined(res: _Result, msg: str, on_progress: Callable[[int], None] | None
     _report(on_progress, np.ones(len(res.status), dtype=bool))
 
 
-def _idle_ratio(specs: list[_TargetSpec], f0: np.ndarray, fmax: np.ndarray) -> str | None:
+def _idle_ratio(specs: list[TargetSpec], f0: np.ndarray, fmax: np.ndarray) -> str | None:
     """Why a ratio target means nothing (its muscle carries no nominal force), for the first such; None if none."""
     for s in specs:
         j = s.index
@@ -862,7 +817,7 @@ def _idle_ratio(specs: list[_TargetSpec], f0: np.ndarray, fmax: np.ndarray) -> s
     return None
 
 
-def _desired(specs: list[_TargetSpec], vals: np.ndarray, f0: np.ndarray, fmax: np.ndarray) -> np.ndarray:
+def _desired(specs: list[TargetSpec], vals: np.ndarray, f0: np.ndarray, fmax: np.ndarray) -> np.ndarray:
     """The target forces [N] of the points ``vals`` (ratios to ``f0``, forces or activations of ``fmax``)."""
     desired = np.empty_like(vals)
     for k, s in enumerate(specs):
@@ -932,16 +887,25 @@ class _TaskSweep:
         self.last_feasible: bool | None = None
         self.tree_misses = 0
         self.carry: dict[str, Any] | None = {} if ctx.warm else None
+        # The task's region map (method "regions", or "auto" at its first infeasible point):
+        # it decides every infeasible point at once and marks the others feasible.
+        self.map: Any = None
+        self.map_tried = False
+        self.known_feasible = np.zeros(n, dtype=bool)
 
     # -- the order of the steps -------------------------------------------------------------
     def visit_all(self, hint: _Hint) -> None:
         """Decide every point: the fmax and consistency tests, then each point in order; hand on ``hint``."""
         self.decide_beyond_fmax()
         self.decide_inconsistent()
+        if self.ctx.method == "regions":
+            self.decide_by_map()
         self.predict_from(hint)
         for i in range(self.n):
             if i > 0:
                 self.observe(i - 1)
+            if self.pending[i] and self.fast and self.ctx.method == "auto" and self.last_feasible is False:
+                self.decide_by_map()  # a proof ahead: the map, once, decides every infeasible point instead
             if self.pending[i]:
                 self.visit(i)
         assert not self.pending.any()
@@ -950,12 +914,15 @@ class _TaskSweep:
     def visit(self, i: int) -> None:
         """Decide pending point ``i`` (and whatever its region or proof decides with it)."""
         task, al = self.task, self.alpha[i]
+        if self.ctx.method == "regions" and self.map is not None:
+            self.map_plan(i)
+            return
         warm = self.last_pattern if self.ctx.warm else None
         if self.fast and (warm is not None or not self.ctx.warm) and self.last_feasible is not False:
             if self.seed_qp(i, warm):
                 return
-        if self.fast and self.last_feasible is False and self.tree_misses < 2:  # predicted infeasible
-            if self.proof_at(i):
+        if self.fast and self.last_feasible is False and self.tree_misses < 2 and not self.known_feasible[i]:
+            if self.proof_at(i):  # predicted infeasible
                 return
         p = self.plan(i, warm)
         if p is None:
@@ -1018,6 +985,66 @@ class _TaskSweep:
                 res.status[i], res.method[i], res.reasons[i] = "infeasible", "consistency", "; ".join(rs)
                 res.reason[i] = _short_reason(rs)
                 self.decided(i)
+
+    # -- the region map ------------------------------------------------------------------------
+    def decide_by_map(self) -> None:
+        """Build the task's region map (once) and decide every pending point it leaves out: infeasible.
+
+        The points it reaches are feasible (``known_feasible``: no proof is tried there, and
+        a search that reaches ``max_nodes`` gives way to the map's global plan). With
+        ``method="auto"`` a map beyond :data:`AUTO_MAX_CELLS` cells is abandoned and the
+        sweep goes on by the search.
+        """
+        if self.map_tried:
+            return
+        self.map_tried = True
+        from .regions import TooManyRegionsError, map_of_setup
+
+        task, res = self.task, self.res
+        limit = AUTO_MAX_CELLS if self.ctx.method == "auto" else None
+        try:
+            rmap = map_of_setup(task.setup) if limit is None else map_of_setup(task.setup, limit)
+        except TooManyRegionsError:
+            self.stats.map_cells += limit or 0
+            return
+        self.map = rmap
+        self.stats.map_regions, self.stats.map_cells = len(rmap), rmap.coverage.cells
+        pend = np.flatnonzero(self.pending)
+        if not pend.size:
+            return
+        reach = rmap.reachable([s.muscle for s in self.ctx.specs])
+        hit = reach.contains_activations(self.alpha[pend])
+        self.known_feasible[pend[hit]] = True
+        miss = pend[~hit]
+        # As for a proof: the reasons are the point's own diagnosis (the proof is the map itself).
+        n = len(rmap)
+        why = f"no region reaches the targets (a complete map of {n} region{'s' if n != 1 else ''})"
+        for i in map(int, miss):
+            rs = task.diagnose(self.alpha[i]) or [why]
+            res.status[i], res.method[i], res.reasons[i] = "infeasible", "map", "; ".join(rs)
+            res.reason[i] = _short_reason(rs)
+        self.pending[miss] = False
+        _report(self.on_progress, np.isin(np.arange(self.n), miss))
+
+    def map_plan(self, i: int) -> None:
+        """Point ``i`` by the map (``method="regions"``): the global plan, a node QP in each region reaching it."""
+        ctx, task, res = self.ctx, self.task, self.res
+        targets = {s.muscle: s.spec(self.vals[i, k]) for k, s in enumerate(ctx.specs)}
+        p = plan_one(ctx.model, task.q, task.tau, targets,
+                     PlanOptions(ctx.device, ctx.nontarget, False, ctx.exact, task.max_nodes, method="regions"),
+                     nominal=task.nominal, verify=False, setup=task.setup, region_map=self.map)
+        self.stats.plans += 1
+        self.stats.qps += int(p.certificate.get("region_qps", 0))
+        res.warm[i] = False  # the global optimum: what a single plan(method="regions") returns
+        if p.feasible:
+            self.record_plan(i, p)
+            res.status[i] = "feasible"
+        else:  # the map's images reach the point only to their tolerance
+            res.status[i] = "infeasible"
+            res.reasons[i] = "; ".join(r for r in p.reasons if "nearest plan" not in r)
+            res.reason[i] = _short_reason(p.reasons)
+        res.method[i] = "map"
+        self.decided(i)
 
     # -- closed-form regions ------------------------------------------------------------------
     def seed_qp(self, i: int, warm: np.ndarray | None) -> bool:
@@ -1165,6 +1192,10 @@ class _TaskSweep:
         except RuntimeError as e:
             if isinstance(e, CertificationError):
                 raise
+            if self.map is not None:  # the map knows a plan exists: its global one, never "undecided"
+                return plan_one(ctx.model, task.q, task.tau, targets,
+                                PlanOptions(ctx.device, ctx.nontarget, False, ctx.exact, budget, method="regions"),
+                                nominal=task.nominal, verify=False, setup=task.setup, region_map=self.map)
             res = self.res
             res.status[i], res.method[i] = "undecided", "plan"
             res.nodes[i] += budget
@@ -1268,6 +1299,7 @@ def sweep(
     executor: Any = None,
     chunks: int | None = None,
     progress: bool | None = None,
+    method: str = "auto",
 ) -> Any:
     r"""Plan over a grid (or a list) of postures, loads or task torques, and targets.
 
@@ -1337,6 +1369,21 @@ def sweep(
         runs for more than 2 s. A task's points count once their results are final (the
         re-solve checks and the pressures included), and the bar is full only when the
         dataset is made.
+    method : {"auto", "regions", "search"}
+        How points are decided. ``"regions"``: each task's region map
+        (:func:`pmfc.regions`) is built first; every point it does not reach is infeasible
+        at once (the map's completeness being the proof), and every other gets the map's
+        **global** plan, as ``pmfc.plan(..., method="regions")`` (a node QP in each region
+        whose image holds the point); ``method`` variable ``"map"``, ``warm_started``
+        False, no point ``"undecided"``. ``"search"``: proofs by ``pmfc.plan``'s search only. ``"auto"`` (default): the
+        search, until a task's first infeasible point; there the map is tried, and
+        abandoned for the search where it would take more than :data:`AUTO_MAX_CELLS` cells;
+        with a map, the points it leaves out are infeasible, the others are planned as with
+        ``"search"`` (local optima, fast), and one whose search reaches ``max_nodes`` gets
+        the map's global plan instead of ``"undecided"`` (with ``fast=False``, ``"auto"`` is
+        ``"search"``: the plain loop of searches).
+        Raises :class:`pmfc.regions.TooManyRegionsError` with ``"regions"`` where a task's
+        map exceeds :data:`pmfc.regions.MAX_REGIONS` cells.
 
     Returns
     -------
@@ -1380,12 +1427,14 @@ def sweep(
     device = check_device(device)
     exact, fast, warm = check_flag(exact, "exact"), check_flag(fast, "fast"), check_flag(warm, "warm")
     max_nodes = check_count(max_nodes, "max_nodes")
+    if not isinstance(method, str) or method not in SWEEP_METHODS:
+        raise PmfcValueError(f"method must be one of {', '.join(map(repr, SWEEP_METHODS))}, got {method!r}")
     executor = _check_executor(executor)
     chunks = None if chunks is None else check_count(chunks, "chunks")
     if progress is not None:
         progress = _check_progress(progress)
     list_mode = grid == "list"
-    specs = _target_specs(model, targets)
+    specs = target_specs(model, targets)
     p_axes, Qgrid = _posture_axes(model, postures, list_mode)
     inputs = _task_inputs(model, loads, tau, list_mode)
     points = (_list_grid if list_mode else _product_grid)(model, specs, p_axes, Qgrid, inputs)
@@ -1393,7 +1442,7 @@ def sweep(
     ctx = SweepContext(model=model, device=device, specs=specs, Q=points.Q, TAU=points.TAU, values=points.values,
                        nontarget=objective, nontarget_label=nontarget_label(objective, model.muscles),
                        exact=bool(exact), max_nodes=int(max_nodes), fast=bool(fast), warm=bool(warm),
-                       actuators=ts0.actuators)
+                       actuators=ts0.actuators, method=method)
     work = _chunked(points.items, chunks, executor)
     bar = _progress_bar(int(sum(len(p) for _, p in points.items)), progress)
     t_start = time.perf_counter()
@@ -1509,7 +1558,7 @@ class _Grid:
     dims : tuple of str
         The points' dimensions, the task dimensions first; ``shape`` their sizes.
     shape : tuple of int
-    specs : list of _TargetSpec
+    specs : list of TargetSpec
         The swept targets, in order.
     p_axes : list of _Axis
         The postures' axes (and scalar coordinates).
@@ -1530,7 +1579,7 @@ class _Grid:
     list_mode: bool
     dims: tuple[str, ...]
     shape: tuple[int, ...]
-    specs: list[_TargetSpec]
+    specs: list[TargetSpec]
     p_axes: list[_Axis]
     t_axis: _Axis | None
     loads: np.ndarray | None
@@ -1541,7 +1590,7 @@ class _Grid:
     items: list[tuple[int, np.ndarray]]
 
     @property
-    def target_arrays(self) -> list[_TargetSpec]:
+    def target_arrays(self) -> list[TargetSpec]:
         """The targets with a dimension of their own (the arrays)."""
         return [s for s in self.specs if not s.scalar]
 
@@ -1567,7 +1616,7 @@ class _Grid:
         return (self.dims + extra, arr.reshape(self.shape + arr.shape[1:]), attrs or {})
 
 
-def _list_grid(model: Model, specs: list[_TargetSpec], p_axes: list[_Axis], Qgrid: np.ndarray,
+def _list_grid(model: Model, specs: list[TargetSpec], p_axes: list[_Axis], Qgrid: np.ndarray,
                inputs: _TaskInputs) -> _Grid:
     """``grid="list"``: the inputs zipped into points; equal tasks grouped (points keep their order in a task)."""
     sizes_p = [a.size for a in p_axes if a.dim]
@@ -1591,7 +1640,7 @@ def _list_grid(model: Model, specs: list[_TargetSpec], p_axes: list[_Axis], Qgri
                  loads=inputs.loads, Q=Qp_[first], TAU=TAU[first], values=values, point_task=inv, items=items)
 
 
-def _product_grid(model: Model, specs: list[_TargetSpec], p_axes: list[_Axis], Qgrid: np.ndarray,
+def _product_grid(model: Model, specs: list[TargetSpec], p_axes: list[_Axis], Qgrid: np.ndarray,
                   inputs: _TaskInputs) -> _Grid:
     """``grid="product"``: tasks = postures x loads (or torques), each with the whole target grid in snake order."""
     M = model.n_coordinates

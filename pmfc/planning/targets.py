@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from ..errors import PmfcError
+from ..errors import PmfcError, UnknownMuscleError
 
-__all__ = ["Force", "Activation", "Ratio", "TargetError", "resolve_targets"]
+if TYPE_CHECKING:
+    from ..model import Model
+
+__all__ = ["Force", "Activation", "Ratio", "TargetError", "resolve_targets", "TargetSpec", "target_specs"]
 
 
 class TargetError(PmfcError, ValueError):
@@ -156,8 +159,6 @@ def resolve_targets(
         For a negative or non-finite target, or a ratio on a muscle whose nominal force
         is zero (use :class:`Force` or :class:`Activation` there).
     """
-    from ..errors import UnknownMuscleError
-
     if not isinstance(targets, Mapping) or not targets:
         raise TargetError("targets must be a non-empty mapping of muscle name -> ratio, Force or Activation")
     index, desired, labels = [], [], []
@@ -208,3 +209,103 @@ def resolve_targets(
         desired.append(d)
         labels.append(label)
     return ResolvedTargets(np.array(index, dtype=int), np.array(desired, dtype=float), labels)
+
+
+@dataclass
+class TargetSpec:
+    """One muscle's target values of a sweep or a reachable-set test (:func:`target_specs`).
+
+    Parameters
+    ----------
+    muscle : str
+        The muscle's name.
+    index : int
+        Its index in the model's muscles.
+    kind : {"gamma", "force", "activation"}
+        Ratios to the nominal force, forces [N] or activations (``f / fmax``).
+    values : ndarray, shape (n,)
+        The values, in ``kind``'s unit.
+    scalar : bool
+        Whether one number was given (no dimension of its own in a sweep).
+    """
+
+    muscle: str
+    index: int
+    kind: str  # "gamma", "force", "activation"
+    values: np.ndarray  # 1-D
+    scalar: bool
+
+    @property
+    def dim(self) -> str:
+        """The sweep dimension's name, ``<kind>_<muscle>``."""
+        return f"{self.kind}_{self.muscle}"
+
+    def spec(self, v: float) -> Any:
+        """The target as ``pmfc.plan`` takes it.
+
+        Parameters
+        ----------
+        v : float
+            One of the values, in ``kind``'s unit (a ratio, N or an activation).
+        """
+        return float(v) if self.kind == "gamma" else Force(float(v)) if self.kind == "force" else Activation(float(v))
+
+
+def target_specs(model: Model, targets: Any) -> list[TargetSpec]:
+    """Each target muscle's values checked (numbers, 1-D, finite, >= 0), in the order given.
+
+    Parameters
+    ----------
+    model : Model
+        The wearer's model (the muscle names).
+    targets : mapping
+        Muscle name -> ratios (a number or a 1-D array, or ``pmfc.Ratio``),
+        ``pmfc.Force`` [N] or ``pmfc.Activation`` of numbers or a 1-D array.
+
+    Returns
+    -------
+    list of TargetSpec
+
+    Raises
+    ------
+    UnknownMuscleError
+        For a muscle the model does not have (with the close names).
+    TargetError
+        For an empty mapping, a muscle given twice, values that are not numbers, not 1-D,
+        empty, negative or not finite.
+    """
+    if not isinstance(targets, Mapping) or not targets:
+        raise TargetError("targets must be a non-empty mapping of muscle name -> ratios (numbers or an array, or "
+                          "pmfc.Ratio(gammas)), pmfc.Force(newtons) or pmfc.Activation(values)")
+    out: list[TargetSpec] = []
+    for name, raw in targets.items():
+        if not isinstance(name, str) or name not in model.muscles:
+            raise UnknownMuscleError(name, model.muscles)
+        if any(s.muscle == name for s in out):
+            raise TargetError(f"targets: muscle {name!r} is given twice; give each target muscle once")
+        kind, vals = "gamma", raw
+        if isinstance(raw, Ratio):
+            vals = raw.gamma
+        elif isinstance(raw, Force):
+            kind, vals = "force", raw.newtons
+        elif isinstance(raw, Activation):
+            kind, vals = "activation", raw.value
+        bad_type = f"targets[{name!r}] must be numbers (ratios), pmfc.Force or pmfc.Activation of numbers, got "
+        try:
+            given = vals if isinstance(vals, np.ndarray) else np.asarray(vals, dtype=object)
+            arr = np.asarray(vals, dtype=float)
+        except (TypeError, ValueError):
+            raise TargetError(bad_type + type(raw).__name__) from None
+        if given.dtype.kind not in "iufO" or (given.dtype.kind == "O" and any(
+                isinstance(x, (str, bytes, bool, np.bool_)) for x in given.ravel())):  # no booleans or strings
+            raise TargetError(bad_type + f"{type(raw).__name__} {raw!r:.80}")
+        if arr.ndim > 1:
+            raise TargetError(f"targets[{name!r}] must be a number or a 1-D array, got shape {arr.shape}")
+        if arr.size == 0:
+            raise TargetError(f"targets[{name!r}] is empty: give at least one value")
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            bad = arr[~(np.isfinite(arr) & (arr >= 0))][0]
+            unit = {"gamma": "ratio", "force": "force [N]", "activation": "activation"}[kind]
+            raise TargetError(f"targets[{name!r}]: every {unit} must be finite and >= 0, got {bad}")
+        out.append(TargetSpec(name, model.muscle_index(name), kind, arr.reshape(-1), arr.ndim == 0))
+    return out

@@ -1,0 +1,947 @@
+r"""The region map: the wearer's optimal response, piece by piece, over everything a device can do.
+
+At one posture the device can make the torques ``D = {E p : lower <= p <= upper}``, so
+the wearer may be left any torque of ``P = tau_task - D``. Write the joint multipliers
+of the wearer's Crowninshield optimum as ``nu`` and each muscle's drive as
+``h_j(nu) = H_j nu`` (its activation where free, ``a_j = min(max(h_j, 0), 1)``). The
+``2N`` hyperplanes ``h_j = 0`` and ``h_j = 1`` cut ``nu``-space into cells; in a cell
+every muscle is zero, free or saturated, and the muscle forces and the wearer's torque
+``tau_h(nu) = B a(nu)`` are affine. A cell's *region* is the polyhedron of ``(nu, p)``
+with ``nu`` in the closed cell, ``tau_h(nu) + E p = tau_task`` and ``p`` in its box.
+
+:func:`regions` finds every region by a walk over the cells, and :class:`RegionMap`
+answers from them: the exact set of forces chosen muscles can be made to carry
+(:meth:`RegionMap.reachable`). The method and its proof of completeness are in
+``docs/regions.md``; in short:
+
+* The walk runs on a slightly enlarged torque set ``P_eps = P + [-eps, eps]^M``, which
+  is full-dimensional whatever the device (unactuated joints, fewer actuators than
+  joints). The multipliers whose torque lies in the interior of ``P_eps`` form a
+  connected open set (``tau_h`` is the gradient of a convex function, and the inverse
+  of a maximal monotone map sends a convex set to a connected one); removing the
+  intersections of two or more hyperplanes leaves it connected, so every cell with an
+  interior point there is reached from the start cell by crossing one hyperplane at a
+  time. Coinciding hyperplanes (every muscle that crosses one joint alone has
+  ``h_j = 0`` on ``nu_i = 0``) are one hyperplane: crossing it flips all its muscles.
+* Each cell the walk reaches is tested at ``eps = 0``; those whose closed region is not
+  empty form the map. Every multiplier of the true problem lies in one of them, and the
+  forces there are the wearer's optimum (continuous across the cells' boundaries), so
+  unions of their affine images are exact.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from collections import deque
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._common import FREE, SATURATED, ZERO, readonly
+from ..errors import PmfcError, PmfcTypeError, PmfcValueError
+from ..estimation import Estimate, estimate
+from ..model import Model, as_frames
+from ..solvers.highs import WarmLP, solve_lp
+from .inputs import check_count, check_device, check_hand_force
+from .targets import TargetError, target_specs
+from .task import TaskSetup
+
+__all__ = ["regions", "RegionMap", "Region", "Coverage", "ReachableSet", "TooManyRegionsError", "MAX_REGIONS",
+           "EPS", "CONTAINS_TOL"]
+
+#: Default of ``max_regions``.
+MAX_REGIONS = 20_000
+
+#: The walk's enlargement of the wearer's torque set, relative to the joints' muscle
+#: capacity ``max_i sum_j |B_ij|`` [-] (well above the LP's feasibility tolerance).
+EPS = 1e-6
+
+#: Activation tolerance of :meth:`ReachableSet.contains` (and of a polygon's vertices).
+CONTAINS_TOL = 1e-7
+
+#: A cell counts as reached when its margin (every muscle strictly on its side) exceeds this [activation].
+_WALK_MARGIN = 1e-10
+
+#: The LPs' primal feasibility tolerance (rows scaled to about 1).
+_LP_TOL = 1e-9
+
+
+class TooManyRegionsError(PmfcError, RuntimeError):
+    """The map would have more regions than ``max_regions`` (the walk stopped; nothing is returned)."""
+
+
+@dataclass(frozen=True)
+class Region:
+    """One piece of the wearer's response: a muscle-state pattern and a point inside it.
+
+    Attributes
+    ----------
+    states : ndarray of int8, shape (N,)
+        Each muscle's state there: ``-1`` zero, ``0`` free, ``1`` saturated (the codes of
+        :attr:`pmfc.Estimate.active_set`).
+    nu : ndarray, shape (M,)
+        A joint multiplier inside the region (the LP's point), in the map's scaled units.
+    device_forces : ndarray, shape (K,)
+        The device's actuator forces at that point [N] (or [N·m] for a torque actuator).
+    margin : float
+        The largest ``t`` with ``t <= a_j <= 1 - t`` for every free muscle at some point of
+        the region [activation]; 0 where the region lies on a boundary (lower-dimensional
+        in multiplier space: a face shared with other regions, or the whole region where
+        the device leaves a joint's torque fixed).
+    """
+
+    states: np.ndarray
+    nu: np.ndarray
+    device_forces: np.ndarray
+    margin: float
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """How the map's completeness is established.
+
+    Attributes
+    ----------
+    method : str
+        ``"walk"``: a walk across the hyperplanes of the enlarged torque set (module docstring).
+    complete : bool
+        Whether every piece of the response is in the map. True whenever :func:`regions`
+        returns (it raises otherwise).
+    hyperplanes : int
+        Distinct hyperplanes ``h_j = 0``, ``h_j = 1`` (coinciding ones counted once).
+    muscles_on_shared : int
+        Muscles one of whose hyperplanes coincides with another muscle's.
+    cells : int
+        Cells the walk reached (on the enlarged set); the regions are those of them whose
+        region is not empty at ``eps = 0``.
+    lps : int
+        Linear programmes solved.
+    eps : float
+        The enlargement of the torque set [N·m].
+    seconds : float
+        Time to build the map [s].
+    """
+
+    method: str
+    complete: bool
+    hyperplanes: int
+    muscles_on_shared: int
+    cells: int
+    lps: int
+    eps: float
+    seconds: float
+
+
+@dataclass
+class _Group:
+    """One distinct hyperplane ``row.mu = level`` and every ``(muscle, level)`` with ``h_j = level`` on it."""
+
+    row: np.ndarray
+    level: float
+    members: list[tuple[int, int]]
+
+
+class _Geometry:
+    """The map's data in scaled units: drives ``h = Hs mu``, the balance rows, the hyperplane groups."""
+
+    def __init__(self, setup: TaskSetup) -> None:
+        self.setup = setup
+        B, H = setup.B, setup.H
+        N, M = H.shape
+        # Multipliers scaled so that every joint's largest drive coefficient is 1.
+        col = np.abs(H).max(axis=0)
+        self.nu_scale = np.where(col > 0, 1.0 / np.where(col > 0, col, 1.0), 1.0)
+        self.Hs = H * self.nu_scale[None, :]
+        self.Hs[np.abs(self.Hs) <= 1e-13] = 0.0
+        ts = setup.ts
+        if setup.ideal:  # the device's joints leave the balance: their torque is free
+            rows = np.flatnonzero(~np.any(ts.E != 0, axis=1))
+            self.E = np.zeros((len(rows), 0))
+            self.lo, self.hi = np.zeros(0), np.zeros(0)
+            self.p_scale = np.zeros(0)
+        else:
+            rows = np.arange(M)
+            self.E = ts.E * setup.sc[None, :]
+            self.lo, self.hi = ts.lower / setup.sc, ts.upper / setup.sc
+            self.p_scale = setup.sc
+        self.rows = rows
+        cap = np.abs(B[rows]).sum(axis=1) + 1.0  # each balance row's scale [N·m]
+        self.row_scale = 1.0 / cap
+        self.B = B[rows] * self.row_scale[:, None]
+        self.E = self.E * self.row_scale[:, None]
+        self.tau = setup.tau[rows] * self.row_scale
+        self.eps_torque = EPS * float(cap.max()) if len(rows) else 0.0
+        self.eps = self.eps_torque * self.row_scale  # per scaled row
+        self.active = np.any(self.Hs != 0, axis=1)  # muscles that cross a joint (the others are always zero)
+        self.groups, self.shared = self._groups()
+
+    def _groups(self) -> tuple[list[_Group], int]:
+        """The distinct hyperplanes ``n.mu = d``, each with the muscles ``h_j = level`` on it."""
+        keyed: dict[tuple, _Group] = {}
+        for j in np.flatnonzero(self.active):
+            row = self.Hs[j]
+            norm = float(np.linalg.norm(row))
+            n = row / norm
+            s = 1.0 if n[np.flatnonzero(np.abs(n) > 1e-12)[0]] > 0 else -1.0  # one sign for n and -n
+            for level in (0, 1):
+                key = tuple(np.round(s * n, 9)) + (round(s * level / norm, 9),)
+                g = keyed.get(key)
+                if g is None:
+                    g = keyed[key] = _Group(s * row, float(s * level), [])
+                g.members.append((int(j), level))
+        groups = list(keyed.values())
+        shared = {j for g in groups if len(g.members) > 1 for j, _ in g.members}
+        return groups, len(shared)
+
+    @property
+    def sizes(self) -> tuple[int, int, int]:
+        """``(M, K, R)``: multipliers, actuators, balance rows."""
+        return self.Hs.shape[1], self.E.shape[1], len(self.rows)
+
+    @functools.cached_property
+    def lp(self) -> WarmLP:
+        """Every cell's LP in one layout, whose cells differ only in bounds (HiGHS warm-starts across them).
+
+        Variables ``x = [mu (M), a (N), p (K), s (R), t, u]``; rows, muscle by muscle:
+        ``-h_j + t <= 0`` and ``h_j + t <= 1`` (free), ``h_j + u <= 0`` (zero),
+        ``-h_j + u <= -1`` (saturated), ``a_j - h_j = 0`` (free), then the balance
+        ``B a + E p + s = tau`` and ``t - u = 0`` (the margin on every muscle, or on the
+        free ones only where this row is left free and ``u = 0``). A state switches its
+        rows on (their bound) or off (``±inf``), and fixes ``a_j`` at 0 or 1.
+        """
+        M, K, R = self.sizes
+        N = self.Hs.shape[0]
+        n = M + N + K + R + 2
+        it, iu = n - 2, n - 1
+        A = np.zeros((5 * N + R + 1, n))
+        Hs = self.Hs
+        A[0:N, :M], A[0:N, it] = -Hs, 1.0
+        A[N:2 * N, :M], A[N:2 * N, it] = Hs, 1.0
+        A[2 * N:3 * N, :M], A[2 * N:3 * N, iu] = Hs, 1.0
+        A[3 * N:4 * N, :M], A[3 * N:4 * N, iu] = -Hs, 1.0
+        A[4 * N:5 * N, :M] = -Hs
+        A[4 * N:5 * N, M:M + N] = np.eye(N)
+        A[5 * N:5 * N + R, M:M + N] = self.B
+        A[5 * N:5 * N + R, M + N:M + N + K] = self.E
+        A[5 * N:5 * N + R, M + N + K:M + N + K + R] = np.eye(R)
+        A[-1, it], A[-1, iu] = 1.0, -1.0
+        lo, hi = self._bounds(np.full(N, ZERO, dtype=np.int8), strict=False, slack=False)
+        return WarmLP(A, lo[n:], hi[n:], lo[:n], hi[:n], primal_tol=_LP_TOL)
+
+    def _bounds(self, states: np.ndarray, *, strict: bool, slack: bool,
+                fix: dict[int, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Column then row bounds of the cell ``states`` in :attr:`lp`'s layout (``fix``: ``a_j`` held there)."""
+        M, K, R = self.sizes
+        N = self.Hs.shape[0]
+        n = M + N + K + R + 2
+        act = self.active
+        free, zero, sat = (states == FREE) & act, (states == ZERO) | ~act, (states == SATURATED) & act
+        inf = np.inf
+        lo = np.empty(n + 5 * N + R + 1)
+        hi = np.empty_like(lo)
+        lo[:M], hi[:M] = -inf, inf
+        a_lo, a_hi = lo[M:M + N], hi[M:M + N]
+        a_lo[:], a_hi[:] = np.where(free, -inf, np.where(sat, 1.0, 0.0)), np.where(free, inf, np.where(sat, 1.0, 0.0))
+        if fix:
+            for j, v in fix.items():
+                a_lo[j] = a_hi[j] = v
+        lo[M + N:M + N + K], hi[M + N:M + N + K] = self.lo, self.hi
+        lo[M + N + K:n - 2], hi[M + N + K:n - 2] = (-self.eps, self.eps) if slack else (0.0, 0.0)
+        lo[n - 2], hi[n - 2] = 0.0, 1.0  # t >= 0: the closed cell
+        lo[n - 1], hi[n - 1] = (0.0, 1.0) if strict else (0.0, 0.0)
+        r_lo, r_hi = lo[n:], hi[n:]
+        r_lo[:5 * N] = -inf
+        r_hi[0:N] = np.where(free, 0.0, inf)
+        r_hi[N:2 * N] = np.where(free, 1.0, inf)
+        r_hi[2 * N:3 * N] = np.where(zero & act, 0.0, inf)
+        r_hi[3 * N:4 * N] = np.where(sat, -1.0, inf)
+        r_lo[4 * N:5 * N] = np.where(free, 0.0, -inf)
+        r_hi[4 * N:5 * N] = np.where(free, 0.0, inf)
+        r_lo[5 * N:5 * N + R] = r_hi[5 * N:5 * N + R] = self.tau
+        r_lo[-1], r_hi[-1] = (0.0, 0.0) if strict else (-inf, inf)
+        return lo, hi
+
+    def solve(self, states: np.ndarray, cost: np.ndarray, *, strict: bool, slack: bool,
+              fix: dict[int, float] | None = None) -> np.ndarray | None:
+        """The LP's point for ``cost`` over the cell; None where it is empty (raises where HiGHS cannot decide)."""
+        lo, hi = self._bounds(states, strict=strict, slack=slack, fix=fix)
+        n = self.lp.n
+        res = self.lp.solve(cost, col_lo=lo[:n], col_hi=hi[:n], row_lo=lo[n:], row_hi=hi[n:])
+        if res.status == "infeasible":
+            return None
+        if res.status != "optimal" or res.x is None:
+            raise PmfcError(f"the region map's LP of a cell ended '{res.status}'; the map cannot be certified")
+        return res.x
+
+    @functools.cached_property
+    def margin_cost(self) -> np.ndarray:
+        """The cost ``-t`` (the margin, maximised)."""
+        c = np.zeros(self.lp.n)
+        c[-2] = -1.0
+        return c
+
+    def margin(self, states: np.ndarray, *, strict: bool, slack: bool) -> tuple[float, np.ndarray] | None:
+        """The cell's largest margin ``t`` and the LP's point; None where the region is empty."""
+        x = self.solve(states, self.margin_cost, strict=strict, slack=slack)
+        return None if x is None else (float(x[-2]), x)
+
+    def crossings(self, states: np.ndarray) -> Iterator[tuple[_Group, np.ndarray]]:
+        """The cells across each hyperplane from a full-dimensional cell ``states`` (with the hyperplane)."""
+        for g in self.groups:
+            new = states.copy()
+            ok = True
+            for j, level in g.members:
+                st = states[j]
+                if level == 0:  # h_j = 0 between zero and free
+                    if st == SATURATED:
+                        ok = False
+                        break
+                    new[j] = FREE if st == ZERO else ZERO
+                else:  # h_j = 1 between free and saturated
+                    if st == ZERO:
+                        ok = False
+                        break
+                    new[j] = SATURATED if st == FREE else FREE
+            if ok:
+                yield g, new
+
+    def box(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of ``mu`` over the cell's enlarged closed region (``±inf`` where unbounded): 2M LPs.
+
+        The cell's bounds are set once; the 2M solves change only the cost.
+        """
+        M = self.sizes[0]
+        lo, hi = np.full(M, -np.inf), np.full(M, np.inf)
+        b_lo, b_hi = self._bounds(states, strict=False, slack=True)
+        n = self.lp.n
+        for k in range(2 * M):
+            i, sign = k % M, (1.0 if k < M else -1.0)
+            c = np.zeros(n)
+            c[i] = sign
+            res = self.lp.solve(c, col_lo=b_lo[:n], col_hi=b_hi[:n], row_lo=b_lo[n:], row_hi=b_hi[n:]) if k == 0 \
+                else self.lp.solve(c)
+            if res.status != "optimal" or res.x is None:  # unbounded along this axis (or undecided): no pruning
+                continue
+            if sign > 0:
+                lo[i] = res.x[i]
+            else:
+                hi[i] = res.x[i]
+        return lo, hi
+
+    def pattern_at(self, mu: np.ndarray) -> np.ndarray:
+        """The strict pattern of the drives at ``mu`` (zero at ``h <= 0``, saturated at ``h >= 1``)."""
+        h = self.Hs @ mu
+        return np.where(h <= 0, ZERO, np.where(h >= 1, SATURATED, FREE)).astype(np.int8)
+
+
+class _Walk:
+    """The breadth-first walk over the cells of the enlarged torque set."""
+
+    def __init__(self, geo: _Geometry, max_regions: int) -> None:
+        self.geo, self.max_regions = geo, max_regions
+        self.seen: set[bytes] = set()
+        self.cells: list[np.ndarray] = []
+        self.lps = 0
+
+    def start(self, nominal: Estimate) -> np.ndarray:
+        """A full-dimensional cell whose region meets the enlarged torque set."""
+        geo = self.geo
+        states = np.asarray(nominal.active_set).astype(np.int8)
+        self.lps += 1
+        got = geo.margin(states, strict=False, slack=True)
+        if got is None:  # the nominal state needs a device torque the device cannot make: find one it can
+            got = self._reachable_start()
+        M = geo.sizes[0]
+        mu = got[1][:M]
+        rng = np.random.default_rng(0)
+        for k in range(60):  # off every hyperplane, within the enlargement's slack
+            step = 10.0 ** (-12 + k // 6) * rng.standard_normal(M)
+            cand = geo.pattern_at(mu + step)
+            self.lps += 1
+            found = geo.margin(cand, strict=True, slack=True)
+            if found is not None and found[0] > _WALK_MARGIN:
+                return cand
+        raise PmfcError("the region map found no full-dimensional cell near a feasible multiplier; the map "
+                        "cannot be built (use pmfc.plan's search)")
+
+    def _reachable_start(self) -> tuple[float, np.ndarray]:
+        """A point of some region, from the cell of an estimate at a torque the device can leave."""
+        geo, setup = self.geo, self.geo.setup
+        M, K, R = geo.sizes
+        N = setup.B.shape[1]
+        # Any a in [0, 1], p in its box with B a + E p = tau (an LP), then the wearer's optimum there.
+        n = N + K
+        A_eq = np.hstack([geo.B, geo.E])
+        res = solve_lp(np.zeros(n), np.concatenate([np.zeros(N), geo.lo]), np.concatenate([np.ones(N), geo.hi]),
+                       A_eq=A_eq, b_eq=geo.tau, method="highs-ds", primal_tol=_LP_TOL)
+        self.lps += 1
+        if res.status != "optimal" or res.x is None:
+            raise _NoRegion()
+        tau_h = setup.tau.copy()
+        tau_h[geo.rows] = (geo.B @ res.x[:N]) / geo.row_scale
+        est = estimate(setup.model, setup.q, tau_h)
+        self.lps += 1
+        got = geo.margin(np.asarray(est.active_set).astype(np.int8), strict=False, slack=True)
+        if got is None:
+            raise PmfcError("the region map's start cell is empty at a torque the device can leave; the map "
+                            "cannot be certified")
+        return got
+
+    def run(self, first: np.ndarray) -> None:
+        """Every cell reachable from ``first`` across one hyperplane group at a time."""
+        geo = self.geo
+        queue = deque([first])
+        self.seen.add(first.tobytes())
+        while queue:
+            states = queue.popleft()
+            self.cells.append(states)
+            if len(self.cells) > self.max_regions:
+                raise TooManyRegionsError(
+                    f"the region map has more than max_regions={self.max_regions} cells at this posture; raise "
+                    "max_regions, bound the device more tightly, or plan with method='search'")
+            fresh = [(g, c) for g, c in geo.crossings(states) if c.tobytes() not in self.seen]
+            if len(fresh) > 2 * geo.sizes[0]:  # the hyperplanes that miss the cell's bounding box are no facets
+                lo, hi = geo.box(states)
+                self.lps += 2 * geo.sizes[0]
+                slack = 1e-9
+                with np.errstate(invalid="ignore"):
+                    kept = []
+                    for g, c in fresh:
+                        lo_g = np.where(g.row > 0, g.row * lo, np.where(g.row < 0, g.row * hi, 0.0)).sum()
+                        hi_g = np.where(g.row > 0, g.row * hi, np.where(g.row < 0, g.row * lo, 0.0)).sum()
+                        if lo_g - slack <= g.level <= hi_g + slack:
+                            kept.append((g, c))
+                fresh = kept
+            for _, cand in fresh:
+                key = cand.tobytes()
+                if key in self.seen:
+                    continue
+                self.seen.add(key)
+                self.lps += 1
+                got = geo.margin(cand, strict=True, slack=True)
+                if got is not None and got[0] > _WALK_MARGIN:
+                    queue.append(cand)
+
+
+class _NoRegion(Exception):
+    """No device torque leaves the wearer a torque the muscles can make (the map is empty)."""
+
+
+def regions(
+    model: Model,
+    q: Any,
+    tau_task: Any,
+    *,
+    device: Any = None,
+    hand_force: Any = None,
+    max_regions: int = MAX_REGIONS,
+) -> RegionMap:
+    r"""Every piece of the wearer's optimal response over everything the device can do at one posture.
+
+    Parameters
+    ----------
+    model : Model
+        The wearer's musculoskeletal model.
+    q : array_like, shape (M,)
+        Posture [rad].
+    tau_task : array_like, shape (M,)
+        Joint torques the task needs [N·m]; ``tau_human + tau_assist = tau_task``.
+    device : IdealDevice, LinearDevice, Device, AttachedOrthosis, str or None
+        The assist device, as for :func:`pmfc.plan` (``None``: ideal at every joint, which
+        leaves every torque to choose: the map then has every cell of the arrangement and
+        is large beyond a few muscles).
+    hand_force : float or (array_like, array_like), optional
+        Box bounds of a force the wearer exerts on a handle [N], as for :func:`pmfc.plan`.
+        A norm bound (``pmfc.HandForceBounds(norm=...)``) makes the regions convex but
+        not polyhedral and is not supported here.
+    max_regions : int
+        The walk stops with :class:`TooManyRegionsError` beyond this many cells [-].
+
+    Returns
+    -------
+    RegionMap
+        ``len(map)`` regions, each a :class:`Region`; ``map.coverage`` says how
+        completeness was established; :meth:`RegionMap.reachable` gives the exact set of
+        forces chosen muscles can be made to carry.
+
+    Raises
+    ------
+    TooManyRegionsError
+        Beyond ``max_regions`` (no partial map is returned).
+    PmfcValueError
+        For a posture or torque of the wrong shape or not finite, or a norm-bounded hand force.
+
+    Examples
+    --------
+    >>> import numpy as np, pmfc
+    >>> model = pmfc.load_model("arm26")
+    >>> q = np.radians([0.0, 90.0])
+    >>> tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    >>> m = pmfc.regions(model, q, tau, device=pmfc.load_device("orthosis4"))
+    >>> len(m) > 0, m.coverage.complete
+    (True, True)
+    """
+    t0 = time.perf_counter()
+    if not isinstance(model, Model):
+        raise PmfcTypeError(f"model must be a pmfc.Model, got {type(model).__name__}")
+    hand = check_hand_force(hand_force)
+    if hand is not None and hand[2] is not None:
+        raise PmfcValueError("pmfc.regions takes a box-bounded hand force only; a norm bound "
+                             "(HandForceBounds(norm=...)) is planned by pmfc.plan(..., method='search')")
+    max_regions = check_count(max_regions, "max_regions")
+    device = check_device(device)
+    Q, q_batch = model.check_posture(q)
+    Tau, tau_batch = as_frames(tau_task, model.n_coordinates, "tau_task", model.coordinates)
+    if q_batch or tau_batch:
+        raise PmfcValueError(f"pmfc.regions maps one posture and one task torque; got q of shape {np.shape(q)} and "
+                             f"tau_task of shape {np.shape(tau_task)} (build one map per frame)")
+    nominal = estimate(model, Q[0], Tau[0])
+    setup = TaskSetup.build(model, Q[0], Tau[0], nominal, device, "min_change", hand)
+    return map_of_setup(setup, max_regions, t0)
+
+
+def map_of_setup(setup: TaskSetup, max_regions: int = MAX_REGIONS, t0: float | None = None) -> RegionMap:
+    """The region map of a planner's task data (:func:`regions` after its checks; ``pmfc.plan(method="regions")``).
+
+    ``t0`` is when the caller's clock started (the map's ``coverage.seconds``).
+    """
+    t0 = time.perf_counter() if t0 is None else t0
+    if setup.hand is not None and setup.hand[2] is not None:
+        raise PmfcValueError("a region map takes a box-bounded hand force only, not a norm bound")
+    geo = _Geometry(setup)
+    walk = _Walk(geo, max_regions)
+    found: list[Region] = []
+    empty_device = bool(np.any(setup.ts.lower > setup.ts.upper))
+    try:
+        if not empty_device:
+            walk.run(walk.start(setup.nominal))
+    except _NoRegion:
+        pass
+    M, K, _ = geo.sizes
+    for states in walk.cells:
+        walk.lps += 1
+        got = geo.margin(states, strict=False, slack=False)
+        if got is None:
+            continue
+        t, x = got
+        p = (x[M:M + K] * geo.p_scale) if K else np.zeros(0)
+        found.append(Region(readonly(states, np.int8), readonly(x[:M].copy()), readonly(p), max(t, 0.0)))
+    coverage = Coverage("walk", True, len(geo.groups), geo.shared, len(walk.cells), walk.lps, geo.eps_torque,
+                        time.perf_counter() - t0)
+    return RegionMap(setup.model, setup.q.copy(), setup.tau.copy(), setup, geo, tuple(found), coverage)
+
+
+@dataclass(frozen=True, eq=False)
+class RegionMap:
+    """The wearer's response region by region at one posture (:func:`regions`).
+
+    Attributes
+    ----------
+    model : Model
+        The wearer's model.
+    q : ndarray, shape (M,)
+        The posture [rad].
+    tau_task : ndarray, shape (M,)
+        The task torque [N·m].
+    regions : tuple of Region
+        The pieces (``len(map)`` of them; also ``map[i]`` and iteration).
+    coverage : Coverage
+        How completeness is established, with the walk's counts and time.
+    setup : TaskSetup
+        The planner's setup of this task (device torque set, balance rows, nominal state).
+    """
+
+    model: Model
+    q: np.ndarray
+    tau_task: np.ndarray
+    setup: TaskSetup = field(repr=False)
+    _geo: _Geometry = field(repr=False)
+    regions: tuple[Region, ...]
+    coverage: Coverage
+    #: The reachable sets asked for, by muscle indices: their per-region images are computed once.
+    _reach: dict[tuple[int, ...], ReachableSet] = field(default_factory=dict, init=False, repr=False)
+
+    def __len__(self) -> int:
+        return len(self.regions)
+
+    def __iter__(self) -> Iterator[Region]:
+        return iter(self.regions)
+
+    def __getitem__(self, i: int) -> Region:
+        return self.regions[i]
+
+    def __repr__(self) -> str:
+        c = self.coverage
+        return (f"RegionMap({len(self)} regions, {self.model.n_muscles} muscles x {self.model.n_coordinates} joints; "
+                f"{c.cells} cells walked, {c.lps} LPs, {c.seconds:.3g} s)")
+
+    @property
+    def nominal(self) -> Estimate:
+        """The wearer's nominal estimate (no assist) at this posture and task torque."""
+        return self.setup.nominal
+
+    def reachable(self, muscles: str | Sequence[str]) -> ReachableSet:
+        """The exact set of forces the named muscles can be made to carry together.
+
+        Parameters
+        ----------
+        muscles : str or sequence of str
+            One or more of the model's muscles.
+
+        Returns
+        -------
+        ReachableSet
+            ``.contains(targets)`` for any number of muscles; ``.intervals`` for one,
+            ``.polygons`` for two.
+        """
+        names = (muscles,) if isinstance(muscles, str) else tuple(muscles)
+        if not names:
+            raise PmfcValueError("reachable needs at least one muscle name")
+        idx = []
+        for n in names:
+            idx.append(self.model.muscle_index(n))  # UnknownMuscleError with close names
+        if len(set(idx)) != len(idx):
+            raise PmfcValueError(f"reachable: a muscle is named twice in {list(names)}")
+        key = tuple(idx)
+        if key not in self._reach:
+            self._reach[key] = ReachableSet(self, names, np.array(idx, dtype=int))
+        return self._reach[key]
+
+    def known_images(self, index: np.ndarray) -> ReachableSet | None:
+        """The reachable set of these muscle indices (any order) whose region images are already computed.
+
+        None where none is: the planner then tries every region rather than paying for
+        the images (a single plan); a sweep computes them once for all its points.
+
+        Parameters
+        ----------
+        index : ndarray of int
+            Muscle indices in the model's order.
+        """
+        want = sorted(int(j) for j in index)
+        for key, rs in self._reach.items():
+            if sorted(key) == want and rs.images_known:
+                return rs
+        return None
+
+
+@dataclass(frozen=True, eq=False)
+class ReachableSet:
+    """The forces chosen muscles can be made to carry (:meth:`RegionMap.reachable`).
+
+    The union over the map's regions of the affine image of each region's polytope: a
+    union of convex polytopes in activation space (``a = f / fmax``), exact up to the
+    LPs' tolerance (:data:`CONTAINS_TOL`).
+
+    Attributes
+    ----------
+    map : RegionMap
+        The map it answers from.
+    muscles : tuple of str
+        The muscles, in order.
+    index : ndarray of int
+        Their indices in the model's muscles.
+    """
+
+    map: RegionMap
+    muscles: tuple[str, ...]
+    index: np.ndarray
+
+    def __repr__(self) -> str:
+        return f"ReachableSet({', '.join(self.muscles)}; {len(self.map)} regions)"
+
+    def _extreme(self, states: np.ndarray, direction: np.ndarray) -> np.ndarray | None:
+        """The point of the region's image farthest along ``direction`` (activations); None if empty."""
+        geo = self.map._geo
+        M = geo.sizes[0]
+        c = np.zeros(geo.lp.n)
+        c[M + self.index] = -np.asarray(direction, dtype=float)
+        x = geo.solve(states, c, strict=False, slack=False)
+        return None if x is None else x[M + self.index]
+
+    @property
+    def intervals(self) -> np.ndarray:
+        """For one muscle: the reachable forces as disjoint closed intervals, shape ``(n, 2)`` [N], sorted."""
+        if len(self.muscles) != 1:
+            raise PmfcValueError(f"intervals are for one muscle; this set has {len(self.muscles)} "
+                                 f"({', '.join(self.muscles)}): use .polygons or .contains")
+        return self._intervals_act() * float(self.map.model.fmax[self.index[0]])
+
+    def _region_intervals(self) -> list[tuple[float, float] | None]:
+        """Each region's image for one muscle: (lowest, highest) activation, None where empty."""
+        cached = self.__dict__.get("_riv")
+        if cached is not None:
+            return cached
+        out: list[tuple[float, float] | None] = []
+        for r in self.map.regions:
+            lo = self._extreme(r.states, np.array([-1.0]))
+            hi = self._extreme(r.states, np.array([1.0]))
+            out.append(None if lo is None or hi is None else (float(lo[0]), float(hi[0])))
+        object.__setattr__(self, "_riv", out)
+        return out
+
+    @property
+    def images_known(self) -> bool:
+        """Whether every region's image is computed (one or two muscles, after a first use)."""
+        return "_riv" in self.__dict__ or "_pg" in self.__dict__
+
+    def regions_reaching(self, activations: np.ndarray, tol: float = CONTAINS_TOL) -> np.ndarray:
+        """Which regions' images hold each point: shape ``(P, len(map))`` of bool.
+
+        Conservative: a region whose image lies farther than ``tol`` (in activation) from
+        a point is left out for it, none that holds it. For one or two muscles (their
+        images are computed on the first call).
+
+        Parameters
+        ----------
+        activations : ndarray, shape (P, n)
+            Target activations of this set's ``n`` muscles, in order.
+        tol : float
+            Activation tolerance [-].
+        """
+        A = np.asarray(activations, dtype=float)
+        R = len(self.map.regions)
+        out = np.zeros((len(A), R), dtype=bool)
+        if len(self.muscles) == 1:
+            for k, iv in enumerate(self._region_intervals()):
+                if iv is not None:
+                    out[:, k] = (A[:, 0] >= iv[0] - tol) & (A[:, 0] <= iv[1] + tol)
+            return out
+        if len(self.muscles) == 2:
+            for k, V in enumerate(self._polygons_act()):
+                if V is not None:
+                    out[:, k] = _in_polygon(V, A, tol)
+            return out
+        raise PmfcValueError(f"regions_reaching is for one or two muscles; this set has {len(self.muscles)}")
+
+    def _intervals_act(self) -> np.ndarray:
+        cached = self.__dict__.get("_iv")
+        if cached is not None:
+            return cached
+        pieces = [iv for iv in self._region_intervals() if iv is not None]
+        pieces.sort()
+        merged: list[list[float]] = []
+        for a, b in pieces:
+            if merged and a <= merged[-1][1] + CONTAINS_TOL:
+                merged[-1][1] = max(merged[-1][1], b)
+            else:
+                merged.append([a, b])
+        out = np.array(merged, dtype=float).reshape(-1, 2)
+        object.__setattr__(self, "_iv", out)
+        return out
+
+    @property
+    def polygons(self) -> list[dict[str, np.ndarray]]:
+        """For two muscles: one convex polygon per region (many overlap), counter-clockwise.
+
+        Each is a mapping with ``"activations"`` (vertices, shape ``(n, 2)``, ``a = f /
+        fmax``), ``"forces"`` [N], ``"ratios"`` (forces / nominal, NaN for a muscle whose
+        nominal force is zero) and ``"states"`` (the region's states of the two muscles).
+        A region whose image is a segment or a point has two or one vertices.
+        """
+        if len(self.muscles) != 2:
+            raise PmfcValueError(f"polygons are for two muscles; this set has {len(self.muscles)} "
+                                 f"({', '.join(self.muscles)}): use .intervals or .contains")
+        fmax = self.map.model.fmax[self.index]
+        f0 = np.asarray(self.map.nominal.forces)[self.index]
+        out = []
+        for r, V in zip(self.map.regions, self._polygons_act(), strict=True):
+            if V is None:
+                continue
+            F = V * fmax
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratios = np.where(f0 > 0, F / np.where(f0 > 0, f0, 1.0), np.nan)
+            out.append({"activations": V, "forces": F, "ratios": ratios, "states": r.states[self.index].copy()})
+        return out
+
+    def _polygons_act(self) -> list[np.ndarray | None]:
+        cached = self.__dict__.get("_pg")
+        if cached is not None:
+            return cached
+        out = [self._polygon(r.states) for r in self.map.regions]
+        object.__setattr__(self, "_pg", out)
+        return out
+
+    def _polygon(self, states: np.ndarray) -> np.ndarray | None:
+        """The region's image in two activations: exact vertices by support-function refinement.
+
+        Each edge of the hull of the extreme points found so far gets one LP along its
+        outward normal: a point beyond it (by more than :data:`CONTAINS_TOL`) is a new
+        vertex, else the edge is final. About two LPs a vertex; none for a muscle whose
+        state fixes its activation (0 or 1).
+        """
+        st = states[self.index]
+        if np.all(st != FREE):  # both at a bound: one point (the region is not empty)
+            return np.where(st == SATURATED, 1.0, 0.0)[None, :]
+        pts: list[np.ndarray] = []
+        axes = [k for k in range(2) if st[k] == FREE]
+        for k in axes:
+            for sign in (1.0, -1.0):
+                d = np.zeros(2)
+                d[k] = sign
+                x = self._extreme(states, d)
+                if x is None:
+                    return None
+                pts.append(x)
+        if len(axes) == 1:  # the other activation is fixed: a segment along this one
+            return _hull(np.array(pts))
+        final: set[tuple[float, ...]] = set()
+        for _ in range(400):
+            V = _hull(np.array(pts))
+            if len(V) == 1:
+                return V
+            edges = [(V[0], V[1]), (V[1], V[0])] if len(V) == 2 else [(V[k], V[(k + 1) % len(V)])
+                                                                       for k in range(len(V))]
+            todo = [(a, b) for a, b in edges if (*a, *b) not in final]
+            if not todo:
+                return V
+            a, b = todo[0]
+            e = b - a
+            n = np.array([e[1], -e[0]]) / float(np.linalg.norm(e))  # outward for a counter-clockwise hull
+            x = self._extreme(states, n)
+            if x is not None and n @ (x - a) > CONTAINS_TOL:
+                pts.append(x)
+            else:
+                final.add((*a, *b))
+        return _hull(np.array(pts))
+
+    def contains(self, targets: Mapping[str, Any]) -> Any:
+        """Whether targets can be met: vectorised over many points.
+
+        Parameters
+        ----------
+        targets : mapping
+            Each of this set's muscles -> its target values, as for :func:`pmfc.sweep`:
+            ratios to the nominal force (numbers or a 1-D array, or ``pmfc.Ratio``),
+            ``pmfc.Force`` [N] or ``pmfc.Activation``; arrays of one length (or numbers)
+            are zipped into points.
+
+        Returns
+        -------
+        bool or ndarray of bool
+            Per point (a bool where every value is a number): whether some device
+            command makes the wearer's optimum carry those forces, within
+            :data:`CONTAINS_TOL` in activation.
+        """
+        A, scalar = self._activations(targets)
+        hit = self.contains_activations(A)
+        return bool(hit[0]) if scalar else hit
+
+    def contains_activations(self, activations: np.ndarray) -> np.ndarray:
+        """:meth:`contains` for target activations given directly.
+
+        Parameters
+        ----------
+        activations : ndarray, shape (P, n)
+            Each point's target activations ``f / fmax`` of this set's ``n`` muscles, in order.
+
+        Returns
+        -------
+        ndarray of bool, shape (P,)
+        """
+        A = np.asarray(activations, dtype=float)
+        if A.ndim != 2 or A.shape[1] != len(self.muscles):
+            raise PmfcValueError(f"activations must have shape (P, {len(self.muscles)}) for {list(self.muscles)}, "
+                                 f"got {A.shape}")
+        if len(self.muscles) == 1:
+            iv = self._intervals_act()
+            a = A[:, 0]
+            return np.any((a[:, None] >= iv[:, 0] - CONTAINS_TOL) & (a[:, None] <= iv[:, 1] + CONTAINS_TOL), axis=1)
+        if len(self.muscles) == 2:
+            hit = np.zeros(len(A), dtype=bool)
+            for V in self._polygons_act():
+                if V is not None:
+                    hit |= _in_polygon(V, A, CONTAINS_TOL)
+            return hit
+        return np.array([self._contains_lp(a) for a in A], dtype=bool)
+
+    def _contains_lp(self, a: np.ndarray) -> bool:
+        """One point against every region (an LP each, until one holds): three or more muscles."""
+        geo = self.map._geo
+        zero = np.zeros(geo.lp.n)
+        for r in self.map.regions:
+            st = r.states[self.index]
+            if np.any((st == ZERO) & (a > CONTAINS_TOL)) or np.any((st == SATURATED) & (a < 1 - CONTAINS_TOL)):
+                continue
+            fix = {int(j): float(v) for j, v, s in zip(self.index, a, st, strict=True) if s == FREE}
+            if geo.solve(r.states, zero, strict=False, slack=False, fix=fix) is not None:
+                return True
+        return False
+
+    def _activations(self, targets: Mapping[str, Any]) -> tuple[np.ndarray, bool]:
+        """The points' activations, shape ``(P, |T|)``, and whether every value was a number."""
+        if not isinstance(targets, Mapping):
+            raise TargetError("contains takes a mapping of muscle name -> target values (ratios, pmfc.Force or "
+                              "pmfc.Activation)")
+        specs = target_specs(self.map.model, targets)
+        names = [s.muscle for s in specs]
+        if sorted(names) != sorted(self.muscles):
+            raise TargetError(f"contains needs a target for each of {list(self.muscles)} and no other; got "
+                              f"{names}")
+        by = {s.muscle: s for s in specs}
+        lengths = {len(by[m].values) for m in self.muscles if not by[m].scalar}
+        if len(lengths) > 1:
+            raise TargetError(f"contains zips the target arrays into points; they have lengths {sorted(lengths)}")
+        P = lengths.pop() if lengths else 1
+        fmax = self.map.model.fmax
+        f0 = np.asarray(self.map.nominal.forces)
+        cols = []
+        for m, j in zip(self.muscles, self.index, strict=True):
+            s = by[m]
+            v = np.broadcast_to(s.values, (P,))
+            if s.kind == "gamma":
+                if f0[j] <= 1e-6 * fmax[j]:
+                    raise TargetError(f"{m!r} carries no force in the nominal state (f0 = {f0[j]:.3g} N), so a ratio "
+                                      "of it means nothing; give pmfc.Force or pmfc.Activation there")
+                cols.append(v * f0[j] / fmax[j])
+            elif s.kind == "force":
+                cols.append(v / fmax[j])
+            else:
+                cols.append(np.asarray(v, dtype=float))
+        return np.column_stack(cols), all(by[m].scalar for m in self.muscles)
+
+
+def _hull(P: np.ndarray) -> np.ndarray:
+    """The convex hull of 2-D points, counter-clockwise (Andrew's monotone chain), near-duplicates merged."""
+    P = np.unique(np.round(P / CONTAINS_TOL) * CONTAINS_TOL, axis=0) if len(P) else P
+    if len(P) <= 2:
+        return P
+    pts = sorted(map(tuple, P))
+
+    def cross(o: tuple, a: tuple, b: tuple) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= CONTAINS_TOL ** 2:
+            lower.pop()
+        lower.append(p)
+    upper: list[tuple] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= CONTAINS_TOL ** 2:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _in_polygon(V: np.ndarray, X: np.ndarray, tol: float) -> np.ndarray:
+    """Whether points ``X`` (P, 2) lie within ``tol`` of the convex polygon (or segment, point) ``V``."""
+    if len(V) == 1:
+        return np.max(np.abs(X - V[0]), axis=1) <= tol
+    if len(V) == 2:
+        a, b = V
+        e = b - a
+        L2 = float(e @ e)
+        s = np.clip(((X - a) @ e) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(X))
+        d = X - (a + s[:, None] * e)
+        return np.linalg.norm(d, axis=1) <= tol
+    inside = np.ones(len(X), dtype=bool)
+    for k in range(len(V)):
+        a, b = V[k], V[(k + 1) % len(V)]
+        e = b - a
+        n = np.array([e[1], -e[0]]) / np.linalg.norm(e)
+        inside &= (X - a) @ n <= tol
+    return inside
