@@ -356,33 +356,44 @@ def _axis_label(dim: str) -> tuple[str, float]:
 
 def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, ax: Any = None,
                     select: Any = None, annotate: bool = True) -> Any:
-    """The feasible region of a sweep over two of its dimensions, with its boundary and reasons.
+    """The feasible region of a sweep over two of its dimensions, or a region map's exact one.
 
-    Feasible points are drawn green, infeasible ones grey-red, undecided (search limit)
-    and undefined points hatched; the boundary is the 0.5 contour of the verdict. On
-    each side of the feasible region the most common ``reason`` among the infeasible
-    points on that side is written along that edge (what bounds the region there).
+    For a sweep: feasible points are drawn green, infeasible ones grey-red, undecided
+    (search limit) and undefined points hatched; the boundary is the 0.5 contour of the
+    verdict. On each side of the feasible region the most common ``reason`` among the
+    infeasible points on that side is written along that edge (what bounds the region
+    there).
+
+    For a :class:`~pmfc.planning.regions.ReachableSet` of two muscles
+    (``pmfc.regions(...).reachable([m0, m1])``): the exact reachable set, the union of
+    its regions' polygons (segments and points where a region's image has no area),
+    in ratios to the nominal forces (in N where a nominal force is zero); its boundary
+    (:meth:`~pmfc.planning.regions.ReachableSet.boundary`) is drawn as it is, no grid,
+    each piece labelled with what bounds it there (an actuator at a limit, a muscle
+    that reaches zero or saturates).
 
     Parameters
     ----------
-    result : xarray.Dataset
-        A :func:`pmfc.sweep` result.
+    result : xarray.Dataset or ReachableSet
+        A :func:`pmfc.sweep` result, or the reachable set of two muscles.
     x, y : str, optional
         The dimensions along the horizontal and vertical axes (e.g. ``"gamma_BIClong"``,
         ``"q_r_elbow_flex"``, drawn in degrees); by default the last two sweep
-        dimensions.
+        dimensions. For a reachable set, its two muscles' names (by default in its order).
     ax : matplotlib Axes, optional
         Where to draw; a new figure by default.
     select : mapping, optional
         Index positions (``{"load": 0}``) for the sweep's other dimensions; those of
-        length 1 need none.
+        length 1 need none (not for a reachable set).
     annotate : bool
         Write the bounding reasons along the edges.
 
     Returns
     -------
     matplotlib Axes
-        With ``ax.pmfc_reasons``, the mapping side -> reason that was written.
+        With ``ax.pmfc_reasons``, the mapping side -> reason that was written (for a
+        reachable set: label -> its boundary pieces, each a ``(2, 2)`` array of ends in
+        the axes' units).
 
     Raises
     ------
@@ -390,6 +401,12 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
         For a dimension the result does not have, or other dimensions left with more
         than one value.
     """
+    from .planning.regions import ReachableSet
+
+    if isinstance(result, ReachableSet):
+        if select is not None:
+            raise ValueError("select is for a sweep's other dimensions; a reachable set has none")
+        return _reachable_map(result, x, y, ax, annotate)
     plt = _pyplot()
     from matplotlib.colors import ListedColormap
     from matplotlib.lines import Line2D
@@ -436,6 +453,76 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
     written = (_write_side_reasons(ax, status, reason, xv, yv) if annotate and (status == "infeasible").any()
                else {})
     ax.pmfc_reasons = written
+    return ax
+
+
+def _reachable_map(reach: Any, x: str | None, y: str | None, ax: Any, annotate: bool) -> Any:
+    """:func:`feasibility_map` of a two-muscle reachable set: its exact polygons and labelled boundary."""
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.patches import Polygon as PolygonPatch
+
+    names = list(reach.muscles)
+    if len(names) != 2:
+        raise ValueError(f"feasibility_map draws the reachable set of two muscles; this one has {len(names)} "
+                         f"({', '.join(names)})")
+    x = names[0] if x is None else x
+    y = (names[1] if x == names[0] else names[0]) if y is None else y
+    if sorted([x, y]) != sorted(names):
+        raise ValueError(f"x and y must be the reachable set's muscles {names}, got x={x!r}, y={y!r}")
+    order = [names.index(x), names.index(y)]
+    f0 = np.asarray(reach.map.nominal.forces)[reach.index][order]
+    use_ratio = bool(np.all(f0 > 0))
+    key = "ratios" if use_ratio else "forces"
+    unit = " / nominal" if use_ratio else " force [N]"
+    own = ax is None
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.5, 5.2))
+    green = "#8fd18f"
+    areal = 0
+    for poly in reach.polygons:
+        V = poly[key][:, order]
+        if len(V) >= 3:
+            ax.add_patch(PolygonPatch(V, closed=True, facecolor=green, edgecolor=green, lw=0.5))
+            areal += 1
+        elif len(V) == 2:
+            ax.plot(V[:, 0], V[:, 1], color="#2e8b2e", lw=2.0, solid_capstyle="round")
+        else:
+            ax.plot(V[:, 0], V[:, 1], "o", color="#2e8b2e", ms=4)
+    pieces = reach.boundary() if areal else []
+    labelled: dict[str, list[np.ndarray]] = {}
+    for piece in pieces:
+        E = piece[key][:, order]
+        ax.plot(E[:, 0], E[:, 1], color="k", lw=1.5)
+        labelled.setdefault(piece["label"], []).append(E)
+    ax.autoscale_view()
+    ax.margins(0.25 if annotate and labelled else 0.08)
+    if annotate and labelled:
+        # Each label once, at the middle of its longest piece, just outside the set: the
+        # pieces run counter-clockwise, so (dy, -dx) points out (both axes scale positively).
+        span = np.ptp(np.vstack([E for es in labelled.values() for E in es]), axis=0)
+        span = np.where(span > 0, span, 1.0)
+        lengths = {lab: max(float(np.linalg.norm((E[1] - E[0]) / span)) for E in es) for lab, es in labelled.items()}
+        for lab in sorted(lengths, key=lambda lab_: -lengths[lab_])[:8]:
+            E = max(labelled[lab], key=lambda E_: float(np.linalg.norm((E_[1] - E_[0]) / span)))
+            d = (E[1] - E[0]) / span
+            n = np.array([d[1], -d[0]]) / max(float(np.linalg.norm(d)), 1e-300)
+            ha = "left" if n[0] > 0.4 else "right" if n[0] < -0.4 else "center"
+            va = "bottom" if n[1] > 0.4 else "top" if n[1] < -0.4 else "center"
+            ax.annotate(_wrap(lab, 28), E.mean(axis=0), xytext=(5 * n[0], 5 * n[1]), textcoords="offset points",
+                        fontsize=6.5, ha=ha, va=va, color="0.15", annotation_clip=False)
+    ax.set_xlabel(x + unit)
+    ax.set_ylabel(y + unit)
+    handles: list[Any] = [Patch(color=green, label="reachable (exact)")]
+    if pieces:
+        handles.append(Line2D([], [], color="k", lw=1.5, label="boundary"))
+    n_reg = len(reach.map)
+    lines = [f"reachable {x} x {y}: {n_reg} region{'s' if n_reg != 1 else ''} (exact, no grid)"]
+    for _ in range(2):
+        _fit_title(ax, lines, fontsize=9)
+        _legend_below(ax, handles, own, fontsize=8)
+    ax.pmfc_reasons = labelled
     return ax
 
 

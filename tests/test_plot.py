@@ -64,6 +64,30 @@ def test_feasibility_map(arm26, tmp_path):
     assert_drawn(saved_image(ax.figure, tmp_path / "map.png"))
 
 
+def test_feasibility_map_of_a_reachable_set_is_exact_and_labelled(arm26, tmp_path):
+    q = np.radians([0.0, 90.0])
+    tau = arm26.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    reach = pmfc.regions(arm26, q, tau, device="orthosis4").reachable(["BIClong", "TRIlat"])
+    ax = plot.feasibility_map(reach)
+    assert_drawn(saved_image(ax.figure, tmp_path / "reach.png"))
+    assert ax.get_xlabel() == "BIClong / nominal" and ax.get_ylabel() == "TRIlat / nominal"
+    # One region, a parallelogram: each edge is two actuators at their limits.
+    assert len(ax.pmfc_reasons) == 4 and all("limit" in lab for lab in ax.pmfc_reasons)
+    texts = [t.get_text().replace("\n", " ") for t in ax.texts]
+    assert sorted(texts) == sorted(ax.pmfc_reasons)
+    swapped = plot.feasibility_map(reach, x="TRIlat")
+    assert swapped.get_xlabel() == "TRIlat / nominal"
+    with pytest.raises(ValueError, match="must be the reachable set's muscles"):
+        plot.feasibility_map(reach, x="BRA")
+    with pytest.raises(ValueError, match="two muscles"):
+        plot.feasibility_map(reach.map.reachable("BIClong"))
+    # The ideal device: 37 regions; the edges are the targets' own bounds.
+    ideal = pmfc.regions(arm26, q, tau).reachable(["BIClong", "TRIlat"])
+    ax = plot.feasibility_map(ideal)
+    assert {"BIClong saturates", "TRIlat saturates", "BIClong reaches zero"} <= set(ax.pmfc_reasons)
+    assert_drawn(saved_image(ax.figure, tmp_path / "ideal.png"))
+
+
 def test_simulation_with_mode_switches_and_muscle_forces(system, tmp_path):
     from pmfc.control import Mode, SinusoidalExercise
     from pmfc.simulation import feedforward_muscle_forces, simulate

@@ -9,7 +9,7 @@ import pytest
 
 import pmfc
 from pmfc import sweep
-from pmfc.planning.regions import CONTAINS_TOL, RegionMap, TooManyRegionsError
+from pmfc.planning.regions import CONTAINS_TOL, TooManyRegionsError
 from pmfc.solvers.highs import solve_lp
 
 FREE, ZERO, SAT = 0, -1, 1
@@ -45,87 +45,105 @@ def _small_case(seed: int):
     return model, tau, device
 
 
-class _Cold:
-    """A pattern's LP written out afresh over ``x = [mu, p, t]`` (the map's own LPs share one warm layout)."""
+class _Reference:
+    """Every muscle-state pattern's LP written from the model and the device alone (not the map's data).
 
-    def __init__(self, geo, st, strict):
-        M, K, R = geo.sizes
+    The wearer's response is ``f = clip(PCSA^2 * (A^T eta), 0, fmax)`` (``pmfc.response``);
+    in a pattern, with activations ``a = G xi`` (``G = diag(PCSA^2 / fmax) A^T``, columns
+    scaled to 1, ``eta = xi * col_scale``): free ``t <= a_j <= 1 - t``, zero ``a_j <= -t``,
+    saturated ``a_j >= 1 + t`` (``t = 0``: the closed region), and the balance
+    ``A f + E p = tau`` with ``p`` in the device's box. Variables ``x = [xi, p, t]``.
+    """
+
+    def __init__(self, model, q, tau, device):
+        A = np.asarray(model.paths.moment_arms(np.asarray(q)[None])[0])  # (M, N)
+        G = (model.pcsa ** 2 / model.fmax)[:, None] * A.T
+        col = np.abs(G).max(axis=0)
+        self.col_scale = np.where(col > 0, 1.0 / np.where(col > 0, col, 1.0), 1.0)
+        self.G = G * self.col_scale[None, :]
+        ts = (device if device is not None else pmfc.IdealDevice()).torque_set(model, np.asarray(q))
+        self.E, self.lo, self.hi = ts.E, ts.lower, ts.upper
+        cap = np.abs(A) @ model.fmax + 1.0
+        self.B = (A * model.fmax[None, :]) / cap[:, None]  # balance rows scaled by capacity
+        self.Es, self.tau = ts.E / cap[:, None], np.asarray(tau) / cap
+        self.model, self.q, self.A, self.N, self.M, self.K = model, q, A, A.shape[1], A.shape[0], ts.E.shape[1]
+        # pmfc.response's definition, checked at random multipliers (in these units).
+        eta = np.random.default_rng(0).normal(size=self.M) * self.col_scale * 0.3
+        f = np.clip(model.pcsa ** 2 * (A.T @ eta), 0.0, model.fmax)
+        np.testing.assert_allclose(pmfc.response(model, q, eta), f, rtol=1e-12, atol=1e-9)
+
+    def lp(self, st, *, strict, fix=None):
+        """``(c-free LP data)``: A_ub, b_ub, A_eq, b_eq, lb, ub over x = [xi, p, t]."""
+        M, K = self.M, self.K
         n = M + K + 1
-        Hs, act = geo.Hs, geo.active
-        free, zero, sat = (st == FREE) & act, (st == ZERO) & act, (st == SAT) & act
-        blocks, rhs = [], []
+        free, zero, sat = st == FREE, st == ZERO, st == SAT
+        rows, rhs = [], []
         for mask, sign, level, use_t in ((free, -1.0, 0.0, True), (free, 1.0, 1.0, True), (zero, 1.0, 0.0, strict),
                                          (sat, -1.0, -1.0, strict)):
             blk = np.zeros((int(mask.sum()), n))
-            blk[:, :M] = sign * Hs[mask]
+            blk[:, :M] = sign * self.G[mask]
             if use_t:
                 blk[:, -1] = 1.0
-            blocks.append(blk)
+            rows.append(blk)
             rhs.append(np.full(blk.shape[0], level))
-        self.A_ub, self.b_ub = np.vstack(blocks), np.concatenate(rhs)
-        self.A_eq = np.zeros((R, n))
-        self.A_eq[:, :M] = geo.B[:, free] @ Hs[free]
-        self.A_eq[:, M:M + K] = geo.E
-        self.b_eq = geo.tau - geo.B[:, sat].sum(axis=1)
-        self.lb = np.concatenate([np.full(M, -np.inf), geo.lo, [-1.0]])
-        self.ub = np.concatenate([np.full(M, np.inf), geo.hi, [1.0]])
+        A_eq = np.zeros((M, n))
+        A_eq[:, :M] = self.B[:, free] @ self.G[free]
+        A_eq[:, M:M + K] = self.Es
+        b_eq = self.tau - self.B[:, sat].sum(axis=1)
+        if fix:  # target activations of free muscles
+            extra = np.zeros((len(fix), n))
+            for r, j in enumerate(fix):
+                extra[r, :M] = self.G[j]
+            A_eq = np.vstack([A_eq, extra])
+            b_eq = np.concatenate([b_eq, list(fix.values())])
+        lb = np.concatenate([np.full(M, -np.inf), self.lo, [0.0 if not strict else -1.0]])
+        ub = np.concatenate([np.full(M, np.inf), self.hi, [0.0 if not strict else 1.0]])
+        return np.vstack(rows), np.concatenate(rhs), A_eq, b_eq, lb, ub
 
-    def solve(self, c, A_eq=None, b_eq=None):
-        return solve_lp(c, self.lb, self.ub, A_ub=self.A_ub, b_ub=self.b_ub,
-                        A_eq=self.A_eq if A_eq is None else A_eq, b_eq=self.b_eq if b_eq is None else b_eq,
-                        primal_tol=1e-9)
+    def solve(self, st, c=None, *, strict=False, fix=None, box=None):
+        A_ub, b_ub, A_eq, b_eq, lb, ub = self.lp(st, strict=strict, fix=fix)
+        if box is not None:
+            lb, ub = np.maximum(lb, -box), np.minimum(ub, box)
+        c = np.zeros(len(lb)) if c is None else c
+        res = solve_lp(c, lb, ub, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, primal_tol=1e-9)
+        return res.x if res.status == "optimal" else None
 
-    def margin(self):
-        c = np.zeros(len(self.lb))
+    def strict_margin(self, st):
+        """The largest margin of the open cell within the task (None: the closed region is empty)."""
+        c = np.zeros(self.M + self.K + 1)
         c[-1] = -1.0
-        res = self.solve(c)
-        return None if res.status != "optimal" else (float(res.x[-1]), res.x)
+        x = self.solve(st, c, strict=True)
+        return None if x is None else float(x[-1])
+
+    def patterns(self):
+        """Every pattern whose closed region is not empty, with its strict margin."""
+        active = np.any(self.G != 0, axis=1)
+        out = []
+        for combo in itertools.product((ZERO, FREE, SAT), repeat=self.N):
+            st = np.array(combo, dtype=np.int8)
+            if np.any((st != ZERO) & ~active):
+                continue
+            if self.solve(st) is not None:
+                out.append((st, self.strict_margin(st)))
+        return out
+
+    def activations(self, x):
+        return self.G @ x[: self.M]
+
+    def hits(self, st, idx, a):
+        """Whether the pattern's closed region has the target activations ``a`` of muscles ``idx``."""
+        s = st[idx]
+        if np.any((s == ZERO) & (np.abs(a) > CONTAINS_TOL)) or np.any((s == SAT) & (np.abs(a - 1) > CONTAINS_TOL)):
+            return False
+        fix = {int(j): float(v) for j, v, sj in zip(idx, a, s, strict=True) if sj == FREE}
+        return self.solve(st, fix=fix) is not None
 
 
-def _brute_force(rm: RegionMap):
-    """Every pattern's closed region at eps = 0: (states, margin on all muscles, margin on free ones, a point)."""
-    geo = rm._geo
-    N = rm.model.n_muscles
-    out = []
-    for combo in itertools.product((ZERO, FREE, SAT), repeat=N):
-        st = np.array(combo, dtype=np.int8)
-        if np.any((st != ZERO) & ~geo.active):
-            continue
-        closed = _Cold(geo, st, False).margin()
-        if closed is None:
-            continue
-        strict = _Cold(geo, st, True).margin()
-        out.append((st, None if strict is None else strict[0], closed[0], closed[1]))
-    return out
-
-
-def _covered(rm: RegionMap, mu: np.ndarray, tol: float = 1e-7) -> bool:
-    """Whether multiplier ``mu`` lies in the closed cell of some region of the map."""
-    geo = rm._geo
-    h = geo.Hs @ mu
-    for r in rm:
-        st = r.states
-        ok = np.all(h[(st == ZERO) & geo.active] <= tol) and np.all(h[st == SAT] >= 1 - tol)
-        free = st == FREE
-        ok = ok and np.all(h[free & geo.active] >= -tol) and np.all(h[free] <= 1 + tol)
-        if ok:
-            return True
-    return False
-
-
-def _sample_points(rm: RegionMap, st: np.ndarray, rng, k: int = 4):
-    """Points (mu, p) of a pattern's closed region: LP optima in random directions."""
-    r = _Cold(rm._geo, st, False)
-    r.lb[-1] = r.ub[-1] = 0.0
-    r.lb, r.ub = np.maximum(r.lb, -1e3), np.minimum(r.ub, 1e3)
-    pts = []
-    for _ in range(k):
-        c = rng.normal(size=len(r.lb))
-        c[-1] = 0.0
-        res = r.solve(c)
-        if res.status == "optimal":
-            pts.append(res.x)
-    return pts
+def _consistent(states, a, tol=1e-7):
+    """Whether activations (drives) ``a`` lie in the closed cell of ``states``."""
+    zero, sat, free = states == ZERO, states == SAT, states == FREE
+    return bool(np.all(a[zero] <= tol) and np.all(a[sat] >= 1 - tol) and np.all(a[free] >= -tol)
+                and np.all(a[free] <= 1 + tol))
 
 
 @pytest.mark.parametrize("seed", range(16))
@@ -133,17 +151,37 @@ def test_map_equals_brute_force_enumeration(seed):
     model, tau, device = _small_case(seed)
     q = np.zeros(model.n_coordinates)
     rm = pmfc.regions(model, q, tau, device=device)
+    ref = _Reference(model, q, tau, device)
     assert rm.coverage.complete
     mapped = {r.states.tobytes() for r in rm}
     rng = np.random.default_rng(seed)
-    for st, strict, _, _ in _brute_force(rm):
+    patterns = ref.patterns()
+    for st, strict in patterns:
         if strict is not None and strict > 1e-7:  # a cell with interior points in the feasible set
             assert st.tobytes() in mapped, f"pattern {st} (margin {strict:.3g}) is missing from the map"
-        for x in _sample_points(rm, st, rng):  # every feasible multiplier lies in a region of the map
-            assert _covered(rm, x[: model.n_coordinates]), f"a point of pattern {st} lies in no region"
-    # Every region of the map is a true (non-empty) region.
+        for _ in range(4):  # every feasible multiplier lies in a region of the map
+            c = rng.normal(size=ref.M + ref.K + 1)
+            x = ref.solve(st, c, box=1e3)
+            if x is not None:
+                a = ref.activations(x)
+                assert any(_consistent(r.states, a) for r in rm), f"a point of pattern {st} lies in no region"
+    # Every region of the map is a true (non-empty) region, and its point is one: the wearer's
+    # forces at eta are in its states, and they and the device forces balance the task.
+    closed = {st.tobytes() for st, _ in patterns}
+    ts = (device if device is not None else pmfc.IdealDevice()).torque_set(model, q)
     for r in rm:
-        assert _Cold(rm._geo, r.states, False).margin() is not None
+        assert r.states.tobytes() in closed, f"region {r.states} is empty by the enumeration"
+        f = pmfc.response(model, q, r.eta)
+        assert _consistent(r.states, f / model.fmax, tol=1e-6), (r.states, f / model.fmax)
+        cap = (np.abs(ref.A) @ model.fmax).max()
+        if isinstance(device, pmfc.IdealDevice):  # no device forces: the unactuated joints balance alone
+            assert r.device_forces.shape == (0,)
+            free_rows = np.any(ts.E != 0, axis=1)
+            np.testing.assert_allclose((ref.A @ f - tau)[~free_rows], 0.0, atol=1e-6 * cap)
+        else:
+            assert r.device_forces.shape == (ts.E.shape[1],)
+            assert np.all(r.device_forces >= ts.lower - 1e-6) and np.all(r.device_forces <= ts.upper + 1e-6)
+            np.testing.assert_allclose(ref.A @ f + ts.E @ r.device_forces - tau, 0.0, atol=1e-6 * cap)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 3, 4, 7])
@@ -162,24 +200,41 @@ def test_reachable_sets_agree_with_brute_force(seed):
     acts = rng.uniform(0.0, 1.0, (60, 2))
     got = rs.contains({pair[0]: pmfc.Activation(acts[:, 0]), pair[1]: pmfc.Activation(acts[:, 1])})
     idx = [model.muscle_index(m) for m in pair]
-    brute = _brute_force(rm)
+    ref = _Reference(model, q, tau, device)
+    brute = ref.patterns()
     for a, g in zip(acts, got, strict=True):
-        want = any(_pattern_hits(rm, st, idx, a) for st, _, _, _ in brute)
+        want = any(ref.hits(st, idx, a) for st, _ in brute)
         assert g == want, f"contains({a}) = {g}, enumeration says {want}"
 
 
-def _pattern_hits(rm, st, idx, a):
-    geo = rm._geo
-    s = st[idx]
-    if np.any((s == ZERO) & (a > CONTAINS_TOL)) or np.any((s == SAT) & (a < 1 - CONTAINS_TOL)):
-        return False
-    r = _Cold(geo, st, False)
-    r.lb[-1] = r.ub[-1] = 0.0
-    free = np.flatnonzero(s == FREE)
-    extra = np.zeros((len(free), len(r.lb)))
-    extra[:, : geo.Hs.shape[1]] = geo.Hs[np.array(idx)[free]]
-    res = r.solve(np.zeros(len(r.lb)), np.vstack([r.A_eq, extra]), np.concatenate([r.b_eq, a[free]]))
-    return res.status == "optimal"
+@pytest.mark.parametrize("seed", [0, 1, 4, 7, 10, 17, 20, 26, 32])  # 1: a thin device (no area)
+def test_boundary_pieces_separate_reachable_from_unreachable(seed):
+    """Just inside each boundary piece the enumeration reaches the targets, just outside it does not."""
+    model, tau, device = _small_case(seed)
+    q = np.zeros(model.n_coordinates)
+    rm = pmfc.regions(model, q, tau, device=device)
+    on = [m for m, f in zip(model.muscles, rm.nominal.forces, strict=True) if f > 1e-3]
+    if len(on) < 2:
+        pytest.skip("fewer than two active muscles in this random case")
+    pair = on[:2]
+    rs = rm.reachable(pair)
+    pieces = rs.boundary()
+    polygons = rs._polygons_act()
+    assert bool(pieces) == any(V is not None and len(V) >= 3 for V in polygons)
+    idx = [model.muscle_index(m) for m in pair]
+    ref = _Reference(model, q, tau, device)
+    brute = ref.patterns()
+    for piece in pieces:
+        a, b = piece["activations"]
+        e = b - a
+        n = np.array([e[1], -e[0]]) / np.linalg.norm(e)  # outward: the pieces run counter-clockwise
+        mid = 0.5 * (a + b)
+        centre = polygons[piece["region"]].mean(axis=0)  # inside the piece's own (convex) polygon
+        inside = any(ref.hits(st, idx, mid + 1e-3 * (centre - mid)) for st, _ in brute)
+        outside = any(ref.hits(st, idx, mid + 1e-6 * n) for st, _ in brute)
+        assert inside and not outside, (piece, inside, outside)
+        assert piece["bound"] and piece["label"] != "?"  # the duals name what bounds it
+        np.testing.assert_allclose(piece["forces"], piece["activations"] * model.fmax[idx])
 
 
 def test_intervals_and_polygons_on_arm26():
@@ -350,3 +405,32 @@ def test_sweep_method_errors():
     model, tau, device, (m0, _) = _sweep_case()
     with pytest.raises(pmfc.PmfcValueError, match="method must be one of 'auto', 'regions', 'search'"):
         sweep(model, postures=np.zeros(2), tau=tau, targets={m0: 1.0}, method="map", progress=False)
+
+
+@pytest.mark.parametrize("delta", [1e-13, 1e-10, 1e-8, 1e-6])
+def test_nearly_coinciding_hyperplanes_keep_the_map_whole(delta):
+    """Two flexors whose moment arms differ by ``delta`` (relative): no side of the map is lost.
+
+    Their hyperplanes ``h = 0`` nearly coincide (merged to ``MERGE_TOL``). The map must
+    still hold every pattern the enumeration finds with a margin, and never less of the
+    first muscle's forces than the exactly coinciding model reaches (more is right: far
+    from the origin the hyperplanes part, and patterns with huge multipliers appear).
+    """
+    def model_of(r, d):
+        A = np.array([[0.03, 0.03, -0.03, -0.01], [0.03 * r, 0.03 * r * (1 + d), -0.01, -0.03]])
+        return pmfc.Model.from_arrays(A, pcsa=np.array([1e-3, 6e-4, 1e-3, 1e-3]))
+
+    tau, q = np.array([-5.0, -5.0]), np.zeros(2)
+    device = pmfc.LinearDevice(-0.05 * np.eye(2), 0.0, 400.0)
+    for r in np.random.default_rng(1).uniform(0.5, 0.9, 6):
+        model = model_of(r, delta)
+        rm = pmfc.regions(model, q, tau, device=device)
+        mapped = {x.states.tobytes() for x in rm}
+        for st, strict in _Reference(model, q, tau, device).patterns():
+            if strict is not None and strict > 1e-6:
+                assert st.tobytes() in mapped, (r, st, strict)
+        same = pmfc.regions(model_of(r, 0.0), q, tau, device=device).reachable("m0").intervals
+        assert rm.reachable("m0").intervals[-1, 1] >= same[-1, 1] - 1e-6 * model.fmax[0]
+        targets = {"m0": pmfc.Force(100.0)}
+        by_map = pmfc.plan(model, q, tau, targets, device=device, method="regions")
+        assert by_map.status == pmfc.plan(model, q, tau, targets, device=device).status

@@ -477,7 +477,9 @@ class _FrameSearch:
             return None
         pattern = best_states
         stats["first_pattern"] = "region map"
-        stats["optimum"] = "global"
+        # Global where every region's QP was solved to DAQP's or HiGHS's accuracy; a node left
+        # to the interior-point fallback (inexact) leaves the claim unproved.
+        stats["optimum"] = "global" if not stats.get("inexact_nodes", 0) else "unproved"
         res = stats["pattern_qp_kkt"] = pattern_kkt(pb, pattern, best)
         stats["pattern_qp_optimal"] = bool(res["primal"] <= 1e-7 and res["dual"] <= 1e-6 and abs(res["gap"]) <= 1e-6)
         return pb.nu_p + pb.Z @ best.y, best.p * pb.p_scale, pattern

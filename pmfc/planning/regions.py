@@ -50,7 +50,7 @@ from .targets import TargetError, target_specs
 from .task import TaskSetup
 
 __all__ = ["regions", "RegionMap", "Region", "Coverage", "ReachableSet", "TooManyRegionsError", "MAX_REGIONS",
-           "EPS", "CONTAINS_TOL"]
+           "EPS", "CONTAINS_TOL", "MERGE_TOL"]
 
 #: Default of ``max_regions``.
 MAX_REGIONS = 20_000
@@ -65,12 +65,28 @@ CONTAINS_TOL = 1e-7
 #: A cell counts as reached when its margin (every muscle strictly on its side) exceeds this [activation].
 _WALK_MARGIN = 1e-10
 
+#: Hyperplanes whose unit normals and offsets (scaled multipliers) agree to this are one:
+#: the cells between them, thinner than about this, are left out (their images are too).
+MERGE_TOL = 1e-7
+
 #: The LPs' primal feasibility tolerance (rows scaled to about 1).
 _LP_TOL = 1e-9
 
 
 class TooManyRegionsError(PmfcError, RuntimeError):
-    """The map would have more regions than ``max_regions`` (the walk stopped; nothing is returned)."""
+    """The walk met more than ``max_regions`` cells (it stopped; nothing is returned).
+
+    Attributes
+    ----------
+    cells : int
+        The cells walked when it stopped.
+    seconds : float
+        The time the walk took [s].
+    """
+
+    def __init__(self, message: str, cells: int = 0, seconds: float = 0.0) -> None:
+        super().__init__(message)
+        self.cells, self.seconds = cells, seconds
 
 
 @dataclass(frozen=True)
@@ -80,12 +96,18 @@ class Region:
     Attributes
     ----------
     states : ndarray of int8, shape (N,)
-        Each muscle's state there: ``-1`` zero, ``0`` free, ``1`` saturated (the codes of
-        :attr:`pmfc.Estimate.active_set`).
-    nu : ndarray, shape (M,)
-        A joint multiplier inside the region (the LP's point), in the map's scaled units.
+        Each muscle's state in the region's cell of multiplier space: ``-1`` zero, ``0``
+        free, ``1`` saturated (the codes of :attr:`pmfc.Estimate.active_set`). Where the
+        region lies on a boundary (``margin == 0``) its point may also be on a
+        neighbouring cell's side: the states are those of the cell, whose closure holds it.
+    eta : ndarray, shape (M,)
+        Joint multipliers at a point of the region (the LP's point), in the units of
+        :attr:`pmfc.Estimate.eta`: ``pmfc.response(model, q, eta)`` are the wearer's forces
+        there [N].
     device_forces : ndarray, shape (K,)
-        The device's actuator forces at that point [N] (or [N·m] for a torque actuator).
+        The device's actuator forces at that point [N] (or [N·m] for a torque actuator;
+        of the box-bounded hand force last, where one is given); shape ``(0,)`` for an
+        ideal device, whose torque is whatever the balance leaves.
     margin : float
         The largest ``t`` with ``t <= a_j <= 1 - t`` for every free muscle at some point of
         the region [activation]; 0 where the region lies on a boundary (lower-dimensional
@@ -94,7 +116,7 @@ class Region:
     """
 
     states: np.ndarray
-    nu: np.ndarray
+    eta: np.ndarray
     device_forces: np.ndarray
     margin: float
 
@@ -179,20 +201,45 @@ class _Geometry:
         self.groups, self.shared = self._groups()
 
     def _groups(self) -> tuple[list[_Group], int]:
-        """The distinct hyperplanes ``n.mu = d``, each with the muscles ``h_j = level`` on it."""
-        keyed: dict[tuple, _Group] = {}
+        """The distinct hyperplanes ``n.mu = d``, each with the muscles ``h_j = level`` on it.
+
+        Hyperplanes whose unit normals and offsets agree to :data:`MERGE_TOL` are one (a
+        union of the pairs that close): a walk that crossed them one at a time would have
+        to pass a cell thinner than its margin threshold.
+        """
+        members: list[tuple[int, int]] = []
+        keys, rows = [], []
         for j in np.flatnonzero(self.active):
             row = self.Hs[j]
             norm = float(np.linalg.norm(row))
             n = row / norm
             s = 1.0 if n[np.flatnonzero(np.abs(n) > 1e-12)[0]] > 0 else -1.0  # one sign for n and -n
             for level in (0, 1):
-                key = tuple(np.round(s * n, 9)) + (round(s * level / norm, 9),)
-                g = keyed.get(key)
-                if g is None:
-                    g = keyed[key] = _Group(s * row, float(s * level), [])
-                g.members.append((int(j), level))
-        groups = list(keyed.values())
+                members.append((int(j), level))
+                keys.append(np.concatenate([s * n, [s * level / norm]]))
+                rows.append((s * row, float(s * level)))
+        if not members:
+            return [], 0
+        K = np.array(keys)
+        parent = list(range(len(K)))
+
+        def root(i: int) -> int:
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+
+        for i in range(len(K)):
+            close = np.flatnonzero(np.max(np.abs(K[i + 1:] - K[i]), axis=1) <= MERGE_TOL) + i + 1
+            for k in close:
+                parent[root(int(k))] = root(i)
+        by_root: dict[int, _Group] = {}
+        for i, m in enumerate(members):
+            r = root(i)
+            if r not in by_root:
+                by_root[r] = _Group(rows[r][0], rows[r][1], [])
+            by_root[r].members.append(m)
+        groups = list(by_root.values())
         shared = {j for g in groups if len(g.members) > 1 for j, _ in g.members}
         return groups, len(shared)
 
@@ -275,6 +322,35 @@ class _Geometry:
         if res.status != "optimal" or res.x is None:
             raise PmfcError(f"the region map's LP of a cell ended '{res.status}'; the map cannot be certified")
         return res.x
+
+    def binding(self, states: np.ndarray, cost: np.ndarray) -> list[str]:
+        """What stops the LP's optimum for ``cost`` in the closed region ``states``, most binding first.
+
+        From the optimum's duals: an actuator at a force limit, a free muscle whose drive
+        reaches 0 or 1, a zero or saturated one about to leave its bound.
+        """
+        lo, hi = self._bounds(states, strict=False, slack=False)
+        n = self.lp.n
+        res = self.lp.solve(cost, col_lo=lo[:n], col_hi=hi[:n], row_lo=lo[n:], row_hi=hi[n:], duals=True)
+        if res.status != "optimal" or res.x is None or res.col_dual is None or res.row_dual is None:
+            return []
+        M, K, _ = self.sizes
+        N = self.Hs.shape[0]
+        ts, names = self.setup.ts, self.setup.model.muscles
+        found: list[tuple[float, str]] = []
+        cd, rd = np.abs(res.col_dual), np.abs(res.row_dual)
+        tol = 1e-9 * max(1.0, float(cd.max(initial=0.0)), float(rd.max(initial=0.0)))
+        for k in range(K):
+            if cd[M + N + k] > tol:
+                x, mid = res.x[M + N + k], 0.5 * (self.lo[k] + self.hi[k])
+                side = "upper" if x >= mid else "lower"
+                found.append((float(cd[M + N + k]), f"{ts.actuators[k]} at its {side} limit"))
+        for offset, what in ((0, "reaches zero"), (N, "saturates"), (2 * N, "starts to pull"),
+                             (3 * N, "leaves saturation")):
+            for j in np.flatnonzero(rd[offset:offset + N] > tol):
+                found.append((float(rd[offset + j]), f"{names[j]} {what}"))
+        found.sort(key=lambda f: -f[0])
+        return [label for _, label in found]
 
     @functools.cached_property
     def margin_cost(self) -> np.ndarray:
@@ -401,7 +477,7 @@ class _Walk:
             if len(self.cells) > self.max_regions:
                 raise TooManyRegionsError(
                     f"the region map has more than max_regions={self.max_regions} cells at this posture; raise "
-                    "max_regions, bound the device more tightly, or plan with method='search'")
+                    "max_regions, bound the device more tightly, or plan with method='search'", len(self.cells))
             fresh = [(g, c) for g, c in geo.crossings(states) if c.tobytes() not in self.seen]
             if len(fresh) > 2 * geo.sizes[0]:  # the hyperplanes that miss the cell's bounding box are no facets
                 lo, hi = geo.box(states)
@@ -470,9 +546,17 @@ def regions(
     Raises
     ------
     TooManyRegionsError
-        Beyond ``max_regions`` (no partial map is returned).
+        Beyond ``max_regions`` cells walked (no partial map is returned; the cells walked
+        are always at least the regions found).
     PmfcValueError
         For a posture or torque of the wrong shape or not finite, or a norm-bounded hand force.
+    PmfcTypeError
+        For a model that is not a :class:`pmfc.Model`, or ``max_regions`` not an integer.
+    InfeasibleTorqueError
+        Where the muscles cannot make ``tau_task`` unassisted (the nominal state, which
+        the map starts from and reports, does not exist), as for :func:`pmfc.plan`.
+    PmfcError
+        Where HiGHS cannot decide one of the map's LPs (the map cannot be certified).
 
     Examples
     --------
@@ -527,8 +611,10 @@ def map_of_setup(setup: TaskSetup, max_regions: int = MAX_REGIONS, t0: float | N
         if got is None:
             continue
         t, x = got
-        p = (x[M:M + K] * geo.p_scale) if K else np.zeros(0)
-        found.append(Region(readonly(states, np.int8), readonly(x[:M].copy()), readonly(p), max(t, 0.0)))
+        N = geo.Hs.shape[0]
+        p = (x[M + N:M + N + K] * geo.p_scale) if K else np.zeros(0)
+        eta = 0.5 * setup.model.specific_tension ** 2 * geo.nu_scale * x[:M]  # h = H nu, nu = nu_scale mu
+        found.append(Region(readonly(states, np.int8), readonly(eta), readonly(p), max(t, 0.0)))
     coverage = Coverage("walk", True, len(geo.groups), geo.shared, len(walk.cells), walk.lps, geo.eps_torque,
                         time.perf_counter() - t0)
     return RegionMap(setup.model, setup.q.copy(), setup.tau.copy(), setup, geo, tuple(found), coverage)
@@ -677,9 +763,9 @@ class ReachableSet:
             return cached
         out: list[tuple[float, float] | None] = []
         for r in self.map.regions:
-            lo = self._extreme(r.states, np.array([-1.0]))
-            hi = self._extreme(r.states, np.array([1.0]))
-            out.append(None if lo is None or hi is None else (float(lo[0]), float(hi[0])))
+            lo = self._extreme_of_region(r.states, np.array([-1.0]))
+            hi = self._extreme_of_region(r.states, np.array([1.0]))
+            out.append((float(lo[0]), float(hi[0])))
         object.__setattr__(self, "_riv", out)
         return out
 
@@ -782,14 +868,11 @@ class ReachableSet:
             for sign in (1.0, -1.0):
                 d = np.zeros(2)
                 d[k] = sign
-                x = self._extreme(states, d)
-                if x is None:
-                    return None
-                pts.append(x)
+                pts.append(self._extreme_of_region(states, d))
         if len(axes) == 1:  # the other activation is fixed: a segment along this one
             return _hull(np.array(pts))
         final: set[tuple[float, ...]] = set()
-        for _ in range(400):
+        for _ in range(1000):
             V = _hull(np.array(pts))
             if len(V) == 1:
                 return V
@@ -801,12 +884,114 @@ class ReachableSet:
             a, b = todo[0]
             e = b - a
             n = np.array([e[1], -e[0]]) / float(np.linalg.norm(e))  # outward for a counter-clockwise hull
-            x = self._extreme(states, n)
-            if x is not None and n @ (x - a) > CONTAINS_TOL:
+            x = self._extreme_of_region(states, n)
+            grown = _hull(np.array(pts + [x]))
+            if n @ (x - a) > CONTAINS_TOL and not (len(grown) == len(V) and np.array_equal(grown, V)):
                 pts.append(x)
-            else:
+            else:  # nothing beyond the edge (or only within the hull's rounding): the edge is final
                 final.add((*a, *b))
-        return _hull(np.array(pts))
+        raise PmfcError(f"the polygon of a region ({', '.join(self.muscles)}) did not close in 1000 LPs; the "
+                        "reachable set cannot be certified")
+
+    def _extreme_of_region(self, states: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """:meth:`_extreme` of a region the map lists (never empty: an empty LP there is an error)."""
+        x = self._extreme(states, direction)
+        if x is None:
+            raise PmfcError("a region of the map came out empty in its image's LP; the reachable set cannot be "
+                            "certified")
+        return x
+
+    def boundary(self) -> list[dict[str, Any]]:
+        """For two muscles: the pieces of the reachable set's boundary, each with what bounds it.
+
+        The boundary of the union of the regions' polygons (holes included), as straight
+        pieces that run with the set on their left (counter-clockwise outside, clockwise
+        around holes), each lying on an edge of one region's polygon; what bounds it comes
+        from that region's LP along the edge's outward normal (its binding constraints, by
+        the duals; where several hold at once, those the LP's duals name): an actuator at
+        a force limit, or a muscle that reaches zero, saturates, starts to pull or leaves
+        saturation there. Regions whose image is a segment or a
+        point have no area and add no piece. Needs ``shapely`` (extra ``plot``).
+
+        Returns
+        -------
+        list of dict
+            Each with ``"activations"`` (the piece's two ends, shape ``(2, 2)``),
+            ``"forces"`` [N], ``"ratios"`` (NaN for a muscle whose nominal force is zero),
+            ``"bound"`` (what bounds it, most binding first; empty where the duals name
+            nothing), ``"label"`` (the first two of them, or ``"?"``) and ``"region"`` (the
+            index of its region in the map; -1 where no region's edge holds the piece to
+            ``10 x CONTAINS_TOL``, an artefact of the union's arithmetic).
+        """
+        if len(self.muscles) != 2:
+            raise PmfcValueError(f"boundary is for two muscles; this set has {len(self.muscles)} "
+                                 f"({', '.join(self.muscles)})")
+        try:
+            from shapely.geometry import Polygon
+            from shapely.geometry.polygon import orient
+            from shapely.ops import unary_union
+        except ImportError as e:  # pragma: no cover - shapely comes with the plot and test extras
+            raise ImportError("ReachableSet.boundary needs shapely: pip install 'pmfc[plot]'") from e
+        areal = [(k, V) for k, V in enumerate(self._polygons_act()) if V is not None and len(V) >= 3]
+        if not areal:
+            return []
+        union = unary_union([Polygon(V) for _, V in areal])
+        rings = []
+        for poly in getattr(union, "geoms", [union]):
+            if poly.geom_type != "Polygon" or poly.is_empty:
+                continue
+            poly = orient(poly, 1.0)  # the set on the left of every ring: outward is to the right
+            rings += [np.asarray(poly.exterior.coords)] + [np.asarray(r.coords) for r in poly.interiors]
+        # Each region polygon's edges, for finding the one a boundary piece lies on (same direction).
+        edges = [(k, V[i], V[(i + 1) % len(V)]) for k, V in areal for i in range(len(V))]
+        starts = np.array([e[1] for e in edges])
+        dirs = np.array([e[2] - e[1] for e in edges])
+        lens = np.linalg.norm(dirs, axis=1)
+        units = dirs / lens[:, None]
+        geo, M = self.map._geo, self.map._geo.sizes[0]
+        fmax = self.map.model.fmax[self.index]
+        f0 = np.asarray(self.map.nominal.forces)[self.index]
+        labels: dict[tuple[int, int], list[str]] = {}
+        out: list[dict[str, Any]] = []
+        tol = 10 * CONTAINS_TOL
+        for ring in rings:
+            for a, b in zip(ring[:-1], ring[1:], strict=True):
+                d = b - a
+                length = float(np.linalg.norm(d))
+                if length <= tol:
+                    continue
+                u = d / length
+                along_a, along_b = (a - starts) @ u, (b - starts) @ u
+                off_a = np.abs(units[:, 0] * (a - starts)[:, 1] - units[:, 1] * (a - starts)[:, 0])
+                off_b = np.abs(units[:, 0] * (b - starts)[:, 1] - units[:, 1] * (b - starts)[:, 0])
+                on = np.flatnonzero((units @ u > 1.0 - 1e-9) & (off_a <= tol) & (off_b <= tol)
+                                    & (np.minimum(along_a, along_b) >= -tol)
+                                    & (np.maximum(along_a, along_b) <= lens + tol))
+                region, bound = -1, []
+                if on.size:
+                    edge = int(on[0])
+                    region = edges[edge][0]
+                    key = (region, edge)
+                    if key not in labels:
+                        normal = np.array([u[1], -u[0]])
+                        cost = np.zeros(geo.lp.n)
+                        cost[M + self.index] = -normal
+                        found = geo.binding(self.map.regions[region].states, cost)
+                        # A piece along a target's own bound is that bound (the duals may name
+                        # another constraint that holds there too).
+                        for c, name in enumerate(self.muscles):
+                            for level, what in ((0.0, "reaches zero"), (1.0, "saturates")):
+                                if abs(a[c] - level) <= tol and abs(b[c] - level) <= tol:
+                                    found = [f"{name} {what}"] + [x for x in found if x != f"{name} {what}"]
+                        labels[key] = found
+                    bound = labels[key]
+                ends = np.array([a, b])
+                F = ends * fmax
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratios = np.where(f0 > 0, F / np.where(f0 > 0, f0, 1.0), np.nan)
+                out.append({"activations": ends, "forces": F, "ratios": ratios, "bound": bound,
+                            "label": ", ".join(bound[:2]) if bound else "?", "region": region})
+        return out
 
     def contains(self, targets: Mapping[str, Any]) -> Any:
         """Whether targets can be met: vectorised over many points.
@@ -864,7 +1049,8 @@ class ReachableSet:
         zero = np.zeros(geo.lp.n)
         for r in self.map.regions:
             st = r.states[self.index]
-            if np.any((st == ZERO) & (a > CONTAINS_TOL)) or np.any((st == SATURATED) & (a < 1 - CONTAINS_TOL)):
+            if np.any((st == ZERO) & (np.abs(a) > CONTAINS_TOL)) or np.any(
+                    (st == SATURATED) & (np.abs(a - 1.0) > CONTAINS_TOL)):
                 continue
             fix = {int(j): float(v) for j, v, s in zip(self.index, a, st, strict=True) if s == FREE}
             if geo.solve(r.states, zero, strict=False, slack=False, fix=fix) is not None:

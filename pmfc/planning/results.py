@@ -188,7 +188,9 @@ class PlanCertificate(Mapping[str, Any]):
         ``"global"`` where the plan is proved the least non-target change over every
         device command that meets the targets (``method="regions"``, or ``exact=True``),
         ``"local"`` where it is the best of the patterns the search visited and its
-        neighbours; None without a plan.
+        neighbours, ``"unproved"`` where a region's QP was left to the inexact
+        interior-point fallback (the plan is certified; its global rank is not); None
+        without a plan.
     regions, region_qps, region_bounded : int or None
         With ``method="regions"``: the map's regions, the node QPs solved in those
         compatible with the targets, and the compatible regions left without a QP because

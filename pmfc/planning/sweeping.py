@@ -27,6 +27,7 @@ from ..errors import (
     CertificationError,
     InfeasibleTorqueError,
     NoDynamicsError,
+    PmfcError,
     PmfcTypeError,
     PmfcValueError,
 )
@@ -50,7 +51,8 @@ METHODS = ("region", "qp", "plan", "proof", "proof-reused", "map", "fmax", "cons
 #: Values of ``sweep(method=...)``.
 SWEEP_METHODS = ("auto", "regions", "search")
 #: With ``method="auto"``, the most cells a task's region map may take before the sweep
-#: goes on by the search alone (a map's cost is about 10 ms a cell on one core).
+#: goes on by the search alone: this many, or twice the task's undecided points where that
+#: is more (a cell costs about 10-20 ms on one core, a proof by the search often more).
 AUTO_MAX_CELLS = 2000
 
 _TOL = STATE_TOL
@@ -992,8 +994,8 @@ class _TaskSweep:
 
         The points it reaches are feasible (``known_feasible``: no proof is tried there, and
         a search that reaches ``max_nodes`` gives way to the map's global plan). With
-        ``method="auto"`` a map beyond :data:`AUTO_MAX_CELLS` cells is abandoned and the
-        sweep goes on by the search.
+        ``method="auto"`` a map beyond ``max(AUTO_MAX_CELLS, 2 x pending points)`` cells is
+        abandoned and the sweep goes on by the search.
         """
         if self.map_tried:
             return
@@ -1001,12 +1003,16 @@ class _TaskSweep:
         from .regions import TooManyRegionsError, map_of_setup
 
         task, res = self.task, self.res
-        limit = AUTO_MAX_CELLS if self.ctx.method == "auto" else None
-        try:
-            rmap = map_of_setup(task.setup) if limit is None else map_of_setup(task.setup, limit)
-        except TooManyRegionsError:
-            self.stats.map_cells += limit or 0
-            return
+        if self.ctx.method == "regions":  # the map or an error: never the search in its place
+            rmap = map_of_setup(task.setup)
+        else:
+            try:
+                rmap = map_of_setup(task.setup, max(AUTO_MAX_CELLS, 2 * int(self.pending.sum())))
+            except TooManyRegionsError as e:
+                self.stats.map_cells += e.cells
+                return
+            except PmfcError:  # an LP HiGHS could not decide: the search decides instead
+                return
         self.map = rmap
         self.stats.map_regions, self.stats.map_cells = len(rmap), rmap.coverage.cells
         pend = np.flatnonzero(self.pending)
@@ -1377,13 +1383,14 @@ def sweep(
         whose image holds the point); ``method`` variable ``"map"``, ``warm_started``
         False, no point ``"undecided"``. ``"search"``: proofs by ``pmfc.plan``'s search only. ``"auto"`` (default): the
         search, until a task's first infeasible point; there the map is tried, and
-        abandoned for the search where it would take more than :data:`AUTO_MAX_CELLS` cells;
+        abandoned for the search where it would take more cells than
+        :data:`AUTO_MAX_CELLS` or twice the task's undecided points, whichever is more;
         with a map, the points it leaves out are infeasible, the others are planned as with
         ``"search"`` (local optima, fast), and one whose search reaches ``max_nodes`` gets
         the map's global plan instead of ``"undecided"`` (with ``fast=False``, ``"auto"`` is
         ``"search"``: the plain loop of searches).
-        Raises :class:`pmfc.regions.TooManyRegionsError` with ``"regions"`` where a task's
-        map exceeds :data:`pmfc.regions.MAX_REGIONS` cells.
+        Raises :class:`pmfc.planning.regions.TooManyRegionsError` with ``"regions"``
+        where a task's map exceeds :data:`pmfc.planning.regions.MAX_REGIONS` cells.
 
     Returns
     -------

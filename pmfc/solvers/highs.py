@@ -42,12 +42,17 @@ class LPResult:
         ``c^T x`` there.
     message : str
         ``linprog``'s message (:func:`linprog_highs`); empty from :func:`solve_lp`.
+    col_dual, row_dual : ndarray or None
+        The optimum's reduced costs and row duals, where asked for
+        (:meth:`WarmLP.solve` with ``duals=True``); a non-zero one marks a binding bound.
     """
 
     status: str
     x: np.ndarray | None
     fun: float | None
     message: str = ""
+    col_dual: np.ndarray | None = None
+    row_dual: np.ndarray | None = None
 
 
 _banner_lock = threading.Lock()
@@ -266,8 +271,19 @@ class WarmLP:
         self._lock = threading.Lock()
 
     def solve(self, cost: np.ndarray, *, col_lo: np.ndarray | None = None, col_hi: np.ndarray | None = None,
-              row_lo: np.ndarray | None = None, row_hi: np.ndarray | None = None) -> LPResult:
+              row_lo: np.ndarray | None = None, row_hi: np.ndarray | None = None, duals: bool = False) -> LPResult:
         """The optimum for ``cost`` with the bounds given (the others as last set).
+
+        Parameters
+        ----------
+        cost : ndarray, shape (n,)
+            The costs ``c`` of ``min c^T x``.
+        col_lo, col_hi : ndarray, shape (n,), optional
+            New variable bounds (both or neither).
+        row_lo, row_hi : ndarray, shape (m,), optional
+            New row bounds (both or neither).
+        duals : bool
+            Also return the optimum's reduced costs and row duals.
 
         Returns
         -------
@@ -285,12 +301,13 @@ class WarmLP:
                 assert row_lo is not None and row_hi is not None
                 h.changeRowsBounds(  # type: ignore[attr-defined]  # in highspy, not in its stubs
                     self.m, self._rows, np.asarray(row_lo, float), np.asarray(row_hi, float))
-            for attempt in range(3):
-                if attempt:  # from scratch: presolve, then the interior-point method
+            for attempt in range(4):
+                if attempt:  # from scratch: presolve, the interior-point method, then primal simplex
                     h.clearSolver()
                     h.setOptionValue("presolve", "on")
-                    if attempt == 2:
-                        h.setOptionValue("solver", "ipm")
+                    h.setOptionValue("solver", "ipm" if attempt == 2 else "simplex")
+                    if attempt == 3:  # decides some nearly degenerate LPs the dual simplex leaves 'Unknown'
+                        h.setOptionValue("simplex_strategy", 4)
                 h.run()
                 status = h.getModelStatus()
                 if status in (highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible):
@@ -298,9 +315,15 @@ class WarmLP:
             if attempt:
                 h.setOptionValue("presolve", "off")
                 h.setOptionValue("solver", "simplex")
+                h.setOptionValue("simplex_strategy", 1)
             if status == highspy.HighsModelStatus.kOptimal:
-                x = np.asarray(h.getSolution().col_value)
-                return LPResult("optimal", x, float(h.getInfo().objective_function_value))
+                sol = h.getSolution()
+                x = np.asarray(sol.col_value)
+                fun = float(h.getInfo().objective_function_value)
+                if duals:
+                    return LPResult("optimal", x, fun, col_dual=np.asarray(sol.col_dual),
+                                    row_dual=np.asarray(sol.row_dual))
+                return LPResult("optimal", x, fun)
             if status == highspy.HighsModelStatus.kInfeasible:
                 return LPResult("infeasible", None, None)
             return LPResult(h.modelStatusToString(status), None, None)
