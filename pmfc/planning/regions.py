@@ -661,8 +661,10 @@ class RegionMap:
 
     def __repr__(self) -> str:
         c = self.coverage
-        return (f"RegionMap({len(self)} regions, {self.model.n_muscles} muscles x {self.model.n_coordinates} joints; "
-                f"{c.cells} cells walked, {c.lps} LPs, {c.seconds:.3g} s)")
+        n, cells = len(self), c.cells
+        return (f"RegionMap({n} region{'s' if n != 1 else ''}, {self.model.n_muscles} muscles x "
+                f"{self.model.n_coordinates} joints; {cells} cell{'s' if cells != 1 else ''} walked, {c.lps} LPs, "
+                f"{c.seconds:.3g} s)")
 
     @property
     def nominal(self) -> Estimate:
