@@ -35,7 +35,7 @@ from .planning import HandForceBounds, Plan, plan
 from .planning import feasibility as feasibility  # pmfc.feasibility, pmfc.sweeping, pmfc.targets:
 from .planning import sweeping as sweeping  # the modules' names before they moved into pmfc.planning
 from .planning import targets as targets
-from .planning.regions import RegionMap, regions
+from .planning.regions import RegionMap, TooManyRegionsError, regions
 from .planning.sweeping import load as load_sweep
 from .planning.sweeping import save as save_sweep
 from .planning.sweeping import sweep
@@ -89,6 +89,7 @@ __all__ = [
     "UnknownMuscleError",
     "UnknownCoordinateError",
     "UnknownNameError",
+    "TooManyRegionsError",
     "PmfcError",
     "PmfcValueError",
     "PmfcTypeError",

@@ -134,7 +134,7 @@ def plan(
         minimum of the non-target objective (``certificate["optimum"] == "global"``); so
         a batch's frames get the plans of single calls. Its cost is the map's (from
         milliseconds to minutes: ``docs/regions.md``); a map beyond
-        ``pmfc.planning.regions.MAX_REGIONS`` regions raises
+        ``pmfc.planning.regions.MAX_REGIONS`` cells raises
         :class:`~pmfc.planning.regions.TooManyRegionsError`. ``"search"``: the torque-space
         and pattern searches (a local optimum unless ``exact``). ``"auto"`` (default): the
         search, whose cost ``max_nodes`` bounds.

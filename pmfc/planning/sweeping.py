@@ -1003,11 +1003,15 @@ class _TaskSweep:
         from .regions import TooManyRegionsError, map_of_setup
 
         task, res = self.task, self.res
+        pend = np.flatnonzero(self.pending)
+        names = [s.muscle for s in self.ctx.specs]
         if self.ctx.method == "regions":  # the map or an error: never the search in its place
             rmap = map_of_setup(task.setup)
+            hit = rmap.reachable(names).contains_activations(self.alpha[pend])
         else:
             try:
-                rmap = map_of_setup(task.setup, max(AUTO_MAX_CELLS, 2 * int(self.pending.sum())))
+                rmap = map_of_setup(task.setup, max(AUTO_MAX_CELLS, 2 * int(pend.size)))
+                hit = rmap.reachable(names).contains_activations(self.alpha[pend])
             except TooManyRegionsError as e:
                 self.stats.map_cells += e.cells
                 return
@@ -1015,11 +1019,8 @@ class _TaskSweep:
                 return
         self.map = rmap
         self.stats.map_regions, self.stats.map_cells = len(rmap), rmap.coverage.cells
-        pend = np.flatnonzero(self.pending)
         if not pend.size:
             return
-        reach = rmap.reachable([s.muscle for s in self.ctx.specs])
-        hit = reach.contains_activations(self.alpha[pend])
         self.known_feasible[pend[hit]] = True
         miss = pend[~hit]
         # As for a proof: the reasons are the point's own diagnosis (the proof is the map itself).
