@@ -273,6 +273,20 @@ def test_errors():
         _ = rm.reachable("BRA").polygons
     with pytest.raises(pmfc.targets.TargetError, match="each of"):
         rm.reachable(["BRA", "BIClong"]).contains({"BRA": 0.5})
+    with pytest.raises(pmfc.PmfcTypeError, match="a muscle name or a sequence of names"):
+        rm.reachable(3)
+    with pytest.raises(pmfc.PmfcValueError, match="twice"):
+        rm.reachable(["BRA", "BRA"])
+    with pytest.raises(pmfc.PmfcValueError, match="finite; point 1"):
+        rm.reachable("BRA").contains_activations(np.array([[0.1], [np.nan]]))
+    with pytest.raises(pmfc.PmfcValueError, match=r"shape \(P, 2\)"):
+        rm.reachable(["BRA", "BIClong"]).regions_reaching(np.zeros(2))
+    with pytest.raises(pmfc.PmfcValueError, match="one posture"):
+        pmfc.regions(model, np.zeros((2, 2)), np.zeros((2, 2)))
+    with pytest.raises(pmfc.PmfcValueError, match="finite"):
+        pmfc.regions(model, [np.nan, 1.0], tau)
+    with pytest.raises(pmfc.InfeasibleTorqueError):  # no nominal state to start from, as for pmfc.plan
+        pmfc.regions(model, q, 1000 * tau)
 
 
 def _enumerated_optimum(model, q, tau, device, targets):

@@ -685,6 +685,9 @@ class RegionMap:
             ``.contains(targets)`` for any number of muscles; ``.intervals`` for one,
             ``.polygons`` for two.
         """
+        if not isinstance(muscles, str) and not (isinstance(muscles, Sequence) and all(
+                isinstance(m, str) for m in muscles)):
+            raise PmfcTypeError(f"reachable takes a muscle name or a sequence of names, got {muscles!r:.80}")
         names = (muscles,) if isinstance(muscles, str) else tuple(muscles)
         if not names:
             raise PmfcValueError("reachable needs at least one muscle name")
@@ -739,7 +742,8 @@ class ReachableSet:
     index: np.ndarray
 
     def __repr__(self) -> str:
-        return f"ReachableSet({', '.join(self.muscles)}; {len(self.map)} regions)"
+        n = len(self.map)
+        return f"ReachableSet({', '.join(self.muscles)}; {n} region{'s' if n != 1 else ''})"
 
     def _extreme(self, states: np.ndarray, direction: np.ndarray) -> np.ndarray | None:
         """The point of the region's image farthest along ``direction`` (activations); None if empty."""
@@ -790,7 +794,7 @@ class ReachableSet:
         tol : float
             Activation tolerance [-].
         """
-        A = np.asarray(activations, dtype=float)
+        A = self._checked_activations(activations)
         R = len(self.map.regions)
         out = np.zeros((len(A), R), dtype=bool)
         if len(self.muscles) == 1:
@@ -1029,10 +1033,7 @@ class ReachableSet:
         -------
         ndarray of bool, shape (P,)
         """
-        A = np.asarray(activations, dtype=float)
-        if A.ndim != 2 or A.shape[1] != len(self.muscles):
-            raise PmfcValueError(f"activations must have shape (P, {len(self.muscles)}) for {list(self.muscles)}, "
-                                 f"got {A.shape}")
+        A = self._checked_activations(activations)
         if len(self.muscles) == 1:
             iv = self._intervals_act()
             a = A[:, 0]
@@ -1044,6 +1045,21 @@ class ReachableSet:
                     hit |= _in_polygon(V, A, CONTAINS_TOL)
             return hit
         return np.array([self._contains_lp(a) for a in A], dtype=bool)
+
+    def _checked_activations(self, activations: Any) -> np.ndarray:
+        """``activations`` as a finite float array of shape ``(P, n)`` (a PmfcValueError otherwise)."""
+        try:
+            A = np.asarray(activations, dtype=float)
+        except (TypeError, ValueError):
+            raise PmfcValueError(f"activations must be numbers, shape (P, {len(self.muscles)}); got "
+                                 f"{type(activations).__name__}") from None
+        if A.ndim != 2 or A.shape[1] != len(self.muscles):
+            raise PmfcValueError(f"activations must have shape (P, {len(self.muscles)}) for {list(self.muscles)}, "
+                                 f"got {A.shape}")
+        bad = np.flatnonzero(~np.isfinite(A).all(axis=1))
+        if bad.size:
+            raise PmfcValueError(f"activations must be finite; point {int(bad[0])} is {A[bad[0]].tolist()}")
+        return A
 
     def _contains_lp(self, a: np.ndarray) -> bool:
         """One point against every region (an LP each, until one holds): three or more muscles."""
