@@ -334,6 +334,8 @@ def test_region_plans_are_the_enumerated_global_optimum(seed):
         if best is None:  # proved by the map, or by targets beyond fmax or inconsistent before any search
             assert p.certificate.get("proof") == "region map" or any(
                 "beyond fmax" in r or "inconsistent" in r for r in p.reasons)
+            if p.certificate.get("proof") == "region map":  # a Farkas certificate for every region tried
+                assert p.certificate["region_farkas"] == p.certificate["region_qps"], p.certificate
             continue
         assert p.certificate["optimum"] == "global" and p.verify().ok
         assert p.nontarget_change == pytest.approx(best.value, abs=1e-9, rel=1e-7)
@@ -352,6 +354,36 @@ def test_batched_region_plans_equal_single_plans():
         np.testing.assert_allclose(batch[t].forces, single.forces, atol=1e-6 * model.fmax.max())
         assert batch[t].certificate["optimum"] == "global"
     assert batch[1].nontarget_change < 1e-9  # the search's batch frame had 1.70 here
+
+
+def test_a_map_proof_carries_a_farkas_certificate_per_region():
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    for device in (pmfc.IdealDevice(joints=["r_elbow_flex"]), pmfc.load_device("orthosis4")):
+        p = pmfc.plan(model, q, tau, {"BIClong": 0.5}, device=device, method="regions")
+        c = p.certificate
+        assert p.status == "infeasible" and c["proof"] == "region map"
+        assert c["region_qps"] >= 1 and c["region_farkas"] == c["region_qps"]
+    # The certificate itself: multipliers that sum the node's constraints to a contradiction.
+    from pmfc.planning.engine import node_qp
+    from pmfc.planning.task import TaskSetup
+    from pmfc.solvers.layout import farkas
+
+    device = pmfc.load_device("orthosis4")
+    nominal = pmfc.estimate(model, q, tau)
+    setup = TaskSetup.build(model, q, tau, nominal, device, "min_change")
+    j = model.muscle_index("BIClong")
+    pb = setup.problem({j: 0.5 * nominal.activations[j]}, setup.weights(np.array([j]), "min_change"), setup.a0)
+    rm = pmfc.regions(model, q, tau, device=device)
+    qp = node_qp(pb, rm[0].states)[0]
+    cert = farkas(qp)
+    assert cert is not None and cert.value < -1e-7
+    assert np.all(cert.u >= 0) and np.all(cert.wl >= 0) and np.all(cert.wu >= 0)
+    G = np.zeros((0, len(qp.lb))) if qp.G is None else qp.G
+    A = np.zeros((0, len(qp.lb))) if qp.A is None else qp.A
+    stationarity = G.T @ cert.u + A.T @ cert.v - cert.wl + cert.wu
+    np.testing.assert_allclose(stationarity, 0.0, atol=1e-12)
 
 
 def test_plan_method_errors():

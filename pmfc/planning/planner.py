@@ -14,7 +14,7 @@ from ..device import Device, TorqueDevice, TorqueSet, bounded_lsq
 from ..errors import CertificationError, PmfcTypeError, PmfcValueError
 from ..estimation import Estimate, estimate, estimate_at
 from ..model import Model, as_frames
-from ..solvers.layout import solve_daqp
+from ..solvers.layout import farkas, solve_daqp
 from .engine import (
     OPEN,
     STATE_TOL,
@@ -463,6 +463,7 @@ class _FrameSearch:
                  for st in found]
         best: Node | None = None
         best_states = None
+        empty: list[np.ndarray] = []
         for k in np.argsort(lower, kind="stable"):
             if best is not None and lower[k] >= best.value:
                 stats["region_bounded"] = stats.get("region_bounded", 0) + 1
@@ -470,10 +471,20 @@ class _FrameSearch:
             states = found[k]
             stats["region_qps"] += 1
             node = solve_node(pb, states, stats)
-            if node is not None and (best is None or node.value < best.value):
+            if node is None:
+                empty.append(states)
+            elif best is None or node.value < best.value:
                 best, best_states = node, states
         if best is None or best_states is None:
+            # The proof: the complete map, and for each region that allows the targets a Farkas
+            # certificate of its node's infeasibility (a node reduced to a point is checked by
+            # evaluation); one HiGHS found no certificate for rests on its LP verdict alone.
             stats["proof"] = "region map"
+            certified = 0
+            for states in empty:
+                qp = node_qp(pb, states)[0]
+                certified += qp.P.shape[0] == 0 or farkas(qp) is not None
+            stats["region_farkas"] = certified
             return None
         pattern = best_states
         stats["first_pattern"] = "region map"

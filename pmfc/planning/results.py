@@ -196,6 +196,10 @@ class PlanCertificate(Mapping[str, Any]):
         compatible with the targets, and the compatible regions left without a QP because
         their lower bound (what their muscles at a bound cost) reached the best plan's
         objective.
+    region_farkas : int or None
+        With a ``"region map"`` proof: how many of the ``region_qps`` regions' node problems
+        carry a Farkas certificate of their infeasibility (or, reduced to a point, fail by
+        evaluation); any others rest on HiGHS's LP verdict alone.
     pattern_qp_kkt : dict or None
         The KKT residuals of the plan's QP within its pattern (``primal``, ``dual``,
         ``gap``: qpsolvers' definitions, scaled variables).
@@ -228,6 +232,7 @@ class PlanCertificate(Mapping[str, Any]):
     regions: int | None = None
     region_qps: int | None = None
     region_bounded: int | None = None
+    region_farkas: int | None = None
     pattern_qp_kkt: dict[str, float] | None = None
     pattern_qp_optimal: bool | None = None
     verification: Verification | None = None

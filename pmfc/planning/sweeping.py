@@ -33,8 +33,7 @@ from ..errors import (
 )
 from ..estimation import Estimate, estimate
 from ..model import Model
-from ..solvers.highs import solve_lp
-from ..solvers.layout import solve_daqp, violation
+from ..solvers.layout import farkas, solve_daqp, violation
 from .engine import OPEN, STATE_TOL, Node, NodeFailure, Problem, inconsistency, node_qp, solve_node, target_state
 from .inputs import check_count, check_device, check_flag, check_nontarget, nontarget_label
 from .planner import PlanOptions, plan_one
@@ -473,53 +472,15 @@ class _Task:
         if aff is None:
             return None
         prob, perturbed, steps = aff
-        G = np.zeros((0, prob.P.shape[0])) if prob.G is None else np.asarray(prob.G)
-        A = np.zeros((0, prob.P.shape[0])) if prob.A is None else np.asarray(prob.A)
-        n = prob.P.shape[0]
+        cert = farkas(prob)
+        if cert is None:
+            return None
+        u, v, wl, wu = cert.u, cert.v, cert.wl, cert.wu
+        n, mg, ma = prob.P.shape[0], len(u), len(v)
         lb, ub = np.asarray(prob.lb, dtype=float), np.asarray(prob.ub, dtype=float)
         fl, fu = np.flatnonzero(np.isfinite(lb)), np.flatnonzero(np.isfinite(ub))
-        mg, ma = G.shape[0], A.shape[0]
-        # Variables [u (mg) >= 0, v+ (ma), v- (ma), wl (fl), wu (fu)] >= 0.
-        cols = [G.T, A.T, -A.T, -np.eye(n)[:, fl], np.eye(n)[:, fu]]
-        Aeq = np.vstack([np.hstack(cols), np.ones((1, mg + 2 * ma + len(fl) + len(fu)))])
-        beq = np.concatenate([np.zeros(n), [1.0]])
         h = self._vec(prob.h, mg)
         b = self._vec(prob.b, ma)
-        c = np.concatenate([h, b, -b, -lb[fl], ub[fu]])
-        res = solve_lp(c, np.zeros(len(c)), np.full(len(c), np.inf), A_eq=Aeq, b_eq=beq)
-        if res.status != "optimal" or res.x is None or res.fun is None or res.fun >= -_CERT_MARGIN:
-            return None
-        x = res.x
-        u, v = x[:mg], x[mg:mg + ma] - x[mg + ma:mg + 2 * ma]
-        wl, wu = np.zeros(n), np.zeros(n)
-        wl[fl] = x[mg + 2 * ma:mg + 2 * ma + len(fl)]
-        wu[fu] = x[mg + 2 * ma + len(fl):]
-        rho = G.T @ u + A.T @ v - wl + wu
-        # The unbounded variables' residual is taken out by a least-squares change of the equality
-        # multipliers and of the inequality multipliers already in use (kept >= 0).
-        unb = ~np.isfinite(lb) & ~np.isfinite(ub)
-        if unb.any() and np.abs(rho[unb]).max() > 0:
-            act = np.flatnonzero(u > 1e-12)
-            Mx = np.hstack([G[act][:, unb].T, A[:, unb].T])
-            if Mx.size:
-                delta = np.linalg.lstsq(Mx, -rho[unb], rcond=None)[0]
-                du, dv = delta[:len(act)], delta[len(act):]
-                if np.all(u[act] + du >= 0):
-                    u = u.copy()
-                    u[act] += du
-                    v = v + dv
-                    rho = G.T @ u + A.T @ v - wl + wu
-        # Fold the stationarity residual into the finite bounds' multipliers; where a variable is
-        # unbounded on the side needed, the residual must be at rounding level.
-        for i in range(n):
-            if rho[i] > 0 and np.isfinite(lb[i]):
-                wl[i] += rho[i]
-                rho[i] = 0.0
-            elif rho[i] < 0 and np.isfinite(ub[i]):
-                wu[i] -= rho[i]
-                rho[i] = 0.0
-        if np.max(np.abs(rho), initial=0.0) > 1e-12:
-            return None
         T = len(alpha0)
         c1 = np.zeros(T)
         const = float(u @ h + v @ b - wl[fl] @ lb[fl] + wu[fu] @ ub[fu])

@@ -13,6 +13,7 @@ checks), :func:`solve_fallback` (HiGHS's active-set QP, then Clarabel, through q
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 from typing import Any
 
 import daqp
@@ -21,11 +22,12 @@ import qpsolvers
 import scipy.sparse as sp
 
 from ..errors import CertificationError
-from .highs import silence_banner
+from .highs import silence_banner, solve_lp
 from .lp import lp_verdict
 
 __all__ = ["NodeQP", "DaqpAnswer", "DAQP_OPTIONS", "solve_daqp", "violation", "solve_fallback", "constraints_feasible",
-           "socp_data", "solve_clarabel", "least_hand_force", "SolverFailure", "daqp_solve", "clarabel_qp"]
+           "socp_data", "solve_clarabel", "least_hand_force", "SolverFailure", "daqp_solve", "clarabel_qp", "Farkas",
+           "farkas"]
 
 
 class NodeQP:
@@ -105,6 +107,85 @@ def constraints_feasible(problem: NodeQP) -> bool:
     if verdict is None:
         raise SolverFailure("HiGHS could not decide whether a node is feasible")
     return verdict
+
+
+@dataclass(frozen=True)
+class Farkas:
+    """A Farkas certificate that a node's constraints admit no point (:func:`farkas`).
+
+    Multipliers ``u >= 0`` of ``G x <= h``, ``v`` of ``A x = b``, ``wl, wu >= 0`` of the
+    bounds ``lb <= x <= ub`` (zero where a bound is infinite) with
+    ``G^T u + A^T v - wl + wu = 0`` exactly on the unbounded variables (to 1e-12) and
+    folded into ``wl, wu`` elsewhere, so that every point of the constraints would give
+    ``0 <= value = h.u + b.v - lb.wl + ub.wu``; ``value < 0`` proves there is none.
+    """
+
+    u: np.ndarray
+    v: np.ndarray
+    wl: np.ndarray
+    wu: np.ndarray
+    value: float
+
+
+def farkas(problem: NodeQP, margin: float = 1e-7) -> Farkas | None:
+    """A Farkas certificate of the node's infeasibility (HiGHS's LP), or None where it finds none.
+
+    The LP over normalised multipliers (their sum 1) minimises ``value``; the unbounded
+    variables' residual is then taken out by a least-squares change of the multipliers in
+    use, the bounded ones' folded into their bounds' multipliers. None where the value is
+    not below ``-margin`` or a residual on an unbounded variable is left.
+    """
+    n = problem.P.shape[0]
+    G = np.zeros((0, n)) if problem.G is None else np.asarray(problem.G)
+    A = np.zeros((0, n)) if problem.A is None else np.asarray(problem.A)
+    lb, ub = np.asarray(problem.lb, dtype=float), np.asarray(problem.ub, dtype=float)
+    fl, fu = np.flatnonzero(np.isfinite(lb)), np.flatnonzero(np.isfinite(ub))
+    mg, ma = G.shape[0], A.shape[0]
+    h = np.zeros(mg) if problem.h is None else np.asarray(problem.h, dtype=float)
+    b = np.zeros(ma) if problem.b is None else np.asarray(problem.b, dtype=float)
+    # Variables [u (mg) >= 0, v+ (ma), v- (ma), wl (fl), wu (fu)] >= 0.
+    cols = [G.T, A.T, -A.T, -np.eye(n)[:, fl], np.eye(n)[:, fu]]
+    Aeq = np.vstack([np.hstack(cols), np.ones((1, mg + 2 * ma + len(fl) + len(fu)))])
+    beq = np.concatenate([np.zeros(n), [1.0]])
+    c = np.concatenate([h, b, -b, -lb[fl], ub[fu]])
+    res = solve_lp(c, np.zeros(len(c)), np.full(len(c), np.inf), A_eq=Aeq, b_eq=beq)
+    if res.status != "optimal" or res.x is None or res.fun is None or res.fun >= -margin:
+        return None
+    x = res.x
+    u, v = x[:mg], x[mg:mg + ma] - x[mg + ma:mg + 2 * ma]
+    wl, wu = np.zeros(n), np.zeros(n)
+    wl[fl] = x[mg + 2 * ma:mg + 2 * ma + len(fl)]
+    wu[fu] = x[mg + 2 * ma + len(fl):]
+    rho = G.T @ u + A.T @ v - wl + wu
+    # The unbounded variables' residual is taken out by a least-squares change of the equality
+    # multipliers and of the inequality multipliers already in use (kept >= 0).
+    unb = ~np.isfinite(lb) & ~np.isfinite(ub)
+    if unb.any() and np.abs(rho[unb]).max() > 0:
+        act = np.flatnonzero(u > 1e-12)
+        Mx = np.hstack([G[act][:, unb].T, A[:, unb].T])
+        if Mx.size:
+            delta = np.linalg.lstsq(Mx, -rho[unb], rcond=None)[0]
+            du, dv = delta[:len(act)], delta[len(act):]
+            if np.all(u[act] + du >= 0):
+                u = u.copy()
+                u[act] += du
+                v = v + dv
+                rho = G.T @ u + A.T @ v - wl + wu
+    # Fold the stationarity residual into the finite bounds' multipliers; where a variable is
+    # unbounded on the side needed, the residual must be at rounding level.
+    for i in range(n):
+        if rho[i] > 0 and np.isfinite(lb[i]):
+            wl[i] += rho[i]
+            rho[i] = 0.0
+        elif rho[i] < 0 and np.isfinite(ub[i]):
+            wu[i] -= rho[i]
+            rho[i] = 0.0
+    if np.max(np.abs(rho), initial=0.0) > 1e-12:
+        return None
+    value = float(u @ h + v @ b - wl[fl] @ lb[fl] + wu[fu] @ ub[fu])
+    if value >= -margin:
+        return None
+    return Farkas(u, v, wl, wu, value)
 
 
 def violation(problem: NodeQP, x: np.ndarray) -> float:
