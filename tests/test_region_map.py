@@ -480,3 +480,18 @@ def test_nearly_coinciding_hyperplanes_keep_the_map_whole(delta):
         targets = {"m0": pmfc.Force(100.0)}
         by_map = pmfc.plan(model, q, tau, targets, device=device, method="regions")
         assert by_map.status == pmfc.plan(model, q, tau, targets, device=device).status
+
+
+def test_the_docs_example_runs_and_says_what_it_shows():
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "regions.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert blocks
+    space: dict = {}
+    exec(compile(blocks[0], "docs/regions.md", "exec"), space)  # noqa: S102 - the project's own docs
+    rmap, reach = space["rmap"], space["reach"]
+    assert len(rmap) == 8  # as its comment says
+    ratios = reach.intervals / rmap.nominal.forces[rmap.model.muscle_index("BIClong")]
+    np.testing.assert_allclose(ratios, [[0.83, 1.73]], atol=0.01)
