@@ -467,13 +467,15 @@ def _reachable_map(reach: Any, x: str | None, y: str | None, ax: Any, annotate: 
     if len(names) != 2:
         raise ValueError(f"feasibility_map draws the reachable set of two muscles; this one has {len(names)} "
                          f"({', '.join(names)})")
-    x = names[0] if x is None else x
-    y = (names[1] if x == names[0] else names[0]) if y is None else y
+    if x is None:
+        x = names[1] if y == names[0] else names[0]
+    if y is None:
+        y = names[1] if x == names[0] else names[0]
     if sorted([x, y]) != sorted(names):
         raise ValueError(f"x and y must be the reachable set's muscles {names}, got x={x!r}, y={y!r}")
     order = [names.index(x), names.index(y)]
     f0 = np.asarray(reach.map.nominal.forces)[reach.index][order]
-    use_ratio = bool(np.all(f0 > 0))
+    use_ratio = bool(np.all(f0 > 1e-6 * reach.map.model.fmax[reach.index][order]))  # as contains() takes ratios
     key = "ratios" if use_ratio else "forces"
     unit = " / nominal" if use_ratio else " force [N]"
     own = ax is None
@@ -500,14 +502,16 @@ def _reachable_map(reach: Any, x: str | None, y: str | None, ax: Any, annotate: 
     ax.margins(0.25 if annotate and labelled else 0.08)
     if annotate and labelled:
         # Each label once, at the middle of its longest piece, just outside the set: the
-        # pieces run counter-clockwise, so (dy, -dx) points out (both axes scale positively).
+        # pieces run counter-clockwise, so (dy, -dx) points out (both axes scale positively;
+        # swapped axes mirror the plane and turn it inward).
+        flip = -1.0 if order == [1, 0] else 1.0
         span = np.ptp(np.vstack([E for es in labelled.values() for E in es]), axis=0)
         span = np.where(span > 0, span, 1.0)
         lengths = {lab: max(float(np.linalg.norm((E[1] - E[0]) / span)) for E in es) for lab, es in labelled.items()}
         for lab in sorted(lengths, key=lambda lab_: -lengths[lab_])[:8]:
             E = max(labelled[lab], key=lambda E_: float(np.linalg.norm((E_[1] - E_[0]) / span)))
             d = (E[1] - E[0]) / span
-            n = np.array([d[1], -d[0]]) / max(float(np.linalg.norm(d)), 1e-300)
+            n = flip * np.array([d[1], -d[0]]) / max(float(np.linalg.norm(d)), 1e-300)
             ha = "left" if n[0] > 0.4 else "right" if n[0] < -0.4 else "center"
             va = "bottom" if n[1] > 0.4 else "top" if n[1] < -0.4 else "center"
             ax.annotate(_wrap(lab, 28), E.mean(axis=0), xytext=(5 * n[0], 5 * n[1]), textcoords="offset points",

@@ -77,6 +77,15 @@ def test_feasibility_map_of_a_reachable_set_is_exact_and_labelled(arm26, tmp_pat
     assert sorted(texts) == sorted(ax.pmfc_reasons)
     swapped = plot.feasibility_map(reach, x="TRIlat")
     assert swapped.get_xlabel() == "TRIlat / nominal"
+    assert plot.feasibility_map(reach, y="BIClong").get_xlabel() == "TRIlat / nominal"
+    # Every label sits outside the set, in either orientation of the axes.
+    from matplotlib.path import Path
+
+    for axes, order in ((ax, [0, 1]), (swapped, [1, 0])):
+        outline = Path(reach.polygons[0]["ratios"][:, order])
+        for t in axes.texts:
+            shifted = axes.transData.transform(t.xy) + np.array(t.xyann) * axes.figure.dpi / 72.0
+            assert not outline.contains_point(axes.transData.inverted().transform(shifted)), t.get_text()
     with pytest.raises(ValueError, match="must be the reachable set's muscles"):
         plot.feasibility_map(reach, x="BRA")
     with pytest.raises(ValueError, match="two muscles"):

@@ -207,7 +207,8 @@ def test_reachable_sets_agree_with_brute_force(seed):
         assert g == want, f"contains({a}) = {g}, enumeration says {want}"
 
 
-@pytest.mark.parametrize("seed", [0, 1, 4, 7, 10, 17, 20, 26, 32])  # 1: a thin device (no area)
+# 1: a thin device (no area); 50: polygons whose shared edges leave a sliver hole in the union
+@pytest.mark.parametrize("seed", [0, 1, 4, 7, 10, 17, 20, 26, 32, 50])
 def test_boundary_pieces_separate_reachable_from_unreachable(seed):
     """Just inside each boundary piece the enumeration reaches the targets, just outside it does not."""
     model, tau, device = _small_case(seed)
@@ -275,6 +276,7 @@ def test_errors():
         rm.reachable(["BRA", "BIClong"]).contains({"BRA": 0.5})
     with pytest.raises(pmfc.PmfcTypeError, match="a muscle name or a sequence of names"):
         rm.reachable(3)
+    assert rm.reachable(np.array(["BRA", "BIClong"])).muscles == ("BRA", "BIClong")  # any iterable of names
     with pytest.raises(pmfc.PmfcValueError, match="twice"):
         rm.reachable(["BRA", "BRA"])
     with pytest.raises(pmfc.PmfcValueError, match="finite; point 1"):

@@ -476,9 +476,10 @@ class _FrameSearch:
             elif best is None or node.value < best.value:
                 best, best_states = node, states
         if best is None or best_states is None:
-            # The proof: the complete map, and for each region that allows the targets a Farkas
-            # certificate of its node's infeasibility (a node reduced to a point is checked by
-            # evaluation); one HiGHS found no certificate for rests on its LP verdict alone.
+            # The proof: the complete map, and for each region tried a Farkas certificate of its
+            # node's infeasibility (a node reduced to a point is checked by evaluation); one HiGHS
+            # found no certificate for rests on its LP verdict alone, and regions left out by
+            # known images (a sweep's) on those images' LP support values.
             stats["proof"] = "region map"
             certified = 0
             for states in empty:

@@ -685,10 +685,13 @@ class RegionMap:
             ``.contains(targets)`` for any number of muscles; ``.intervals`` for one,
             ``.polygons`` for two.
         """
-        if not isinstance(muscles, str) and not (isinstance(muscles, Sequence) and all(
-                isinstance(m, str) for m in muscles)):
+        try:
+            given: tuple[Any, ...] = (muscles,) if isinstance(muscles, str) else tuple(muscles)
+        except TypeError:
+            given = (muscles,)
+        if not all(isinstance(m, str) for m in given):
             raise PmfcTypeError(f"reachable takes a muscle name or a sequence of names, got {muscles!r:.80}")
-        names = (muscles,) if isinstance(muscles, str) else tuple(muscles)
+        names: tuple[str, ...] = given
         if not names:
             raise PmfcValueError("reachable needs at least one muscle name")
         idx = []
@@ -947,7 +950,11 @@ class ReachableSet:
             if poly.geom_type != "Polygon" or poly.is_empty:
                 continue
             poly = orient(poly, 1.0)  # the set on the left of every ring: outward is to the right
-            rings += [np.asarray(poly.exterior.coords)] + [np.asarray(r.coords) for r in poly.interiors]
+            rings.append(np.asarray(poly.exterior.coords))
+            # Holes thinner than the tolerance are slivers between edges that coincide up to the
+            # vertices' rounding, not unreachable targets: left out.
+            rings += [np.asarray(r.coords) for r in poly.interiors
+                      if not Polygon(r).buffer(-10 * CONTAINS_TOL).is_empty]
         # Each region polygon's edges, for finding the one a boundary piece lies on (same direction).
         edges = [(k, V[i], V[(i + 1) % len(V)]) for k, V in areal for i in range(len(V))]
         starts = np.array([e[1] for e in edges])

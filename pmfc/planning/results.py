@@ -199,7 +199,8 @@ class PlanCertificate(Mapping[str, Any]):
     region_farkas : int or None
         With a ``"region map"`` proof: how many of the ``region_qps`` regions' node problems
         carry a Farkas certificate of their infeasibility (or, reduced to a point, fail by
-        evaluation); any others rest on HiGHS's LP verdict alone.
+        evaluation); any others rest on HiGHS's LP verdict alone (and, in a sweep, regions
+        left out because their image misses the targets on those images' LP support values).
     pattern_qp_kkt : dict or None
         The KKT residuals of the plan's QP within its pattern (``primal``, ``dual``,
         ``gap``: qpsolvers' definitions, scaled variables).

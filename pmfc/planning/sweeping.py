@@ -966,17 +966,20 @@ class _TaskSweep:
         task, res = self.task, self.res
         pend = np.flatnonzero(self.pending)
         names = [s.muscle for s in self.ctx.specs]
+        rmap = None
         if self.ctx.method == "regions":  # the map or an error: never the search in its place
             rmap = map_of_setup(task.setup)
-            hit = rmap.reachable(names).contains_activations(self.alpha[pend])
+            hit = rmap.reachable(names).contains_activations(self.alpha[pend]) if pend.size else pend > 0
         else:
             try:
                 rmap = map_of_setup(task.setup, max(AUTO_MAX_CELLS, 2 * int(pend.size)))
-                hit = rmap.reachable(names).contains_activations(self.alpha[pend])
+                hit = rmap.reachable(names).contains_activations(self.alpha[pend]) if pend.size else pend > 0
             except TooManyRegionsError as e:
                 self.stats.map_cells += e.cells
                 return
             except PmfcError:  # an LP HiGHS could not decide: the search decides instead
+                if rmap is not None:
+                    self.stats.map_cells += rmap.coverage.cells
                 return
         self.map = rmap
         self.stats.map_regions, self.stats.map_cells = len(rmap), rmap.coverage.cells

@@ -114,10 +114,12 @@ class Farkas:
     """A Farkas certificate that a node's constraints admit no point (:func:`farkas`).
 
     Multipliers ``u >= 0`` of ``G x <= h``, ``v`` of ``A x = b``, ``wl, wu >= 0`` of the
-    bounds ``lb <= x <= ub`` (zero where a bound is infinite) with
-    ``G^T u + A^T v - wl + wu = 0`` exactly on the unbounded variables (to 1e-12) and
-    folded into ``wl, wu`` elsewhere, so that every point of the constraints would give
-    ``0 <= value = h.u + b.v - lb.wl + ub.wu``; ``value < 0`` proves there is none.
+    bounds ``lb <= x <= ub`` (zero where a bound is infinite) with the residual
+    ``rho = G^T u + A^T v - wl + wu`` folded into ``wl, wu`` wherever the variable has the
+    bound on the side needed, and at most 1e-12 elsewhere; every point of the constraints
+    would give ``rho.x <= value = h.u + b.v - lb.wl + ub.wu``, so ``value < 0`` proves there
+    is none wherever ``|x| < |value| / 1e-12`` on those variables (the node's scaled
+    multipliers and actuator forces are of order 1).
     """
 
     u: np.ndarray
