@@ -169,8 +169,28 @@ def test_map_equals_brute_force_enumeration(seed):
     # forces at eta are in its states, and they and the device forces balance the task.
     closed = {st.tobytes() for st, _ in patterns}
     ts = (device if device is not None else pmfc.IdealDevice()).torque_set(model, q)
-    for r in rm:
+    for i, r in enumerate(rm):
         assert r.states.tobytes() in closed, f"region {r.states} is empty by the enumeration"
+        # The region written out in model units holds its own point, and its affine map is the response.
+        poly = rm.polytope(i)
+        x = np.concatenate([r.eta, r.device_forces])
+        f_scale = model.fmax.max()
+        assert np.all(poly.A_ub @ x <= poly.b_ub + 1e-6 * f_scale), (r.states, poly.A_ub @ x - poly.b_ub)
+        np.testing.assert_allclose(poly.A_eq @ x, poly.b_eq, atol=1e-6 * (np.abs(ref.A) @ model.fmax).max())
+        assert np.all(x >= poly.lb - 1e-6) and np.all(x <= poly.ub + 1e-6)
+        np.testing.assert_allclose(poly.forces_const + poly.forces_lin @ r.eta, pmfc.response(model, q, r.eta),
+                                   atol=1e-6 * f_scale)
+        # and no looser than the region: its other points are the wearer's optima in these states.
+        M = model.n_coordinates
+        sc = np.concatenate([np.full(M, max(np.abs(r.eta).max(), 1.0)), np.ones(len(r.device_forces))])
+        lo = np.where(np.isfinite(poly.lb), poly.lb, np.concatenate([r.eta, r.device_forces]) - 10 * sc)
+        hi = np.where(np.isfinite(poly.ub), poly.ub, np.concatenate([r.eta, r.device_forces]) + 10 * sc)
+        for _ in range(2):
+            res = solve_lp(rng.normal(size=len(x)), lo / sc, hi / sc, A_ub=(poly.A_ub * sc) / f_scale,
+                           b_ub=poly.b_ub / f_scale, A_eq=poly.A_eq * sc, b_eq=poly.b_eq, primal_tol=1e-10)
+            assert res.status == "optimal"
+            eta = res.x[:M] * sc[:M]
+            assert _consistent(r.states, pmfc.response(model, q, eta) / model.fmax, tol=1e-6), r.states
         f = pmfc.response(model, q, r.eta)
         assert _consistent(r.states, f / model.fmax, tol=1e-6), (r.states, f / model.fmax)
         cap = (np.abs(ref.A) @ model.fmax).max()

@@ -49,8 +49,8 @@ from .inputs import check_count, check_device, check_hand_force
 from .targets import TargetError, target_specs
 from .task import TaskSetup
 
-__all__ = ["regions", "RegionMap", "Region", "Coverage", "ReachableSet", "TooManyRegionsError", "MAX_REGIONS",
-           "EPS", "CONTAINS_TOL", "MERGE_TOL"]
+__all__ = ["regions", "RegionMap", "Region", "RegionPolytope", "Coverage", "ReachableSet", "TooManyRegionsError",
+           "MAX_REGIONS", "EPS", "CONTAINS_TOL", "MERGE_TOL"]
 
 #: Default of ``max_regions``.
 MAX_REGIONS = 20_000
@@ -155,6 +155,49 @@ class Coverage:
     lps: int
     eps: float
     seconds: float
+
+
+@dataclass(frozen=True)
+class RegionPolytope:
+    r"""One region written out in the model's units (:meth:`RegionMap.polytope`).
+
+    Variables ``x = [eta (M), p (K)]``: the joint multipliers (units of
+    :attr:`pmfc.Estimate.eta`) and the device forces [N] (none for an ideal device). In
+    the region the wearer's forces are affine, ``f = forces_const + forces_lin @ eta``
+    [N], and the region is the polytope ``A_ub x <= b_ub``, ``A_eq x = b_eq``,
+    ``lb <= x <= ub``: with ``g = PCSA^2 * (A^T eta)`` (the response map before its
+    clip), ``0 <= g_j <= fmax_j`` for a free muscle, ``g_j <= 0`` for a zero one,
+    ``g_j >= fmax_j`` for a saturated one, and the balance ``A f + E p = tau_task`` on
+    the joints the device leaves to the muscles (every joint for a bounded device).
+
+    Attributes
+    ----------
+    states : ndarray of int8, shape (N,)
+        The region's muscle states.
+    forces_const : ndarray, shape (N,)
+        [N]
+    forces_lin : ndarray, shape (N, M)
+        [N per unit of eta]
+    A_ub, b_ub : ndarray
+        The cell's inequalities (one row a muscle side).
+    A_eq, b_eq : ndarray
+        The balance rows [N·m].
+    lb, ub : ndarray, shape (M + K,)
+        Bounds (``±inf`` for ``eta``; the device's force bounds for ``p``).
+    joints : ndarray of int
+        The balance rows' joints.
+    """
+
+    states: np.ndarray
+    forces_const: np.ndarray
+    forces_lin: np.ndarray
+    A_ub: np.ndarray
+    b_ub: np.ndarray
+    A_eq: np.ndarray
+    b_eq: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    joints: np.ndarray
 
 
 @dataclass
@@ -703,6 +746,43 @@ class RegionMap:
         if key not in self._reach:
             self._reach[key] = ReachableSet(self, names, np.array(idx, dtype=int))
         return self._reach[key]
+
+    def polytope(self, i: int) -> RegionPolytope:
+        """Region ``i`` as a polytope in ``(eta, p)`` with its affine force map, in the model's units.
+
+        Parameters
+        ----------
+        i : int
+            The region's index in the map.
+
+        Returns
+        -------
+        RegionPolytope
+            ``map[i].eta`` and ``map[i].device_forces`` are a point of it.
+        """
+        r = self.regions[i]
+        model, setup, geo = self.model, self.setup, self._geo
+        A = np.asarray(setup.nominal.moment_arms)  # (M, N)
+        M, N = A.shape
+        G = (model.pcsa ** 2)[:, None] * A.T  # g = G eta
+        free, zero, sat = r.states == FREE, r.states == ZERO, r.states == SATURATED
+        lin = np.where(free[:, None], G, 0.0)
+        const = np.where(sat, model.fmax, 0.0)
+        E = np.zeros((M, 0)) if setup.ideal else np.asarray(setup.ts.E)
+        K = E.shape[1]
+        rows, rhs = [], []
+        for mask, sign, level in ((free, -1.0, 0.0), (free, 1.0, 1.0), (zero, 1.0, 0.0), (sat, -1.0, -1.0)):
+            j = np.flatnonzero(mask)
+            rows.append(np.hstack([sign * G[j], np.zeros((len(j), K))]))
+            rhs.append(level * model.fmax[j])
+        joints = np.asarray(geo.rows)
+        A_eq = np.hstack([A[joints] @ lin, E[joints]])
+        b_eq = setup.tau[joints] - A[joints] @ const
+        lo = np.concatenate([np.full(M, -np.inf), [] if setup.ideal else setup.ts.lower])
+        hi = np.concatenate([np.full(M, np.inf), [] if setup.ideal else setup.ts.upper])
+        return RegionPolytope(r.states, readonly(const), readonly(lin), readonly(np.vstack(rows)),
+                              readonly(np.concatenate(rhs)), readonly(A_eq), readonly(b_eq), readonly(lo),
+                              readonly(hi), readonly(joints))
 
     def known_images(self, index: np.ndarray) -> ReachableSet | None:
         """The reachable set of these muscle indices (any order) whose region images are already computed.
