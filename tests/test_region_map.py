@@ -517,3 +517,27 @@ def test_the_docs_example_runs_and_says_what_it_shows():
     assert len(rmap) == 8  # as its comment says
     ratios = reach.intervals / rmap.nominal.forces[rmap.model.muscle_index("BIClong")]
     np.testing.assert_allclose(ratios, [[0.83, 1.73]], atol=0.01)
+
+
+def test_devices_of_every_kind_and_an_unusable_one():
+    """A box hand force, the orthosis's motors, and a pneumatic device that cannot be used here (no region)."""
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    motors = pmfc.load_orthosis("odemis2018").attach(model)
+    for kw in ({"device": "orthosis4", "hand_force": 5.0}, {"device": motors}):
+        rm = pmfc.regions(model, q, tau, **kw)
+        assert len(rm) >= 1
+        for g in (0.5, 0.8, 1.2):
+            by_map = pmfc.plan(model, q, tau, {"BIClong": g}, method="regions", **kw)
+            search = pmfc.plan(model, q, tau, {"BIClong": g}, **kw)
+            assert by_map.status == search.status, (kw, g)
+            assert bool(rm.reachable("BIClong").contains({"BIClong": g})) == (by_map.status == "feasible")
+            if by_map.feasible:
+                assert by_map.nontarget_change <= search.nontarget_change + 1e-9
+    q0 = np.zeros(2)  # orthosis4's pressures cannot make its force bounds at the straight elbow
+    device = pmfc.load_device("orthosis4")
+    ts = device.torque_set(model, q0)
+    assert np.any(ts.lower > ts.upper)
+    rm = pmfc.regions(model, q0, model.joint_torques(q0, hand_force=[0.0, -19.8, 0.0]), device=device)
+    assert len(rm) == 0 and not rm.reachable("BIClong").contains({"BIClong": 1.0})
