@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from pmfc.solvers.highs import solve_lp
+from pmfc.solvers.highs import WarmLP, solve_lp, solve_lps
 
 
 def random_lp(seed):
@@ -45,6 +45,36 @@ def test_solve_lp_agrees_with_linprog(method):
             assert got.status == "infeasible", (seed, got.status)
             agree["infeasible"] += 1
     assert agree["optimal"] >= 5 and agree["infeasible"] >= 5, agree
+
+
+def test_several_costs_and_a_warm_lp_agree_with_cold_solves():
+    """solve_lps (one model, several costs) and WarmLP (costs and bounds changed) against fresh solve_lp calls."""
+    rng = np.random.default_rng(5)
+    seen = {"optimal": 0, "infeasible": 0}
+    for seed in range(30):
+        c, lb, ub, A_ub, b_ub, A_eq, b_eq = random_lp(seed)
+        costs = [c, rng.normal(size=len(c)), -c]
+        many = solve_lps(costs, lb, ub, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq)
+        A = np.vstack([A_ub, A_eq])
+        lo = np.concatenate([np.full(len(b_ub), -np.inf), b_eq])
+        hi = np.concatenate([b_ub, b_eq])
+        warm = WarmLP(A, lo, hi, lb, ub)
+        for k, cost in enumerate(costs):
+            for got in (many[k], warm.solve(cost)):
+                ref = solve_lp(cost, lb, ub, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq)
+                assert got.status == ref.status, (seed, k, got.status, ref.status)
+                if ref.status == "optimal":
+                    assert got.fun == pytest.approx(ref.fun, rel=1e-7, abs=1e-7)
+                seen[ref.status] = seen.get(ref.status, 0) + 1
+        # New bounds on the same rows: a box around the origin, then the first bounds again.
+        for bounds in ((np.full(len(c), -0.1), np.full(len(c), 0.1)), (lb, ub)):
+            got = warm.solve(c, col_lo=bounds[0], col_hi=bounds[1], duals=True)
+            ref = solve_lp(c, bounds[0], bounds[1], A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq)
+            assert got.status == ref.status, (seed, got.status, ref.status)
+            if ref.status == "optimal":
+                assert got.fun == pytest.approx(ref.fun, rel=1e-7, abs=1e-7)
+                assert got.col_dual is not None and got.row_dual is not None
+    assert seen["optimal"] >= 10 and seen["infeasible"] >= 10, seen
 
 
 def test_solve_lp_in_threads_gives_each_its_own_answer():

@@ -210,15 +210,15 @@ def linprog_highs(c: np.ndarray, lb: np.ndarray, ub: np.ndarray, *, A_ub: np.nda
 
 
 class WarmLP:
-    """One linear (or convex quadratic) programme whose costs and bounds change between solves, each warm-started.
+    """One linear programme whose costs and bounds change between solves, each warm-started.
 
-    ``min c^T x (+ x^T Q x / 2)`` s.t. ``row_lo <= A x <= row_hi``, ``col_lo <= x <= col_hi``. The rows'
+    ``min c^T x`` s.t. ``row_lo <= A x <= row_hi``, ``col_lo <= x <= col_hi``. The rows'
     coefficients are passed to HiGHS once; a solve may change costs and any bounds, and
     HiGHS's dual simplex starts from the previous basis (a few steps, where a cold solve
     costs the set-up of a new model). An answer that is neither optimal nor infeasible is
-    asked again from scratch, with presolve, then by the interior-point method. The
-    instance is its own (not the thread's :func:`solve_lp` one) and holds a lock: one
-    solve at a time.
+    asked again from scratch, with presolve, then by the interior-point method, then by
+    the primal simplex. The instance is its own (not the thread's :func:`solve_lp` one)
+    and holds a lock: one solve at a time.
 
     Parameters
     ----------
@@ -230,13 +230,10 @@ class WarmLP:
         Variable bounds.
     primal_tol : float
         HiGHS's primal feasibility tolerance.
-    hessian : ndarray, shape (n, n), optional
-        A symmetric positive semi-definite ``Q``: a quadratic programme, solved by HiGHS's
-        active-set QP solver.
     """
 
     def __init__(self, A: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarray, col_lo: np.ndarray,
-                 col_hi: np.ndarray, *, primal_tol: float = 1e-9, hessian: np.ndarray | None = None) -> None:
+                 col_hi: np.ndarray, *, primal_tol: float = 1e-9) -> None:
         m, n = A.shape
         self.n, self.m = n, m
         cols = np.asarray(A, dtype=float).T
@@ -256,15 +253,6 @@ class WarmLP:
                              np.zeros(n, dtype=np.int32))
         if passed == highspy.HighsStatus.kError:
             raise ValueError("HiGHS refused the linear programme's model")
-        if hessian is not None:  # HiGHS takes the lower triangle, column by column
-            low = np.tril(np.asarray(hessian, dtype=float)).T  # row k of low = column k of the triangle
-            nz = low != 0.0
-            q_start = np.zeros(n + 1, dtype=np.int32)
-            np.cumsum(nz.sum(axis=1), out=q_start[1:])
-            q_index = np.nonzero(nz)[1].astype(np.int32)
-            if h.passHessian(n, len(q_index), int(highspy.HessianFormat.kTriangular), q_start, q_index,
-                             low[nz]) == highspy.HighsStatus.kError:
-                raise ValueError("HiGHS refused the quadratic programme's Hessian")
         self._h = h
         self._cols = np.arange(n, dtype=np.int32)
         self._rows = np.arange(m, dtype=np.int32)
