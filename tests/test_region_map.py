@@ -283,8 +283,9 @@ def test_errors():
     model = pmfc.load_model("arm26")
     q = np.radians([0.0, 90.0])
     tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
-    with pytest.raises(TooManyRegionsError, match="max_regions=3"):
+    with pytest.raises(TooManyRegionsError, match="max_regions=3") as stopped:
         pmfc.regions(model, q, tau, max_regions=3)
+    assert stopped.value.cells == 4 and isinstance(stopped.value, pmfc.PmfcError)
     with pytest.raises(pmfc.PmfcValueError, match="norm"):
         pmfc.regions(model, q, tau, hand_force=pmfc.HandForceBounds(norm=10.0))
     rm = pmfc.regions(model, q, tau, device="orthosis4")

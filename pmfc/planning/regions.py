@@ -80,13 +80,11 @@ class TooManyRegionsError(PmfcError, RuntimeError):
     ----------
     cells : int
         The cells walked when it stopped.
-    seconds : float
-        The time the walk took [s].
     """
 
-    def __init__(self, message: str, cells: int = 0, seconds: float = 0.0) -> None:
+    def __init__(self, message: str, cells: int = 0) -> None:
         super().__init__(message)
-        self.cells, self.seconds = cells, seconds
+        self.cells = cells
 
 
 @dataclass(frozen=True)
