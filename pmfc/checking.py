@@ -29,7 +29,7 @@ import numpy as np
 from ._common import readonly
 from .control import PIDGains, SinusoidalExercise, TrackingMetrics
 from .coupling import AttachedOrthosis
-from .errors import InfeasibleTorqueError
+from .errors import InfeasibleTorqueError, PmfcValueError
 from .estimation import estimate
 from .model import Model
 from .orthosis import Orthosis
@@ -311,14 +311,14 @@ def _plans_of(plan: Plan | Sequence[Plan], tol: float, target_tol: float, trajec
     """The plans as a tuple, checked against the tolerances and the trajectory (one plan without, several with)."""
     plans = (plan,) if isinstance(plan, Plan) else tuple(plan)
     if not plans or not all(isinstance(p, Plan) for p in plans):
-        raise ValueError("plan must be a Plan or a non-empty sequence of Plans (pmfc.plan(...))")
+        raise PmfcValueError("plan must be a Plan or a non-empty sequence of Plans (pmfc.plan(...))")
     for name, v in (("tol", tol), ("target_tol", target_tol)):
         if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a positive number, got {v}")
+            raise PmfcValueError(f"{name} must be a positive number, got {v}")
     if trajectory is None and len(plans) != 1:
-        raise ValueError(f"{len(plans)} plans need trajectory=... (the motion they were made along)")
+        raise PmfcValueError(f"{len(plans)} plans need trajectory=... (the motion they were made along)")
     if trajectory is not None and len(plans) < 2:
-        raise ValueError("a trajectory needs a plan per frame (at least two); check one plan without trajectory")
+        raise PmfcValueError("a trajectory needs a plan per frame (at least two); check one plan without trajectory")
     return plans
 
 
@@ -329,18 +329,18 @@ def _attach(orthosis: Orthosis | AttachedOrthosis, plans: Sequence[Plan]) -> Att
     elif isinstance(orthosis, Orthosis):
         model = plans[0].model  # the plan's own model: a Plan keeps it for verify()
         if model is None:
-            raise ValueError("this plan carries no model; pass orthosis=orthosis.attach(model)")
+            raise PmfcValueError("this plan carries no model; pass orthosis=orthosis.attach(model)")
         system = orthosis.attach(model)
     else:
-        raise ValueError(f"orthosis must be an Orthosis or an AttachedOrthosis, got {type(orthosis).__name__}")
+        raise PmfcValueError(f"orthosis must be an Orthosis or an AttachedOrthosis, got {type(orthosis).__name__}")
     model = system.model
     for k, p in enumerate(plans):
         if p.coordinates != model.coordinates or p.muscles != model.muscles:
-            raise ValueError(f"plan {k} is for another model (coordinates {list(p.coordinates)}); the orthosis is "
-                             f"attached to {model.name!r} ({list(model.coordinates)})")
+            raise PmfcValueError(f"plan {k} is for another model (coordinates {list(p.coordinates)}); the orthosis is "
+                                 f"attached to {model.name!r} ({list(model.coordinates)})")
     if len(set(int(i) for i in system.index)) != model.n_coordinates:
-        raise ValueError(f"the orthosis drives {list(system.coordinates)} but model {model.name!r} has "
-                         f"{list(model.coordinates)}: check needs every coordinate driven")
+        raise PmfcValueError(f"the orthosis drives {list(system.coordinates)} but model {model.name!r} has "
+                             f"{list(model.coordinates)}: check needs every coordinate driven")
     return system
 
 
@@ -391,13 +391,13 @@ def _planned(plans: Sequence[Plan], system: AttachedOrthosis, trajectory: Exerci
         times = np.linspace(0.0, duration, len(plans))
         grid_dt = float(times[1] - times[0])
         if dt is not None and abs(float(dt) - grid_dt) > 1e-12 * max(1.0, grid_dt):
-            raise ValueError(f"along a trajectory the outputs are the plans' frames, {grid_dt:.6g} s apart; got "
-                             f"dt={dt}")
+            raise PmfcValueError(f"along a trajectory the outputs are the plans' frames, {grid_dt:.6g} s apart; got "
+                                 f"dt={dt}")
         Qo, Vo, Ao = (np.atleast_2d(x) for x in trajectory(times))
         off = np.abs(system.to_model(Qo) - Q)
         if off.max() > 1e-9:
             k = int(np.argmax(off.max(axis=1)))
-            raise ValueError(
+            raise PmfcValueError(
                 f"plan {k}'s posture {np.round(Q[k], 6).tolist()} rad is not the trajectory's at t = {times[k]:.6g} s "
                 f"({np.round(system.to_model(Qo)[k], 6).tolist()} rad); frame k is at k * duration / (T - 1) with "
                 f"duration={duration}"
@@ -483,8 +483,8 @@ def _targets(plans: Sequence[Plan], model: Model, Qp: np.ndarray, tau_left: np.n
     labels = tuple(tr.label for tr in plans[0].targets)
     for k, p in enumerate(plans):
         if tuple(tr.muscle for tr in p.targets) != target_muscles:
-            raise ValueError(f"plan {k} has targets {[tr.muscle for tr in p.targets]}, plan 0 {list(target_muscles)}: "
-                             "the plans of a trajectory must share their target muscles")
+            raise PmfcValueError(f"plan {k} has targets {[tr.muscle for tr in p.targets]}, plan 0 "
+                                 f"{list(target_muscles)}: the plans of a trajectory must share their target muscles")
     wanted = np.array([[tr.wanted for tr in p.targets] for p in plans]).reshape(len(plans), -1)[rows]
     cols = [model.muscle_index(m) for m in target_muscles]
     fmax = np.asarray(model.fmax)[cols]

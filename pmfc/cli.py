@@ -551,6 +551,9 @@ def _parse_target(text: str, model: Any) -> tuple[str, Any]:
     except ValueError:
         raise _UsageError("--target", f"{name!r}: expected a ratio (0.5), a force (120N) or an activation (0.2act), "
                                       f"got {value!r}") from None
+    if v < 0:  # a usage error, as a value that is not a number is
+        what = {"act": "an activation", "N": "a force [N]", "": "a ratio"}[kind]
+        raise _UsageError("--target", f"{name!r}: {what} must be >= 0, got {value!r}")
     return muscle, Activation(v) if kind == "act" else Force(v) if kind == "N" else v
 
 
@@ -802,6 +805,8 @@ def _parse_range_target(text: str, model: Any) -> tuple[str, Any]:
     if not sep or ":" not in value:
         return _parse_target(text, model)
     start, stop, count = _range(value, "--target", name, "a ratio range START:STOP:COUNT (0.85:1.15:31)")
+    if min(start, stop) < 0:
+        raise _UsageError("--target", f"{name!r}: ratios must be >= 0, got {value!r}")
     muscle = model.muscles[_resolve(name, model.muscles, "muscle")]
     return muscle, np.linspace(start, stop, count)
 

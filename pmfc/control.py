@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ._common import broadcast_frames, readonly
+from .errors import PmfcValueError
 from .orthosis import Orthosis
 
 __all__ = [
@@ -77,7 +78,7 @@ class SinusoidalExercise:
             arrays[name] = np.broadcast_to(np.asarray(getattr(self, name), float), c.shape).copy()
         for name, a in arrays.items():
             if a.ndim != 1 or not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be finite numbers, one per joint, got {a!r}")
+                raise PmfcValueError(f"{name} must be finite numbers, one per joint, got {a!r}")
             a.setflags(write=False)
             object.__setattr__(self, name, a)
 
@@ -127,12 +128,12 @@ class PIDGains:
         for name in ("kp", "kv", "ki"):
             a = np.broadcast_to(np.asarray(getattr(self, name), float), kp.shape).copy()
             if a.ndim != 1 or not np.all(np.isfinite(a)) or np.any(a < 0):
-                raise ValueError(f"{name} must be finite non-negative gains, got {a!r}")
+                raise PmfcValueError(f"{name} must be finite non-negative gains, got {a!r}")
             a.setflags(write=False)
             object.__setattr__(self, name, a)
         # Routh-Hurwitz for s^3 + kv s^2 + kp s + ki: kv, kp, ki > 0 and kv kp > ki (ki = 0: kv, kp > 0).
         if np.any(self.kv * self.kp <= self.ki) or np.any(self.kp <= 0) or np.any(self.kv <= 0):
-            raise ValueError("unstable gains: need kp > 0, kv > 0 and kv * kp > ki (Routh-Hurwitz)")
+            raise PmfcValueError("unstable gains: need kp > 0, kv > 0 and kv * kp > ki (Routh-Hurwitz)")
 
     @classmethod
     def critically_damped(cls, bandwidth: float = DEFAULT_BANDWIDTH, n_joints: int = 2) -> PIDGains:
@@ -167,7 +168,7 @@ class PIDGains:
         """
         w = float(bandwidth)
         if not (math.isfinite(w) and w > 0):
-            raise ValueError(f"bandwidth must be a positive number [rad/s], got {bandwidth}")
+            raise PmfcValueError(f"bandwidth must be a positive number [rad/s], got {bandwidth}")
         ones = np.ones(n_joints)
         return cls(kp=3 * w**2 * ones, kv=3 * w * ones, ki=w**3 * ones)
 
@@ -243,13 +244,13 @@ class Mode:
     def __post_init__(self) -> None:
         if self.kind == "normal":
             if self.level != 0:
-                raise ValueError(f"normal mode has no level, got level {self.level}")
+                raise PmfcValueError(f"normal mode has no level, got level {self.level}")
         elif self.kind in ("assistive", "resistive"):
             if isinstance(self.level, bool) or not isinstance(self.level, int | np.integer) \
                     or not 1 <= self.level <= 5:
-                raise ValueError(f"{self.kind} mode needs a level 1..5, got {self.level!r}")
+                raise PmfcValueError(f"{self.kind} mode needs a level 1..5, got {self.level!r}")
         else:
-            raise ValueError(f"mode kind must be 'normal', 'assistive' or 'resistive', got {self.kind!r}")
+            raise PmfcValueError(f"mode kind must be 'normal', 'assistive' or 'resistive', got {self.kind!r}")
 
     @classmethod
     def normal(cls) -> Mode:
@@ -335,20 +336,20 @@ def schedule(modes: Any, duration: float) -> tuple[np.ndarray, np.ndarray, tuple
         try:
             t, m = entry
         except (TypeError, ValueError):
-            raise ValueError(f"modes[{k}] must be a pair (time [s], Mode or gain), got {entry!r}") from None
+            raise PmfcValueError(f"modes[{k}] must be a pair (time [s], Mode or gain), got {entry!r}") from None
         t = float(t)
         if isinstance(m, Mode):
             g, label = m.gain, str(m)
         elif isinstance(m, int | float) and not isinstance(m, bool):
             g, label = float(m), f"gain {float(m):g}"
         else:
-            raise ValueError(f"modes[{k}]: expected a Mode or a gain, got {m!r}")
+            raise PmfcValueError(f"modes[{k}]: expected a Mode or a gain, got {m!r}")
         if not (math.isfinite(g) and g >= 0):
-            raise ValueError(f"modes[{k}]: the gain must be finite and >= 0, got {g}")
+            raise PmfcValueError(f"modes[{k}]: the gain must be finite and >= 0, got {g}")
         if not (math.isfinite(t) and 0 <= t <= duration):
-            raise ValueError(f"modes[{k}]: switch time {t} s is outside the simulation [0, {duration}] s")
+            raise PmfcValueError(f"modes[{k}]: switch time {t} s is outside the simulation [0, {duration}] s")
         if times and t <= times[-1]:
-            raise ValueError(f"modes[{k}]: switch times must increase, got {t} s after {times[-1]} s")
+            raise PmfcValueError(f"modes[{k}]: switch times must increase, got {t} s after {times[-1]} s")
         times.append(t)
         gains.append(g)
         labels.append(label)
@@ -419,14 +420,14 @@ def tracking_metrics(error: Any, torque: Any, *, coordinates: Sequence[str] | No
     E = np.asarray(error, float)
     Tq = np.asarray(torque, float)
     if E.ndim != 2 or E.shape[0] == 0:
-        raise ValueError(f"error must have shape (T, J) with T >= 1, got {E.shape}")
+        raise PmfcValueError(f"error must have shape (T, J) with T >= 1, got {E.shape}")
     if Tq.shape != E.shape:
-        raise ValueError(f"torque must have the shape of error {E.shape}, got {Tq.shape}")
+        raise PmfcValueError(f"torque must have the shape of error {E.shape}, got {Tq.shape}")
     if not (np.all(np.isfinite(E)) and np.all(np.isfinite(Tq))):
-        raise ValueError("error and torque must be finite")
+        raise PmfcValueError("error and torque must be finite")
     names = tuple(coordinates) if coordinates is not None else tuple(f"q{i}" for i in range(E.shape[1]))
     if len(names) != E.shape[1]:
-        raise ValueError(f"coordinates has {len(names)} names for {E.shape[1]} joints")
+        raise PmfcValueError(f"coordinates has {len(names)} names for {E.shape[1]} joints")
     return TrackingMetrics(
         names, readonly(np.sqrt(np.mean(E**2, axis=0))), readonly(np.max(np.abs(E), axis=0)),
         readonly(np.max(np.abs(Tq), axis=0)), int(E.shape[0]),

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import PmfcTypeError, PmfcValueError
 from .estimation import Estimate
 from .planning import Plan
 
@@ -46,7 +47,7 @@ def muscle_forces(est: Estimate, *, ax: Any = None, show_fmax: bool = True) -> A
     matplotlib Axes
     """
     if est.is_batch:
-        raise ValueError("muscle_forces draws one posture; pass est.frame(t)")
+        raise PmfcValueError("muscle_forces draws one posture; pass est.frame(t)")
     plt = _pyplot()
     if ax is None:
         _, ax = plt.subplots(figsize=(max(4.0, 0.55 * len(est.muscles) + 1.5), 3.2))
@@ -105,7 +106,15 @@ def rate_of_change(plan: Plan, *, ax: Any = None, orientation: str | None = None
     Returns
     -------
     matplotlib Axes
+
+    Raises
+    ------
+    PmfcTypeError, PmfcValueError
+        For a ``plan`` that is not one :class:`pmfc.Plan`, an ``orientation`` other than
+        the two, a ``sort`` that is not a bool, a ``top`` that is not an integer >= 0, or a
+        ``limit`` that is not a number > 0.
     """
+    _check_bar_options(plan, sort, top, limit)
     plt = _pyplot()
     bars = _Bars.of(plan, orientation, sort, top)
     n, horizontal = len(bars.names), bars.horizontal
@@ -132,6 +141,22 @@ def rate_of_change(plan: Plan, *, ax: Any = None, orientation: str | None = None
     return ax
 
 
+def _check_bar_options(plan: Any, sort: Any, top: Any, limit: Any) -> None:
+    """:func:`rate_of_change`'s options checked, naming the one that is off (``orientation``: :meth:`_Bars.of`)."""
+    if not isinstance(plan, Plan):
+        raise PmfcTypeError(f"plan must be one pmfc.Plan (draw a batch's plans one at a time), got "
+                            f"{type(plan).__name__}")
+    if sort is not None and not isinstance(sort, (bool, np.bool_)):
+        raise PmfcTypeError(f"sort must be True or False, got {type(sort).__name__}")
+    if top is not None and (isinstance(top, (bool, np.bool_)) or not isinstance(top, (int, np.integer)) or top < 0):
+        raise PmfcValueError(f"top must be an integer >= 0 (how many other changes to write), got {top!r}")
+    if limit is not None:
+        if isinstance(limit, (bool, np.bool_)) or not isinstance(limit, (int, float, np.integer, np.floating)):
+            raise PmfcTypeError(f"limit must be a number > 0 [rate, 1 = 100 %], got {type(limit).__name__}")
+        if not limit > 0:  # NaN too
+            raise PmfcValueError(f"limit must be > 0 [rate, 1 = 100 %] (numpy.inf cuts none), got {limit!r}")
+
+
 @dataclass(frozen=True)
 class _Bars:
     """What :func:`rate_of_change` draws, in the bars' order: names, values, which are targets or idle."""
@@ -151,7 +176,7 @@ class _Bars:
         if orientation is None:
             orientation = "horizontal" if n > HORIZONTAL_ABOVE else "vertical"
         if orientation not in ("vertical", "horizontal"):
-            raise ValueError(f"orientation must be 'vertical' or 'horizontal', got {orientation!r}")
+            raise PmfcValueError(f"orientation must be 'vertical' or 'horizontal', got {orientation!r}")
         horizontal = orientation == "horizontal"
         sort = horizontal if sort is None else bool(sort)
         top = (6 if horizontal else 0) if top is None else max(int(top), 0)
@@ -405,7 +430,7 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
 
     if isinstance(result, ReachableSet):
         if select is not None:
-            raise ValueError("select is for a sweep's other dimensions; a reachable set has none")
+            raise PmfcValueError("select is for a sweep's other dimensions; a reachable set has none")
         return _reachable_map(result, x, y, ax, annotate)
     plt = _pyplot()
     from matplotlib.colors import ListedColormap
@@ -465,14 +490,14 @@ def _reachable_map(reach: Any, x: str | None, y: str | None, ax: Any, annotate: 
 
     names = list(reach.muscles)
     if len(names) != 2:
-        raise ValueError(f"feasibility_map draws the reachable set of two muscles; this one has {len(names)} "
-                         f"({', '.join(names)})")
+        raise PmfcValueError(f"feasibility_map draws the reachable set of two muscles; this one has {len(names)} "
+                             f"({', '.join(names)})")
     if x is None:
         x = names[1] if y == names[0] else names[0]
     if y is None:
         y = names[1] if x == names[0] else names[0]
     if sorted([x, y]) != sorted(names):
-        raise ValueError(f"x and y must be the reachable set's muscles {names}, got x={x!r}, y={y!r}")
+        raise PmfcValueError(f"x and y must be the reachable set's muscles {names}, got x={x!r}, y={y!r}")
     order = [names.index(x), names.index(y)]
     f0 = np.asarray(reach.map.nominal.forces)[reach.index][order]
     use_ratio = bool(np.all(f0 > 1e-6 * reach.map.model.fmax[reach.index][order]))  # as contains() takes ratios
@@ -603,7 +628,7 @@ def _map_plane(result: Any, x: str | None, y: str | None, select: Any) -> tuple[
         rest = [d for d in dims if d not in (x, y)]
         if x is None and y is None:
             if len(dims) < 2:
-                raise ValueError(f"feasibility_map needs two sweep dimensions, the result has {dims}")
+                raise PmfcValueError(f"feasibility_map needs two sweep dimensions, the result has {dims}")
             y, x = dims[-2], dims[-1]
         elif x is None:
             x = rest[-1] if rest else None
@@ -611,10 +636,10 @@ def _map_plane(result: Any, x: str | None, y: str | None, select: Any) -> tuple[
             y = rest[-1] if rest else None
     if x is None or y is None or x not in dims or y not in dims:
         bad = x if x not in dims else y
-        raise ValueError(f"the result has no dimension {bad!r}; its sweep dimensions are {dims}")
+        raise PmfcValueError(f"the result has no dimension {bad!r}; its sweep dimensions are {dims}")
     extra = [d for d in dims if d not in (x, y) and ds.sizes[d] > 1]
     if extra:
-        raise ValueError(f"dimensions {extra} have several values: pick one with select={{name: index}}")
+        raise PmfcValueError(f"dimensions {extra} have several values: pick one with select={{name: index}}")
     ds = ds.squeeze([d for d in dims if d not in (x, y)], drop=True) if len(dims) > 2 else ds
     return ds, x, y
 
@@ -739,7 +764,7 @@ def _axes_grid(plt: Any, axes: Any, n: int, width: float = 7.5, height: float = 
         return list(grid[:, 0])
     axes = list(np.ravel(np.asarray(axes, dtype=object)))
     if len(axes) < n:
-        raise ValueError(f"this plot needs {n} axes, got {len(axes)}")
+        raise PmfcValueError(f"this plot needs {n} axes, got {len(axes)}")
     return axes[:n]
 
 

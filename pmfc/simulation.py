@@ -20,7 +20,7 @@ import numpy as np
 from ._common import as_frames, readonly
 from .control import PIDGains, TrackingMetrics, schedule, tracking_metrics
 from .coupling import AttachedOrthosis
-from .errors import RangeOfMotionError
+from .errors import PmfcValueError, RangeOfMotionError
 
 __all__ = ["feedforward_muscle_forces", "SimulationResult", "simulate", "RANGE_POLICIES", "INTERPOLATIONS"]
 
@@ -34,9 +34,9 @@ Exercise = Callable[[Any], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 def _time_grid(duration: float, dt: float) -> np.ndarray:
     if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be a positive number [s], got {duration}")
+        raise PmfcValueError(f"duration must be a positive number [s], got {duration}")
     if not (math.isfinite(dt) and 0 < dt <= duration):
-        raise ValueError(f"dt must be a positive number [s] no larger than duration, got {dt}")
+        raise PmfcValueError(f"dt must be a positive number [s] no larger than duration, got {dt}")
     n = max(1, round(duration / dt))
     return np.linspace(0.0, duration, n + 1)
 
@@ -86,7 +86,7 @@ def feedforward_muscle_forces(
     from .estimation import estimate
 
     if system.model.n_coordinates != 2:
-        raise ValueError("feedforward_muscle_forces needs an orthosis that drives every model coordinate")
+        raise PmfcValueError("feedforward_muscle_forces needs an orthosis that drives every model coordinate")
     tt = np.atleast_1d(np.asarray(t, float))
     q_d, qd_d, qdd_d = (np.atleast_2d(x) for x in exercise(tt))
     times, gains, _ = schedule(modes, float(tt.max()) if tt.size else 0.0)
@@ -223,7 +223,7 @@ class SimulationResult:
         """
         m = self.window(start, end)
         if not m.any():
-            raise ValueError(f"no frame in the window [{start}, {end}) s")
+            raise PmfcValueError(f"no frame in the window [{start}, {end}) s")
         return tracking_metrics(self.error[m], self.motor_torque[m], coordinates=self.coordinates)
 
 
@@ -244,13 +244,13 @@ def _source(value: Any, width: int, grid: np.ndarray, name: str, unit: str, inte
         def call(t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
             v = np.asarray(value(t, q, qd), float)
             if v.shape != (width,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"{name}(t, q, qd) must return {width} finite values [{unit}]; at t = {t:.6g} s "
-                                 f"got shape {v.shape}")
+                raise PmfcValueError(f"{name}(t, q, qd) must return {width} finite values [{unit}]; at t = {t:.6g} s "
+                                     f"got shape {v.shape}")
             return v
         return call
     V = np.asarray(value, float)
     if not np.all(np.isfinite(V)):
-        raise ValueError(f"{name} must be finite")
+        raise PmfcValueError(f"{name} must be finite")
     if V.shape == (width,):
         return lambda t, q, qd: V
     if V.shape == (grid.size, width) and interpolation == "cubic":
@@ -269,7 +269,7 @@ def _source(value: Any, width: int, grid: np.ndarray, name: str, unit: str, inte
             w = s - k
             return (1.0 - w) * V[k] + w * V[k + 1]
         return table
-    raise ValueError(
+    raise PmfcValueError(
         f"{name} must be None, a callable (t, q, qd), shape ({width},) or one row per output frame "
         f"({grid.size}, {width}) [{unit}]; got shape {V.shape}"
     )
@@ -385,7 +385,7 @@ def simulate(
         If the integrator fails.
     """
     if on_range not in RANGE_POLICIES:
-        raise ValueError(f"on_range must be one of {RANGE_POLICIES}, got {on_range!r}")
+        raise PmfcValueError(f"on_range must be one of {RANGE_POLICIES}, got {on_range!r}")
     gains = gains if gains is not None else PIDGains.critically_damped(n_joints=2)
     dyn = _Dynamics.build(system, exercise, gains, duration, dt, modes, interpolation, limit_torque,
                           muscle_forces=muscle_forces, motor_feedforward=motor_feedforward,
@@ -426,11 +426,11 @@ class _Dynamics:
         sk = model.skeleton  # raises NoDynamicsError
         J = 2
         if gains.kp.shape != (J,):
-            raise ValueError(f"gains must have {J} entries per gain, got {gains.kp.shape[0]}")
+            raise PmfcValueError(f"gains must have {J} entries per gain, got {gains.kp.shape[0]}")
         grid = _time_grid(float(duration), float(dt))
         sched = schedule(modes, float(duration))
         if interpolation not in INTERPOLATIONS:
-            raise ValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
+            raise PmfcValueError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
         sources = (
             _source(muscle_forces, model.n_muscles, grid, "muscle_forces", "N", interpolation),
             _source(motor_feedforward, J, grid, "motor_feedforward", "N·m", interpolation),
@@ -440,10 +440,10 @@ class _Dynamics:
         if hand_force is not None:
             F, _ = as_frames(hand_force, 3, "hand_force")
             if F.shape[0] != 1:
-                raise ValueError("hand_force must be one constant force, shape (3,)")
+                raise PmfcValueError("hand_force must be one constant force, shape (3,)")
             F_hand = F[0]
             if sk.hand_frame is None:
-                raise ValueError(f"model {model.name!r} has no hand point, so hand_force cannot be applied")
+                raise PmfcValueError(f"model {model.name!r} has no hand point, so hand_force cannot be applied")
         limits = np.asarray(system.orthosis.torque_limits) if limit_torque else np.full(J, np.inf)
         return cls(system, exercise, gains, grid, sched, limits, sources, F_hand)
 
@@ -489,7 +489,7 @@ def _initial_state(system: AttachedOrthosis, exercise: Exercise, q0: Any, qd0: A
     M_, J = model.n_coordinates, 2
     q_d0, v_d0, _ = (np.asarray(x, float) for x in exercise(0.0))
     if q_d0.shape != (J,):
-        raise ValueError(f"exercise(t) must give {J} angles, got shape {q_d0.shape}")
+        raise PmfcValueError(f"exercise(t) must give {J} angles, got shape {q_d0.shape}")
     q_init = np.array(model.default_posture, float)
     q_init[idx] = q_d0
     v_init = np.zeros(M_)

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from .errors import PmfcValueError
 from .wrapping import BodyFrames
 
 __all__ = ["BodySpec", "JointFunction", "SkeletonSpec", "Skeleton"]
@@ -105,13 +106,13 @@ class JointFunction:
         b, o = np.asarray(self.breaks, float), np.asarray(self.origins, float)
         c = np.asarray(self.coefficients, float)
         if b.ndim != 1 or np.any(np.diff(b) <= 0):
-            raise ValueError(f"breaks must be increasing, got {b.tolist()}")
+            raise PmfcValueError(f"breaks must be increasing, got {b.tolist()}")
         if o.shape != (len(b) + 1,) or c.ndim != 2 or c.shape[0] != len(b) + 1 or c.shape[1] < 1:
-            raise ValueError(
+            raise PmfcValueError(
                 f"{len(b)} breaks need {len(b) + 1} origins and coefficient rows, got {o.shape} and {c.shape}"
             )
         if not (np.all(np.isfinite(b)) and np.all(np.isfinite(o)) and np.all(np.isfinite(c))):
-            raise ValueError("a joint function must have finite breaks, origins and coefficients")
+            raise PmfcValueError("a joint function must have finite breaks, origins and coefficients")
 
     @classmethod
     def linear(cls, coordinate: str, slope: float, intercept: float = 0.0) -> JointFunction:
@@ -194,16 +195,16 @@ class Skeleton:
         couplings = dict(spec.couplings)
         for d, f in couplings.items():
             if d in index:
-                raise ValueError(f"dependent coordinate {d!r} is also a model coordinate")
+                raise PmfcValueError(f"dependent coordinate {d!r} is also a model coordinate")
             if f.coordinate not in index:
-                raise ValueError(
+                raise PmfcValueError(
                     f"dependent coordinate {d!r} is a function of {f.coordinate!r}, not a model coordinate"
                 )
         driver: dict[str, str] = {}  # coordinate (model or dependent) -> body it drives
         joints: list[tuple[int, int, JointFunction | None]] = []  # (pin joint id, model coordinate, function)
         for b in spec.bodies:
             if b.parent not in where:
-                raise ValueError(f"body {b.name!r}: parent {b.parent!r} is not defined before it")
+                raise PmfcValueError(f"body {b.name!r}: parent {b.parent!r} is not defined before it")
             pj, p_T = where[b.parent]
             local = pin.SE3(np.asarray(b.rotation, float), np.asarray(b.translation, float))
             T = p_T * local
@@ -211,12 +212,12 @@ class Skeleton:
             if b.joint == "revolute":
                 c = str(b.coordinate)
                 if c not in index and c not in couplings:
-                    raise ValueError(
+                    raise PmfcValueError(
                         f"body {b.name!r}: coordinate {b.coordinate!r} is not a model coordinate "
                         "or a dependent coordinate of the skeleton's couplings"
                     )
                 if c in driver:
-                    raise ValueError(f"body {b.name!r}: coordinate {c!r} already drives body {driver[c]!r}")
+                    raise PmfcValueError(f"body {b.name!r}: coordinate {c!r} already drives body {driver[c]!r}")
                 driver[c] = b.name
                 axis = np.asarray(b.axis, float)
                 jid = model.addJoint(pj, pin.JointModelRevoluteUnaligned(axis / np.linalg.norm(axis)), T, b.name)
@@ -230,15 +231,15 @@ class Skeleton:
                 model.appendBodyToJoint(pj, inertia, T)
                 where[b.name] = (pj, T)
             else:
-                raise ValueError(f"body {b.name!r}: joint type {b.joint!r} is not 'revolute' or 'fixed'")
+                raise PmfcValueError(f"body {b.name!r}: joint type {b.joint!r} is not 'revolute' or 'fixed'")
             model.addFrame(pin.Frame(b.name, where[b.name][0], where[b.name][1], pin.FrameType.BODY))
         used = {k for _, k, _ in joints}
         missing = [c for c in self.coordinates if index[c] not in used]
         if missing:
-            raise ValueError(f"coordinates {missing} drive no joint of the skeleton")
+            raise PmfcValueError(f"coordinates {missing} drive no joint of the skeleton")
         unused = sorted(d for d in couplings if d not in driver)
         if unused:
-            raise ValueError(f"dependent coordinates {unused} drive no joint of the skeleton")
+            raise PmfcValueError(f"dependent coordinates {unused} drive no joint of the skeleton")
         self._where = where
         self.model = model
         # Pinocchio's Data is a scratch buffer of every computation: one per thread, so that
@@ -453,7 +454,7 @@ class Skeleton:
             If the skeleton has no hand point.
         """
         if self.hand_frame is None:
-            raise ValueError("the skeleton has no hand point")
+            raise PmfcValueError("the skeleton has no hand point")
         J = pin.computeFrameJacobian(
             self.model, self.data, qp, self.hand_frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
@@ -499,7 +500,7 @@ class Skeleton:
             If the skeleton has no hand point.
         """
         if self.hand_frame is None:
-            raise ValueError("the skeleton has no hand point")
+            raise PmfcValueError("the skeleton has no hand point")
         qp = self._pin_vector(q)
         pin.framesForwardKinematics(self.model, self.data, qp)
         return self.data.oMf[self.hand_frame].translation.copy()

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from . import kkt
-from .errors import PmfcError
+from .errors import PmfcError, PmfcTypeError, PmfcValueError
 from .estimation import Estimate, estimate_at
 from .planning.results import (
     BALANCE_TOL,
@@ -135,7 +135,7 @@ def _kkt_residuals(estimate: Estimate, tol: float | None = None) -> dict[str, np
         ``"forces"`` (T, N) [N]. Single estimates have ``T = 1``.
     """
     if not isinstance(estimate, Estimate):
-        raise TypeError(f"estimate must be a pmfc.Estimate, got {type(estimate).__name__}")
+        raise PmfcTypeError(f"estimate must be a pmfc.Estimate, got {type(estimate).__name__}")
     tol = estimate.kkt.tol if tol is None else float(tol)
     r = float(estimate.exponent)
     fmax = np.asarray(estimate.fmax, float)
@@ -266,7 +266,7 @@ def _as_plans(plans: Any, name: str) -> tuple[list[Plan], bool]:
         return [plans], False
     if isinstance(plans, Sequence) and not isinstance(plans, str) and all(isinstance(p, Plan) for p in plans):
         return list(plans), True
-    raise TypeError(f"{name} must be a pmfc.Plan or a list of them (a batch), got {type(plans).__name__}")
+    raise PmfcTypeError(f"{name} must be a pmfc.Plan or a list of them (a batch), got {type(plans).__name__}")
 
 
 def _shorten(text: str, width: int = 240) -> str:
@@ -513,7 +513,7 @@ def assert_same_plans(a: Plan | Sequence[Plan], b: Plan | Sequence[Plan], *, ato
     >>> assert_same_plans(pmfc.plan(model, q, tau, {"BIClong": 0.5}), pmfc.plan(model, q, tau, {"BIClong": 0.5}))
     """
     if not (isinstance(atol, (int, float, np.integer, np.floating)) and atol >= 0):
-        raise ValueError(f"atol must be a number >= 0, got {atol!r}")
+        raise PmfcValueError(f"atol must be a number >= 0, got {atol!r}")
     pa, batch_a = _as_plans(a, "a")
     pb, batch_b = _as_plans(b, "b")
     if batch_a != batch_b or len(pa) != len(pb):

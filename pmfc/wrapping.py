@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import PmfcValueError
+
 __all__ = ["WrapObject", "wrap", "BodyFrames", "SpatialTendons", "path_kinematics"]
 
 #: MuJoCo's ``mjMINVAL``: smaller numbers count as zero in its wrapping code.
@@ -55,12 +57,12 @@ class WrapObject:
 
     def __post_init__(self) -> None:
         if self.kind not in ("sphere", "cylinder"):
-            raise ValueError(f"a wrap object is a 'sphere' or a 'cylinder', got {self.kind!r}")
+            raise PmfcValueError(f"a wrap object is a 'sphere' or a 'cylinder', got {self.kind!r}")
         if not (np.isfinite(self.radius) and self.radius > 0):
-            raise ValueError(f"a wrap object's radius must be positive [m], got {self.radius}")
+            raise PmfcValueError(f"a wrap object's radius must be positive [m], got {self.radius}")
         R = np.asarray(self.rotation, float)
         if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
-            raise ValueError("a wrap object's rotation must be a proper 3x3 rotation matrix")
+            raise PmfcValueError("a wrap object's rotation must be a proper 3x3 rotation matrix")
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -253,7 +255,7 @@ def wrap(
         a0 = np.tile([1.0, 0.0, 0.0], (N, 1))
         a1 = np.tile([0.0, 1.0, 0.0], (N, 1))
     else:
-        raise ValueError(f"a wrap object is a 'sphere' or a 'cylinder', got {kind!r}")
+        raise PmfcValueError(f"a wrap object is a 'sphere' or a 'cylinder', got {kind!r}")
     d0 = np.column_stack([_dot(p0, a0), _dot(p0, a1)])
     d1 = np.column_stack([_dot(p1, a0), _dot(p1, a1)])
     r = np.broadcast_to(np.asarray(radius, float), (N,))
@@ -375,7 +377,7 @@ class SpatialTendons:
         w_a, w_b, w_path, w_centre, w_side = [], [], [], [], []
         for i, (sites, wr) in enumerate(paths):
             if len(wr) != len(sites) - 1:
-                raise ValueError(f"{len(sites)} sites need {len(sites) - 1} wrap entries, got {len(wr)}")
+                raise PmfcValueError(f"{len(sites)} sites need {len(sites) - 1} wrap entries, got {len(wr)}")
             idx = [point(b, p) for b, p in sites]
             for k, w in enumerate(wr):
                 span_a.append(idx[k])

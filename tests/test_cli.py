@@ -168,6 +168,13 @@ def test_plan_errors_name_the_muscle(capsys):
     assert "did you mean 'BRA'" in capsys.readouterr().err
     assert main(["plan", "--target", "BRA=half"]) == 2
     assert "ratio (0.5), a force (120N) or an activation (0.2act)" in capsys.readouterr().err
+    # A negative target is a usage error (status 2), as a value that is not a number is.
+    for bad, what in (("BRA=-1", "a ratio must be >= 0"), ("BRA=-5N", "a force [N] must be >= 0"),
+                      ("BRA=-0.1act", "an activation must be >= 0")):
+        assert main(["plan", "--target", bad]) == 2
+        assert what in capsys.readouterr().err
+    assert main(["sweep", "--target", "BIClong=-1:1:3"]) == 2
+    assert "ratios must be >= 0" in capsys.readouterr().err
     assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BRA=0.5"]) == 1
     assert "carries no force in the nominal state" in capsys.readouterr().err
 

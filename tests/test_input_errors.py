@@ -306,3 +306,25 @@ def test_every_case_is_caught_by_pmfc_error(arm26, orthosis):
                  lambda: pmfc.Model.from_file("/"), lambda: pmfc.response(arm26, [0.0, 1.0], [math.nan, 0.0])):
         with pytest.raises(PmfcError):
             call()
+
+
+def test_the_library_raises_no_plain_value_or_type_error():
+    """Every input error pmfc raises is a PmfcError: no bare ValueError/TypeError with a message in the package.
+
+    The command line's own parsing (caught and reported by ``pmfc.cli.main``) and HiGHS's refusal of a
+    model pmfc built itself (an internal error, not an input) are the two exceptions.
+    """
+    import pathlib
+    import re
+
+    allowed = {"cli.py", "solvers/highs.py"}
+    root = pathlib.Path(pmfc.__file__).parent
+    found = []
+    for path in root.rglob("*.py"):
+        rel = path.relative_to(root).as_posix()
+        if rel in allowed:
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if re.search(r"raise (ValueError|TypeError)\(", line):
+                found.append(f"{rel}:{n}: {line.strip()}")
+    assert not found, "\n".join(found)

@@ -56,6 +56,23 @@ def test_rate_of_change(arm26, task, tmp_path):
     assert_drawn(saved_image(ax.figure, tmp_path / "rate.png"))
 
 
+def test_rate_of_change_options_are_checked(arm26, task):
+    p = pmfc.plan(arm26, *task, {"BIClong": 0.5})
+    for kw, err, what in (({"top": -1}, pmfc.PmfcValueError, "top must be an integer >= 0"),
+                          ({"top": 2.5}, pmfc.PmfcValueError, "top must be an integer >= 0"),
+                          ({"top": True}, pmfc.PmfcValueError, "top must be an integer >= 0"),
+                          ({"limit": 0.0}, pmfc.PmfcValueError, "limit must be > 0"),
+                          ({"limit": float("nan")}, pmfc.PmfcValueError, "limit must be > 0"),
+                          ({"limit": "x"}, pmfc.PmfcTypeError, "limit must be a number"),
+                          ({"sort": "yes"}, pmfc.PmfcTypeError, "sort must be True or False"),
+                          ({"orientation": "diagonal"}, pmfc.PmfcValueError, "orientation must be")):
+        with pytest.raises(err, match=what):
+            plot.rate_of_change(p, **kw)
+    with pytest.raises(pmfc.PmfcTypeError, match="one pmfc.Plan"):
+        plot.rate_of_change([p, p])
+    plot.rate_of_change(p, top=0, limit=np.inf)  # the documented extremes
+
+
 def test_feasibility_map(arm26, tmp_path):
     g = np.linspace(0.85, 1.15, 7)
     res = pmfc.sweep(arm26, postures=np.radians([0.0, 90.0]), loads=19.8, targets={"BIClong": g, "TRIlat": g},

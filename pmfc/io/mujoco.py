@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import PmfcValueError
 from ..model import SPECIFIC_TENSION, Model
 from ..paths import Length, MuscleGeometric, PolynomialPaths
 from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
@@ -165,7 +166,7 @@ def _classify_joints(
     for kind, given in (("coordinates", coordinates or []), ("fixed", list(fixed)), ("flip", list(flip))):
         unknown = [n for n in given if n not in jid]
         if unknown:
-            raise ValueError(f"{where}: {kind} names unknown joints {unknown}; joints: {jname}")
+            raise PmfcValueError(f"{where}: {kind} names unknown joints {unknown}; joints: {jname}")
     dependent: dict[int, tuple[int, np.ndarray]] = {}
     for e in range(m.neq):
         if not m.eq_active0[e]:
@@ -195,11 +196,11 @@ def _classify_joints(
         coords = [jid[n] for n in coordinates]
         bad = [jname[j] for j in coords if j in dependent]
         if bad:
-            raise ValueError(f"{where}: {bad} follow other joints through equality constraints; "
-                             "they cannot be model coordinates")
+            raise PmfcValueError(f"{where}: {bad} follow other joints through equality constraints; "
+                                 "they cannot be model coordinates")
         clash = [n for n in coordinates if n in fixed]
         if clash:
-            raise ValueError(f"{where}: {clash} are both coordinates and fixed")
+            raise PmfcValueError(f"{where}: {clash} are both coordinates and fixed")
     for j in coords:
         if m.jnt_type[j] != mj.mjtJoint.mjJNT_HINGE:
             raise NotImplementedError(
@@ -207,7 +208,7 @@ def _classify_joints(
                 "handles hinge joints as coordinates (hold the others with fixed=)"
             )
     if not coords:
-        raise ValueError(f"{where}: the model has no hinge joint to use as a coordinate")
+        raise PmfcValueError(f"{where}: the model has no hinge joint to use as a coordinate")
     held: dict[int, float] = {}
     for j in range(m.njnt):
         if j in coords or j in dependent:
@@ -359,7 +360,7 @@ def _markers_and_hand(
     else:
         unknown = [n for n in markers if n not in sname]
         if unknown:
-            raise ValueError(f"{where}: markers names unknown sites {unknown}")
+            raise PmfcValueError(f"{where}: markers names unknown sites {unknown}")
         keep = [sname.index(n) for n in markers]
     mk: dict[str, tuple[str, np.ndarray]] = {}
 
@@ -372,14 +373,14 @@ def _markers_and_hand(
     hand_name = None
     if isinstance(hand, str):
         if hand not in sname:
-            raise ValueError(f"{where}: hand site {hand!r} is not a site of the model")
+            raise PmfcValueError(f"{where}: hand site {hand!r} is not a site of the model")
         mk.setdefault(hand, point(int(m.site_bodyid[sname.index(hand)]), m.site_pos[sname.index(hand)]))
         hand_body, hand_point = mk[hand]
         hand_name = hand
     elif hand is not None:
         body, p = hand
         if body not in bname:
-            raise ValueError(f"{where}: hand body {body!r} is not a body of the model")
+            raise PmfcValueError(f"{where}: hand body {body!r} is not a body of the model")
         hand_body, hand_point = point(bname.index(body), p)
         hand_name = f"{body} {np.asarray(p, float).tolist()}"
     return mk, hand_body, hand_point, hand_name
@@ -708,7 +709,7 @@ class Reference:
         self.model = model
         info = model.metadata.get("mujoco")
         if not isinstance(info, dict):
-            raise ValueError(f"model {model.name!r} has no metadata['mujoco'] mapping (not made by pmfc.io.mujoco)")
+            raise PmfcValueError(f"model {model.name!r} has no metadata['mujoco'] mapping (not made by pmfc.io.mujoco)")
         jid = {mj.mj_id2name(self.m, mj.mjtObj.mjOBJ_JOINT, j): j for j in range(self.m.njnt)}
         aid = {mj.mj_id2name(self.m, mj.mjtObj.mjOBJ_ACTUATOR, a): a for a in range(self.m.nu)}
         cmap = info["coordinates"]
@@ -805,7 +806,7 @@ def _compiled(mj: Any, source: Any) -> Any:
         try:
             return mj.MjModel.from_xml_path(str(path))
         except Exception as e:  # MuJoCo raises ValueError with its own message
-            raise ValueError(f"{path}: MuJoCo could not compile the model: {e}") from e
+            raise PmfcValueError(f"{path}: MuJoCo could not compile the model: {e}") from e
     if hasattr(source, "compile") and not hasattr(source, "nq"):  # an MjSpec
         return source.compile()
     return source
@@ -1008,7 +1009,7 @@ def load(
     """
     mj = _import_mujoco()
     if geometric not in ("off", "misses", "all"):
-        raise ValueError(f"geometric must be 'off', 'misses' or 'all', got {geometric!r}")
+        raise PmfcValueError(f"geometric must be 'off', 'misses' or 'all', got {geometric!r}")
     where = str(source) if isinstance(source, (str, Path)) else "<MjModel>"
     m = _compiled(mj, source)
     fixed = dict(fixed or {})
@@ -1017,7 +1018,7 @@ def load(
     rng = np.random.default_rng(seed)
     R = np.eye(3) if world_rotation is None else np.asarray(world_rotation, float)
     if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
-        raise ValueError(f"world_rotation must be a proper 3x3 rotation matrix, got {R.tolist()}")
+        raise PmfcValueError(f"world_rotation must be a proper 3x3 rotation matrix, got {R.tolist()}")
     joints = _classify_joints(mj, m, coordinates, fixed, flip, names, where)
     lo_a, hi_a, default_a = _coordinate_ranges(m, joints, dict(ranges or {}), where)
     aname, acts = _tendon_actuators(mj, m, muscles, where)
@@ -1026,7 +1027,7 @@ def load(
     for kind, lst in (("coordinate", joints.pmfc_names), ("muscle", mnames)):
         dup = sorted({n for n in lst if lst.count(n) > 1})
         if dup:
-            raise ValueError(f"{where}: duplicate {kind} names {dup} (check names=)")
+            raise PmfcValueError(f"{where}: duplicate {kind} names {dup} (check names=)")
     # skeleton
     build = _build_skeleton(mj, m, joints, R, markers, hand, names, where)
     gravity = R @ np.asarray(m.opt.gravity, float)
@@ -1077,9 +1078,9 @@ def _coordinate_ranges(
             if joints.sign[i] < 0:
                 a, b = -b, -a
         else:
-            raise ValueError(f"{where}: joint {joints.names[j]!r} has no range; give ranges={{{c!r}: (lo, hi)}}")
+            raise PmfcValueError(f"{where}: joint {joints.names[j]!r} has no range; give ranges={{{c!r}: (lo, hi)}}")
         if not a < b:
-            raise ValueError(f"{where}: coordinate {c!r} has an invalid range [{a}, {b}] rad")
+            raise PmfcValueError(f"{where}: coordinate {c!r} has an invalid range [{a}, {b}] rad")
         lo.append(a)
         hi.append(b)
         default.append(float(np.clip(joints.sign[i] * m.qpos0[m.jnt_qposadr[j]], a, b)))
@@ -1095,13 +1096,13 @@ def _tendon_actuators(mj: Any, m: Any, muscles: Sequence[str] | None, where: str
     else:
         unknown = [n for n in muscles if n not in aname]
         if unknown:
-            raise ValueError(f"{where}: muscles names unknown actuators {unknown}")
+            raise PmfcValueError(f"{where}: muscles names unknown actuators {unknown}")
         acts = [aname.index(n) for n in muscles]
         bad = [aname[a] for a in acts if a not in tendon_acts]
         if bad:
-            raise ValueError(f"{where}: actuators {bad} do not pull on a tendon, so they are not muscles")
+            raise PmfcValueError(f"{where}: actuators {bad} do not pull on a tendon, so they are not muscles")
     if not acts:
-        raise ValueError(f"{where}: the model has no actuator with a tendon transmission")
+        raise PmfcValueError(f"{where}: the model has no actuator with a tendon transmission")
     return aname, acts
 
 
@@ -1112,7 +1113,7 @@ def _muscle_forces(
     """The muscles' maximal forces [N] and their MuJoCo parameters (by pmfc muscle name)."""
     unknown = [n for n in fmax if n not in aname]
     if unknown:
-        raise ValueError(f"{where}: fmax names unknown actuators {unknown}")
+        raise PmfcValueError(f"{where}: fmax names unknown actuators {unknown}")
     forces, info = [], {}
     for a in acts:
         gt = int(m.actuator_gaintype[a])
@@ -1130,9 +1131,9 @@ def _muscle_forces(
             f = float(m.actuator_gainprm[a][2])
             record["fmax_source"] = "gainprm[2]"
         else:
-            raise ValueError(f"{where}: actuator {aname[a]!r} is not a muscle actuator; give its force in fmax=")
+            raise PmfcValueError(f"{where}: actuator {aname[a]!r} is not a muscle actuator; give its force in fmax=")
         if not (np.isfinite(f) and f > 0):
-            raise ValueError(f"{where}: actuator {aname[a]!r} has a non-positive maximal force {f} N")
+            raise PmfcValueError(f"{where}: actuator {aname[a]!r} has a non-positive maximal force {f} N")
         record["fmax"] = f
         forces.append(f)
         info[names.get(aname[a], aname[a])] = record

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import PmfcValueError
 from ..model import SPECIFIC_TENSION, Model
 from ..paths import PolynomialPaths
 from ..skeleton import BodySpec, JointFunction, Skeleton, SkeletonSpec
@@ -275,15 +276,15 @@ def _classify_coordinates(osim: Any, model: Any, path: str) -> tuple[list[_Coord
             )
         lo, hi = float(c.getRangeMin()), float(c.getRangeMax())
         if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-            raise ValueError(f"{path}: coordinate {name!r} has an invalid range [{lo}, {hi}] rad")
+            raise PmfcValueError(f"{path}: coordinate {name!r} has an invalid range [{lo}, {hi}] rad")
         if not lo <= default <= hi:
-            raise ValueError(
+            raise PmfcValueError(
                 f"{path}: coordinate {name!r}: default value {default} rad is outside its "
                 f"range [{lo}, {hi}] rad"
             )
         free.append(_Coordinate(name, joint, c, lo, hi, default))
     if not free:
-        raise ValueError(f"{path}: the model has no unlocked rotational coordinate")
+        raise PmfcValueError(f"{path}: the model has no unlocked rotational coordinate")
     return free, frozen
 
 
@@ -343,7 +344,7 @@ def _joint_motion(
             if coord is None or coord in frozen:
                 value = float(f.calcValue(osim.Vector(1, 0.0 if coord is None else frozen[coord])))
                 if value != 0.0 and n < 1e-12:
-                    raise ValueError(f"{what} has a zero axis")
+                    raise PmfcValueError(f"{what} has a zero axis")
                 if value == 0.0:
                     continue
                 if k < 3:
@@ -359,7 +360,7 @@ def _joint_motion(
                     "pmfc.io.opensim handles joints whose translations are constant"
                 )
             if n < 1e-12:
-                raise ValueError(f"{what} has a zero axis")
+                raise PmfcValueError(f"{what} has a zero axis")
             lin = osim.LinearFunction.safeDownCast(f)
             unit = lin is not None and abs(abs(float(lin.getSlope())) - 1.0) <= 1e-12
             if coord in free and unit:
@@ -446,7 +447,7 @@ def _build_skeleton(
                     couplings[str(a.coordinate)] = a.function
             X = _inv(X_BF[pname]) @ _from_simtk(P.findTransformInBaseFrame()) @ _tf(p=p)
             if bname == "ground":
-                raise ValueError(f"{path}: a body is called 'ground', which pmfc reserves for the root")
+                raise PmfcValueError(f"{path}: a body is called 'ground', which pmfc reserves for the root")
             pmfc_name[bname] = bname
             chain, X = _axis_chain(axes, X, bname, pmfc_name[pname], used_names)
             # X is now the pose of the child frame C in the last pmfc frame F.
@@ -458,7 +459,7 @@ def _build_skeleton(
     hand_body = hand_point = None
     if hand_marker is not None:
         if hand_marker not in markers:
-            raise ValueError(
+            raise PmfcValueError(
                 f"{path}: hand marker {hand_marker!r} is not a marker of the model; "
                 f"markers: {sorted(markers)}"
             )
@@ -725,10 +726,10 @@ def _muscles(osim: Any, model: Any, path: str) -> tuple[list[_Muscle], list[str]
             fmax = float(pa.getOptimalForce())
             info.update(max_isometric_force=fmax, optimal_force=fmax)
         if not (np.isfinite(fmax) and fmax > 0):
-            raise ValueError(f"{path}: actuator {f.getName()!r} has a non-positive maximal force {fmax} N")
+            raise PmfcValueError(f"{path}: actuator {f.getName()!r} has a non-positive maximal force {fmax} N")
         out.append(_Muscle(f.getName(), pa, fmax, info))
     if not out:
-        raise ValueError(f"{path}: the model has no enabled Muscle or PathActuator")
+        raise PmfcValueError(f"{path}: the model has no enabled Muscle or PathActuator")
     return out, ignored, disabled
 
 
@@ -951,9 +952,9 @@ def load(
     if not path.is_file():
         raise FileNotFoundError(f"no such OpenSim model file: {path}")
     if moment_arm_source not in ("ldot", "fd"):
-        raise ValueError(f"moment_arm_source must be 'ldot' or 'fd', got {moment_arm_source!r}")
+        raise PmfcValueError(f"moment_arm_source must be 'ldot' or 'fd', got {moment_arm_source!r}")
     if samples < 10 or holdout < 10:
-        raise ValueError(f"samples and holdout must be at least 10, got {samples} and {holdout}")
+        raise PmfcValueError(f"samples and holdout must be at least 10, got {samples} and {holdout}")
     where = str(path)
     rng = np.random.default_rng(seed)
     say = progress if progress is not None else (lambda text: None)
@@ -962,7 +963,7 @@ def load(
         try:
             model = osim.Model(str(path))
         except Exception as e:  # OpenSim raises RuntimeError with its own message
-            raise ValueError(f"{where}: OpenSim could not read the model: {e}") from e
+            raise PmfcValueError(f"{where}: OpenSim could not read the model: {e}") from e
         free, frozen = _classify_coordinates(osim, model, where)
         couplers = _couplers(osim, model, where, {c.name: (c.lower, c.upper) for c in free})
         state = model.initSystem()
@@ -1011,8 +1012,8 @@ def _pick_muscles(found: list[_Muscle], muscle_names: Sequence[str] | None, wher
     have = {m.name: m for m in found}
     unknown = [n for n in muscle_names if n not in have]
     if unknown:
-        raise ValueError(f"{where}: muscles {unknown} are not enabled muscles of the model; "
-                         f"it has {sorted(have)}")
+        raise PmfcValueError(f"{where}: muscles {unknown} are not enabled muscles of the model; "
+                             f"it has {sorted(have)}")
     return [have[n] for n in muscle_names]
 
 

@@ -21,6 +21,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ..errors import PmfcValueError
 from ..paths import ROOT_FLOOR, MusclePiecewise, MusclePolynomial, MuscleRegions, PolynomialPaths
 from ._sampling import training_points
 
@@ -61,7 +62,7 @@ def total_degree_exponents(n_vars: int, degree: int) -> np.ndarray:
         then lexicographically; row 0 is the constant term.
     """
     if degree < 0:
-        raise ValueError(f"degree must be >= 0, got {degree}")
+        raise PmfcValueError(f"degree must be >= 0, got {degree}")
     rows = [np.zeros(n_vars, dtype=int)]
     for d in range(1, degree + 1):
         block = []
@@ -261,7 +262,7 @@ def _as_rows(x: Any, C: int, name: str) -> np.ndarray:
     if a.ndim == 1 and C == 1:
         a = a[:, None]
     if a.ndim != 2 or a.shape[1] != C:
-        raise ValueError(f"{name} must have shape (S, {C}), got {a.shape}")
+        raise PmfcValueError(f"{name} must have shape (S, {C}), got {a.shape}")
     return a
 
 
@@ -359,13 +360,13 @@ def fit_path(
     center, scale, (Q, L, A), (Qt, Lt, At) = _checked_samples(
         coordinates, lower, upper, Q, lengths, moment_arms, Q_test, lengths_test, moment_arms_test)
     if not length_weight > 0:
-        raise ValueError(f"length_weight must be positive [1/rad], got {length_weight}")
+        raise PmfcValueError(f"length_weight must be positive [1/rad], got {length_weight}")
     X, Xt = (Q - center) / scale, (Qt - center) / scale
     n_rows = len(L) * (1 + C)
     if blocks is None:
         blocks = [list(range(C))]
     elif sorted(i for b in blocks for i in b) != list(range(C)):
-        raise ValueError(f"blocks must partition range({C}), got {blocks}")
+        raise PmfcValueError(f"blocks must partition range({C}), got {blocks}")
     if C == 0:
         candidates: list[int] = [0]
     else:
@@ -420,19 +421,19 @@ def _checked_samples(
     lo = np.asarray(lower, float).reshape(C)
     hi = np.asarray(upper, float).reshape(C)
     if np.any(~np.isfinite(lo)) or np.any(~np.isfinite(hi)) or np.any(hi <= lo):
-        raise ValueError(f"ranges of {coordinates} must be finite with lower < upper, got {lo}, {hi}")
+        raise PmfcValueError(f"ranges of {coordinates} must be finite with lower < upper, got {lo}, {hi}")
     center, scale = (lo + hi) / 2, (hi - lo) / 2
     Q, A = _as_rows(Q, C, "Q"), _as_rows(moment_arms, C, "moment_arms")
     Qt, At = _as_rows(Q_test, C, "Q_test"), _as_rows(moment_arms_test, C, "moment_arms_test")
     L = np.asarray(lengths, float).reshape(-1)
     Lt = np.asarray(lengths_test, float).reshape(-1)
     if not (len(Q) == len(L) == len(A)) or not (len(Qt) == len(Lt) == len(At)):
-        raise ValueError("postures, lengths and moment arms must have the same number of samples")
+        raise PmfcValueError("postures, lengths and moment arms must have the same number of samples")
     if len(L) == 0 or len(Lt) == 0:
-        raise ValueError("fit_path needs training samples and held-out samples")
+        raise PmfcValueError("fit_path needs training samples and held-out samples")
     for nm, arr in (("lengths", L), ("moment_arms", A), ("lengths_test", Lt), ("moment_arms_test", At)):
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{nm} of the muscle crossing {coordinates} must be finite")
+            raise PmfcValueError(f"{nm} of the muscle crossing {coordinates} must be finite")
     return center, scale, (Q, L, A), (Qt, Lt, At)
 
 

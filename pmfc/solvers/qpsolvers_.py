@@ -12,6 +12,8 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
+from ..errors import PmfcValueError
+
 __all__ = ["QP_SOLVERS", "solve_qpsolvers"]
 
 #: Options that keep a backend from printing.
@@ -33,7 +35,7 @@ def solve_qpsolvers(
     gave no duals) and a per-frame flag of whether the backend reported success.
     """
     if r != 2.0:
-        raise ValueError(f"qpsolvers backend {solver!r} solves exponent 2 only, got {r}")
+        raise PmfcValueError(f"qpsolvers backend {solver!r} solves exponent 2 only, got {r}")
     T, M = tau.shape
     N = c.shape[0]
     sparse = solver not in qpsolvers.dense_solvers
