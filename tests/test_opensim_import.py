@@ -358,3 +358,16 @@ def test_synthetic_spline_axis_becomes_dependent_coordinate(tmp_path):
     np.testing.assert_allclose(f.evaluate([-0.5, 0.0, 0.7]), [0.5 * x + 0.1 * x * x for x in (-0.5, 0.0, 0.7)],
                                atol=1e-3)  # the spline interpolates 0.5 x + 0.1 x²
     assert m.metadata["skeleton_check"]["max_inverse_dynamics_error_Nm"] < 1e-7
+
+
+def test_the_import_leaves_nothing_on_stdout(capfd):
+    """OpenSim announces a restored log level on stdout; the import's quiet logger keeps that off."""
+    from pmfc.io.opensim import _quiet_logger
+
+    osim.Logger.setLevelString("info")
+    capfd.readouterr()
+    with _quiet_logger(osim):
+        osim.Logger.setLevelString("error")  # what an import's own calls may do
+    out = capfd.readouterr().out
+    assert "Set log level" not in out and out == ""
+    assert osim.Logger.getLevelString().lower() == "info"  # restored

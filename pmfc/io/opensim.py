@@ -81,10 +81,28 @@ def _quiet_logger(osim: Any) -> Iterator[None]:
     try:
         yield
     finally:
-        if old:
-            osim.Logger.setLevelString(old)
+        if old:  # OpenSim announces the restored level on stdout ("[info] Set log level to Info."): not ours to print
+            _without_stdout(lambda: osim.Logger.setLevelString(old))
 
 
+def _without_stdout(call: Any) -> None:
+    """Run ``call`` with the process's file descriptor 1 sent to ``os.devnull`` (C++ logging goes there)."""
+    import os
+    import sys
+
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):  # no file descriptor 1 to redirect: say it, then
+        call()
+        return
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            call()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _vec3(v: Any) -> np.ndarray:
