@@ -569,3 +569,12 @@ def test_inputs_are_checked_at_the_door():
     kw = dict(postures=Q90, loads=19.8, device=pmfc.load_device("orthosis4"), progress=False)
     as_ratio = sweep(ARM, targets={"BIClong": pmfc.Ratio(np.array([0.9, 1.1]))}, **kw)
     xr.testing.assert_identical(as_ratio.drop_attrs(), sweep(ARM, targets={"BIClong": [0.9, 1.1]}, **kw).drop_attrs())
+
+
+def test_short_reasons_are_cut_at_a_word_with_an_ellipsis():
+    from pmfc.planning.sweeping import _cut
+
+    assert _cut("device limits: p1", 80) == "device limits: p1"
+    long = "the muscles cannot produce this torque within 0 <= f <= fmax (r_shoulder_elev: asked 7774.25 N·m)"
+    cut = _cut(long, 80)
+    assert len(cut) <= 80 and cut.endswith("…") and long.startswith(cut[:-1]) and long[len(cut) - 1] in " ,;:"

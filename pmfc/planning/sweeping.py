@@ -540,7 +540,16 @@ def _short_reason(reasons: Sequence[str]) -> str:
     for r in reasons:
         if r.startswith("device force limits"):
             return "device limits"
-    return reasons[0][:80] if reasons else ""
+    return _cut(reasons[0], 80) if reasons else ""
+
+
+def _cut(text: str, width: int) -> str:
+    """``text`` within ``width`` characters, cut at a word with an ellipsis where it is longer."""
+    if len(text) <= width:
+        return text
+    head = text[:width - 1]
+    space = head.rfind(" ")
+    return (head[:space] if space > width // 2 else head).rstrip(" ,;:") + "…"
 
 
 # -- one chunk: tasks and their target points -----------------------------------------------
@@ -765,7 +774,7 @@ def _undefined(res: _Result, msg: str, on_progress: Callable[[int], None] | None
     """Every point of the task ``"undefined"``, for the reason ``msg``."""
     res.status[:] = "undefined"
     res.method[:] = "error"
-    res.reason[:] = msg.split(";")[0][:120]
+    res.reason[:] = _cut(msg.split(";")[0], 120)
     res.reasons[:] = msg
     _report(on_progress, np.ones(len(res.status), dtype=bool))
 
