@@ -171,6 +171,19 @@ class IdealDevice:
         return f"IdealDevice(joints={'all' if self.joints is None else list(self.joints)})"
 
 
+def _actuator_bounds(value: Any, K: int, name: str) -> np.ndarray:
+    """``force_min`` or ``force_max`` as ``K`` numbers [N]: one number for every actuator, or one each."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcTypeError(f"{name} must be a number or {K} numbers [N], got {type(value).__name__}") from None
+    if arr.ndim == 0:
+        return np.full(K, float(arr))
+    if arr.shape != (K,):
+        raise PmfcValueError(f"{name} must be a number or one per actuator ({K}) [N], got shape {arr.shape}")
+    return arr.copy()
+
+
 class LinearDevice:
     """Actuators with a constant moment-arm matrix and force bounds.
 
@@ -195,8 +208,7 @@ class LinearDevice:
         if E.ndim != 2 or not np.all(np.isfinite(E)):
             raise PmfcValueError(f"moment_arms must be a finite (joints, K) matrix [m], got shape {E.shape}")
         K = E.shape[1]
-        lo = np.broadcast_to(np.asarray(force_min, dtype=float), (K,)).copy()
-        hi = np.broadcast_to(np.asarray(force_max, dtype=float), (K,)).copy()
+        lo, hi = (_actuator_bounds(b, K, name) for b, name in ((force_min, "force_min"), (force_max, "force_max")))
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
             raise PmfcValueError(f"need force_min <= force_max [N] for every actuator, got {lo} and {hi}")
         self.moment_arms, self.force_min, self.force_max = E, lo, hi

@@ -426,8 +426,13 @@ def feasibility_map(result: Any, x: str | None = None, y: str | None = None, *, 
         For a dimension the result does not have, or other dimensions left with more
         than one value.
     """
-    from .planning.regions import ReachableSet
+    from .planning.regions import ReachableSet, RegionMap
 
+    if isinstance(result, RegionMap):
+        raise PmfcTypeError("feasibility_map draws a sweep's Dataset or a two-muscle ReachableSet; for a region "
+                            "map pass its reachable set, map.reachable([muscle_x, muscle_y])")
+    if ax is not None and not callable(getattr(ax, "add_patch", None)):
+        raise PmfcTypeError(f"ax must be a matplotlib Axes, got {type(ax).__name__}")
     if isinstance(result, ReachableSet):
         if select is not None:
             raise PmfcValueError("select is for a sweep's other dimensions; a reachable set has none")
@@ -618,7 +623,12 @@ def _map_title(ds: Any, plane: tuple[str, str]) -> tuple[str, str]:
 
 def _map_plane(result: Any, x: str | None, y: str | None, select: Any) -> tuple[Any, str, str]:
     """The sweep result reduced to the plane ``(x, y)`` (``select`` applied, the others squeezed), and ``x, y``."""
-    ds = result
+    import xarray
+
+    if not isinstance(result, xarray.Dataset) or "feasible" not in result or "status" not in result:
+        raise PmfcTypeError(f"feasibility_map draws a pmfc.sweep result (an xarray.Dataset with 'feasible' and "
+                            f"'status') or a two-muscle ReachableSet, got {type(result).__name__}")
+    ds: Any = result
     inner = {"muscle", "joint", "actuator"}
     dims = [d for d in ds["feasible"].dims if d not in inner]
     if select:

@@ -136,6 +136,11 @@ def _kkt_residuals(estimate: Estimate, tol: float | None = None) -> dict[str, np
     """
     if not isinstance(estimate, Estimate):
         raise PmfcTypeError(f"estimate must be a pmfc.Estimate, got {type(estimate).__name__}")
+    if tol is not None:
+        if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)):
+            raise PmfcTypeError(f"tol must be a number > 0 (the residuals' tolerance), got {type(tol).__name__}")
+        if not tol > 0:  # NaN too
+            raise PmfcValueError(f"tol must be a number > 0 (the residuals' tolerance), got {tol!r}")
     tol = estimate.kkt.tol if tol is None else float(tol)
     r = float(estimate.exponent)
     fmax = np.asarray(estimate.fmax, float)
@@ -412,6 +417,9 @@ def assert_plan(plan: Plan | Sequence[Plan], *, targets: bool = True, status: st
     AssertionError: pmfc.testing.assert_plan: worst: status 'infeasible', expected 'feasible' ...
     """
     plans, batch = _as_plans(plan, "plan")
+    if not isinstance(targets, (bool, np.bool_)):
+        raise PmfcTypeError(f"targets must be True or False (check the targets of feasible plans), got "
+                            f"{type(targets).__name__}")
     failures: list[_Failure] = []
     for t, p in enumerate(plans):
         failures += _plan_failures(p, t if batch else None, targets, status)

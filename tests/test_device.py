@@ -483,3 +483,15 @@ def test_bundled_devices_round_trip_strictly() -> None:
         assert back.coordinates == dev.coordinates and back.n_actuators == dev.n_actuators
         q = np.zeros(len(dev.kinematic_coordinates))
         np.testing.assert_array_equal(back.moment_arms(q), dev.moment_arms(q))
+
+
+def test_linear_device_bounds_are_one_number_or_one_per_actuator():
+    E = 0.05 * np.eye(2)
+    assert pmfc.LinearDevice(E, 0, 60).force_max.tolist() == [60.0, 60.0]
+    assert pmfc.LinearDevice(E, [0, 1], [60, 70]).force_max.tolist() == [60.0, 70.0]
+    for lo, hi, name in (([0], [60, 60], "force_min"), ([0, 0, 0], [60, 60], "force_min"),
+                         ([[0, 0]], [[60, 60]], "force_min"), (0, [60, 60, 60], "force_max")):
+        with pytest.raises(pmfc.PmfcValueError, match=f"{name} must be a number or one per actuator \\(2\\)"):
+            pmfc.LinearDevice(E, lo, hi)
+    with pytest.raises(pmfc.PmfcTypeError, match="force_max must be a number or 2 numbers"):
+        pmfc.LinearDevice(E, 0, "x")

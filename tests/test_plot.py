@@ -259,3 +259,15 @@ def test_feasibility_map_title_legend_and_reasons_inside(arm26, tmp_path):
     assert "fixed TRIlat ×1.1" in title2
     assert "deg" in ax2.get_ylabel()
     plt.close(ax2.figure)
+
+
+def test_feasibility_map_names_what_it_takes(arm26):
+    q = np.radians([0.0, 90.0])
+    rm = pmfc.regions(arm26, q, arm26.joint_torques(q, hand_force=[0.0, -19.8, 0.0]), device="orthosis4")
+    with pytest.raises(pmfc.PmfcTypeError, match=r"map.reachable\(\[muscle_x, muscle_y\]\)"):
+        plot.feasibility_map(rm)
+    for bad in (None, {"feasible": 1}, "result.nc"):
+        with pytest.raises(pmfc.PmfcTypeError, match="a pmfc.sweep result"):
+            plot.feasibility_map(bad)
+    with pytest.raises(pmfc.PmfcTypeError, match="ax must be a matplotlib Axes"):
+        plot.feasibility_map(rm.reachable(["BIClong", "TRIlat"]), ax="ax")

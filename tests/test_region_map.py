@@ -542,3 +542,38 @@ def test_devices_of_every_kind_and_an_unusable_one():
     assert np.any(ts.lower > ts.upper)
     rm = pmfc.regions(model, q0, model.joint_torques(q0, hand_force=[0.0, -19.8, 0.0]), device=device)
     assert len(rm) == 0 and not rm.reachable("BIClong").contains({"BIClong": 1.0})
+
+
+def test_probe_findings_stay_fixed():
+    """What a probe of the map's inputs found: each now an answer or a clear error."""
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    rm = pmfc.regions(model, q, tau, device="orthosis4")
+    reach = rm.reachable(["BIClong", "TRIlat"])
+    point = {"BIClong": [1.0], "TRIlat": [1.0]}
+    assert reach.contains(point)[0]
+    with pytest.raises(ValueError, match="read-only"):  # the map's own polygons cannot be edited from outside
+        reach.polygons[0]["activations"][:] *= 0.5
+    assert reach.contains(point)[0] and rm.reachable(["BIClong", "TRIlat"]).contains(point)[0]
+    for i, what in ((5, "0..0"), (True, "0..0"), (1.0, "0..0")):
+        with pytest.raises(pmfc.PmfcValueError, match=what):
+            rm.polytope(i)
+    for tol, err in ((-1.0, pmfc.PmfcValueError), (float("nan"), pmfc.PmfcValueError), ("a", pmfc.PmfcTypeError)):
+        with pytest.raises(err, match="tol must be a number >= 0"):
+            reach.regions_reaching(np.zeros((1, 2)), tol=tol)
+    # An empty map says why, as pmfc.plan does.
+    q_end = np.array(model.ranges)[:, 1]
+    empty = pmfc.regions(model, q_end, model.joint_torques(q_end, hand_force=[0.0, -5.0, 0.0]), device="orthosis4")
+    assert len(empty) == 0 and empty.reasons[0].startswith("the device cannot be used at this posture")
+    with pytest.raises(pmfc.PmfcValueError, match="no region"):
+        empty.polytope(0)
+    assert rm.reasons == ()
+    # A muscle whose only moment arm is negligible crosses no joint for the map (it stays at zero).
+    tiny = pmfc.Model.from_arrays([[0.02, 1e-12], [0.03, 0.0]], pcsa=[5e-4, 5e-4])
+    t = tiny.paths.moment_arms(np.zeros((1, 2)))[0] @ (np.array([0.2, 0.1]) * tiny.fmax)
+    tm = pmfc.regions(tiny, np.zeros(2), t)
+    assert len(tm) >= 1 and all(r.states[1] == ZERO for r in tm)
+    for g in (0.5, 1.0, 1.5):
+        assert (pmfc.plan(tiny, np.zeros(2), t, {"m0": g}, method="regions").status
+                == pmfc.plan(tiny, np.zeros(2), t, {"m0": g}).status)

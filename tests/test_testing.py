@@ -235,3 +235,17 @@ def test_assert_same_plans_statuses_lengths_and_options(seed):
         assert_same_plans(p, pmfc.plan(model, ELBOW_90, tau, {"BIClong": 0.9}, device="orthosis4"))
     with pytest.raises(ValueError, match="atol"):
         assert_same_plans(p, p, atol=-1.0)
+
+
+def test_the_helpers_options_are_checked_not_taken_for_failures():
+    model = pmfc.load_model("arm26")
+    q = np.radians([0.0, 90.0])
+    tau = model.joint_torques(q, hand_force=[0.0, -19.8, 0.0])
+    est = pmfc.estimate(model, q, tau)
+    for tol, err in ((-1.0, pmfc.PmfcValueError), (float("nan"), pmfc.PmfcValueError), (0.0, pmfc.PmfcValueError),
+                     ("a", pmfc.PmfcTypeError), (True, pmfc.PmfcTypeError)):
+        with pytest.raises(err, match="tol must be a number > 0"):
+            assert_kkt(est, tol=tol)
+    assert_kkt(est, tol=1e-6)
+    with pytest.raises(pmfc.PmfcTypeError, match="targets must be True or False"):
+        assert_plan(pmfc.plan(model, q, tau, {"BIClong": 0.9}), targets="no")

@@ -50,7 +50,7 @@ from .targets import TargetError, target_specs
 from .task import TaskSetup
 
 __all__ = ["regions", "RegionMap", "Region", "RegionPolytope", "Coverage", "ReachableSet", "TooManyRegionsError",
-           "MAX_REGIONS", "EPS", "CONTAINS_TOL", "MERGE_TOL"]
+           "MAX_REGIONS", "EPS", "CONTAINS_TOL", "MERGE_TOL", "DRIVE_TOL"]
 
 #: Default of ``max_regions``.
 MAX_REGIONS = 20_000
@@ -64,6 +64,10 @@ CONTAINS_TOL = 1e-7
 
 #: A cell counts as reached when its margin (every muscle strictly on its side) exceeds this [activation].
 _WALK_MARGIN = 1e-10
+
+#: A muscle whose drive coefficients (scaled multipliers, the largest of any muscle 1 per joint)
+#: are all below this crosses no joint for the map: it stays at zero force.
+DRIVE_TOL = 1e-9
 
 #: Hyperplanes whose unit normals and offsets (scaled multipliers) agree to this are one:
 #: the cells between them, thinner than about this, are left out (their images are too).
@@ -103,9 +107,10 @@ class Region:
         :attr:`pmfc.Estimate.eta`: ``pmfc.response(model, q, eta)`` are the wearer's forces
         there [N].
     device_forces : ndarray, shape (K,)
-        The device's actuator forces at that point [N] (or [N·m] for a torque actuator;
-        of the box-bounded hand force last, where one is given); shape ``(0,)`` for an
-        ideal device, whose torque is whatever the balance leaves.
+        The device's actuator forces at that point [N] (or [N·m] for a torque actuator),
+        then, where a box-bounded hand force is given, its three components [N]. An ideal
+        device's torques are whatever the balance leaves: shape ``(0,)``, unless a hand
+        force is given (then its joint torques [N·m] come first).
     margin : float
         The largest ``t`` with ``t <= a_j <= 1 - t`` for every free muscle at some point of
         the region [activation]; 0 where the region lies on a boundary (lower-dimensional
@@ -160,7 +165,8 @@ class RegionPolytope:
     r"""One region written out in the model's units (:meth:`RegionMap.polytope`).
 
     Variables ``x = [eta (M), p (K)]``: the joint multipliers (units of
-    :attr:`pmfc.Estimate.eta`) and the device forces [N] (none for an ideal device). In
+    :attr:`pmfc.Estimate.eta`) and the device forces [N] as in :attr:`Region.device_forces`
+    (a box-bounded hand force's three components last; none for an ideal device without one). In
     the region the wearer's forces are affine, ``f = forces_const + forces_lin @ eta``
     [N], and the region is the polytope ``A_ub x <= b_ub``, ``A_eq x = b_eq``,
     ``lb <= x <= ub``: with ``g = PCSA^2 * (A^T eta)`` (the response map before its
@@ -238,7 +244,9 @@ class _Geometry:
         self.tau = setup.tau[rows] * self.row_scale
         self.eps_torque = EPS * float(cap.max()) if len(rows) else 0.0
         self.eps = self.eps_torque * self.row_scale  # per scaled row
-        self.active = np.any(self.Hs != 0, axis=1)  # muscles that cross a joint (the others are always zero)
+        # Muscles that cross a joint: a drive below DRIVE_TOL of the largest (per scaled multiplier)
+        # counts as none (such a muscle stays at zero; its cells would be thinner than the walk's margin).
+        self.active = np.abs(self.Hs).max(axis=1, initial=0.0) > DRIVE_TOL
         self.groups, self.shared = self._groups()
 
     def _groups(self) -> tuple[list[_Group], int]:
@@ -451,7 +459,7 @@ class _Geometry:
     def pattern_at(self, mu: np.ndarray) -> np.ndarray:
         """The strict pattern of the drives at ``mu`` (zero at ``h <= 0``, saturated at ``h >= 1``)."""
         h = self.Hs @ mu
-        return np.where(h <= 0, ZERO, np.where(h >= 1, SATURATED, FREE)).astype(np.int8)
+        return np.where(~self.active | (h <= 0), ZERO, np.where(h >= 1, SATURATED, FREE)).astype(np.int8)
 
 
 class _Walk:
@@ -466,7 +474,7 @@ class _Walk:
     def start(self, nominal: Estimate) -> np.ndarray:
         """A full-dimensional cell whose region meets the enlarged torque set."""
         geo = self.geo
-        states = np.asarray(nominal.active_set).astype(np.int8)
+        states = np.where(geo.active, np.asarray(nominal.active_set), ZERO).astype(np.int8)  # inactive: zero
         self.lps += 1
         got = geo.margin(states, strict=False, slack=True)
         if got is None:  # the nominal state needs a device torque the device cannot make: find one it can
@@ -501,7 +509,8 @@ class _Walk:
         tau_h[geo.rows] = (geo.B @ res.x[:N]) / geo.row_scale
         est = estimate(setup.model, setup.q, tau_h)
         self.lps += 1
-        got = geo.margin(np.asarray(est.active_set).astype(np.int8), strict=False, slack=True)
+        got = geo.margin(np.where(geo.active, np.asarray(est.active_set), ZERO).astype(np.int8), strict=False,
+                         slack=True)
         if got is None:
             raise PmfcError("the region map's start cell is empty at a torque the device can leave; the map "
                             "cannot be certified")
@@ -639,12 +648,18 @@ def map_of_setup(setup: TaskSetup, max_regions: int = MAX_REGIONS, t0: float | N
     geo = _Geometry(setup)
     walk = _Walk(geo, max_regions)
     found: list[Region] = []
-    empty_device = bool(np.any(setup.ts.lower > setup.ts.upper))
+    ts = setup.ts
+    crossed = np.flatnonzero(ts.lower > ts.upper)
+    reasons: tuple[str, ...] = ()
     try:
-        if not empty_device:
+        if crossed.size:  # as pmfc.plan says it
+            reasons = ("the device cannot be used at this posture: " + "; ".join(
+                ts.notes[k] if ts.notes else f"{ts.actuators[k]}: {ts.lower[k]:.4g} N > {ts.upper[k]:.4g} N"
+                for k in crossed),)
+        else:
             walk.run(walk.start(setup.nominal))
     except _NoRegion:
-        pass
+        reasons = ("no device command leaves the wearer a torque the muscles can make at this posture",)
     M, K, _ = geo.sizes
     for states in walk.cells:
         walk.lps += 1
@@ -658,7 +673,7 @@ def map_of_setup(setup: TaskSetup, max_regions: int = MAX_REGIONS, t0: float | N
         found.append(Region(readonly(states, np.int8), readonly(eta), readonly(p), max(t, 0.0)))
     coverage = Coverage("walk", True, len(geo.groups), geo.shared, len(walk.cells), walk.lps, geo.eps_torque,
                         time.perf_counter() - t0)
-    return RegionMap(setup.model, setup.q.copy(), setup.tau.copy(), setup, geo, tuple(found), coverage)
+    return RegionMap(setup.model, setup.q.copy(), setup.tau.copy(), setup, geo, tuple(found), coverage, reasons)
 
 
 @dataclass(frozen=True, eq=False)
@@ -679,6 +694,9 @@ class RegionMap:
         How completeness is established, with the walk's counts and time.
     setup : TaskSetup
         The planner's setup of this task (device torque set, balance rows, nominal state).
+    reasons : tuple of str
+        Why the map is empty, where it is (the device cannot be used at the posture, or no
+        device command leaves a torque the muscles can make); empty otherwise.
     """
 
     model: Model
@@ -688,6 +706,7 @@ class RegionMap:
     _geo: _Geometry = field(repr=False)
     regions: tuple[Region, ...]
     coverage: Coverage
+    reasons: tuple[str, ...] = ()
     #: The reachable sets asked for, by muscle indices: their per-region images are computed once.
     _reach: dict[tuple[int, ...], ReachableSet] = field(default_factory=dict, init=False, repr=False)
 
@@ -758,6 +777,10 @@ class RegionMap:
         RegionPolytope
             ``map[i].eta`` and ``map[i].device_forces`` are a point of it.
         """
+        n = len(self.regions)
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) or not -n <= i < n:
+            raise PmfcValueError(f"i must be a region's index, an integer in 0..{n - 1}, got {i!r}" if n else
+                                 f"the map has no region ({'; '.join(self.reasons) or 'none'}); got i={i!r}")
         r = self.regions[i]
         model, setup, geo = self.model, self.setup, self._geo
         A = np.asarray(setup.nominal.moment_arms)  # (M, N)
@@ -876,6 +899,10 @@ class ReachableSet:
             Activation tolerance [-].
         """
         A = self._checked_activations(activations)
+        if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)):
+            raise PmfcTypeError(f"tol must be a number >= 0 [activation], got {type(tol).__name__}")
+        if not tol >= 0:  # NaN too
+            raise PmfcValueError(f"tol must be a number >= 0 [activation], got {tol!r}")
         R = len(self.map.regions)
         out = np.zeros((len(A), R), dtype=bool)
         if len(self.muscles) == 1:
@@ -927,14 +954,16 @@ class ReachableSet:
             F = V * fmax
             with np.errstate(divide="ignore", invalid="ignore"):
                 ratios = np.where(f0 > 0, F / np.where(f0 > 0, f0, 1.0), np.nan)
-            out.append({"activations": V, "forces": F, "ratios": ratios, "states": r.states[self.index].copy()})
+            out.append({"activations": V, "forces": readonly(F), "ratios": readonly(ratios),
+                        "states": readonly(r.states[self.index].copy())})
         return out
 
     def _polygons_act(self) -> list[np.ndarray | None]:
         cached = self.__dict__.get("_pg")
         if cached is not None:
             return cached
-        out = [self._polygon(r.states) for r in self.map.regions]
+        out = [None if V is None else readonly(np.asarray(V, dtype=float)) for V in
+               (self._polygon(r.states) for r in self.map.regions)]
         object.__setattr__(self, "_pg", out)
         return out
 
