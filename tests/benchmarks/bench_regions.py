@@ -128,8 +128,8 @@ def run_case(name: str, grid: int, sample: int, methods: list[str], max_regions:
     print(f"single pmfc.plan at {sample} grid points: median {1e3 * np.median(times):.1f} ms, mean "
           f"{1e3 * times.mean():.1f} ms, max {1e3 * times.max():.0f} ms; verdicts differing from the sweeps: {mism}")
     for method, (_, per) in results.items():
-        print(f"ratio single / sweep(method={method!r}) per point: {times.mean() / per:.0f}x by the mean, "
-              f"{np.median(times) / per:.0f}x by the median", flush=True)
+        print(f"ratio single / sweep(method={method!r}) per point: {times.mean() / per:.3g}x by the mean, "
+              f"{np.median(times) / per:.3g}x by the median", flush=True)
 
 
 def proofs(n: int, max_regions: int) -> None:
