@@ -211,7 +211,9 @@ def assert_kkt(estimate: Estimate, tol: float | None = None) -> None:
         tolerance, the joint (``primal``, ``torque``) or muscle (the others) where it is
         largest and, for a batch, the frame and how many frames fail.
     TypeError
-        If ``estimate`` is not a :class:`~pmfc.Estimate`.
+        If ``estimate`` is not a :class:`~pmfc.Estimate`, or ``tol`` is not a number.
+    ValueError
+        If ``tol`` is not > 0.
 
     Examples
     --------
@@ -401,7 +403,7 @@ def assert_plan(plan: Plan | Sequence[Plan], *, targets: bool = True, status: st
         muscle, joint or actuator and, for a batch, the frame. A verdict without a plan
         (``plan.certificate.verifiable`` False: nothing to re-solve) fails, saying so.
     TypeError
-        If ``plan`` is not a Plan or a sequence of them.
+        If ``plan`` is not a Plan or a sequence of them, or ``targets`` is not a bool.
 
     Examples
     --------
