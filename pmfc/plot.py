@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ._common import real
 from .errors import PmfcTypeError, PmfcValueError
 from .estimation import Estimate
 from .planning import Plan
@@ -151,8 +152,7 @@ def _check_bar_options(plan: Any, sort: Any, top: Any, limit: Any) -> None:
     if top is not None and (isinstance(top, (bool, np.bool_)) or not isinstance(top, (int, np.integer)) or top < 0):
         raise PmfcValueError(f"top must be an integer >= 0 (how many other changes to write), got {top!r}")
     if limit is not None:
-        if isinstance(limit, (bool, np.bool_)) or not isinstance(limit, (int, float, np.integer, np.floating)):
-            raise PmfcTypeError(f"limit must be a number > 0 [rate, 1 = 100 %], got {type(limit).__name__}")
+        limit = real(limit, "limit", "a number > 0 [rate, 1 = 100 %]")
         if not limit > 0:  # NaN too
             raise PmfcValueError(f"limit must be > 0 [rate, 1 = 100 %] (numpy.inf cuts none), got {limit!r}")
 

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from . import kkt
+from ._common import real
 from .errors import PmfcError, PmfcTypeError, PmfcValueError
 from .estimation import Estimate, estimate_at
 from .planning.results import (
@@ -137,8 +138,7 @@ def _kkt_residuals(estimate: Estimate, tol: float | None = None) -> dict[str, np
     if not isinstance(estimate, Estimate):
         raise PmfcTypeError(f"estimate must be a pmfc.Estimate, got {type(estimate).__name__}")
     if tol is not None:
-        if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)):
-            raise PmfcTypeError(f"tol must be a number > 0 (the residuals' tolerance), got {type(tol).__name__}")
+        tol = real(tol, "tol", "a number > 0 (the residuals' tolerance)")
         if not tol > 0:  # NaN too
             raise PmfcValueError(f"tol must be a number > 0 (the residuals' tolerance), got {tol!r}")
     tol = estimate.kkt.tol if tol is None else float(tol)

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .._common import FREE, SATURATED, ZERO, readonly
+from .._common import FREE, SATURATED, ZERO, readonly, real
 from ..errors import PmfcError, PmfcTypeError, PmfcValueError
 from ..estimation import Estimate, estimate
 from ..model import Model, as_frames
@@ -899,8 +899,7 @@ class ReachableSet:
             Activation tolerance [-].
         """
         A = self._checked_activations(activations)
-        if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)):
-            raise PmfcTypeError(f"tol must be a number >= 0 [activation], got {type(tol).__name__}")
+        tol = real(tol, "tol", "a number >= 0 [activation]")
         if not tol >= 0:  # NaN too
             raise PmfcValueError(f"tol must be a number >= 0 [activation], got {tol!r}")
         R = len(self.map.regions)
