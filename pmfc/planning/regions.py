@@ -866,12 +866,12 @@ class ReachableSet:
                                  f"({', '.join(self.muscles)}): use .polygons or .contains")
         return self._intervals_act() * float(self.map.model.fmax[self.index[0]])
 
-    def _region_intervals(self) -> list[tuple[float, float] | None]:
-        """Each region's image for one muscle: (lowest, highest) activation, None where empty."""
+    def _region_intervals(self) -> list[tuple[float, float]]:
+        """Each region's image for one muscle: (lowest, highest) activation (a listed region is never empty)."""
         cached = self.__dict__.get("_riv")
         if cached is not None:
             return cached
-        out: list[tuple[float, float] | None] = []
+        out: list[tuple[float, float]] = []
         for r in self.map.regions:
             lo = self._extreme_of_region(r.states, np.array([-1.0]))
             hi = self._extreme_of_region(r.states, np.array([1.0]))
@@ -905,9 +905,8 @@ class ReachableSet:
         R = len(self.map.regions)
         out = np.zeros((len(A), R), dtype=bool)
         if len(self.muscles) == 1:
-            for k, iv in enumerate(self._region_intervals()):
-                if iv is not None:
-                    out[:, k] = (A[:, 0] >= iv[0] - tol) & (A[:, 0] <= iv[1] + tol)
+            for k, (lo, hi) in enumerate(self._region_intervals()):
+                out[:, k] = (A[:, 0] >= lo - tol) & (A[:, 0] <= hi + tol)
             return out
         if len(self.muscles) == 2:
             for k, V in enumerate(self._polygons_act()):
@@ -920,8 +919,7 @@ class ReachableSet:
         cached = self.__dict__.get("_iv")
         if cached is not None:
             return cached
-        pieces = [iv for iv in self._region_intervals() if iv is not None]
-        pieces.sort()
+        pieces = sorted(self._region_intervals())
         merged: list[list[float]] = []
         for a, b in pieces:
             if merged and a <= merged[-1][1] + CONTAINS_TOL:
