@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -39,6 +39,13 @@ __all__ = [
     "schedule",
     "TrackingMetrics",
     "tracking_metrics",
+    "JointPID",
+    "ALI_TOKHI_PID",
+    "FuzzyPD",
+    "ALI_TOKHI_RULES",
+    "FUZZY_LABELS",
+    "joint_activation",
+    "activated_reference",
     "MuscleGroup",
     "ODEMIS_GROUPS",
     "MusclePID",
@@ -438,6 +445,354 @@ def tracking_metrics(error: Any, torque: Any, *, coordinates: Sequence[str] | No
         readonly(np.max(np.abs(Tq), axis=0)), int(E.shape[0]),
     )
 
+
+
+# -- independent-joint controllers (Ali & Tokhi) ----------------------------------------
+def _per_joint(x: Any, name: str, unit: str, n: int | None = None, *, positive: bool = False) -> np.ndarray:
+    """A per-joint gain vector, validated (a scalar is broadcast to ``n`` joints)."""
+    if isinstance(x, (bool, np.bool_, str, bytes)):
+        raise PmfcTypeError(f"{name} must be numbers [{unit}], got {type(x).__name__} {x!r:.60}")
+    try:
+        a = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcTypeError(f"{name} must be numbers [{unit}], got {type(x).__name__} {x!r:.60}") from None
+    if a.ndim == 0 and n is not None:
+        a = np.full(n, float(a))
+    if a.ndim != 1 or a.size == 0 or (n is not None and a.size != n):
+        want = f"{n} entries" if n is not None else "one entry per joint"
+        raise PmfcValueError(f"{name} must have {want} [{unit}], got shape {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a < 0) or (positive and np.any(a == 0)):
+        kind = "positive" if positive else "non-negative"
+        raise PmfcValueError(f"{name} must be finite and {kind} [{unit}], got {a.tolist()}")
+    return readonly(a)
+
+
+@dataclass(frozen=True, eq=False)
+class JointPID:
+    r"""Independent-joint PID (Ali & Tokhi's baseline): one PID per joint on its own error.
+
+    .. math:: \tau_j = k_{p,j} e_j + k_{i,j} \int_0^t e_j\,dt + k_{d,j} \dot e_j,
+              \qquad e = q_{ref} - q
+
+    Parameters
+    ----------
+    kp : array_like, shape (J,)
+        Proportional gains [N·m/rad].
+    ki : array_like, shape (J,)
+        Integral gains [N·m/(rad·s)].
+    kd : array_like, shape (J,)
+        Derivative gains [N·m·s/rad].
+
+    Notes
+    -----
+    The paper's Table III (:data:`ALI_TOKHI_PID`) prints no units; its errors are all
+    in degrees, and pmfc reads the gains per degree (:meth:`per_degree`).
+    """
+
+    kp: np.ndarray
+    ki: np.ndarray
+    kd: np.ndarray
+
+    def __post_init__(self) -> None:
+        kp = _per_joint(self.kp, "kp", "N·m/rad")
+        n = kp.size
+        object.__setattr__(self, "kp", kp)
+        object.__setattr__(self, "ki", _per_joint(self.ki, "ki", "N·m/(rad·s)", n))
+        object.__setattr__(self, "kd", _per_joint(self.kd, "kd", "N·m·s/rad", n))
+
+    @classmethod
+    def per_degree(cls, kp: Any, ki: Any, kd: Any) -> JointPID:
+        """A PID from gains on errors in degrees: [N·m/°], [N·m/(°·s)], [N·m·s/°] (× 180/π to SI)."""
+        k = 180.0 / math.pi
+        return cls(_per_joint(kp, "kp", "N·m/°") * k, _per_joint(ki, "ki", "N·m/(°·s)") * k,
+                   _per_joint(kd, "kd", "N·m·s/°") * k)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints ``J``."""
+        return int(self.kp.size)
+
+    #: The controller integrates the error (one state per joint).
+    integrates = True
+
+    def torque(self, error: Any, error_rate: Any, integral: Any = None) -> np.ndarray:
+        """Joint torques [N·m] from errors ``e`` [rad], their rates [rad/s] and integrals [rad·s].
+
+        Parameters
+        ----------
+        error, error_rate, integral : array_like, shape (..., J)
+            ``e = q_ref - q``, ``de/dt`` and ``int e dt`` (``None``: zero).
+
+        Returns
+        -------
+        ndarray, shape (..., J)
+        """
+        e = np.asarray(error, float)
+        z = 0.0 if integral is None else np.asarray(integral, float)
+        return self.kp * e + self.ki * z + self.kd * np.asarray(error_rate, float)
+
+    def __repr__(self) -> str:
+        return f"JointPID(kp={self.kp.tolist()}, ki={self.ki.tolist()}, kd={self.kd.tolist()})"
+
+
+#: Table III of Ali & Tokhi (Kp, Ki, Kd per joint J1..J4: 10/5.5/0.3, 1.0/0.5/0.5,
+#: 1.0/0.5/0.5, 1.0/0.5/0.1), read as gains on errors in degrees.
+ALI_TOKHI_PID = JointPID.per_degree((10.0, 1.0, 1.0, 1.0), (5.5, 0.5, 0.5, 0.5), (0.3, 0.5, 0.5, 0.1))
+
+#: The five fuzzy sets, in order: index ``k`` is the value ``k - 2``.
+FUZZY_LABELS: tuple[str, ...] = ("NB", "NS", "Z", "PS", "PB")
+
+
+def _rules_from_table(text: str) -> np.ndarray:
+    rows = [line.split() for line in text.strip().splitlines()]
+    table = np.array([[FUZZY_LABELS.index(x) - 2 for x in row[1:]] for row in rows], dtype=int)
+    assert [row[0] for row in rows] == list(FUZZY_LABELS) and table.shape == (5, 5)
+    table.setflags(write=False)
+    return table
+
+
+#: Table II of Ali & Tokhi verbatim ("Construction of fuzzy rules"): rows the error ``e``,
+#: columns its rate ``ė`` (both NB … PB), entries the output, as values NB…PB = -2…2.
+#: It equals ``clip(-(i + j), -2, 2)``.
+ALI_TOKHI_RULES: np.ndarray = _rules_from_table("""
+NB  PB PB PB PS Z
+NS  PB PB PS Z  NS
+Z   PB PS Z  NS NB
+PS  PS Z  NS NB NB
+PB  Z  NS NB NB NB
+""")
+
+#: Width of the Gaussian sets centred at -1, -0.5, 0, 0.5, 1 whose neighbours cross at
+#: membership 0.5 ("50 % overlap"): ``exp(-(0.25)² / (2 σ²)) = 0.5``.
+FUZZY_SIGMA = 0.25 / math.sqrt(2.0 * math.log(2.0))
+
+
+@dataclass(frozen=True, eq=False)
+class FuzzyPD:
+    r"""Fuzzy PD per joint (Ali & Tokhi): Mamdani max–min inference, centroid defuzzification.
+
+    Each joint maps its normalised error and rate, ``x = clip(k_e (q - q_ref), -1, 1)``
+    and ``y = clip(k_r (qd - qd_ref), -1, 1)`` (the paper's error is *actual minus
+    desired*), through five Gaussian sets ``mu_k`` centred at ``c_k = -1, -0.5, 0, 0.5,
+    1`` with ``sigma`` (:data:`FUZZY_SIGMA`: neighbours cross at 0.5) and the rule table
+    ``R`` (:data:`ALI_TOKHI_RULES`): rule ``(a, b)`` fires with ``w_ab = min(mu_a(x),
+    mu_b(y))`` (min as AND), clips the output set ``R_ab`` at ``w_ab`` (min implication),
+    the rules are joined by max, and the output is the centroid over ``u`` in ``[-1, 1]``:
+
+    .. math:: \mu(u) = \max_{a,b} \min(w_{ab}, \mu_{R_{ab}}(u)), \qquad
+              s(x, y) = \frac{\int u\, \mu(u)\,du}{\int \mu(u)\,du}, \qquad
+              \tau_j = k_{u,j}\, s(x_j, y_j)
+
+    (the integrals those of the piecewise-linear interpolant of ``mu`` on ``resolution``
+    points, as scikit-fuzzy's centroid).
+
+    Parameters
+    ----------
+    error_scale : array_like, shape (J,)
+        ``k_e`` [1/rad]: the error that saturates the input is ``1 / k_e``.
+    rate_scale : array_like, shape (J,)
+        ``k_r`` [s/rad].
+    output_scale : array_like, shape (J,)
+        ``k_u`` [N·m]: the torque at ``s = ±1`` (the surface reaches about ±0.83).
+    rules : array_like of int, shape (5, 5), optional
+        Rule table (rows error, columns rate, values -2…2); Table II by default.
+    sigma : float, optional
+        Width of the Gaussian sets (dimensionless, on the normalised universe).
+    resolution : int, optional
+        Points of the output universe for the centroid.
+
+    Notes
+    -----
+    Table IV of the paper (the fuzzy controller's scaling gains) is missing from its
+    text; :func:`pmfc.experiments.alitokhi` documents the default tuning it uses. The
+    implementation is pmfc's own, vectorised over joints and samples (a simulation
+    evaluates it at every integrator stage); ``tests/test_fuzzy.py`` checks it against
+    scikit-fuzzy's control system.
+    """
+
+    error_scale: np.ndarray
+    rate_scale: np.ndarray
+    output_scale: np.ndarray
+    rules: np.ndarray = field(default_factory=lambda: ALI_TOKHI_RULES)
+    sigma: float = FUZZY_SIGMA
+    resolution: int = 201
+    _u: np.ndarray = field(init=False, repr=False)
+    _centres: np.ndarray = field(init=False, repr=False)
+    _out_mu: np.ndarray = field(init=False, repr=False)
+    _weights: np.ndarray = field(init=False, repr=False)
+    _moment_weights: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        ke = _per_joint(self.error_scale, "error_scale", "1/rad", positive=True)
+        n = ke.size
+        object.__setattr__(self, "error_scale", ke)
+        object.__setattr__(self, "rate_scale", _per_joint(self.rate_scale, "rate_scale", "s/rad", n))
+        object.__setattr__(self, "output_scale", _per_joint(self.output_scale, "output_scale", "N·m", n))
+        try:
+            R = np.array(self.rules)
+        except (TypeError, ValueError):
+            raise PmfcValueError(f"rules must be a 5x5 table of integers -2..2, got {self.rules!r:.80}") from None
+        if R.shape != (5, 5) or not np.issubdtype(R.dtype, np.integer) or np.abs(R).max() > 2:
+            raise PmfcValueError(f"rules must be a 5x5 table of integers -2..2 (NB..PB), got {self.rules!r:.80}")
+        R = R.astype(int)
+        R.setflags(write=False)
+        object.__setattr__(self, "rules", R)
+        if isinstance(self.sigma, (bool, np.bool_)) or not (isinstance(self.sigma, (int, float, np.floating))
+                                                           and math.isfinite(self.sigma) and self.sigma > 0):
+            raise PmfcValueError(f"sigma must be a positive number, got {self.sigma!r:.60}")
+        if isinstance(self.resolution, (bool, np.bool_)) or not isinstance(self.resolution, (int, np.integer)) \
+                or self.resolution < 3:
+            raise PmfcValueError(f"resolution must be an integer >= 3, got {self.resolution!r:.60}")
+        u = np.linspace(-1.0, 1.0, int(self.resolution))
+        centres = np.linspace(-1.0, 1.0, 5)
+        object.__setattr__(self, "_u", u)
+        object.__setattr__(self, "_centres", centres)
+        object.__setattr__(self, "_out_mu", np.exp(-((u[None, :] - centres[:, None]) ** 2) / (2 * self.sigma**2)))
+        # Exact integrals of the piecewise-linear interpolant of mu on the grid:
+        # int mu = sum h (mu0 + mu1) / 2, int u mu = sum h (u0 (2 mu0 + mu1) + u1 (mu0 + 2 mu1)) / 6.
+        h = u[1] - u[0]
+        w = np.full(u.size, h)
+        w[0] = w[-1] = h / 2
+        wu = np.empty(u.size)
+        wu[1:-1] = h * (u[:-2] + 4 * u[1:-1] + u[2:]) / 6
+        wu[0] = h * (2 * u[0] + u[1]) / 6
+        wu[-1] = h * (u[-2] + 2 * u[-1]) / 6
+        object.__setattr__(self, "_weights", w)
+        object.__setattr__(self, "_moment_weights", wu)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints ``J``."""
+        return int(self.error_scale.size)
+
+    #: A PD: no integral state.
+    integrates = False
+
+    def membership(self, x: Any) -> np.ndarray:
+        """Memberships of a normalised input in the five sets NB … PB.
+
+        Parameters
+        ----------
+        x : array_like
+            Normalised input (clipped to [-1, 1]).
+
+        Returns
+        -------
+        ndarray, shape ``x.shape + (5,)``
+        """
+        x = np.clip(np.asarray(x, float), -1.0, 1.0)
+        return np.exp(-((x[..., None] - self._centres) ** 2) / (2 * self.sigma**2))
+
+    def surface(self, x: Any, y: Any) -> np.ndarray:
+        """The normalised control surface ``s(x, y)`` in [-1, 1] (paper's Fig. 8a), vectorised.
+
+        Parameters
+        ----------
+        x, y : array_like, broadcastable
+            Normalised error (actual - desired) and rate, clipped to [-1, 1].
+
+        Returns
+        -------
+        ndarray
+            The defuzzified output, shape of the broadcast inputs.
+        """
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        mx, my = self.membership(x), self.membership(y)
+        w = np.minimum(mx[..., :, None], my[..., None, :])  # (..., 5, 5) rule firing
+        strength = np.zeros(x.shape + (5,))
+        for label in range(5):  # max over the rules that share an output set
+            mask = self.rules == label - 2
+            if mask.any():
+                strength[..., label] = np.max(w[..., mask], axis=-1)
+        mu = np.max(np.minimum(strength[..., :, None], self._out_mu), axis=-2)  # (..., U)
+        area = mu @ self._weights
+        return (mu @ self._moment_weights) / area
+
+    def torque(self, error: Any, error_rate: Any, integral: Any = None) -> np.ndarray:
+        """Joint torques [N·m] from ``e = q_ref - q`` [rad] and its rate [rad/s] (``integral`` unused).
+
+        Parameters
+        ----------
+        error, error_rate : array_like, shape (..., J)
+            Tracking error and its rate, pmfc's sign (reference minus actual).
+        integral : ignored
+            For the common controller interface.
+
+        Returns
+        -------
+        ndarray, shape (..., J)
+        """
+        e, ed = np.asarray(error, float), np.asarray(error_rate, float)
+        return self.output_scale * self.surface(-self.error_scale * e, -self.rate_scale * ed)
+
+    def __repr__(self) -> str:
+        return (f"FuzzyPD(error_scale={self.error_scale.tolist()}, rate_scale={self.rate_scale.tolist()}, "
+                f"output_scale={self.output_scale.tolist()})")
+
+
+def joint_activation(q_desired: Any, q_previous: Any, *, tol: float = 0.0) -> np.ndarray:
+    """Ali & Tokhi's joint activation (Fig. 4b): which joints move, and which way.
+
+    ``out = 0`` where the desired angle is zero (``|q_d| <= tol``: the joint is not
+    moving); otherwise ``+1`` where it moves away from the neutral position or holds
+    (``|q_d| >= |q_prev|``) and ``-1`` where it approaches it (``|q_d| < |q_prev|``).
+    The paper's test, "moving away if the previous desired angle is below the current",
+    is this one for positive angles.
+
+    Parameters
+    ----------
+    q_desired, q_previous : array_like, shape (..., J)
+        The current and the previous desired angles [rad].
+    tol : float
+        Angles within ``tol`` [rad] of zero count as zero.
+
+    Returns
+    -------
+    ndarray of int, shape (..., J)
+        ``-1``, ``0`` or ``+1`` per joint.
+    """
+    qd, qp = np.asarray(q_desired, float), np.asarray(q_previous, float)
+    out = np.where(np.abs(qd) >= np.abs(qp), 1, -1)
+    return np.where(np.abs(qd) <= tol, 0, out).astype(int)
+
+
+def activated_reference(q_desired: Any, q0: Any, *, tol: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The reference a controller tracks under :func:`joint_activation`, from sampled desired angles.
+
+    Where a joint is active (``out != 0``) its reference is the desired angle; where it
+    is not, the reference stays at its last value (``q0`` before the first active sample).
+
+    Parameters
+    ----------
+    q_desired : array_like, shape (T, J)
+        The desired angles at the control samples [rad].
+    q0 : array_like, shape (J,)
+        The initial reference (the starting posture) [rad].
+    tol : float
+        As :func:`joint_activation`.
+
+    Returns
+    -------
+    reference : ndarray, shape (T, J)
+        [rad].
+    out : ndarray of int, shape (T, J)
+        The activation per sample (the first compares with ``q0``).
+    """
+    Qd = np.asarray(q_desired, float)
+    if Qd.ndim != 2:
+        raise PmfcValueError(f"q_desired must have shape (T, J), got {Qd.shape}")
+    ref = np.array(q0, float).reshape(-1)
+    if ref.shape != (Qd.shape[1],):
+        raise PmfcValueError(f"q0 must have {Qd.shape[1]} angles, got shape {np.shape(q0)}")
+    prev = ref.copy()
+    R = np.empty_like(Qd)
+    act = np.empty(Qd.shape, int)
+    for t, row in enumerate(Qd):
+        act[t] = joint_activation(row, prev, tol=tol)
+        ref = np.where(act[t] != 0, row, ref)
+        R[t] = ref
+        prev = row
+    return R, act
 
 
 # -- the wearer's muscle-group PIDs (Fig. 5) ----------------------------------------------

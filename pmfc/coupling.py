@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -31,7 +31,7 @@ from ._common import readonly
 from .device import TorqueSet
 from .errors import PmfcTypeError, PmfcValueError, RangeOfMotionError
 from .model import Model, as_frames, broadcast_frames
-from .orthosis import Z_AXIS, Orthosis, OrthosisParams
+from .orthosis import Z_AXIS, Orthosis
 
 __all__ = ["AttachedOrthosis", "SpringDamper"]
 
@@ -68,6 +68,12 @@ class AttachedOrthosis:
             hint = f"; load a bundled one with pmfc.load_orthosis({orthosis!r})" if isinstance(orthosis, str) else ""
             raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis, got {type(orthosis).__name__} "
                                 f"{orthosis!r:.60}{hint}")
+        if orthosis.kinematics != "planar":
+            raise PmfcValueError(
+                f"orthosis {orthosis.name!r} is a {orthosis.n_joints}-joint DH chain; the rigid coupling joint to "
+                "coordinate is for a planar two-link orthosis (a DH exoskeleton's joints are not a model's "
+                "coordinates: simulate it alone with pmfc.simulation.simulate_joints)"
+            )
         if not isinstance(model, Model):
             hint = (f"; load a bundled model first: orthosis.attach(pmfc.load_model({model!r}))"
                     if isinstance(model, str) else
@@ -132,11 +138,8 @@ class AttachedOrthosis:
                 if k == 0:
                     origin = sk.data.oMi[jid].translation.copy()
         self.axis_misalignment = readonly(misalign)
-        self.orthosis = Orthosis(
-            OrthosisParams(orthosis.params.name, orthosis.params.links, g, orthosis.params.description,
-                           dict(orthosis.params.metadata)),
-            origin=origin,
-        )
+        self.orthosis = Orthosis(replace(orthosis.params, gravity=g, metadata=dict(orthosis.params.metadata)),
+                                 origin=origin)
 
     # -- order conversions ----------------------------------------------------------
     def to_orthosis(self, x: Any) -> np.ndarray:
@@ -594,3 +597,4 @@ class SpringDamper:
             raise PmfcValueError(f"torque must be finite with 2 entries (shoulder, elbow) on its last axis [N·m], "
                                  f"got shape {tau.shape}")
         return tau / self.k
+

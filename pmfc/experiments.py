@@ -1,4 +1,6 @@
-"""The seed paper's assist/resist experiment (Ödemiş & Baysal 2018, section 3, Figs. 9-12).
+"""The seed papers' experiments: Ödemiş & Baysal's assist/resist run, Ali & Tokhi's PID vs fuzzy PD.
+
+**Ödemiş & Baysal (2018), section 3, Figs. 9-12.**
 
 :func:`odemis2018` runs the paper's simulation on pmfc's models: the ``odemis7`` arm
 (the paper's seven muscles, Table 3) driven by Hill muscles under the four muscle-group
@@ -13,6 +15,16 @@ mean force, and the changes the paper states in its text.
 
 The paper gives neither the exercise, ``t2``, the level, the gains nor the coupling's
 constants: the defaults here are pmfc's choices (``docs/orthosis.md``).
+
+**Ali & Tokhi, Section IV, Tables III-VI, Figs. 10-19.** :func:`alitokhi` runs the
+``alitokhi4`` exoskeleton carrying the wearer's arm (Table I's segments, strapped to its
+links: :func:`wearing_table_i`) along a trajectory with J1 and J4 active, under the
+independent-joint PID of Table III or the fuzzy PD of Table II, and returns the RMSE,
+MAE and MAT of Table VI (:class:`AliTokhiResult`, :func:`table_vi`). The paper gives
+neither its trajectory (Fig. 9, from Ma et al. 2012), the exoskeleton's masses nor the
+fuzzy controller's scaling (Table IV is missing from its text): pmfc's choices are in
+:data:`ALI_TOKHI_TRAJECTORY`, ``data/orthoses/make_alitokhi4.py`` and
+:data:`ALI_TOKHI_FUZZY` (``docs/orthosis.md``).
 """
 
 from __future__ import annotations
@@ -24,12 +36,23 @@ from typing import Any
 import numpy as np
 
 from ._common import readonly
-from .control import Mode, MusclePID, SinusoidalExercise, TrackingMetrics, tracking_metrics
+from .control import (
+    ALI_TOKHI_PID,
+    FuzzyPD,
+    JointPID,
+    Mode,
+    MusclePID,
+    SinusoidalExercise,
+    TrackingMetrics,
+    tracking_metrics,
+)
 from .coupling import SpringDamper
 from .errors import PmfcTypeError, PmfcValueError
-from .simulation import SimulationResult, simulate
+from .simulation import JointSimulationResult, SimulationResult, simulate, simulate_joints
 
-__all__ = ["PHASES", "DEFAULT_EXERCISE", "PAPER_FORCE_CHANGES", "ExperimentResult", "odemis2018"]
+__all__ = ["PHASES", "DEFAULT_EXERCISE", "PAPER_FORCE_CHANGES", "ExperimentResult", "odemis2018",
+           "TABLE_I_SEGMENTS", "PAPER_TABLE_VI", "ALI_TOKHI_FUZZY", "RaisedCosine", "ALI_TOKHI_TRAJECTORY",
+           "wearing_table_i", "AliTokhiResult", "alitokhi", "table_vi"]
 
 #: The experiment's phases, in order.
 PHASES = ("normal", "assistive", "resistive")
@@ -287,3 +310,286 @@ def odemis2018(
         arm=tuple(arm), orthosis=tuple(orth), motor_rms=readonly(rms), motor_mean_abs=readonly(mean_abs),
         motor_max_abs=readonly(max_abs), muscle_mean_force=readonly(forces),
     )
+
+
+# -- Ali & Tokhi: PID vs fuzzy PD on the 4-DoF exoskeleton ----------------------------------
+#: Table I of Ali & Tokhi ("Physical model parameters"), the arm: segment -> (length [m],
+#: mass [kg]): upper arm 31.32 cm / 2.17 kg, lower arm 28.08 cm / 1.30 kg, hand
+#: 19.42 cm / 0.49 kg.
+TABLE_I_SEGMENTS: dict[str, tuple[float, float]] = {
+    "upper_arm": (0.3132, 2.17), "lower_arm": (0.2808, 1.30), "hand": (0.1942, 0.49),
+}
+
+#: Radii [m] of the solid cylinders pmfc takes for Table I's segments (pmfc's choice;
+#: the paper gives no inertias): upper arm 4.5 cm, lower arm 3.5 cm, hand 3 cm.
+SEGMENT_RADII: dict[str, float] = {"upper_arm": 0.045, "lower_arm": 0.035, "hand": 0.03}
+
+#: Table VI of Ali & Tokhi: controller -> metric -> (J1, J2, J3, J4); RMSE and MAE in
+#: degrees, MAT in N·m.
+PAPER_TABLE_VI: dict[str, dict[str, tuple[float, ...]]] = {
+    "pid": {"rmse": (0.0814, 0.0056, 0.0695, 0.0680), "mae": (0.2455, 0.01174, 0.1036, 0.111),
+            "mat": (3.154, 0.1169, 0.8769, 0.944)},
+    "fuzzy": {"rmse": (0.02528, 0.0000509, 0.005941, 0.003584), "mae": (0.03348, 0.0009336, 0.0114, 0.01883),
+              "mat": (4.122, 0.0484, 0.1322, 0.1484)},
+}
+
+#: pmfc's default tuning of the fuzzy PD (the paper's Table IV is missing from its text):
+#: the input saturates at an error of 0.5° and a rate of 5°/s; the output scales are
+#: 20, 5, 10, 10 N·m (J1..J4). Near zero it acts as a PD with gains about
+#: ``k_u k_e 0.44`` [N·m/rad], twice to four times Table III's proportional gains.
+ALI_TOKHI_FUZZY = FuzzyPD(
+    error_scale=np.full(4, 1.0 / math.radians(0.5)), rate_scale=np.full(4, 1.0 / math.radians(5.0)),
+    output_scale=np.array([20.0, 5.0, 10.0, 10.0]),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class RaisedCosine:
+    r"""Out-and-back moves: ``q_d(t) = A (1 - cos(2 pi t / T)) / 2`` for ``0 <= t <= T``, zero after.
+
+    Each joint leaves zero at rest, reaches ``A`` at ``T / 2`` and is back at rest at ``T``.
+
+    Parameters
+    ----------
+    amplitude : array_like, shape (J,)
+        ``A`` per joint [rad] (zero: the joint stays at zero).
+    period : float
+        ``T`` [s].
+    """
+
+    amplitude: np.ndarray
+    period: float
+
+    def __post_init__(self) -> None:
+        a = np.array(self.amplitude, dtype=float).reshape(-1)
+        if a.size == 0 or not np.all(np.isfinite(a)):
+            raise PmfcValueError(f"amplitude must be finite angles [rad], got {self.amplitude!r:.60}")
+        object.__setattr__(self, "amplitude", readonly(a))
+        object.__setattr__(self, "period", _number(self.period, "period"))
+        if self.period <= 0:
+            raise PmfcValueError(f"period must be positive [s], got {self.period}")
+
+    def __call__(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q_d, qd_d, qdd_d)`` at time ``t`` [s] (rad, rad/s, rad/s²)."""
+        t = float(t)
+        if not 0.0 <= t <= self.period:
+            z = np.zeros_like(self.amplitude)
+            return z, z.copy(), z.copy()
+        w = 2 * math.pi / self.period
+        a = self.amplitude
+        return a * (1 - math.cos(w * t)) / 2, a * w * math.sin(w * t) / 2, a * w * w * math.cos(w * t) / 2
+
+
+#: pmfc's default trajectory (the paper's Fig. 9 comes from Ma et al. 2012 without its
+#: numbers): J1 abducts to 30° and J4 flexes to 60° and both come back, over 9 s (the
+#: time axis of the paper's Figs. 13-19); J2 and J3 stay at zero.
+ALI_TOKHI_TRAJECTORY = RaisedCosine(np.radians([30.0, 0.0, 0.0, 60.0]), 9.0)
+
+
+def _cylinder(mass: float, radius: float, length: float) -> np.ndarray:
+    """Inertia [kg·m²] of a solid cylinder about its centre, axis along x."""
+    axial, transverse = mass * radius**2 / 2, mass * (3 * radius**2 + length**2) / 12
+    return np.diag([axial, transverse, transverse])
+
+
+def wearing_table_i(orthosis: Any = None) -> Any:
+    """The exoskeleton with Table I's arm strapped to it (the paper's humanoid, passive).
+
+    The upper arm rides on the J3 link, the lower arm and the hand on the J4 link, each a
+    uniform solid cylinder along its link (:data:`SEGMENT_RADII`): the upper arm from the
+    shoulder to the elbow, the lower arm from the elbow to the exoskeleton's end point
+    (the wrist), the hand beyond it.
+
+    Parameters
+    ----------
+    orthosis : Orthosis, optional
+        A 4-joint DH exoskeleton laid out as ``alitokhi4`` (links 3 and 4 along the upper
+        arm and forearm, DH frames at the elbow and wrist); ``alitokhi4`` by default.
+
+    Returns
+    -------
+    Orthosis
+        Named ``"<name>+table_i"``, total mass the exoskeleton's plus 3.96 kg.
+    """
+    from .bundled import load_orthosis
+    from .orthosis import Orthosis
+
+    base = load_orthosis("alitokhi4") if orthosis is None else orthosis
+    if not isinstance(base, Orthosis) or base.kinematics != "dh" or base.n_joints != 4:
+        raise PmfcValueError(f"wearing_table_i needs a 4-joint DH exoskeleton like alitokhi4, got {base!r:.80}")
+    links = list(base.params.links)
+    (l_up, m_up), (l_lo, m_lo), (l_h, m_h) = (TABLE_I_SEGMENTS[k] for k in ("upper_arm", "lower_arm", "hand"))
+    r = SEGMENT_RADII
+    links[2] = links[2].carrying(m_up, (-l_up / 2, 0.0, 0.0), _cylinder(m_up, r["upper_arm"], l_up))
+    links[3] = links[3].carrying(m_lo, (-l_lo / 2, 0.0, 0.0), _cylinder(m_lo, r["lower_arm"], l_lo)).carrying(
+        m_h, (l_h / 2, 0.0, 0.0), _cylinder(m_h, r["hand"], l_h))
+    from dataclasses import replace
+
+    params = replace(base.params, name=f"{base.name}+table_i", links=tuple(links), metadata={
+        **base.params.metadata, "wearer": "Ali & Tokhi Table I arm: upper arm 0.3132 m / 2.17 kg on link 3, lower arm "
+        "0.2808 m / 1.30 kg and hand 0.1942 m / 0.49 kg on link 4, uniform cylinders (radii 4.5, 3.5, 3 cm)"})
+    return Orthosis(params, origin=base.origin)
+
+
+@dataclass(frozen=True, eq=False)
+class AliTokhiResult:
+    """What :func:`alitokhi` measured.
+
+    Attributes
+    ----------
+    controller : str
+        ``"pid"``, ``"fuzzy"`` or ``"custom"``.
+    simulation : JointSimulationResult
+        The run.
+    metrics : TrackingMetrics
+        RMSE, MAE [rad] and MAT [N·m] per joint over the whole run.
+    steady : TrackingMetrics
+        The same without the first ``startup`` seconds (the start-up transient the paper
+        neglects).
+    startup : float
+        [s].
+    """
+
+    controller: str
+    simulation: JointSimulationResult
+    metrics: TrackingMetrics
+    steady: TrackingMetrics
+    startup: float
+
+    def table(self, *, steady: bool = False) -> str:
+        """The run's Table VI rows (degrees, N·m) beside the paper's for the same controller.
+
+        Parameters
+        ----------
+        steady : bool
+            Leave out the first :attr:`startup` seconds.
+        """
+        m = self.steady if steady else self.metrics
+        paper = PAPER_TABLE_VI.get(self.controller)
+        lines = [f"Ali & Tokhi Table VI, {self.controller}" + (f" (after {self.startup:g} s)" if steady else "")]
+        lines.append(f"{'joint':<6} {'RMSE [°]':>10} {'paper':>10} {'MAE [°]':>10} {'paper':>10} "
+                     f"{'MAT [N·m]':>10} {'paper':>10}")
+        for j in range(len(m.coordinates)):
+            p = ([paper[k][j] for k in ("rmse", "mae", "mat")] if paper is not None and j < 4
+                 else [float("nan")] * 3)
+            lines.append(f"J{j + 1:<5} {math.degrees(m.rmse[j]):>10.4g} {p[0]:>10.4g} "
+                         f"{math.degrees(m.max_abs_error[j]):>10.4g} {p[1]:>10.4g} {m.max_abs_torque[j]:>10.4g} "
+                         f"{p[2]:>10.4g}")
+        return "\n".join(lines)
+
+
+def alitokhi(
+    controller: str | JointPID | FuzzyPD = "pid",
+    *,
+    trajectory: Any = None,
+    active: Any = ("J1", "J4"),
+    orthosis: Any = None,
+    duration: float | None = None,
+    dt: float = 1e-3,
+    gravity_compensation: bool = True,
+    activation: bool = True,
+    startup: float = 0.1,
+    **simulate_options: Any,
+) -> AliTokhiResult:
+    """Run Ali & Tokhi's comparison for one controller (Section IV, Table VI).
+
+    The exoskeleton carrying Table I's arm (:func:`wearing_table_i`) follows the
+    trajectory at the ``active`` joints; the others are given zero desired angles, so the
+    joint activation logic holds them where they start (the paper: "two joints were
+    active (Joint 1 and Joint 4) while the remaining joints were passive"), under the
+    controller, with gravity compensation by default (the paper does not say; its MATs,
+    3-4 N·m at J1, are below the static torque of its own arm abducted by a few tens of
+    degrees, about 8 N·m at 30°, which a de-weighting exoskeleton carries anyway).
+
+    Parameters
+    ----------
+    controller : {"pid", "fuzzy"} or JointPID or FuzzyPD
+        ``"pid"``: Table III (:data:`pmfc.control.ALI_TOKHI_PID`); ``"fuzzy"``: Table II
+        with pmfc's scaling (:data:`ALI_TOKHI_FUZZY`); or a controller of your own.
+    trajectory : callable, optional
+        ``t -> (q_d, qd_d, qdd_d)`` for the 4 joints [rad, rad/s, rad/s²];
+        :data:`ALI_TOKHI_TRAJECTORY` by default.
+    active : sequence of str
+        The joints that move: ``"J1"`` … ``"J4"`` or coordinate names.
+    orthosis : Orthosis, optional
+        The plant; ``wearing_table_i()`` by default.
+    duration : float, optional
+        [s]; the trajectory's period (9 s) by default.
+    dt : float
+        Output and control sample period [s].
+    gravity_compensation, activation : bool
+        As :func:`pmfc.simulation.simulate_joints`.
+    startup : float
+        The start-up window [s] that :attr:`AliTokhiResult.steady` leaves out.
+    **simulate_options
+        Passed to :func:`pmfc.simulation.simulate_joints` (``method``, ``rtol``, ...).
+
+    Returns
+    -------
+    AliTokhiResult
+    """
+    if isinstance(controller, str):
+        if controller not in ("pid", "fuzzy"):
+            raise PmfcValueError(f"controller must be 'pid', 'fuzzy', a JointPID or a FuzzyPD, got {controller!r:.40}")
+        name, ctl = controller, (ALI_TOKHI_PID if controller == "pid" else ALI_TOKHI_FUZZY)
+    elif isinstance(controller, (JointPID, FuzzyPD)):
+        name, ctl = "custom", controller
+    else:
+        raise PmfcTypeError(f"controller must be 'pid', 'fuzzy', a JointPID or a FuzzyPD, got "
+                            f"{type(controller).__name__} {controller!r:.60}")
+    plant = wearing_table_i() if orthosis is None else orthosis
+    traj = ALI_TOKHI_TRAJECTORY if trajectory is None else trajectory
+    if isinstance(active, str):
+        active = (active,)
+    coords = plant.coordinates
+    mask = np.zeros(plant.n_joints, bool)
+    for a in active:
+        if isinstance(a, str) and a.startswith("J") and a[1:].isdigit() and 1 <= int(a[1:]) <= plant.n_joints:
+            mask[int(a[1:]) - 1] = True
+        elif a in coords:
+            mask[coords.index(a)] = True
+        else:
+            raise PmfcValueError(f"active names joints J1..J{plant.n_joints} or {list(coords)}, got {a!r:.40}")
+
+    def masked(t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, v, a = (np.asarray(x, float) for x in traj(t))
+        return np.where(mask, q, 0.0), np.where(mask, v, 0.0), np.where(mask, a, 0.0)
+
+    if duration is None:
+        duration = float(getattr(traj, "period", 9.0))
+    sim = simulate_joints(plant, masked, ctl, duration=duration, dt=dt, gravity_compensation=gravity_compensation,
+                          activation=activation, **simulate_options)
+    return AliTokhiResult(name, sim, sim.metrics(), sim.metrics(start=float(startup)), float(startup))
+
+
+def table_vi(pid: AliTokhiResult, fuzzy: AliTokhiResult, *, steady: bool = False, torque: str = "motor") -> str:
+    """Table VI from pmfc (PID beside fuzzy PD; degrees, N·m) above the paper's.
+
+    Parameters
+    ----------
+    pid, fuzzy : AliTokhiResult
+        The two runs of :func:`alitokhi`.
+    steady : bool
+        Leave out the start-up window (:attr:`AliTokhiResult.steady`).
+    torque : {"motor", "controller"}
+        MAT of the motors' torque (with the gravity compensation) or of the controller's
+        output alone.
+    """
+    rows = []
+    head = (f"{'':<8} {'RMSE PID':>10} {'RMSE fuzzy':>11} {'MAE PID':>10} {'MAE fuzzy':>10} {'MAT PID':>9} "
+            f"{'MAT fuzzy':>10}")
+    a, b = (r.simulation.metrics(start=r.startup if steady else None, torque=torque) for r in (pid, fuzzy))
+    rows.append("pmfc" + (f" (after {pid.startup:g} s)" if steady else " (whole run)")
+                + f"; RMSE, MAE [°], MAT [N·m] of the {torque} torque")
+    rows.append(head)
+    for j in range(len(a.coordinates)):
+        rows.append(f"J{j + 1:<7} {math.degrees(a.rmse[j]):>10.4g} {math.degrees(b.rmse[j]):>11.4g} "
+                    f"{math.degrees(a.max_abs_error[j]):>10.4g} {math.degrees(b.max_abs_error[j]):>10.4g} "
+                    f"{a.max_abs_torque[j]:>9.4g} {b.max_abs_torque[j]:>10.4g}")
+    rows.append("paper (Table VI)")
+    rows.append(head)
+    p, f = PAPER_TABLE_VI["pid"], PAPER_TABLE_VI["fuzzy"]
+    for j in range(4):
+        rows.append(f"J{j + 1:<7} {p['rmse'][j]:>10.4g} {f['rmse'][j]:>11.4g} {p['mae'][j]:>10.4g} "
+                    f"{f['mae'][j]:>10.4g} {p['mat'][j]:>9.4g} {f['mat'][j]:>10.4g}")
+    return "\n".join(rows)

@@ -1,6 +1,12 @@
-r"""The 2-DoF arm orthosis of Ödemiş & Baysal (2018): its data and its dynamics.
+r"""Arm orthoses and exoskeletons as Pinocchio chains: their data and their dynamics.
 
-:class:`Orthosis` builds a planar two-link chain (upper arm about the shoulder, forearm
+Two kinds of data build an :class:`Orthosis`. *Planar* (:class:`OrthosisLink`, the 2-DoF
+orthosis of Ödemiş & Baysal 2018) and *Denavit–Hartenberg* (:class:`DHLink`, any number
+of revolute joints, as the 4-DoF exoskeleton of Ali & Tokhi, ``alitokhi4``). Every
+orthosis has a DH table (:attr:`Orthosis.dh`, the planar one derived from its links)
+and :meth:`Orthosis.forward_kinematics`.
+
+The planar kind: :class:`Orthosis` builds a planar two-link chain (upper arm about the shoulder, forearm
 about the elbow, both about the world's lateral axis ``+z``) as a Pinocchio model from
 :class:`OrthosisParams` (``data/orthoses/*.json``, format in ``data/orthoses/README.md``;
 bundled ones by :func:`pmfc.load_orthosis`, ``odemis2018`` with the paper's Tables 1 and
@@ -23,7 +29,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -40,6 +46,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "OrthosisLink",
+    "DHLink",
+    "dh_transform",
     "OrthosisParams",
     "Orthosis",
     "LagrangianDynamics",
@@ -91,6 +99,147 @@ class OrthosisLink:
     torque_limit: float = math.inf
 
 
+def dh_transform(theta: Any, d: Any, a: Any, alpha: Any) -> np.ndarray:
+    r"""The homogeneous transform of one DH link (standard convention), batched.
+
+    .. math:: {}^{i-1}T_i = R_z(\theta_i)\, T_z(d_i)\, T_x(a_i)\, R_x(\alpha_i)
+
+    with ``theta_i`` the angle from ``x_{i-1}`` to ``x_i`` about ``z_{i-1}``, ``d_i`` the
+    offset along ``z_{i-1}``, ``a_i`` the distance along ``x_i`` (the common normal) and
+    ``alpha_i`` the angle from ``z_{i-1}`` to ``z_i`` about ``x_i``.
+
+    Parameters
+    ----------
+    theta, d, a, alpha : array_like, broadcastable
+        ``theta`` and ``alpha`` [rad], ``d`` and ``a`` [m].
+
+    Returns
+    -------
+    ndarray, shape (..., 4, 4)
+        The pose of frame ``i`` in frame ``i-1`` (rotation, translation [m]).
+    """
+    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, float) for x in (theta, d, a, alpha)))
+    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    T = np.zeros(theta.shape + (4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
+    T[..., 3, 3] = 1.0
+    return T
+
+
+@dataclass(frozen=True, eq=False)
+class DHLink:
+    """One link of a serial orthosis in Denavit–Hartenberg form (standard convention).
+
+    Link ``i`` is turned by joint ``i`` about ``z_{i-1}``; frame ``i`` sits at its far end
+    (:func:`dh_transform`: ``T_i = Rz(q_i + theta_offset) Tz(d) Tx(a) Rx(alpha)``).
+
+    Attributes
+    ----------
+    body : str
+        Body name of the link in the Pinocchio model.
+    joint : str
+        The coordinate (joint angle) ``q_i`` that turns the link.
+    theta_offset : float
+        ``theta_i - q_i`` [rad]: the DH angle at ``q_i = 0``.
+    d : float
+        ``d_i`` [m], along ``z_{i-1}``.
+    a : float
+        ``a_i`` [m], along ``x_i``.
+    alpha : float
+        ``alpha_i`` [rad], about ``x_i``.
+    mass : float
+        Mass of the link [kg] (> 0).
+    com : ndarray, shape (3,)
+        Centre of mass in DH frame ``i`` [m].
+    inertia : ndarray, shape (3, 3)
+        Inertia tensor about the centre of mass, in DH frame ``i`` [kg·m²] (symmetric,
+        positive definite, triangle inequalities).
+    lower, upper : float
+        Range of motion of ``q_i`` [rad], ``lower < upper``.
+    torque_lower, torque_upper : float
+        Motor torque bounds at the joint [N·m], ``torque_lower < 0 < torque_upper``
+        (``-inf``/``inf``: none given).
+    """
+
+    body: str
+    joint: str
+    theta_offset: float
+    d: float
+    a: float
+    alpha: float
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    lower: float
+    upper: float
+    torque_lower: float = -math.inf
+    torque_upper: float = math.inf
+
+    def __post_init__(self) -> None:
+        for attr in ("com", "inertia"):
+            v = getattr(self, attr)
+            try:
+                object.__setattr__(self, attr, readonly(v))
+            except (TypeError, ValueError):
+                pass  # left as given: the orthosis' validation names it
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, DHLink):
+            return NotImplemented
+        return all(
+            np.array_equal(getattr(self, f.name), getattr(other, f.name)) if f.name in ("com", "inertia")
+            else getattr(self, f.name) == getattr(other, f.name)
+            for f in fields(self)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.body, self.joint, self.theta_offset, self.d, self.a, self.alpha, self.mass))
+
+    def transform(self, q: Any) -> np.ndarray:
+        """``T_i(q)``, the pose of DH frame ``i`` in frame ``i-1`` at the joint angle(s) ``q``.
+
+        Parameters
+        ----------
+        q : array_like
+            Joint angle(s) ``q_i`` [rad].
+
+        Returns
+        -------
+        ndarray, shape ``q.shape + (4, 4)``
+        """
+        return dh_transform(np.asarray(q, float) + self.theta_offset, self.d, self.a, self.alpha)
+
+    def carrying(self, mass: float, com: Any, inertia: Any) -> DHLink:
+        """The link with a rigid load added (a wearer's segment strapped to it).
+
+        Parameters
+        ----------
+        mass : float
+            The load's mass [kg] (>= 0).
+        com : array_like, shape (3,)
+            Its centre of mass in DH frame ``i`` [m].
+        inertia : array_like, shape (3, 3)
+            Its inertia tensor about its centre of mass, in frame ``i`` [kg·m²].
+
+        Returns
+        -------
+        DHLink
+            Mass, centre of mass and inertia of the link and the load together (the
+            parallel-axis theorem), everything else as this link.
+        """
+        if not (_is_real(mass) and math.isfinite(mass) and mass >= 0):
+            raise PmfcValueError(f"mass must be a finite number >= 0 [kg], got {mass!r:.60}")
+        c2, I2 = np.asarray(com, float), np.asarray(inertia, float)
+        if c2.shape != (3,) or I2.shape != (3, 3) or not (np.all(np.isfinite(c2)) and np.all(np.isfinite(I2))):
+            raise PmfcValueError("com must be 3 finite coordinates [m] and inertia a finite 3x3 tensor [kg·m²]")
+        total = pin.Inertia(self.mass, np.asarray(self.com, float), np.asarray(self.inertia, float)) + \
+            pin.Inertia(float(mass), c2, I2)
+        return replace(self, mass=float(total.mass), com=readonly(total.lever.copy()),
+                       inertia=readonly(total.inertia.copy()))
+
+
 @dataclass(frozen=True)
 class OrthosisParams:
     """The data of a two-link orthosis.
@@ -99,21 +248,41 @@ class OrthosisParams:
     ----------
     name : str
         Orthosis name.
-    links : tuple of OrthosisLink
-        The upper-arm link (turned by the shoulder) then the forearm link (by the elbow).
+    links : tuple of OrthosisLink, or tuple of DHLink
+        Planar: the upper-arm link (turned by the shoulder) then the forearm link (by the
+        elbow). Denavit–Hartenberg: the links from the base outwards (one or more).
     gravity : float
         ``g`` [m/s²], acting along ``-y``.
     description : str
         One line saying what the orthosis is.
     metadata : dict
         Provenance: source, tables, who typed the numbers in.
+    base_rotation : array_like, shape (3, 3), optional
+        DH only: the rotation whose columns are DH frame 0's axes in the world frame
+        (``y`` up, ``x`` anterior, ``z`` lateral); the identity by default. Stored as
+        nested tuples (rows).
     """
 
     name: str
-    links: tuple[OrthosisLink, ...]
+    links: tuple[Any, ...]  # all OrthosisLink (planar) or all DHLink
     gravity: float = 9.80665
     description: str = ""
     metadata: dict = field(default_factory=dict)
+    base_rotation: tuple[tuple[float, ...], ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.base_rotation is not None:  # stored as nested tuples: the params compare and hash
+            try:
+                R = tuple(tuple(float(x) for x in row) for row in np.asarray(self.base_rotation, float))
+            except (TypeError, ValueError):
+                raise PmfcValueError(f"base_rotation must be a 3x3 rotation matrix, got "
+                                     f"{self.base_rotation!r:.80}") from None
+            object.__setattr__(self, "base_rotation", R)
+
+    @property
+    def kinematics(self) -> str:
+        """``"planar"`` (links are :class:`OrthosisLink`) or ``"dh"`` (:class:`DHLink`)."""
+        return "dh" if self.links and isinstance(self.links[0], DHLink) else "planar"
 
 
 def _is_real(v: Any) -> bool:
@@ -125,8 +294,14 @@ def _validate_params(p: OrthosisParams) -> None:
         hint = (f"; a bundled orthosis is pmfc.load_orthosis({p!r})" if isinstance(p, str) else
                 "; it is the orthosis itself, which needs no rebuilding" if isinstance(p, Orthosis) else "")
         raise PmfcTypeError(f"params must be an OrthosisParams, got {type(p).__name__} {p!r:.60}{hint}")
+    if (isinstance(p.links, (tuple, list)) and p.links and all(isinstance(ln, DHLink) for ln in p.links)):
+        _validate_dh(p)
+        return
     if not isinstance(p.links, (tuple, list)) or not all(isinstance(ln, OrthosisLink) for ln in p.links):
-        raise PmfcTypeError(f"links must be a tuple of two OrthosisLink (upper arm, forearm), got {p.links!r:.80}")
+        raise PmfcTypeError(f"links must be a tuple of two OrthosisLink (upper arm, forearm) or of DHLink, got "
+                            f"{p.links!r:.80}")
+    if p.base_rotation is not None:
+        raise PmfcValueError("base_rotation is for DH orthoses (links of DHLink); a planar one hangs in the x-y plane")
     if len(p.links) != 2:
         raise PmfcValueError(f"an orthosis has two links (upper arm, forearm), got {len(p.links)}")
     if not _is_real(p.gravity):
@@ -159,6 +334,71 @@ def _validate_params(p: OrthosisParams) -> None:
             raise PmfcValueError(f"the links' {attr} names must differ, got {names}")
 
 
+def _check_rotation(R: Any, what: str) -> np.ndarray:
+    try:
+        R = np.asarray(R, float)
+    except (TypeError, ValueError):
+        raise PmfcValueError(f"{what} must be a 3x3 rotation matrix, got {R!r:.80}") from None
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise PmfcValueError(f"{what} must be a finite 3x3 rotation matrix, got shape {R.shape}")
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
+        raise PmfcValueError(f"{what} must be a rotation (orthonormal, determinant +1), got {R.tolist()}")
+    return R
+
+
+def _validate_dh(p: OrthosisParams) -> None:
+    if not _is_real(p.gravity) or not (math.isfinite(p.gravity) and p.gravity >= 0):
+        raise PmfcValueError(f"gravity must be a finite non-negative number [m/s²], got {p.gravity!r:.60}")
+    if p.base_rotation is not None:
+        _check_rotation(p.base_rotation, "base_rotation")
+    for k, ln in enumerate(p.links):
+        w = f"links[{k}] ({ln.joint!r})" if isinstance(ln.joint, str) else f"links[{k}]"
+        for attr in ("theta_offset", "d", "a", "alpha", "mass", "lower", "upper", "torque_lower", "torque_upper"):
+            v = getattr(ln, attr)
+            if not _is_real(v) or math.isnan(v):
+                raise PmfcTypeError(f"{w}.{attr} must be a number, got {type(v).__name__} {v!r:.60}")
+        for attr in ("theta_offset", "d", "a", "alpha", "lower", "upper"):
+            if not math.isfinite(getattr(ln, attr)):
+                raise PmfcValueError(f"{w}.{attr} must be finite, got {getattr(ln, attr)}")
+        if not (math.isfinite(ln.mass) and ln.mass > 0):
+            raise PmfcValueError(f"{w}.mass must be positive and finite [kg], got {ln.mass}")
+        if not ln.lower < ln.upper:
+            raise PmfcValueError(f"{w}: the range of motion [lower, upper] is empty, got [{ln.lower}, {ln.upper}] rad")
+        if not (ln.torque_lower < 0 < ln.torque_upper):
+            raise PmfcValueError(f"{w}: the motor torque bounds must straddle zero (torque_lower < 0 < torque_upper), "
+                                 f"got [{ln.torque_lower}, {ln.torque_upper}] N·m")
+        c, inertia = np.asarray(ln.com, float), np.asarray(ln.inertia, float)
+        if c.shape != (3,) or not np.all(np.isfinite(c)):
+            raise PmfcValueError(f"{w}.com must be 3 finite coordinates [m] in DH frame {k + 1}, got {ln.com!r:.80}")
+        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
+            raise PmfcValueError(f"{w}.inertia must be a finite 3x3 tensor [kg·m²], got {ln.inertia!r:.80}")
+        if np.abs(inertia - inertia.T).max() > 1e-12 * max(1.0, np.abs(inertia).max()):
+            raise PmfcValueError(f"{w}.inertia must be symmetric, got {inertia.tolist()}")
+        ev = np.linalg.eigvalsh(inertia)
+        if ev[0] <= 0 or ev[2] > ev[0] + ev[1] + 1e-12 * ev[2]:
+            raise PmfcValueError(f"{w}.inertia must be positive definite with principal moments obeying the "
+                                 f"triangle inequality, got principal moments {ev.tolist()} kg·m²")
+    for attr in ("body", "joint"):
+        names = [getattr(ln, attr) for ln in p.links]
+        for k, n in enumerate(names):
+            if not isinstance(n, str) or not n or n == "ground":
+                raise PmfcTypeError(f"links[{k}].{attr} must be a non-empty name other than 'ground', got {n!r:.60}")
+        if len(set(names)) != len(names):
+            raise PmfcValueError(f"the links' {attr} names must differ, got {names}")
+
+
+def _planar_dh(p: OrthosisParams) -> tuple[tuple[DHLink, ...], np.ndarray]:
+    """The DH table of a planar orthosis and its base rotation (frame 0: x down the hanging link, z lateral)."""
+    links = []
+    for ln in p.links:
+        links.append(DHLink(
+            body=ln.body, joint=ln.joint, theta_offset=0.0, d=0.0, a=ln.length, alpha=0.0, mass=ln.mass,
+            com=readonly([ln.com - ln.length, 0.0, 0.0]), inertia=readonly(np.diag([0.0, ln.inertia, ln.inertia])),
+            lower=-ln.extension, upper=ln.flexion, torque_lower=-ln.torque_limit, torque_upper=ln.torque_limit,
+        ))
+    return tuple(links), readonly([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
 # -- the closed form --------------------------------------------------------------------
 class LagrangianDynamics(NamedTuple):
     """``M(q)``, ``V(q, qd) qd`` and ``G(q)`` of the closed form.
@@ -179,7 +419,11 @@ class LagrangianDynamics(NamedTuple):
 
 
 def _params_of(orthosis: OrthosisParams | Orthosis) -> OrthosisParams:
-    return orthosis.params if isinstance(orthosis, Orthosis) else orthosis
+    p = orthosis.params if isinstance(orthosis, Orthosis) else orthosis
+    if isinstance(p, OrthosisParams) and p.kinematics != "planar":
+        raise PmfcValueError(f"the closed form is the planar two-link orthosis'; {p.name!r} is a DH chain "
+                             "(use Orthosis.mass_matrix / nonlinear_effects, Pinocchio's)")
+    return p
 
 
 def lagrangian_dynamics(orthosis: OrthosisParams | Orthosis, q: Any, qd: Any) -> LagrangianDynamics:
@@ -287,17 +531,28 @@ def paper_coriolis_matrix(orthosis: OrthosisParams | Orthosis, q: Any, qd: Any) 
 
 # -- the Pinocchio orthosis -----------------------------------------------------------
 class Orthosis:
-    """A two-link sagittal orthosis, built as a Pinocchio model from its data.
+    """An orthosis or exoskeleton, built as a Pinocchio chain of revolute joints from its data.
 
-    Body ``links[0].body`` (for example ``"orthosis_upper_arm"``) hangs from the ground
-    at ``origin`` by a revolute joint about ``+z`` (coordinate ``links[0].joint``); body
-    ``links[1].body`` hangs from it at ``(0, -l_1, 0)`` of its frame (the elbow), also
-    about ``+z``. Each body frame sits at its joint, with the world's axes at ``q = 0``
-    and the link along ``-y``: the centre of mass at ``(0, -l_ci, 0)``, the inertia
-    tensor ``diag(I_i, 0, I_i)`` about it (a thin link; only ``I_zz = I_i`` enters the
-    planar dynamics). Markers ``orthosis_elbow`` and ``orthosis_wrist`` sit at the links'
-    ends; the hand point (where hand forces act) is the wrist. Gravity is
-    ``(0, -g, 0)``.
+    **Planar** (links of :class:`OrthosisLink`, two): body ``links[0].body`` (for
+    example ``"orthosis_upper_arm"``) hangs from the ground at ``origin`` by a revolute
+    joint about ``+z`` (coordinate ``links[0].joint``); body ``links[1].body`` hangs from
+    it at ``(0, -l_1, 0)`` of its frame (the elbow), also about ``+z``. Each body frame
+    sits at its joint, with the world's axes at ``q = 0`` and the link along ``-y``: the
+    centre of mass at ``(0, -l_ci, 0)``, the inertia tensor ``diag(I_i, 0, I_i)`` about
+    it (a thin link; only ``I_zz = I_i`` enters the planar dynamics). Markers
+    ``orthosis_elbow`` and ``orthosis_wrist`` sit at the links' ends; the hand point
+    (where hand forces act) is the wrist.
+
+    **Denavit–Hartenberg** (links of :class:`DHLink`, any number): DH frame 0 sits at
+    ``origin`` with axes :attr:`base_rotation`; body ``i``'s frame is DH frame ``i-1``
+    turned by ``theta_offset_i + q_i`` about its ``z`` (the joint axis), and DH frame
+    ``i = body_i · Tz(d_i) Tx(a_i) Rx(alpha_i)``, so that frame ``i`` is the product of
+    :func:`dh_transform` s. Each link's centre of mass and inertia are given in DH frame
+    ``i``. Markers ``<body>_end`` sit at the DH frames' origins; the hand point is the
+    last one (the chain's end).
+
+    Both kinds carry Pinocchio frames ``dh_frame_0 … dh_frame_J`` at the DH frames
+    (:meth:`forward_kinematics` computes them in closed form). Gravity is ``(0, -g, 0)``.
 
     Parameters
     ----------
@@ -310,7 +565,8 @@ class Orthosis:
     Raises
     ------
     ValueError
-        For invalid data (not two links, a non-positive mass, inertia or length, ...).
+        For invalid data (a planar orthosis without two links, a non-positive mass,
+        inertia or length, an inertia tensor that is not physical, ...).
 
     Attributes
     ----------
@@ -336,6 +592,25 @@ class Orthosis:
             raise PmfcValueError(f"origin must be 3 finite coordinates [m], got {origin!r:.80}") from None
         if self.origin.shape != (3,) or not np.all(np.isfinite(self.origin)):
             raise PmfcValueError(f"origin must be 3 finite coordinates [m], got {origin!r}")
+        if params.kinematics == "dh":
+            self._build_dh(params)
+        else:
+            self._build_planar(params)
+        links = self._dh
+        self._ranges = readonly([[ln.lower, ln.upper] for ln in links])
+        self._bounds = readonly([[ln.torque_lower, ln.torque_upper] for ln in links])
+        self._limits = readonly(np.abs(self._bounds).max(axis=1))
+        # Pinocchio frames at DH frames 0..n (frame k: z along joint k+1's axis; frame n the end).
+        sk = self.skeleton
+        base = pin.SE3(np.asarray(self._base_rotation, float), np.asarray(self.origin, float))
+        self._frame_ids = [sk.model.addFrame(pin.Frame("dh_frame_0", 0, 0, base, pin.FrameType.OP_FRAME))]
+        for k, (ln, off) in enumerate(zip(links, self._offsets, strict=True)):
+            jid = sk.model.getJointId(ln.body)
+            fid = sk.model.getFrameId(ln.body)
+            self._frame_ids.append(sk.model.addFrame(
+                pin.Frame(f"dh_frame_{k + 1}", jid, fid, off, pin.FrameType.OP_FRAME)))
+
+    def _build_planar(self, params: OrthosisParams) -> None:
         up, fore = params.links
         eye = np.eye(3)
 
@@ -356,8 +631,41 @@ class Orthosis:
             hand_point=np.array([0.0, -fore.length, 0.0]),
         )
         self.skeleton = Skeleton(spec, (up.joint, fore.joint), np.array([0.0, -params.gravity, 0.0]))
-        self._ranges = readonly([[-ln.extension, ln.flexion] for ln in params.links])
-        self._limits = readonly([ln.torque_limit for ln in params.links])
+        self._dh, self._base_rotation = _planar_dh(params)
+        # Body frame (world axes at q = 0) to DH frame i (x along the link, at its far end).
+        to_dh = np.asarray(self._base_rotation)
+        self._offsets = [pin.SE3(to_dh, np.array([0.0, -ln.length, 0.0])) for ln in params.links]
+
+    def _build_dh(self, params: OrthosisParams) -> None:
+        links: tuple[DHLink, ...] = params.links
+        self._dh = links
+        R0 = np.eye(3) if params.base_rotation is None else _check_rotation(params.base_rotation, "base_rotation")
+        self._base_rotation = readonly(R0)
+        bodies, offsets = [], []
+        parent, placement = "ground", pin.SE3(R0, np.asarray(self.origin, float))
+        for ln in links:
+            # Body i's frame: DH frame i-1 turned by the joint's offset; the joint turns it about z.
+            local = placement * pin.SE3(dh_transform(ln.theta_offset, 0.0, 0.0, 0.0)[:3, :3], np.zeros(3))
+            fixed = dh_transform(0.0, ln.d, ln.a, ln.alpha)  # body i -> DH frame i
+            off = pin.SE3(fixed[:3, :3], fixed[:3, 3])
+            Rf = fixed[:3, :3]
+            bodies.append(BodySpec(
+                name=ln.body, parent=parent, joint="revolute", coordinate=ln.joint, axis=Z_AXIS.copy(),
+                translation=local.translation.copy(), rotation=local.rotation.copy(), mass=ln.mass,
+                com=Rf @ np.asarray(ln.com, float) + fixed[:3, 3],
+                inertia=Rf @ np.asarray(ln.inertia, float) @ Rf.T,
+            ))
+            offsets.append(off)
+            parent, placement = ln.body, off
+        end = offsets[-1]
+        spec = SkeletonSpec(
+            bodies=tuple(bodies),
+            markers={f"{ln.body}_end": (ln.body, off.translation.copy()) for ln, off in zip(links, offsets,
+                                                                                            strict=True)},
+            hand_body=links[-1].body, hand_point=end.translation.copy(),
+        )
+        self.skeleton = Skeleton(spec, tuple(ln.joint for ln in links), np.array([0.0, -params.gravity, 0.0]))
+        self._offsets = offsets
 
     # -- construction -------------------------------------------------------------
     @classmethod
@@ -391,8 +699,7 @@ class Orthosis:
         if not _is_real(g):
             raise PmfcTypeError(f"g must be a number [m/s²], got {type(g).__name__} {g!r:.60}")
         p = self.params
-        new = OrthosisParams(p.name, p.links, float(g), p.description, dict(p.metadata))
-        return Orthosis(new, origin=self.origin)
+        return Orthosis(replace(p, gravity=float(g), metadata=dict(p.metadata)), origin=self.origin)
 
     # -- names and data -------------------------------------------------------------
     @property
@@ -401,23 +708,53 @@ class Orthosis:
         return self.params.name
 
     @property
-    def coordinates(self) -> tuple[str, str]:
-        """Joint (coordinate) names, shoulder then elbow: the order of ``q``."""
-        return (self.params.links[0].joint, self.params.links[1].joint)
+    def kinematics(self) -> str:
+        """``"planar"`` (built from :class:`OrthosisLink`) or ``"dh"`` (from :class:`DHLink`)."""
+        return self.params.kinematics
 
     @property
-    def bodies(self) -> tuple[str, str]:
-        """Body names of the links, upper arm then forearm."""
-        return (self.params.links[0].body, self.params.links[1].body)
+    def n_joints(self) -> int:
+        """Number of joints ``J`` (the length of ``q``)."""
+        return len(self._dh)
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """Joint (coordinate) names from the base outwards (shoulder then elbow): the order of ``q``."""
+        return tuple(ln.joint for ln in self.params.links)
+
+    @property
+    def bodies(self) -> tuple[str, ...]:
+        """Body names of the links, from the base outwards (upper arm then forearm)."""
+        return tuple(ln.body for ln in self.params.links)
+
+    @property
+    def dh(self) -> tuple[DHLink, ...]:
+        """The DH table: the links as given, or for a planar orthosis the equivalent table.
+
+        A planar orthosis' table has ``a_i = l_i`` and every other DH parameter zero, with
+        :attr:`base_rotation` putting frame 0's ``x`` down the hanging link; its inertias
+        are the thin links' (singular) tensors, only for reference.
+        """
+        return self._dh
+
+    @property
+    def base_rotation(self) -> np.ndarray:
+        """DH frame 0's axes (columns) in the world frame, shape (3, 3)."""
+        return self._base_rotation
 
     @property
     def ranges(self) -> np.ndarray:
-        """Ranges of motion, shape (2, 2): ``[[-extension, flexion], ...]`` [rad]."""
+        """Ranges of motion, shape (J, 2): ``[[lower, upper], ...]`` [rad] (planar: ``[-extension, flexion]``)."""
         return self._ranges
 
     @property
+    def torque_bounds(self) -> np.ndarray:
+        """Motor torque bounds per joint, shape (J, 2): ``[[lower, upper], ...]`` [N·m] (``±inf``: none given)."""
+        return self._bounds
+
+    @property
     def torque_limits(self) -> np.ndarray:
-        """Largest motor torque magnitude per joint, shape (2,) [N·m] (``inf``: none given)."""
+        """Largest motor torque magnitude per joint, shape (J,) [N·m]: ``max(|lower|, |upper|)`` (``inf``: none)."""
         return self._limits
 
     @property
@@ -427,7 +764,7 @@ class Orthosis:
 
     @property
     def total_mass(self) -> float:
-        """Mass of the two links [kg]."""
+        """Mass of the links [kg]."""
         return float(sum(ln.mass for ln in self.params.links))
 
     # -- postures -------------------------------------------------------------------
@@ -436,7 +773,7 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,) or (T, 2)
+        q : array_like, shape (J,) or (T, J)
             Joint angles [rad], in :attr:`coordinates` order.
         name : str
             Name of the argument, for error messages.
@@ -445,7 +782,7 @@ class Orthosis:
 
         Returns
         -------
-        Q : ndarray, shape (T, 2)
+        Q : ndarray, shape (T, J)
             The posture(s) as floats (``T = 1`` for one posture).
         batch : bool
             Whether ``q`` was a batch.
@@ -458,7 +795,7 @@ class Orthosis:
         ValueError
             For a wrong shape or a NaN/inf angle, naming the joint.
         """
-        Q, batch = as_frames(q, 2, name, self.coordinates)
+        Q, batch = as_frames(q, self.n_joints, name, self.coordinates)
         out = (Q < self._ranges[:, 0] - tol) | (Q > self._ranges[:, 1] + tol)
         if out.any():
             t, i = np.argwhere(out)[0]
@@ -468,8 +805,8 @@ class Orthosis:
         return Q, batch
 
     def _frames(self, x: Any, T: int, name: str) -> np.ndarray:
-        """A joint-order vector (or ``None``: zeros) as ``(T, 2)`` frames, entries named by joint."""
-        return broadcast_frames(x, T, 2, name, self.coordinates)
+        """A joint-order vector (or ``None``: zeros) as ``(T, J)`` frames, entries named by joint."""
+        return broadcast_frames(x, T, self.n_joints, name, self.coordinates)
 
     # -- dynamics (Pinocchio) -------------------------------------------------------
     def mass_and_effects(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -480,16 +817,16 @@ class Orthosis:
 
         Parameters
         ----------
-        q : ndarray, shape (2,)
+        q : ndarray, shape (J,)
             Joint angles [rad], float.
-        qd : ndarray, shape (2,)
+        qd : ndarray, shape (J,)
             Joint velocities [rad/s], float.
 
         Returns
         -------
-        M : ndarray, shape (2, 2)
+        M : ndarray, shape (J, J)
             ``M(q)`` [kg·m²].
-        h : ndarray, shape (2,)
+        h : ndarray, shape (J,)
             ``V qd + G`` [N·m].
         """
         return self.skeleton.mass_matrix(q), self.skeleton.nonlinear_effects(q, qd)
@@ -499,12 +836,12 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,) or (T, 2)
+        q : array_like, shape (J,) or (T, J)
             Joint angles [rad], inside the ranges of motion.
 
         Returns
         -------
-        ndarray, shape (2, 2) or (T, 2, 2)
+        ndarray, shape (J, J) or (T, J, J)
             ``M(q)`` [kg·m²].
         """
         Q, batch = self.check_posture(q)
@@ -516,14 +853,14 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,) or (T, 2)
+        q : array_like, shape (J,) or (T, J)
             Joint angles [rad], inside the ranges of motion.
         qd : array_like, shape like ``q``
             Joint velocities [rad/s].
 
         Returns
         -------
-        ndarray, shape (2,) or (T, 2)
+        ndarray, shape (J,) or (T, J)
             ``V qd + G`` [N·m].
         """
         Q, batch = self.check_posture(q)
@@ -536,12 +873,12 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,) or (T, 2)
+        q : array_like, shape (J,) or (T, J)
             Joint angles [rad], inside the ranges of motion.
 
         Returns
         -------
-        ndarray, shape (2,) or (T, 2)
+        ndarray, shape (J,) or (T, J)
             ``G(q)`` [N·m]; zero at ``q = 0``, where both links hang.
         """
         Q, batch = self.check_posture(q)
@@ -553,14 +890,14 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,)
+        q : array_like, shape (J,)
             Joint angles [rad], inside the ranges of motion.
-        qd : array_like, shape (2,)
+        qd : array_like, shape (J,)
             Joint velocities [rad/s].
 
         Returns
         -------
-        ndarray, shape (2, 2)
+        ndarray, shape (J, J)
             ``C`` [kg·m²/s], with ``C qd`` the Coriolis and centrifugal torques.
         """
         Q, _ = self.check_posture(q)
@@ -573,7 +910,7 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,) or (T, 2)
+        q : array_like, shape (J,) or (T, J)
             Joint angles [rad], inside the ranges of motion.
         qd : array_like, shape like ``q``, optional
             Joint velocities [rad/s]; zero by default.
@@ -582,7 +919,7 @@ class Orthosis:
 
         Returns
         -------
-        ndarray, shape (2,) or (T, 2)
+        ndarray, shape (J,) or (T, J)
             Joint torques [N·m].
         """
         Q, batch = self.check_posture(q)
@@ -600,19 +937,19 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,) or (T, 2)
+        q : array_like, shape (J,) or (T, J)
             Joint angles [rad], inside the ranges of motion.
         qd : array_like, shape like ``q``, or None
             Joint velocities [rad/s] (``None``: zero).
         qdd : array_like, shape like ``q``, or None
             Joint accelerations [rad/s²] (``None``: zero).
-        tau_assist : array_like, shape (2,) or (T, 2)
+        tau_assist : array_like, shape (J,) or (T, J)
             Torque the orthosis must apply to the wearer's joints [N·m] (a plan's
             ``tau_assist``, in :attr:`coordinates` order).
 
         Returns
         -------
-        ndarray, shape (2,) or (T, 2)
+        ndarray, shape (J,) or (T, J)
             Motor torques [N·m] (not clipped to :attr:`torque_limits`).
         """
         tau_o = self.inverse_dynamics(q, qd, qdd)
@@ -627,16 +964,16 @@ class Orthosis:
 
         Parameters
         ----------
-        q : array_like, shape (2,)
+        q : array_like, shape (J,)
             Joint angles [rad], inside the ranges of motion.
-        qd : array_like, shape (2,)
+        qd : array_like, shape (J,)
             Joint velocities [rad/s].
-        tau : array_like, shape (2,)
+        tau : array_like, shape (J,)
             Joint torques [N·m] (motors plus whatever else acts on the joints).
 
         Returns
         -------
-        ndarray, shape (2,)
+        ndarray, shape (J,)
             ``qdd = M^{-1} (tau - V qd - G)`` [rad/s²].
         """
         Q, _ = self.check_posture(q)
@@ -646,25 +983,71 @@ class Orthosis:
         return pin.aba(sk.model, sk.data, Q[0], Qd[0], tau_[0]).copy()
 
     def joint_positions(self, q: Any) -> np.ndarray:
-        """World positions of the shoulder, elbow and wrist (the links' ends).
+        """World positions of the DH frames' origins: the joints and the chain's end.
 
         Parameters
         ----------
-        q : array_like, shape (2,)
+        q : array_like, shape (J,)
             Joint angles [rad], inside the ranges of motion.
 
         Returns
         -------
-        ndarray, shape (3, 3)
-            Rows: shoulder, elbow, wrist [m].
+        ndarray, shape (J + 1, 3)
+            Rows: DH frames 0 to ``J`` [m]; for a planar orthosis shoulder, elbow, wrist.
         """
         Q, _ = self.check_posture(q)
+        return self.forward_kinematics(Q[0])[:, :3, 3].copy()
+
+    def forward_kinematics(self, q: Any) -> np.ndarray:
+        """World poses of the DH frames 0 to ``J``, in closed form (batched).
+
+        ``T_k = T_base · T_1(q_1) ⋯ T_k(q_k)`` with ``T_base`` the pose of frame 0
+        (``origin``, :attr:`base_rotation`) and ``T_i`` the links' :func:`dh_transform`;
+        the same poses as Pinocchio's frames ``dh_frame_k`` (:meth:`frame_poses`).
+
+        Parameters
+        ----------
+        q : array_like, shape (J,) or (T, J)
+            Joint angles [rad], inside the ranges of motion.
+
+        Returns
+        -------
+        ndarray, shape (J + 1, 4, 4) or (T, J + 1, 4, 4)
+            Homogeneous transforms (rotation, translation [m]) in the world frame; frame
+            ``k``'s ``z`` column is joint ``k+1``'s axis, frame ``J`` the chain's end.
+        """
+        Q, batch = self.check_posture(q)
+        T = Q.shape[0]
+        out = np.empty((T, self.n_joints + 1, 4, 4))
+        base = np.eye(4)
+        base[:3, :3], base[:3, 3] = self._base_rotation, self.origin
+        out[:, 0] = base
+        for i, ln in enumerate(self._dh):
+            out[:, i + 1] = out[:, i] @ ln.transform(Q[:, i])
+        return out if batch else out[0]
+
+    def frame_poses(self, q: Any) -> np.ndarray:
+        """World poses of Pinocchio's frames ``dh_frame_0 … dh_frame_J`` (its forward kinematics).
+
+        Parameters
+        ----------
+        q : array_like, shape (J,) or (T, J)
+            Joint angles [rad], inside the ranges of motion.
+
+        Returns
+        -------
+        ndarray, shape (J + 1, 4, 4) or (T, J + 1, 4, 4)
+            As :meth:`forward_kinematics`, from ``pinocchio.updateFramePlacements``.
+        """
+        Q, batch = self.check_posture(q)
         sk = self.skeleton
-        return np.stack([
-            self.origin,
-            sk.marker_position("orthosis_elbow", Q[0]),
-            sk.marker_position("orthosis_wrist", Q[0]),
-        ])
+        out = np.empty((Q.shape[0], self.n_joints + 1, 4, 4))
+        for t, x in enumerate(Q):
+            pin.forwardKinematics(sk.model, sk.data, sk._pin_vector(x))
+            pin.updateFramePlacements(sk.model, sk.data)
+            for k, fid in enumerate(self._frame_ids):
+                out[t, k] = sk.data.oMf[fid].homogeneous
+        return out if batch else out[0]
 
     # -- coupling ---------------------------------------------------------------------
     def attach(

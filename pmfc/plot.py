@@ -14,7 +14,7 @@ from .estimation import Estimate
 from .planning import Plan
 
 __all__ = ["muscle_forces", "muscle_forces_over_time", "rate_of_change", "feasibility_map", "simulation",
-           "check_result"]
+           "joint_tracking", "check_result"]
 
 
 def _pyplot() -> Any:
@@ -882,6 +882,66 @@ def _mark_modes(axes: Sequence[Any], switch_times: Sequence[float], modes: Seque
                 ax.axvline(ts, color="0.35", ls="--", lw=0.9)
         axes[0].text(ts, 1.02, f" {mode}", transform=axes[0].get_xaxis_transform(), ha="left", va="bottom",
                      fontsize=8, color="0.2")
+
+
+def joint_tracking(result: Any, *, axes: Any = None, title: str | None = None) -> Any:
+    """Tracking, error and torque per joint (Ali & Tokhi's Figs. 10-19 in one figure).
+
+    A grid of three rows (angle [deg], simulated solid against desired dashed; error
+    ``q_d - q`` [deg]; motor torque [N·m], the controller's own output dotted) and one
+    column per joint.
+
+    Parameters
+    ----------
+    result : JointSimulationResult or AliTokhiResult
+        A :func:`pmfc.simulation.simulate_joints` run or a :func:`pmfc.experiments.alitokhi` result.
+    axes : array of matplotlib Axes, shape (3, J), optional
+        Where to draw; a new figure by default.
+    title : str, optional
+        Figure title; for an AliTokhiResult the controller's name by default.
+
+    Returns
+    -------
+    ndarray of matplotlib Axes, shape (3, J)
+    """
+    plt = _pyplot()
+    from .experiments import AliTokhiResult
+    from .simulation import JointSimulationResult
+
+    name = None
+    if isinstance(result, AliTokhiResult):
+        name, result = result.controller, result.simulation
+    if not isinstance(result, JointSimulationResult):
+        raise PmfcTypeError(f"result must be a JointSimulationResult or an AliTokhiResult, got {type(result).__name__}")
+    J = len(result.coordinates)
+    if axes is None:
+        fig, grid = plt.subplots(3, J, figsize=(2.9 * J + 0.6, 6.6), sharex=True, squeeze=False)
+    else:
+        grid = np.asarray(axes, dtype=object)
+        if grid.shape != (3, J):
+            raise PmfcValueError(f"axes must be a (3, {J}) grid, got shape {grid.shape}")
+        fig = grid[0, 0].figure
+    t = np.asarray(result.t)
+    for j, c in enumerate(result.coordinates):
+        a0, a1, a2 = grid[:, j]
+        a0.plot(t, np.degrees(result.q[:, j]), color="C0", label="actual")
+        a0.plot(t, np.degrees(result.q_desired[:, j]), color="C1", ls="--", lw=1.0, label="desired")
+        a1.plot(t, np.degrees(result.error[:, j]), color="C3")
+        a2.plot(t, result.torque[:, j], color="C2", label="motor")
+        a2.plot(t, result.controller_torque[:, j], color="C4", ls=":", lw=1.2, label="controller")
+        a0.set_title(f"J{j + 1} {c}", fontsize=9)
+        a2.set_xlabel("time [s]")
+    grid[0, 0].set_ylabel("angle [deg]")
+    grid[1, 0].set_ylabel("error [deg]")
+    grid[2, 0].set_ylabel("torque [N·m]")
+    grid[0, 0].legend(frameon=False, fontsize=8)
+    grid[2, 0].legend(frameon=False, fontsize=8)
+    if title is None and name is not None:
+        title = {"pid": "PID (Table III)", "fuzzy": "fuzzy PD (Table II)"}.get(name, name)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return grid
 
 
 def simulation(result: Any, *, axes: Any = None) -> Any:

@@ -23,14 +23,14 @@ from typing import Any
 import numpy as np
 
 from ._common import as_frames, readonly
-from .control import MusclePID, PIDGains, TrackingMetrics, schedule, tracking_metrics
+from .control import MusclePID, PIDGains, TrackingMetrics, activated_reference, schedule, tracking_metrics
 from .coupling import AttachedOrthosis, SpringDamper
 from .errors import PmfcTypeError, PmfcValueError, RangeOfMotionError
 from .muscle import HillMuscle
 from .muscle import activation_dynamics as _activation_dynamics
 
 __all__ = ["feedforward_muscle_forces", "SimulationResult", "simulate", "RANGE_POLICIES", "INTERPOLATIONS",
-           "MUSCLE_PATHS"]
+           "MUSCLE_PATHS", "JointSimulationResult", "simulate_joints"]
 
 #: What :func:`simulate` does when the motion leaves a range of motion (``on_range=``).
 RANGE_POLICIES = ("raise", "stop")
@@ -336,6 +336,7 @@ def simulate(
     external_torque: Any = None,
     motor_feedforward: Any = None,
     gains: PIDGains | None = None,
+    controller: Any = None,
     modes: Any = None,
     q0: Any = None,
     qd0: Any = None,
@@ -411,6 +412,12 @@ def simulate(
     gains : PIDGains, optional
         Controller gains; :meth:`~pmfc.control.PIDGains.critically_damped` (20 rad/s) by
         default.
+    controller : JointPID or FuzzyPD, optional
+        An independent-joint controller (:class:`~pmfc.control.JointPID`,
+        :class:`~pmfc.control.FuzzyPD`) instead of the computed torque: the orthosis'
+        controller torque is then ``tau = controller.torque(e, ed, int e) + G_o(q_o)``
+        (the motors carry the orthosis' own weight and the controller closes the loop);
+        not with ``gains``.
     modes : sequence of (float, Mode or float), optional
         Mode schedule: ``[(0, Mode.normal()), (t1, Mode.assistive(3)), (t2, Mode.resistive(3))]``;
         each entry starts at its time [s] (increasing; normal mode before the first).
@@ -482,6 +489,15 @@ def simulate(
     """
     if on_range not in RANGE_POLICIES:
         raise PmfcValueError(f"on_range must be one of {RANGE_POLICIES}, got {on_range!r}")
+    if controller is not None:
+        if gains is not None:
+            raise PmfcValueError("give gains (the computed torque) or controller (an independent-joint one), not both")
+        if not (callable(getattr(controller, "torque", None)) and hasattr(controller, "integrates")):
+            raise PmfcTypeError(f"controller must be a pmfc.control.JointPID or FuzzyPD, got "
+                                f"{type(controller).__name__} {controller!r:.60}")
+        if getattr(controller, "n_joints", 2) != len(system.coordinates):
+            raise PmfcValueError(f"controller has {controller.n_joints} joints; the orthosis has "
+                                 f"{len(system.coordinates)}")
     gains = gains if gains is not None else PIDGains.critically_damped(n_joints=2)
     dyn = _Dynamics.build(system, exercise, gains, duration, dt, modes, interpolation, limit_torque,
                           muscle_forces=muscle_forces, motor_feedforward=motor_feedforward,
@@ -490,6 +506,7 @@ def simulate(
                   paths=muscle_paths, coupling=coupling, has_forces=muscle_forces is not None)
     if muscle_controller is not None:
         _warn_group_signs(system.model, muscle_controller, exercise, float(duration))
+    dyn.joint_controller = controller
     y0 = dyn.initial_state(_initial_state(system, exercise, q0, qd0))
     run = _integrate(dyn, y0, float(duration), on_range, method=method, rtol=rtol, atol=atol,
                      max_step=float(dt) if max_step is None else max_step)
@@ -546,6 +563,7 @@ class _Dynamics:
         self.oo = np.ix_(self.idx, self.idx)
         self.M = model.n_coordinates
         self.zero_j, self.zero_m, self.zero_n = np.zeros(2), np.zeros(self.M), np.zeros(model.n_muscles)
+        self.joint_controller: Any = None
 
     @classmethod
     def build(cls, system: AttachedOrthosis, exercise: Exercise, gains: PIDGains, duration: float, dt: float,
@@ -686,7 +704,10 @@ class _Dynamics:
         Mo, ho = self.orth.mass_and_effects(qo, vo)
         q_d, v_d, a_d = self.exercise(t)
         e, ed = q_d - qo, v_d - vo
-        tau = Mo @ (a_d + g.kp * e + g.kv * ed + g.ki * eps) + ho
+        if self.joint_controller is not None:
+            tau = self.joint_controller.torque(e, ed, eps) + self.orth.skeleton.gravity_torque(qo)
+        else:
+            tau = Mo @ (a_d + g.kp * e + g.kv * ed + g.ki * eps) + ho
         ff = self.feedforward(t, q, qd) if self.feedforward is not None else self.zero_j
         command = k * tau + ff
         tau_m = np.clip(command, -self.limits, self.limits)
@@ -958,4 +979,229 @@ def _result(dyn: _Dynamics, run: _Run) -> SimulationResult:
         coupling="rigid" if dyn.coupling is None else
         f"spring-damper k = {dyn.coupling.k.tolist()} N·m/rad, c = {dyn.coupling.c.tolist()} N·m·s/rad",
         **closed_fields,
+    )
+
+
+# -- an orthosis alone under independent-joint controllers (Ali & Tokhi) -----------------
+@dataclass(frozen=True, eq=False)
+class JointSimulationResult:
+    """A simulated trajectory of an orthosis under an independent-joint controller (arrays read-only).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Output times [s].
+    coordinates : tuple of str
+        The orthosis' joints: the columns of the ``(T, J)`` arrays.
+    q, qd : ndarray, shape (T, J)
+        Joint angles [rad] and velocities [rad/s].
+    q_desired : ndarray, shape (T, J)
+        The trajectory's desired angles [rad].
+    q_reference : ndarray, shape (T, J)
+        What the controller tracked [rad]: the desired angles where the joint activation
+        logic let the joint move, the held reference elsewhere.
+    activation : ndarray of int, shape (T, J)
+        :func:`pmfc.control.joint_activation` per output frame (all ``1`` when the logic
+        is off).
+    error : ndarray, shape (T, J)
+        ``q_desired - q`` [rad] (the paper's error, up to its sign).
+    controller_torque : ndarray, shape (T, J)
+        The controller's output [N·m].
+    gravity_torque : ndarray, shape (T, J)
+        The gravity compensation added to it [N·m] (zero without).
+    torque : ndarray, shape (T, J)
+        Motor torques [N·m]: ``clip(controller + gravity, torque bounds)``.
+    saturated : ndarray of bool, shape (T, J)
+        Where the motors were at a torque bound.
+    """
+
+    t: np.ndarray
+    coordinates: tuple[str, ...]
+    q: np.ndarray
+    qd: np.ndarray
+    q_desired: np.ndarray
+    q_reference: np.ndarray
+    activation: np.ndarray
+    error: np.ndarray
+    controller_torque: np.ndarray
+    gravity_torque: np.ndarray
+    torque: np.ndarray
+    saturated: np.ndarray
+
+    def metrics(self, start: float | None = None, end: float | None = None, *,
+                torque: str = "motor") -> TrackingMetrics:
+        """RMSE, MAE and MAT per joint over ``[start, end]`` [s] (:func:`pmfc.control.tracking_metrics`).
+
+        Parameters
+        ----------
+        start, end : float, optional
+            Time window [s]; the whole run by default. A ``start`` after ``t = 0`` leaves
+            out a start-up transient.
+        torque : {"motor", "controller"}
+            Which torque MAT takes: the motors' (with the gravity compensation) or the
+            controller's output alone.
+        """
+        if torque not in ("motor", "controller"):
+            raise PmfcValueError(f"torque must be 'motor' or 'controller', got {torque!r:.40}")
+        lo = -math.inf if start is None else float(start)
+        hi = math.inf if end is None else float(end)
+        rows = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
+        if not rows.any():
+            raise PmfcValueError(f"no output frame in [{start}, {end}] s (the run covers {self.t[0]}..{self.t[-1]} s)")
+        tq = self.torque if torque == "motor" else self.controller_torque
+        return tracking_metrics(self.error[rows], tq[rows], coordinates=self.coordinates)
+
+
+def simulate_joints(
+    orthosis: Any,
+    trajectory: Exercise,
+    controller: Any,
+    *,
+    duration: float,
+    dt: float = 1e-3,
+    gravity_compensation: bool = True,
+    activation: bool = True,
+    q0: Any = None,
+    limit_torque: bool = True,
+    method: str = "LSODA",
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+) -> JointSimulationResult:
+    r"""Simulate an orthosis alone (or carrying a passive arm) under an independent-joint controller.
+
+    The state is ``(q, qd, z)`` with ``z = int e dt`` (for a controller that integrates).
+    At time ``t`` the controller sees ``e = q_ref - q`` and ``ed = qd_ref - qd``, where the
+    reference is the trajectory's ``q_d(t)`` at joints that the joint activation logic
+    (:func:`pmfc.control.activated_reference`, evaluated on the output samples) lets
+    move, and the held reference (``qd_ref = 0``) elsewhere. The motors apply
+
+    .. math:: \tau_m = \mathrm{clip}(\tau_c(e, \dot e, z) + G(q),\ \tau_{lo},\ \tau_{hi})
+
+    (``G``: the orthosis' gravity torque, with ``gravity_compensation``; the clip to the
+    orthosis' :attr:`~pmfc.orthosis.Orthosis.torque_bounds` with ``limit_torque``), and
+    ``qdd = M(q)^{-1} (\tau_m - V(q, qd) qd - G(q))`` (Pinocchio). The system is stiff
+    (a strongly damped joint of small inertia), hence LSODA by default.
+
+    Parameters
+    ----------
+    orthosis : Orthosis
+        The orthosis (for the paper's experiment, carrying the wearer's segments:
+        :func:`pmfc.experiments.alitokhi`).
+    trajectory : callable
+        ``trajectory(t) -> (q_d, qd_d, qdd_d)`` [rad, rad/s, rad/s²], orthosis joint order.
+    controller : JointPID or FuzzyPD
+        Anything with ``torque(error, error_rate, integral)``, ``integrates`` and
+        ``n_joints`` (:class:`pmfc.control.JointPID`, :class:`pmfc.control.FuzzyPD`).
+    duration : float
+        Simulated time [s].
+    dt : float
+        Output (and joint activation) sample period [s].
+    gravity_compensation : bool
+        Add ``G(q)`` to the controller's torque.
+    activation : bool
+        Apply the joint activation logic; ``False``: every joint tracks ``q_d(t)``.
+    q0 : array_like, shape (J,), optional
+        Initial angles [rad]; the trajectory's at ``t = 0`` by default (at rest).
+    limit_torque : bool
+        Clip the motor torques to the torque bounds.
+    method, rtol, atol : str, float, float
+        :func:`scipy.integrate.solve_ivp` settings.
+
+    Returns
+    -------
+    JointSimulationResult
+
+    Raises
+    ------
+    RangeOfMotionError
+        If ``q0`` or the motion leaves a joint's range of motion (naming the joint and the time).
+    PmfcTypeError, PmfcValueError
+        For a controller that is not one, of the wrong number of joints, or bad settings.
+    RuntimeError
+        If the integrator fails.
+    """
+    from scipy.integrate import solve_ivp
+
+    from .orthosis import Orthosis
+
+    if not isinstance(orthosis, Orthosis):
+        raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis (e.g. pmfc.load_orthosis('alitokhi4')), got "
+                            f"{type(orthosis).__name__} {orthosis!r:.60}")
+    J = orthosis.n_joints
+    if not (callable(getattr(controller, "torque", None)) and hasattr(controller, "integrates")):
+        raise PmfcTypeError(f"controller must be a pmfc.control.JointPID or FuzzyPD, got "
+                            f"{type(controller).__name__} {controller!r:.60}")
+    if getattr(controller, "n_joints", J) != J:
+        raise PmfcValueError(f"controller has {controller.n_joints} joints; orthosis {orthosis.name!r} has {J} "
+                             f"{list(orthosis.coordinates)}")
+    if not callable(trajectory):
+        raise PmfcTypeError(f"trajectory must be a callable t -> (q_d, qd_d, qdd_d), got {type(trajectory).__name__}")
+    grid = _time_grid(float(duration), float(dt))
+    step = float(grid[1] - grid[0]) if grid.size > 1 else float(dt)
+
+    def desired(t: float) -> tuple[np.ndarray, np.ndarray]:
+        qd_, vd_, _ = trajectory(t)
+        a, b = np.asarray(qd_, float).reshape(-1), np.asarray(vd_, float).reshape(-1)
+        if a.shape != (J,) or b.shape != (J,):
+            raise PmfcValueError(f"trajectory(t) must give {J} angles and {J} velocities, got {a.shape}, {b.shape}")
+        return a, b
+
+    Qd = np.stack([desired(float(x))[0] for x in grid])
+    if not np.all(np.isfinite(Qd)):
+        raise PmfcValueError("trajectory gave a NaN or infinite angle")
+    start = Qd[0] if q0 is None else orthosis.check_posture(q0, "q0")[0][0]
+    orthosis.check_posture(start, "q0")
+    if activation:
+        R, act = activated_reference(Qd, start)
+    else:
+        R, act = Qd.copy(), np.ones(Qd.shape, int)
+    active = act != 0
+    bounds = np.asarray(orthosis.torque_bounds, float)
+    lo, hi = (bounds[:, 0], bounds[:, 1]) if limit_torque else (np.full(J, -np.inf), np.full(J, np.inf))
+    sk = orthosis.skeleton
+    integrates = bool(controller.integrates)
+
+    def signals(t: float, y: np.ndarray) -> tuple[np.ndarray, ...]:
+        q, qd, z = y[:J], y[J:2 * J], y[2 * J:]
+        k = min(int(t / step + 1e-9), grid.size - 1)
+        q_d, v_d = desired(t)
+        ref = np.where(active[k], q_d, R[k])
+        vref = np.where(active[k], v_d, 0.0)
+        e, ed = ref - q, vref - qd
+        tau_c = np.asarray(controller.torque(e, ed, z if integrates else None), float)
+        g = sk.gravity_torque(q) if gravity_compensation else np.zeros(J)
+        tau = np.clip(tau_c + g, lo, hi)
+        return e, tau_c, g, tau
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        q, qd = y[:J], y[J:2 * J]
+        e, _, _, tau = signals(t, y)
+        M, h = sk.mass_matrix(q), sk.nonlinear_effects(q, qd)
+        return np.concatenate([qd, np.linalg.solve(M, tau - h), e if integrates else np.zeros(0)])
+
+    _, v0 = desired(0.0)
+    y0 = np.concatenate([start, v0 if q0 is None else np.zeros(J), np.zeros(J if integrates else 0)])
+    sol = solve_ivp(rhs, (float(grid[0]), float(grid[-1])), y0, method=method, t_eval=grid, rtol=rtol, atol=atol,
+                    max_step=step)
+    if not sol.success:
+        raise RuntimeError(f"the integrator failed at t = {sol.t[-1]:.4g} s: {sol.message}")
+    Y = sol.y.T
+    Q, V = Y[:, :J], Y[:, J:2 * J]
+    out = (Q < orthosis.ranges[:, 0] - 1e-9) | (Q > orthosis.ranges[:, 1] + 1e-9)
+    if out.any():
+        t_i, j = np.argwhere(out)[0]
+        raise RangeOfMotionError(orthosis.coordinates[j], Q[t_i, j], *orthosis.ranges[j], time=float(grid[t_i]),
+                                 argument="the motion")
+    parts = [signals(float(t), y) for t, y in zip(grid, Y, strict=True)]
+    tau_c = np.stack([p[1] for p in parts])
+    grav = np.stack([p[2] for p in parts])
+    tau = np.stack([p[3] for p in parts])
+    with np.errstate(invalid="ignore"):  # inf bounds: never at them
+        sat = (np.isfinite(lo) & (tau <= lo + 1e-12 * np.maximum(1.0, np.abs(lo)))) | (
+            np.isfinite(hi) & (tau >= hi - 1e-12 * np.maximum(1.0, np.abs(hi))))
+    return JointSimulationResult(
+        t=readonly(grid), coordinates=tuple(orthosis.coordinates), q=readonly(Q), qd=readonly(V),
+        q_desired=readonly(Qd), q_reference=readonly(R), activation=readonly(act, int), error=readonly(Qd - Q),
+        controller_torque=readonly(tau_c), gravity_torque=readonly(grav), torque=readonly(tau),
+        saturated=readonly(sat, bool),
     )

@@ -19,6 +19,18 @@ SHARED = Path(os.environ.get("PMFC_SHARED", ROOT.parent / "shared"))
 
 
 @pytest.fixture(scope="session")
+def shared_seeds() -> Path:
+    """``../shared/seeds`` (the seed papers' text); skips with a message without it."""
+    d = SHARED / "seeds"
+    if not d.is_dir():
+        pytest.skip(
+            f"reference data not found at {d}: these tests need the project's ../shared "
+            "folder (set PMFC_SHARED to point elsewhere)"
+        )
+    return d
+
+
+@pytest.fixture(scope="session")
 def shared_models() -> Path:
     """``../shared/models`` (or ``$PMFC_SHARED/models``); skips with a message without it."""
     d = SHARED / "models"

@@ -293,7 +293,7 @@ def test_bundled_names_are_not_paths(tmp_path):
             load(tmp_path)
         with raises(TypeError, f"a bundled {kind} is named by a string"):
             load(3)
-    with raises(KeyError, "known orthoses: odemis2018"):
+    with raises(KeyError, "known orthoses: alitokhi4, odemis2018"):
         pmfc.load_orthosis("zzz")
     with raises(TypeError, "Model.from_file takes a file path"):
         pmfc.Model.from_file(3)
