@@ -14,6 +14,12 @@ motion stayed in the ranges, the drift stayed within ``tol`` (:data:`DEFAULT_TOL
 1e-3 rad) and every target force needed within ``target_tol`` (:data:`DEFAULT_TARGET_TOL`,
 0.1 %) of the planned one at every output time.
 
+A DH exoskeleton worn by a 3-D model (:class:`pmfc.coupling.WornExoskeleton`) is checked
+holding a static plan by :func:`pmfc.simulation.simulate_worn`, its motors driven by the
+plan's exoskeleton torques, the exoskeleton's weight and an independent-joint controller
+(``controller="pid"`` or ``"fuzzy"``); the same findings are reported, the motor bounds
+in both directions.
+
 The method: ``docs/orthosis.md``.
 """
 
@@ -28,13 +34,13 @@ import numpy as np
 
 from ._common import readonly
 from .control import PIDGains, SinusoidalExercise, TrackingMetrics
-from .coupling import AttachedOrthosis
+from .coupling import AttachedOrthosis, WornExoskeleton
 from .errors import InfeasibleTorqueError, PmfcValueError
 from .estimation import estimate
 from .model import Model
 from .orthosis import Orthosis
 from .planning import Plan
-from .simulation import Exercise, SimulationResult, simulate
+from .simulation import Exercise, SimulationResult, WornSimulationResult, simulate, simulate_worn
 
 __all__ = ["Check", "check", "DEFAULT_TOL", "DEFAULT_TARGET_TOL"]
 
@@ -100,8 +106,11 @@ class Check:
         Per plan: feasible and passing its re-solve check (``plan.verify().ok``).
     plans : tuple of Plan
         The plans checked (one for a static posture).
-    simulation : SimulationResult
+    simulation : SimulationResult or WornSimulationResult
         The simulation, every signal of it.
+    torque_bounds : ndarray, shape (J, 2), optional
+        The motors' torque bounds ``[lower, upper]`` [N·m] where they are not
+        ``±torque_limits`` (a worn exoskeleton's); ``None`` otherwise.
     """
 
     ok: bool
@@ -126,7 +135,8 @@ class Check:
     target_error: np.ndarray
     plans_ok: np.ndarray
     plans: tuple[Plan, ...]
-    simulation: SimulationResult
+    simulation: SimulationResult | WornSimulationResult
+    torque_bounds: np.ndarray | None = None
 
     @property
     def forces_used(self) -> np.ndarray:
@@ -143,7 +153,11 @@ class Check:
             + f" (tolerance {self.tol:g} rad)",
             "motor torque [N·m]: " + ", ".join(
                 f"{c} peak {m:.4g} of {lim:.4g}" for c, m, lim in
-                zip(self.joints, np.abs(self.motor_command).max(axis=0), self.torque_limits, strict=True)),
+                zip(self.joints, np.abs(self.motor_command).max(axis=0), self.torque_limits, strict=True))
+            if self.torque_bounds is None else "motor torque [N·m]: " + ", ".join(
+                f"{c} {lo_c:.4g}..{hi_c:.4g} in [{b[0]:.4g}, {b[1]:.4g}]" for c, lo_c, hi_c, b in
+                zip(self.joints, self.motor_command.min(axis=0), self.motor_command.max(axis=0), self.torque_bounds,
+                    strict=True)),
         ]
         if self.target_muscles:
             worst = np.nanmax(np.abs(self.target_error), axis=0) if np.isfinite(self.target_error).any() \
@@ -207,13 +221,14 @@ def _needed_forces(model: Model, Q: np.ndarray, tau: np.ndarray) -> tuple[np.nda
 def check(
     plan: Plan | Sequence[Plan],
     *,
-    orthosis: Orthosis | AttachedOrthosis,
+    orthosis: Orthosis | AttachedOrthosis | WornExoskeleton,
     duration: float = 2.0,
     trajectory: Exercise | None = None,
     tol: float = DEFAULT_TOL,
     target_tol: float = DEFAULT_TARGET_TOL,
     dt: float | None = None,
     gains: PIDGains | None = None,
+    controller: Any = None,
     rtol: float = 1e-7,
     atol: float = 1e-9,
 ) -> Check:
@@ -228,10 +243,14 @@ def check(
         shape (M,)), or one per frame of a trajectory (``q`` of shape (T, M)): frame ``k``
         is at ``t_k = k duration / (T - 1)``. Every plan's model must have dynamics and
         be the model the orthosis is (to be) attached to.
-    orthosis : Orthosis or AttachedOrthosis
+    orthosis : Orthosis, AttachedOrthosis or WornExoskeleton
         The orthosis; an :class:`~pmfc.orthosis.Orthosis` is attached to the plan's model
-        on its two coordinates (``orthosis.attach(model)``). It must drive every
-        coordinate of the model (arm26: shoulder and elbow).
+        (``orthosis.attach(model)``). A planar one must drive every coordinate of the
+        model (arm26: shoulder and elbow). A DH exoskeleton worn by a 3-D model
+        (:class:`~pmfc.coupling.WornExoskeleton`, ``alitokhi4`` on ``upper_limb``) is
+        checked holding a static plan (:func:`pmfc.simulation.simulate_worn`: the
+        coordinates it does not move are held), its motors driven by the plan's
+        exoskeleton torques, its own weight and ``controller``.
     duration : float
         Simulated time [s]: how long the posture must be held, or the time of the
         trajectory's last frame.
@@ -251,6 +270,11 @@ def check(
         their spacing.
     gains : PIDGains, optional
         Feedback gains; :meth:`~pmfc.control.PIDGains.critically_damped` by default.
+    controller : {"pid", "fuzzy"} or JointPID or FuzzyPD, optional
+        An independent-joint feedback controller instead of the computed torque
+        (``simulate(..., controller=)``); ``"pid"`` and ``"fuzzy"`` are Ali & Tokhi's
+        (:data:`pmfc.control.ALI_TOKHI_PID`, :data:`pmfc.experiments.ALI_TOKHI_FUZZY`,
+        4 joints). For a worn exoskeleton ``"pid"`` by default.
     rtol : float
         Relative tolerance of the integrator (dimensionless).
     atol : float
@@ -271,12 +295,21 @@ def check(
         If the model has no skeleton.
     """
     plans = _plans_of(plan, tol, target_tol, trajectory)
+    controller = _controller(controller)
+    if isinstance(orthosis, WornExoskeleton) or (isinstance(orthosis, Orthosis) and orthosis.kinematics == "dh"):
+        if gains is not None:
+            raise PmfcValueError("a worn exoskeleton runs an independent-joint controller: give controller=, not gains")
+        return _check_worn(plans, orthosis, controller if controller is not None else _controller("pid"),
+                           float(duration), trajectory, tol, target_tol, dt, rtol, atol)
+    if controller is not None and gains is not None:
+        raise PmfcValueError("give gains (the computed torque) or controller (an independent-joint one), not both")
     system = _attach(orthosis, plans)
     model = system.model
     planned = _planned(plans, system, trajectory, float(duration), dt)
     sim = simulate(
         system, planned.exercise, duration=float(duration), muscle_forces=planned.sources[0],
-        external_torque=planned.sources[1], motor_feedforward=planned.sources[2], gains=gains, q0=planned.Q[0],
+        external_torque=planned.sources[1], motor_feedforward=planned.sources[2], gains=gains, controller=controller,
+        q0=planned.Q[0],
         qd0=planned.V[0], dt=planned.dt, rtol=rtol, atol=atol, on_range="stop", interpolation="cubic",
     )
     t = np.asarray(sim.t)
@@ -306,6 +339,87 @@ def check(
     )
 
 
+def _controller(controller: Any) -> Any:
+    """``check``'s ``controller=``: None, "pid", "fuzzy" (Ali & Tokhi's), or a controller object."""
+    if controller is None or not isinstance(controller, str):
+        return controller
+    if controller == "pid":
+        from .control import ALI_TOKHI_PID
+
+        return ALI_TOKHI_PID
+    if controller == "fuzzy":
+        from .experiments import ALI_TOKHI_FUZZY
+
+        return ALI_TOKHI_FUZZY
+    raise PmfcValueError(f"controller must be 'pid', 'fuzzy', a JointPID or a FuzzyPD, got {controller!r:.40}")
+
+
+def _check_worn(plans: Sequence[Plan], orthosis: Orthosis | WornExoskeleton, controller: Any, duration: float,
+                trajectory: Exercise | None, tol: float, target_tol: float, dt: float | None, rtol: float,
+                atol: float) -> Check:
+    """:func:`check` of a static plan on a worn DH exoskeleton (:func:`pmfc.simulation.simulate_worn`)."""
+    if trajectory is not None:
+        raise PmfcValueError("a worn exoskeleton is checked holding one static plan; trajectories are not supported "
+                             "yet")
+    p = plans[0]
+    if isinstance(orthosis, WornExoskeleton):
+        worn = orthosis
+    else:
+        if p.model is None:
+            raise PmfcValueError("this plan carries no model; pass orthosis=orthosis.attach(model)")
+        worn = orthosis.attach(p.model)  # type: ignore[assignment]
+    model = worn.model
+    if p.coordinates != model.coordinates or p.muscles != model.muscles:
+        raise PmfcValueError(f"the plan is for another model (coordinates {list(p.coordinates)}); the exoskeleton is "
+                             f"worn by {model.name!r}")
+    names = tuple(f"motor_{j}" for j in worn.orthosis.coordinates)
+    ts = p.torque_set
+    if ts is None or tuple(ts.actuators) != names:
+        raise PmfcValueError(f"the plan was not made with this exoskeleton as its device (its actuators are "
+                             f"{list(ts.actuators) if ts is not None else 'none'}; want {list(names)}): "
+                             f"pmfc.plan(..., device=orthosis.attach(model))")
+    q = np.asarray(p.q, float)
+    tau_e = np.asarray(p.device_forces, float)
+    load = np.asarray(p.tau_task, float) - np.asarray(model.joint_torques(q), float)
+    sim = simulate_worn(worn, q, duration=duration, controller=controller, muscle_forces=p.forces,
+                        external_torque=-load, feedforward=tau_e, dt=0.01 if dt is None else float(dt),
+                        rtol=rtol, atol=atol)
+    t = np.asarray(sim.t)
+    rows = np.zeros(t.size, int)
+    Qp = np.tile(q, (t.size, 1))
+    targets = _targets(plans, model, Qp, np.asarray(p.tau_task, float) - np.asarray(sim.interaction_torque), rows)
+    plans_ok, reasons = _plan_reasons(plans, None)
+    bounds = np.asarray(worn.orthosis.torque_bounds, float)
+    command = np.asarray(sim.motor_command)
+    for j, name in enumerate(worn.orthosis.coordinates):
+        lo, hi = bounds[j]
+        over = (command[:, j] < lo * (1 + _LIMIT_RTOL) - _LIMIT_RTOL) | (command[:, j] > hi * (1 + _LIMIT_RTOL)
+                                                                         + _LIMIT_RTOL)
+        if over.any():
+            k = int(np.flatnonzero(over)[0])
+            reasons.append(f"motor torque bound: {name} needs {command[k, j]:.4g} N·m, outside [{lo:.4g}, {hi:.4g}] "
+                           f"N·m at t = {t[k]:.4g} s ({int(over.sum())} of {t.size} output times)")
+    if sim.muscle_torque_error > 1e-6:
+        reasons.append(f"the linearised muscle torque is {sim.muscle_torque_error:.3g} N·m off the exact one "
+                       "(the drift is too large for the hold's model)")
+    drift = np.abs(np.asarray(sim.q) - Qp).max(axis=0)
+    reasons += _drift_findings(sim, Qp, drift, model.coordinates, tol, "posture")
+    reasons += targets.findings(t, target_tol)
+    qe_plan = worn.exoskeleton_angles(q)
+    planned_motor = tau_e + worn.orthosis.gravity_torque(qe_plan)
+    ro = readonly
+    return Check(
+        ok=not reasons, reasons=tuple(reasons), drift=ro(drift), metrics=sim.metrics(), tol=float(tol),
+        target_tol=float(target_tol), coordinates=model.coordinates, joints=tuple(worn.orthosis.coordinates),
+        muscles=model.muscles, t=ro(t), q=ro(sim.q), q_planned=ro(Qp), motor_torque=ro(sim.motor_torque),
+        motor_command=ro(command), motor_planned=ro(np.tile(planned_motor, (t.size, 1))),
+        torque_limits=ro(np.asarray(worn.orthosis.torque_limits, float)),
+        forces_planned=ro(np.tile(p.forces, (t.size, 1))),
+        forces_needed=ro(targets.needed), target_muscles=targets.muscles, target_error=ro(targets.error),
+        plans_ok=ro(plans_ok, bool), plans=tuple(plans), simulation=sim, torque_bounds=ro(bounds),
+    )
+
+
 def _plans_of(plan: Plan | Sequence[Plan], tol: float, target_tol: float, trajectory: Exercise | None,
               ) -> tuple[Plan, ...]:
     """The plans as a tuple, checked against the tolerances and the trajectory (one plan without, several with)."""
@@ -330,9 +444,12 @@ def _attach(orthosis: Orthosis | AttachedOrthosis, plans: Sequence[Plan]) -> Att
         model = plans[0].model  # the plan's own model: a Plan keeps it for verify()
         if model is None:
             raise PmfcValueError("this plan carries no model; pass orthosis=orthosis.attach(model)")
-        system = orthosis.attach(model)
+        attached = orthosis.attach(model)
+        assert isinstance(attached, AttachedOrthosis)  # a planar orthosis; a DH one goes to _check_worn
+        system = attached
     else:
-        raise PmfcValueError(f"orthosis must be an Orthosis or an AttachedOrthosis, got {type(orthosis).__name__}")
+        raise PmfcValueError(f"orthosis must be an Orthosis, an AttachedOrthosis or a WornExoskeleton, got "
+                             f"{type(orthosis).__name__}")
     model = system.model
     for k, p in enumerate(plans):
         if p.coordinates != model.coordinates or p.muscles != model.muscles:
@@ -428,8 +545,8 @@ def _motor_findings(system: AttachedOrthosis, sim: SimulationResult) -> list[str
     return out
 
 
-def _drift_findings(sim: SimulationResult, Qp: np.ndarray, drift: np.ndarray, coordinates: Sequence[str],
-                    tol: float, what: str) -> list[str]:
+def _drift_findings(sim: SimulationResult | WornSimulationResult, Qp: np.ndarray, drift: np.ndarray,
+                    coordinates: Sequence[str], tol: float, what: str) -> list[str]:
     """One reason per coordinate that drifted beyond ``tol`` [rad] from the planned ``what``."""
     t, q = np.asarray(sim.t), np.asarray(sim.q)
     out = []

@@ -1084,6 +1084,9 @@ def _add_check(sub: Any) -> None:
                    help="plan with an ideal device instead of the orthosis's motors (the check then shows "
                         "whether the motors can deliver it)")
     p.add_argument("--duration", type=_finite_float, default=2.0, help="how long to hold the posture [s] (default 2)")
+    p.add_argument("--controller", choices=("computed-torque", "pid", "fuzzy"), default=None,
+                   help="the orthosis' feedback: computed-torque (the planar orthosis' default, eq. 3) or Ali & "
+                        "Tokhi's pid (Table III) or fuzzy (Table II) (4 joints; alitokhi4's default: pid)")
     p.add_argument("--plot", metavar="FILE.png", type=Path,
                    help="draw planned against simulated angles and the motor torques against their limits")
     p.set_defaults(func=_cmd_check)
@@ -1096,7 +1099,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
     model, q, tau, force = _task(args)
     targets = _targets(args.target, model, _parse_target)
-    worn = load_orthosis(args.orthosis).attach(model, _orthosis_coordinates(args.coordinates, model))
+    orthosis = load_orthosis(args.orthosis)
+    if orthosis.kinematics == "dh":
+        if args.coordinates is not None:
+            raise _UsageError("--coordinates", f"{args.orthosis} is a DH exoskeleton: its joints are computed from "
+                                               "the model's posture, not named coordinates")
+        worn: Any = orthosis.attach(model)
+    else:
+        worn = orthosis.attach(model, _orthosis_coordinates(args.coordinates, model))
     result = plan(model, q, tau, targets, device=None if args.ideal else worn)
     assert not isinstance(result, list)
     print("\n".join(_describe_task(model, q, tau, force)))
@@ -1105,7 +1115,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
         print(f"  - {r}")
     print("tau_assist: " + ", ".join(f"{c} {t:.4f} N·m" for c, t in
                                       zip(model.coordinates, result.tau_assist, strict=True)))
-    outcome = check(result, orthosis=worn, duration=args.duration)
+    controller = None if args.controller in (None, "computed-torque") else args.controller
+    if args.controller == "computed-torque" and orthosis.kinematics == "dh":
+        raise _UsageError("--controller", f"{args.orthosis} runs an independent-joint controller: pid or fuzzy")
+    outcome = check(result, orthosis=worn, duration=args.duration, controller=controller)
     print(outcome.summary())
     if args.plot is not None:
         from .plot import check_result

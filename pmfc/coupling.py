@@ -33,7 +33,7 @@ from .errors import PmfcTypeError, PmfcValueError, RangeOfMotionError
 from .model import Model, as_frames, broadcast_frames
 from .orthosis import Z_AXIS, Orthosis
 
-__all__ = ["AttachedOrthosis", "SpringDamper"]
+__all__ = ["AttachedOrthosis", "SpringDamper", "WornExoskeleton"]
 
 
 class AttachedOrthosis:
@@ -598,3 +598,308 @@ class SpringDamper:
                                  f"got shape {tau.shape}")
         return tau / self.k
 
+
+
+# -- a DH exoskeleton worn by a 3-D model (orientation matching) ----------------------------
+class WornExoskeleton:
+    r"""A shoulder–elbow exoskeleton (a DH chain) worn by a 3-D musculoskeletal model.
+
+    The exoskeleton's joints are not the model's coordinates, so they are not shared as
+    in :class:`AttachedOrthosis`: its angles are a *function* of the model's posture,
+    ``q_e = phi(q)``, computed from the two models' kinematics. The exoskeleton's first
+    three joints form a shoulder (consecutive axes perpendicular, all through one point)
+    and its fourth an elbow; its upper-arm link is strapped to the model's upper arm
+    (``segments[0]``, MoBL's ``humerus_r``) and its forearm link to the forearm
+    (``segments[1]``, ``ulna_r``). At the model's ``reference`` posture (its default, the
+    arm hanging with the elbow straight) the exoskeleton is at ``q_e = 0``. At a posture
+    ``q``:
+
+    * the shoulder angles make the exoskeleton's upper arm turn as the model's does from
+      the reference, ``R_3(q_e) R_3(0)^T = R_h(q) R_h(q_ref)^T`` (world frame; ``R_h``
+      includes the shoulder girdle's rotation): the rotation's decomposition about the
+      exoskeleton's three shoulder axes at ``q_e = 0`` (Davenport angles, intrinsic),
+      exact wherever the middle angle is not ±90°;
+    * the elbow angle is the twist, about the exoskeleton's elbow axis, of the forearm's
+      rotation relative to the upper arm (both as at the reference). The model's elbow
+      axis may differ from the exoskeleton's by a few degrees (MoBL's carrying angle),
+      so only this component is matched.
+
+    By virtual work the exoskeleton's joint torques ``tau_e`` act on the model as
+    ``J(q)^T tau_e`` with ``J = d phi / d q`` (exact, from the segments' angular
+    velocities: :meth:`jacobian`). The cuffs are idealised: they pass the torques of the matched
+    rotations and take up the rest (the glenohumeral centre's translation with the
+    shoulder girdle, the elbow axes' misalignment) without force.
+
+    Parameters
+    ----------
+    orthosis : Orthosis
+        A 4-joint DH exoskeleton (``pmfc.load_orthosis("alitokhi4")``).
+    model : Model
+        The wearer's model, with dynamics (a skeleton).
+    segments : (str, str), optional
+        The model's upper-arm and forearm bodies; by default the bodies whose names
+        contain ``"humerus"`` and ``"ulna"``.
+    reference : array_like, shape (M,), optional
+        The model posture at which the exoskeleton is at zero [rad];
+        ``model.default_posture`` by default.
+
+    Attributes
+    ----------
+    orthosis : Orthosis
+        The exoskeleton (with the model's gravity).
+    model : Model
+    segments : tuple of str
+    reference : ndarray, shape (M,)
+    driven : tuple of str
+        The model coordinates the exoskeleton's angles depend on (those that move either
+        segment), in model order.
+    """
+
+    def __init__(self, orthosis: Orthosis, model: Model, *, segments: Sequence[str] | None = None,
+                 reference: Any = None):
+        if not isinstance(orthosis, Orthosis):
+            raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis, got {type(orthosis).__name__} {orthosis!r:.60}")
+        if not isinstance(model, Model):
+            hint = f"; load it first: pmfc.load_model({model!r})" if isinstance(model, str) else ""
+            raise PmfcTypeError(f"model must be a pmfc.Model, got {type(model).__name__} {model!r:.60}{hint}")
+        if orthosis.kinematics != "dh" or orthosis.n_joints != 4:
+            raise PmfcValueError(f"a worn exoskeleton is a 4-joint DH chain (3 shoulder joints and an elbow); "
+                                 f"{orthosis.name!r} has {orthosis.n_joints} {orthosis.kinematics} joints")
+        sk = model.skeleton  # raises NoDynamicsError
+        F0 = orthosis.forward_kinematics(np.zeros(4))
+        axes = np.stack([F0[k, :3, 2] for k in range(4)])
+        centre = F0[0, :3, 3]
+        for k in range(3):
+            # each shoulder axis passes through the centre: its frame origin lies on it
+            off = F0[k, :3, 3] - centre
+            if np.linalg.norm(off - (off @ axes[k]) * axes[k]) > 1e-9:
+                raise PmfcValueError(f"{orthosis.name!r}: shoulder axes must meet at one point (axis {k + 1} misses "
+                                     f"joint 1's origin by {np.linalg.norm(off):.3g} m)")
+        if max(abs(axes[0] @ axes[1]), abs(axes[1] @ axes[2]), abs(axes[0] @ axes[2])) > 1e-9:
+            raise PmfcValueError(f"{orthosis.name!r}: the three shoulder axes must be mutually perpendicular at q = 0")
+        names = [b.name for b in sk.spec.bodies]
+        if segments is None:
+            found = []
+            for key in ("humerus", "ulna"):
+                hits = [n for n in names if key in n.lower()]
+                if len(hits) != 1:
+                    raise PmfcValueError(f"model {model.name!r}: cannot tell its {key} body ({hits or 'none'}); "
+                                         f"name the upper-arm and forearm bodies: segments=(upper, fore)")
+                found.append(hits[0])
+            segments = found
+        if isinstance(segments, (str, bytes)) or len(tuple(segments)) != 2:
+            raise PmfcValueError(f"segments must name the model's upper-arm and forearm bodies, got {segments!r:.80}")
+        from .errors import UnknownNameError
+
+        for s in segments:
+            if s not in names:
+                raise UnknownNameError("body", s, names)
+        self.orthosis = orthosis if model.gravity is None else orthosis.with_gravity(
+            float(np.linalg.norm(np.asarray(model.gravity, float))))
+        self.model = model
+        self.segments: tuple[str, ...] = tuple(segments)
+        if reference is None:
+            reference = model.default_posture
+        Qr, _ = model.check_posture(reference, "reference")
+        self.reference = readonly(Qr[0])
+        self._fids = [sk.model.getFrameId(s) for s in self.segments]
+        self._axes = axes
+        # B^T dR B = Rx(q1) Ry(q2) Rz(q3 * sign) with B = [a0, a1, sign a2] a rotation
+        self._sign3 = 1.0 if np.linalg.det(axes[:3].T) > 0 else -1.0
+        self._B = np.column_stack([axes[0], axes[1], self._sign3 * axes[2]])
+        Rh0, Rf0 = self._rotations(self.reference)
+        self._Rh0, self._Rrel0 = Rh0, Rh0.T @ Rf0
+        # The coordinates on the chain from the ground to the forearm (a dependent one counts as its driver).
+        by_name = {b.name: b for b in sk.spec.bodies}
+        couplings = dict(sk.spec.couplings)
+        moves = np.zeros(model.n_coordinates, bool)
+        b = by_name[self.segments[1]]
+        chain = {b.name}
+        while True:
+            if b.joint == "revolute" and b.coordinate is not None:
+                c = couplings[b.coordinate].coordinate if b.coordinate in couplings else b.coordinate
+                moves[model.coordinate_index(c)] = True
+            if b.parent == "ground":
+                break
+            b = by_name[b.parent]
+            chain.add(b.name)
+        if self.segments[0] not in chain:
+            raise PmfcValueError(f"segments: {self.segments[0]!r} is not on the chain from the ground to "
+                                 f"{self.segments[1]!r}; give the upper arm, then the forearm below it")
+        self._moves = moves
+        self.driven: tuple[str, ...] = tuple(c for c, m in zip(model.coordinates, moves, strict=True) if m)
+
+    # -- the correspondence ---------------------------------------------------------
+    def _rotations(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sk = self.model.skeleton
+        pin.framesForwardKinematics(sk.model, sk.data, sk._pin_vector(np.asarray(q, float)))
+        return sk.data.oMf[self._fids[0]].rotation.copy(), sk.data.oMf[self._fids[1]].rotation.copy()
+
+    def _angles(self, q: np.ndarray) -> np.ndarray:
+        """``phi(q)``, unchecked (any posture the kinematics take)."""
+        Rh, Rf = self._rotations(q)
+        return self._angles_from(Rh, Rf)
+
+    def _angles_from(self, Rh: np.ndarray, Rf: np.ndarray) -> np.ndarray:
+        # shoulder: B^T (Rh Rh0^T) B = Rx(a) Ry(b) Rz(c), the intrinsic x-y-z angles about the exoskeleton's axes
+        R = self._B.T @ (Rh @ self._Rh0.T) @ self._B
+        a = math.atan2(-R[1, 2], R[2, 2])
+        b = math.atan2(R[0, 2], math.hypot(R[1, 2], R[2, 2]))
+        c = math.atan2(-R[0, 1], R[0, 0])
+        # elbow: the twist about a3 of W, the forearm's rotation relative to the upper arm as at the
+        # reference: tan(twist / 2) = (vee(W - W^T) . a3) / (1 + tr W)
+        W = self._W(Rh, Rf)
+        s = np.array([W[2, 1] - W[1, 2], W[0, 2] - W[2, 0], W[1, 0] - W[0, 1]])
+        twist = 2.0 * math.atan2(float(s @ self._axes[3]), 1.0 + float(np.trace(W)))
+        return np.array([a, b, self._sign3 * c, twist])
+
+    def _W(self, Rh: np.ndarray, Rf: np.ndarray) -> np.ndarray:
+        return self._Rh0 @ (Rh.T @ Rf) @ self._Rrel0.T @ self._Rh0.T
+
+    def _jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``d phi / d q`` at a posture, unchecked, from the segments' angular-velocity Jacobians.
+
+        Shoulder: the exoskeleton's upper arm turns with the model's, ``A_e(q_e) qd_e[:3] =
+        omega_h = J_h qd`` (``A_e``: its shoulder axes at ``q_e``, world frame). Elbow: the
+        twist angle's rate is ``g . omega_W`` with ``omega_W = R_h0 R_h^T (omega_f - omega_h)``
+        the rate of ``W`` and, for ``W``'s quaternion ``(w, v)``,
+        ``g = (w² a + w v × a + (v·a) v) / (w² + (v·a)²)``.
+        """
+        sk = self.model.skeleton
+        x = sk._pin_vector(np.asarray(q, float))
+        pin.computeJointJacobians(sk.model, sk.data, x)
+        pin.updateFramePlacements(sk.model, sk.data)
+        rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        C = sk._coupling_matrices(np.asarray(q, float)[None])[0] if sk.coupled else None
+        Jw = []
+        for fid in self._fids:
+            Jp = pin.getFrameJacobian(sk.model, sk.data, fid, rf)[3:6]  # (3, nv) angular
+            Jw.append(Jp @ C if C is not None else Jp[:, sk._perm])
+        Rh, Rf = sk.data.oMf[self._fids[0]].rotation, sk.data.oMf[self._fids[1]].rotation
+        qe = self._angles_from(Rh, Rf)
+        F = self.orthosis.forward_kinematics_unchecked(qe)
+        A = np.column_stack([F[k, :3, 2] for k in range(3)])
+        J = np.zeros((4, self.model.n_coordinates))
+        J[:3] = np.linalg.solve(A, Jw[0])
+        W = self._W(Rh, Rf)
+        from scipy.spatial.transform import Rotation
+
+        vx, vy, vz, w = Rotation.from_matrix(W).as_quat()
+        v, a = np.array([vx, vy, vz]), self._axes[3]
+        va = float(v @ a)
+        g = (w * w * a + w * np.cross(v, a) + va * v) / (w * w + va * va)
+        J[3] = g @ (self._Rh0 @ Rh.T @ (Jw[1] - Jw[0]))
+        return J
+    def exoskeleton_angles(self, q: Any, *, check: bool = True) -> np.ndarray:
+        """The exoskeleton's joint angles ``phi(q)`` at model posture(s) ``q``.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,) or (T, M)
+            Model posture(s) [rad], model order.
+        check : bool
+            Raise where an angle is outside the exoskeleton's range of motion.
+
+        Returns
+        -------
+        ndarray, shape (4,) or (T, 4)
+            [rad], the exoskeleton's joint order.
+
+        Raises
+        ------
+        RangeOfMotionError
+            With ``check``, naming the exoskeleton joint, and the frame of a batch.
+        """
+        Q, batch = self.model.check_posture(q)
+        out = np.stack([self._angles(x) for x in Q])
+        if check:
+            try:
+                self.orthosis.check_posture(out if batch else out[0], "the exoskeleton's angles phi(q)")
+            except RangeOfMotionError as e:
+                raise RangeOfMotionError(e.joint, e.value, e.lower, e.upper, frame=e.frame,
+                                         argument="the exoskeleton's angles at model posture q",
+                                         also=f"exoskeleton {self.orthosis.name!r}") from None
+        return out if batch else out[0]
+
+    def jacobian(self, q: Any) -> np.ndarray:
+        """``J = d phi / d q`` at one model posture (from Pinocchio's frame Jacobians; see :meth:`_jacobian`).
+
+        Parameters
+        ----------
+        q : array_like, shape (M,)
+            Model posture [rad].
+
+        Returns
+        -------
+        ndarray, shape (4, M)
+            [rad/rad]; columns of coordinates that move neither segment are zero.
+        """
+        Q, batch = self.model.check_posture(q)
+        if batch:
+            raise PmfcValueError("jacobian takes one posture, shape (M,)")
+        return self._jacobian(Q[0])
+
+    # -- the motors as a device for pmfc.plan ------------------------------------------
+    def torque_set(self, model: Model, q: Any) -> TorqueSet:
+        """The assist torques the exoskeleton's motors can deliver at a static posture.
+
+        Holding still, the motors carry the exoskeleton's own weight ``G_e(q_e)`` and pass
+        the rest to the wearer: ``tau_motor = tau_e + G_e``, ``lower <= tau_motor <= upper``
+        (:attr:`Orthosis.torque_bounds`), and the model gets ``J(q)^T tau_e``.
+
+        Parameters
+        ----------
+        model : Model
+            The wearer's model (the one worn; same coordinates).
+        q : array_like, shape (M,)
+            The posture [rad], model order; the exoskeleton's angles there must be in range.
+
+        Returns
+        -------
+        TorqueSet
+            ``E = J(q)^T`` [rad/rad] (one column per motor), bounds [N·m] on ``tau_e``
+            (infinite for a motor without bounds), actuators ``motor_<joint>``, notes.
+        """
+        if not isinstance(model, Model):
+            raise PmfcTypeError(f"model must be a pmfc.Model (the one wearing the exoskeleton), got "
+                                f"{type(model).__name__} {model!r:.60}")
+        if tuple(model.coordinates) != tuple(self.model.coordinates):
+            raise PmfcValueError(f"this exoskeleton is worn by model {self.model.name!r} (coordinates "
+                                 f"{list(self.model.coordinates)}); got model {model.name!r}")
+        qe = self.exoskeleton_angles(q)
+        if qe.ndim != 1:
+            raise PmfcValueError("torque_set takes one posture, shape (M,)")
+        J = self.jacobian(q)
+        g = self.orthosis.gravity_torque(qe)
+        b = np.asarray(self.orthosis.torque_bounds, float)
+        lower, upper = b[:, 0] - g, b[:, 1] - g
+        names = tuple(f"motor_{j}" for j in self.orthosis.coordinates)
+        notes = tuple(
+            f"{a}: {lo0:.4g} <= tau_motor <= {hi0:.4g} N·m, of which the exoskeleton's weight takes {gi:.4g} N·m "
+            f"(q_e = {math.degrees(x):.4g}°)"
+            for a, (lo0, hi0), gi, x in zip(names, b, g, qe, strict=True)
+        )
+        return TorqueSet(J.T.copy(), lower, upper, names, notes)
+
+    def model_torque(self, q: Any, tau_exoskeleton: Any) -> np.ndarray:
+        """What exoskeleton joint torques do to the model: ``J(q)^T tau_e`` [N·m], model order.
+
+        Parameters
+        ----------
+        q : array_like, shape (M,)
+            Model posture [rad].
+        tau_exoskeleton : array_like, shape (4,)
+            Torques at the exoskeleton's joints [N·m] (a plan's ``device_forces``).
+
+        Returns
+        -------
+        ndarray, shape (M,)
+        """
+        t = np.asarray(tau_exoskeleton, float)
+        if t.shape != (4,) or not np.all(np.isfinite(t)):
+            raise PmfcValueError(f"tau_exoskeleton must be 4 finite torques [N·m], got {tau_exoskeleton!r:.80}")
+        return self.jacobian(q).T @ t
+
+    def __repr__(self) -> str:
+        return (f"<pmfc.WornExoskeleton {self.orthosis.name!r} on model {self.model.name!r}: segments "
+                f"{list(self.segments)}, drives {list(self.driven)}>")

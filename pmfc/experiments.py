@@ -46,7 +46,7 @@ from .control import (
     TrackingMetrics,
     tracking_metrics,
 )
-from .coupling import SpringDamper
+from .coupling import AttachedOrthosis, SpringDamper
 from .errors import PmfcTypeError, PmfcValueError
 from .simulation import JointSimulationResult, SimulationResult, simulate, simulate_joints
 
@@ -285,6 +285,8 @@ def odemis2018(
         raise PmfcTypeError(f"exercise must be callable, exercise(t) -> (q_d, qd_d, qdd_d), got "
                             f"{type(exercise).__name__}")
     system = orthosis.attach(model)
+    if not isinstance(system, AttachedOrthosis):
+        raise PmfcValueError(f"odemis2018 runs a planar two-link orthosis; {orthosis.name!r} is a DH exoskeleton")
     pid = MusclePID.for_model(model) if muscle_controller is None else muscle_controller
     options: dict[str, Any] = {"method": "RK45", "rtol": 1e-5, "atol": 1e-7, "dt": 0.01, "max_step": 0.05}
     options.update(simulate_options)

@@ -42,7 +42,7 @@ from .model import Model, as_frames, broadcast_frames
 from .skeleton import BodySpec, Skeleton, SkeletonSpec
 
 if TYPE_CHECKING:
-    from .coupling import AttachedOrthosis
+    from .coupling import AttachedOrthosis, WornExoskeleton
 
 __all__ = [
     "OrthosisLink",
@@ -1026,6 +1026,25 @@ class Orthosis:
             out[:, i + 1] = out[:, i] @ ln.transform(Q[:, i])
         return out if batch else out[0]
 
+    def forward_kinematics_unchecked(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`forward_kinematics` at one posture, without the range or shape checks (hot paths).
+
+        Parameters
+        ----------
+        q : ndarray, shape (J,)
+            Joint angles [rad], float (any value).
+
+        Returns
+        -------
+        ndarray, shape (J + 1, 4, 4)
+        """
+        out = np.empty((self.n_joints + 1, 4, 4))
+        out[0] = np.eye(4)
+        out[0, :3, :3], out[0, :3, 3] = self._base_rotation, self.origin
+        for i, ln in enumerate(self._dh):
+            out[i + 1] = out[i] @ ln.transform(q[i])
+        return out
+
     def frame_poses(self, q: Any) -> np.ndarray:
         """World poses of Pinocchio's frames ``dh_frame_0 … dh_frame_J`` (its forward kinematics).
 
@@ -1052,8 +1071,15 @@ class Orthosis:
     # -- coupling ---------------------------------------------------------------------
     def attach(
         self, model: Model, coordinates: Sequence[str] | None = None, *, max_axis_angle: float = math.radians(10.0),
-    ) -> AttachedOrthosis:
-        """Attach the orthosis to a musculoskeletal model, joint to coordinate (rigidly).
+        segments: Sequence[str] | None = None, reference: Any = None,
+    ) -> AttachedOrthosis | WornExoskeleton:
+        """Attach the orthosis to a musculoskeletal model.
+
+        A planar orthosis is attached joint to coordinate, rigidly
+        (:class:`~pmfc.coupling.AttachedOrthosis`). A 4-joint DH exoskeleton is worn by a
+        3-D model, its angles computed from the model's posture
+        (:class:`~pmfc.coupling.WornExoskeleton`: ``segments``, ``reference``; not
+        ``coordinates`` or ``max_axis_angle``).
 
         Parameters
         ----------
@@ -1067,11 +1093,18 @@ class Orthosis:
             Largest angle [rad] allowed between a model joint's axis (world frame, at
             the model's ``q = 0``) and the orthosis axis ``+z``.
 
+        segments : (str, str), optional
+            DH exoskeleton: the model's upper-arm and forearm bodies (by default those
+            named ``*humerus*`` and ``*ulna*``).
+        reference : array_like, shape (M,), optional
+            DH exoskeleton: the model posture at which it is at zero [rad]
+            (``model.default_posture`` by default).
+
         Returns
         -------
-        AttachedOrthosis
-            The coupled system. The orthosis in it sits with its shoulder at the model's
-            shoulder joint and takes the model's gravity.
+        AttachedOrthosis or WornExoskeleton
+            The coupled system. The orthosis in it takes the model's gravity; a planar
+            one sits with its shoulder at the model's shoulder joint.
 
         Raises
         ------
@@ -1082,8 +1115,16 @@ class Orthosis:
             ``max_axis_angle`` from ``+z`` (which includes a model whose positive angle is
             extension), or a model whose gravity is not along ``-y``.
         """
-        from .coupling import AttachedOrthosis
+        from .coupling import AttachedOrthosis, WornExoskeleton
 
+        if self.kinematics == "dh":
+            if coordinates is not None:
+                raise PmfcValueError(f"{self.name!r} is a DH exoskeleton: its joints are not model coordinates, so "
+                                     "attach takes no coordinates (segments= names the model's upper arm and forearm)")
+            return WornExoskeleton(self, model, segments=segments, reference=reference)
+        if segments is not None or reference is not None:
+            raise PmfcValueError("segments and reference are for a DH exoskeleton; a planar orthosis is attached "
+                                 "joint to coordinate (coordinates=)")
         return AttachedOrthosis(self, model, coordinates, max_axis_angle=max_axis_angle)
 
     def __repr__(self) -> str:

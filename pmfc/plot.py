@@ -1058,11 +1058,12 @@ def check_result(check: Any, *, axes: Any = None) -> Any:
         colour = colours[j % len(colours)]
         axs[1].plot(t, check.motor_torque[:, j], color=colour, label=f"{c} applied")
         axs[1].plot(t, check.motor_planned[:, j], color=colour, ls="--", lw=1.0, label=f"{c} planned")
-        lim = float(check.torque_limits[j])
-        if np.isfinite(lim):
-            for sign in (1.0, -1.0):
-                axs[1].axhline(sign * lim, color=colour, ls=":", lw=1.0,
-                               label=f"{c} limit ±{lim:g} N·m" if sign > 0 else None)
+        bounds = getattr(check, "torque_bounds", None)
+        lo, hi = ((-float(check.torque_limits[j]), float(check.torque_limits[j])) if bounds is None
+                  else (float(bounds[j, 0]), float(bounds[j, 1])))
+        label = f"{c} limit ±{hi:g} N·m" if lo == -hi else f"{c} bounds [{lo:g}, {hi:g}] N·m"
+        for k, b in enumerate(x for x in (hi, lo) if np.isfinite(x)):
+            axs[1].axhline(b, color=colour, ls=":", lw=1.0, label=label if k == 0 else None)
     axs[0].set_ylabel("joint angle [deg]")
     axs[1].set_ylabel("motor torque [N·m]")
     axs[1].set_xlabel("time [s]")

@@ -30,7 +30,7 @@ from .muscle import HillMuscle
 from .muscle import activation_dynamics as _activation_dynamics
 
 __all__ = ["feedforward_muscle_forces", "SimulationResult", "simulate", "RANGE_POLICIES", "INTERPOLATIONS",
-           "MUSCLE_PATHS", "JointSimulationResult", "simulate_joints"]
+           "MUSCLE_PATHS", "JointSimulationResult", "simulate_joints", "WornSimulationResult", "simulate_worn"]
 
 #: What :func:`simulate` does when the motion leaves a range of motion (``on_range=``).
 RANGE_POLICIES = ("raise", "stop")
@@ -1204,4 +1204,276 @@ def simulate_joints(
         q_desired=readonly(Qd), q_reference=readonly(R), activation=readonly(act, int), error=readonly(Qd - Q),
         controller_torque=readonly(tau_c), gravity_torque=readonly(grav), torque=readonly(tau),
         saturated=readonly(sat, bool),
+    )
+
+
+# -- a model wearing a DH exoskeleton (pmfc.coupling.WornExoskeleton) -----------------------
+@dataclass(frozen=True, eq=False)
+class WornSimulationResult:
+    """A simulated hold of a model wearing an exoskeleton (:func:`simulate_worn`; arrays read-only).
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Output times [s].
+    coordinates : tuple of str
+        The model's coordinates: the columns of ``q`` and ``qd``.
+    simulated : tuple of str
+        The coordinates that moved (the exoskeleton's :attr:`~pmfc.coupling.WornExoskeleton.driven`);
+        the others were held.
+    joints : tuple of str
+        The exoskeleton's joints: the columns of the ``(T, 4)`` arrays.
+    muscles : tuple of str
+        The columns of ``muscle_forces``.
+    q, qd : ndarray, shape (T, M)
+        Model angles [rad] and velocities [rad/s].
+    q_exoskeleton : ndarray, shape (T, 4)
+        The exoskeleton's angles ``phi(q)`` [rad].
+    q_reference : ndarray, shape (4,)
+        What its controller held [rad].
+    error : ndarray, shape (T, 4)
+        ``q_reference - q_exoskeleton`` [rad].
+    controller_torque, motor_command, motor_torque : ndarray, shape (T, 4)
+        The controller's output, what the motors were asked for (feedforward, the
+        exoskeleton's weight and the controller) and what they gave (clipped) [N·m].
+    saturated : ndarray of bool, shape (T, 4)
+    muscle_forces : ndarray, shape (T, N)
+        The muscle forces that drove the model [N].
+    muscle_torque_error : float
+        The largest error [N·m] of the linearised muscle torque (``A(q0) f + K (q - q0)``)
+        against ``A(q) f`` evaluated exactly, at the six output frames furthest from
+        ``q0`` and the last.
+    interaction_torque : ndarray, shape (T, M)
+        What the exoskeleton applied to the model [N·m], model order:
+        ``J^T (tau_m - h_e - M_e qdd_e)``.
+    """
+
+    t: np.ndarray
+    coordinates: tuple[str, ...]
+    simulated: tuple[str, ...]
+    joints: tuple[str, ...]
+    muscles: tuple[str, ...]
+    q: np.ndarray
+    qd: np.ndarray
+    q_exoskeleton: np.ndarray
+    q_reference: np.ndarray
+    error: np.ndarray
+    controller_torque: np.ndarray
+    motor_command: np.ndarray
+    motor_torque: np.ndarray
+    saturated: np.ndarray
+    muscle_forces: np.ndarray
+    muscle_torque_error: float
+    interaction_torque: np.ndarray
+
+    def metrics(self) -> TrackingMetrics:
+        """RMSE, MAE [rad] and MAT of the motor torque [N·m] per exoskeleton joint."""
+        return tracking_metrics(self.error, self.motor_torque, coordinates=self.joints)
+
+
+def _second_difference(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``d²/ds² f(x + s v)`` at ``s = 0`` by central differences (a step of about 1e-4 rad along ``v``)."""
+    n = float(np.linalg.norm(v))
+    if n < 1e-12:
+        return np.zeros_like(f(x))
+    s = 1e-4 / n
+    return (f(x + s * v) - 2.0 * f(x) + f(x - s * v)) / (s * s)
+
+
+def simulate_worn(
+    worn: Any,
+    q0: Any,
+    *,
+    duration: float,
+    controller: Any,
+    muscle_forces: Any = None,
+    hand_force: Any = None,
+    external_torque: Any = None,
+    feedforward: Any = None,
+    q_reference: Any = None,
+    dt: float = 0.01,
+    limit_torque: bool = True,
+    method: str = "RK45",
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+) -> WornSimulationResult:
+    r"""Simulate a model wearing an exoskeleton, holding a posture (what :func:`pmfc.check` runs).
+
+    The exoskeleton's angles are ``q_e = phi(q)`` (:class:`pmfc.coupling.WornExoskeleton`),
+    so ``qd_e = J qd`` and ``qdd_e = J qdd + c`` with ``c = d²/ds² phi(q + s qd)`` (the
+    velocity product, by central differences). Its motors apply
+    ``tau_m = clip(tau_ff + G_e(q_e) + tau_c, bounds)`` with ``tau_c`` the controller's
+    output on ``e = q_ref - q_e``, and by virtual work the coupled dynamics of the
+    simulated coordinates are
+
+    .. math:: (M_h + J^T M_e J)\,\ddot q = A(q) f + J_{hand}^T F + \tau_{ext} - h_h(q, \dot q)
+              + J^T \big(\tau_m - h_e(q_e, \dot q_e) - M_e c\big)
+
+    (Pinocchio for both models). The coordinates the exoskeleton does not move (the
+    forearm's rotation, the wrist) are held at ``q0``: the wearer's own control, which a
+    plan's constant muscle forces do not model. The muscle torque ``A(q) f`` is
+    linearised about ``q0`` (``A(q0) f + K (q - q0)``, ``K`` by central differences; a
+    wrapping path costs milliseconds per posture), exact to second order in the drift;
+    ``result.muscle_torque_error`` is its error against the exact torque at the frames
+    furthest from ``q0``.
+
+    Parameters
+    ----------
+    worn : WornExoskeleton
+        The model and the exoskeleton on it.
+    q0 : array_like, shape (M,)
+        The posture to start from and hold [rad], model order.
+    duration : float
+        [s].
+    controller : JointPID or FuzzyPD
+        The exoskeleton's feedback controller.
+    muscle_forces : array_like, shape (N,), optional
+        Constant muscle forces [N] (a plan's forces); zero by default.
+    hand_force : array_like, shape (3,), optional
+        Force of the environment on the hand [N], world frame.
+    external_torque : array_like, shape (M,), optional
+        A constant joint torque of the environment on the model [N·m] (a load given as
+        joint torques), model order.
+    feedforward : array_like, shape (4,), optional
+        Motor feedforward ``tau_ff`` [N·m] (a plan's exoskeleton torques); zero by default.
+    q_reference : array_like, shape (4,), optional
+        The exoskeleton angles to hold [rad]; ``phi(q0)`` by default.
+    dt : float
+        Output period [s].
+    limit_torque : bool
+        Clip the motor torques to the exoskeleton's torque bounds.
+    method, rtol, atol : str, float, float
+        :func:`scipy.integrate.solve_ivp` settings.
+
+    Returns
+    -------
+    WornSimulationResult
+
+    Raises
+    ------
+    RangeOfMotionError
+        If the motion leaves a model or exoskeleton range (naming the joint and the time).
+    """
+    from scipy.integrate import solve_ivp
+
+    from .coupling import WornExoskeleton
+
+    if not isinstance(worn, WornExoskeleton):
+        raise PmfcTypeError(f"worn must be a pmfc.coupling.WornExoskeleton (orthosis.attach(model) of a DH "
+                            f"exoskeleton), got {type(worn).__name__} {worn!r:.60}")
+    if not (callable(getattr(controller, "torque", None)) and hasattr(controller, "integrates")):
+        raise PmfcTypeError(f"controller must be a pmfc.control.JointPID or FuzzyPD, got "
+                            f"{type(controller).__name__} {controller!r:.60}")
+    if getattr(controller, "n_joints", 4) != 4:
+        raise PmfcValueError(f"controller has {controller.n_joints} joints; the exoskeleton has 4")
+    model, exo = worn.model, worn.orthosis
+    sk = model.skeleton
+    Q0, _ = model.check_posture(q0, "q0")
+    x0 = Q0[0]
+    N, M = model.n_muscles, model.n_coordinates
+    f = np.zeros(N) if muscle_forces is None else np.asarray(muscle_forces, float)
+    if f.shape != (N,) or not np.all(np.isfinite(f)):
+        raise PmfcValueError(f"muscle_forces must be {N} finite forces [N], got shape {f.shape}")
+    ff = np.zeros(4) if feedforward is None else np.asarray(feedforward, float)
+    if ff.shape != (4,) or not np.all(np.isfinite(ff)):
+        raise PmfcValueError(f"feedforward must be 4 finite torques [N·m], got {feedforward!r:.80}")
+    ext = np.zeros(M) if external_torque is None else np.asarray(external_torque, float)
+    if ext.shape != (M,) or not np.all(np.isfinite(ext)):
+        raise PmfcValueError(f"external_torque must be {M} finite torques [N·m], got shape {ext.shape}")
+    F_hand = None
+    if hand_force is not None:
+        F_hand = np.asarray(hand_force, float)
+        if F_hand.shape != (3,) or not np.all(np.isfinite(F_hand)):
+            raise PmfcValueError(f"hand_force must be 3 finite components [N], got {hand_force!r:.80}")
+        if sk.hand_frame is None:
+            raise PmfcValueError(f"model {model.name!r} has no hand point, so hand_force cannot be applied")
+    ref = worn.exoskeleton_angles(x0) if q_reference is None else np.asarray(q_reference, float)
+    if ref.shape != (4,) or not np.all(np.isfinite(ref)):
+        raise PmfcValueError(f"q_reference must be 4 finite angles [rad], got {q_reference!r:.80}")
+    idx = np.array([model.coordinate_index(c) for c in worn.driven])
+    b = np.asarray(exo.torque_bounds, float)
+    lo, hi = (b[:, 0], b[:, 1]) if limit_torque else (np.full(4, -np.inf), np.full(4, np.inf))
+    integrates = bool(controller.integrates)
+    grid = _time_grid(float(duration), float(dt))
+    n = idx.size
+    paths = model.paths
+
+    def muscle_torque(q: np.ndarray) -> np.ndarray:
+        return paths.moment_arms(q[None])[0] @ f
+
+    # The muscle torque A(q) f, linearised about q0 (a wrapping path costs milliseconds per
+    # posture): tau_0 + K (q - q0), K by central differences; checked exactly afterwards.
+    tau0 = muscle_torque(x0)
+    K = np.zeros((M, n))
+    for j, k in enumerate(idx):
+        e = np.zeros(M)
+        e[k] = 1e-6
+        K[:, j] = (muscle_torque(x0 + e) - muscle_torque(x0 - e)) / 2e-6
+
+    def full(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q, qd = x0.copy(), np.zeros(M)
+        q[idx], qd[idx] = y[:n], y[n:2 * n]
+        return q, qd
+
+    def signals(y: np.ndarray) -> dict[str, np.ndarray]:
+        q, qd = full(y)
+        qe = worn._angles(q)
+        J = worn._jacobian(q)  # unchecked: the range check comes after the integration
+        ve = J @ qd
+        e, ed = ref - qe, -ve
+        z = y[2 * n:2 * n + 4] if integrates else None
+        tau_c = np.asarray(controller.torque(e, ed, z), float)
+        command = ff + exo.skeleton.gravity_torque(qe) + tau_c
+        return {"q": q, "qd": qd, "qe": qe, "J": J, "ve": ve, "e": e, "tau_c": tau_c, "command": command,
+                "tau_m": np.clip(command, lo, hi)}
+
+    def accelerations(s: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """``qdd`` of the simulated coordinates and the torque the exoskeleton applies to the model."""
+        q, qd, J = s["q"], s["qd"], s["J"]
+        Me, he = exo.mass_and_effects(s["qe"], s["ve"])
+        c = _second_difference(worn._angles, q, qd)
+        Mc = sk.mass_matrix(q) + J.T @ Me @ J
+        tau = tau0 + K @ (q[idx] - x0[idx]) - sk.nonlinear_effects(q, qd) + ext + J.T @ (s["tau_m"] - he - Me @ c)
+        if F_hand is not None:
+            tau = tau + sk.hand_jacobian(q).T @ F_hand
+        qdd = np.linalg.solve(Mc[np.ix_(idx, idx)], tau[idx])
+        full_qdd = np.zeros(M)
+        full_qdd[idx] = qdd
+        return qdd, J.T @ (s["tau_m"] - he - Me @ (J @ full_qdd + c))
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        s = signals(y)
+        qdd, _ = accelerations(s)
+        return np.concatenate([s["qd"][idx], qdd, s["e"] if integrates else np.zeros(0)])
+
+    y0 = np.concatenate([x0[idx], np.zeros(n), np.zeros(4 if integrates else 0)])
+    sol = solve_ivp(rhs, (float(grid[0]), float(grid[-1])), y0, method=method, t_eval=grid, rtol=rtol, atol=atol,
+                    max_step=float(dt))
+    if not sol.success:
+        raise RuntimeError(f"the integrator failed at t = {sol.t[-1]:.4g} s: {sol.message}")
+    rows = [signals(y) for y in sol.y.T]
+    inter = np.stack([accelerations(r)[1] for r in rows])
+    Q = np.stack([r["q"] for r in rows])
+    for names, X, ranges in ((model.coordinates, Q, model.ranges),
+                             (exo.coordinates, np.stack([r["qe"] for r in rows]), exo.ranges)):
+        out = (X < ranges[:, 0] - 1e-9) | (X > ranges[:, 1] + 1e-9)
+        if out.any():
+            k, j = np.argwhere(out)[0]
+            raise RangeOfMotionError(names[j], X[k, j], *ranges[j], time=float(grid[k]), argument="the simulated hold")
+    tau_m = np.stack([r["tau_m"] for r in rows])
+    with np.errstate(invalid="ignore"):
+        sat = (np.isfinite(lo) & (tau_m <= lo + 1e-12 * np.maximum(1.0, np.abs(lo)))) | (
+            np.isfinite(hi) & (tau_m >= hi - 1e-12 * np.maximum(1.0, np.abs(hi))))
+    # The linearisation's error, exactly, at the frames furthest from q0 (and the last).
+    far = np.unique(np.append(np.argsort(np.abs(Q[:, idx] - x0[idx]).max(axis=1))[-5:], Q.shape[0] - 1))
+    lin_err = max(float(np.abs(muscle_torque(Q[k]) - tau0 - K @ (Q[k, idx] - x0[idx])).max()) for k in far)
+    return WornSimulationResult(
+        t=readonly(grid), coordinates=tuple(model.coordinates), simulated=tuple(worn.driven),
+        joints=tuple(exo.coordinates), muscles=tuple(model.muscles), q=readonly(Q),
+        qd=readonly(np.stack([r["qd"] for r in rows])), q_exoskeleton=readonly(np.stack([r["qe"] for r in rows])),
+        q_reference=readonly(ref), error=readonly(np.stack([r["e"] for r in rows])),
+        controller_torque=readonly(np.stack([r["tau_c"] for r in rows])),
+        motor_command=readonly(np.stack([r["command"] for r in rows])), motor_torque=readonly(tau_m),
+        saturated=readonly(sat, bool), muscle_forces=readonly(np.tile(f, (grid.size, 1))),
+        muscle_torque_error=lin_err, interaction_torque=readonly(inter),
     )

@@ -289,7 +289,15 @@ class Skeleton:
             out = np.zeros(self.model.nq)
             out[self._perm] = x
             return out
-        return self._pin_vectors(np.asarray(x, float)[None])[0]
+        x = np.asarray(x, float)
+        # The joint functions cost ~0.2 ms on upper_limb, and one state's dynamics ask for the
+        # same posture several times: keep the last one (per thread, like the Data).
+        last = getattr(self._local, "pin_vector", None)
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last[1].copy()
+        out = self._pin_vectors(x[None])[0]
+        self._local.pin_vector = (x.copy(), out.copy())
+        return out
 
     def _pin_vectors(self, Q: np.ndarray) -> np.ndarray:
         """Pinocchio configurations (T, nq) of postures ``Q`` (T, M) [rad], the joint functions vectorised."""

@@ -295,3 +295,18 @@ def test_the_coupled_simulation_takes_either_controller():
         simulate(worn, exercise, duration=1.0, controller=pid, gains=PIDGains.critically_damped())
     with pytest.raises(PmfcValueError, match="4 joints"):
         simulate(worn, exercise, duration=1.0, controller=ALI_TOKHI_PID)
+
+
+def test_check_takes_an_independent_joint_controller_on_the_planar_orthosis():
+    arm26 = pmfc.load_model("arm26")
+    q = np.radians([20.0, 90.0])
+    worn = pmfc.load_orthosis("odemis2018").attach(arm26)
+    p = pmfc.plan(arm26, q, arm26.joint_torques(q, hand_force=(0, -9.8, 0)), {"BIClong": 0.8}, device=worn)
+    fuzzy = FuzzyPD([1 / math.radians(1)] * 2, [1 / math.radians(10)] * 2, [20.0, 10.0])
+    c = pmfc.check(p, orthosis=worn, duration=0.5, controller=fuzzy)
+    assert c.ok, c.summary()
+    assert c.drift.max() < 1e-6
+    with pytest.raises(PmfcValueError, match="not both"):
+        pmfc.check(p, orthosis=worn, duration=0.5, controller=fuzzy, gains=pmfc.control.PIDGains.critically_damped())
+    with pytest.raises(PmfcValueError, match="'pid', 'fuzzy'"):
+        pmfc.check(p, orthosis=worn, controller="lqr")
