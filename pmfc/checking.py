@@ -33,16 +33,17 @@ from typing import Any
 import numpy as np
 
 from ._common import readonly
-from .control import PIDGains, SinusoidalExercise, TrackingMetrics
+from .control import ForceTracking, PIDGains, SinusoidalExercise, TrackingMetrics
 from .coupling import AttachedOrthosis, WornExoskeleton
 from .errors import InfeasibleTorqueError, PmfcValueError
 from .estimation import estimate
 from .model import Model
+from .muscle import HillMuscle, odemis_muscles
 from .orthosis import Orthosis
 from .planning import Plan
 from .simulation import Exercise, SimulationResult, WornSimulationResult, simulate, simulate_worn
 
-__all__ = ["Check", "check", "DEFAULT_TOL", "DEFAULT_TARGET_TOL"]
+__all__ = ["Check", "check", "DEFAULT_TOL", "DEFAULT_TARGET_TOL", "HILL_ACTIVATION_TIME_CONSTANTS"]
 
 #: Default bound of the drift from the planned posture or trajectory [rad] (about 0.057°).
 DEFAULT_TOL = 1e-3
@@ -73,23 +74,23 @@ class Check:
     coordinates : tuple of str
         The model's coordinates: the columns of ``q`` and ``q_planned``.
     joints : tuple of str
-        The model coordinates of the orthosis joints (shoulder, elbow): the columns of the
-        motor arrays.
+        The model coordinates of the orthosis joints (shoulder, elbow), or a worn
+        exoskeleton's joints: the columns of the ``J`` motor arrays.
     muscles : tuple of str
         The columns of the force arrays.
     t : ndarray, shape (T,)
         Output times [s].
     q, q_planned : ndarray, shape (T, M)
         Simulated and planned angles [rad].
-    motor_torque : ndarray, shape (T, 2)
+    motor_torque : ndarray, shape (T, J)
         Torque the motors applied [N·m] (clipped to ``torque_limits``).
-    motor_command : ndarray, shape (T, 2)
+    motor_command : ndarray, shape (T, J)
         What the motors were asked for, feedforward plus feedback, before the clip [N·m].
-    motor_planned : ndarray, shape (T, 2)
+    motor_planned : ndarray, shape (T, J)
         The feedforward alone along the plan, ``tau_assist + M_o qdd + V_o qd + G_o``
         (:meth:`~pmfc.coupling.AttachedOrthosis.motor_torque`) [N·m].
-    torque_limits : ndarray, shape (2,)
-        The motors' torque limits [N·m] (``inf``: none).
+    torque_limits : ndarray, shape (J,)
+        The motors' torque limits [N·m] (``inf``: none); magnitudes (see ``torque_bounds``).
     forces_planned : ndarray, shape (T, N)
         The plan's muscle forces at the output times [N]: what the check drove the arm
         with (:attr:`forces_used`).
@@ -229,6 +230,7 @@ def check(
     dt: float | None = None,
     gains: PIDGains | None = None,
     controller: Any = None,
+    muscles: Any = None,
     rtol: float = 1e-7,
     atol: float = 1e-9,
 ) -> Check:
@@ -275,6 +277,14 @@ def check(
         (``simulate(..., controller=)``); ``"pid"`` and ``"fuzzy"`` are Ali & Tokhi's
         (:data:`pmfc.control.ALI_TOKHI_PID`, :data:`pmfc.experiments.ALI_TOKHI_FUZZY`,
         4 joints). For a worn exoskeleton ``"pid"`` by default.
+    muscles : {"hill"} or HillMuscle, optional
+        Drive the arm by Hill muscles instead of the plan's forces: ``"hill"`` for the
+        model's own (``pmfc.muscle.odemis_muscles(model, tendon="centred")``, a model
+        carrying Table 3 of Ödemiş & Baysal such as ``odemis7``), or a
+        :class:`~pmfc.muscle.HillMuscle`. Their activations track the plan's forces
+        (:class:`~pmfc.control.ForceTracking`, activation dynamics 10 ms / 40 ms), and
+        the check also reports each target's Hill force against the plan and every muscle
+        that cannot make its planned force at that length. A static plan only.
     rtol : float
         Relative tolerance of the integrator (dimensionless).
     atol : float
@@ -284,6 +294,9 @@ def check(
     -------
     Check
         ``ok``, ``drift`` [rad], ``reasons``, ``metrics`` and the signals.
+
+    A motion that leaves a range of motion, or an integrator that fails, is a finding
+    (``Check.reasons``), not an error.
 
     Raises
     ------
@@ -306,11 +319,15 @@ def check(
     system = _attach(orthosis, plans)
     model = system.model
     planned = _planned(plans, system, trajectory, float(duration), dt)
+    hill = _hill(muscles, model, trajectory)
+    closed: dict[str, Any] = {"muscle_forces": planned.sources[0]}
+    if hill is not None:
+        closed = {"muscles": hill, "muscle_controller": ForceTracking(model.muscles, planned.forces[0]),
+                  "activation_time_constants": HILL_ACTIVATION_TIME_CONSTANTS}
     sim = simulate(
-        system, planned.exercise, duration=float(duration), muscle_forces=planned.sources[0],
-        external_torque=planned.sources[1], motor_feedforward=planned.sources[2], gains=gains, controller=controller,
-        q0=planned.Q[0],
-        qd0=planned.V[0], dt=planned.dt, rtol=rtol, atol=atol, on_range="stop", interpolation="cubic",
+        system, planned.exercise, duration=float(duration), external_torque=planned.sources[1],
+        motor_feedforward=planned.sources[2], gains=gains, controller=controller, q0=planned.Q[0],
+        qd0=planned.V[0], dt=planned.dt, rtol=rtol, atol=atol, on_range="stop", interpolation="cubic", **closed,
     )
     t = np.asarray(sim.t)
     rows = np.zeros(t.size, int) if planned.static else np.arange(t.size)  # the plan of each output time
@@ -325,6 +342,8 @@ def check(
     drift = np.abs(np.asarray(sim.q) - Qp).max(axis=0)
     reasons += _drift_findings(sim, Qp, drift, model.coordinates, tol, "posture" if planned.static else "trajectory")
     reasons += targets.findings(t, target_tol)
+    if hill is not None:
+        reasons += _hill_findings(hill, model, plans[0], planned.Q[0], t, np.asarray(sim.muscle_forces), target_tol)
 
     ro = readonly
     return Check(
@@ -337,6 +356,55 @@ def check(
         forces_needed=ro(targets.needed), target_muscles=targets.muscles, target_error=ro(targets.error),
         plans_ok=ro(plans_ok, bool), plans=plans, simulation=sim,
     )
+
+
+#: Activation dynamics of :func:`check`'s Hill-muscle arm, ``(tau_act, tau_deact)`` [s] (Thelen 2003).
+HILL_ACTIVATION_TIME_CONSTANTS = (0.01, 0.04)
+
+
+def _hill(muscles: Any, model: Model, trajectory: Exercise | None) -> HillMuscle | None:
+    """``check``'s ``muscles=``: None, "hill" (the model's Table 3 muscles) or a HillMuscle."""
+    if muscles is None:
+        return None
+    if trajectory is not None:
+        raise PmfcValueError("muscles='hill' checks one static plan; along a trajectory it is not supported yet")
+    if isinstance(muscles, HillMuscle):
+        return muscles
+    if muscles == "hill":
+        if "odemis2018" not in (model.metadata or {}):
+            raise PmfcValueError(f"muscles='hill' needs a model that carries Hill muscle data (Table 3 of Ödemiş & "
+                                 f"Baysal, like 'odemis7'); model {model.name!r} has none: pass a "
+                                 "pmfc.muscle.HillMuscle as muscles=")
+        return odemis_muscles(model, tendon="centred")
+    raise PmfcValueError(f"muscles must be None, 'hill' or a pmfc.muscle.HillMuscle, got {muscles!r:.60}")
+
+
+def _hill_findings(hill: HillMuscle, model: Model, plan: Plan, q: np.ndarray, t: np.ndarray, F: np.ndarray,
+                   target_tol: float) -> list[str]:
+    """Muscles whose planned force needs an activation outside [0, 1]; targets the Hill muscles miss."""
+    out = []
+    L = model.paths.lengths(q[None])[0]
+    F1 = hill.active_forces(1.0, L, 0.0)
+    Fp = hill.passive_forces(L)
+    for j, m in enumerate(model.muscles):
+        f = float(plan.forces[j])
+        if f > Fp[j] + F1[j] * (1 + 1e-9):
+            out.append(f"muscle {m}: its planned {f:.4g} N is beyond its Hill force at full activation at this "
+                       f"length ({Fp[j] + F1[j]:.4g} N)")
+        elif Fp[j] > f * (1 + 1e-9) + 1e-9:
+            out.append(f"muscle {m}: its passive Hill force at this length ({Fp[j]:.4g} N) is above its planned "
+                       f"{f:.4g} N")
+    fmax = np.asarray(hill.fmax, float)
+    for tr in plan.targets:
+        j = model.muscle_index(tr.muscle)
+        err = (F[:, j] - tr.wanted) / (tr.wanted if tr.wanted > 0 else fmax[j])
+        bad = np.flatnonzero(np.abs(err) > target_tol)
+        if bad.size:
+            k = int(bad[np.argmax(np.abs(err[bad]))])
+            out.append(f"target {tr.muscle} ({tr.label}): the Hill muscle made {F[k, j]:.4g} N against the planned "
+                       f"{tr.wanted:.4g} N ({100 * err[k]:+.3g} %) at t = {t[k]:.4g} s ({bad.size} of {t.size} "
+                       f"output times beyond {100 * target_tol:g} %)")
+    return out
 
 
 def _controller(controller: Any) -> Any:
@@ -383,7 +451,7 @@ def _check_worn(plans: Sequence[Plan], orthosis: Orthosis | WornExoskeleton, con
     load = np.asarray(p.tau_task, float) - np.asarray(model.joint_torques(q), float)
     sim = simulate_worn(worn, q, duration=duration, controller=controller, muscle_forces=p.forces,
                         external_torque=-load, feedforward=tau_e, dt=0.01 if dt is None else float(dt),
-                        rtol=rtol, atol=atol)
+                        on_range="stop", rtol=rtol, atol=atol)
     t = np.asarray(sim.t)
     rows = np.zeros(t.size, int)
     Qp = np.tile(q, (t.size, 1))
@@ -399,9 +467,14 @@ def _check_worn(plans: Sequence[Plan], orthosis: Orthosis | WornExoskeleton, con
             k = int(np.flatnonzero(over)[0])
             reasons.append(f"motor torque bound: {name} needs {command[k, j]:.4g} N·m, outside [{lo:.4g}, {hi:.4g}] "
                            f"N·m at t = {t[k]:.4g} s ({int(over.sum())} of {t.size} output times)")
-    if sim.muscle_torque_error > 1e-6:
-        reasons.append(f"the linearised muscle torque is {sim.muscle_torque_error:.3g} N·m off the exact one "
-                       "(the drift is too large for the hold's model)")
+    if sim.stopped:
+        reasons.append(f"the hold stopped early: {sim.stopped}")
+    # The hold's muscle torque is linearised about the plan's posture: trusted to target_tol of it.
+    scale = max(1.0, float(np.abs(model.paths.moment_arms(q[None])[0] @ p.forces).max()))
+    if sim.muscle_torque_error > target_tol * scale:
+        reasons.append(f"the check's model is out of its range: its linearised muscle torque is "
+                       f"{sim.muscle_torque_error:.3g} N·m off the exact one (more than target_tol of the muscles' "
+                       f"{scale:.4g} N·m), where the hold moved furthest from the plan's posture")
     drift = np.abs(np.asarray(sim.q) - Qp).max(axis=0)
     reasons += _drift_findings(sim, Qp, drift, model.coordinates, tol, "posture")
     reasons += targets.findings(t, target_tol)

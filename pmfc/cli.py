@@ -1104,6 +1104,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
         if args.coordinates is not None:
             raise _UsageError("--coordinates", f"{args.orthosis} is a DH exoskeleton: its joints are computed from "
                                                "the model's posture, not named coordinates")
+        if args.ideal:
+            raise _UsageError("--ideal", f"{args.orthosis} is a DH exoskeleton: its check needs a plan made with "
+                                         "its motors (leave --ideal out)")
         worn: Any = orthosis.attach(model)
     else:
         worn = orthosis.attach(model, _orthosis_coordinates(args.coordinates, model))

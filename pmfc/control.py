@@ -49,6 +49,7 @@ __all__ = [
     "MuscleGroup",
     "ODEMIS_GROUPS",
     "MusclePID",
+    "ForceTracking",
 ]
 
 #: Mode gains of the five assistive levels (level 1 .. 5): pmfc's choice, the paper gives
@@ -467,6 +468,21 @@ def _per_joint(x: Any, name: str, unit: str, n: int | None = None, *, positive: 
     return readonly(a)
 
 
+def _joint_inputs(x: Any, name: str, n: int) -> np.ndarray:
+    """A controller input of shape (..., n): finite floats, or a PmfcValueError naming it."""
+    try:
+        if isinstance(x, (str, bytes)):
+            raise TypeError
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcValueError(f"{name} must be numbers of shape (..., {n}), got {x!r:.60}") from None
+    if a.ndim == 0 or a.shape[-1] != n:
+        raise PmfcValueError(f"{name} must have {n} entries per sample (one per joint), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise PmfcValueError(f"{name} has a NaN or infinite entry")
+    return a
+
+
 @dataclass(frozen=True, eq=False)
 class JointPID:
     r"""Independent-joint PID (Ali & Tokhi's baseline): one PID per joint on its own error.
@@ -527,9 +543,10 @@ class JointPID:
         -------
         ndarray, shape (..., J)
         """
-        e = np.asarray(error, float)
-        z = 0.0 if integral is None else np.asarray(integral, float)
-        return self.kp * e + self.ki * z + self.kd * np.asarray(error_rate, float)
+        e = _joint_inputs(error, "error", self.n_joints)
+        ed = _joint_inputs(error_rate, "error_rate", self.n_joints)
+        z = 0.0 if integral is None else _joint_inputs(integral, "integral", self.n_joints)
+        return self.kp * e + self.ki * z + self.kd * ed
 
     def __repr__(self) -> str:
         return f"JointPID(kp={self.kp.tolist()}, ki={self.ki.tolist()}, kd={self.kd.tolist()})"
@@ -606,8 +623,8 @@ class FuzzyPD:
     Table IV of the paper (the fuzzy controller's scaling gains) is missing from its
     text; :func:`pmfc.experiments.alitokhi` documents the default tuning it uses. The
     implementation is pmfc's own, vectorised over joints and samples (a simulation
-    evaluates it at every integrator stage); ``tests/test_fuzzy.py`` checks it against
-    scikit-fuzzy's control system.
+    evaluates it at every integrator stage); ``tests/test_joint_control.py`` checks it
+    against scikit-fuzzy's control system.
     """
 
     error_scale: np.ndarray
@@ -722,7 +739,8 @@ class FuzzyPD:
         -------
         ndarray, shape (..., J)
         """
-        e, ed = np.asarray(error, float), np.asarray(error_rate, float)
+        e = _joint_inputs(error, "error", self.n_joints)
+        ed = _joint_inputs(error_rate, "error_rate", self.n_joints)
         return self.output_scale * self.surface(-self.error_scale * e, -self.rate_scale * ed)
 
     def __repr__(self) -> str:
@@ -751,7 +769,13 @@ def joint_activation(q_desired: Any, q_previous: Any, *, tol: float = 0.0) -> np
     ndarray of int, shape (..., J)
         ``-1``, ``0`` or ``+1`` per joint.
     """
-    qd, qp = np.asarray(q_desired, float), np.asarray(q_previous, float)
+    try:
+        qd, qp = np.asarray(q_desired, float), np.asarray(q_previous, float)
+        tol = float(tol)
+    except (TypeError, ValueError):
+        raise PmfcValueError("q_desired and q_previous must be angles [rad] and tol a number [rad]") from None
+    if not math.isfinite(tol) or tol < 0:
+        raise PmfcValueError(f"tol must be a finite angle >= 0 [rad], got {tol}")
     out = np.where(np.abs(qd) >= np.abs(qp), 1, -1)
     return np.where(np.abs(qd) <= tol, 0, out).astype(int)
 
@@ -778,10 +802,13 @@ def activated_reference(q_desired: Any, q0: Any, *, tol: float = 0.0) -> tuple[n
     out : ndarray of int, shape (T, J)
         The activation per sample (the first compares with ``q0``).
     """
-    Qd = np.asarray(q_desired, float)
+    try:
+        Qd = np.asarray(q_desired, float)
+        ref = np.array(q0, float).reshape(-1)
+    except (TypeError, ValueError):
+        raise PmfcValueError("q_desired (T, J) and q0 (J,) must be angles [rad]") from None
     if Qd.ndim != 2:
         raise PmfcValueError(f"q_desired must have shape (T, J), got {Qd.shape}")
-    ref = np.array(q0, float).reshape(-1)
     if ref.shape != (Qd.shape[1],):
         raise PmfcValueError(f"q0 must have {Qd.shape[1]} angles, got shape {np.shape(q0)}")
     prev = ref.copy()
@@ -1104,6 +1131,103 @@ DEFAULT_KP = 5.0
 DEFAULT_KI = 20.0
 #: Default derivative gain of :class:`MusclePID` [s/rad].
 DEFAULT_KD = 0.2
+
+
+class ForceTracking:
+    r"""Activations that track planned muscle forces: a PI loop per muscle on its force error.
+
+    For :func:`pmfc.check` with Hill muscles (``muscles="hill"``): each muscle's
+    excitation is its static feedforward plus a PI correction of its normalised force
+    error ``x_j = (f_j^plan - F_j) / F_max,j``,
+
+    .. math:: u_j = \mathrm{clip}(a_{0,j} + k_p x_j + k_i z_j,\ 0,\ 1), \qquad \dot z_j = x_j
+
+    with clamping anti-windup (``z`` stops while ``u`` is saturated and ``x`` drives it
+    further), where ``a_0`` is the activation that makes the planned force at the
+    starting posture at rest (``(f - F_passive(L)) / F_active(1, L, 0)``, computed by the
+    simulation) and ``F`` the Hill force of the muscle's current activation (first-order
+    activation dynamics, needed: without them ``F`` would depend on ``u`` at once).
+
+    Parameters
+    ----------
+    muscles : sequence of str
+        The model's muscles, in its order.
+    forces : array_like, shape (N,)
+        The planned forces ``f^plan`` [N] (a plan's ``forces``).
+    kp : float
+        Proportional gain [-] (per unit of ``F_max``); 1 by default.
+    ki : float
+        Integral gain [1/s]; 20 by default (a tenth of the slowest activation rate,
+        1 / 0.04 s, to leave the loop well damped).
+    """
+
+    integrates = True
+
+    def __init__(self, muscles: Sequence[str], forces: Any, *, kp: float = 1.0, ki: float = 20.0) -> None:
+        if isinstance(muscles, (str, bytes)):
+            raise PmfcTypeError(f"muscles must be a sequence of muscle names, got the string {muscles!r:.60}")
+        self.muscles: tuple[str, ...] = tuple(muscles)
+        if not self.muscles or not all(isinstance(m, str) for m in self.muscles):
+            raise PmfcTypeError("muscles must be a non-empty sequence of muscle names")
+        try:
+            f = np.array(forces, dtype=float).reshape(-1) if not isinstance(forces, (str, bytes)) else None
+        except (TypeError, ValueError):
+            f = None
+        if f is None or f.shape != (len(self.muscles),) or not np.all(np.isfinite(f)) or np.any(f < 0):
+            raise PmfcValueError(f"forces must be {len(self.muscles)} finite forces >= 0 [N], got {forces!r:.80}")
+        self.forces = readonly(f)
+        for name, v in (("kp", kp), ("ki", ki)):
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(v) or v < 0:
+                raise PmfcValueError(f"{name} must be a finite number >= 0, got {v!r:.40}")
+        self.kp, self.ki = float(kp), float(ki)
+
+    @property
+    def n_groups(self) -> int:
+        """One integral per muscle: ``N``."""
+        return len(self.muscles)
+
+    def __repr__(self) -> str:
+        return f"ForceTracking({len(self.muscles)} muscles, kp={self.kp:g}, ki={self.ki:g} /s)"
+
+    def _raw(self, x: np.ndarray, z: np.ndarray, a0: np.ndarray) -> np.ndarray:
+        return a0 + self.kp * x + self.ki * z
+
+    def activations(self, force_error: Any, integral: Any, a0: Any) -> np.ndarray:
+        """Excitations ``u`` in [0, 1] from the normalised force errors, integrals and feedforward.
+
+        Parameters
+        ----------
+        force_error : array_like, shape (N,)
+            ``x = (f^plan - F) / F_max`` [-].
+        integral : array_like, shape (N,)
+            ``z`` [s].
+        a0 : array_like, shape (N,)
+            The static feedforward activations [-].
+
+        Returns
+        -------
+        ndarray, shape (N,)
+        """
+        return np.clip(self._raw(np.asarray(force_error, float), np.asarray(integral, float),
+                                 np.asarray(a0, float)), 0.0, 1.0)
+
+    def integral_rate(self, force_error: Any, integral: Any, a0: Any) -> np.ndarray:
+        """``dz/dt``: the force error, zero while saturated further (clamping anti-windup).
+
+        Parameters
+        ----------
+        force_error, integral, a0 : array_like, shape (N,)
+            As :meth:`activations`.
+
+        Returns
+        -------
+        ndarray, shape (N,) [1]
+        """
+        x = np.asarray(force_error, float)
+        raw = self._raw(x, np.asarray(integral, float), np.asarray(a0, float))
+        held = ((raw >= 1.0) & (x > 0)) | ((raw <= 0.0) & (x < 0))
+        return np.where(held, 0.0, x)
 
 
 def _frames_last(x: Any, width: int, name: str, unit: str) -> np.ndarray:

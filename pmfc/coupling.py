@@ -85,8 +85,9 @@ class AttachedOrthosis:
                 max_axis_angle, (int, float, np.integer, np.floating)):
             raise PmfcTypeError(f"max_axis_angle must be an angle [rad] (a number), got "
                                 f"{type(max_axis_angle).__name__} {max_axis_angle!r:.60}")
-        if not (math.isfinite(max_axis_angle) and max_axis_angle >= 0):
-            raise PmfcValueError(f"max_axis_angle must be a finite angle >= 0 [rad], got {max_axis_angle}")
+        if not (math.isfinite(max_axis_angle) and 0 <= max_axis_angle <= math.pi):
+            raise PmfcValueError(f"max_axis_angle must be an angle in [0, pi] [rad] (the angle between two axes), "
+                                 f"got {max_axis_angle}")
         if isinstance(coordinates, (str, bytes)):
             raise PmfcTypeError(f"coordinates must name 2 model coordinates (shoulder, elbow), got the string "
                                 f"{coordinates!r}")
@@ -694,13 +695,24 @@ class WornExoskeleton:
         for s in segments:
             if s not in names:
                 raise UnknownNameError("body", s, names)
-        self.orthosis = orthosis if model.gravity is None else orthosis.with_gravity(
-            float(np.linalg.norm(np.asarray(model.gravity, float))))
+        g = orthosis.params.gravity
+        if model.gravity is not None:
+            gv = np.asarray(model.gravity, float)
+            gn = float(np.linalg.norm(gv))
+            if gn > 0 and (gv[1] >= 0 or np.hypot(gv[0], gv[2]) > 1e-9 * gn):
+                raise PmfcValueError(
+                    f"model {model.name!r} has gravity {gv.tolist()} m/s²; the exoskeleton needs gravity along -y"
+                )
+            g = gn
+        self.orthosis = orthosis.with_gravity(g)
         self.model = model
         self.segments: tuple[str, ...] = tuple(segments)
         if reference is None:
             reference = model.default_posture
-        Qr, _ = model.check_posture(reference, "reference")
+        Qr, batch = model.check_posture(reference, "reference")
+        if batch:
+            raise PmfcValueError(f"reference must be one posture, shape ({model.n_coordinates},), got "
+                                 f"{Qr.shape[0]} frames")
         self.reference = readonly(Qr[0])
         self._fids = [sk.model.getFrameId(s) for s in self.segments]
         self._axes = axes

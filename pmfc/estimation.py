@@ -34,6 +34,7 @@ from . import kkt
 from ._common import freeze, readonly, real
 from .errors import CertificationError, InfeasibleTorqueError, PmfcTypeError, PmfcValueError, ScaleError
 from .model import SPECIFIC_TENSION, Model, as_frames, check_range_tol
+from .model import _names as _checked_names
 from .solvers import available_solvers, get_solver
 from .solvers.highs import linprog_highs
 from .solvers.newton import solve_newton
@@ -659,9 +660,10 @@ def estimate_from_arrays(
     specific_tension = real(specific_tension, "specific_tension")
     if not np.isfinite(specific_tension) or specific_tension <= 0:
         raise PmfcValueError(f"specific_tension must be a positive finite stress [N/m²], got {specific_tension}")
-    for what, names in (("muscles", muscles), ("coordinates", coordinates)):
-        if names is not None and (isinstance(names, str) or not all(isinstance(x, str) for x in names)):
-            raise PmfcTypeError(f"{what} must be a sequence of str, got {names!r}")
+    if muscles is not None:
+        muscles = _checked_names(muscles, "muscle", "muscles")
+    if coordinates is not None:
+        coordinates = _checked_names(coordinates, "coordinate", "coordinates")
     names = tuple(muscles) if muscles is not None else tuple(f"m{j}" for j in range(N))
     pcsa = _per_frame(pcsa, "pcsa", names, "positive finite areas [m²]")
     fmax = (specific_tension * pcsa if fmax is None

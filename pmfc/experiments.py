@@ -338,7 +338,8 @@ PAPER_TABLE_VI: dict[str, dict[str, tuple[float, ...]]] = {
 #: pmfc's default tuning of the fuzzy PD (the paper's Table IV is missing from its text):
 #: the input saturates at an error of 0.5° and a rate of 5°/s; the output scales are
 #: 20, 5, 10, 10 N·m (J1..J4). Near zero it acts as a PD with gains about
-#: ``k_u k_e 0.44`` [N·m/rad], twice to four times Table III's proportional gains.
+#: ``k_u k_e 0.44`` [N·m/rad]: 1012, 253, 506, 506, that is 1.8, 4.4, 8.8 and 8.8 times
+#: Table III's proportional gains.
 ALI_TOKHI_FUZZY = FuzzyPD(
     error_scale=np.full(4, 1.0 / math.radians(0.5)), rate_scale=np.full(4, 1.0 / math.radians(5.0)),
     output_scale=np.array([20.0, 5.0, 10.0, 10.0]),
@@ -363,7 +364,12 @@ class RaisedCosine:
     period: float
 
     def __post_init__(self) -> None:
-        a = np.array(self.amplitude, dtype=float).reshape(-1)
+        try:
+            if isinstance(self.amplitude, (str, bytes)):
+                raise TypeError
+            a = np.array(self.amplitude, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise PmfcValueError(f"amplitude must be finite angles [rad], got {self.amplitude!r:.60}") from None
         if a.size == 0 or not np.all(np.isfinite(a)):
             raise PmfcValueError(f"amplitude must be finite angles [rad], got {self.amplitude!r:.60}")
         object.__setattr__(self, "amplitude", readonly(a))
@@ -539,6 +545,13 @@ def alitokhi(
     else:
         raise PmfcTypeError(f"controller must be 'pid', 'fuzzy', a JointPID or a FuzzyPD, got "
                             f"{type(controller).__name__} {controller!r:.60}")
+    from .orthosis import Orthosis
+
+    if orthosis is not None and not isinstance(orthosis, Orthosis):
+        hint = (f"; for the bundled one with Table I's arm: wearing_table_i(pmfc.load_orthosis({orthosis!r}))"
+                if isinstance(orthosis, str) else "")
+        raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis (the plant), got {type(orthosis).__name__} "
+                            f"{orthosis!r:.60}{hint}")
     plant = wearing_table_i() if orthosis is None else orthosis
     traj = ALI_TOKHI_TRAJECTORY if trajectory is None else trajectory
     if isinstance(active, str):

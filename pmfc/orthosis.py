@@ -231,9 +231,9 @@ class DHLink:
         """
         if not (_is_real(mass) and math.isfinite(mass) and mass >= 0):
             raise PmfcValueError(f"mass must be a finite number >= 0 [kg], got {mass!r:.60}")
-        c2, I2 = np.asarray(com, float), np.asarray(inertia, float)
-        if c2.shape != (3,) or I2.shape != (3, 3) or not (np.all(np.isfinite(c2)) and np.all(np.isfinite(I2))):
-            raise PmfcValueError("com must be 3 finite coordinates [m] and inertia a finite 3x3 tensor [kg·m²]")
+        c2 = _array(com, (3,), "the load's com (m)")
+        I2 = _array(inertia, (3, 3), "the load's inertia (kg·m²)")
+        _physical_inertia(I2, "the load's inertia", strict=False)
         total = pin.Inertia(self.mass, np.asarray(self.com, float), np.asarray(self.inertia, float)) + \
             pin.Inertia(float(mass), c2, I2)
         return replace(self, mass=float(total.mass), com=readonly(total.lever.copy()),
@@ -346,8 +346,34 @@ def _check_rotation(R: Any, what: str) -> np.ndarray:
     return R
 
 
+def _physical_inertia(inertia: np.ndarray, what: str, *, strict: bool = True) -> None:
+    """Symmetric, positive (semi-, unless ``strict``) definite, principal moments obeying the triangle inequality."""
+    if np.abs(inertia - inertia.T).max() > 1e-12 * max(1.0, np.abs(inertia).max()):
+        raise PmfcValueError(f"{what} must be symmetric, got {inertia.tolist()}")
+    ev = np.linalg.eigvalsh(inertia)
+    low = ev[0] <= 0 if strict else ev[0] < -1e-12 * max(1.0, ev[2])
+    if low or ev[2] > ev[0] + ev[1] + 1e-12 * max(1.0, ev[2]):
+        kind = "positive definite" if strict else "positive semi-definite"
+        raise PmfcValueError(f"{what} must be {kind} with principal moments obeying the triangle "
+                             f"inequality, got principal moments {ev.tolist()} kg·m²")
+
+
+def _array(x: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
+    try:
+        if isinstance(x, (str, bytes)):
+            raise TypeError
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcValueError(f"{what} must be finite numbers of shape {shape}, got {x!r:.80}") from None
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise PmfcValueError(f"{what} must be finite numbers of shape {shape}, got {x!r:.80}")
+    return a
+
+
 def _validate_dh(p: OrthosisParams) -> None:
-    if not _is_real(p.gravity) or not (math.isfinite(p.gravity) and p.gravity >= 0):
+    if not _is_real(p.gravity):
+        raise PmfcTypeError(f"gravity must be a number [m/s²], got {type(p.gravity).__name__} {p.gravity!r:.60}")
+    if not (math.isfinite(p.gravity) and p.gravity >= 0):
         raise PmfcValueError(f"gravity must be a finite non-negative number [m/s²], got {p.gravity!r:.60}")
     if p.base_rotation is not None:
         _check_rotation(p.base_rotation, "base_rotation")
@@ -367,17 +393,8 @@ def _validate_dh(p: OrthosisParams) -> None:
         if not (ln.torque_lower < 0 < ln.torque_upper):
             raise PmfcValueError(f"{w}: the motor torque bounds must straddle zero (torque_lower < 0 < torque_upper), "
                                  f"got [{ln.torque_lower}, {ln.torque_upper}] N·m")
-        c, inertia = np.asarray(ln.com, float), np.asarray(ln.inertia, float)
-        if c.shape != (3,) or not np.all(np.isfinite(c)):
-            raise PmfcValueError(f"{w}.com must be 3 finite coordinates [m] in DH frame {k + 1}, got {ln.com!r:.80}")
-        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
-            raise PmfcValueError(f"{w}.inertia must be a finite 3x3 tensor [kg·m²], got {ln.inertia!r:.80}")
-        if np.abs(inertia - inertia.T).max() > 1e-12 * max(1.0, np.abs(inertia).max()):
-            raise PmfcValueError(f"{w}.inertia must be symmetric, got {inertia.tolist()}")
-        ev = np.linalg.eigvalsh(inertia)
-        if ev[0] <= 0 or ev[2] > ev[0] + ev[1] + 1e-12 * ev[2]:
-            raise PmfcValueError(f"{w}.inertia must be positive definite with principal moments obeying the "
-                                 f"triangle inequality, got principal moments {ev.tolist()} kg·m²")
+        _array(ln.com, (3,), f"{w}.com (in DH frame {k + 1}, m)")
+        _physical_inertia(_array(ln.inertia, (3, 3), f"{w}.inertia (kg·m²)"), f"{w}.inertia")
     for attr in ("body", "joint"):
         names = [getattr(ln, attr) for ln in p.links]
         for k, n in enumerate(names):
@@ -1070,7 +1087,7 @@ class Orthosis:
 
     # -- coupling ---------------------------------------------------------------------
     def attach(
-        self, model: Model, coordinates: Sequence[str] | None = None, *, max_axis_angle: float = math.radians(10.0),
+        self, model: Model, coordinates: Sequence[str] | None = None, *, max_axis_angle: float | None = None,
         segments: Sequence[str] | None = None, reference: Any = None,
     ) -> AttachedOrthosis | WornExoskeleton:
         """Attach the orthosis to a musculoskeletal model.
@@ -1089,9 +1106,10 @@ class Orthosis:
             The model coordinate for each orthosis joint, shoulder then elbow; by default
             the model's two coordinates in order (for arm26 ``r_shoulder_elev``,
             ``r_elbow_flex``), which needs a 2-coordinate model.
-        max_axis_angle : float
-            Largest angle [rad] allowed between a model joint's axis (world frame, at
-            the model's ``q = 0``) and the orthosis axis ``+z``.
+        max_axis_angle : float, optional
+            Planar orthosis: the largest angle [rad] allowed between a model joint's axis
+            (world frame, at the model's ``q = 0``) and the orthosis axis ``+z``; 10° by
+            default.
 
         segments : (str, str), optional
             DH exoskeleton: the model's upper-arm and forearm bodies (by default those
@@ -1118,14 +1136,16 @@ class Orthosis:
         from .coupling import AttachedOrthosis, WornExoskeleton
 
         if self.kinematics == "dh":
-            if coordinates is not None:
+            if coordinates is not None or max_axis_angle is not None:
                 raise PmfcValueError(f"{self.name!r} is a DH exoskeleton: its joints are not model coordinates, so "
-                                     "attach takes no coordinates (segments= names the model's upper arm and forearm)")
+                                     "attach takes no coordinates or max_axis_angle (segments= names the model's "
+                                     "upper arm and forearm)")
             return WornExoskeleton(self, model, segments=segments, reference=reference)
         if segments is not None or reference is not None:
             raise PmfcValueError("segments and reference are for a DH exoskeleton; a planar orthosis is attached "
                                  "joint to coordinate (coordinates=)")
-        return AttachedOrthosis(self, model, coordinates, max_axis_angle=max_axis_angle)
+        return AttachedOrthosis(self, model, coordinates,
+                                max_axis_angle=math.radians(10.0) if max_axis_angle is None else max_axis_angle)
 
     def __repr__(self) -> str:
         return f"<pmfc.Orthosis {self.name!r}: joints {list(self.coordinates)}, bodies {list(self.bodies)}>"

@@ -23,7 +23,15 @@ from typing import Any
 import numpy as np
 
 from ._common import as_frames, readonly
-from .control import MusclePID, PIDGains, TrackingMetrics, activated_reference, schedule, tracking_metrics
+from .control import (
+    ForceTracking,
+    MusclePID,
+    PIDGains,
+    TrackingMetrics,
+    activated_reference,
+    schedule,
+    tracking_metrics,
+)
 from .coupling import AttachedOrthosis, SpringDamper
 from .errors import PmfcTypeError, PmfcValueError, RangeOfMotionError
 from .muscle import HillMuscle
@@ -188,7 +196,8 @@ class SimulationResult:
     excitations : ndarray, shape (T, N), or None
         Closed loop: the PIDs' saturated outputs ``u`` per muscle [-].
     muscle_groups : tuple of str
-        Closed loop: the PID groups, the columns of ``muscle_integral``.
+        Closed loop: the PID groups (or, under ForceTracking, the muscles), the columns
+        of ``muscle_integral``.
     muscle_integral : ndarray, shape (T, G), or None
         Closed loop: each group PID's integral state [rad·s].
     """
@@ -451,8 +460,11 @@ def simulate(
     muscles : HillMuscle, optional
         The arm's Hill muscles, ``model.muscles`` order (for ``odemis7``:
         :func:`pmfc.muscle.odemis_muscles`); with ``muscle_controller``, the closed loop.
-    muscle_controller : MusclePID, optional
-        The muscle-group PIDs, on ``model.muscles`` (:meth:`MusclePID.for_model`).
+    muscle_controller : MusclePID or ForceTracking, optional
+        The muscle-group PIDs, on ``model.muscles`` (:meth:`MusclePID.for_model`); or
+        :class:`~pmfc.control.ForceTracking`, activations that track planned forces
+        (needs ``activation_time_constants``; its feedforward ``a0`` is computed at
+        ``q0``), what :func:`pmfc.check` runs with ``muscles="hill"``.
     activation_time_constants : (float, float), optional
         ``(tau_act, tau_deact)`` [s] of first-order activation dynamics (Thelen's
         ``(0.01, 0.04)``); ``None``: ``a = u``.
@@ -504,7 +516,7 @@ def simulate(
                           external_torque=external_torque, hand_force=hand_force)
     dyn.configure(muscles=muscles, controller=muscle_controller, activation=activation_time_constants,
                   paths=muscle_paths, coupling=coupling, has_forces=muscle_forces is not None)
-    if muscle_controller is not None:
+    if isinstance(muscle_controller, MusclePID):
         _warn_group_signs(system.model, muscle_controller, exercise, float(duration))
     dyn.joint_controller = controller
     y0 = dyn.initial_state(_initial_state(system, exercise, q0, qd0))
@@ -602,9 +614,12 @@ class _Dynamics:
         if muscles is not None and not isinstance(muscles, HillMuscle):
             raise PmfcTypeError(f"muscles must be a pmfc.muscle.HillMuscle (e.g. pmfc.muscle.odemis_muscles(model)), "
                                 f"got {type(muscles).__name__} {muscles!r:.60}")
-        if controller is not None and not isinstance(controller, MusclePID):
-            raise PmfcTypeError(f"muscle_controller must be a pmfc.control.MusclePID, got "
+        if controller is not None and not isinstance(controller, (MusclePID, ForceTracking)):
+            raise PmfcTypeError(f"muscle_controller must be a pmfc.control.MusclePID or ForceTracking, got "
                                 f"{type(controller).__name__} {controller!r:.60}")
+        if isinstance(controller, ForceTracking) and activation is None:
+            raise PmfcValueError("muscle_controller=ForceTracking needs activation_time_constants (its force error "
+                                 "comes from the current activation)")
         if coupling is not None and not isinstance(coupling, SpringDamper):
             raise PmfcTypeError(f"coupling must be None (rigid) or a pmfc.coupling.SpringDamper, got "
                                 f"{type(coupling).__name__} {coupling!r:.60}")
@@ -660,7 +675,16 @@ class _Dynamics:
         """
         extra = []
         q, qd = y0[:self.M], y0[self.M:2 * self.M]
-        if self.pid is not None:
+        if isinstance(self.pid, ForceTracking):
+            assert self.hill is not None and self.path_eval is not None
+            L, A = self.path_eval(q)
+            F1 = self.hill.active_forces(1.0, L, -(A.T @ qd))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                need = np.where(F1 > 0, (self.pid.forces - self.hill.passive_forces(L)) / F1, np.inf)
+            self.a0_needed = need
+            self.a0 = np.clip(need, 0.0, 1.0)
+            extra += [np.zeros(self.pid.n_groups), self.a0.copy()]
+        elif self.pid is not None:
             integral = self._holding_integral(q)
             extra.append(integral)
             if self.tau_act is not None:
@@ -678,7 +702,7 @@ class _Dynamics:
         each joint's group of that torque's sign gets ``a = tau_j / (sum_m A_jm F_m(a=1))``
         (the other joint's moment arms ignored), capped at 1.
         """
-        assert self.pid is not None and self.hill is not None and self.path_eval is not None
+        assert isinstance(self.pid, MusclePID) and self.hill is not None and self.path_eval is not None
         tau = self.sk.gravity_torque(q)[self.idx]
         L, A = self.path_eval(q)
         F1 = self.hill.active_forces(1.0, L, 0.0)
@@ -712,7 +736,18 @@ class _Dynamics:
         command = k * tau + ff
         tau_m = np.clip(command, -self.limits, self.limits)
         out: dict[str, np.ndarray] = {}
-        if self.pid is not None:
+        if isinstance(self.pid, ForceTracking):
+            assert self.hill is not None and self.path_eval is not None and self.tau_act is not None
+            L, A_q = self.path_eval(q)
+            integral = y[self.o_int:self.o_act]
+            act = np.clip(y[self.o_act:self.o_act + self.hill.fmax.size], 0.0, 1.0)
+            f = self.hill.forces(act, L, -(A_q.T @ qd))
+            x = (self.pid.forces - f) / self.hill.fmax
+            u = self.pid.activations(x, integral, self.a0)
+            out["integral_rate"] = self.pid.integral_rate(x, integral, self.a0)
+            out["activation_rate"] = _activation_dynamics(u, act, tau_act=self.tau_act[0], tau_deact=self.tau_act[1])
+            out["u"], out["a"], out["integral"] = u, act, integral
+        elif self.pid is not None:
             assert self.hill is not None and self.path_eval is not None
             L, A_q = self.path_eval(q)
             ea, eda = q_d - q[idx], v_d - qd[idx]
@@ -961,8 +996,9 @@ def _result(dyn: _Dynamics, run: _Run) -> SimulationResult:
     closed_fields: dict[str, Any] = {}
     if closed:
         assert dyn.pid is not None
+        groups = (dyn.pid.muscles if isinstance(dyn.pid, ForceTracking) else tuple(g.name for g in dyn.pid.groups))
         closed_fields = dict(activations=ro(col("a")), excitations=ro(col("u")),
-                             muscle_groups=tuple(g.name for g in dyn.pid.groups), muscle_integral=ro(col("integral")))
+                             muscle_groups=groups, muscle_integral=ro(col("integral")))
     qo = col("qo")
     command = col("command")
     return SimulationResult(
@@ -1140,15 +1176,19 @@ def simulate_joints(
     step = float(grid[1] - grid[0]) if grid.size > 1 else float(dt)
 
     def desired(t: float) -> tuple[np.ndarray, np.ndarray]:
-        qd_, vd_, _ = trajectory(t)
-        a, b = np.asarray(qd_, float).reshape(-1), np.asarray(vd_, float).reshape(-1)
+        try:
+            qd_, vd_, _ = trajectory(t)
+            a, b = np.asarray(qd_, float).reshape(-1), np.asarray(vd_, float).reshape(-1)
+        except (TypeError, ValueError):
+            raise PmfcValueError(f"trajectory(t) must give (q_d, qd_d, qdd_d), {J} numbers each; at t = {t:.4g} s "
+                                 "it gave something else") from None
         if a.shape != (J,) or b.shape != (J,):
             raise PmfcValueError(f"trajectory(t) must give {J} angles and {J} velocities, got {a.shape}, {b.shape}")
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            raise PmfcValueError(f"trajectory gave a NaN or infinite angle or velocity at t = {t:.4g} s")
         return a, b
 
     Qd = np.stack([desired(float(x))[0] for x in grid])
-    if not np.all(np.isfinite(Qd)):
-        raise PmfcValueError("trajectory gave a NaN or infinite angle")
     start = Qd[0] if q0 is None else orthosis.check_posture(q0, "q0")[0][0]
     orthosis.check_posture(start, "q0")
     if activation:
@@ -1241,11 +1281,14 @@ class WornSimulationResult:
         The muscle forces that drove the model [N].
     muscle_torque_error : float
         The largest error [N·m] of the linearised muscle torque (``A(q0) f + K (q - q0)``)
-        against ``A(q) f`` evaluated exactly, at the six output frames furthest from
+        against ``A(q) f`` evaluated exactly, at the five output frames furthest from
         ``q0`` and the last.
     interaction_torque : ndarray, shape (T, M)
         What the exoskeleton applied to the model [N·m], model order:
         ``J^T (tau_m - h_e - M_e qdd_e)``.
+    stopped : str or None
+        Why the run stopped early (``on_range="stop"``): a range left or the integrator's
+        failure; ``None`` when it ran to the end.
     """
 
     t: np.ndarray
@@ -1265,10 +1308,29 @@ class WornSimulationResult:
     muscle_forces: np.ndarray
     muscle_torque_error: float
     interaction_torque: np.ndarray
+    stopped: str | None = None
 
     def metrics(self) -> TrackingMetrics:
         """RMSE, MAE [rad] and MAT of the motor torque [N·m] per exoskeleton joint."""
         return tracking_metrics(self.error, self.motor_torque, coordinates=self.joints)
+
+
+#: The methods of :func:`scipy.integrate.solve_ivp`.
+_IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+
+def _float_vector(x: Any, name: str, n: int, unit: str) -> np.ndarray:
+    """``x`` as ``n`` finite floats, or a PmfcValueError naming ``name``."""
+    try:
+        if isinstance(x, (str, bytes)):
+            raise TypeError
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcValueError(f"{name} must be {n} finite numbers [{unit}], got {x!r:.80}") from None
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise PmfcValueError(f"{name} must be {n} finite numbers [{unit}], got shape {a.shape}"
+                             + ("" if a.shape != (n,) else " with a NaN or infinite entry"))
+    return a
 
 
 def _second_difference(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -1293,6 +1355,7 @@ def simulate_worn(
     q_reference: Any = None,
     dt: float = 0.01,
     limit_torque: bool = True,
+    on_range: str = "raise",
     method: str = "RK45",
     rtol: float = 1e-8,
     atol: float = 1e-10,
@@ -1342,6 +1405,9 @@ def simulate_worn(
         Output period [s].
     limit_torque : bool
         Clip the motor torques to the exoskeleton's torque bounds.
+    on_range : {"raise", "stop"}
+        When the motion leaves a model or exoskeleton range, or the integrator fails:
+        raise, or return the frames before it (``result.stopped`` says why).
     method, rtol, atol : str, float, float
         :func:`scipy.integrate.solve_ivp` settings.
 
@@ -1352,7 +1418,10 @@ def simulate_worn(
     Raises
     ------
     RangeOfMotionError
-        If the motion leaves a model or exoskeleton range (naming the joint and the time).
+        With ``on_range="raise"``, if the motion leaves a model or exoskeleton range
+        (naming the joint and the time).
+    RuntimeError
+        With ``on_range="raise"``, if the integrator fails.
     """
     from scipy.integrate import solve_ivp
 
@@ -1368,28 +1437,24 @@ def simulate_worn(
         raise PmfcValueError(f"controller has {controller.n_joints} joints; the exoskeleton has 4")
     model, exo = worn.model, worn.orthosis
     sk = model.skeleton
-    Q0, _ = model.check_posture(q0, "q0")
+    if on_range not in RANGE_POLICIES:
+        raise PmfcValueError(f"on_range must be one of {RANGE_POLICIES}, got {on_range!r:.40}")
+    if method not in _IVP_METHODS:
+        raise PmfcValueError(f"method must be one of {_IVP_METHODS} (scipy.integrate.solve_ivp), got {method!r:.40}")
+    Q0, batch = model.check_posture(q0, "q0")
+    if batch:
+        raise PmfcValueError(f"q0 must be one posture, shape ({model.n_coordinates},), got {Q0.shape[0]} frames")
     x0 = Q0[0]
     N, M = model.n_muscles, model.n_coordinates
-    f = np.zeros(N) if muscle_forces is None else np.asarray(muscle_forces, float)
-    if f.shape != (N,) or not np.all(np.isfinite(f)):
-        raise PmfcValueError(f"muscle_forces must be {N} finite forces [N], got shape {f.shape}")
-    ff = np.zeros(4) if feedforward is None else np.asarray(feedforward, float)
-    if ff.shape != (4,) or not np.all(np.isfinite(ff)):
-        raise PmfcValueError(f"feedforward must be 4 finite torques [N·m], got {feedforward!r:.80}")
-    ext = np.zeros(M) if external_torque is None else np.asarray(external_torque, float)
-    if ext.shape != (M,) or not np.all(np.isfinite(ext)):
-        raise PmfcValueError(f"external_torque must be {M} finite torques [N·m], got shape {ext.shape}")
+    f = np.zeros(N) if muscle_forces is None else _float_vector(muscle_forces, "muscle_forces", N, "N")
+    ff = np.zeros(4) if feedforward is None else _float_vector(feedforward, "feedforward", 4, "N·m")
+    ext = np.zeros(M) if external_torque is None else _float_vector(external_torque, "external_torque", M, "N·m")
     F_hand = None
     if hand_force is not None:
-        F_hand = np.asarray(hand_force, float)
-        if F_hand.shape != (3,) or not np.all(np.isfinite(F_hand)):
-            raise PmfcValueError(f"hand_force must be 3 finite components [N], got {hand_force!r:.80}")
+        F_hand = _float_vector(hand_force, "hand_force", 3, "N")
         if sk.hand_frame is None:
             raise PmfcValueError(f"model {model.name!r} has no hand point, so hand_force cannot be applied")
-    ref = worn.exoskeleton_angles(x0) if q_reference is None else np.asarray(q_reference, float)
-    if ref.shape != (4,) or not np.all(np.isfinite(ref)):
-        raise PmfcValueError(f"q_reference must be 4 finite angles [rad], got {q_reference!r:.80}")
+    ref = worn.exoskeleton_angles(x0) if q_reference is None else _float_vector(q_reference, "q_reference", 4, "rad")
     idx = np.array([model.coordinate_index(c) for c in worn.driven])
     b = np.asarray(exo.torque_bounds, float)
     lo, hi = (b[:, 0], b[:, 1]) if limit_torque else (np.full(4, -np.inf), np.full(4, np.inf))
@@ -1449,17 +1514,28 @@ def simulate_worn(
     y0 = np.concatenate([x0[idx], np.zeros(n), np.zeros(4 if integrates else 0)])
     sol = solve_ivp(rhs, (float(grid[0]), float(grid[-1])), y0, method=method, t_eval=grid, rtol=rtol, atol=atol,
                     max_step=float(dt))
+    stopped = None
     if not sol.success:
-        raise RuntimeError(f"the integrator failed at t = {sol.t[-1]:.4g} s: {sol.message}")
-    rows = [signals(y) for y in sol.y.T]
-    inter = np.stack([accelerations(r)[1] for r in rows])
-    Q = np.stack([r["q"] for r in rows])
-    for names, X, ranges in ((model.coordinates, Q, model.ranges),
+        stopped = f"the integrator failed at t = {sol.t[-1]:.4g} s: {sol.message}"
+        if on_range == "raise":
+            raise RuntimeError(stopped)
+    Y = sol.y.T
+    rows = [signals(y) for y in Y]
+    # the first output frame outside a model or exoskeleton range, if any
+    for names, X, ranges in ((model.coordinates, np.stack([r["q"] for r in rows]), model.ranges),
                              (exo.coordinates, np.stack([r["qe"] for r in rows]), exo.ranges)):
         out = (X < ranges[:, 0] - 1e-9) | (X > ranges[:, 1] + 1e-9)
         if out.any():
             k, j = np.argwhere(out)[0]
-            raise RangeOfMotionError(names[j], X[k, j], *ranges[j], time=float(grid[k]), argument="the simulated hold")
+            err = RangeOfMotionError(names[j], X[k, j], *ranges[j], time=float(sol.t[k]), argument="the simulated hold")
+            if on_range == "raise":
+                raise err
+            stopped, rows, Y = str(err), rows[:k], Y[:k]
+    if not rows:  # out of range at once: keep the start, for the record
+        rows, Y = [signals(y0)], y0[None]
+    grid = np.asarray(sol.t[:len(rows)], float)
+    inter = np.stack([accelerations(r)[1] for r in rows])
+    Q = np.stack([r["q"] for r in rows])
     tau_m = np.stack([r["tau_m"] for r in rows])
     with np.errstate(invalid="ignore"):
         sat = (np.isfinite(lo) & (tau_m <= lo + 1e-12 * np.maximum(1.0, np.abs(lo)))) | (
@@ -1475,5 +1551,5 @@ def simulate_worn(
         controller_torque=readonly(np.stack([r["tau_c"] for r in rows])),
         motor_command=readonly(np.stack([r["command"] for r in rows])), motor_torque=readonly(tau_m),
         saturated=readonly(sat, bool), muscle_forces=readonly(np.tile(f, (grid.size, 1))),
-        muscle_torque_error=lin_err, interaction_torque=readonly(inter),
+        muscle_torque_error=lin_err, interaction_torque=readonly(inter), stopped=stopped,
     )

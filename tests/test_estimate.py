@@ -410,8 +410,8 @@ def test_solver_of_the_wrong_type_names_it(solver):
     ({"pcsa": [1e-4, 0.0]}, ValueError, "pcsa must be 2 positive finite"),
     ({"fmax": [70.0, -1.0]}, ValueError, "fmax must be 2 positive finite"),
     ({"fmax": ["a", "b"]}, TypeError, "fmax must be an array of numbers"),
-    ({"muscles": "ab"}, TypeError, "muscles must be a sequence of str"),
-    ({"coordinates": [3]}, TypeError, "coordinates must be a sequence of str"),
+    ({"muscles": "ab"}, TypeError, "muscles must be a sequence of muscle names"),
+    ({"coordinates": [3]}, TypeError, r"coordinates\[0\] must be a coordinate name \(a string\), got int 3"),
 ])
 def test_estimate_from_arrays_parameters_named(kw, err, match):
     args = {"pcsa": [1e-4, 1e-3], **kw}

@@ -188,6 +188,13 @@ def test_carrying_adds_a_load_by_the_parallel_axis_theorem(exo):
     assert np.abs(out.inertia - want).max() < 1e-14
     with pytest.raises(PmfcValueError, match="mass"):
         ln.carrying(-1.0, c2, I2)
+    with pytest.raises(PmfcValueError, match="com"):
+        ln.carrying(1.0, ["a", "b", "c"], I2)
+    with pytest.raises(PmfcValueError, match="symmetric"):
+        ln.carrying(1.0, c2, [[1, 1, 0], [0, 1, 0], [0, 0, 1]])
+    with pytest.raises(PmfcValueError, match="triangle"):
+        ln.carrying(1.0, c2, np.diag([0.01, 0.01, 0.05]))
+    assert ln.carrying(1.0, c2, np.zeros((3, 3))).mass == pytest.approx(ln.mass + 1.0)  # a point mass
 
 
 def test_planar_orthosis_has_an_equivalent_dh_table():
@@ -265,6 +272,12 @@ def test_dh_params_are_validated_in_python(exo):
     with pytest.raises(PmfcValueError, match="base_rotation is for DH"):
         p = pmfc.load_orthosis("odemis2018").params
         Orthosis(dataclasses.replace(p, base_rotation=np.eye(3)))
+    links = list(exo.params.links)
+    links[0] = dataclasses.replace(links[0], com=["a", "b", "c"])
+    with pytest.raises(PmfcValueError, match=r"shoulder_abduction'\)\.com"):
+        Orthosis(dataclasses.replace(exo.params, links=tuple(links)))
+    with pytest.raises(pmfc.errors.PmfcTypeError, match="gravity must be a number"):
+        Orthosis(dataclasses.replace(exo.params, gravity="9.8"))
     one = OrthosisParams("pendulum", (DHLink("bob", "swing", 0.0, 0.0, 0.5, 0.0, 1.0, np.array([-0.25, 0, 0]),
                                               np.eye(3) * 0.01, -1.0, 1.0),))
     assert Orthosis(one).n_joints == 1

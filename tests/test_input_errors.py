@@ -66,6 +66,8 @@ def test_attach_needs_a_model(orthosis, arm26):
         orthosis.attach(arm26, [0, 1])
     with raises(ValueError, "max_axis_angle"):
         orthosis.attach(arm26, max_axis_angle=-1.0)
+    with raises(ValueError, r"max_axis_angle must be an angle in \[0, pi\]"):
+        orthosis.attach(arm26, max_axis_angle=100.0)  # degrees by mistake: every axis would pass
     with raises(TypeError, r"orthosis must be a pmfc.Orthosis.*load_orthosis\('odemis2018'\)"):
         pmfc.AttachedOrthosis("odemis2018", arm26, None)
     with raises(TypeError, r"params must be an OrthosisParams.*load_orthosis"):
@@ -157,6 +159,19 @@ def test_from_arrays_bad_arguments(kwargs, kind, match):
     args = dict(pcsa=PCSA) | kwargs
     with raises(kind, match):
         pmfc.Model.from_arrays(A, **args)
+
+
+@pytest.mark.parametrize("kwargs, kind, match", [
+    (dict(muscles=["a", "a"]), ValueError, r"duplicate muscle names in muscles: \['a'\]"),
+    (dict(muscles=["a", ""]), ValueError, r"muscles\[1\] is an empty muscle name"),
+    (dict(coordinates=["q", "q"]), ValueError, r"duplicate coordinate names in coordinates"),
+    (dict(muscles="ab"), TypeError, "muscles must be a sequence of muscle names"),
+])
+def test_estimate_from_arrays_checks_its_names(kwargs, kind, match):
+    """Names given twice or blank would make the estimate's ``force(name)`` ambiguous."""
+    args = dict(pcsa=PCSA) | kwargs
+    with raises(kind, match):
+        pmfc.estimate_from_arrays(A, np.zeros(np.shape(A)[0]), **args)
 
 
 @pytest.mark.parametrize("arms, match", [

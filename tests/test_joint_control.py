@@ -141,6 +141,23 @@ def test_controller_errors_name_the_argument(make, what):
         make()
 
 
+@pytest.mark.parametrize("call, what", [
+    (lambda: ALI_TOKHI_PID.torque(np.zeros(3), np.zeros(3)), "4 entries"),
+    (lambda: ex.ALI_TOKHI_FUZZY.torque([np.nan, 0, 0, 0], np.zeros(4)), "NaN"),
+    (lambda: ex.ALI_TOKHI_FUZZY.torque("abcd", np.zeros(4)), "numbers"),
+    (lambda: ex.RaisedCosine("ab", 1.0), "amplitude"),
+    (lambda: activated_reference(np.zeros((3, 2)), "ab"), "angles"),
+    (lambda: joint_activation([0.1], [0.0], tol="a"), "tol"),
+    (lambda: ex.alitokhi("pid", orthosis="alitokhi4"), "wearing_table_i"),
+    (lambda: simulate_joints(ex.wearing_table_i(), lambda t: (np.zeros(4), np.full(4, np.nan), np.zeros(4)),
+                             ALI_TOKHI_PID, duration=0.1), "NaN"),
+    (lambda: simulate_joints(ex.wearing_table_i(), lambda t: None, ALI_TOKHI_PID, duration=0.1), "trajectory"),
+])
+def test_bad_controller_and_experiment_inputs_get_pmfc_errors(call, what):
+    with pytest.raises((PmfcValueError, PmfcTypeError), match=what):
+        call()
+
+
 # -- joint activation ------------------------------------------------------------------------
 def test_joint_activation_logic():
     assert joint_activation([0.0, 0.2, 0.1, -0.3, -0.1], [0.1, 0.1, 0.2, -0.2, -0.2]).tolist() == [0, 1, -1, 1, -1]

@@ -173,6 +173,10 @@ def test_check_fails_where_the_motors_are_too_weak(ul, plan):
     assert not c.ok
     assert any("motor torque bound: shoulder_flexion" in r for r in c.reasons)
     assert any(r.startswith("drift:") for r in c.reasons)
+    # longer, the arm leaves a range: a finding, with the frames before it, not an error
+    c = pmfc.check(plan, orthosis=weak, duration=0.5, controller=ALI_TOKHI_PID)
+    assert any(r.startswith("the hold stopped early") and "range of motion" in r for r in c.reasons)
+    assert c.t[-1] < 0.5 and c.q.shape[0] == c.t.size
 
 
 def test_check_needs_a_plan_made_with_the_exoskeleton(ul, worn):
@@ -202,6 +206,43 @@ def test_the_feedback_holds_the_arm_without_the_feedforward(ul, worn):
         simulate_worn(worn, q, duration=0.1, controller=JointPID([1.0], [0.0], [0.0]))
 
 
+@pytest.mark.parametrize("controller", [ALI_TOKHI_PID, ALI_TOKHI_FUZZY], ids=["pid", "fuzzy"])
+def test_the_controllers_pull_a_displaced_arm_back(ul, worn, controller):
+    """Started 1.1° off the plan at the elbow, each controller brings it back; zero gains do not."""
+    q = np.radians([90.0, 30.0, 0.0, 90.0, 90.0, 0.0, 0.0])  # flexed 30°: away from shoulder_elv's bound
+    plan = pmfc.plan(ul, q, ul.joint_torques(q, hand_force=DUMBBELL), {"BRA": 0.5}, device=worn)
+    load = np.asarray(plan.tau_task) - ul.joint_torques(q)
+    q0 = q + np.array([0, 0, 0, 0.02, 0, 0, 0])
+    kw = dict(duration=1.0, muscle_forces=plan.forces, external_torque=-load, feedforward=plan.device_forces,
+              q_reference=worn.exoskeleton_angles(q))
+    back = simulate_worn(worn, q0, controller=controller, **kw)
+    e0 = abs(back.error[0, 3])
+    assert e0 == pytest.approx(0.02, rel=0.01)
+    assert abs(back.error[-1, 3]) < 0.1 * e0
+    zero = simulate_worn(worn, q0, controller=JointPID(np.zeros(4), np.zeros(4), np.zeros(4)), on_range="stop", **kw)
+    assert abs(zero.error[-1, 3]) > 5 * e0  # without feedback the displaced arm runs off
+    assert zero.stopped is not None and "elbow_flexion" in zero.stopped
+
+
+def test_worn_inputs_are_checked(ul, worn, plan):
+    with pytest.raises(PmfcValueError, match="muscle_forces must be 50 finite numbers"):
+        simulate_worn(worn, SEED, duration=0.1, controller=ALI_TOKHI_PID, muscle_forces="abc")
+    with pytest.raises(PmfcValueError, match="q_reference must be 4"):
+        simulate_worn(worn, SEED, duration=0.1, controller=ALI_TOKHI_PID, q_reference=[0, 0])
+    with pytest.raises(PmfcValueError, match="method must be one of"):
+        simulate_worn(worn, SEED, duration=0.1, controller=ALI_TOKHI_PID, method="Euler")
+    with pytest.raises(PmfcValueError, match="one posture"):
+        simulate_worn(worn, np.stack([SEED, SEED]), duration=0.1, controller=ALI_TOKHI_PID)
+    with pytest.raises(PmfcValueError, match="one posture"):
+        pmfc.load_orthosis("alitokhi4").attach(ul, reference=np.stack([SEED, SEED]))
+    with pytest.raises(PmfcValueError, match="max_axis_angle"):
+        pmfc.load_orthosis("alitokhi4").attach(ul, max_axis_angle=0.1)
+    sideways = pmfc.Model(ul.name, ul.coordinates, ul.muscles, ul.pcsa, ul.paths, ranges=ul.ranges,
+                          skeleton=ul.skeleton.spec, gravity=[0.0, 0.0, -9.81])
+    with pytest.raises(PmfcValueError, match="along -y"):
+        pmfc.load_orthosis("alitokhi4").attach(sideways)
+
+
 def test_leaving_a_range_in_the_hold_names_the_joint_and_time(ul, worn, plan):
     load = np.asarray(plan.tau_task) - ul.joint_torques(SEED)
     with pytest.raises(RangeOfMotionError, match=r"shoulder_elv.* at t = "):
@@ -220,3 +261,5 @@ def test_cli_check_with_the_exoskeleton(capsys):
     assert main(args + ["--coordinates", "elbow,elv_angle"]) == 2
     assert main(args + ["--controller", "computed-torque"]) == 2
     assert "pid or fuzzy" in capsys.readouterr().err
+    assert main(args + ["--ideal"]) == 2
+    assert "leave --ideal out" in capsys.readouterr().err
