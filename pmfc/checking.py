@@ -14,6 +14,11 @@ motion stayed in the ranges, the drift stayed within ``tol`` (:data:`DEFAULT_TOL
 1e-3 rad) and every target force needed within ``target_tol`` (:data:`DEFAULT_TARGET_TOL`,
 0.1 %) of the planned one at every output time.
 
+With ``muscles="hill"`` (a planar orthosis, a static plan) the arm is driven by Hill
+muscles whose activations track the plan's forces (:class:`pmfc.control.ForceTracking`),
+and the check also reports the muscles that cannot make their planned force at that
+length and the targets whose Hill force leaves ``target_tol``.
+
 A DH exoskeleton worn by a 3-D model (:class:`pmfc.coupling.WornExoskeleton`) is checked
 holding a static plan by :func:`pmfc.simulation.simulate_worn`, its motors driven by the
 plan's exoskeleton torques, the exoskeleton's weight and an independent-joint controller
@@ -93,7 +98,8 @@ class Check:
         The motors' torque limits [N·m] (``inf``: none); magnitudes (see ``torque_bounds``).
     forces_planned : ndarray, shape (T, N)
         The plan's muscle forces at the output times [N]: what the check drove the arm
-        with (:attr:`forces_used`).
+        with, or with ``muscles="hill"`` what the Hill muscles tracked
+        (:attr:`forces_used` are the forces applied).
     forces_needed : ndarray, shape (T, N)
         Crowninshield's forces for the torque the planned task leaves to the muscles with
         the assist the orthosis delivered, ``estimate(model, q_plan, tau_task -
@@ -310,6 +316,9 @@ def check(
     plans = _plans_of(plan, tol, target_tol, trajectory)
     controller = _controller(controller)
     if isinstance(orthosis, WornExoskeleton) or (isinstance(orthosis, Orthosis) and orthosis.kinematics == "dh"):
+        if muscles is not None:
+            raise PmfcValueError("muscles= (Hill muscles) is for a planar orthosis' arm; a worn exoskeleton is "
+                                 "checked with the plan's muscle forces")
         if gains is not None:
             raise PmfcValueError("a worn exoskeleton runs an independent-joint controller: give controller=, not gains")
         return _check_worn(plans, orthosis, controller if controller is not None else _controller("pid"),
@@ -370,7 +379,7 @@ def _hill(muscles: Any, model: Model, trajectory: Exercise | None) -> HillMuscle
         raise PmfcValueError("muscles='hill' checks one static plan; along a trajectory it is not supported yet")
     if isinstance(muscles, HillMuscle):
         return muscles
-    if muscles == "hill":
+    if isinstance(muscles, str) and muscles == "hill":
         if "odemis2018" not in (model.metadata or {}):
             raise PmfcValueError(f"muscles='hill' needs a model that carries Hill muscle data (Table 3 of Ödemiş & "
                                  f"Baysal, like 'odemis7'); model {model.name!r} has none: pass a "
@@ -386,23 +395,25 @@ def _hill_findings(hill: HillMuscle, model: Model, plan: Plan, q: np.ndarray, t:
     L = model.paths.lengths(q[None])[0]
     F1 = hill.active_forces(1.0, L, 0.0)
     Fp = hill.passive_forces(L)
+    fmax = np.asarray(hill.fmax, float)
+    slack = target_tol * fmax  # the same tolerance as the targets', in fmax units
     for j, m in enumerate(model.muscles):
         f = float(plan.forces[j])
-        if f > Fp[j] + F1[j] * (1 + 1e-9):
+        if f > Fp[j] + F1[j] + slack[j]:
             out.append(f"muscle {m}: its planned {f:.4g} N is beyond its Hill force at full activation at this "
                        f"length ({Fp[j] + F1[j]:.4g} N)")
-        elif Fp[j] > f * (1 + 1e-9) + 1e-9:
+        elif Fp[j] > f + slack[j]:
             out.append(f"muscle {m}: its passive Hill force at this length ({Fp[j]:.4g} N) is above its planned "
                        f"{f:.4g} N")
-    fmax = np.asarray(hill.fmax, float)
     for tr in plan.targets:
         j = model.muscle_index(tr.muscle)
-        err = (F[:, j] - tr.wanted) / (tr.wanted if tr.wanted > 0 else fmax[j])
+        f = float(plan.forces[j])  # what the plan gives the muscle (its target, where the plan is feasible)
+        err = (F[:, j] - f) / (f if f > 0 else fmax[j])
         bad = np.flatnonzero(np.abs(err) > target_tol)
         if bad.size:
             k = int(bad[np.argmax(np.abs(err[bad]))])
-            out.append(f"target {tr.muscle} ({tr.label}): the Hill muscle made {F[k, j]:.4g} N against the planned "
-                       f"{tr.wanted:.4g} N ({100 * err[k]:+.3g} %) at t = {t[k]:.4g} s ({bad.size} of {t.size} "
+            out.append(f"target {tr.muscle} ({tr.label}): the Hill muscle made {F[k, j]:.4g} N against the plan's "
+                       f"{f:.4g} N ({100 * err[k]:+.3g} %) at t = {t[k]:.4g} s ({bad.size} of {t.size} "
                        f"output times beyond {100 * target_tol:g} %)")
     return out
 

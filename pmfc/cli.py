@@ -1728,7 +1728,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RangeOfMotionError as e:
         print(f"pmfc {args.command}: error: {_range_of_motion_message(e)}", file=sys.stderr)
         return 1
-    except (PmfcError, ImportError, NotImplementedError, FileNotFoundError, ValueError) as e:
+    except OSError as e:  # a file that cannot be read or written (not pmfc's own FileNotFoundError text)
+        if e.filename is not None and e.strerror:
+            print(f"pmfc {args.command}: error: cannot use {str(e.filename)!r}: {e.strerror}", file=sys.stderr)
+        else:
+            print(f"pmfc {args.command}: error: {e}", file=sys.stderr)
+        return 1
+    except (PmfcError, ImportError, NotImplementedError, ValueError) as e:
         from .planning.targets import TargetError
 
         message = _cli_targets(str(e)) if isinstance(e, TargetError) else str(e)

@@ -1157,8 +1157,8 @@ class ForceTracking:
     kp : float
         Proportional gain [-] (per unit of ``F_max``); 1 by default.
     ki : float
-        Integral gain [1/s]; 20 by default (a tenth of the slowest activation rate,
-        1 / 0.04 s, to leave the loop well damped).
+        Integral gain [1/s]; 20 by default (pmfc's choice: an error of 1 % of ``F_max``
+        is made up in about 50 ms, the time scale of the 10/40 ms activation dynamics).
     """
 
     integrates = True
@@ -1166,7 +1166,10 @@ class ForceTracking:
     def __init__(self, muscles: Sequence[str], forces: Any, *, kp: float = 1.0, ki: float = 20.0) -> None:
         if isinstance(muscles, (str, bytes)):
             raise PmfcTypeError(f"muscles must be a sequence of muscle names, got the string {muscles!r:.60}")
-        self.muscles: tuple[str, ...] = tuple(muscles)
+        try:
+            self.muscles: tuple[str, ...] = tuple(muscles)
+        except TypeError:
+            raise PmfcTypeError(f"muscles must be a sequence of muscle names, got {type(muscles).__name__}") from None
         if not self.muscles or not all(isinstance(m, str) for m in self.muscles):
             raise PmfcTypeError("muscles must be a non-empty sequence of muscle names")
         try:
@@ -1190,7 +1193,11 @@ class ForceTracking:
     def __repr__(self) -> str:
         return f"ForceTracking({len(self.muscles)} muscles, kp={self.kp:g}, ki={self.ki:g} /s)"
 
-    def _raw(self, x: np.ndarray, z: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    def _raw(self, x: Any, z: Any, a0: Any) -> np.ndarray:
+        n = len(self.muscles)
+        x = _joint_inputs(x, "force_error", n)
+        z = _joint_inputs(z, "integral", n)
+        a0 = _joint_inputs(a0, "a0", n)
         return a0 + self.kp * x + self.ki * z
 
     def activations(self, force_error: Any, integral: Any, a0: Any) -> np.ndarray:
@@ -1209,8 +1216,7 @@ class ForceTracking:
         -------
         ndarray, shape (N,)
         """
-        return np.clip(self._raw(np.asarray(force_error, float), np.asarray(integral, float),
-                                 np.asarray(a0, float)), 0.0, 1.0)
+        return np.clip(self._raw(force_error, integral, a0), 0.0, 1.0)
 
     def integral_rate(self, force_error: Any, integral: Any, a0: Any) -> np.ndarray:
         """``dz/dt``: the force error, zero while saturated further (clamping anti-windup).
@@ -1224,8 +1230,8 @@ class ForceTracking:
         -------
         ndarray, shape (N,) [1]
         """
+        raw = self._raw(force_error, integral, a0)
         x = np.asarray(force_error, float)
-        raw = self._raw(x, np.asarray(integral, float), np.asarray(a0, float))
         held = ((raw >= 1.0) & (x > 0)) | ((raw <= 0.0) & (x < 0))
         return np.where(held, 0.0, x)
 

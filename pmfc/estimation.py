@@ -33,7 +33,7 @@ import numpy as np
 from . import kkt
 from ._common import freeze, readonly, real
 from .errors import CertificationError, InfeasibleTorqueError, PmfcTypeError, PmfcValueError, ScaleError
-from .model import SPECIFIC_TENSION, Model, as_frames, check_range_tol
+from .model import SPECIFIC_TENSION, Model, _hint_transposed, as_frames, check_range_tol
 from .model import _names as _checked_names
 from .solvers import available_solvers, get_solver
 from .solvers.highs import linprog_highs
@@ -654,17 +654,18 @@ def estimate_from_arrays(
     if M == 0 or N == 0 or A3.shape[0] == 0:
         raise PmfcValueError(f"moment_arms must have at least one frame, one coordinate (row) and one muscle "
                              f"(column), got shape {A.shape}")
+    if muscles is not None:
+        muscles = _checked_names(muscles, "muscle", "muscles")
+    if coordinates is not None:
+        coordinates = _checked_names(coordinates, "coordinate", "coordinates")
     for what, names, n in (("muscles", muscles, N), ("coordinates", coordinates, M)):
         if names is not None and len(names) != n:
             raise PmfcValueError(f"{what} has {len(names)} names but moment_arms has {n}")
     specific_tension = real(specific_tension, "specific_tension")
     if not np.isfinite(specific_tension) or specific_tension <= 0:
         raise PmfcValueError(f"specific_tension must be a positive finite stress [N/m²], got {specific_tension}")
-    if muscles is not None:
-        muscles = _checked_names(muscles, "muscle", "muscles")
-    if coordinates is not None:
-        coordinates = _checked_names(coordinates, "coordinate", "coordinates")
     names = tuple(muscles) if muscles is not None else tuple(f"m{j}" for j in range(N))
+    _hint_transposed(pcsa, M, N)
     pcsa = _per_frame(pcsa, "pcsa", names, "positive finite areas [m²]")
     fmax = (specific_tension * pcsa if fmax is None
             else _per_frame(fmax, "fmax", names, "positive finite forces [N]"))

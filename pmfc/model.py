@@ -54,12 +54,26 @@ def _names(names: Any, kind: str, argument: str) -> tuple[str, ...]:
     for k, n in enumerate(out):
         if not isinstance(n, str):
             raise PmfcTypeError(f"{argument}[{k}] must be a {kind} name (a string), got {type(n).__name__} {n!r:.80}")
-        if not n:
-            raise PmfcValueError(f"{argument}[{k}] is an empty {kind} name")
+        if not n.strip():
+            raise PmfcValueError(f"{argument}[{k}] is an empty {kind} name" + (f" ({n!r})" if n else ""))
     dup = sorted({n for n in out if out.count(n) > 1})
     if dup:
         raise PmfcValueError(f"duplicate {kind} names in {argument}: {dup}")
     return out
+
+
+def _hint_transposed(pcsa: Any, M: int, N: int) -> None:
+    """A PmfcValueError when ``pcsa`` has one entry per row of the moment arms, not per column (A given transposed)."""
+    if M == N or isinstance(pcsa, (str, bytes)):
+        return
+    try:
+        n = np.shape(pcsa)[-1] if np.ndim(pcsa) else None
+    except (TypeError, ValueError):
+        return
+    if n == M:
+        raise PmfcValueError(f"pcsa must be {N} positive finite areas [m²], one per muscle (a column of moment_arms, "
+                             f"{M} x {N}); it has {M}, one per row: is moment_arms transposed? (its rows are "
+                             f"coordinates; or give moment_arms of shape ({N}, {M}))")
 
 
 def _floats(x: Any, argument: str, what: str) -> np.ndarray:
@@ -243,6 +257,7 @@ class Model:
             raise PmfcValueError(f"coordinates has {len(coordinates)} names but moment_arms has {M} rows")
         if len(muscles) != N:
             raise PmfcValueError(f"muscles has {len(muscles)} names but moment_arms has {N} columns")
+        _hint_transposed(pcsa, M, N)
         return cls(
             name, coordinates, muscles, pcsa, ConstantMomentArms(A),
             fmax=fmax, specific_tension=specific_tension,

@@ -199,7 +199,8 @@ class SimulationResult:
         Closed loop: the PID groups (or, under ForceTracking, the muscles), the columns
         of ``muscle_integral``.
     muscle_integral : ndarray, shape (T, G), or None
-        Closed loop: each group PID's integral state [rad·s].
+        Closed loop: each group PID's integral state [rad·s] (under ForceTracking, each
+        muscle's integral of its normalised force error [s]).
     """
 
     t: np.ndarray
@@ -358,7 +359,7 @@ def simulate(
     on_range: str = "raise",
     interpolation: str = "linear",
     muscles: HillMuscle | None = None,
-    muscle_controller: MusclePID | None = None,
+    muscle_controller: MusclePID | ForceTracking | None = None,
     activation_time_constants: tuple[float, float] | None = None,
     muscle_paths: str = "table",
     coupling: SpringDamper | None = None,
@@ -624,7 +625,8 @@ class _Dynamics:
             raise PmfcTypeError(f"coupling must be None (rigid) or a pmfc.coupling.SpringDamper, got "
                                 f"{type(coupling).__name__} {coupling!r:.60}")
         if (muscles is None) != (controller is None):
-            raise PmfcValueError("the closed loop needs both muscles (HillMuscle) and muscle_controller (MusclePID)")
+            raise PmfcValueError("the closed loop needs both muscles (HillMuscle) and muscle_controller (MusclePID "
+                                 "or ForceTracking)")
         if muscles is not None and has_forces:
             raise PmfcValueError("give either muscle_forces (open loop) or muscles and muscle_controller "
                                  "(closed loop), not both")
@@ -645,7 +647,8 @@ class _Dynamics:
                                      f"got {list(muscles.muscles)}")
             if controller.muscles != model.muscles:
                 raise PmfcValueError(f"muscle_controller must act on the model's muscles {list(model.muscles)}, got "
-                                     f"{list(controller.muscles)} (use MusclePID.for_model(model))")
+                                     f"{list(controller.muscles)} (MusclePID.for_model(model), or ForceTracking("
+                                 "model.muscles, forces))")
             if activation is not None:
                 try:
                     ta, td = (float(x) for x in activation)
@@ -677,8 +680,8 @@ class _Dynamics:
         q, qd = y0[:self.M], y0[self.M:2 * self.M]
         if isinstance(self.pid, ForceTracking):
             assert self.hill is not None and self.path_eval is not None
-            L, A = self.path_eval(q)
-            F1 = self.hill.active_forces(1.0, L, -(A.T @ qd))
+            L, _ = self.path_eval(q)
+            F1 = self.hill.active_forces(1.0, L, 0.0)  # at rest: the force is linear in a there
             with np.errstate(divide="ignore", invalid="ignore"):
                 need = np.where(F1 > 0, (self.pid.forces - self.hill.passive_forces(L)) / F1, np.inf)
             self.a0_needed = need
@@ -1521,16 +1524,21 @@ def simulate_worn(
             raise RuntimeError(stopped)
     Y = sol.y.T
     rows = [signals(y) for y in Y]
-    # the first output frame outside a model or exoskeleton range, if any
+    # the first output frame outside a model or exoskeleton range, if any (the earlier of the two)
+    first: tuple[int, str, float, np.ndarray] | None = None
     for names, X, ranges in ((model.coordinates, np.stack([r["q"] for r in rows]), model.ranges),
                              (exo.coordinates, np.stack([r["qe"] for r in rows]), exo.ranges)):
         out = (X < ranges[:, 0] - 1e-9) | (X > ranges[:, 1] + 1e-9)
         if out.any():
             k, j = np.argwhere(out)[0]
-            err = RangeOfMotionError(names[j], X[k, j], *ranges[j], time=float(sol.t[k]), argument="the simulated hold")
-            if on_range == "raise":
-                raise err
-            stopped, rows, Y = str(err), rows[:k], Y[:k]
+            if first is None or k < first[0]:
+                first = (int(k), names[j], float(X[k, j]), ranges[j])
+    if first is not None:
+        k, joint, value, bounds = first
+        err = RangeOfMotionError(joint, value, *bounds, time=float(sol.t[k]), argument="the simulated hold")
+        if on_range == "raise":
+            raise err
+        stopped, rows, Y = str(err), rows[:k], Y[:k]
     if not rows:  # out of range at once: keep the start, for the record
         rows, Y = [signals(y0)], y0[None]
     grid = np.asarray(sol.t[:len(rows)], float)

@@ -40,7 +40,8 @@ def test_hill_check_passes_where_the_muscles_can_make_the_plan(odemis7, worn):
     assert np.abs(c.forces_used - p.forces).max() < 1e-4 * odemis7.fmax.max()
     sim = c.simulation
     assert sim.activations is not None and sim.muscle_groups == odemis7.muscles
-    assert np.all((sim.activations >= 0) & (sim.activations <= 1))
+    # the excitations stay inside (0, 1) here: no muscle needed more than its capacity
+    assert np.all((sim.excitations > 0) | (p.forces[None, :] == 0)) and np.all(sim.excitations < 1)
 
 
 def test_hill_check_reports_a_passive_force_the_plan_does_not_know(odemis7, worn):
@@ -62,6 +63,10 @@ def test_a_planned_force_beyond_the_hill_muscle_is_reported(odemis7, worn):
                       max_contraction_velocity=hill.max_contraction_velocity, muscles=hill.muscles)
     c = pmfc.check(p, orthosis=worn, duration=0.3, muscles=weak)
     assert any("beyond its Hill force at full activation" in r for r in c.reasons)
+    # saturated, the weak BRA cannot make the plan's force: the target finding names it
+    assert any(r.startswith("target BRA (x0.8): the Hill muscle made") for r in c.reasons)
+    bra = odemis7.muscle_index("BRA")
+    assert np.all(c.simulation.excitations[1:, bra] == 1.0)
 
 
 def test_hill_check_inputs(odemis7, worn):
@@ -73,14 +78,31 @@ def test_hill_check_inputs(odemis7, worn):
     p = _plan(odemis7, worn, [30.0, 30.0], {"BRA": 0.8})
     with pytest.raises(PmfcValueError, match="muscles must be None, 'hill'"):
         pmfc.check(p, orthosis=worn, muscles="thelen")
+    with pytest.raises(PmfcValueError, match="muscles must be None, 'hill'"):
+        pmfc.check(p, orthosis=worn, muscles=np.array([1, 2]))
+    ul = pmfc.load_model("upper_limb")
+    exo = pmfc.load_orthosis("alitokhi4").attach(ul)
+    seed = np.radians([90.0, 0.0, 0.0, 90.0, 90.0, 0.0, 0.0])
+    pu = pmfc.plan(ul, seed, ul.joint_torques(seed, hand_force=LOAD), {"BRA": 0.5}, device=exo)
+    with pytest.raises(PmfcValueError, match="for a planar orthosis"):
+        pmfc.check(pu, orthosis=exo, muscles="hill")
 
 
 def test_force_tracking_controller():
     ft = ForceTracking(["a", "b"], [10.0, 0.0], kp=2.0, ki=5.0)
     a0 = np.array([0.3, 0.0])
     assert np.allclose(ft.activations([0.1, 0.0], [0.02, 0.0], a0), [0.3 + 0.2 + 0.1, 0.0])
-    # anti-windup: saturated at 0 and driven further down, the integral holds
+    # anti-windup: saturated at 0 and driven further down, the integral holds; at 1 driven up, too
     assert np.array_equal(ft.integral_rate([0.1, -0.2], [0.0, 0.0], a0), [0.1, 0.0])
+    assert np.array_equal(ft.integral_rate([0.5, 0.0], [0.0, 0.0], [0.9, 0.0]), [0.0, 0.0])
+    # driven back down from above 1, it integrates again
+    assert np.array_equal(ft.integral_rate([-0.5, 0.0], [0.0, 0.0], [1.2, 0.0]), [-0.5, 0.0])
+    with pytest.raises(PmfcValueError, match="force_error must have 2 entries"):
+        ft.activations([0.1], [0.0, 0.0], a0)
+    with pytest.raises(PmfcValueError, match="NaN"):
+        ft.activations([np.nan, 0.0], [0.0, 0.0], a0)
+    with pytest.raises(PmfcTypeError, match="sequence of muscle names"):
+        ForceTracking(5, [1.0])
     with pytest.raises(PmfcValueError, match="2 finite forces"):
         ForceTracking(["a", "b"], [1.0])
     with pytest.raises(PmfcValueError, match="kp"):

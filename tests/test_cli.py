@@ -787,3 +787,23 @@ def test_estimate_help_documents_the_motion_options(capsys):
     for fragment in ("--motion FILE.mot", "--lowpass HZ", "--range-tol RAD", "--physiology", "--activations FILE.sto",
                      "OpenSim 4.6 uses 0.01 for Thelen muscles", "-o FILE.sto, --output FILE.sto"):
         assert fragment in out
+
+
+def test_unwritable_outputs_name_the_file_without_errno(capsys, tmp_path):
+    bad = tmp_path / "no" / "such" / "dir" / "fig.png"
+    assert main(["plan", "--posture", "elbow=90", "--hand-load", "19.8", "--target", "BIClong=0.8",
+                 "--plot", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert f"cannot use '{bad}': No such file or directory" in err and "Errno" not in err
+
+
+def test_import_osim_of_a_file_that_is_not_a_model(capsys, tmp_path):
+    pytest.importorskip("opensim", reason="import-osim needs the opensim package (extra 'opensim')")
+    text = tmp_path / "notes.osim"
+    text.write_text("hello\n")
+    assert main(["import-osim", str(text), "-o", str(tmp_path / "m.json")]) == 1
+    assert "not an OpenSim model file: it is not XML" in capsys.readouterr().err
+    other = tmp_path / "other.osim"
+    other.write_text('<?xml version="1.0"?><Storage/>\n')
+    assert main(["import-osim", str(other), "-o", str(tmp_path / "m.json")]) == 1
+    assert "its root element is <Storage>" in capsys.readouterr().err

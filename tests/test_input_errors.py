@@ -379,3 +379,27 @@ def test_probe_findings_are_pmfc_errors(tmp_path):
     with pytest.raises(InfeasibleTorqueError) as err:
         pmfc.estimate(m, np.zeros(2), [1e9, 0.0])
     assert "short by -" not in str(err.value)
+
+
+def test_transposed_moment_arms_are_named_as_such():
+    At = np.array([[0.02, -0.02, 0.01], [0.0, 0.03, -0.03]]).T  # 3 muscles as rows: transposed
+    with raises(ValueError, r"is moment_arms transposed\? \(its rows are coordinates; or give moment_arms of shape "
+                            r"\(2, 3\)\)"):
+        pmfc.estimate_from_arrays(At, [1.0, 1.0, 1.0], pcsa=[1e-4] * 3)
+    with raises(ValueError, "is moment_arms transposed"):
+        pmfc.Model.from_arrays(At, pcsa=[1e-4] * 3)
+
+
+def test_a_nontarget_weight_on_a_target_is_refused(arm26):
+    q = np.radians([20.0, 90.0])
+    tau = arm26.joint_torques(q, hand_force=(0.0, -9.8, 0.0))
+    with raises(ValueError, r"nontarget weighs \['BIClong'\], which are targets"):
+        pmfc.plan(arm26, q, tau, {"BIClong": 0.8}, nontarget={"BIClong": 5.0})
+    assert pmfc.plan(arm26, q, tau, {"BIClong": 0.8}, nontarget={"BRA": 5.0}).feasible
+
+
+def test_write_storage_time_order_message_reads_plainly(tmp_path):
+    from pmfc.io.storage import write_storage
+
+    with raises(ValueError, r"t\[2\] = 0.1 does not come after t\[1\] = 0.2$"):
+        write_storage(tmp_path / "a.sto", np.array([0.0, 0.2, 0.1]), ["a", "b"], np.zeros((3, 2)))

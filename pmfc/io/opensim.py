@@ -54,6 +54,29 @@ _INSTALL_HINT = (
 )
 
 
+def _check_osim_document(path: Path) -> None:
+    """A PmfcValueError naming ``path`` unless it is XML whose root element is ``<OpenSimDocument>``.
+
+    OpenSim's own message for anything else is Simbody's XML internals ("The given Node was
+    not an Element"); this says what the file is instead.
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        for _, elem in ET.iterparse(str(path), events=("start",)):
+            root = elem.tag
+            break
+        else:  # pragma: no cover - iterparse raises on an empty document
+            root = None
+    except ET.ParseError as e:
+        raise PmfcValueError(f"{path}: not an OpenSim model file: it is not XML ({e})") from None
+    except UnicodeDecodeError:
+        raise PmfcValueError(f"{path}: not an OpenSim model file: it is not XML text") from None
+    if root != "OpenSimDocument":
+        raise PmfcValueError(f"{path}: not an OpenSim model file: its root element is <{root}>, an .osim model's is "
+                             "<OpenSimDocument>")
+
+
 def _import_opensim() -> Any:
     try:
         import opensim
@@ -1006,6 +1029,7 @@ def load(
     if samples < 10 or holdout < 10:
         raise PmfcValueError(f"samples and holdout must be at least 10, got {samples} and {holdout}")
     where = str(path)
+    _check_osim_document(path)
     rng = np.random.default_rng(seed)
     say = progress if progress is not None else (lambda text: None)
     with _quiet_logger(osim):

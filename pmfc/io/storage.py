@@ -576,8 +576,8 @@ def write_storage(path: str | Path, t: Any, columns: Sequence[str], data: Any, *
         raise PmfcValueError(f"t must be finite; t[{r}] is {time[r]}")
     if (np.diff(time) <= 0).any():
         r = int(np.argmax(np.diff(time) <= 0)) + 1
-        raise PmfcValueError(f"t must increase strictly; t[{r}] = {time[r]!r} does not come after "
-                             f"t[{r - 1}] = {time[r - 1]!r}")
+        raise PmfcValueError(f"t must increase strictly; t[{r}] = {float(time[r])!r} does not come after "
+                             f"t[{r - 1}] = {float(time[r - 1])!r}")
     values = _numbers(data, "data")
     shape = (time.shape[0], len(cols))
     if values.shape != shape:

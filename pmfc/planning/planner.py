@@ -55,6 +55,14 @@ RELAXED_STEPS = 3
 SOFT_STEPS = 8
 
 
+def _weight_other_than_one(w: Any) -> bool:
+    """Whether a ``nontarget`` weight is not the default 1 (a non-number counts as 1: check_nontarget names it)."""
+    try:
+        return float(w) != 1.0
+    except (TypeError, ValueError):
+        return False
+
+
 def plan(
     model: Model,
     q: Any,
@@ -112,7 +120,8 @@ def plan(
         ``"min_assist"``: ``sum_i tau_assist,i^2`` [N²·m²];
         a mapping ``{muscle: w}``: ``sum_k w_k ((f_k - f0_k) / fmax_k)^2`` over the
         non-targets, with dimensionless weights ``w_k >= 0`` (1 for muscles not named;
-        0 leaves a muscle free to change).
+        0 leaves a muscle free to change). A weight other than 1 on a target muscle is
+        an error: its force is set by its target.
     relax : bool or float
         If the targets cannot be met, return the nearest plan instead (Gallagher, Ding
         & Ueda 2013): minimise ``w * sum_j ((f_j - f_d,j) / max(f_d,j, 0.01 fmax_j))^2``
@@ -194,6 +203,13 @@ def plan(
         raise PmfcTypeError(f"model must be a pmfc.Model, got {type(model).__name__} {model!r:.60}"
                             + ("; load it first: pmfc.load_model(...)" if isinstance(model, str) else ""))
     hand = check_hand_force(hand_force)  # checked first, as before the options became a record
+    if isinstance(nontarget, Mapping):
+        frames = targets if isinstance(targets, (list, tuple)) else [targets]
+        named = sorted({m for fr in frames if isinstance(fr, Mapping) for m in fr
+                        if m in nontarget and _weight_other_than_one(nontarget[m])})
+        if named:
+            raise PmfcValueError(f"nontarget weighs {named}, which are targets: a target's force is set by its "
+                                 "target, so a non-target weight on it would have no effect; leave it out")
     options = PlanOptions(check_device(device), check_nontarget(model, nontarget), check_relax(relax),
                           check_flag(exact, "exact"), check_count(max_nodes, "max_nodes"), hand,
                           check_method(method, hand))
