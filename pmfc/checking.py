@@ -314,6 +314,10 @@ def check(
         If the model has no skeleton.
     """
     plans = _plans_of(plan, tol, target_tol, trajectory)
+    for name, v in (("duration", duration), ("rtol", rtol), ("atol", atol)):
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(v) and v > 0):
+            raise PmfcValueError(f"{name} must be a positive number, got {v!r:.40}")
     controller = _controller(controller)
     if isinstance(orthosis, WornExoskeleton) or (isinstance(orthosis, Orthosis) and orthosis.kinematics == "dh"):
         if muscles is not None:
@@ -326,6 +330,11 @@ def check(
     if controller is not None and gains is not None:
         raise PmfcValueError("give gains (the computed torque) or controller (an independent-joint one), not both")
     system = _attach(orthosis, plans)
+    n_joints = getattr(controller, "n_joints", len(system.coordinates))
+    if controller is not None and n_joints != len(system.coordinates):
+        raise PmfcValueError(f"controller has {n_joints} joints; orthosis {system.orthosis.name!r} has "
+                             f"{len(system.coordinates)} ('pid' and 'fuzzy' are Ali & Tokhi's 4-joint tunings: give a "
+                             f"JointPID or FuzzyPD of {len(system.coordinates)} joints)")
     model = system.model
     planned = _planned(plans, system, trajectory, float(duration), dt)
     hill = _hill(muscles, model, trajectory)
@@ -507,12 +516,17 @@ def _check_worn(plans: Sequence[Plan], orthosis: Orthosis | WornExoskeleton, con
 def _plans_of(plan: Plan | Sequence[Plan], tol: float, target_tol: float, trajectory: Exercise | None,
               ) -> tuple[Plan, ...]:
     """The plans as a tuple, checked against the tolerances and the trajectory (one plan without, several with)."""
-    plans = (plan,) if isinstance(plan, Plan) else tuple(plan)
+    try:
+        plans = (plan,) if isinstance(plan, Plan) else tuple(plan)
+    except TypeError:
+        plans = ()
     if not plans or not all(isinstance(p, Plan) for p in plans):
-        raise PmfcValueError("plan must be a Plan or a non-empty sequence of Plans (pmfc.plan(...))")
+        raise PmfcValueError(f"plan must be a Plan or a non-empty sequence of Plans (pmfc.plan(...)), got "
+                             f"{type(plan).__name__}")
     for name, v in (("tol", tol), ("target_tol", target_tol)):
-        if not (math.isfinite(v) and v > 0):
-            raise PmfcValueError(f"{name} must be a positive number, got {v}")
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(v) and v > 0):
+            raise PmfcValueError(f"{name} must be a positive number, got {v!r:.40}")
     if trajectory is None and len(plans) != 1:
         raise PmfcValueError(f"{len(plans)} plans need trajectory=... (the motion they were made along)")
     if trajectory is not None and len(plans) < 2:

@@ -121,9 +121,9 @@ def _add_import_osim(sub: Any) -> None:
             "OpenSim's opensim.log is not written."
         ),
     )
-    p.add_argument("osim", metavar="FILE.osim", type=Path, help="the OpenSim model file")
+    p.add_argument("osim", metavar="FILE.osim", type=_file_path, help="the OpenSim model file")
     p.add_argument(
-        "-o", "--output", metavar="OUT.json", type=Path,
+        "-o", "--output", metavar="OUT.json", type=_file_path,
         help="model file to write (default: FILE.json in the current folder)",
     )
     p.add_argument(
@@ -191,8 +191,8 @@ def _add_import_mujoco(sub: Any) -> None:
         epilog="example: pmfc import-mujoco arm.xml --coordinates shoulder,elbow --fixed finger=40 "
                "--hand hand_site -o arm.json",
     )
-    p.add_argument("mjcf", metavar="FILE.xml", type=Path, help="the MJCF model file")
-    p.add_argument("-o", "--output", metavar="OUT.json", type=Path,
+    p.add_argument("mjcf", metavar="FILE.xml", type=_file_path, help="the MJCF model file")
+    p.add_argument("-o", "--output", metavar="OUT.json", type=_file_path,
                    help="model file to write (default: FILE.json in the current folder)")
     p.add_argument("--coordinates", metavar="J1,J2,...",
                    help="MuJoCo hinge joints that become coordinates, in order (default: every free hinge)")
@@ -352,6 +352,16 @@ def _finite_float(text: str) -> float:
 _finite_float.__name__ = "float"  # argparse names the type in its message: "invalid float value: 'x'"
 
 
+def _file_path(text: str) -> Path:
+    """A file path, an argparse type: an empty or blank one is a usage error (Path('') is '.')."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a file name, got an empty one")
+    return Path(text)
+
+
+_file_path.__name__ = "path"
+
+
 def _add_task_args(p: argparse.ArgumentParser) -> None:
     """Model, posture and task-torque options shared by estimate and plan."""
     p.add_argument("--model", default="arm26", help="bundled model name or model file (default arm26)")
@@ -495,7 +505,7 @@ def _add_estimate(sub: Any) -> None:
                "its floor at 0.01)",
     )
     _add_task_args(p)
-    p.add_argument("--motion", metavar="FILE.mot", type=Path,
+    p.add_argument("--motion", metavar="FILE.mot", type=_file_path,
                    help="estimate every frame of this OpenSim motion (coordinates file, .mot or .sto) instead "
                         "of one posture: it must have a column for each of the model's coordinates; not with "
                         "--posture or --torque (the torques come from the motion by inverse dynamics, with "
@@ -521,13 +531,13 @@ def _add_estimate(sub: Any) -> None:
     out.add_argument("--json", action="store_true", help="print JSON")
     out.add_argument("--csv", action="store_true",
                      help="print CSV (one row per muscle; with --motion one row per frame: time [s], forces [N])")
-    p.add_argument("-o", "--output", metavar="FILE.sto", type=Path,
+    p.add_argument("-o", "--output", metavar="FILE.sto", type=_file_path,
                    help="with --motion: write the forces [N] over time as an OpenSim storage file (time, then "
                         "one column per muscle)")
-    p.add_argument("--activations", metavar="FILE.sto", type=Path,
+    p.add_argument("--activations", metavar="FILE.sto", type=_file_path,
                    help="with --motion: write the activations (force / capacity) over time as an OpenSim "
                         "storage file")
-    p.add_argument("--plot", metavar="FILE.png", type=Path,
+    p.add_argument("--plot", metavar="FILE.png", type=_file_path,
                    help="also draw the forces: a bar chart (a posture) or one line per muscle over time (--motion)")
     p.set_defaults(func=_cmd_estimate)
 
@@ -964,7 +974,8 @@ def _add_plan(sub: Any) -> None:
                         "(slower to build than one search: seconds to minutes on 50-muscle models); search: the "
                         "pattern search; auto (default): the search")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--plot", metavar="FILE.png", type=Path, help="draw the rate of change of every muscle (Fig. 7)")
+    p.add_argument("--plot", metavar="FILE.png", type=_file_path,
+                   help="draw the rate of change of every muscle (Fig. 7)")
     p.set_defaults(func=_cmd_plan)
 
 
@@ -1087,7 +1098,7 @@ def _add_check(sub: Any) -> None:
     p.add_argument("--controller", choices=("computed-torque", "pid", "fuzzy"), default=None,
                    help="the orthosis' feedback: computed-torque (the planar orthosis' default, eq. 3) or Ali & "
                         "Tokhi's pid (Table III) or fuzzy (Table II) (4 joints; alitokhi4's default: pid)")
-    p.add_argument("--plot", metavar="FILE.png", type=Path,
+    p.add_argument("--plot", metavar="FILE.png", type=_file_path,
                    help="draw planned against simulated angles and the motor torques against their limits")
     p.set_defaults(func=_cmd_check)
 
@@ -1121,6 +1132,11 @@ def _cmd_check(args: argparse.Namespace) -> int:
     controller = None if args.controller in (None, "computed-torque") else args.controller
     if args.controller == "computed-torque" and orthosis.kinematics == "dh":
         raise _UsageError("--controller", f"{args.orthosis} runs an independent-joint controller: pid or fuzzy")
+    if controller is not None and orthosis.n_joints != 4:
+        raise _UsageError("--controller", f"{controller} is Ali & Tokhi's 4-joint tuning; {args.orthosis} has "
+                                          f"{orthosis.n_joints} joints (use computed-torque)")
+    if args.duration < 0.01:
+        raise _UsageError("--duration", f"must be at least 0.01 s (the output step), got {args.duration:g}")
     outcome = check(result, orthosis=worn, duration=args.duration, controller=controller)
     print(outcome.summary())
     if args.plot is not None:
@@ -1207,10 +1223,10 @@ def _add_sweep(sub: Any) -> None:
     p.add_argument("--weight", action="append", default=[], metavar="NAME=W",
                    help="weight a non-target muscle's change (min_change weighted; others weigh 1, 0 leaves a "
                         "muscle free); repeat for several")
-    p.add_argument("-o", "--output", metavar="OUT.nc", type=Path,
+    p.add_argument("-o", "--output", metavar="OUT.nc", type=_file_path,
                    help="write the result, the format by the name's ending: .nc netCDF (pmfc.load_sweep reads it), "
                         ".zarr zarr, .csv CSV (one row per point, angles in degrees)")
-    p.add_argument("--plot", metavar="FILE.png", type=Path,
+    p.add_argument("--plot", metavar="FILE.png", type=_file_path,
                    help="draw the feasibility map over the last two swept dimensions")
     p.add_argument("--method", default="auto", choices=("auto", "regions", "search"),
                    help="regions: each posture's region map decides every point (exact verdicts, global plans, "
@@ -1520,7 +1536,8 @@ def _add_demo(sub: Any) -> None:
             "bundled pneumatic device orthosis4 (actuator forces and pressures). Figures go to --out."
         ),
     )
-    p.add_argument("--out", type=Path, default=Path("pmfc-demo"), help="folder for the figures (default pmfc-demo)")
+    p.add_argument("--out", type=_file_path, default=Path("pmfc-demo"),
+                   help="folder for the figures (default pmfc-demo)")
     p.add_argument("--no-plots", action="store_true", help="print only")
     p.set_defaults(func=_cmd_demo)
 

@@ -468,6 +468,19 @@ def _per_joint(x: Any, name: str, unit: str, n: int | None = None, *, positive: 
     return readonly(a)
 
 
+def _finite_inputs(x: Any, name: str) -> np.ndarray:
+    """``x`` as finite floats, or a PmfcValueError naming ``name``."""
+    try:
+        if isinstance(x, (str, bytes)):
+            raise TypeError
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcValueError(f"{name} must be numbers, got {x!r:.60}") from None
+    if not np.all(np.isfinite(a)):
+        raise PmfcValueError(f"{name} has a NaN or infinite entry")
+    return a
+
+
 def _joint_inputs(x: Any, name: str, n: int) -> np.ndarray:
     """A controller input of shape (..., n): finite floats, or a PmfcValueError naming it."""
     try:
@@ -614,7 +627,8 @@ class FuzzyPD:
     rules : array_like of int, shape (5, 5), optional
         Rule table (rows error, columns rate, values -2…2); Table II by default.
     sigma : float, optional
-        Width of the Gaussian sets (dimensionless, on the normalised universe).
+        Width of the Gaussian sets (dimensionless, on the normalised universe), at least
+        0.05.
     resolution : int, optional
         Points of the output universe for the centroid.
 
@@ -655,8 +669,9 @@ class FuzzyPD:
         R.setflags(write=False)
         object.__setattr__(self, "rules", R)
         if isinstance(self.sigma, (bool, np.bool_)) or not (isinstance(self.sigma, (int, float, np.floating))
-                                                           and math.isfinite(self.sigma) and self.sigma > 0):
-            raise PmfcValueError(f"sigma must be a positive number, got {self.sigma!r:.60}")
+                                                           and math.isfinite(self.sigma) and self.sigma >= 0.05):
+            raise PmfcValueError(f"sigma must be a number >= 0.05 (narrower sets leave gaps between the centres, "
+                                 f"0.5 apart, where no rule fires), got {self.sigma!r:.60}")
         if isinstance(self.resolution, (bool, np.bool_)) or not isinstance(self.resolution, (int, np.integer)) \
                 or self.resolution < 3:
             raise PmfcValueError(f"resolution must be an integer >= 3, got {self.resolution!r:.60}")
@@ -697,7 +712,7 @@ class FuzzyPD:
         -------
         ndarray, shape ``x.shape + (5,)``
         """
-        x = np.clip(np.asarray(x, float), -1.0, 1.0)
+        x = np.clip(_finite_inputs(x, "x"), -1.0, 1.0)
         return np.exp(-((x[..., None] - self._centres) ** 2) / (2 * self.sigma**2))
 
     def surface(self, x: Any, y: Any) -> np.ndarray:
@@ -713,7 +728,13 @@ class FuzzyPD:
         ndarray
             The defuzzified output, shape of the broadcast inputs.
         """
-        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        try:
+            x, y = np.broadcast_arrays(_finite_inputs(x, "x"), _finite_inputs(y, "y"))
+        except ValueError as e:
+            if isinstance(e, PmfcValueError):
+                raise
+            raise PmfcValueError(f"x and y must broadcast together, got shapes {np.shape(x)} and "
+                                 f"{np.shape(y)}") from None
         mx, my = self.membership(x), self.membership(y)
         w = np.minimum(mx[..., :, None], my[..., None, :])  # (..., 5, 5) rule firing
         strength = np.zeros(x.shape + (5,))
@@ -769,13 +790,12 @@ def joint_activation(q_desired: Any, q_previous: Any, *, tol: float = 0.0) -> np
     ndarray of int, shape (..., J)
         ``-1``, ``0`` or ``+1`` per joint.
     """
-    try:
-        qd, qp = np.asarray(q_desired, float), np.asarray(q_previous, float)
-        tol = float(tol)
-    except (TypeError, ValueError):
-        raise PmfcValueError("q_desired and q_previous must be angles [rad] and tol a number [rad]") from None
-    if not math.isfinite(tol) or tol < 0:
-        raise PmfcValueError(f"tol must be a finite angle >= 0 [rad], got {tol}")
+    qd, qp = _finite_inputs(q_desired, "q_desired"), _finite_inputs(q_previous, "q_previous")
+    if qd.shape != qp.shape:
+        raise PmfcValueError(f"q_desired and q_previous must have the same shape, got {qd.shape} and {qp.shape}")
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(tol) and tol >= 0):
+        raise PmfcValueError(f"tol must be a finite angle >= 0 [rad], got {tol!r:.40}")
     out = np.where(np.abs(qd) >= np.abs(qp), 1, -1)
     return np.where(np.abs(qd) <= tol, 0, out).astype(int)
 
@@ -802,11 +822,8 @@ def activated_reference(q_desired: Any, q0: Any, *, tol: float = 0.0) -> tuple[n
     out : ndarray of int, shape (T, J)
         The activation per sample (the first compares with ``q0``).
     """
-    try:
-        Qd = np.asarray(q_desired, float)
-        ref = np.array(q0, float).reshape(-1)
-    except (TypeError, ValueError):
-        raise PmfcValueError("q_desired (T, J) and q0 (J,) must be angles [rad]") from None
+    Qd = _finite_inputs(q_desired, "q_desired")
+    ref = _finite_inputs(q0, "q0").reshape(-1).copy()
     if Qd.ndim != 2:
         raise PmfcValueError(f"q_desired must have shape (T, J), got {Qd.shape}")
     if ref.shape != (Qd.shape[1],):

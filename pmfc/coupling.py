@@ -688,8 +688,16 @@ class WornExoskeleton:
                                          f"name the upper-arm and forearm bodies: segments=(upper, fore)")
                 found.append(hits[0])
             segments = found
-        if isinstance(segments, (str, bytes)) or len(tuple(segments)) != 2:
-            raise PmfcValueError(f"segments must name the model's upper-arm and forearm bodies, got {segments!r:.80}")
+        try:
+            if isinstance(segments, (str, bytes)):
+                raise TypeError
+            segments = tuple(segments)
+        except TypeError:
+            raise PmfcValueError(f"segments must name the model's upper-arm and forearm bodies, got "
+                                 f"{segments!r:.80}") from None
+        if len(segments) != 2 or segments[0] == segments[1]:
+            raise PmfcValueError(f"segments must name two different bodies, the model's upper arm and its forearm, "
+                                 f"got {segments!r:.80}")
         from .errors import UnknownNameError
 
         for s in segments:
@@ -738,6 +746,14 @@ class WornExoskeleton:
         if self.segments[0] not in chain:
             raise PmfcValueError(f"segments: {self.segments[0]!r} is not on the chain from the ground to "
                                  f"{self.segments[1]!r}; give the upper arm, then the forearm below it")
+        # an elbow between them: a revolute joint on the chain below the upper arm
+        b, elbow = by_name[self.segments[1]], False
+        while b.name != self.segments[0]:
+            elbow = elbow or (b.joint == "revolute")
+            b = by_name[b.parent]
+        if not elbow:
+            raise PmfcValueError(f"segments: no joint between {self.segments[0]!r} and {self.segments[1]!r} (no "
+                                 "elbow): give the upper arm and the forearm")
         self._moves = moves
         self.driven: tuple[str, ...] = tuple(c for c, m in zip(model.coordinates, moves, strict=True) if m)
 
@@ -822,6 +838,8 @@ class WornExoskeleton:
         RangeOfMotionError
             With ``check``, naming the exoskeleton joint, and the frame of a batch.
         """
+        if not isinstance(check, (bool, np.bool_)):
+            raise PmfcTypeError(f"check must be True or False, got {type(check).__name__} {check!r:.40}")
         Q, batch = self.model.check_posture(q)
         out = np.stack([self._angles(x) for x in Q])
         if check:
@@ -907,10 +925,18 @@ class WornExoskeleton:
         -------
         ndarray, shape (M,)
         """
-        t = np.asarray(tau_exoskeleton, float)
+        try:
+            if isinstance(tau_exoskeleton, (str, bytes, dict)):
+                raise TypeError
+            t = np.asarray(tau_exoskeleton, float)
+        except (TypeError, ValueError):
+            t = np.full(0, np.nan)
         if t.shape != (4,) or not np.all(np.isfinite(t)):
             raise PmfcValueError(f"tau_exoskeleton must be 4 finite torques [N·m], got {tau_exoskeleton!r:.80}")
-        return self.jacobian(q).T @ t
+        Q, batch = self.model.check_posture(q)
+        if batch:
+            raise PmfcValueError("model_torque takes one posture, shape (M,)")
+        return self._jacobian(Q[0]).T @ t
 
     def __repr__(self) -> str:
         return (f"<pmfc.WornExoskeleton {self.orthosis.name!r} on model {self.model.name!r}: segments "

@@ -379,7 +379,14 @@ class RaisedCosine:
 
     def __call__(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q_d, qd_d, qdd_d)`` at time ``t`` [s] (rad, rad/s, rad/s²)."""
-        t = float(t)
+        if isinstance(t, (bool, np.bool_)) or np.ndim(t) != 0:
+            raise PmfcValueError(f"t must be one time [s], got {t!r:.40}")
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise PmfcValueError(f"t must be one time [s], got {t!r:.40}") from None
+        if not math.isfinite(t):
+            raise PmfcValueError(f"t must be a finite time [s], got {t}")
         if not 0.0 <= t <= self.period:
             z = np.zeros_like(self.amplitude)
             return z, z.copy(), z.copy()
@@ -552,6 +559,12 @@ def alitokhi(
                 if isinstance(orthosis, str) else "")
         raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis (the plant), got {type(orthosis).__name__} "
                             f"{orthosis!r:.60}{hint}")
+    if orthosis is not None and (orthosis.kinematics != "dh" or orthosis.n_joints != 4):
+        raise PmfcValueError(f"alitokhi runs a 4-joint DH exoskeleton (like wearing_table_i()); {orthosis.name!r} has "
+                             f"{orthosis.n_joints} {orthosis.kinematics} joints")
+    startup = _number(startup, "startup")
+    if duration is not None:
+        duration = _number(duration, "duration")
     plant = wearing_table_i() if orthosis is None else orthosis
     traj = ALI_TOKHI_TRAJECTORY if trajectory is None else trajectory
     if isinstance(active, str):
@@ -574,6 +587,8 @@ def alitokhi(
         duration = float(getattr(traj, "period", 9.0))
     sim = simulate_joints(plant, masked, ctl, duration=duration, dt=dt, gravity_compensation=gravity_compensation,
                           activation=activation, **simulate_options)
+    if not 0 <= startup < float(sim.t[-1]):
+        raise PmfcValueError(f"startup must be in [0, duration) = [0, {float(sim.t[-1]):g}) s, got {startup:g}")
     return AliTokhiResult(name, sim, sim.metrics(), sim.metrics(start=float(startup)), float(startup))
 
 
@@ -590,6 +605,15 @@ def table_vi(pid: AliTokhiResult, fuzzy: AliTokhiResult, *, steady: bool = False
         MAT of the motors' torque (with the gravity compensation) or of the controller's
         output alone.
     """
+    for name, r in (("pid", pid), ("fuzzy", fuzzy)):
+        if not isinstance(r, AliTokhiResult):
+            raise PmfcTypeError(f"{name} must be an AliTokhiResult (pmfc.experiments.alitokhi(...)), got "
+                                f"{type(r).__name__}")
+    if pid is fuzzy or pid.controller == "fuzzy" or fuzzy.controller == "pid":
+        raise PmfcValueError(f"table_vi(pid, fuzzy) takes the PID run then the fuzzy PD run, got "
+                             f"{pid.controller!r} and {fuzzy.controller!r}")
+    if not isinstance(steady, (bool, np.bool_)):
+        raise PmfcTypeError(f"steady must be True or False, got {type(steady).__name__} {steady!r:.40}")
     rows = []
     head = (f"{'':<8} {'RMSE PID':>10} {'RMSE fuzzy':>11} {'MAE PID':>10} {'MAE fuzzy':>10} {'MAT PID':>9} "
             f"{'MAT fuzzy':>10}")

@@ -118,7 +118,11 @@ def dh_transform(theta: Any, d: Any, a: Any, alpha: Any) -> np.ndarray:
     ndarray, shape (..., 4, 4)
         The pose of frame ``i`` in frame ``i-1`` (rotation, translation [m]).
     """
-    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, float) for x in (theta, d, a, alpha)))
+    try:
+        theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, float) for x in (theta, d, a, alpha)))
+    except (TypeError, ValueError):
+        raise PmfcValueError("dh_transform takes numbers (angles [rad], lengths [m]) of broadcastable shapes, got "
+                             f"{theta!r:.30}, {d!r:.30}, {a!r:.30}, {alpha!r:.30}") from None
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
     T = np.zeros(theta.shape + (4, 4))
     T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
@@ -294,6 +298,12 @@ def _validate_params(p: OrthosisParams) -> None:
         hint = (f"; a bundled orthosis is pmfc.load_orthosis({p!r})" if isinstance(p, str) else
                 "; it is the orthosis itself, which needs no rebuilding" if isinstance(p, Orthosis) else "")
         raise PmfcTypeError(f"params must be an OrthosisParams, got {type(p).__name__} {p!r:.60}{hint}")
+    if not isinstance(p.name, str) or not p.name.strip():
+        raise PmfcTypeError(f"name must be a non-empty string, got {type(p.name).__name__} {p.name!r:.60}")
+    if not isinstance(p.description, str):
+        raise PmfcTypeError(f"description must be a string, got {type(p.description).__name__}")
+    if not isinstance(p.metadata, dict):
+        raise PmfcTypeError(f"metadata must be a dict (free-form provenance), got {type(p.metadata).__name__}")
     if (isinstance(p.links, (tuple, list)) and p.links and all(isinstance(ln, DHLink) for ln in p.links)):
         _validate_dh(p)
         return
@@ -390,6 +400,9 @@ def _validate_dh(p: OrthosisParams) -> None:
             raise PmfcValueError(f"{w}.mass must be positive and finite [kg], got {ln.mass}")
         if not ln.lower < ln.upper:
             raise PmfcValueError(f"{w}: the range of motion [lower, upper] is empty, got [{ln.lower}, {ln.upper}] rad")
+        if max(abs(ln.lower), abs(ln.upper)) > 2 * math.pi + 1e-12:
+            raise PmfcValueError(f"{w}: the range of motion must lie within [-2 pi, 2 pi] rad (±360°), got "
+                                 f"[{ln.lower}, {ln.upper}] rad: radians, not degrees?")
         if not (ln.torque_lower < 0 < ln.torque_upper):
             raise PmfcValueError(f"{w}: the motor torque bounds must straddle zero (torque_lower < 0 < torque_upper), "
                                  f"got [{ln.torque_lower}, {ln.torque_upper}] N·m")
@@ -812,7 +825,12 @@ class Orthosis:
         ValueError
             For a wrong shape or a NaN/inf angle, naming the joint.
         """
+        if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)) \
+                or not (math.isfinite(tol) and tol >= 0):
+            raise PmfcValueError(f"tol must be a finite angle >= 0 [rad], got {tol!r:.40}")
         Q, batch = as_frames(q, self.n_joints, name, self.coordinates)
+        if Q.shape[0] == 0:
+            raise PmfcValueError(f"{name} is an empty batch, shape {Q.shape}; give at least one posture")
         out = (Q < self._ranges[:, 0] - tol) | (Q > self._ranges[:, 1] + tol)
         if out.any():
             t, i = np.argwhere(out)[0]
@@ -820,6 +838,13 @@ class Orthosis:
                 self.coordinates[i], Q[t, i], *self._ranges[i], frame=int(t) if batch else None, argument=name
             )
         return Q, batch
+
+    def _one_posture(self, q: Any, method: str) -> np.ndarray:
+        """One posture, shape (1, J), checked; a batch is an error naming ``method``."""
+        Q, batch = self.check_posture(q)
+        if batch and Q.shape[0] != 1:
+            raise PmfcValueError(f"{method} takes one posture, shape ({self.n_joints},); got {Q.shape[0]} frames")
+        return Q
 
     def _frames(self, x: Any, T: int, name: str) -> np.ndarray:
         """A joint-order vector (or ``None``: zeros) as ``(T, J)`` frames, entries named by joint."""
@@ -917,7 +942,7 @@ class Orthosis:
         ndarray, shape (J, J)
             ``C`` [kg·m²/s], with ``C qd`` the Coriolis and centrifugal torques.
         """
-        Q, _ = self.check_posture(q)
+        Q = self._one_posture(q, 'coriolis_matrix')
         Qd = self._frames(qd, 1, "qd")
         sk = self.skeleton
         return pin.computeCoriolisMatrix(sk.model, sk.data, Q[0], Qd[0]).copy()
@@ -993,7 +1018,7 @@ class Orthosis:
         ndarray, shape (J,)
             ``qdd = M^{-1} (tau - V qd - G)`` [rad/s²].
         """
-        Q, _ = self.check_posture(q)
+        Q = self._one_posture(q, 'acceleration')
         Qd = self._frames(qd, 1, "qd")
         tau_ = self._frames(tau, 1, "tau")
         sk = self.skeleton
@@ -1012,7 +1037,7 @@ class Orthosis:
         ndarray, shape (J + 1, 3)
             Rows: DH frames 0 to ``J`` [m]; for a planar orthosis shoulder, elbow, wrist.
         """
-        Q, _ = self.check_posture(q)
+        Q = self._one_posture(q, 'joint_positions')
         return self.forward_kinematics(Q[0])[:, :3, 3].copy()
 
     def forward_kinematics(self, q: Any) -> np.ndarray:

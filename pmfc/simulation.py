@@ -1082,6 +1082,10 @@ class JointSimulationResult:
         """
         if torque not in ("motor", "controller"):
             raise PmfcValueError(f"torque must be 'motor' or 'controller', got {torque!r:.40}")
+        for name, v in (("start", start), ("end", end)):
+            if v is not None and (isinstance(v, (bool, np.bool_)) or not isinstance(
+                    v, (int, float, np.integer, np.floating)) or math.isnan(v)):
+                raise PmfcValueError(f"{name} must be a time [s] or None, got {v!r:.40}")
         lo = -math.inf if start is None else float(start)
         hi = math.inf if end is None else float(end)
         rows = (self.t >= lo - 1e-12) & (self.t <= hi + 1e-12)
@@ -1175,7 +1179,11 @@ def simulate_joints(
                              f"{list(orthosis.coordinates)}")
     if not callable(trajectory):
         raise PmfcTypeError(f"trajectory must be a callable t -> (q_d, qd_d, qdd_d), got {type(trajectory).__name__}")
-    grid = _time_grid(float(duration), float(dt))
+    _solver(method, rtol, atol)
+    gravity_compensation = _flag(gravity_compensation, "gravity_compensation")
+    activation = _flag(activation, "activation")
+    limit_torque = _flag(limit_torque, "limit_torque")
+    grid = _time_grid(_positive(duration, "duration", "s"), _positive(dt, "dt", "s"))
     step = float(grid[1] - grid[0]) if grid.size > 1 else float(dt)
 
     def desired(t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1192,8 +1200,14 @@ def simulate_joints(
         return a, b
 
     Qd = np.stack([desired(float(x))[0] for x in grid])
-    start = Qd[0] if q0 is None else orthosis.check_posture(q0, "q0")[0][0]
-    orthosis.check_posture(start, "q0")
+    if q0 is None:
+        start = Qd[0]
+        orthosis.check_posture(start, "trajectory(0)")
+    else:
+        Q0, b0 = orthosis.check_posture(q0, "q0")
+        if b0 and Q0.shape[0] != 1:
+            raise PmfcValueError(f"q0 must be one posture, shape ({J},), got {Q0.shape[0]} frames")
+        start = Q0[0]
     if activation:
         R, act = activated_reference(Qd, start)
     else:
@@ -1211,7 +1225,7 @@ def simulate_joints(
         ref = np.where(active[k], q_d, R[k])
         vref = np.where(active[k], v_d, 0.0)
         e, ed = ref - q, vref - qd
-        tau_c = np.asarray(controller.torque(e, ed, z if integrates else None), float)
+        tau_c = _controller_torque(controller, e, ed, z if integrates else None, J)
         g = sk.gravity_torque(q) if gravity_compensation else np.zeros(J)
         tau = np.clip(tau_c + g, lo, hi)
         return e, tau_c, g, tau
@@ -1320,6 +1334,39 @@ class WornSimulationResult:
 
 #: The methods of :func:`scipy.integrate.solve_ivp`.
 _IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+
+def _flag(x: Any, name: str) -> bool:
+    """``x`` as a bool, or a PmfcTypeError naming ``name`` (a string such as "no" is not False)."""
+    if not isinstance(x, (bool, np.bool_)):
+        raise PmfcTypeError(f"{name} must be True or False, got {type(x).__name__} {x!r:.40}")
+    return bool(x)
+
+
+def _positive(x: Any, name: str, unit: str) -> float:
+    """``x`` as a positive finite float, or a pmfc error naming ``name``."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise PmfcTypeError(f"{name} must be a positive number [{unit}], got {type(x).__name__} {x!r:.40}")
+    if not (math.isfinite(x) and x > 0):
+        raise PmfcValueError(f"{name} must be a positive finite number [{unit}], got {x}")
+    return float(x)
+
+
+def _solver(method: Any, rtol: Any, atol: Any) -> None:
+    """solve_ivp's ``method``, ``rtol`` and ``atol`` checked, naming each."""
+    if method not in _IVP_METHODS:
+        raise PmfcValueError(f"method must be one of {_IVP_METHODS} (scipy.integrate.solve_ivp), got {method!r:.40}")
+    _positive(rtol, "rtol", "-")
+    _positive(atol, "atol", "state units")
+
+
+def _controller_torque(controller: Any, e: np.ndarray, ed: np.ndarray, z: Any, n: int) -> np.ndarray:
+    """The controller's output, checked: ``n`` finite torques."""
+    out = np.asarray(controller.torque(e, ed, z), float)
+    if out.shape != (n,) or not np.all(np.isfinite(out)):
+        raise PmfcValueError(f"the controller returned {out.shape} {out!r:.60} for {n} joints; it must give {n} "
+                             "finite torques [N·m]")
+    return out
 
 
 def _float_vector(x: Any, name: str, n: int, unit: str) -> np.ndarray:
@@ -1442,14 +1489,19 @@ def simulate_worn(
     sk = model.skeleton
     if on_range not in RANGE_POLICIES:
         raise PmfcValueError(f"on_range must be one of {RANGE_POLICIES}, got {on_range!r:.40}")
-    if method not in _IVP_METHODS:
-        raise PmfcValueError(f"method must be one of {_IVP_METHODS} (scipy.integrate.solve_ivp), got {method!r:.40}")
+    _solver(method, rtol, atol)
+    limit_torque = _flag(limit_torque, "limit_torque")
+    duration = _positive(duration, "duration", "s")
+    dt = _positive(dt, "dt", "s")
     Q0, batch = model.check_posture(q0, "q0")
     if batch:
         raise PmfcValueError(f"q0 must be one posture, shape ({model.n_coordinates},), got {Q0.shape[0]} frames")
     x0 = Q0[0]
     N, M = model.n_muscles, model.n_coordinates
     f = np.zeros(N) if muscle_forces is None else _float_vector(muscle_forces, "muscle_forces", N, "N")
+    if np.any(f < 0):
+        j = int(np.argmax(f < 0))
+        raise PmfcValueError(f"muscle_forces must be >= 0 [N] (muscles pull); {model.muscles[j]!r} has {f[j]}")
     ff = np.zeros(4) if feedforward is None else _float_vector(feedforward, "feedforward", 4, "N·m")
     ext = np.zeros(M) if external_torque is None else _float_vector(external_torque, "external_torque", M, "N·m")
     F_hand = None
@@ -1490,7 +1542,7 @@ def simulate_worn(
         ve = J @ qd
         e, ed = ref - qe, -ve
         z = y[2 * n:2 * n + 4] if integrates else None
-        tau_c = np.asarray(controller.torque(e, ed, z), float)
+        tau_c = _controller_torque(controller, e, ed, z, 4)
         command = ff + exo.skeleton.gravity_torque(qe) + tau_c
         return {"q": q, "qd": qd, "qe": qe, "J": J, "ve": ve, "e": e, "tau_c": tau_c, "command": command,
                 "tau_m": np.clip(command, lo, hi)}

@@ -146,7 +146,7 @@ def test_controller_errors_name_the_argument(make, what):
     (lambda: ex.ALI_TOKHI_FUZZY.torque([np.nan, 0, 0, 0], np.zeros(4)), "NaN"),
     (lambda: ex.ALI_TOKHI_FUZZY.torque("abcd", np.zeros(4)), "numbers"),
     (lambda: ex.RaisedCosine("ab", 1.0), "amplitude"),
-    (lambda: activated_reference(np.zeros((3, 2)), "ab"), "angles"),
+    (lambda: activated_reference(np.zeros((3, 2)), "ab"), "q0 must be numbers"),
     (lambda: joint_activation([0.1], [0.0], tol="a"), "tol"),
     (lambda: ex.alitokhi("pid", orthosis="alitokhi4"), "wearing_table_i"),
     (lambda: simulate_joints(ex.wearing_table_i(), lambda t: (np.zeros(4), np.full(4, np.nan), np.zeros(4)),

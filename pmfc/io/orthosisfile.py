@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ModelFileError
+from ..errors import ModelFileError, PmfcTypeError, PmfcValueError
 from ..orthosis import DHLink, Orthosis, OrthosisLink, OrthosisParams
 from ._json import Reader, load_json
 
@@ -123,6 +123,10 @@ def orthosis_from_dict(doc: dict, path: str = "<dict>") -> Orthosis:
     base = None
     links: list[Any]
     if kinematics == "planar":
+        if isinstance(raw, list) and raw and isinstance(raw[0], dict) and "theta_offset_deg" in raw[0] \
+                and "kinematics" not in doc:
+            raise r.fail("kinematics", 'missing: the links are DH links (theta_offset_deg, ...); set '
+                                       '"kinematics": "dh"')
         if "base_rotation" in doc:
             raise r.fail("base_rotation", "is for \"kinematics\": \"dh\"; a planar orthosis hangs in the x-y plane")
         if len(raw) != 2:
@@ -172,6 +176,8 @@ def read_orthosis(path: str | Path) -> Orthosis:
     ModelFileError
         Naming the file and the field, for a missing file, invalid JSON or any invalid field.
     """
+    if not isinstance(path, (str, Path)) or isinstance(path, bytes):
+        raise PmfcTypeError(f"path must be a file path (str or pathlib.Path), got {type(path).__name__} {path!r:.60}")
     path = Path(path)
     return orthosis_from_dict(load_json(path), str(path))
 
@@ -233,5 +239,13 @@ def write_orthosis(orthosis: Orthosis, path: str | Path) -> None:
     path : str or Path
         Destination (JSON).
     """
-    Path(path).write_text(json.dumps(orthosis_to_dict(orthosis), indent=2, ensure_ascii=False) + "\n",
-                          encoding="utf-8")
+    if not isinstance(orthosis, Orthosis):
+        hint = f"; load it first: pmfc.load_orthosis({orthosis!r})" if isinstance(orthosis, str) else ""
+        raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis, got {type(orthosis).__name__}{hint}")
+    if not isinstance(path, (str, Path)) or isinstance(path, bytes):
+        raise PmfcTypeError(f"path must be a file path (str or pathlib.Path), got {type(path).__name__} {path!r:.60}")
+    text = json.dumps(orthosis_to_dict(orthosis), indent=2, ensure_ascii=False) + "\n"
+    try:
+        Path(path).write_text(text, encoding="utf-8")
+    except OSError as e:
+        raise PmfcValueError(f"cannot write the orthosis file {str(path)!r}: {e.strerror or e}") from None

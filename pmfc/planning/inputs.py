@@ -182,9 +182,13 @@ def check_device(device: Any) -> Any:
         from ..bundled import load_device  # a name of the bundled data: pmfc.list_devices()
 
         return load_device(device)
+    from ..orthosis import Orthosis
+
+    hint = ("; an orthosis is a device once worn: device=orthosis.attach(model)" if isinstance(device, Orthosis)
+            else "")
     raise PmfcTypeError(f"device must be None (an ideal device at every joint), a device such as "
                         f"pmfc.load_device('orthosis4'), pmfc.IdealDevice(...) or pmfc.LinearDevice(...), or a bundled "
-                        f"device's name; got {type(device).__name__}")
+                        f"device's name; got {type(device).__name__}{hint}")
 
 
 #: Values of ``pmfc.plan(method=...)``.
