@@ -648,6 +648,9 @@ class FuzzyPD:
     sigma: float = FUZZY_SIGMA
     resolution: int = 201
     _u: np.ndarray = field(init=False, repr=False)
+    _order: np.ndarray = field(init=False, repr=False)
+    _labels: np.ndarray = field(init=False, repr=False)
+    _starts: np.ndarray = field(init=False, repr=False)
     _centres: np.ndarray = field(init=False, repr=False)
     _out_mu: np.ndarray = field(init=False, repr=False)
     _weights: np.ndarray = field(init=False, repr=False)
@@ -675,6 +678,12 @@ class FuzzyPD:
         if isinstance(self.resolution, (bool, np.bool_)) or not isinstance(self.resolution, (int, np.integer)) \
                 or self.resolution < 3:
             raise PmfcValueError(f"resolution must be an integer >= 3, got {self.resolution!r:.60}")
+        flat = R.ravel() + 2
+        order = np.argsort(flat, kind="stable")
+        labels, starts = np.unique(flat[order], return_index=True)
+        object.__setattr__(self, "_order", order)
+        object.__setattr__(self, "_labels", labels)
+        object.__setattr__(self, "_starts", starts)
         u = np.linspace(-1.0, 1.0, int(self.resolution))
         centres = np.linspace(-1.0, 1.0, 5)
         object.__setattr__(self, "_u", u)
@@ -712,7 +721,10 @@ class FuzzyPD:
         -------
         ndarray, shape ``x.shape + (5,)``
         """
-        x = np.clip(_finite_inputs(x, "x"), -1.0, 1.0)
+        return self._membership(_finite_inputs(x, "x"))
+
+    def _membership(self, x: np.ndarray) -> np.ndarray:
+        x = np.clip(x, -1.0, 1.0)
         return np.exp(-((x[..., None] - self._centres) ** 2) / (2 * self.sigma**2))
 
     def surface(self, x: Any, y: Any) -> np.ndarray:
@@ -735,13 +747,15 @@ class FuzzyPD:
                 raise
             raise PmfcValueError(f"x and y must broadcast together, got shapes {np.shape(x)} and "
                                  f"{np.shape(y)}") from None
-        mx, my = self.membership(x), self.membership(y)
-        w = np.minimum(mx[..., :, None], my[..., None, :])  # (..., 5, 5) rule firing
+        return self._surface(x, y)
+
+    def _surface(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """:meth:`surface` of checked, broadcast inputs (the hot path)."""
+        mx, my = self._membership(x), self._membership(y)
+        w = np.minimum(mx[..., :, None], my[..., None, :]).reshape(x.shape + (25,))  # rule firing
+        # max over the rules that share an output set: the rules sorted by label, reduced per label
         strength = np.zeros(x.shape + (5,))
-        for label in range(5):  # max over the rules that share an output set
-            mask = self.rules == label - 2
-            if mask.any():
-                strength[..., label] = np.max(w[..., mask], axis=-1)
+        strength[..., self._labels] = np.maximum.reduceat(w[..., self._order], self._starts, axis=-1)
         mu = np.max(np.minimum(strength[..., :, None], self._out_mu), axis=-2)  # (..., U)
         area = mu @ self._weights
         return (mu @ self._moment_weights) / area
@@ -762,7 +776,7 @@ class FuzzyPD:
         """
         e = _joint_inputs(error, "error", self.n_joints)
         ed = _joint_inputs(error_rate, "error_rate", self.n_joints)
-        return self.output_scale * self.surface(-self.error_scale * e, -self.rate_scale * ed)
+        return self.output_scale * self._surface(*np.broadcast_arrays(-self.error_scale * e, -self.rate_scale * ed))
 
     def __repr__(self) -> str:
         return (f"FuzzyPD(error_scale={self.error_scale.tolist()}, rate_scale={self.rate_scale.tolist()}, "
