@@ -493,6 +493,10 @@ class AliTokhiResult:
         return "\n".join(lines)
 
 
+#: The options :func:`alitokhi` passes on to :func:`pmfc.simulation.simulate_joints`.
+_SIMULATE_JOINTS_OPTIONS = frozenset({"q0", "limit_torque", "method", "rtol", "atol"})
+
+
 def alitokhi(
     controller: str | JointPID | FuzzyPD = "pid",
     *,
@@ -537,7 +541,8 @@ def alitokhi(
     startup : float
         The start-up window [s] that :attr:`AliTokhiResult.steady` leaves out.
     **simulate_options
-        Passed to :func:`pmfc.simulation.simulate_joints` (``method``, ``rtol``, ...).
+        Passed to :func:`pmfc.simulation.simulate_joints`: ``q0``, ``limit_torque``,
+        ``method``, ``rtol``, ``atol`` (anything else is an error).
 
     Returns
     -------
@@ -559,6 +564,10 @@ def alitokhi(
                 if isinstance(orthosis, str) else "")
         raise PmfcTypeError(f"orthosis must be a pmfc.Orthosis (the plant), got {type(orthosis).__name__} "
                             f"{orthosis!r:.60}{hint}")
+    unknown = sorted(set(simulate_options) - _SIMULATE_JOINTS_OPTIONS)
+    if unknown:
+        raise PmfcTypeError(f"alitokhi got unknown options {unknown}; besides its own it passes "
+                            f"{sorted(_SIMULATE_JOINTS_OPTIONS)} to pmfc.simulation.simulate_joints")
     if orthosis is not None and (orthosis.kinematics != "dh" or orthosis.n_joints != 4):
         raise PmfcValueError(f"alitokhi runs a 4-joint DH exoskeleton (like wearing_table_i()); {orthosis.name!r} has "
                              f"{orthosis.n_joints} {orthosis.kinematics} joints")

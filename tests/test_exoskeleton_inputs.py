@@ -84,6 +84,7 @@ CASES = [
     ("table_vi types", lambda o, w: ex.table_vi(_runs()[0].simulation, _runs()[1]), "AliTokhiResult"),
     ("alitokhi duration", lambda o, w: ex.alitokhi("pid", duration="x"), "duration"),
     ("alitokhi startup", lambda o, w: ex.alitokhi("pid", duration=0.1, startup=1.0), "startup"),
+    ("alitokhi unknown option", lambda o, w: ex.alitokhi("pid", foo=1), r"unknown options \['foo'\]"),
     ("alitokhi planar", lambda o, w: ex.alitokhi("pid", orthosis=pmfc.load_orthosis("odemis2018")), "4-joint DH"),
     ("metrics start", lambda o, w: _runs()[0].simulation.metrics(start="a"), "start"),
     ("dh_transform str", lambda o, w: dh_transform("a", 0, 0, 0), "dh_transform takes numbers"),
