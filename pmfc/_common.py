@@ -15,8 +15,8 @@ import numpy as np
 
 from .errors import PmfcTypeError, PmfcValueError
 
-__all__ = ["MuscleState", "ZERO", "FREE", "SATURATED", "scalar", "real", "readonly", "readonly_view", "freeze",
-           "as_frames", "broadcast_frames"]
+__all__ = ["MuscleState", "ZERO", "FREE", "SATURATED", "scalar", "real", "positive", "flag", "finite_array",
+           "readonly", "readonly_view", "freeze", "as_frames", "broadcast_frames"]
 
 
 class MuscleState(IntEnum):
@@ -53,6 +53,43 @@ def real(value: Any, name: str, expected: str = "a real number") -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise PmfcTypeError(f"{name} must be {expected}, got {type(value).__name__} {value!r:.60}")
     return float(value)
+
+
+def positive(value: Any, name: str, unit: str) -> float:
+    """``value`` as a positive finite float; a PmfcTypeError (not a number) or PmfcValueError naming ``name``."""
+    v = real(value, name, f"a positive number [{unit}]")
+    if not (np.isfinite(v) and v > 0):
+        raise PmfcValueError(f"{name} must be a positive finite number [{unit}], got {v}")
+    return v
+
+
+def flag(value: Any, name: str) -> bool:
+    """``value`` as a bool; a PmfcTypeError naming ``name`` for anything else (a string "no" is not False)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise PmfcTypeError(f"{name} must be True or False, got {type(value).__name__} {value!r:.40}")
+    return bool(value)
+
+
+def finite_array(x: Any, name: str, shape: tuple[int, ...] | None = None, unit: str = "") -> np.ndarray:
+    """``x`` as finite floats (of ``shape`` where given), or a PmfcValueError naming ``name``.
+
+    The message says what was expected: "``name`` must be 4 finite numbers [N·m]" for a
+    vector, "of shape (3, 3)" otherwise; a string is not numbers.
+    """
+    units = f" [{unit}]" if unit else ""
+    what = ("numbers" if shape is None else f"{shape[0]} finite numbers{units}" if len(shape) == 1
+            else f"finite numbers of shape {shape}{units}")
+    try:
+        if isinstance(x, (str, bytes)):
+            raise TypeError
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise PmfcValueError(f"{name} must be {what}, got {x!r:.60}") from None
+    if shape is not None and a.shape != shape:
+        raise PmfcValueError(f"{name} must be {what}, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise PmfcValueError(f"{name} has a NaN or infinite entry" + (f" (it must be {what})" if shape else ""))
+    return a
 
 
 def readonly(x: Any, dtype: Any = float) -> np.ndarray:

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import readonly
+from ._common import positive, readonly
 from .control import ForceTracking, PIDGains, SinusoidalExercise, TrackingMetrics
 from .coupling import AttachedOrthosis, WornExoskeleton
 from .errors import InfeasibleTorqueError, PmfcValueError
@@ -314,10 +314,9 @@ def check(
         If the model has no skeleton.
     """
     plans = _plans_of(plan, tol, target_tol, trajectory)
-    for name, v in (("duration", duration), ("rtol", rtol), ("atol", atol)):
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not (math.isfinite(v) and v > 0):
-            raise PmfcValueError(f"{name} must be a positive number, got {v!r:.40}")
+    positive(duration, "duration", "s")
+    positive(rtol, "rtol", "-")
+    positive(atol, "atol", "rad, rad/s, rad·s")
     controller = _controller(controller)
     if isinstance(orthosis, WornExoskeleton) or (isinstance(orthosis, Orthosis) and orthosis.kinematics == "dh"):
         if muscles is not None:
@@ -523,10 +522,8 @@ def _plans_of(plan: Plan | Sequence[Plan], tol: float, target_tol: float, trajec
     if not plans or not all(isinstance(p, Plan) for p in plans):
         raise PmfcValueError(f"plan must be a Plan or a non-empty sequence of Plans (pmfc.plan(...)), got "
                              f"{type(plan).__name__}")
-    for name, v in (("tol", tol), ("target_tol", target_tol)):
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not (math.isfinite(v) and v > 0):
-            raise PmfcValueError(f"{name} must be a positive number, got {v!r:.40}")
+    positive(tol, "tol", "rad")
+    positive(target_tol, "target_tol", "-")
     if trajectory is None and len(plans) != 1:
         raise PmfcValueError(f"{len(plans)} plans need trajectory=... (the motion they were made along)")
     if trajectory is not None and len(plans) < 2:

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import broadcast_frames, readonly
+from ._common import broadcast_frames, finite_array, readonly
 from .errors import PmfcTypeError, PmfcValueError
 from .orthosis import Orthosis
 
@@ -468,19 +468,6 @@ def _per_joint(x: Any, name: str, unit: str, n: int | None = None, *, positive: 
     return readonly(a)
 
 
-def _finite_inputs(x: Any, name: str) -> np.ndarray:
-    """``x`` as finite floats, or a PmfcValueError naming ``name``."""
-    try:
-        if isinstance(x, (str, bytes)):
-            raise TypeError
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise PmfcValueError(f"{name} must be numbers, got {x!r:.60}") from None
-    if not np.all(np.isfinite(a)):
-        raise PmfcValueError(f"{name} has a NaN or infinite entry")
-    return a
-
-
 def _joint_inputs(x: Any, name: str, n: int) -> np.ndarray:
     """A controller input of shape (..., n): finite floats, or a PmfcValueError naming it."""
     try:
@@ -721,7 +708,7 @@ class FuzzyPD:
         -------
         ndarray, shape ``x.shape + (5,)``
         """
-        return self._membership(_finite_inputs(x, "x"))
+        return self._membership(finite_array(x, "x"))
 
     def _membership(self, x: np.ndarray) -> np.ndarray:
         x = np.clip(x, -1.0, 1.0)
@@ -741,7 +728,7 @@ class FuzzyPD:
             The defuzzified output, shape of the broadcast inputs.
         """
         try:
-            x, y = np.broadcast_arrays(_finite_inputs(x, "x"), _finite_inputs(y, "y"))
+            x, y = np.broadcast_arrays(finite_array(x, "x"), finite_array(y, "y"))
         except ValueError as e:
             if isinstance(e, PmfcValueError):
                 raise
@@ -804,7 +791,7 @@ def joint_activation(q_desired: Any, q_previous: Any, *, tol: float = 0.0) -> np
     ndarray of int, shape (..., J)
         ``-1``, ``0`` or ``+1`` per joint.
     """
-    qd, qp = _finite_inputs(q_desired, "q_desired"), _finite_inputs(q_previous, "q_previous")
+    qd, qp = finite_array(q_desired, "q_desired"), finite_array(q_previous, "q_previous")
     if qd.shape != qp.shape:
         raise PmfcValueError(f"q_desired and q_previous must have the same shape, got {qd.shape} and {qp.shape}")
     if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)) \
@@ -836,8 +823,8 @@ def activated_reference(q_desired: Any, q0: Any, *, tol: float = 0.0) -> tuple[n
     out : ndarray of int, shape (T, J)
         The activation per sample (the first compares with ``q0``).
     """
-    Qd = _finite_inputs(q_desired, "q_desired")
-    ref = _finite_inputs(q0, "q0").reshape(-1).copy()
+    Qd = finite_array(q_desired, "q_desired")
+    ref = finite_array(q0, "q0").reshape(-1).copy()
     if Qd.ndim != 2:
         raise PmfcValueError(f"q_desired must have shape (T, J), got {Qd.shape}")
     if ref.shape != (Qd.shape[1],):

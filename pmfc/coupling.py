@@ -36,6 +36,17 @@ from .orthosis import Z_AXIS, Orthosis
 __all__ = ["AttachedOrthosis", "SpringDamper", "WornExoskeleton"]
 
 
+def _wearer_gravity(model: Model, default: float, what: str) -> float:
+    """The magnitude [m/s²] of the wearer's gravity (``default`` for a model without), which must point along -y."""
+    if model.gravity is None:
+        return float(default)
+    gv = np.asarray(model.gravity, float)
+    gn = float(np.linalg.norm(gv))
+    if gn > 0 and (gv[1] >= 0 or np.hypot(gv[0], gv[2]) > 1e-9 * gn):
+        raise PmfcValueError(f"model {model.name!r} has gravity {gv.tolist()} m/s²; the {what} needs gravity along -y")
+    return gn
+
+
 class AttachedOrthosis:
     """An orthosis worn by a musculoskeletal model: the rigidly coupled system.
 
@@ -113,15 +124,7 @@ class AttachedOrthosis:
         self.index = readonly(idx, int)
         misalign = np.full(2, np.nan)
         origin = orthosis.origin
-        g = orthosis.params.gravity
-        if model.gravity is not None:
-            gv = np.asarray(model.gravity, float)
-            gn = float(np.linalg.norm(gv))
-            if gn > 0 and (gv[1] >= 0 or np.hypot(gv[0], gv[2]) > 1e-9 * gn):
-                raise PmfcValueError(
-                    f"model {model.name!r} has gravity {gv.tolist()} m/s²; the orthosis needs gravity along -y"
-                )
-            g = gn
+        g = _wearer_gravity(model, orthosis.params.gravity, "orthosis")
         if model.has_dynamics:
             sk = model.skeleton
             pin.forwardKinematics(sk.model, sk.data, np.zeros(sk.model.nq))
@@ -703,16 +706,7 @@ class WornExoskeleton:
         for s in segments:
             if s not in names:
                 raise UnknownNameError("body", s, names)
-        g = orthosis.params.gravity
-        if model.gravity is not None:
-            gv = np.asarray(model.gravity, float)
-            gn = float(np.linalg.norm(gv))
-            if gn > 0 and (gv[1] >= 0 or np.hypot(gv[0], gv[2]) > 1e-9 * gn):
-                raise PmfcValueError(
-                    f"model {model.name!r} has gravity {gv.tolist()} m/s²; the exoskeleton needs gravity along -y"
-                )
-            g = gn
-        self.orthosis = orthosis.with_gravity(g)
+        self.orthosis = orthosis.with_gravity(_wearer_gravity(model, orthosis.params.gravity, "exoskeleton"))
         self.model = model
         self.segments: tuple[str, ...] = tuple(segments)
         if reference is None:

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from ._common import readonly
+from ._common import finite_array, readonly
 from .errors import PmfcTypeError, PmfcValueError, RangeOfMotionError
 from .model import Model, as_frames, broadcast_frames
 from .skeleton import BodySpec, Skeleton, SkeletonSpec
@@ -235,8 +235,8 @@ class DHLink:
         """
         if not (_is_real(mass) and math.isfinite(mass) and mass >= 0):
             raise PmfcValueError(f"mass must be a finite number >= 0 [kg], got {mass!r:.60}")
-        c2 = _array(com, (3,), "the load's com (m)")
-        I2 = _array(inertia, (3, 3), "the load's inertia (kg·m²)")
+        c2 = finite_array(com, "the load's com", (3,), "m")
+        I2 = finite_array(inertia, "the load's inertia", (3, 3), "kg·m²")
         _physical_inertia(I2, "the load's inertia", strict=False)
         total = pin.Inertia(self.mass, np.asarray(self.com, float), np.asarray(self.inertia, float)) + \
             pin.Inertia(float(mass), c2, I2)
@@ -368,18 +368,6 @@ def _physical_inertia(inertia: np.ndarray, what: str, *, strict: bool = True) ->
                              f"inequality, got principal moments {ev.tolist()} kg·m²")
 
 
-def _array(x: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
-    try:
-        if isinstance(x, (str, bytes)):
-            raise TypeError
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise PmfcValueError(f"{what} must be finite numbers of shape {shape}, got {x!r:.80}") from None
-    if a.shape != shape or not np.all(np.isfinite(a)):
-        raise PmfcValueError(f"{what} must be finite numbers of shape {shape}, got {x!r:.80}")
-    return a
-
-
 def _validate_dh(p: OrthosisParams) -> None:
     if not _is_real(p.gravity):
         raise PmfcTypeError(f"gravity must be a number [m/s²], got {type(p.gravity).__name__} {p.gravity!r:.60}")
@@ -406,8 +394,8 @@ def _validate_dh(p: OrthosisParams) -> None:
         if not (ln.torque_lower < 0 < ln.torque_upper):
             raise PmfcValueError(f"{w}: the motor torque bounds must straddle zero (torque_lower < 0 < torque_upper), "
                                  f"got [{ln.torque_lower}, {ln.torque_upper}] N·m")
-        _array(ln.com, (3,), f"{w}.com (in DH frame {k + 1}, m)")
-        _physical_inertia(_array(ln.inertia, (3, 3), f"{w}.inertia (kg·m²)"), f"{w}.inertia")
+        finite_array(ln.com, f"{w}.com (in DH frame {k + 1})", (3,), "m")
+        _physical_inertia(finite_array(ln.inertia, f"{w}.inertia", (3, 3), "kg·m²"), f"{w}.inertia")
     for attr in ("body", "joint"):
         names = [getattr(ln, attr) for ln in p.links]
         for k, n in enumerate(names):

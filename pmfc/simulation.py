@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import as_frames, readonly
+from ._common import as_frames, finite_array, flag, positive, readonly
 from .control import (
     ForceTracking,
     MusclePID,
@@ -1180,10 +1180,10 @@ def simulate_joints(
     if not callable(trajectory):
         raise PmfcTypeError(f"trajectory must be a callable t -> (q_d, qd_d, qdd_d), got {type(trajectory).__name__}")
     _solver(method, rtol, atol)
-    gravity_compensation = _flag(gravity_compensation, "gravity_compensation")
-    activation = _flag(activation, "activation")
-    limit_torque = _flag(limit_torque, "limit_torque")
-    grid = _time_grid(_positive(duration, "duration", "s"), _positive(dt, "dt", "s"))
+    gravity_compensation = flag(gravity_compensation, "gravity_compensation")
+    activation = flag(activation, "activation")
+    limit_torque = flag(limit_torque, "limit_torque")
+    grid = _time_grid(positive(duration, "duration", "s"), positive(dt, "dt", "s"))
     step = float(grid[1] - grid[0]) if grid.size > 1 else float(dt)
 
     def desired(t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1336,28 +1336,12 @@ class WornSimulationResult:
 _IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
 
-def _flag(x: Any, name: str) -> bool:
-    """``x`` as a bool, or a PmfcTypeError naming ``name`` (a string such as "no" is not False)."""
-    if not isinstance(x, (bool, np.bool_)):
-        raise PmfcTypeError(f"{name} must be True or False, got {type(x).__name__} {x!r:.40}")
-    return bool(x)
-
-
-def _positive(x: Any, name: str, unit: str) -> float:
-    """``x`` as a positive finite float, or a pmfc error naming ``name``."""
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
-        raise PmfcTypeError(f"{name} must be a positive number [{unit}], got {type(x).__name__} {x!r:.40}")
-    if not (math.isfinite(x) and x > 0):
-        raise PmfcValueError(f"{name} must be a positive finite number [{unit}], got {x}")
-    return float(x)
-
-
 def _solver(method: Any, rtol: Any, atol: Any) -> None:
     """solve_ivp's ``method``, ``rtol`` and ``atol`` checked, naming each."""
     if method not in _IVP_METHODS:
         raise PmfcValueError(f"method must be one of {_IVP_METHODS} (scipy.integrate.solve_ivp), got {method!r:.40}")
-    _positive(rtol, "rtol", "-")
-    _positive(atol, "atol", "state units")
+    positive(rtol, "rtol", "-")
+    positive(atol, "atol", "state units")
 
 
 def _controller_torque(controller: Any, e: np.ndarray, ed: np.ndarray, z: Any, n: int) -> np.ndarray:
@@ -1367,20 +1351,6 @@ def _controller_torque(controller: Any, e: np.ndarray, ed: np.ndarray, z: Any, n
         raise PmfcValueError(f"the controller returned {out.shape} {out!r:.60} for {n} joints; it must give {n} "
                              "finite torques [N·m]")
     return out
-
-
-def _float_vector(x: Any, name: str, n: int, unit: str) -> np.ndarray:
-    """``x`` as ``n`` finite floats, or a PmfcValueError naming ``name``."""
-    try:
-        if isinstance(x, (str, bytes)):
-            raise TypeError
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError):
-        raise PmfcValueError(f"{name} must be {n} finite numbers [{unit}], got {x!r:.80}") from None
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
-        raise PmfcValueError(f"{name} must be {n} finite numbers [{unit}], got shape {a.shape}"
-                             + ("" if a.shape != (n,) else " with a NaN or infinite entry"))
-    return a
 
 
 def _second_difference(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -1490,26 +1460,26 @@ def simulate_worn(
     if on_range not in RANGE_POLICIES:
         raise PmfcValueError(f"on_range must be one of {RANGE_POLICIES}, got {on_range!r:.40}")
     _solver(method, rtol, atol)
-    limit_torque = _flag(limit_torque, "limit_torque")
-    duration = _positive(duration, "duration", "s")
-    dt = _positive(dt, "dt", "s")
+    limit_torque = flag(limit_torque, "limit_torque")
+    duration = positive(duration, "duration", "s")
+    dt = positive(dt, "dt", "s")
     Q0, batch = model.check_posture(q0, "q0")
     if batch:
         raise PmfcValueError(f"q0 must be one posture, shape ({model.n_coordinates},), got {Q0.shape[0]} frames")
     x0 = Q0[0]
     N, M = model.n_muscles, model.n_coordinates
-    f = np.zeros(N) if muscle_forces is None else _float_vector(muscle_forces, "muscle_forces", N, "N")
+    f = np.zeros(N) if muscle_forces is None else finite_array(muscle_forces, "muscle_forces", (N,), "N")
     if np.any(f < 0):
         j = int(np.argmax(f < 0))
         raise PmfcValueError(f"muscle_forces must be >= 0 [N] (muscles pull); {model.muscles[j]!r} has {f[j]}")
-    ff = np.zeros(4) if feedforward is None else _float_vector(feedforward, "feedforward", 4, "N·m")
-    ext = np.zeros(M) if external_torque is None else _float_vector(external_torque, "external_torque", M, "N·m")
+    ff = np.zeros(4) if feedforward is None else finite_array(feedforward, "feedforward", (4,), "N·m")
+    ext = np.zeros(M) if external_torque is None else finite_array(external_torque, "external_torque", (M,), "N·m")
     F_hand = None
     if hand_force is not None:
-        F_hand = _float_vector(hand_force, "hand_force", 3, "N")
+        F_hand = finite_array(hand_force, "hand_force", (3,), "N")
         if sk.hand_frame is None:
             raise PmfcValueError(f"model {model.name!r} has no hand point, so hand_force cannot be applied")
-    ref = worn.exoskeleton_angles(x0) if q_reference is None else _float_vector(q_reference, "q_reference", 4, "rad")
+    ref = worn.exoskeleton_angles(x0) if q_reference is None else finite_array(q_reference, "q_reference", (4,), "rad")
     idx = np.array([model.coordinate_index(c) for c in worn.driven])
     b = np.asarray(exo.torque_bounds, float)
     lo, hi = (b[:, 0], b[:, 1]) if limit_torque else (np.full(4, -np.inf), np.full(4, np.inf))

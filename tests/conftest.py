@@ -18,25 +18,24 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("PMFC_SHARED", ROOT.parent / "shared"))
 
 
-@pytest.fixture(scope="session")
-def shared_seeds() -> Path:
-    """``../shared/seeds`` (the seed papers' text); skips with a message without it."""
-    d = SHARED / "seeds"
+def _shared(sub: str) -> Path:
+    """``../shared/<sub>`` (or ``$PMFC_SHARED/<sub>``); skips with a message without it."""
+    d = SHARED / sub
     if not d.is_dir():
         pytest.skip(
             f"reference data not found at {d}: these tests need the project's ../shared "
             "folder (set PMFC_SHARED to point elsewhere)"
         )
     return d
+
+
+@pytest.fixture(scope="session")
+def shared_seeds() -> Path:
+    """``../shared/seeds`` (the seed papers' text); skips with a message without it."""
+    return _shared("seeds")
 
 
 @pytest.fixture(scope="session")
 def shared_models() -> Path:
     """``../shared/models`` (or ``$PMFC_SHARED/models``); skips with a message without it."""
-    d = SHARED / "models"
-    if not d.is_dir():
-        pytest.skip(
-            f"reference data not found at {d}: these tests need the project's ../shared "
-            "folder (set PMFC_SHARED to point elsewhere)"
-        )
-    return d
+    return _shared("models")
